@@ -1,0 +1,167 @@
+"""Obstacle avoidance functions (3.2)-(3.9): each is positive inside D(L).
+
+Families, in the order used everywhere in the package (:data:`FAMILIES`):
+
+=================  ===========  ============================================================
+family             paper        per robot i
+=================  ===========  ============================================================
+``walls``          W (3.3-3.4)  8: platform centre vs left/lower/right/upper, then Link 2
+``obstacles``      FO (3.5)     (3, q): body m vs fixed disc l
+``bay_lines``      LS (3.2)     (3, K): body m vs the closest point of bay segment k (MDT)
+``antitargets``    TO (3.6)     (3, n-1): body m vs the target disc of every other robot j
+``moving``         MO (3.7)     (3, n-1, 3): body m vs body u of every other robot j
+``singularities``  S (3.8)      3: |th3|, pi - |th3|, (pi/2 - th2)(pi/2 + th2)/2
+``speeds``         U (3.9)      4: (v_max^2 - v^2)/2, ... for v, w1, w2, w3
+=================  ===========  ============================================================
+
+K = 2n: every robot avoids every bay line, its own included (erratum 5). In the
+``antitargets`` and ``moving`` arrays the axis of the other robots skips i itself and
+keeps the order of the others.
+
+The scalar functions here are the single implementation of each formula; the Lyapunov
+kernel (:mod:`mm_envs.lyapunov`) and :func:`avoidance` both call them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ._batch import as_state_batch
+from .model import body_centers_into, body_trig
+
+
+__all__ = ["FAMILIES", "avoidance", "avoidance_minima"]
+
+FAMILIES: tuple[str, ...] = ("walls", "obstacles", "bay_lines", "antitargets", "moving", "singularities", "speeds")
+
+
+@njit(cache=True)
+def walls(x1: float, y1: float, x3: float, y3: float, r1: float, r3: float, eta1: float, eta2: float) -> tuple:
+    """W_i1..W_i8 (3.3a-d, 3.4a-d) from the platform centre and the Link 2 centre."""
+    return (
+        x1 - r1,
+        y1 - r1,
+        eta1 - (r1 + x1),
+        eta2 - (r1 + y1),
+        x3 - r3,
+        y3 - r3,
+        eta1 - (r3 + x3),
+        eta2 - (r3 + y3),
+    )
+
+
+@njit(cache=True)
+def disc(px: float, py: float, ox: float, oy: float, radius: float) -> float:
+    """0.5 (|p - o|^2 - R^2): FO (3.5), TO (3.6) and MO (3.7) share this form.
+
+    Its gradient with respect to p is simply ``p - o``.
+    """
+    dx = px - ox
+    dy = py - oy
+    return 0.5 * (dx * dx + dy * dy - radius * radius)
+
+
+@njit(cache=True)
+def segment(px: float, py: float, a1: float, b1: float, a2: float, b2: float, r: float) -> tuple[float, float, float]:
+    """LS (3.2) with the MDT closest point, lambda clipped to [0, 1] (erratum 4).
+
+    Returns ``(LS, dx, dy)`` where ``(dx, dy) = p - (c, d)`` is the gradient of LS with
+    respect to the body centre p (erratum 5).
+    """
+    ea = a2 - a1
+    eb = b2 - b1
+    den = ea * ea + eb * eb
+    lam = ((px - a1) * ea + (py - b1) * eb) / den
+    if lam < 0.0:
+        lam = 0.0
+    elif lam > 1.0:
+        lam = 1.0
+    dx = px - (a1 + lam * ea)
+    dy = py - (b1 + lam * eb)
+    return 0.5 * (dx * dx + dy * dy - r * r), dx, dy
+
+
+@njit(cache=True)
+def singularities(th2: float, th3: float) -> tuple[float, float, float]:
+    """S_i1, S_i2, S_i3 (3.8a-c)."""
+    a = abs(th3)
+    return a, math.pi - a, 0.5 * (0.5 * math.pi - th2) * (0.5 * math.pi + th2)
+
+
+@njit(cache=True)
+def speed(w: float, bound: float) -> float:
+    """U_ir (3.9a-d): 0.5 (bound^2 - w^2) for one of v, w1, w2, w3."""
+    return 0.5 * (bound * bound - w * w)
+
+
+@njit(cache=True)
+def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
+    geom, bounds, target, _zeta, _gains, _rho, _delta, obstacles, segments, coef = P
+    r = (geom[3], geom[4], geom[5])
+    B, n = X.shape[0], X.shape[1]
+    C = np.empty((n, 3, 2))
+    for b in range(B):
+        for i in range(n):
+            s = X[b, i]
+            body_centers_into(s[0], s[1], body_trig(s[2], s[3], s[4]), coef, C[i])
+        for i in range(n):
+            s = X[b, i]
+            w = walls(C[i, 0, 0], C[i, 0, 1], C[i, 2, 0], C[i, 2, 1], r[0], r[2], geom[6], geom[7])
+            for k in range(8):
+                Wo[b, i, k] = w[k]
+            for m in range(3):
+                px, py = C[i, m, 0], C[i, m, 1]
+                for l in range(obstacles.shape[0]):
+                    FOo[b, i, m, l] = disc(px, py, obstacles[l, 0], obstacles[l, 1], r[m] + obstacles[l, 2])
+                for k in range(segments.shape[0]):
+                    sg = segments[k]
+                    LSo[b, i, m, k] = segment(px, py, sg[0], sg[1], sg[2], sg[3], r[m])[0]
+                jj = 0
+                for j in range(n):
+                    if j == i:
+                        continue
+                    TOo[b, i, m, jj] = disc(px, py, target[j, 0], target[j, 1], r[m] + target[j, 5])
+                    for u in range(3):
+                        MOo[b, i, m, jj, u] = disc(px, py, C[j, u, 0], C[j, u, 1], r[m] + r[u])
+                    jj += 1
+            sv = singularities(s[3], s[4])
+            for p in range(3):
+                So[b, i, p] = sv[p]
+            for k in range(4):
+                Uo[b, i, k] = speed(s[5 + k], bounds[k])
+
+
+def avoidance(scenario, x: np.ndarray) -> dict[str, np.ndarray]:
+    """Every avoidance function at ``x`` (..., n, 9), by family (see the module table).
+
+    Each value is positive inside D(L); a value <= 0 means that region has been entered.
+    """
+    n = scenario.n_robots
+    X, lead = as_state_batch(x, n)
+    B = X.shape[0]
+    q = len(scenario.obstacles)
+    K = scenario.params[8].shape[0]
+    out = {
+        "walls": np.empty((B, n, 8)),
+        "obstacles": np.empty((B, n, 3, q)),
+        "bay_lines": np.empty((B, n, 3, K)),
+        "antitargets": np.empty((B, n, 3, n - 1)),
+        "moving": np.empty((B, n, 3, n - 1, 3)),
+        "singularities": np.empty((B, n, 3)),
+        "speeds": np.empty((B, n, 4)),
+    }
+    _avoidance_batch(X, scenario.params, *out.values())
+    return {k: v.reshape(lead + v.shape[1:]) for k, v in out.items()}
+
+
+def avoidance_minima(scenario, x: np.ndarray) -> np.ndarray:
+    """Per-robot minimum of each family, ``(..., n, 9) -> (..., n, 7)`` in :data:`FAMILIES` order.
+
+    A family with no terms (no obstacles, a single robot's ``moving``) has minimum +inf.
+    """
+    from .lyapunov import lyapunov_terms
+
+    return lyapunov_terms(scenario, x)[1]

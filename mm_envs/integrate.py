@@ -1,0 +1,243 @@
+"""Adaptive Dormand-Prince 5(4) integration of the closed loop with a domain guard.
+
+The closed loop is stiff near a barrier (|u| reaches several hundred in Scenario 2) and
+fixed-step RK4 at dt >= 1e-3 jumps across barriers (SPEC.md section 3). Each step here
+is an embedded Dormand-Prince 5(4) step with the usual error control, and a step is
+*rejected and shrunk* whenever any stage state, or the end state, is not finite or lies
+outside D(L) (some avoidance function <= 0): L and the controller are only defined on
+D(L). The stage-7 evaluation at the end state is reused (FSAL) and doubles as the
+domain check of that state.
+
+When the step size falls below ``h_min`` or the step budget is used up the integrator
+stops and returns a status code; the Python callers turn a non-zero status into
+:class:`IntegrationError` with the time and the reason. Nothing is dropped silently.
+
+Control modes (``mode``):
+
+* ``MODE_LBCS``: u = u_LbCS(x(t)) + offset, the controller re-evaluated at every stage.
+* ``MODE_OPEN_LOOP``: u = offset, held constant (the controller is not evaluated, but
+  the domain guard still is, so a step never ends outside D(L) unnoticed:
+  it is reported with ``STATUS_LEFT_DOMAIN`` at the first stage that leaves it).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .lyapunov import closed_loop_rhs, kinematics_into, lyapunov_core, make_workspace
+
+__all__ = [
+    "MODE_LBCS",
+    "MODE_OPEN_LOOP",
+    "STATUS_MESSAGES",
+    "IntegrationError",
+    "IntegratorOptions",
+    "integrate_interval",
+]
+
+MODE_LBCS = 0
+MODE_OPEN_LOOP = 1
+
+STATUS_OK = 0
+STATUS_STEP_TOO_SMALL = 1
+STATUS_MAX_STEPS = 2
+STATUS_LEFT_DOMAIN = 3
+STATUS_MESSAGES = {
+    STATUS_OK: "ok",
+    STATUS_STEP_TOO_SMALL: "step size fell below h_min: no progress is possible without leaving D(L)",
+    STATUS_MAX_STEPS: "step budget exhausted",
+    STATUS_LEFT_DOMAIN: "the state left D(L) (an avoidance function reached 0)",
+}
+
+
+class IntegrationError(RuntimeError):
+    """The integrator could not make progress; ``status``, ``time`` and ``state`` say where."""
+
+    def __init__(self, status: int, time: float, state: np.ndarray, detail: str = "") -> None:
+        self.status = status
+        self.time = time
+        self.state = state
+        msg = f"integration failed at t = {time:.6g} s: {STATUS_MESSAGES.get(status, status)}"
+        super().__init__(msg + (f" ({detail})" if detail else ""))
+
+
+class IntegratorOptions:
+    """Tolerances of the adaptive integrator.
+
+    :param rtol: relative tolerance of the local error estimate.
+    :param atol: absolute tolerance [state units].
+    :param h_init: first trial step [s].
+    :param h_min: smallest step before giving up [s].
+    :param h_max: largest step [s].
+    :param max_steps: step budget (accepted + rejected) per integration call.
+    """
+
+    def __init__(self, rtol: float = 1e-7, atol: float = 1e-9, h_init: float = 1e-3, h_min: float = 1e-12, h_max: float = 0.5, max_steps: int = 10_000_000) -> None:
+        for name, v in (("rtol", rtol), ("atol", atol), ("h_init", h_init), ("h_min", h_min), ("h_max", h_max)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"IntegratorOptions.{name} must be a positive finite number, got {v!r}")
+        if h_min > h_max:
+            raise ValueError(f"IntegratorOptions.h_min ({h_min}) exceeds h_max ({h_max})")
+        if max_steps < 1:
+            raise ValueError(f"IntegratorOptions.max_steps must be >= 1, got {max_steps!r}")
+        self.rtol, self.atol, self.h_init, self.h_min, self.h_max, self.max_steps = rtol, atol, h_init, h_min, h_max, int(max_steps)
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.rtol, self.atol, self.h_min, self.h_max, float(self.max_steps)])
+
+
+# Dormand-Prince 5(4) tableau
+_C2, _C3, _C4, _C5 = 1 / 5, 3 / 10, 4 / 5, 8 / 9
+_A21 = 1 / 5
+_A31, _A32 = 3 / 40, 9 / 40
+_A41, _A42, _A43 = 44 / 45, -56 / 15, 32 / 9
+_A51, _A52, _A53, _A54 = 19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729
+_A61, _A62, _A63, _A64, _A65 = 9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656
+_B1, _B3, _B4, _B5, _B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
+# error coefficients b - b*
+_E1, _E3, _E4, _E5, _E6, _E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40
+
+
+@njit(cache=True)
+def _rhs(x, P, mode, offset, ws, xdot, u):
+    if mode == MODE_LBCS:
+        return closed_loop_rhs(x, P, offset, ws, xdot, u)
+    mn = lyapunov_core(x, P, False, ws)
+    kinematics_into(x, P, ws[8], offset, xdot)
+    for i in range(x.shape[0]):
+        for k in range(4):
+            u[i, k] = offset[i, k]
+    return mn
+
+
+@njit(cache=True)
+def _finite(a):
+    for v in a.flat:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@njit(cache=True)
+def integrate_interval(x, t0, t1, h, P, mode, offset, opts, k1, stats):
+    """Integrate one state ``x`` (n, 9) in place from t0 to t1.
+
+    ``k1`` holds f(x(t0)) on entry if ``stats[3] == 1`` (FSAL carry-over) and f(x(t1)) on
+    return. ``h`` is the trial step; returns ``(status, h_next)``. ``stats`` accumulates
+    (rhs evaluations, accepted steps, rejected steps, k1-valid flag).
+    """
+    rtol, atol, h_min, h_max, max_steps = opts[0], opts[1], opts[2], opts[3], opts[4]
+    n = x.shape[0]
+    ws = make_workspace(n)
+    u = np.empty((n, 4))
+    k2 = np.empty_like(x)
+    k3 = np.empty_like(x)
+    k4 = np.empty_like(x)
+    k5 = np.empty_like(x)
+    k6 = np.empty_like(x)
+    k7 = np.empty_like(x)
+    y = np.empty_like(x)
+    yn = np.empty_like(x)
+    if stats[3] == 0.0:
+        mn = _rhs(x, P, mode, offset, ws, k1, u)
+        stats[0] += 1
+        if not (mn > 0.0) or not _finite(k1):
+            return STATUS_LEFT_DOMAIN, h
+        stats[3] = 1.0
+    t = t0
+    h = min(max(h, h_min), h_max)
+    steps = 0
+    while t < t1:
+        if steps >= max_steps:
+            return STATUS_MAX_STEPS, h
+        steps += 1
+        last = False
+        hs = h
+        if t + hs >= t1 or t1 - (t + hs) < 1e-12 * max(1.0, abs(t1)):
+            hs = t1 - t
+            last = True
+        ok = True
+        # stages; reject at the first stage outside D(L)
+        for idx in range(x.size):
+            y.flat[idx] = x.flat[idx] + hs * _A21 * k1.flat[idx]
+        if not (_rhs(y, P, mode, offset, ws, k2, u) > 0.0):
+            ok = False
+        if ok:
+            for idx in range(x.size):
+                y.flat[idx] = x.flat[idx] + hs * (_A31 * k1.flat[idx] + _A32 * k2.flat[idx])
+            ok = _rhs(y, P, mode, offset, ws, k3, u) > 0.0
+        if ok:
+            for idx in range(x.size):
+                y.flat[idx] = x.flat[idx] + hs * (_A41 * k1.flat[idx] + _A42 * k2.flat[idx] + _A43 * k3.flat[idx])
+            ok = _rhs(y, P, mode, offset, ws, k4, u) > 0.0
+        if ok:
+            for idx in range(x.size):
+                y.flat[idx] = x.flat[idx] + hs * (_A51 * k1.flat[idx] + _A52 * k2.flat[idx] + _A53 * k3.flat[idx] + _A54 * k4.flat[idx])
+            ok = _rhs(y, P, mode, offset, ws, k5, u) > 0.0
+        if ok:
+            for idx in range(x.size):
+                y.flat[idx] = x.flat[idx] + hs * (
+                    _A61 * k1.flat[idx] + _A62 * k2.flat[idx] + _A63 * k3.flat[idx] + _A64 * k4.flat[idx] + _A65 * k5.flat[idx]
+                )
+            ok = _rhs(y, P, mode, offset, ws, k6, u) > 0.0
+        if ok:
+            for idx in range(x.size):
+                yn.flat[idx] = x.flat[idx] + hs * (
+                    _B1 * k1.flat[idx] + _B3 * k3.flat[idx] + _B4 * k4.flat[idx] + _B5 * k5.flat[idx] + _B6 * k6.flat[idx]
+                )
+            ok = _rhs(yn, P, mode, offset, ws, k7, u) > 0.0 and _finite(k7) and _finite(yn)
+        stats[0] += 6
+        if not ok:
+            if mode == MODE_OPEN_LOOP:
+                # open loop: no controller keeps the state inside; report, do not hide
+                return STATUS_LEFT_DOMAIN, h
+            stats[2] += 1
+            h = 0.25 * hs
+            if h < h_min:
+                return STATUS_STEP_TOO_SMALL, h
+            continue
+        err = 0.0
+        for idx in range(x.size):
+            e = hs * (
+                _E1 * k1.flat[idx] + _E3 * k3.flat[idx] + _E4 * k4.flat[idx] + _E5 * k5.flat[idx] + _E6 * k6.flat[idx] + _E7 * k7.flat[idx]
+            )
+            sc = atol + rtol * max(abs(x.flat[idx]), abs(yn.flat[idx]))
+            err += (e / sc) ** 2
+        err = math.sqrt(err / x.size)
+        if err <= 1.0:
+            t = t1 if last else t + hs
+            for idx in range(x.size):
+                x.flat[idx] = yn.flat[idx]
+                k1.flat[idx] = k7.flat[idx]
+            stats[1] += 1
+            fac = 5.0 if err == 0.0 else min(5.0, 0.9 * err ** -0.2)
+            hn = hs * fac
+            # a step cut short to land on t1 must not shrink the next one
+            h = min(h_max, max(hn, h) if last else hn)
+        else:
+            stats[2] += 1
+            h = hs * max(0.2, 0.9 * err ** -0.2)
+            if h < h_min:
+                return STATUS_STEP_TOO_SMALL, h
+    return STATUS_OK, h
+
+
+@njit(cache=True)
+def integrate_grid(x0, times, h0, P, mode, offset, opts, states, stats):
+    """Integrate from ``times[0]`` through every time of ``times``; states (M, n, 9).
+
+    Returns ``(status, index of the last state written)``.
+    """
+    x = x0.copy()
+    k1 = np.empty_like(x)
+    states[0] = x
+    h = h0
+    for s in range(1, times.shape[0]):
+        status, h = integrate_interval(x, times[s - 1], times[s], h, P, mode, offset, opts, k1, stats)
+        if status != STATUS_OK:
+            return status, s - 1
+        states[s] = x
+    return STATUS_OK, times.shape[0] - 1

@@ -1,0 +1,420 @@
+"""The Lyapunov function (3.12), its gradient, and the controller (3.11), generic form.
+
+With the errata of SPEC.md section 2, for robot i
+
+    F_i = 1/2 [ |e_i - p_i|^2 + sum_{j=1..3} rho_ij (th_ij - p_i,j+2)^2 ]          (3.10)
+    H_i = 1/2 [ |e_i - p_i|^2 + sum_{j=2..3} rho_ij (th_ij - p_i,j+2)^2 + |w_i|^2 ] (3.1)
+    R_i = sum_s alpha/W_is + sum_m [ sum_l gamma/FO_iml + sum_k varphi/LS_imk
+          + sum_{j!=i} (zeta_j/TO_imj + sum_u psi/MO_imju) ]
+          + sum_p xi/S_ip + sum_r beta/U_ir
+    L   = sum_i L_i,    L_i = H_i + F_i R_i                                          (3.12)
+
+Only U_ir depends on w_i, so dL/dw_iv = h_iv w_iv with h_iv = 1 + beta F_i / U_iv^2, and
+
+    u_iv = -(delta_iv w_iv + c_iv) / h_iv,   c_i = J(q_i)^T grad_{q_i} L            (3.11)
+
+gives dL/dt = -sum_iv delta_iv w_iv^2. grad_q L is computed by hand from the definition
+(the MO pair (i, m, j, u) contributes through both F_i and F_j, erratum 7); the tests
+check it against finite differences of L.
+
+Everything is evaluated in one compiled pass, :func:`lyapunov_core`, per state of shape
+(n, 9). It also returns the per-robot minimum of every avoidance family, so a caller
+gets the domain check x in D(L) for free.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from ._batch import as_state_batch
+from .avoidance import disc, segment, singularities, speed, walls
+from .model import body_centers_into, body_trig, end_effector_velocity, jacobian_transpose_times
+
+__all__ = ["LyapunovController", "closed_loop_rhs", "lyapunov_core", "lyapunov_terms"]
+
+_INF = math.inf
+
+
+@njit(cache=True)
+def make_workspace(n):
+    """Scratch arrays of :func:`lyapunov_core` for n robots (allocated once per caller).
+
+    ``(C, G, F, R, terms, fam_min, grad, hdiag, trig)``: body centres (n, 3, 2),
+    d(sum F R)/dc (n, 3, 2), F_i (n,), R_i (n,), L_i (n,), family minima (n, 7), dL/dx
+    (n, 9), h (n, 4), and the cos/sin of th1, thQ, thT (n, 6) (computed once per state).
+    """
+    return (
+        np.empty((n, 3, 2)),
+        np.empty((n, 3, 2)),
+        np.empty(n),
+        np.empty(n),
+        np.empty(n),
+        np.empty((n, 7)),
+        np.empty((n, 9)),
+        np.empty((n, 4)),
+        np.empty((n, 6)),
+    )
+
+
+@njit(cache=True)
+def lyapunov_core(x, P, want_grad, ws):
+    """L_i, family minima and (optionally) grad L and h at one state ``x`` (n, 9).
+
+    Writes into the workspace ``ws`` (:func:`make_workspace`): ``terms`` (n,) with
+    L_i = H_i + F_i R_i, ``fam_min`` (n, 7) with the minimum of each avoidance family per
+    robot and, if ``want_grad``, ``grad`` (n, 9) with dL/dx and ``hdiag`` (n, 4) with
+    h_iv. Returns the smallest avoidance value of all (the domain test: x is in D(L)
+    iff it is > 0).
+    """
+    C, G, F, R, terms, fam_min, grad, hdiag, T = ws
+    geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef = P
+    n = x.shape[0]
+    l0, l1, l2 = geom[0], geom[1], geom[2]
+    eta1, eta2 = geom[6], geom[7]
+    q = obstacles.shape[0]
+    K = segments.shape[0]
+
+    # C: body centres; F: auxiliary function (3.10); R: sum of the repulsive ratios of
+    # robot i; G: d(sum_j F_j R_j)/d c_im
+    for i in range(n):
+        R[i] = 0.0
+        for m in range(3):
+            G[i, m, 0] = 0.0
+            G[i, m, 1] = 0.0
+        s = x[i]
+        trig = body_trig(s[2], s[3], s[4])
+        for k in range(6):
+            T[i, k] = trig[k]
+        body_centers_into(s[0], s[1], trig, coef, C[i])
+        ex = s[0] - target[i, 0]
+        ey = s[1] - target[i, 1]
+        e1 = s[2] - target[i, 2]
+        e2 = s[3] - target[i, 3]
+        e3 = s[4] - target[i, 4]
+        F[i] = 0.5 * (ex * ex + ey * ey + rho[i, 0] * e1 * e1 + rho[i, 1] * e2 * e2 + rho[i, 2] * e3 * e3)
+        for f in range(7):
+            fam_min[i, f] = _INF
+
+    # moving obstacles (3.7): each unordered pair once; MO_imju = MO_jumi
+    for i in range(n):
+        for j in range(i + 1, n):
+            mo_min = _INF
+            for m in range(3):
+                for u in range(3):
+                    dx = C[i, m, 0] - C[j, u, 0]
+                    dy = C[i, m, 1] - C[j, u, 1]
+                    v = disc(C[i, m, 0], C[i, m, 1], C[j, u, 0], C[j, u, 1], geom[3 + m] + geom[3 + u])
+                    iv = 1.0 / v
+                    R[i] += gains[i, 3] * iv
+                    R[j] += gains[j, 3] * iv
+                    mo_min = min(mo_min, v)
+                    if want_grad:
+                        k = -(F[i] * gains[i, 3] + F[j] * gains[j, 3]) * iv * iv
+                        G[i, m, 0] += k * dx
+                        G[i, m, 1] += k * dy
+                        G[j, u, 0] -= k * dx
+                        G[j, u, 1] -= k * dy
+            fam_min[i, 4] = min(fam_min[i, 4], mo_min)
+            fam_min[j, 4] = min(fam_min[j, 4], mo_min)
+
+    total_min = _INF
+    for i in range(n):
+        s = x[i]
+        Fi = F[i]
+        alpha, gamma, varphi, xi, beta = gains[i, 0], gains[i, 1], gains[i, 2], gains[i, 4], gains[i, 5]
+        Ri = 0.0
+
+        # walls (3.3)-(3.4): platform centre and Link 2 centre
+        w = walls(C[i, 0, 0], C[i, 0, 1], C[i, 2, 0], C[i, 2, 1], geom[3], geom[5], eta1, eta2)
+        mn = _INF
+        for k in range(8):
+            Ri += alpha / w[k]
+            mn = min(mn, w[k])
+        fam_min[i, 0] = mn
+        if want_grad:
+            G[i, 0, 0] += Fi * alpha * (1.0 / (w[2] * w[2]) - 1.0 / (w[0] * w[0]))
+            G[i, 0, 1] += Fi * alpha * (1.0 / (w[3] * w[3]) - 1.0 / (w[1] * w[1]))
+            G[i, 2, 0] += Fi * alpha * (1.0 / (w[6] * w[6]) - 1.0 / (w[4] * w[4]))
+            G[i, 2, 1] += Fi * alpha * (1.0 / (w[7] * w[7]) - 1.0 / (w[5] * w[5]))
+
+        fo_min = _INF
+        ls_min = _INF
+        to_min = _INF
+        for m in range(3):
+            px, py = C[i, m, 0], C[i, m, 1]
+            rm = geom[3 + m]
+            gx = 0.0
+            gy = 0.0
+            # fixed obstacles (3.5)
+            for l in range(q):
+                v = disc(px, py, obstacles[l, 0], obstacles[l, 1], rm + obstacles[l, 2])
+                iv = 1.0 / v
+                Ri += gamma * iv
+                fo_min = min(fo_min, v)
+                c = gamma * iv * iv
+                gx -= c * (px - obstacles[l, 0])
+                gy -= c * (py - obstacles[l, 1])
+            # bay lines with MDT (3.2)
+            for k in range(K):
+                v, dx, dy = segment(px, py, segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3], rm)
+                iv = 1.0 / v
+                Ri += varphi * iv
+                ls_min = min(ls_min, v)
+                c = varphi * iv * iv
+                gx -= c * dx
+                gy -= c * dy
+            # antitargets (3.6)
+            for j in range(n):
+                if j == i:
+                    continue
+                v = disc(px, py, target[j, 0], target[j, 1], rm + target[j, 5])
+                iv = 1.0 / v
+                Ri += zeta[j] * iv
+                to_min = min(to_min, v)
+                c = zeta[j] * iv * iv
+                gx -= c * (px - target[j, 0])
+                gy -= c * (py - target[j, 1])
+            G[i, m, 0] += Fi * gx
+            G[i, m, 1] += Fi * gy
+        fam_min[i, 1] = fo_min
+        fam_min[i, 2] = ls_min
+        fam_min[i, 3] = to_min
+
+        # singularities (3.8)
+        S1, S2, S3 = singularities(s[3], s[4])
+        Ri += xi / S1 + xi / S2 + xi / S3
+        fam_min[i, 5] = min(S1, min(S2, S3))
+        # speeds (3.9)
+        U0 = speed(s[5], bounds[0])
+        U1 = speed(s[6], bounds[1])
+        U2 = speed(s[7], bounds[2])
+        U3 = speed(s[8], bounds[3])
+        Ri += beta / U0 + beta / U1 + beta / U2 + beta / U3
+        fam_min[i, 6] = min(min(U0, U1), min(U2, U3))
+        R[i] += Ri
+
+    for i in range(n):
+        for f in range(7):
+            total_min = min(total_min, fam_min[i, f])
+
+    for i in range(n):
+        s = x[i]
+        ex = s[0] - target[i, 0]
+        ey = s[1] - target[i, 1]
+        e1 = s[2] - target[i, 2]
+        e2 = s[3] - target[i, 3]
+        e3 = s[4] - target[i, 4]
+        H = 0.5 * (
+            ex * ex + ey * ey + rho[i, 1] * e2 * e2 + rho[i, 2] * e3 * e3 + s[5] * s[5] + s[6] * s[6] + s[7] * s[7] + s[8] * s[8]
+        )
+        terms[i] = H + F[i] * R[i]
+        if not want_grad:
+            continue
+        Fi = F[i]
+        Ri = R[i]
+        xi, beta = gains[i, 4], gains[i, 5]
+        trig = (T[i, 0], T[i, 1], T[i, 2], T[i, 3], T[i, 4], T[i, 5])
+        # chain rule through the body centres: dL/dTheta_k = sum_m K[m,k] (Gx sin - Gy cos)
+        gx = G[i, 0, 0] + G[i, 1, 0] + G[i, 2, 0]
+        gy = G[i, 0, 1] + G[i, 1, 1] + G[i, 2, 1]
+        A0 = 0.0
+        A1 = 0.0
+        A2 = 0.0
+        for m in range(3):
+            A0 += coef[m, 0] * (G[i, m, 0] * trig[1] - G[i, m, 1] * trig[0])
+            A1 += coef[m, 1] * (G[i, m, 0] * trig[3] - G[i, m, 1] * trig[2])
+            A2 += coef[m, 2] * (G[i, m, 0] * trig[5] - G[i, m, 1] * trig[4])
+        S1, S2, S3 = singularities(s[3], s[4])
+        sg3 = 1.0 if s[4] > 0.0 else -1.0  # erratum 8: |th3|/th3 = sign(th3)
+        dS_th2 = xi * s[3] / (S3 * S3)  # d(xi/S3)/dth2, dS3/dth2 = -th2
+        dS_th3 = -xi * sg3 / (S1 * S1) + xi * sg3 / (S2 * S2)
+        grad[i, 0] = (1.0 + Ri) * ex + gx
+        grad[i, 1] = (1.0 + Ri) * ey + gy
+        grad[i, 2] = Ri * rho[i, 0] * e1 + A0 + A1 + A2
+        grad[i, 3] = (1.0 + Ri) * rho[i, 1] * e2 + A1 + A2 + Fi * dS_th2
+        grad[i, 4] = (1.0 + Ri) * rho[i, 2] * e3 + A2 + Fi * dS_th3
+        for k in range(4):
+            U = speed(s[5 + k], bounds[k])
+            h = 1.0 + beta * Fi / (U * U)
+            hdiag[i, k] = h
+            grad[i, 5 + k] = h * s[5 + k]
+    return total_min
+
+
+@njit(cache=True)
+def controls_from_gradient(x, P, ws, u):
+    """(3.11): u_iv = -(delta_iv w_iv + c_iv) / h_iv with c_i = J^T grad_q L.
+
+    Uses grad, h and trig of the workspace filled by :func:`lyapunov_core` at ``x``.
+    """
+    geom, delta = P[0], P[6]
+    grad, hdiag, T = ws[6], ws[7], ws[8]
+    l0, l1, l2 = geom[0], geom[1], geom[2]
+    for i in range(x.shape[0]):
+        s = x[i]
+        g = grad[i]
+        trig = (T[i, 0], T[i, 1], T[i, 2], T[i, 3], T[i, 4], T[i, 5])
+        c = jacobian_transpose_times(g[0], g[1], g[2], g[3], g[4], trig, l0, l1, l2)
+        for k in range(4):
+            u[i, k] = -(delta[i, k] * s[5 + k] + c[k]) / hdiag[i, k]
+
+
+@njit(cache=True)
+def kinematics_into(x, P, T, u, xdot):
+    """(2.1): xdot = (J(q) w, u) for every robot of one state (n, 9); T holds its trig."""
+    geom = P[0]
+    l0, l1, l2 = geom[0], geom[1], geom[2]
+    for i in range(x.shape[0]):
+        s = x[i]
+        trig = (T[i, 0], T[i, 1], T[i, 2], T[i, 3], T[i, 4], T[i, 5])
+        xd, yd = end_effector_velocity(s[5], s[6], s[7], s[8], trig, l0, l1, l2)
+        xdot[i, 0] = xd
+        xdot[i, 1] = yd
+        xdot[i, 2] = s[6]
+        xdot[i, 3] = s[7]
+        xdot[i, 4] = s[8]
+        for k in range(4):
+            xdot[i, 5 + k] = u[i, k]
+
+
+@njit(cache=True)
+def closed_loop_rhs(x, P, offset, ws, xdot, u):
+    """Closed loop (2.1) + (3.11) with ``u = u_LbCS(x) + offset``; returns min avoidance.
+
+    ``ws`` is a :func:`make_workspace`. Outside D(L) (return value <= 0) ``xdot`` is
+    still filled but meaningless.
+    """
+    n = x.shape[0]
+    mn = lyapunov_core(x, P, True, ws)
+    controls_from_gradient(x, P, ws, u)
+    for i in range(n):
+        for k in range(4):
+            u[i, k] += offset[i, k]
+    kinematics_into(x, P, ws[8], u, xdot)
+    return mn
+
+
+# --------------------------------------------------------------------------- batch kernels
+
+
+@njit(cache=True)
+def _terms_batch(X, P, terms, fam_min):
+    ws = make_workspace(X.shape[1])
+    for b in range(X.shape[0]):
+        lyapunov_core(X[b], P, False, ws)
+        terms[b] = ws[4]
+        fam_min[b] = ws[5]
+
+
+@njit(cache=True)
+def _gradient_batch(X, P, terms, grad, hdiag, u, rate):
+    n = X.shape[1]
+    ws = make_workspace(n)
+    xdot = np.empty((n, 9))
+    for b in range(X.shape[0]):
+        lyapunov_core(X[b], P, True, ws)
+        terms[b] = ws[4]
+        grad[b] = ws[6]
+        hdiag[b] = ws[7]
+        controls_from_gradient(X[b], P, ws, u[b])
+        kinematics_into(X[b], P, ws[8], u[b], xdot)
+        acc = 0.0
+        for i in range(n):
+            for k in range(9):
+                acc += grad[b, i, k] * xdot[i, k]
+        rate[b] = acc
+
+
+@njit(cache=True)
+def closed_loop_rhs_batch(X, P, offset, xdot, u):
+    """:func:`closed_loop_rhs` over a batch (B, n, 9); returns the smallest min avoidance."""
+    ws = make_workspace(X.shape[1])
+    mn = _INF
+    for b in range(X.shape[0]):
+        mn = min(mn, closed_loop_rhs(X[b], P, offset[b], ws, xdot[b], u[b]))
+    return mn
+
+
+def lyapunov_terms(scenario, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(L_i per robot (..., n), per-robot family minima (..., n, 7)) at x (..., n, 9)."""
+    n = scenario.n_robots
+    X, lead = as_state_batch(x, n)
+    terms = np.empty(X.shape[:2])
+    fam_min = np.empty(X.shape[:2] + (7,))
+    _terms_batch(X, scenario.params, terms, fam_min)
+    return terms.reshape(lead + (n,)), fam_min.reshape(lead + (n, 7))
+
+
+class LyapunovController:
+    """The Lyapunov-based control scheme (LbCS) of a scenario: L (3.12) and u (3.11).
+
+    :param scenario: a :class:`~mm_envs.scenario.Scenario` (or a name/path for
+        :func:`~mm_envs.load_scenario`).
+
+    Every method takes states of shape ``(..., n, 9)`` with any leading batch axes.
+    Outside D(L) the values are those of the formulas (no clipping) and meaningless.
+    """
+
+    def __init__(self, scenario) -> None:
+        from .scenario import load_scenario
+
+        self.scenario = load_scenario(scenario)
+
+    def _full(self, x: np.ndarray):
+        n = self.scenario.n_robots
+        X, lead = as_state_batch(x, n)
+        B = X.shape[0]
+        terms = np.empty((B, n))
+        grad = np.empty((B, n, 9))
+        hdiag = np.empty((B, n, 4))
+        u = np.empty((B, n, 4))
+        rate = np.empty(B)
+        _gradient_batch(X, self.scenario.params, terms, grad, hdiag, u, rate)
+        return lead, terms, grad, hdiag, u, rate
+
+    def lyapunov(self, x: np.ndarray) -> np.ndarray:
+        """L(x) (3.12): ``(..., n, 9) -> (...)``."""
+        terms, _ = lyapunov_terms(self.scenario, x)
+        return terms.sum(axis=-1)
+
+    def lyapunov_terms(self, x: np.ndarray) -> np.ndarray:
+        """Each robot's own term L_i = H_i + F_i R_i: ``(..., n, 9) -> (..., n)``."""
+        return lyapunov_terms(self.scenario, x)[0]
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        """dL/dx: ``(..., n, 9) -> (..., n, 9)``."""
+        lead, _, grad, _, _, _ = self._full(x)
+        return grad.reshape(lead + grad.shape[1:])
+
+    def accelerations(self, x: np.ndarray) -> np.ndarray:
+        """u(x) (3.11): ``(..., n, 9) -> (..., n, 4)`` = (dv/dt, dw1/dt, dw2/dt, dw3/dt)."""
+        lead, _, _, _, u, _ = self._full(x)
+        return u.reshape(lead + u.shape[1:])
+
+    def h(self, x: np.ndarray) -> np.ndarray:
+        """h_iv = 1 + beta F_i / U_iv^2, with dL/dw_iv = h_iv w_iv: ``(..., n, 4)``."""
+        lead, _, _, hdiag, _, _ = self._full(x)
+        return hdiag.reshape(lead + hdiag.shape[1:])
+
+    def lyapunov_rate(self, x: np.ndarray) -> np.ndarray:
+        """dL/dt = grad L . f(x) along the closed loop: ``(..., n, 9) -> (...)``."""
+        lead, _, _, _, _, rate = self._full(x)
+        return rate.reshape(lead)
+
+
+@njit(cache=True, parallel=True)
+def closed_loop_rhs_batch_parallel(X, P, offset, xdot, u):
+    """:func:`closed_loop_rhs_batch` with the batch split over threads (opt-in).
+
+    Import :mod:`mm_envs.parallel` (which sets a passive wait policy) rather than
+    calling this directly.
+    """
+    B = X.shape[0]
+    mins = np.empty(B)
+    for b in prange(B):
+        ws = make_workspace(X.shape[1])
+        mins[b] = closed_loop_rhs(X[b], P, offset[b], ws, xdot[b], u[b])
+    return mins.min()

@@ -1,0 +1,153 @@
+"""The 2MM model: kinematics (2.1), body centres (2.2) and protective radii.
+
+State rows are ``(x, y, th1, th2, th3, v, w1, w2, w3)`` with ``(x, y)`` the end-effector
+(SPEC.md section 1). Angles of the three bodies in the world frame are
+``Theta = (th1, thQ, thT)`` with ``thQ = th1 + th2`` and ``thT = thQ + th3``; their rates
+are ``Omega = (w1, w1 + w2, w1 + w2 + w3)``.
+
+Body centre m (1 platform, 2 Link 1 midpoint, 3 Link 2 midpoint) is, by (2.2),
+
+    c_m = e - sum_k K[m, k] a(Theta_k),    a(t) = (cos t, sin t),
+
+with the centre coefficients ``K = [[l0/2, l1, l2], [0, l1/2, l2], [0, 0, l2/2]]``. The
+one matrix K serves the centres, their velocities and the chain rule of grad L.
+
+The scalar functions here are compiled with numba and called from the kernels; the
+public functions at the bottom take ``(..., n, 9)`` arrays.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ._batch import as_state_batch
+
+__all__ = [
+    "body_center_velocities",
+    "body_centers",
+    "center_coefficients",
+    "state_derivative",
+]
+
+
+def center_coefficients(l0: float, l1: float, l2: float) -> np.ndarray:
+    """K of (2.2): row m gives the lengths along a(th1), a(thQ), a(thT) from e to c_m."""
+    return np.array([[0.5 * l0, l1, l2], [0.0, 0.5 * l1, l2], [0.0, 0.0, 0.5 * l2]], dtype=np.float64)
+
+
+@njit(cache=True)
+def body_trig(th1: float, th2: float, th3: float) -> tuple[float, float, float, float, float, float]:
+    """(cos th1, sin th1, cos thQ, sin thQ, cos thT, sin thT)."""
+    tq = th1 + th2
+    tt = tq + th3
+    return math.cos(th1), math.sin(th1), math.cos(tq), math.sin(tq), math.cos(tt), math.sin(tt)
+
+
+@njit(cache=True)
+def body_centers_into(x: float, y: float, trig: tuple, coef: np.ndarray, out: np.ndarray) -> None:
+    """Body centres (2.2): ``out[m] = e - sum_k K[m, k] a(Theta_k)``, out shape (3, 2)."""
+    c1, s1, cq, sq, ct, st = trig
+    for m in range(3):
+        out[m, 0] = x - coef[m, 0] * c1 - coef[m, 1] * cq - coef[m, 2] * ct
+        out[m, 1] = y - coef[m, 0] * s1 - coef[m, 1] * sq - coef[m, 2] * st
+
+
+@njit(cache=True)
+def end_effector_velocity(v: float, w1: float, w2: float, w3: float, trig: tuple, l0: float, l1: float, l2: float) -> tuple[float, float]:
+    """(dx/dt, dy/dt) of (2.1): the first two rows of J(q) w."""
+    c1, s1, cq, sq, ct, st = trig
+    wq = w1 + w2
+    wt = wq + w3
+    xd = v * c1 - l0 * w1 * s1 - l1 * wq * sq - l2 * wt * st
+    yd = v * s1 + l0 * w1 * c1 + l1 * wq * cq + l2 * wt * ct
+    return xd, yd
+
+
+@njit(cache=True)
+def jacobian_transpose_times(gx: float, gy: float, g1: float, g2: float, g3: float, trig: tuple, l0: float, l1: float, l2: float) -> tuple[float, float, float, float]:
+    """J(q)^T g for g = grad_q (5,) -> (4,): the c_iv of SPEC.md section 3."""
+    c1, s1, cq, sq, ct, st = trig
+    a3x = -l2 * st
+    a3y = l2 * ct
+    a2x = -l1 * sq + a3x
+    a2y = l1 * cq + a3y
+    a1x = -l0 * s1 + a2x
+    a1y = l0 * c1 + a2y
+    return (
+        gx * c1 + gy * s1,
+        gx * a1x + gy * a1y + g1,
+        gx * a2x + gy * a2y + g2,
+        gx * a3x + gy * a3y + g3,
+    )
+
+
+@njit(cache=True)
+def _state_derivative_batch(X: np.ndarray, U: np.ndarray, geom: np.ndarray, out: np.ndarray) -> None:
+    l0, l1, l2 = geom[0], geom[1], geom[2]
+    for b in range(X.shape[0]):
+        for i in range(X.shape[1]):
+            s = X[b, i]
+            trig = body_trig(s[2], s[3], s[4])
+            xd, yd = end_effector_velocity(s[5], s[6], s[7], s[8], trig, l0, l1, l2)
+            out[b, i, 0] = xd
+            out[b, i, 1] = yd
+            out[b, i, 2] = s[6]
+            out[b, i, 3] = s[7]
+            out[b, i, 4] = s[8]
+            for r in range(4):
+                out[b, i, 5 + r] = U[b, i, r]
+
+
+@njit(cache=True)
+def _centers_batch(X: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
+    for b in range(X.shape[0]):
+        for i in range(X.shape[1]):
+            s = X[b, i]
+            body_centers_into(s[0], s[1], body_trig(s[2], s[3], s[4]), coef, out[b, i])
+
+
+@njit(cache=True)
+def _center_velocities_batch(X: np.ndarray, geom: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
+    l0, l1, l2 = geom[0], geom[1], geom[2]
+    for b in range(X.shape[0]):
+        for i in range(X.shape[1]):
+            s = X[b, i]
+            trig = body_trig(s[2], s[3], s[4])
+            xd, yd = end_effector_velocity(s[5], s[6], s[7], s[8], trig, l0, l1, l2)
+            om = (s[6], s[6] + s[7], s[6] + s[7] + s[8])
+            for m in range(3):
+                vx, vy = xd, yd
+                for k in range(3):
+                    # d/dt of -K a(Theta_k) = K Omega_k (sin, -cos)
+                    vx += coef[m, k] * om[k] * trig[2 * k + 1]
+                    vy -= coef[m, k] * om[k] * trig[2 * k]
+                out[b, i, m, 0] = vx
+                out[b, i, m, 1] = vy
+
+
+def body_centers(scenario, x: np.ndarray) -> np.ndarray:
+    """Body centres (2.2) of every 2MM: ``(..., n, 9) -> (..., n, 3, 2)`` [m]."""
+    X, lead = as_state_batch(x, scenario.n_robots)
+    out = np.empty(X.shape[:2] + (3, 2))
+    _centers_batch(X, scenario.params[-1], out)
+    return out.reshape(lead + out.shape[1:])
+
+
+def body_center_velocities(scenario, x: np.ndarray) -> np.ndarray:
+    """d/dt of the body centres along (2.1), ``(..., n, 9) -> (..., n, 3, 2)`` [m/s]."""
+    X, lead = as_state_batch(x, scenario.n_robots)
+    out = np.empty(X.shape[:2] + (3, 2))
+    _center_velocities_batch(X, scenario.params[0], scenario.params[-1], out)
+    return out.reshape(lead + out.shape[1:])
+
+
+def state_derivative(scenario, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Right-hand side of (2.1): ``dx/dt = (J(q) w, u)``; x (..., n, 9), u (..., n, 4)."""
+    X, lead = as_state_batch(x, scenario.n_robots)
+    U = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=np.float64), lead + (scenario.n_robots, 4))).reshape(-1, scenario.n_robots, 4)
+    out = np.empty_like(X)
+    _state_derivative_batch(X, U, scenario.params[0], out)
+    return out.reshape(lead + out.shape[1:])

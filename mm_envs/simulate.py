@@ -1,0 +1,217 @@
+"""Closed-loop simulation of the LbCS and its trajectory record."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .avoidance import FAMILIES
+from .integrate import MODE_LBCS, IntegrationError, IntegratorOptions, integrate_grid
+from .lyapunov import LyapunovController, lyapunov_terms
+from .scenario import Scenario, load_scenario
+
+__all__ = ["POSITION_TOLERANCE", "ANGLE_TOLERANCE", "Trajectory", "posture_errors", "simulate"]
+
+POSITION_TOLERANCE = 0.1  # [m] end-effector distance to its target for "parked"
+ANGLE_TOLERANCE = 0.1  # [rad] each of th1, th2, th3 to its prescribed value for "parked"
+
+
+def wrap_angle(a: np.ndarray) -> np.ndarray:
+    """Angles to (-pi, pi]."""
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+def posture_errors(scenario: Scenario, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(end-effector distance to target (..., n) [m], angle errors (..., n, 3) [rad]).
+
+    Angle errors are wrapped to (-pi, pi]: a heading one full turn away from the
+    prescribed one is the same physical posture. (th2 and th3 live in (-pi/2, pi/2) and
+    (-pi, pi) inside D(L), so the wrap only matters for the heading th1.)
+    """
+    x = np.asarray(x, dtype=np.float64)
+    tgt = scenario.target_state()
+    pos = np.hypot(x[..., 0] - tgt[:, 0], x[..., 1] - tgt[:, 1])
+    ang = wrap_angle(x[..., 2:5] - tgt[:, 2:5])
+    return pos, ang
+
+
+@dataclass
+class Trajectory:
+    """Record of one closed-loop run; arrays sampled at ``times``.
+
+    :ivar times: (M,) [s]
+    :ivar states: (M, n, 9)
+    :ivar controls: (M, n, 4) u = (dv/dt, dw1/dt, dw2/dt, dw3/dt)
+    :ivar lyapunov: (M,) L (3.12)
+    :ivar lyapunov_rate: (M,) dL/dt = grad L . f along the closed loop
+    :ivar lyapunov_terms: (M, n) each robot's L_i = H_i + F_i R_i
+    :ivar avoidance_minima: (M, n, 7) per-robot minimum of each family, :data:`FAMILIES` order
+    :ivar parked: (n,) within tolerance at the end and from ``parking_times`` on
+    :ivar parking_times: (n,) first sample time from which the robot stays parked; NaN if never
+    :ivar stats: integrator counters and wall time
+    """
+
+    scenario: Scenario
+    times: np.ndarray
+    states: np.ndarray
+    controls: np.ndarray
+    lyapunov: np.ndarray
+    lyapunov_rate: np.ndarray
+    lyapunov_terms: np.ndarray
+    avoidance_minima: np.ndarray
+    parked: np.ndarray
+    parking_times: np.ndarray
+    stats: dict = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        """Per-robot final errors, parking time and trajectory minimum of every family."""
+        pos, ang = posture_errors(self.scenario, self.states[-1])
+        mins = self.avoidance_minima.min(axis=0)
+        robots = []
+        for i, r in enumerate(self.scenario.robots):
+            robots.append(
+                {
+                    "name": r.name,
+                    "parked": bool(self.parked[i]),
+                    "parking_time": None if math.isnan(self.parking_times[i]) else float(self.parking_times[i]),
+                    "position_error": float(pos[i]),
+                    "angle_errors": [float(a) for a in ang[i]],
+                    "avoidance_minima": {f: (None if math.isinf(mins[i, k]) else float(mins[i, k])) for k, f in enumerate(FAMILIES)},
+                }
+            )
+        dL = np.diff(self.lyapunov)
+        return {
+            "scenario": self.scenario.name,
+            "duration": float(self.times[-1] - self.times[0]),
+            "samples": int(self.times.size),
+            "all_parked": bool(self.parked.all()),
+            "lyapunov_initial": float(self.lyapunov[0]),
+            "lyapunov_final": float(self.lyapunov[-1]),
+            "lyapunov_max_increase": float(max(0.0, dL.max())) if dL.size else 0.0,
+            "min_avoidance": float(mins.min()),
+            "robots": robots,
+            "stats": self.stats,
+        }
+
+    def table(self) -> str:
+        """The per-robot summary as a fixed-width text table."""
+        s = self.summary()
+        short = {"walls": "W", "obstacles": "FO", "bay_lines": "LS", "antitargets": "TO", "moving": "MO", "singularities": "S", "speeds": "U"}
+        head = f"{'robot':<8}{'parked':>7}{'t_park[s]':>10}{'|e|[m]':>9}{'dth1':>9}{'dth2':>9}{'dth3':>9}" + "".join(
+            f"{'min ' + short[f]:>10}" for f in FAMILIES
+        )
+        lines = [head, "-" * len(head)]
+        for r in s["robots"]:
+            tp = "-" if r["parking_time"] is None else f"{r['parking_time']:.2f}"
+            mins = "".join(f"{'-' if v is None else f'{v:.4g}':>10}" for v in r["avoidance_minima"].values())
+            a = r["angle_errors"]
+            lines.append(
+                f"{r['name']:<8}{'yes' if r['parked'] else 'no':>7}{tp:>10}{r['position_error']:>9.4f}{a[0]:>9.4f}{a[1]:>9.4f}{a[2]:>9.4f}{mins}"
+            )
+        lines.append(
+            f"L: {s['lyapunov_initial']:.6g} -> {s['lyapunov_final']:.6g}, largest increase {s['lyapunov_max_increase']:.3g}; "
+            f"min avoidance {s['min_avoidance']:.4g}; {self.stats.get('accepted', 0)} steps, "
+            f"{self.stats.get('rejected', 0)} rejected, {self.stats.get('wall_time', float('nan')):.3f} s wall"
+        )
+        return "\n".join(lines)
+
+    def save(self, directory: str | Path) -> tuple[Path, Path]:
+        """Write ``trajectory.npz`` (all arrays) and ``summary.json`` into ``directory``."""
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        npz = d / "trajectory.npz"
+        np.savez_compressed(
+            npz,
+            times=self.times,
+            states=self.states,
+            controls=self.controls,
+            lyapunov=self.lyapunov,
+            lyapunov_rate=self.lyapunov_rate,
+            lyapunov_terms=self.lyapunov_terms,
+            avoidance_minima=self.avoidance_minima,
+            families=np.array(FAMILIES),
+            parked=self.parked,
+            parking_times=self.parking_times,
+            robot_names=np.array(self.scenario.robot_names),
+        )
+        js = d / "summary.json"
+        js.write_text(json.dumps(self.summary(), indent=2) + "\n", encoding="utf-8")
+        return npz, js
+
+
+def parked_mask(scenario: Scenario, states: np.ndarray, pos_tol: float = POSITION_TOLERANCE, ang_tol: float = ANGLE_TOLERANCE) -> np.ndarray:
+    """(..., n) True where the end-effector and all three angles are within tolerance."""
+    pos, ang = posture_errors(scenario, states)
+    return (pos <= pos_tol) & np.all(np.abs(ang) <= ang_tol, axis=-1)
+
+
+def simulate(
+    scenario: Scenario | str | Path,
+    duration: float = 60.0,
+    *,
+    dt: float = 0.01,
+    x0: np.ndarray | None = None,
+    options: IntegratorOptions | None = None,
+) -> Trajectory:
+    """Run the closed-loop LbCS (2.1) + (3.11) from the scenario's start.
+
+    :param scenario: a Scenario, a bundled name or a path to a TOML file.
+    :param duration: simulated time [s].
+    :param dt: sampling interval of the record [s]; the integrator adapts its own step
+        inside each interval.
+    :param x0: start state (n, 9) instead of the scenario's (must lie in D(L)).
+    :param options: integrator tolerances (:class:`~mm_envs.integrate.IntegratorOptions`).
+    :raises IntegrationError: if the integrator cannot make progress inside D(L).
+    """
+    sc = load_scenario(scenario)
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"duration must be a positive number of seconds, got {duration!r}")
+    if not (math.isfinite(dt) and 0 < dt <= duration):
+        raise ValueError(f"dt must lie in (0, duration], got {dt!r}")
+    if x0 is not None:
+        sc = sc.with_start(x0)
+    opts = options or IntegratorOptions()
+    steps = int(round(duration / dt))
+    times = np.linspace(0.0, steps * dt, steps + 1)
+    n = sc.n_robots
+    states = np.full((times.size, n, 9), np.nan)
+    counters = np.zeros(4)
+    t_wall = time.perf_counter()
+    status, last = integrate_grid(sc.initial_state(), times, opts.h_init, sc.params, MODE_LBCS, np.zeros((n, 4)), opts.as_array(), states, counters)
+    wall = time.perf_counter() - t_wall
+    if status != 0:
+        raise IntegrationError(status, float(times[last]), states[last].copy(), f"scenario {sc.name!r}")
+    ctrl = LyapunovController(sc)
+    terms, fam_min = lyapunov_terms(sc, states)
+    parked_at = parked_mask(sc, states)
+    # parking time: first sample after which the robot is parked at every sample
+    stays = np.flip(np.logical_and.accumulate(np.flip(parked_at, axis=0), axis=0), axis=0)
+    first = np.argmax(stays, axis=0)
+    parked = stays[-1]
+    parking_times = np.where(parked, times[first], np.nan)
+    stats = {
+        "rhs_evaluations": int(counters[0]),
+        "accepted": int(counters[1]),
+        "rejected": int(counters[2]),
+        "wall_time": wall,
+        "rtol": opts.rtol,
+        "atol": opts.atol,
+    }
+    return Trajectory(
+        scenario=sc,
+        times=times,
+        states=states,
+        controls=ctrl.accelerations(states),
+        lyapunov=terms.sum(axis=-1),
+        lyapunov_rate=ctrl.lyapunov_rate(states),
+        lyapunov_terms=terms,
+        avoidance_minima=fam_min,
+        parked=parked,
+        parking_times=parking_times,
+        stats=stats,
+    )
