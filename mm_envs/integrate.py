@@ -102,14 +102,21 @@ _E1, _E3, _E4, _E5, _E6, _E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 3392
 
 
 @njit(cache=True)
-def _rhs(x, P, mode, offset, ws, xdot, u):
+def _rhs(x, P, mode, offset, frozen, ws, xdot, u):
     if mode == MODE_LBCS:
-        return closed_loop_rhs(x, P, offset, ws, xdot, u)
-    mn = lyapunov_core(x, P, False, ws)
-    kinematics_into(x, P, ws[8], offset, xdot)
+        mn = closed_loop_rhs(x, P, offset, ws, xdot, u)
+    else:
+        mn = lyapunov_core(x, P, False, ws)
+        kinematics_into(x, P, ws[8], offset, xdot)
+        for i in range(x.shape[0]):
+            for k in range(4):
+                u[i, k] = offset[i, k]
     for i in range(x.shape[0]):
-        for k in range(4):
-            u[i, k] = offset[i, k]
+        if frozen[i]:
+            for k in range(9):
+                xdot[i, k] = 0.0
+            for k in range(4):
+                u[i, k] = 0.0
     return mn
 
 
@@ -122,8 +129,12 @@ def _finite(a):
 
 
 @njit(cache=True)
-def integrate_interval(x, t0, t1, h, P, mode, offset, opts, k1, stats):
+def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
     """Integrate one state ``x`` (n, 9) in place from t0 to t1.
+
+    ``offset`` (n, 4) is added to u_LbCS (``MODE_LBCS``) or is u itself
+    (``MODE_OPEN_LOOP``); robots with ``frozen[i]`` (n,) bool do not move (parked robots
+    that stay in place as static obstacles). ``opts`` is :meth:`IntegratorOptions.as_array`.
 
     ``k1`` holds f(x(t0)) on entry if ``stats[3] == 1`` (FSAL carry-over) and f(x(t1)) on
     return. ``h`` is the trial step; returns ``(status, h_next)``. ``stats`` accumulates
@@ -142,7 +153,7 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, opts, k1, stats):
     y = np.empty_like(x)
     yn = np.empty_like(x)
     if stats[3] == 0.0:
-        mn = _rhs(x, P, mode, offset, ws, k1, u)
+        mn = _rhs(x, P, mode, offset, frozen, ws, k1, u)
         stats[0] += 1
         if not (mn > 0.0) or not _finite(k1):
             return STATUS_LEFT_DOMAIN, h
@@ -163,32 +174,32 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, opts, k1, stats):
         # stages; reject at the first stage outside D(L)
         for idx in range(x.size):
             y.flat[idx] = x.flat[idx] + hs * _A21 * k1.flat[idx]
-        if not (_rhs(y, P, mode, offset, ws, k2, u) > 0.0):
+        if not (_rhs(y, P, mode, offset, frozen, ws, k2, u) > 0.0):
             ok = False
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (_A31 * k1.flat[idx] + _A32 * k2.flat[idx])
-            ok = _rhs(y, P, mode, offset, ws, k3, u) > 0.0
+            ok = _rhs(y, P, mode, offset, frozen, ws, k3, u) > 0.0
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (_A41 * k1.flat[idx] + _A42 * k2.flat[idx] + _A43 * k3.flat[idx])
-            ok = _rhs(y, P, mode, offset, ws, k4, u) > 0.0
+            ok = _rhs(y, P, mode, offset, frozen, ws, k4, u) > 0.0
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (_A51 * k1.flat[idx] + _A52 * k2.flat[idx] + _A53 * k3.flat[idx] + _A54 * k4.flat[idx])
-            ok = _rhs(y, P, mode, offset, ws, k5, u) > 0.0
+            ok = _rhs(y, P, mode, offset, frozen, ws, k5, u) > 0.0
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (
                     _A61 * k1.flat[idx] + _A62 * k2.flat[idx] + _A63 * k3.flat[idx] + _A64 * k4.flat[idx] + _A65 * k5.flat[idx]
                 )
-            ok = _rhs(y, P, mode, offset, ws, k6, u) > 0.0
+            ok = _rhs(y, P, mode, offset, frozen, ws, k6, u) > 0.0
         if ok:
             for idx in range(x.size):
                 yn.flat[idx] = x.flat[idx] + hs * (
                     _B1 * k1.flat[idx] + _B3 * k3.flat[idx] + _B4 * k4.flat[idx] + _B5 * k5.flat[idx] + _B6 * k6.flat[idx]
                 )
-            ok = _rhs(yn, P, mode, offset, ws, k7, u) > 0.0 and _finite(k7) and _finite(yn)
+            ok = _rhs(yn, P, mode, offset, frozen, ws, k7, u) > 0.0 and _finite(k7) and _finite(yn)
         stats[0] += 6
         if not ok:
             if mode == MODE_OPEN_LOOP:
@@ -233,11 +244,26 @@ def integrate_grid(x0, times, h0, P, mode, offset, opts, states, stats):
     """
     x = x0.copy()
     k1 = np.empty_like(x)
+    frozen = np.zeros(x.shape[0], dtype=np.bool_)
     states[0] = x
     h = h0
     for s in range(1, times.shape[0]):
-        status, h = integrate_interval(x, times[s - 1], times[s], h, P, mode, offset, opts, k1, stats)
+        status, h = integrate_interval(x, times[s - 1], times[s], h, P, mode, offset, frozen, opts, k1, stats)
         if status != STATUS_OK:
             return status, s - 1
         states[s] = x
     return STATUS_OK, times.shape[0] - 1
+
+
+@njit(cache=True)
+def integrate_batch(X, t0, t1, H, P, mode, offsets, frozen, opts, K1, stats, status):
+    """:func:`integrate_interval` for a batch of independent states X (B, n, 9), in place.
+
+    ``H`` (B,) trial steps (updated), ``offsets`` (B, n, 4), ``frozen`` (B, n) bool,
+    ``K1`` (B, n, 9) FSAL buffers, ``stats`` (B, 4) counters (``stats[b, 3]`` marks K1[b]
+    valid; clear it whenever X[b] or offsets[b] is changed from outside), ``status`` (B,)
+    int64 out. A failing element does not stop the others.
+    """
+    for b in range(X.shape[0]):
+        st, H[b] = integrate_interval(X[b], t0, t1, H[b], P, mode, offsets[b], frozen[b], opts, K1[b], stats[b])
+        status[b] = st

@@ -154,7 +154,7 @@ def simulate(
     scenario: Scenario | str | Path,
     duration: float = 60.0,
     *,
-    dt: float = 0.01,
+    dt: float = 0.05,
     x0: np.ndarray | None = None,
     options: IntegratorOptions | None = None,
 ) -> Trajectory:
