@@ -65,16 +65,17 @@ def disc(px: float, py: float, ox: float, oy: float, radius: float) -> float:
 
 
 @njit(cache=True)
-def segment(px: float, py: float, a1: float, b1: float, a2: float, b2: float, r: float) -> tuple[float, float, float]:
+def segment(px: float, py: float, sg: np.ndarray, r: float) -> tuple[float, float, float]:
     """LS (3.2) with the MDT closest point, lambda clipped to [0, 1] (erratum 4).
 
-    Returns ``(LS, dx, dy)`` where ``(dx, dy) = p - (c, d)`` is the gradient of LS with
-    respect to the body centre p (erratum 5).
+    ``sg`` = (a1, b1, a2, b2, q1, q2), a row of ``Scenario.params`` segments. Returns
+    ``(LS, dx, dy)`` where ``(dx, dy) = p - (c, d)`` is the gradient of LS with respect
+    to the body centre p (erratum 5).
     """
-    ea = a2 - a1
-    eb = b2 - b1
-    den = ea * ea + eb * eb
-    lam = ((px - a1) * ea + (py - b1) * eb) / den
+    a1, b1 = sg[0], sg[1]
+    ea = sg[2] - a1
+    eb = sg[3] - b1
+    lam = (px - a1) * sg[4] + (py - b1) * sg[5]
     if lam < 0.0:
         lam = 0.0
     elif lam > 1.0:
@@ -118,7 +119,7 @@ def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
                     FOo[b, i, m, l] = disc(px, py, obstacles[l, 0], obstacles[l, 1], r[m] + obstacles[l, 2])
                 for k in range(segments.shape[0]):
                     sg = segments[k]
-                    LSo[b, i, m, k] = segment(px, py, sg[0], sg[1], sg[2], sg[3], r[m])[0]
+                    LSo[b, i, m, k] = segment(px, py, sg, r[m])[0]
                 jj = 0
                 for j in range(n):
                     if j == i:

@@ -80,10 +80,6 @@ def lyapunov_core(x, P, want_grad, ws):
     # C: body centres; F: auxiliary function (3.10); R: sum of the repulsive ratios of
     # robot i; G: d(sum_j F_j R_j)/d c_im
     for i in range(n):
-        R[i] = 0.0
-        for m in range(3):
-            G[i, m, 0] = 0.0
-            G[i, m, 1] = 0.0
         s = x[i]
         trig = body_trig(s[2], s[3], s[4])
         for k in range(6):
@@ -95,36 +91,12 @@ def lyapunov_core(x, P, want_grad, ws):
         e2 = s[3] - target[i, 3]
         e3 = s[4] - target[i, 4]
         F[i] = 0.5 * (ex * ex + ey * ey + rho[i, 0] * e1 * e1 + rho[i, 1] * e2 * e2 + rho[i, 2] * e3 * e3)
-        for f in range(7):
-            fam_min[i, f] = _INF
-
-    # moving obstacles (3.7): each unordered pair once; MO_imju = MO_jumi
-    for i in range(n):
-        for j in range(i + 1, n):
-            mo_min = _INF
-            for m in range(3):
-                for u in range(3):
-                    dx = C[i, m, 0] - C[j, u, 0]
-                    dy = C[i, m, 1] - C[j, u, 1]
-                    v = disc(C[i, m, 0], C[i, m, 1], C[j, u, 0], C[j, u, 1], geom[3 + m] + geom[3 + u])
-                    iv = 1.0 / v
-                    R[i] += gains[i, 3] * iv
-                    R[j] += gains[j, 3] * iv
-                    mo_min = min(mo_min, v)
-                    if want_grad:
-                        k = -(F[i] * gains[i, 3] + F[j] * gains[j, 3]) * iv * iv
-                        G[i, m, 0] += k * dx
-                        G[i, m, 1] += k * dy
-                        G[j, u, 0] -= k * dx
-                        G[j, u, 1] -= k * dy
-            fam_min[i, 4] = min(fam_min[i, 4], mo_min)
-            fam_min[j, 4] = min(fam_min[j, 4], mo_min)
 
     total_min = _INF
     for i in range(n):
         s = x[i]
         Fi = F[i]
-        alpha, gamma, varphi, xi, beta = gains[i, 0], gains[i, 1], gains[i, 2], gains[i, 4], gains[i, 5]
+        alpha, gamma, varphi, psi, xi, beta = gains[i, 0], gains[i, 1], gains[i, 2], gains[i, 3], gains[i, 4], gains[i, 5]
         Ri = 0.0
 
         # walls (3.3)-(3.4): platform centre and Link 2 centre
@@ -134,20 +106,29 @@ def lyapunov_core(x, P, want_grad, ws):
             Ri += alpha / w[k]
             mn = min(mn, w[k])
         fam_min[i, 0] = mn
-        if want_grad:
-            G[i, 0, 0] += Fi * alpha * (1.0 / (w[2] * w[2]) - 1.0 / (w[0] * w[0]))
-            G[i, 0, 1] += Fi * alpha * (1.0 / (w[3] * w[3]) - 1.0 / (w[1] * w[1]))
-            G[i, 2, 0] += Fi * alpha * (1.0 / (w[6] * w[6]) - 1.0 / (w[4] * w[4]))
-            G[i, 2, 1] += Fi * alpha * (1.0 / (w[7] * w[7]) - 1.0 / (w[5] * w[5]))
+        # dR/dc of the walls (scaled by F_i below)
+        wx0 = alpha * (1.0 / (w[2] * w[2]) - 1.0 / (w[0] * w[0]))
+        wy0 = alpha * (1.0 / (w[3] * w[3]) - 1.0 / (w[1] * w[1]))
+        wx2 = alpha * (1.0 / (w[6] * w[6]) - 1.0 / (w[4] * w[4]))
+        wy2 = alpha * (1.0 / (w[7] * w[7]) - 1.0 / (w[5] * w[5]))
 
         fo_min = _INF
         ls_min = _INF
         to_min = _INF
+        mo_min = _INF
         for m in range(3):
             px, py = C[i, m, 0], C[i, m, 1]
             rm = geom[3 + m]
-            gx = 0.0
+            gx = 0.0  # d R_i / d c_im, F_i applied at the end
             gy = 0.0
+            gmx = 0.0  # moving obstacles: F_i and F_j already applied (erratum 7)
+            gmy = 0.0
+            if m == 0:
+                gx = wx0
+                gy = wy0
+            elif m == 2:
+                gx = wx2
+                gy = wy2
             # fixed obstacles (3.5)
             for l in range(q):
                 v = disc(px, py, obstacles[l, 0], obstacles[l, 1], rm + obstacles[l, 2])
@@ -159,7 +140,7 @@ def lyapunov_core(x, P, want_grad, ws):
                 gy -= c * (py - obstacles[l, 1])
             # bay lines with MDT (3.2)
             for k in range(K):
-                v, dx, dy = segment(px, py, segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3], rm)
+                v, dx, dy = segment(px, py, segments[k], rm)
                 iv = 1.0 / v
                 Ri += varphi * iv
                 ls_min = min(ls_min, v)
@@ -177,11 +158,25 @@ def lyapunov_core(x, P, want_grad, ws):
                 c = zeta[j] * iv * iv
                 gx -= c * (px - target[j, 0])
                 gy -= c * (py - target[j, 1])
-            G[i, m, 0] += Fi * gx
-            G[i, m, 1] += Fi * gy
+                # moving obstacles (3.7): MO_imju appears in L_i (psi_i F_i) and in
+                # L_j as MO_jumi (psi_j F_j); both terms depend on c_im
+                Fpsi = Fi * psi + F[j] * gains[j, 3]
+                for u in range(3):
+                    dx = px - C[j, u, 0]
+                    dy = py - C[j, u, 1]
+                    v = disc(px, py, C[j, u, 0], C[j, u, 1], rm + geom[3 + u])
+                    iv = 1.0 / v
+                    Ri += psi * iv
+                    mo_min = min(mo_min, v)
+                    c = Fpsi * iv * iv
+                    gmx -= c * dx
+                    gmy -= c * dy
+            G[i, m, 0] = Fi * gx + gmx
+            G[i, m, 1] = Fi * gy + gmy
         fam_min[i, 1] = fo_min
         fam_min[i, 2] = ls_min
         fam_min[i, 3] = to_min
+        fam_min[i, 4] = mo_min
 
         # singularities (3.8)
         S1, S2, S3 = singularities(s[3], s[4])
@@ -194,7 +189,7 @@ def lyapunov_core(x, P, want_grad, ws):
         U3 = speed(s[8], bounds[3])
         Ri += beta / U0 + beta / U1 + beta / U2 + beta / U3
         fam_min[i, 6] = min(min(U0, U1), min(U2, U3))
-        R[i] += Ri
+        R[i] = Ri
 
     for i in range(n):
         for f in range(7):

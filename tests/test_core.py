@@ -1,0 +1,272 @@
+"""The model, the avoidance functions, L (3.12), the controller (3.11) and the integrator."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import mm_envs
+from mm_envs.integrate import MODE_OPEN_LOOP, STATUS_LEFT_DOMAIN, IntegratorOptions, integrate_interval
+from mm_envs.model import body_center_velocities, body_centers, state_derivative
+from mm_envs.simulate import posture_errors
+
+PAPER = ("scenario1", "scenario2")
+
+
+@pytest.fixture(scope="module", params=PAPER)
+def run(request):
+    """The paper scenario and its 60 s closed-loop trajectory."""
+    return mm_envs.simulate(request.param, duration=60.0)
+
+
+def _states_in_domain(run, count: int, seed: int, noise: float = 0.05) -> np.ndarray:
+    """States near the closed-loop trajectory, perturbed, and kept only inside D(L)."""
+    rng = np.random.default_rng(seed)
+    sc = run.scenario
+    idx = rng.integers(0, run.times.size, size=4 * count)
+    x = run.states[idx] + noise * rng.standard_normal(run.states[idx].shape)
+    mins = mm_envs.avoidance_minima(sc, x).reshape(x.shape[0], -1).min(axis=1)
+    x = x[mins > 1e-3][:count]
+    assert x.shape[0] == count
+    return x
+
+
+# --------------------------------------------------------------------------- geometry
+
+
+def test_protective_radii_and_bounds():
+    g = mm_envs.load_scenario("scenario1").robot
+    r1, r2, r3 = g.protective_radii
+    assert r1 == pytest.approx(0.5 * math.hypot(2.0 + 0.4, 1.0 + 0.2))
+    assert (r2, r3) == pytest.approx((0.6, 0.9))
+    vmax, w1max, w2max, w3max = g.speed_bounds
+    assert w1max == pytest.approx(10.0 * math.tan(7 * math.pi / 18) / 2.0)
+    assert (vmax, w2max, w3max) == (10.0, 1.0, 1.0)
+
+
+def test_body_centres_match_paper_formula_2_2():
+    """(2.2) written with the paper's floor(m/k) notation, independently of the code."""
+    sc = mm_envs.load_scenario("scenario2")
+    rng = np.random.default_rng(0)
+    x = sc.initial_state() + rng.normal(scale=0.3, size=(sc.n_robots, 9))
+    lengths = (sc.robot.platform_length, *sc.robot.link_lengths)
+    got = body_centers(sc, x)
+    for i in range(sc.n_robots):
+        for m in (1, 2, 3):
+            cx, cy = x[i, 0], x[i, 1]
+            for k in range(m, 4):
+                ang = x[i, 2 : 2 + k].sum()
+                coef = lengths[k - 1] / 2 ** (m // k)
+                cx -= coef * math.cos(ang)
+                cy -= coef * math.sin(ang)
+            assert got[i, m - 1] == pytest.approx((cx, cy), abs=1e-12)
+
+
+@pytest.mark.parametrize("name", PAPER)
+def test_body_centre_velocities_are_finite_differences_along_2_1(name):
+    sc = mm_envs.load_scenario(name)
+    rng = np.random.default_rng(1)
+    x = sc.initial_state() + rng.normal(scale=0.2, size=(8, sc.n_robots, 9))
+    u = rng.normal(size=(8, sc.n_robots, 4))
+    xdot = state_derivative(sc, x, u)
+    eps = 1e-6
+    fd = (body_centers(sc, x + eps * xdot) - body_centers(sc, x - eps * xdot)) / (2 * eps)
+    np.testing.assert_allclose(body_center_velocities(sc, x), fd, rtol=1e-6, atol=1e-7)
+    # the platform centre obeys the platform model of Section 2.1
+    th1, v, w1 = x[..., 2], x[..., 5], x[..., 6]
+    l0 = sc.robot.platform_length
+    vc = body_center_velocities(sc, x)[..., 0, :]
+    np.testing.assert_allclose(vc[..., 0], v * np.cos(th1) - 0.5 * l0 * w1 * np.sin(th1), atol=1e-12)
+    np.testing.assert_allclose(vc[..., 1], v * np.sin(th1) + 0.5 * l0 * w1 * np.cos(th1), atol=1e-12)
+
+
+# --------------------------------------------------------------------------- L and u
+
+
+def test_gradient_matches_central_differences(run):
+    sc = run.scenario
+    ctrl = mm_envs.LyapunovController(sc)
+    for x in _states_in_domain(run, 6, seed=2):
+        g = ctrl.gradient(x)
+        fd = np.empty_like(x)
+        for i in range(sc.n_robots):
+            for k in range(9):
+                h = 1e-6 * max(1.0, abs(x[i, k]))
+                xp, xm = x.copy(), x.copy()
+                xp[i, k] += h
+                xm[i, k] -= h
+                fd[i, k] = (ctrl.lyapunov(xp) - ctrl.lyapunov(xm)) / (2 * h)
+        scale = np.abs(g).max()
+        np.testing.assert_allclose(g, fd, atol=2e-6 * scale, rtol=1e-5)
+
+
+def test_lyapunov_rate_is_minus_sum_delta_w_squared(run):
+    """dL/dt = grad L . f(x) = -sum delta w^2 (SPEC.md section 3), relative error < 1e-9."""
+    sc = run.scenario
+    ctrl = mm_envs.LyapunovController(sc)
+    x = _states_in_domain(run, 40, seed=3)
+    delta = sc.params[6]
+    expected = -np.sum(delta * x[..., 5:] ** 2, axis=(-2, -1))
+    rate = ctrl.lyapunov_rate(x)
+    np.testing.assert_allclose(rate, expected, rtol=1e-9)
+    # and independently of the hand-written gradient: L along the flow, by differences
+    u = ctrl.accelerations(x)
+    f = state_derivative(sc, x, u)
+    eps = 1e-6
+    fd = (ctrl.lyapunov(x + eps * f) - ctrl.lyapunov(x - eps * f)) / (2 * eps)
+    np.testing.assert_allclose(fd, expected, rtol=1e-4, atol=1e-6 * np.abs(ctrl.lyapunov(x)).max())
+
+
+def test_controller_vanishes_at_the_target_posture():
+    for name in PAPER:
+        sc = mm_envs.load_scenario(name)
+        ctrl = mm_envs.LyapunovController(sc)
+        xe = sc.target_state()
+        assert ctrl.lyapunov(xe) == pytest.approx(0.0, abs=1e-12)
+        np.testing.assert_allclose(ctrl.accelerations(xe), 0.0, atol=1e-12)
+        assert ctrl.lyapunov(sc.initial_state()) > 0
+
+
+def test_h_is_the_velocity_gradient_factor(run):
+    sc = run.scenario
+    ctrl = mm_envs.LyapunovController(sc)
+    x = _states_in_domain(run, 5, seed=4)
+    np.testing.assert_allclose(ctrl.gradient(x)[..., 5:], ctrl.h(x) * x[..., 5:], rtol=1e-14)
+    assert np.all(ctrl.h(x) >= 1.0)
+
+
+def test_batch_equals_one_call_per_state(run):
+    sc = run.scenario
+    ctrl = mm_envs.LyapunovController(sc)
+    x = _states_in_domain(run, 6, seed=5).reshape(2, 3, sc.n_robots, 9)
+    L, u, g = ctrl.lyapunov(x), ctrl.accelerations(x), ctrl.gradient(x)
+    av = mm_envs.avoidance(sc, x)
+    assert L.shape == (2, 3) and u.shape == (2, 3, sc.n_robots, 4) and g.shape == x.shape
+    for a in range(2):
+        for b in range(3):
+            assert L[a, b] == ctrl.lyapunov(x[a, b])
+            np.testing.assert_array_equal(u[a, b], ctrl.accelerations(x[a, b]))
+            np.testing.assert_array_equal(g[a, b], ctrl.gradient(x[a, b]))
+            one = mm_envs.avoidance(sc, x[a, b])
+            for fam in mm_envs.FAMILIES:
+                np.testing.assert_array_equal(av[fam][a, b], one[fam])
+
+
+def test_avoidance_shapes_and_minima_agree():
+    sc = mm_envs.load_scenario("scenario2")
+    x = sc.initial_state()
+    av = mm_envs.avoidance(sc, x)
+    n, q, K = 4, 1, 8
+    shapes = {
+        "walls": (n, 8),
+        "obstacles": (n, 3, q),
+        "bay_lines": (n, 3, K),
+        "antitargets": (n, 3, n - 1),
+        "moving": (n, 3, n - 1, 3),
+        "singularities": (n, 3),
+        "speeds": (n, 4),
+    }
+    assert {k: v.shape for k, v in av.items()} == shapes
+    mins = mm_envs.avoidance_minima(sc, x)
+    for f, fam in enumerate(mm_envs.FAMILIES):
+        np.testing.assert_allclose(mins[:, f], av[fam].reshape(n, -1).min(axis=1), rtol=1e-14)
+    # MO is symmetric: body m of i vs body u of j equals body u of j vs body m of i
+    mo = av["moving"]
+    assert mo[0, 1, 0, 2] == pytest.approx(mo[1, 2, 0, 1], rel=1e-14)
+
+
+def test_bay_line_uses_the_clipped_closest_point():
+    """Erratum 4: beyond a segment's end the distance is to the end point, not the line."""
+    sc = mm_envs.load_scenario("scenario1")
+    a1, b1, a2, b2 = sc.robots[0].bay[0]
+    r1 = sc.robot.protective_radii[0]
+    # place the platform centre far beyond the segment's end, on the line's extension
+    d = np.array([a2 - a1, b2 - b1]) / math.hypot(a2 - a1, b2 - b1)
+    pc = np.array([a2, b2]) + 3.0 * d - np.array([0.0, 6.0])
+    x = sc.initial_state()
+    x[0, 0:2] = pc + (x[0, 0:2] - body_centers(sc, x)[0, 0])
+    ls = mm_envs.avoidance(sc, x)["bay_lines"][0, 0, 0]
+    assert ls == pytest.approx(0.5 * (np.sum((pc - [a2, b2]) ** 2) - r1**2), rel=1e-12)
+
+
+# --------------------------------------------------------------------------- closed loop
+
+
+def test_lyapunov_never_increases_along_the_paper_scenarios(run):
+    L = run.lyapunov
+    assert np.all(np.diff(L) <= 1e-9 * np.maximum(1.0, L[:-1]))
+    assert np.all(run.lyapunov_rate <= 1e-9 * np.maximum(1.0, np.abs(L)))
+    assert L[-1] < 1e-3 * L[0]
+
+
+def test_paper_scenarios_park_as_specified(run):
+    """SPEC.md section 5: every robot parks (0.1 m, 0.1 rad) and stays; D(L) never left."""
+    assert run.parked.all(), run.table()
+    pos, ang = posture_errors(run.scenario, run.states[-10:])
+    assert np.all(pos <= 0.1) and np.all(np.abs(ang) <= 0.1)
+    assert run.avoidance_minima.min() > 0.0
+    expected = {"scenario1": (15.0, 30.0), "scenario2": (9.0, 18.0)}[run.scenario.name]
+    t_all = np.nanmax(run.parking_times)
+    assert expected[0] <= t_all <= expected[1], run.table()
+    # the speeds have died out
+    assert np.abs(run.states[-1, :, 5:]).max() < 0.05
+
+
+def test_tighter_tolerances_agree(run):
+    """The adaptive integrator converges: the final state barely depends on rtol."""
+    fine = mm_envs.simulate(run.scenario, duration=20.0, options=IntegratorOptions(rtol=1e-10, atol=1e-12))
+    k = fine.times.size
+    np.testing.assert_allclose(run.states[k - 1], fine.states[-1], atol=1e-4)
+
+
+def test_open_loop_into_a_wall_is_reported_not_hidden():
+    sc = mm_envs.load_scenario("scenario1")
+    x = sc.initial_state()
+    x[:, 5:] = 0.0
+    offset = np.zeros((sc.n_robots, 4))
+    offset[:, 0] = -5.0  # reverse hard towards the left wall
+    frozen = np.zeros(sc.n_robots, dtype=np.bool_)
+    stats = np.zeros(4)
+    status, _ = integrate_interval(
+        x, 0.0, 10.0, 1e-3, sc.params, MODE_OPEN_LOOP, offset, frozen, IntegratorOptions().as_array(), np.empty_like(x), stats
+    )
+    assert status == STATUS_LEFT_DOMAIN
+
+
+def test_frozen_robots_do_not_move():
+    sc = mm_envs.load_scenario("scenario2")
+    x = sc.initial_state()
+    x0 = x.copy()
+    frozen = np.array([True, False, False, False])
+    stats = np.zeros(4)
+    from mm_envs.integrate import MODE_LBCS
+
+    status, _ = integrate_interval(
+        x, 0.0, 0.5, 1e-3, sc.params, MODE_LBCS, np.zeros((4, 4)), frozen, IntegratorOptions().as_array(), np.empty_like(x), stats
+    )
+    assert status == 0
+    np.testing.assert_array_equal(x[0], x0[0])
+    assert np.abs(x[1:] - x0[1:]).max() > 0.1
+
+
+def test_simulate_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="duration"):
+        mm_envs.simulate("scenario1", duration=-1.0)
+    with pytest.raises(ValueError, match="dt"):
+        mm_envs.simulate("scenario1", duration=1.0, dt=0.0)
+    with pytest.raises(ValueError, match="rtol"):
+        IntegratorOptions(rtol=float("nan"))
+
+
+def test_trajectory_save_round_trip(tmp_path, run):
+    npz, js = run.save(tmp_path)
+    data = np.load(npz)
+    np.testing.assert_array_equal(data["states"], run.states)
+    assert list(data["families"]) == list(mm_envs.FAMILIES)
+    import json
+
+    summary = json.loads(js.read_text())
+    assert summary["all_parked"] is True
+    assert [r["name"] for r in summary["robots"]] == list(run.scenario.robot_names)
