@@ -68,14 +68,15 @@ def disc(px: float, py: float, ox: float, oy: float, radius: float) -> float:
 def segment(px: float, py: float, sg: np.ndarray, r: float) -> tuple[float, float, float]:
     """LS (3.2) with the MDT closest point, lambda clipped to [0, 1] (erratum 4).
 
-    ``sg`` = (a1, b1, a2, b2, q1, q2), a row of ``Scenario.params`` segments. Returns
+    ``sg`` = (a1, b1, a2, b2), a row of ``Scenario.params`` segments. Returns
     ``(LS, dx, dy)`` where ``(dx, dy) = p - (c, d)`` is the gradient of LS with respect
     to the body centre p (erratum 5).
     """
     a1, b1 = sg[0], sg[1]
     ea = sg[2] - a1
     eb = sg[3] - b1
-    lam = (px - a1) * sg[4] + (py - b1) * sg[5]
+    # lambda = (x - a1) q1 + (y - b1) q2 with q = (ea, eb) / |e|^2
+    lam = ((px - a1) * ea + (py - b1) * eb) / (ea * ea + eb * eb)
     if lam < 0.0:
         lam = 0.0
     elif lam > 1.0:
