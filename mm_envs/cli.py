@@ -1,0 +1,211 @@
+"""Command-line interface: ``mm-envs <command> ...`` (also ``python -m mm_envs``).
+
+Commands:
+
+* ``mm-envs simulate SCENARIO [--duration S] [--dt S] [--out DIR] [--no-plot]``: run the
+  closed-loop LbCS, print the per-robot table, and with ``--out`` write
+  ``trajectory.npz``, ``summary.json`` and four PNG figures.
+* ``mm-envs scenarios``: list the bundled scenarios.
+
+Exit codes: 0 success, 1 a simulation that ran but left some robot unparked (only with
+``simulate --strict``), 2 a usage or input error (bad scenario, failed integration,
+unwritable output), reported as one message on stderr without a traceback.
+
+Adding a command: write ``_add_<name>(subparsers)`` that creates its subparser and sets
+``func`` (a callable ``(args) -> int``) with ``set_defaults``, then append it to
+:data:`COMMANDS`. ``func`` may raise :class:`CommandError` (or any of the errors in
+:func:`_user_errors`) to fail with exit code 2. Only ``argparse`` is imported at module
+level so that ``--help`` stays fast; import the package inside ``func``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+__all__ = ["COMMANDS", "CommandError", "build_parser", "main"]
+
+EXIT_OK = 0
+EXIT_FAILED = 1
+EXIT_USAGE = 2
+
+
+class CommandError(Exception):
+    """An error to report as one line on stderr with exit code 2."""
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not (v > 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
+    return v
+
+
+# --------------------------------------------------------------------------- simulate
+
+
+def _add_simulate(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "simulate",
+        help="run the closed-loop Lyapunov controller on a scenario",
+        description="Run the closed-loop LbCS (2.1) + (3.11) on a scenario and print the per-robot summary.",
+    )
+    p.add_argument(
+        "scenario", metavar="SCENARIO", help="bundled scenario name (see 'mm-envs scenarios') or path to a .toml file"
+    )
+    p.add_argument(
+        "--duration", type=_positive_float, default=60.0, metavar="S", help="simulated time [s] (default: 60)"
+    )
+    p.add_argument(
+        "--dt",
+        type=_positive_float,
+        default=0.05,
+        metavar="S",
+        help="sampling interval of the record [s] (default: 0.05)",
+    )
+    p.add_argument(
+        "--out", metavar="DIR", default=None, help="write trajectory.npz, summary.json and the figures into DIR"
+    )
+    p.add_argument("--no-plot", action="store_true", help="with --out, skip the PNG figures")
+    p.add_argument("--strict", action="store_true", help="exit with code 1 unless every robot parks")
+    p.set_defaults(func=_cmd_simulate)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    import mm_envs
+
+    if args.dt > args.duration:
+        raise CommandError(f"--dt ({args.dt:g} s) must not exceed --duration ({args.duration:g} s)")
+    scenario = mm_envs.load_scenario(args.scenario)
+    traj = mm_envs.simulate(scenario, duration=args.duration, dt=args.dt)
+    report = (
+        f"{scenario.name}: {scenario.n_robots} robots, {args.duration:g} s simulated, "
+        f"sampled every {args.dt:g} s (from {scenario.source})\n{traj.table()}"
+    )
+    # write the files before printing, so that a closed stdout (| head) cannot lose them
+    written = []
+    try:
+        if args.out is not None:
+            written += traj.save(args.out)
+            if not args.no_plot:
+                try:
+                    from . import plotting
+
+                    written += plotting.save_all(traj, args.out)
+                except ImportError as exc:
+                    raise CommandError(
+                        f"cannot draw the figures ({exc}); install the plot extra: "
+                        "pip install 'mm-envs[plot]', or pass --no-plot"
+                    ) from None
+    except OSError as exc:
+        print(report)
+        raise CommandError(f"cannot write the results into {args.out!r}: {exc}") from None
+    except CommandError:
+        print(report)
+        for p in written:
+            print(f"wrote {p}")
+        raise
+    print(report)
+    for p in written:
+        print(f"wrote {p}")
+    if args.strict and not bool(traj.parked.all()):
+        names = [r.name for r, ok in zip(scenario.robots, traj.parked, strict=True) if not ok]
+        print(f"mm-envs: not parked: {', '.join(names)}", file=sys.stderr)
+        return EXIT_FAILED
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- scenarios
+
+
+def _add_scenarios(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "scenarios", help="list the bundled scenarios", description="List the scenarios bundled with the package."
+    )
+    p.add_argument("-v", "--verbose", action="store_true", help="also print each scenario's robots and description")
+    p.set_defaults(func=_cmd_scenarios)
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    import mm_envs
+
+    for name in mm_envs.bundled_scenarios():
+        if args.verbose:
+            sc = mm_envs.load_scenario(name)
+            print(
+                f"{name}: {sc.n_robots} robots ({', '.join(sc.robot_names)}), {len(sc.obstacles)} obstacles; {sc.description}"
+            )
+        else:
+            print(name)
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- parser and entry point
+
+#: Functions that each add one subcommand to the parser; extend to add commands.
+COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [_add_simulate, _add_scenarios]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand of :data:`COMMANDS`."""
+    parser = argparse.ArgumentParser(
+        prog="mm-envs",
+        description="Multiple 2-link mobile manipulators parking under a Lyapunov-based controller.",
+    )
+    parser.add_argument("--version", action="store_true", help="print the package version and exit")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for add in COMMANDS:
+        add(sub)
+    return parser
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    """Exceptions that are the user's input problem: one message, exit code 2."""
+    from .integrate import IntegrationError
+    from .scenario import ScenarioError
+
+    return (CommandError, ScenarioError, IntegrationError, OSError)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code.
+
+    :param argv: arguments without the program name; default ``sys.argv[1:]``.
+    """
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.version:
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            print(f"mm-envs {version('mm-envs')}")
+        except PackageNotFoundError:
+            print("mm-envs (not installed)")
+        return EXIT_OK
+    if getattr(args, "func", None) is None:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        return int(args.func(args))
+    except BrokenPipeError:
+        # stdout closed early (e.g. "| head"): stop quietly, as Unix tools do
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
+    except KeyboardInterrupt:
+        print("mm-envs: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if isinstance(exc, _user_errors()):
+            print(f"mm-envs {args.command}: error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,174 @@
+"""The command line: ``python -m mm_envs.cli`` / ``python -m mm_envs`` / ``mm-envs``."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mm_envs
+from mm_envs import cli
+
+TIMEOUT = 180  # a fresh process may compile the numba kernels first (~20 s)
+PNGS = ("trajectory.png", "lyapunov.png", "controls.png", "angles.png")
+
+
+def run(*args: str, module: str = "mm_envs.cli") -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, timeout=TIMEOUT)
+
+
+def table_rows(stdout: str, names: tuple[str, ...]) -> dict[str, list[str]]:
+    """The rows of the per-robot table, keyed by robot name."""
+    rows = {}
+    for line in stdout.splitlines():
+        fields = line.split()
+        if fields and fields[0] in names:
+            rows[fields[0]] = fields
+    return rows
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory: pytest.TempPathFactory) -> tuple[subprocess.CompletedProcess, Path]:
+    out = tmp_path_factory.mktemp("cli") / "run1"
+    proc = run("simulate", "scenario1", "--duration", "30", "--out", str(out))
+    return proc, out
+
+
+def test_simulate_exit_code_and_table(simulated: tuple[subprocess.CompletedProcess, Path]) -> None:
+    proc, _ = simulated
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+    rows = table_rows(proc.stdout, ("mm1", "mm2"))
+    assert set(rows) == {"mm1", "mm2"}, proc.stdout
+    for name, fields in rows.items():
+        assert fields[1] == "yes", f"{name} not reported parked: {fields}"
+        assert 0.0 < float(fields[2]) < 30.0  # parking time [s]
+
+
+def test_simulate_writes_files(simulated: tuple[subprocess.CompletedProcess, Path]) -> None:
+    proc, out = simulated
+    assert proc.returncode == 0, proc.stderr
+    for name in ("trajectory.npz", "summary.json", *PNGS):
+        f = out / name
+        assert f.is_file() and f.stat().st_size > 0, name
+        assert f"wrote {f}" in proc.stdout, f"path of {name} not printed"
+    for name in PNGS:
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["all_parked"] is True
+    assert summary["scenario"] == "scenario1"
+    assert [r["name"] for r in summary["robots"]] == ["mm1", "mm2"]
+    assert summary["duration"] == pytest.approx(30.0)
+    data = np.load(out / "trajectory.npz")
+    assert data["states"].shape == (601, 2, 9)  # 30 s at the default dt = 0.05 s
+    assert np.all(np.isfinite(data["states"]))
+
+
+def test_bad_scenario_path_exit_code_2(tmp_path: Path) -> None:
+    missing = tmp_path / "no_such_dir" / "nothing.toml"
+    proc = run("simulate", str(missing), "--duration", "1")
+    assert proc.returncode == 2
+    assert str(missing) in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip().count("\n") == 0, "expected a one-line message"
+
+
+def test_unknown_bundled_name_exit_code_2() -> None:
+    proc = run("simulate", "scenario_that_does_not_exist", "--duration", "1")
+    assert proc.returncode == 2
+    assert "scenario_that_does_not_exist" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_malformed_scenario_names_the_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.toml"
+    text = (Path(mm_envs.__file__).parent / "scenarios" / "scenario1.toml").read_text()
+    bad.write_text(text.replace("width = 28.0", "width = -28.0"))
+    assert cli.main(["simulate", str(bad), "--duration", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "workspace.width" in err and str(bad) in err
+
+
+def test_integration_error_exit_code_2(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    def fail(scenario, duration, dt):
+        raise mm_envs.IntegrationError(1, 3.25, np.zeros((2, 9)), "test")
+
+    monkeypatch.setattr(mm_envs, "simulate", fail)
+    assert cli.main(["simulate", "scenario1"]) == 2
+    err = capsys.readouterr().err
+    assert "integration failed at t = 3.25" in err
+
+
+def test_no_plot_and_options_in_process(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "np"
+    assert cli.main(["simulate", "scenario1", "--duration", "2", "--dt", "0.1", "--out", str(out), "--no-plot"]) == 0
+    stdout = capsys.readouterr().out
+    assert (out / "trajectory.npz").is_file() and (out / "summary.json").is_file()
+    assert not any((out / p).exists() for p in PNGS)
+    assert np.load(out / "trajectory.npz")["times"].shape == (21,)
+    rows = table_rows(stdout, ("mm1", "mm2"))
+    assert rows["mm1"][1] == "no"  # 2 s is far too short to park
+    # --strict turns "not every robot parked" into exit code 1
+    assert cli.main(["simulate", "scenario1", "--duration", "2", "--strict"]) == 1
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["simulate", "scenario1", "--duration", "-5"],
+        ["simulate", "scenario1", "--dt", "abc"],
+        ["simulate"],
+        ["no-such-command"],
+        [],
+    ],
+)
+def test_usage_errors_exit_code_2(args: list[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        code = cli.main(args)
+        raise SystemExit(code)
+    assert exc.value.code == 2
+
+
+def test_dt_larger_than_duration(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["simulate", "scenario1", "--duration", "1", "--dt", "2"]) == 2
+    assert "--dt" in capsys.readouterr().err
+
+
+def test_scenarios_command_via_python_m_mm_envs() -> None:
+    proc = run("scenarios", module="mm_envs")
+    assert proc.returncode == 0, proc.stderr
+    listed = proc.stdout.split()
+    assert "scenario1" in listed and "scenario2" in listed
+    assert listed == mm_envs.bundled_scenarios()
+
+
+def test_help_is_light() -> None:
+    proc = run("--help")
+    assert proc.returncode == 0
+    assert "simulate" in proc.stdout and "scenarios" in proc.stdout
+    code = "import sys, mm_envs.cli; sys.exit('matplotlib' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code], timeout=TIMEOUT).returncode == 0
+
+
+def test_subcommands_are_extensible(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    def add_hello(sub) -> None:
+        p = sub.add_parser("hello")
+        p.add_argument("--who", default="world")
+        p.set_defaults(func=lambda args: print(f"hello {args.who}") or 0)
+
+    monkeypatch.setattr(cli, "COMMANDS", [*cli.COMMANDS, add_hello])
+    assert cli.main(["hello", "--who", "2MM"]) == 0
+    assert capsys.readouterr().out.strip() == "hello 2MM"
+
+
+def test_unwritable_out_exit_code_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    assert cli.main(["simulate", "scenario1", "--duration", "1", "--out", str(blocker), "--no-plot"]) == 2
+    captured = capsys.readouterr()
+    assert str(blocker) in captured.err
+    assert "mm1" in captured.out  # the table is still printed
