@@ -4,6 +4,7 @@ Public API (SPEC.md section 6): :func:`load_scenario`, :class:`Scenario`,
 :class:`LyapunovController`, :func:`avoidance`, :func:`simulate`.
 """
 
+from . import _kernel_cache  # noqa: F401  (first: drops stale compiled kernels)
 from .avoidance import FAMILIES, avoidance, avoidance_minima
 from .integrate import IntegrationError, IntegratorOptions
 from .lyapunov import LyapunovController

@@ -32,7 +32,6 @@ from numba import njit
 from ._batch import as_state_batch
 from .model import body_centers_into, body_trig
 
-
 __all__ = ["FAMILIES", "avoidance", "avoidance_minima"]
 
 FAMILIES: tuple[str, ...] = ("walls", "obstacles", "bay_lines", "antitargets", "moving", "singularities", "speeds")
@@ -65,22 +64,17 @@ def disc(px: float, py: float, ox: float, oy: float, radius: float) -> float:
 
 
 @njit(cache=True)
-def segment(px: float, py: float, sg: np.ndarray, r: float) -> tuple[float, float, float]:
+def segment(px: float, py: float, a1: float, b1: float, a2: float, b2: float, r: float) -> tuple[float, float, float]:
     """LS (3.2) with the MDT closest point, lambda clipped to [0, 1] (erratum 4).
 
-    ``sg`` = (a1, b1, a2, b2), a row of ``Scenario.params`` segments. Returns
-    ``(LS, dx, dy)`` where ``(dx, dy) = p - (c, d)`` is the gradient of LS with respect
-    to the body centre p (erratum 5).
+    The segment runs from (a1, b1) to (a2, b2). Returns ``(LS, dx, dy)`` where
+    ``(dx, dy) = p - (c, d)`` is the gradient of LS with respect to the body centre p
+    (erratum 5).
     """
-    a1, b1 = sg[0], sg[1]
-    ea = sg[2] - a1
-    eb = sg[3] - b1
-    # lambda = (x - a1) q1 + (y - b1) q2 with q = (ea, eb) / |e|^2
-    lam = ((px - a1) * ea + (py - b1) * eb) / (ea * ea + eb * eb)
-    if lam < 0.0:
-        lam = 0.0
-    elif lam > 1.0:
-        lam = 1.0
+    ea = a2 - a1
+    eb = b2 - b1
+    # lambda = (x - a1) q1 + (y - b1) q2 with q = (ea, eb) / |e|^2, clipped without branches
+    lam = min(max(((px - a1) * ea + (py - b1) * eb) / (ea * ea + eb * eb), 0.0), 1.0)
     dx = px - (a1 + lam * ea)
     dy = py - (b1 + lam * eb)
     return 0.5 * (dx * dx + dy * dy - r * r), dx, dy
@@ -108,7 +102,7 @@ def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
     for b in range(B):
         for i in range(n):
             s = X[b, i]
-            body_centers_into(s[0], s[1], body_trig(s[2], s[3], s[4]), coef, C[i])
+            body_centers_into(s[0], s[1], body_trig(s[2], s[3], s[4]), coef, C, i)
         for i in range(n):
             s = X[b, i]
             w = walls(C[i, 0, 0], C[i, 0, 1], C[i, 2, 0], C[i, 2, 1], r[0], r[2], geom[6], geom[7])
@@ -120,7 +114,7 @@ def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
                     FOo[b, i, m, l] = disc(px, py, obstacles[l, 0], obstacles[l, 1], r[m] + obstacles[l, 2])
                 for k in range(segments.shape[0]):
                     sg = segments[k]
-                    LSo[b, i, m, k] = segment(px, py, sg, r[m])[0]
+                    LSo[b, i, m, k] = segment(px, py, sg[0], sg[1], sg[2], sg[3], r[m])[0]
                 jj = 0
                 for j in range(n):
                     if j == i:

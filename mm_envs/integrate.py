@@ -75,7 +75,15 @@ class IntegratorOptions:
     :param max_steps: step budget (accepted + rejected) per integration call.
     """
 
-    def __init__(self, rtol: float = 1e-7, atol: float = 1e-9, h_init: float = 1e-3, h_min: float = 1e-12, h_max: float = 0.5, max_steps: int = 10_000_000) -> None:
+    def __init__(
+        self,
+        rtol: float = 1e-7,
+        atol: float = 1e-9,
+        h_init: float = 1e-3,
+        h_min: float = 1e-12,
+        h_max: float = 0.5,
+        max_steps: int = 10_000_000,
+    ) -> None:
         for name, v in (("rtol", rtol), ("atol", atol), ("h_init", h_init), ("h_min", h_min), ("h_max", h_max)):
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"IntegratorOptions.{name} must be a positive finite number, got {v!r}")
@@ -83,7 +91,14 @@ class IntegratorOptions:
             raise ValueError(f"IntegratorOptions.h_min ({h_min}) exceeds h_max ({h_max})")
         if max_steps < 1:
             raise ValueError(f"IntegratorOptions.max_steps must be >= 1, got {max_steps!r}")
-        self.rtol, self.atol, self.h_init, self.h_min, self.h_max, self.max_steps = rtol, atol, h_init, h_min, h_max, int(max_steps)
+        self.rtol, self.atol, self.h_init, self.h_min, self.h_max, self.max_steps = (
+            rtol,
+            atol,
+            h_init,
+            h_min,
+            h_max,
+            int(max_steps),
+        )
 
     def as_array(self) -> np.ndarray:
         return np.array([self.rtol, self.atol, self.h_min, self.h_max, float(self.max_steps)])
@@ -186,18 +201,28 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
             ok = _rhs(y, P, mode, offset, frozen, ws, k4, u) > 0.0
         if ok:
             for idx in range(x.size):
-                y.flat[idx] = x.flat[idx] + hs * (_A51 * k1.flat[idx] + _A52 * k2.flat[idx] + _A53 * k3.flat[idx] + _A54 * k4.flat[idx])
+                y.flat[idx] = x.flat[idx] + hs * (
+                    _A51 * k1.flat[idx] + _A52 * k2.flat[idx] + _A53 * k3.flat[idx] + _A54 * k4.flat[idx]
+                )
             ok = _rhs(y, P, mode, offset, frozen, ws, k5, u) > 0.0
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (
-                    _A61 * k1.flat[idx] + _A62 * k2.flat[idx] + _A63 * k3.flat[idx] + _A64 * k4.flat[idx] + _A65 * k5.flat[idx]
+                    _A61 * k1.flat[idx]
+                    + _A62 * k2.flat[idx]
+                    + _A63 * k3.flat[idx]
+                    + _A64 * k4.flat[idx]
+                    + _A65 * k5.flat[idx]
                 )
             ok = _rhs(y, P, mode, offset, frozen, ws, k6, u) > 0.0
         if ok:
             for idx in range(x.size):
                 yn.flat[idx] = x.flat[idx] + hs * (
-                    _B1 * k1.flat[idx] + _B3 * k3.flat[idx] + _B4 * k4.flat[idx] + _B5 * k5.flat[idx] + _B6 * k6.flat[idx]
+                    _B1 * k1.flat[idx]
+                    + _B3 * k3.flat[idx]
+                    + _B4 * k4.flat[idx]
+                    + _B5 * k5.flat[idx]
+                    + _B6 * k6.flat[idx]
                 )
             ok = _rhs(yn, P, mode, offset, frozen, ws, k7, u) > 0.0 and _finite(k7) and _finite(yn)
         stats[0] += 6
@@ -213,7 +238,12 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
         err = 0.0
         for idx in range(x.size):
             e = hs * (
-                _E1 * k1.flat[idx] + _E3 * k3.flat[idx] + _E4 * k4.flat[idx] + _E5 * k5.flat[idx] + _E6 * k6.flat[idx] + _E7 * k7.flat[idx]
+                _E1 * k1.flat[idx]
+                + _E3 * k3.flat[idx]
+                + _E4 * k4.flat[idx]
+                + _E5 * k5.flat[idx]
+                + _E6 * k6.flat[idx]
+                + _E7 * k7.flat[idx]
             )
             sc = atol + rtol * max(abs(x.flat[idx]), abs(yn.flat[idx]))
             err += (e / sc) ** 2
@@ -224,13 +254,13 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
                 x.flat[idx] = yn.flat[idx]
                 k1.flat[idx] = k7.flat[idx]
             stats[1] += 1
-            fac = 5.0 if err == 0.0 else min(5.0, 0.9 * err ** -0.2)
+            fac = 5.0 if err == 0.0 else min(5.0, 0.9 * err**-0.2)
             hn = hs * fac
             # a step cut short to land on t1 must not shrink the next one
             h = min(h_max, max(hn, h) if last else hn)
         else:
             stats[2] += 1
-            h = hs * max(0.2, 0.9 * err ** -0.2)
+            h = hs * max(0.2, 0.9 * err**-0.2)
             if h < h_min:
                 return STATUS_STEP_TOO_SMALL, h
     return STATUS_OK, h

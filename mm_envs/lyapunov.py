@@ -72,7 +72,6 @@ def lyapunov_core(x, P, want_grad, ws):
     C, G, F, R, terms, fam_min, grad, hdiag, T = ws
     geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef = P
     n = x.shape[0]
-    l0, l1, l2 = geom[0], geom[1], geom[2]
     eta1, eta2 = geom[6], geom[7]
     q = obstacles.shape[0]
     K = segments.shape[0]
@@ -80,23 +79,28 @@ def lyapunov_core(x, P, want_grad, ws):
     # C: body centres; F: auxiliary function (3.10); R: sum of the repulsive ratios of
     # robot i; G: d(sum_j F_j R_j)/d c_im
     for i in range(n):
-        s = x[i]
-        trig = body_trig(s[2], s[3], s[4])
+        trig = body_trig(x[i, 2], x[i, 3], x[i, 4])
         for k in range(6):
             T[i, k] = trig[k]
-        body_centers_into(s[0], s[1], trig, coef, C[i])
-        ex = s[0] - target[i, 0]
-        ey = s[1] - target[i, 1]
-        e1 = s[2] - target[i, 2]
-        e2 = s[3] - target[i, 3]
-        e3 = s[4] - target[i, 4]
+        body_centers_into(x[i, 0], x[i, 1], trig, coef, C, i)
+        ex = x[i, 0] - target[i, 0]
+        ey = x[i, 1] - target[i, 1]
+        e1 = x[i, 2] - target[i, 2]
+        e2 = x[i, 3] - target[i, 3]
+        e3 = x[i, 4] - target[i, 4]
         F[i] = 0.5 * (ex * ex + ey * ey + rho[i, 0] * e1 * e1 + rho[i, 1] * e2 * e2 + rho[i, 2] * e3 * e3)
 
     total_min = _INF
     for i in range(n):
-        s = x[i]
         Fi = F[i]
-        alpha, gamma, varphi, psi, xi, beta = gains[i, 0], gains[i, 1], gains[i, 2], gains[i, 3], gains[i, 4], gains[i, 5]
+        alpha, gamma, varphi, psi, xi, beta = (
+            gains[i, 0],
+            gains[i, 1],
+            gains[i, 2],
+            gains[i, 3],
+            gains[i, 4],
+            gains[i, 5],
+        )
         Ri = 0.0
 
         # walls (3.3)-(3.4): platform centre and Link 2 centre
@@ -140,7 +144,7 @@ def lyapunov_core(x, P, want_grad, ws):
                 gy -= c * (py - obstacles[l, 1])
             # bay lines with MDT (3.2)
             for k in range(K):
-                v, dx, dy = segment(px, py, segments[k], rm)
+                v, dx, dy = segment(px, py, segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3], rm)
                 iv = 1.0 / v
                 Ri += varphi * iv
                 ls_min = min(ls_min, v)
@@ -179,14 +183,14 @@ def lyapunov_core(x, P, want_grad, ws):
         fam_min[i, 4] = mo_min
 
         # singularities (3.8)
-        S1, S2, S3 = singularities(s[3], s[4])
+        S1, S2, S3 = singularities(x[i, 3], x[i, 4])
         Ri += xi / S1 + xi / S2 + xi / S3
         fam_min[i, 5] = min(S1, min(S2, S3))
         # speeds (3.9)
-        U0 = speed(s[5], bounds[0])
-        U1 = speed(s[6], bounds[1])
-        U2 = speed(s[7], bounds[2])
-        U3 = speed(s[8], bounds[3])
+        U0 = speed(x[i, 5], bounds[0])
+        U1 = speed(x[i, 6], bounds[1])
+        U2 = speed(x[i, 7], bounds[2])
+        U3 = speed(x[i, 8], bounds[3])
         Ri += beta / U0 + beta / U1 + beta / U2 + beta / U3
         fam_min[i, 6] = min(min(U0, U1), min(U2, U3))
         R[i] = Ri
@@ -196,22 +200,19 @@ def lyapunov_core(x, P, want_grad, ws):
             total_min = min(total_min, fam_min[i, f])
 
     for i in range(n):
-        s = x[i]
-        ex = s[0] - target[i, 0]
-        ey = s[1] - target[i, 1]
-        e1 = s[2] - target[i, 2]
-        e2 = s[3] - target[i, 3]
-        e3 = s[4] - target[i, 4]
-        H = 0.5 * (
-            ex * ex + ey * ey + rho[i, 1] * e2 * e2 + rho[i, 2] * e3 * e3 + s[5] * s[5] + s[6] * s[6] + s[7] * s[7] + s[8] * s[8]
-        )
+        ex = x[i, 0] - target[i, 0]
+        ey = x[i, 1] - target[i, 1]
+        e1 = x[i, 2] - target[i, 2]
+        e2 = x[i, 3] - target[i, 3]
+        e3 = x[i, 4] - target[i, 4]
+        wsq = x[i, 5] * x[i, 5] + x[i, 6] * x[i, 6] + x[i, 7] * x[i, 7] + x[i, 8] * x[i, 8]
+        H = 0.5 * (ex * ex + ey * ey + rho[i, 1] * e2 * e2 + rho[i, 2] * e3 * e3 + wsq)
         terms[i] = H + F[i] * R[i]
         if not want_grad:
             continue
         Fi = F[i]
         Ri = R[i]
         xi, beta = gains[i, 4], gains[i, 5]
-        trig = (T[i, 0], T[i, 1], T[i, 2], T[i, 3], T[i, 4], T[i, 5])
         # chain rule through the body centres: dL/dTheta_k = sum_m K[m,k] (Gx sin - Gy cos)
         gx = G[i, 0, 0] + G[i, 1, 0] + G[i, 2, 0]
         gy = G[i, 0, 1] + G[i, 1, 1] + G[i, 2, 1]
@@ -219,12 +220,12 @@ def lyapunov_core(x, P, want_grad, ws):
         A1 = 0.0
         A2 = 0.0
         for m in range(3):
-            A0 += coef[m, 0] * (G[i, m, 0] * trig[1] - G[i, m, 1] * trig[0])
-            A1 += coef[m, 1] * (G[i, m, 0] * trig[3] - G[i, m, 1] * trig[2])
-            A2 += coef[m, 2] * (G[i, m, 0] * trig[5] - G[i, m, 1] * trig[4])
-        S1, S2, S3 = singularities(s[3], s[4])
-        sg3 = 1.0 if s[4] > 0.0 else -1.0  # erratum 8: |th3|/th3 = sign(th3)
-        dS_th2 = xi * s[3] / (S3 * S3)  # d(xi/S3)/dth2, dS3/dth2 = -th2
+            A0 += coef[m, 0] * (G[i, m, 0] * T[i, 1] - G[i, m, 1] * T[i, 0])
+            A1 += coef[m, 1] * (G[i, m, 0] * T[i, 3] - G[i, m, 1] * T[i, 2])
+            A2 += coef[m, 2] * (G[i, m, 0] * T[i, 5] - G[i, m, 1] * T[i, 4])
+        S1, S2, S3 = singularities(x[i, 3], x[i, 4])
+        sg3 = 1.0 if x[i, 4] > 0.0 else -1.0  # erratum 8: |th3|/th3 = sign(th3)
+        dS_th2 = xi * x[i, 3] / (S3 * S3)  # d(xi/S3)/dth2, dS3/dth2 = -th2
         dS_th3 = -xi * sg3 / (S1 * S1) + xi * sg3 / (S2 * S2)
         grad[i, 0] = (1.0 + Ri) * ex + gx
         grad[i, 1] = (1.0 + Ri) * ey + gy
@@ -232,10 +233,10 @@ def lyapunov_core(x, P, want_grad, ws):
         grad[i, 3] = (1.0 + Ri) * rho[i, 1] * e2 + A1 + A2 + Fi * dS_th2
         grad[i, 4] = (1.0 + Ri) * rho[i, 2] * e3 + A2 + Fi * dS_th3
         for k in range(4):
-            U = speed(s[5 + k], bounds[k])
+            U = speed(x[i, 5 + k], bounds[k])
             h = 1.0 + beta * Fi / (U * U)
             hdiag[i, k] = h
-            grad[i, 5 + k] = h * s[5 + k]
+            grad[i, 5 + k] = h * x[i, 5 + k]
     return total_min
 
 
@@ -249,12 +250,10 @@ def controls_from_gradient(x, P, ws, u):
     grad, hdiag, T = ws[6], ws[7], ws[8]
     l0, l1, l2 = geom[0], geom[1], geom[2]
     for i in range(x.shape[0]):
-        s = x[i]
-        g = grad[i]
         trig = (T[i, 0], T[i, 1], T[i, 2], T[i, 3], T[i, 4], T[i, 5])
-        c = jacobian_transpose_times(g[0], g[1], g[2], g[3], g[4], trig, l0, l1, l2)
+        c = jacobian_transpose_times(grad[i, 0], grad[i, 1], grad[i, 2], grad[i, 3], grad[i, 4], trig, l0, l1, l2)
         for k in range(4):
-            u[i, k] = -(delta[i, k] * s[5 + k] + c[k]) / hdiag[i, k]
+            u[i, k] = -(delta[i, k] * x[i, 5 + k] + c[k]) / hdiag[i, k]
 
 
 @njit(cache=True)
@@ -263,14 +262,13 @@ def kinematics_into(x, P, T, u, xdot):
     geom = P[0]
     l0, l1, l2 = geom[0], geom[1], geom[2]
     for i in range(x.shape[0]):
-        s = x[i]
         trig = (T[i, 0], T[i, 1], T[i, 2], T[i, 3], T[i, 4], T[i, 5])
-        xd, yd = end_effector_velocity(s[5], s[6], s[7], s[8], trig, l0, l1, l2)
+        xd, yd = end_effector_velocity(x[i, 5], x[i, 6], x[i, 7], x[i, 8], trig, l0, l1, l2)
         xdot[i, 0] = xd
         xdot[i, 1] = yd
-        xdot[i, 2] = s[6]
-        xdot[i, 3] = s[7]
-        xdot[i, 4] = s[8]
+        xdot[i, 2] = x[i, 6]
+        xdot[i, 3] = x[i, 7]
+        xdot[i, 4] = x[i, 8]
         for k in range(4):
             xdot[i, 5 + k] = u[i, k]
 

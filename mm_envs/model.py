@@ -47,16 +47,22 @@ def body_trig(th1: float, th2: float, th3: float) -> tuple[float, float, float, 
 
 
 @njit(cache=True)
-def body_centers_into(x: float, y: float, trig: tuple, coef: np.ndarray, out: np.ndarray) -> None:
-    """Body centres (2.2): ``out[m] = e - sum_k K[m, k] a(Theta_k)``, out shape (3, 2)."""
+def body_centers_into(x: float, y: float, trig: tuple, coef: np.ndarray, out: np.ndarray, i: int) -> None:
+    """Body centres (2.2) of robot i: ``out[i, m] = e - sum_k K[m, k] a(Theta_k)``.
+
+    ``out`` has shape (n, 3, 2). (Indices rather than a view ``out[i]``: array views
+    cost reference counting inside the compiled hot loops.)
+    """
     c1, s1, cq, sq, ct, st = trig
     for m in range(3):
-        out[m, 0] = x - coef[m, 0] * c1 - coef[m, 1] * cq - coef[m, 2] * ct
-        out[m, 1] = y - coef[m, 0] * s1 - coef[m, 1] * sq - coef[m, 2] * st
+        out[i, m, 0] = x - coef[m, 0] * c1 - coef[m, 1] * cq - coef[m, 2] * ct
+        out[i, m, 1] = y - coef[m, 0] * s1 - coef[m, 1] * sq - coef[m, 2] * st
 
 
 @njit(cache=True)
-def end_effector_velocity(v: float, w1: float, w2: float, w3: float, trig: tuple, l0: float, l1: float, l2: float) -> tuple[float, float]:
+def end_effector_velocity(
+    v: float, w1: float, w2: float, w3: float, trig: tuple, l0: float, l1: float, l2: float
+) -> tuple[float, float]:
     """(dx/dt, dy/dt) of (2.1): the first two rows of J(q) w."""
     c1, s1, cq, sq, ct, st = trig
     wq = w1 + w2
@@ -67,7 +73,9 @@ def end_effector_velocity(v: float, w1: float, w2: float, w3: float, trig: tuple
 
 
 @njit(cache=True)
-def jacobian_transpose_times(gx: float, gy: float, g1: float, g2: float, g3: float, trig: tuple, l0: float, l1: float, l2: float) -> tuple[float, float, float, float]:
+def jacobian_transpose_times(
+    gx: float, gy: float, g1: float, g2: float, g3: float, trig: tuple, l0: float, l1: float, l2: float
+) -> tuple[float, float, float, float]:
     """J(q)^T g for g = grad_q (5,) -> (4,): the c_iv of SPEC.md section 3."""
     c1, s1, cq, sq, ct, st = trig
     a3x = -l2 * st
@@ -104,9 +112,9 @@ def _state_derivative_batch(X: np.ndarray, U: np.ndarray, geom: np.ndarray, out:
 @njit(cache=True)
 def _centers_batch(X: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
     for b in range(X.shape[0]):
+        ob = out[b]
         for i in range(X.shape[1]):
-            s = X[b, i]
-            body_centers_into(s[0], s[1], body_trig(s[2], s[3], s[4]), coef, out[b, i])
+            body_centers_into(X[b, i, 0], X[b, i, 1], body_trig(X[b, i, 2], X[b, i, 3], X[b, i, 4]), coef, ob, i)
 
 
 @njit(cache=True)
@@ -147,7 +155,9 @@ def body_center_velocities(scenario, x: np.ndarray) -> np.ndarray:
 def state_derivative(scenario, x: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Right-hand side of (2.1): ``dx/dt = (J(q) w, u)``; x (..., n, 9), u (..., n, 4)."""
     X, lead = as_state_batch(x, scenario.n_robots)
-    U = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=np.float64), lead + (scenario.n_robots, 4))).reshape(-1, scenario.n_robots, 4)
+    U = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=np.float64), lead + (scenario.n_robots, 4))).reshape(
+        -1, scenario.n_robots, 4
+    )
     out = np.empty_like(X)
     _state_derivative_batch(X, U, scenario.params[0], out)
     return out.reshape(lead + out.shape[1:])

@@ -81,7 +81,9 @@ class Trajectory:
                     "parking_time": None if math.isnan(self.parking_times[i]) else float(self.parking_times[i]),
                     "position_error": float(pos[i]),
                     "angle_errors": [float(a) for a in ang[i]],
-                    "avoidance_minima": {f: (None if math.isinf(mins[i, k]) else float(mins[i, k])) for k, f in enumerate(FAMILIES)},
+                    "avoidance_minima": {
+                        f: (None if math.isinf(mins[i, k]) else float(mins[i, k])) for k, f in enumerate(FAMILIES)
+                    },
                 }
             )
         dL = np.diff(self.lyapunov)
@@ -101,7 +103,15 @@ class Trajectory:
     def table(self) -> str:
         """The per-robot summary as a fixed-width text table."""
         s = self.summary()
-        short = {"walls": "W", "obstacles": "FO", "bay_lines": "LS", "antitargets": "TO", "moving": "MO", "singularities": "S", "speeds": "U"}
+        short = {
+            "walls": "W",
+            "obstacles": "FO",
+            "bay_lines": "LS",
+            "antitargets": "TO",
+            "moving": "MO",
+            "singularities": "S",
+            "speeds": "U",
+        }
         head = f"{'robot':<8}{'parked':>7}{'t_park[s]':>10}{'|e|[m]':>9}{'dth1':>9}{'dth2':>9}{'dth3':>9}" + "".join(
             f"{'min ' + short[f]:>10}" for f in FAMILIES
         )
@@ -144,7 +154,9 @@ class Trajectory:
         return npz, js
 
 
-def parked_mask(scenario: Scenario, states: np.ndarray, pos_tol: float = POSITION_TOLERANCE, ang_tol: float = ANGLE_TOLERANCE) -> np.ndarray:
+def parked_mask(
+    scenario: Scenario, states: np.ndarray, pos_tol: float = POSITION_TOLERANCE, ang_tol: float = ANGLE_TOLERANCE
+) -> np.ndarray:
     """(..., n) True where the end-effector and all three angles are within tolerance."""
     pos, ang = posture_errors(scenario, states)
     return (pos <= pos_tol) & np.all(np.abs(ang) <= ang_tol, axis=-1)
@@ -182,7 +194,17 @@ def simulate(
     states = np.full((times.size, n, 9), np.nan)
     counters = np.zeros(4)
     t_wall = time.perf_counter()
-    status, last = integrate_grid(sc.initial_state(), times, opts.h_init, sc.params, MODE_LBCS, np.zeros((n, 4)), opts.as_array(), states, counters)
+    status, last = integrate_grid(
+        sc.initial_state(),
+        times,
+        opts.h_init,
+        sc.params,
+        MODE_LBCS,
+        np.zeros((n, 4)),
+        opts.as_array(),
+        states,
+        counters,
+    )
     wall = time.perf_counter() - t_wall
     if status != 0:
         raise IntegrationError(status, float(times[last]), states[last].copy(), f"scenario {sc.name!r}")

@@ -230,7 +230,17 @@ def test_open_loop_into_a_wall_is_reported_not_hidden():
     frozen = np.zeros(sc.n_robots, dtype=np.bool_)
     stats = np.zeros(4)
     status, _ = integrate_interval(
-        x, 0.0, 10.0, 1e-3, sc.params, MODE_OPEN_LOOP, offset, frozen, IntegratorOptions().as_array(), np.empty_like(x), stats
+        x,
+        0.0,
+        10.0,
+        1e-3,
+        sc.params,
+        MODE_OPEN_LOOP,
+        offset,
+        frozen,
+        IntegratorOptions().as_array(),
+        np.empty_like(x),
+        stats,
     )
     assert status == STATUS_LEFT_DOMAIN
 
@@ -244,7 +254,17 @@ def test_frozen_robots_do_not_move():
     from mm_envs.integrate import MODE_LBCS
 
     status, _ = integrate_interval(
-        x, 0.0, 0.5, 1e-3, sc.params, MODE_LBCS, np.zeros((4, 4)), frozen, IntegratorOptions().as_array(), np.empty_like(x), stats
+        x,
+        0.0,
+        0.5,
+        1e-3,
+        sc.params,
+        MODE_LBCS,
+        np.zeros((4, 4)),
+        frozen,
+        IntegratorOptions().as_array(),
+        np.empty_like(x),
+        stats,
     )
     assert status == 0
     np.testing.assert_array_equal(x[0], x0[0])
