@@ -34,10 +34,16 @@ from .model import body_centers_into, body_trig
 
 __all__ = ["FAMILIES", "avoidance", "avoidance_minima"]
 
+# Floating-point contract of every compiled kernel: reassociation (vectorised sums and
+# minima) and fused multiply-add are allowed; NaN and inf keep their IEEE meaning (the
+# domain guard relies on them). Results may differ from a strict left-to-right
+# evaluation in the last bits.
+FASTMATH = {"reassoc", "contract", "nsz"}
+
 FAMILIES: tuple[str, ...] = ("walls", "obstacles", "bay_lines", "antitargets", "moving", "singularities", "speeds")
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def walls(x1: float, y1: float, x3: float, y3: float, r1: float, r3: float, eta1: float, eta2: float) -> tuple:
     """W_i1..W_i8 (3.3a-d, 3.4a-d) from the platform centre and the Link 2 centre."""
     return (
@@ -52,7 +58,7 @@ def walls(x1: float, y1: float, x3: float, y3: float, r1: float, r3: float, eta1
     )
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def disc(px: float, py: float, ox: float, oy: float, radius: float) -> float:
     """0.5 (|p - o|^2 - R^2): FO (3.5), TO (3.6) and MO (3.7) share this form.
 
@@ -63,37 +69,46 @@ def disc(px: float, py: float, ox: float, oy: float, radius: float) -> float:
     return 0.5 * (dx * dx + dy * dy - radius * radius)
 
 
-@njit(cache=True)
-def segment(px: float, py: float, a1: float, b1: float, a2: float, b2: float, r: float) -> tuple[float, float, float]:
-    """LS (3.2) with the MDT closest point, lambda clipped to [0, 1] (erratum 4).
-
-    The segment runs from (a1, b1) to (a2, b2). Returns ``(LS, dx, dy)`` where
-    ``(dx, dy) = p - (c, d)`` is the gradient of LS with respect to the body centre p
-    (erratum 5).
-    """
+@njit(cache=True, fastmath=FASTMATH)
+def segment_direction(a1: float, b1: float, a2: float, b2: float) -> tuple[float, float, float, float]:
+    """(a2 - a1, b2 - b1, q_k1, q_k2) of a bay segment, MDT (Section 3.1.2)."""
     ea = a2 - a1
     eb = b2 - b1
-    # lambda = (x - a1) q1 + (y - b1) q2 with q = (ea, eb) / |e|^2, clipped without branches
-    lam = min(max(((px - a1) * ea + (py - b1) * eb) / (ea * ea + eb * eb), 0.0), 1.0)
+    den = ea * ea + eb * eb
+    return ea, eb, ea / den, eb / den
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def segment(
+    px: float, py: float, a1: float, b1: float, ea: float, eb: float, q1: float, q2: float, r: float
+) -> tuple[float, float, float]:
+    """LS (3.2) with the MDT closest point, lambda clipped to [0, 1] (erratum 4).
+
+    The segment starts at (a1, b1); ``(ea, eb, q1, q2)`` come from
+    :func:`segment_direction`. Returns ``(LS, dx, dy)`` where ``(dx, dy) = p - (c, d)``
+    is the gradient of LS with respect to the body centre p (erratum 5).
+    """
+    # lambda = (x - a1) q1 + (y - b1) q2, clipped without branches
+    lam = min(max((px - a1) * q1 + (py - b1) * q2, 0.0), 1.0)
     dx = px - (a1 + lam * ea)
     dy = py - (b1 + lam * eb)
     return 0.5 * (dx * dx + dy * dy - r * r), dx, dy
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def singularities(th2: float, th3: float) -> tuple[float, float, float]:
     """S_i1, S_i2, S_i3 (3.8a-c)."""
     a = abs(th3)
     return a, math.pi - a, 0.5 * (0.5 * math.pi - th2) * (0.5 * math.pi + th2)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def speed(w: float, bound: float) -> float:
     """U_ir (3.9a-d): 0.5 (bound^2 - w^2) for one of v, w1, w2, w3."""
     return 0.5 * (bound * bound - w * w)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
     geom, bounds, target, _zeta, _gains, _rho, _delta, obstacles, segments, coef = P
     r = (geom[3], geom[4], geom[5])
@@ -113,8 +128,8 @@ def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
                 for l in range(obstacles.shape[0]):
                     FOo[b, i, m, l] = disc(px, py, obstacles[l, 0], obstacles[l, 1], r[m] + obstacles[l, 2])
                 for k in range(segments.shape[0]):
-                    sg = segments[k]
-                    LSo[b, i, m, k] = segment(px, py, sg[0], sg[1], sg[2], sg[3], r[m])[0]
+                    ea, eb, q1, q2 = segment_direction(segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3])
+                    LSo[b, i, m, k] = segment(px, py, segments[k, 0], segments[k, 1], ea, eb, q1, q2, r[m])[0]
                 jj = 0
                 for j in range(n):
                     if j == i:

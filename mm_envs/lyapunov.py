@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit, prange
 
 from ._batch import as_state_batch
-from .avoidance import disc, segment, singularities, speed, walls
+from .avoidance import FASTMATH, disc, segment, segment_direction, singularities, speed, walls
 from .model import body_centers_into, body_trig, end_effector_velocity, jacobian_transpose_times
 
 __all__ = ["LyapunovController", "closed_loop_rhs", "lyapunov_core", "lyapunov_terms"]
@@ -38,7 +38,7 @@ __all__ = ["LyapunovController", "closed_loop_rhs", "lyapunov_core", "lyapunov_t
 _INF = math.inf
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def make_workspace(n):
     """Scratch arrays of :func:`lyapunov_core` for n robots (allocated once per caller).
 
@@ -59,7 +59,7 @@ def make_workspace(n):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def lyapunov_core(x, P, want_grad, ws):
     """L_i, family minima and (optionally) grad L and h at one state ``x`` (n, 9).
 
@@ -90,6 +90,15 @@ def lyapunov_core(x, P, want_grad, ws):
         e3 = x[i, 4] - target[i, 4]
         F[i] = 0.5 * (ex * ex + ey * ey + rho[i, 0] * e1 * e1 + rho[i, 1] * e2 * e2 + rho[i, 2] * e3 * e3)
 
+    # MDT directions and q_k1, q_k2 of every bay segment, once per call
+    Q = np.empty((K, 4))
+    for k in range(K):
+        ea, eb, q1, q2 = segment_direction(segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3])
+        Q[k, 0] = ea
+        Q[k, 1] = eb
+        Q[k, 2] = q1
+        Q[k, 3] = q2
+
     total_min = _INF
     for i in range(n):
         Fi = F[i]
@@ -106,15 +115,16 @@ def lyapunov_core(x, P, want_grad, ws):
         # walls (3.3)-(3.4): platform centre and Link 2 centre
         w = walls(C[i, 0, 0], C[i, 0, 1], C[i, 2, 0], C[i, 2, 1], geom[3], geom[5], eta1, eta2)
         mn = _INF
+        iw = (1.0 / w[0], 1.0 / w[1], 1.0 / w[2], 1.0 / w[3], 1.0 / w[4], 1.0 / w[5], 1.0 / w[6], 1.0 / w[7])
         for k in range(8):
-            Ri += alpha / w[k]
+            Ri += alpha * iw[k]
             mn = min(mn, w[k])
         fam_min[i, 0] = mn
         # dR/dc of the walls (scaled by F_i below)
-        wx0 = alpha * (1.0 / (w[2] * w[2]) - 1.0 / (w[0] * w[0]))
-        wy0 = alpha * (1.0 / (w[3] * w[3]) - 1.0 / (w[1] * w[1]))
-        wx2 = alpha * (1.0 / (w[6] * w[6]) - 1.0 / (w[4] * w[4]))
-        wy2 = alpha * (1.0 / (w[7] * w[7]) - 1.0 / (w[5] * w[5]))
+        wx0 = alpha * (iw[2] * iw[2] - iw[0] * iw[0])
+        wy0 = alpha * (iw[3] * iw[3] - iw[1] * iw[1])
+        wx2 = alpha * (iw[6] * iw[6] - iw[4] * iw[4])
+        wy2 = alpha * (iw[7] * iw[7] - iw[5] * iw[5])
 
         fo_min = _INF
         ls_min = _INF
@@ -144,7 +154,7 @@ def lyapunov_core(x, P, want_grad, ws):
                 gy -= c * (py - obstacles[l, 1])
             # bay lines with MDT (3.2)
             for k in range(K):
-                v, dx, dy = segment(px, py, segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3], rm)
+                v, dx, dy = segment(px, py, segments[k, 0], segments[k, 1], Q[k, 0], Q[k, 1], Q[k, 2], Q[k, 3], rm)
                 iv = 1.0 / v
                 Ri += varphi * iv
                 ls_min = min(ls_min, v)
@@ -240,7 +250,7 @@ def lyapunov_core(x, P, want_grad, ws):
     return total_min
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def controls_from_gradient(x, P, ws, u):
     """(3.11): u_iv = -(delta_iv w_iv + c_iv) / h_iv with c_i = J^T grad_q L.
 
@@ -256,7 +266,7 @@ def controls_from_gradient(x, P, ws, u):
             u[i, k] = -(delta[i, k] * x[i, 5 + k] + c[k]) / hdiag[i, k]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def kinematics_into(x, P, T, u, xdot):
     """(2.1): xdot = (J(q) w, u) for every robot of one state (n, 9); T holds its trig."""
     geom = P[0]
@@ -273,7 +283,7 @@ def kinematics_into(x, P, T, u, xdot):
             xdot[i, 5 + k] = u[i, k]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def closed_loop_rhs(x, P, offset, ws, xdot, u):
     """Closed loop (2.1) + (3.11) with ``u = u_LbCS(x) + offset``; returns min avoidance.
 
@@ -293,7 +303,7 @@ def closed_loop_rhs(x, P, offset, ws, xdot, u):
 # --------------------------------------------------------------------------- batch kernels
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _terms_batch(X, P, terms, fam_min):
     ws = make_workspace(X.shape[1])
     for b in range(X.shape[0]):
@@ -302,7 +312,7 @@ def _terms_batch(X, P, terms, fam_min):
         fam_min[b] = ws[5]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def _gradient_batch(X, P, terms, grad, hdiag, u, rate):
     n = X.shape[1]
     ws = make_workspace(n)
@@ -321,7 +331,7 @@ def _gradient_batch(X, P, terms, grad, hdiag, u, rate):
         rate[b] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def closed_loop_rhs_batch(X, P, offset, xdot, u):
     """:func:`closed_loop_rhs` over a batch (B, n, 9); returns the smallest min avoidance."""
     ws = make_workspace(X.shape[1])
@@ -398,7 +408,7 @@ class LyapunovController:
         return rate.reshape(lead)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, fastmath=FASTMATH)
 def closed_loop_rhs_batch_parallel(X, P, offset, xdot, u):
     """:func:`closed_loop_rhs_batch` with the batch split over threads (opt-in).
 
