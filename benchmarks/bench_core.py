@@ -62,7 +62,7 @@ def bench_rhs() -> None:
     from numba import njit
 
     import mm_envs
-    from mm_envs.lyapunov import closed_loop_rhs, closed_loop_rhs_batch, make_workspace
+    from mm_envs.lyapunov import closed_loop_rhs, closed_loop_rhs_batch, make_workspace, pack_params
 
     @njit(cache=False)
     def compiled_loop(X, P, reps, xdot, u, offset):
@@ -74,6 +74,7 @@ def bench_rhs() -> None:
         return acc
 
     sc = mm_envs.load_scenario("scenario2")
+    flat = pack_params(sc.params)
     n = sc.n_robots
     pool = _states(sc, 1024)
     for batch in (1, 64, 1024):
@@ -81,11 +82,9 @@ def bench_rhs() -> None:
         xdot = np.empty_like(X)
         u = np.empty((batch, n, 4))
         off = np.zeros((batch, n, 4))
-        closed_loop_rhs_batch(X, sc.params, off, xdot, u)
+        closed_loop_rhs_batch(X, flat, off, xdot, u)
         reps = max(1, 400_000 // batch)
-        dt = min(
-            _timed(lambda: [closed_loop_rhs_batch(X, sc.params, off, xdot, u) for _ in range(reps)]) for _ in range(3)
-        )
+        dt = min(_timed(lambda: [closed_loop_rhs_batch(X, flat, off, xdot, u) for _ in range(reps)]) for _ in range(3))
         py_rate = reps * batch * n / dt
         compiled_loop(X, sc.params, 1, xdot, u, off)
         dt = min(_timed(lambda: compiled_loop(X, sc.params, reps, xdot, u, off)) for _ in range(3))
@@ -98,10 +97,11 @@ def bench_rhs() -> None:
 
 def bench_threads() -> None:
     import mm_envs
-    from mm_envs.lyapunov import closed_loop_rhs_batch
+    from mm_envs.lyapunov import closed_loop_rhs_batch, pack_params
     from mm_envs.parallel import closed_loop_rhs_parallel, set_num_threads
 
     sc = mm_envs.load_scenario("scenario2")
+    flat = pack_params(sc.params)
     X = _states(sc, 1024, seed=1)
     n = sc.n_robots
     off = np.zeros((1024, n, 4))
@@ -111,11 +111,11 @@ def bench_threads() -> None:
 
     def serial():
         for _ in range(reps):
-            closed_loop_rhs_batch(X, sc.params, off, xdot, u)
+            closed_loop_rhs_batch(X, flat, off, xdot, u)
 
     def parallel():
         for _ in range(reps):
-            closed_loop_rhs_parallel(sc, X, off)
+            closed_loop_rhs_parallel(flat, X, off, xdot, u)
 
     serial()
     set_num_threads(min(2, os.cpu_count() or 1))

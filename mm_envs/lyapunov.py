@@ -33,7 +33,7 @@ from ._batch import as_state_batch
 from .avoidance import FASTMATH, disc, segment, segment_direction, singularities, speed, walls
 from .model import body_centers_into, body_trig, end_effector_velocity, jacobian_transpose_times
 
-__all__ = ["LyapunovController", "closed_loop_rhs", "lyapunov_core", "lyapunov_terms"]
+__all__ = ["LyapunovController", "closed_loop_rhs", "lyapunov_core", "lyapunov_terms", "pack_params", "unpack_params"]
 
 _INF = math.inf
 
@@ -331,9 +331,54 @@ def _gradient_batch(X, P, terms, grad, hdiag, u, rate):
         rate[b] = acc
 
 
+def pack_params(params: tuple[np.ndarray, ...]) -> np.ndarray:
+    """``Scenario.params`` as one flat float64 array (header n, q, K), see :func:`unpack_params`.
+
+    A compiled kernel called from Python pays the unboxing of every array argument
+    (~0.3 us each); one flat array instead of a tuple of ten saves ~2 us per call.
+    """
+    n = params[2].shape[0]
+    q = params[7].shape[0]
+    K = params[8].shape[0]
+    return np.concatenate([np.array([n, q, K], dtype=np.float64)] + [np.ravel(a) for a in params])
+
+
 @njit(cache=True, fastmath=FASTMATH)
-def closed_loop_rhs_batch(X, P, offset, xdot, u):
-    """:func:`closed_loop_rhs` over a batch (B, n, 9); returns the smallest min avoidance."""
+def unpack_params(flat):
+    """Inverse of :func:`pack_params`: the params tuple as views into ``flat``."""
+    n = int(flat[0])
+    q = int(flat[1])
+    K = int(flat[2])
+    o = 3
+    geom = flat[o : o + 8]
+    o += 8
+    bounds = flat[o : o + 4]
+    o += 4
+    target = flat[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    zeta = flat[o : o + n]
+    o += n
+    gains = flat[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    rho = flat[o : o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    delta = flat[o : o + 4 * n].reshape((n, 4))
+    o += 4 * n
+    obstacles = flat[o : o + 3 * q].reshape((q, 3))
+    o += 3 * q
+    segments = flat[o : o + 4 * K].reshape((K, 4))
+    o += 4 * K
+    coef = flat[o : o + 9].reshape((3, 3))
+    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def closed_loop_rhs_batch(X, flat, offset, xdot, u):
+    """:func:`closed_loop_rhs` over a batch (B, n, 9), params packed by :func:`pack_params`.
+
+    Returns the smallest avoidance value over the batch.
+    """
+    P = unpack_params(flat)
     ws = make_workspace(X.shape[1])
     mn = _INF
     for b in range(X.shape[0]):
@@ -365,6 +410,7 @@ class LyapunovController:
         from .scenario import load_scenario
 
         self.scenario = load_scenario(scenario)
+        self._flat = pack_params(self.scenario.params)
 
     def _full(self, x: np.ndarray):
         n = self.scenario.n_robots
@@ -402,6 +448,26 @@ class LyapunovController:
         lead, _, _, hdiag, _, _ = self._full(x)
         return hdiag.reshape(lead + hdiag.shape[1:])
 
+    def closed_loop(self, x: np.ndarray, offset: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(dx/dt, u) of the closed loop (2.1) + (3.11), u = u_LbCS(x) + offset.
+
+        :param x: states (..., n, 9).
+        :param offset: added to the controls, (..., n, 4); zero if None.
+        """
+        n = self.scenario.n_robots
+        X, lead = as_state_batch(x, n)
+        off = (
+            np.zeros(X.shape[:2] + (4,))
+            if offset is None
+            else np.ascontiguousarray(np.broadcast_to(offset, lead + (n, 4)), dtype=np.float64).reshape(
+                X.shape[:2] + (4,)
+            )
+        )
+        xdot = np.empty_like(X)
+        u = np.empty(X.shape[:2] + (4,))
+        closed_loop_rhs_batch(X, self._flat, off, xdot, u)
+        return xdot.reshape(lead + (n, 9)), u.reshape(lead + (n, 4))
+
     def lyapunov_rate(self, x: np.ndarray) -> np.ndarray:
         """dL/dt = grad L . f(x) along the closed loop: ``(..., n, 9) -> (...)``."""
         lead, _, _, _, _, rate = self._full(x)
@@ -409,12 +475,13 @@ class LyapunovController:
 
 
 @njit(cache=True, parallel=True, fastmath=FASTMATH)
-def closed_loop_rhs_batch_parallel(X, P, offset, xdot, u):
+def closed_loop_rhs_batch_parallel(X, flat, offset, xdot, u):
     """:func:`closed_loop_rhs_batch` with the batch split over threads (opt-in).
 
     Import :mod:`mm_envs.parallel` (which sets a passive wait policy) rather than
     calling this directly.
     """
+    P = unpack_params(flat)
     B = X.shape[0]
     mins = np.empty(B)
     for b in prange(B):

@@ -23,9 +23,9 @@ import numba  # noqa: E402
 if "NUMBA_THREADING_LAYER" not in os.environ:
     numba.config.THREADING_LAYER = "workqueue"
 
-from .lyapunov import closed_loop_rhs_batch_parallel  # noqa: E402
+from .lyapunov import closed_loop_rhs_batch_parallel, pack_params  # noqa: E402
 
-__all__ = ["closed_loop_rhs_parallel", "set_num_threads"]
+__all__ = ["closed_loop_rhs_parallel", "pack_params", "set_num_threads"]
 
 
 def set_num_threads(n: int) -> None:
@@ -36,13 +36,12 @@ def set_num_threads(n: int) -> None:
 
 
 def closed_loop_rhs_parallel(
-    scenario, X: np.ndarray, offset: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Closed-loop dx/dt and u for a batch X (B, n, 9), the batch split over threads."""
-    X = np.ascontiguousarray(X, dtype=np.float64)
-    if offset is None:
-        offset = np.zeros(X.shape[:2] + (4,))
-    xdot = np.empty_like(X)
-    u = np.empty(X.shape[:2] + (4,))
-    closed_loop_rhs_batch_parallel(X, scenario.params, np.ascontiguousarray(offset, dtype=np.float64), xdot, u)
-    return xdot, u
+    flat_params: np.ndarray, X: np.ndarray, offset: np.ndarray, xdot: np.ndarray, u: np.ndarray
+) -> float:
+    """Closed-loop dx/dt and u for a batch X (B, n, 9) into ``xdot``/``u``, split over threads.
+
+    ``flat_params`` comes from :func:`mm_envs.lyapunov.pack_params`; every array is
+    C-contiguous float64 (``offset`` (B, n, 4) is added to u_LbCS). Returns the smallest
+    avoidance value of the batch.
+    """
+    return closed_loop_rhs_batch_parallel(X, flat_params, offset, xdot, u)

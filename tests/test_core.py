@@ -154,6 +154,25 @@ def test_batch_equals_one_call_per_state(run):
                 np.testing.assert_array_equal(av[fam][a, b], one[fam])
 
 
+def test_closed_loop_and_parallel_path_agree_with_the_pieces(run):
+    from mm_envs.lyapunov import pack_params, unpack_params
+    from mm_envs.parallel import closed_loop_rhs_parallel
+
+    sc = run.scenario
+    ctrl = mm_envs.LyapunovController(sc)
+    x = _states_in_domain(run, 7, seed=6)
+    offset = np.random.default_rng(7).normal(size=(7, sc.n_robots, 4))
+    xdot, u = ctrl.closed_loop(x, offset)
+    np.testing.assert_allclose(u, ctrl.accelerations(x) + offset, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(xdot, state_derivative(sc, x, u), rtol=1e-12, atol=1e-12)
+    flat = pack_params(sc.params)
+    for a, b in zip(unpack_params(flat), sc.params, strict=True):
+        np.testing.assert_array_equal(a, b)
+    xd2, u2 = np.empty_like(x), np.empty_like(u)
+    closed_loop_rhs_parallel(flat, np.ascontiguousarray(x), offset, xd2, u2)
+    np.testing.assert_allclose(xd2, xdot, rtol=1e-12, atol=1e-12)
+
+
 def test_avoidance_shapes_and_minima_agree():
     sc = mm_envs.load_scenario("scenario2")
     x = sc.initial_state()
