@@ -2,8 +2,10 @@
 
 A scenario is a TOML file (SPEC.md section 4). :func:`load_scenario` parses it, checks
 every key and value, and returns a :class:`Scenario`. Every problem is reported with
-the key that holds it and the offending value; all problems of one file are gathered
-into a single :class:`ScenarioError` so that a user can fix them in one pass.
+the key that holds it and the offending value; the problems of one file are gathered
+into a single :class:`ScenarioError` so that a user can fix them in one pass. Two
+stages: keys, types, values and placement in the workspace first (all together), then,
+once those pass, whether the start and the target posture lie in D(L).
 
 Decisions where the paper and SPEC.md are silent (documented here once):
 
@@ -14,13 +16,21 @@ Decisions where the paper and SPEC.md are silent (documented here once):
 * The target posture ``x_e`` (every robot at rest at its target) must lie in D(L), as
   the paper's Assumption requires; a target inside an obstacle, a wall or another
   robot's antitarget is therefore rejected.
+* A start or a target may give the ``platform_center`` instead of the ``end_effector``
+  (exactly one of them); it is converted by (2.2) with the table's angles.
+* A robot's ``bay`` is any number of segments (the paper's robots have two; none is
+  allowed); each must have non-zero length and lie in the workspace.
 * The random start distribution (``[random_start]``) samples the platform centre
   uniformly in a box and each angle/velocity uniformly in an interval, and rejects a
-  draw until every avoidance function of the joint state exceeds ``margin``.
+  draw until every avoidance function of the joint state exceeds ``margin``
+  (:meth:`Scenario.sample_start`).
+* Messages read ``<key path>: <what is wrong>, got <value>``; a start or target outside
+  D(L) names the robot, the avoidance family, the object it meets and the value.
 """
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 import sys
@@ -49,8 +59,12 @@ __all__ = [
     "Target",
     "Workspace",
     "bundled_scenarios",
+    "end_effector_to_platform_center",
+    "funnel_bay",
     "load_scenario",
+    "loads_scenario",
     "parse_angle",
+    "platform_center_to_end_effector",
 ]
 
 
@@ -176,7 +190,8 @@ class RandomStart:
     ``speed``; the angular rates start at zero. A joint draw is accepted once every
     avoidance function (walls, obstacles, bay lines, antitargets, moving obstacles,
     singularities, speeds) exceeds ``margin``; after ``max_tries`` rejected draws the
-    sampler raises an error rather than return an infeasible start.
+    sampler raises an error rather than return an infeasible start. ``max_tries`` counts
+    single candidates and defaults to 10000. See :meth:`Scenario.sample_start`.
     """
 
     platform_x: tuple[float, float]  # [m]
@@ -245,15 +260,20 @@ class Scenario:
 
         g = self.robot
         r1, r2, r3 = g.protective_radii
-        geom = np.array(
-            [g.platform_length, *g.link_lengths, r1, r2, r3, self.workspace.width, self.workspace.height]
-        )
+        geom = np.array([g.platform_length, *g.link_lengths, r1, r2, r3, self.workspace.width, self.workspace.height])
         bounds = np.array(g.speed_bounds)
         target = np.array([[*r.target.end_effector, *r.target.angles, r.target.radius] for r in self.robots])
         zeta = np.array([r.target.antitarget_gain for r in self.robots])
         gains = np.array(
             [
-                [r.gains.walls, r.gains.obstacles, r.gains.bay_lines, r.gains.moving, r.gains.singularities, r.gains.speeds]
+                [
+                    r.gains.walls,
+                    r.gains.obstacles,
+                    r.gains.bay_lines,
+                    r.gains.moving,
+                    r.gains.singularities,
+                    r.gains.speeds,
+                ]
                 for r in self.robots
             ]
         )
@@ -271,12 +291,24 @@ class Scenario:
         return out
 
     def with_start(self, state: np.ndarray) -> Scenario:
-        """A copy whose start is ``state`` (n, 9), validated to lie inside D(L)."""
+        """A copy whose start is ``state`` (n, 9), validated to lie inside D(L).
+
+        Raises ``ValueError`` for a wrong shape and :class:`ScenarioError` for a state that
+        is not finite or lies outside D(L) (naming the robot, the family and its value).
+        """
         state = np.asarray(state, dtype=np.float64)
         if state.shape != (self.n_robots, 9):
             raise ValueError(f"start state must have shape ({self.n_robots}, 9), got {state.shape}")
+        bad = [
+            f"robots[{i}].start: state must be finite, got {[float(v) for v in row]}"
+            for i, row in enumerate(state)
+            if not np.all(np.isfinite(row))
+        ]
+        if bad:
+            raise ScenarioError(self.source, bad)
         robots = tuple(
-            replace(r, start=Start(tuple(s[:2]), tuple(s[2:5]), tuple(s[5:]))) for r, s in zip(self.robots, state)
+            replace(r, start=Start(_floats(s[:2]), _floats(s[2:5]), _floats(s[5:])))
+            for r, s in zip(self.robots, state, strict=True)
         )
         new = replace(self, robots=robots)
         problems = _domain_problems(new, new.initial_state(), "start")
@@ -284,34 +316,194 @@ class Scenario:
             raise ScenarioError(self.source, problems)
         return new
 
+    def sample_start(self, rng: np.random.Generator, batch: int = 64) -> np.ndarray:
+        """A random joint start state (n, 9) drawn from :attr:`random_start`.
+
+        Candidates are drawn ``batch`` at a time (the batch doubles after every batch
+        without an accepted candidate, up to 4096) and checked in one call of
+        :func:`mm_envs.avoidance.avoidance`; the first candidate whose every avoidance
+        function exceeds ``margin`` is returned. The result depends only on the state of
+        ``rng``. Raises ``ValueError`` if the scenario has no ``[random_start]`` table and
+        ``RuntimeError`` once ``max_tries`` candidates have been rejected.
+        """
+        from .avoidance import avoidance  # local: avoidance imports this module's users
+
+        rs = self.random_start
+        if rs is None:
+            raise ValueError(f"scenario {self.name!r} has no [random_start] table: cannot sample a random start")
+        if batch < 1:
+            raise ValueError(f"batch must be >= 1, got {batch!r}")
+        tried = 0
+        size = int(batch)
+        while tried < rs.max_tries:
+            b = min(size, rs.max_tries - tried)
+            cand = self._draw_candidates(rng, b)
+            ok = np.ones(b, dtype=bool)
+            for arr in avoidance(self, cand).values():
+                if arr[0].size:
+                    ok &= arr.reshape(b, -1).min(axis=1) > rs.margin  # NaN compares False: rejected
+            hit = np.flatnonzero(ok)
+            if hit.size:
+                return cand[hit[0]]
+            tried += b
+            size = min(2 * size, 4096)
+        raise RuntimeError(
+            f"scenario {self.name!r}: no random start with every avoidance function > margin = {rs.margin:g} "
+            f"in {rs.max_tries} tries; widen the [random_start] box, lower the margin or raise max_tries"
+        )
+
+    def _draw_candidates(self, rng: np.random.Generator, b: int) -> np.ndarray:
+        """``b`` unchecked draws (b, n, 9) from :attr:`random_start` (see :class:`RandomStart`)."""
+        rs = self.random_start
+        assert rs is not None
+        shape = (b, self.n_robots)
+        out = np.zeros(shape + (9,))
+        center = np.stack([rng.uniform(*rs.platform_x, size=shape), rng.uniform(*rs.platform_y, size=shape)], axis=-1)
+        out[..., 2] = rng.uniform(*rs.heading, size=shape)
+        out[..., 3] = rng.uniform(*rs.link1, size=shape)
+        out[..., 4] = rng.uniform(*rs.link2, size=shape)
+        out[..., 5] = rng.uniform(*rs.speed, size=shape)
+        out[..., :2] = platform_center_to_end_effector(center, out[..., 2:5], self.robot)
+        return out
+
+
+def _floats(values: Any) -> tuple[float, ...]:
+    return tuple(float(v) for v in values)
+
+
+# --------------------------------------------------------------------------- geometry helpers
+
+
+def platform_center_to_end_effector(center: Any, angles: Any, geom: RobotGeometry) -> Any:
+    """End-effector position from the platform centre: (2.2) solved for ``e`` (erratum 12).
+
+    ``e = c1 + (l0/2) a(th1) + l1 a(thQ) + l2 a(thT)``. Scalars in (``center`` (2,),
+    ``angles`` (3,)) give a tuple ``(x, y)``; arrays ``(..., 2)`` and ``(..., 3)`` give an
+    array ``(..., 2)``.
+    """
+    c = np.asarray(center, dtype=np.float64)
+    a = np.asarray(angles, dtype=np.float64)
+    l0 = geom.platform_length
+    l1, l2 = geom.link_lengths
+    t1 = a[..., 0]
+    tq = t1 + a[..., 1]
+    tt = tq + a[..., 2]
+    x = c[..., 0] + 0.5 * l0 * np.cos(t1) + l1 * np.cos(tq) + l2 * np.cos(tt)
+    y = c[..., 1] + 0.5 * l0 * np.sin(t1) + l1 * np.sin(tq) + l2 * np.sin(tt)
+    e = np.stack([x, y], axis=-1)
+    if e.ndim == 1:
+        return (float(e[0]), float(e[1]))
+    return e
+
+
+def end_effector_to_platform_center(
+    end_effector: tuple[float, float], angles: tuple[float, float, float], geom: RobotGeometry
+) -> tuple[float, float]:
+    """Platform centre c1 of (2.2) from the end-effector position and the three angles."""
+    l0 = geom.platform_length
+    l1, l2 = geom.link_lengths
+    t1 = angles[0]
+    tq = t1 + angles[1]
+    tt = tq + angles[2]
+    x = end_effector[0] - 0.5 * l0 * math.cos(t1) - l1 * math.cos(tq) - l2 * math.cos(tt)
+    y = end_effector[1] - 0.5 * l0 * math.sin(t1) - l1 * math.sin(tq) - l2 * math.sin(tt)
+    return (x, y)
+
+
+def funnel_bay(
+    geom: RobotGeometry,
+    end_effector: tuple[float, float],
+    angles: tuple[float, float, float],
+    *,
+    clearance: float = 0.2,
+    widen: float = 1.5,
+    back: float = 3.5,
+    ahead: float = 2.0,
+) -> tuple[tuple[float, float, float, float], tuple[float, float, float, float]]:
+    """The two bay walls of SPEC.md section 5 around a target posture.
+
+    Both walls run along the final platform heading th1, from ``back`` m behind to
+    ``ahead`` m ahead of the final platform centre (from the target by (2.2)); their
+    half-width is ``r1 + clearance`` at the front and ``widen`` m more at the mouth.
+    Returns the left wall then the right wall, each ``(a1, b1, a2, b2)`` from mouth to front.
+    """
+    cx, cy = end_effector_to_platform_center(end_effector, angles, geom)
+    dx, dy = math.cos(angles[0]), math.sin(angles[0])
+    nx, ny = -dy, dx
+    front = geom.protective_radii[0] + clearance
+    mouth = front + widen
+    walls = []
+    for side in (1.0, -1.0):
+        walls.append(
+            (
+                cx - back * dx + side * mouth * nx,
+                cy - back * dy + side * mouth * ny,
+                cx + ahead * dx + side * front * nx,
+                cy + ahead * dy + side * front * ny,
+            )
+        )
+    return walls[0], walls[1]
+
 
 # --------------------------------------------------------------------------- angles
 
-_ANGLE_RE = re.compile(r"^\s*(-)?\s*(?:(\d+(?:\.\d*)?|\.\d+)\s*\*\s*)?pi\s*(?:/\s*(\d+(?:\.\d*)?|\.\d+))?\s*$")
+_NUM = r"(?:\d+(?:\.\d*)?|\.\d+)"
+_ANGLE_RE = re.compile(rf"^\s*(-)?\s*(?:({_NUM})\s*\*\s*)?pi\s*(?:/\s*({_NUM}))?\s*$")
+_ANGLE_GRAMMAR = "a number or a string '[-][k*]pi[/m]' such as '-2*pi/3'"
 
 
 def parse_angle(value: Any, key: str = "angle") -> float:
-    """An angle [rad] from a number or a string ``[-][k*]pi[/m]`` such as ``"-2*pi/3"``."""
-    if isinstance(value, bool):
-        raise ValueError(f"{key}: expected an angle (number or '[-][k*]pi[/m]'), got {value!r}")
+    """An angle [rad] from a number or a string ``[-][k*]pi[/m]`` such as ``"-2*pi/3"``.
+
+    ``k`` and ``m`` are non-negative decimal numbers (``m`` not zero); spaces are allowed
+    around the tokens. Raises ``ValueError`` whose message names ``key`` and the value.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise ValueError(f"{key}: expected an angle ({_ANGLE_GRAMMAR}), got {_show(value)}")
     if isinstance(value, (int, float)):
-        if not math.isfinite(value):
-            raise ValueError(f"{key}: angle must be finite, got {value!r}")
-        return float(value)
-    if isinstance(value, str):
-        m = _ANGLE_RE.match(value)
-        if m is None:
-            raise ValueError(f"{key}: malformed angle string {value!r} (expected a number or '[-][k*]pi[/m]')")
-        sign, k, d = m.groups()
-        den = float(d) if d else 1.0
-        if den == 0.0:
-            raise ValueError(f"{key}: malformed angle string {value!r} (division by zero)")
-        out = (float(k) if k else 1.0) * math.pi / den
-        return -out if sign else out
-    raise ValueError(f"{key}: expected an angle (number or '[-][k*]pi[/m]'), got {value!r}")
+        x = _finite_float(value)
+        if x is None:
+            raise ValueError(f"{key}: angle must be finite, got {_short(value)}")
+        return x
+    m = _ANGLE_RE.match(value)
+    if m is None:
+        raise ValueError(f"{key}: malformed angle string (expected {_ANGLE_GRAMMAR}), got {value!r}")
+    sign, k, d = m.groups()
+    den = float(d) if d else 1.0
+    if den == 0.0:
+        raise ValueError(f"{key}: malformed angle string (division by zero), got {value!r}")
+    out = (float(k) if k else 1.0) * math.pi / den
+    return -out if sign else out
+
+
+def _finite_float(v: int | float) -> float | None:
+    """``float(v)``, or None if it is nan, infinite or an integer too large for a float."""
+    try:
+        x = float(v)
+    except OverflowError:
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _short(v: Any, limit: int = 100) -> str:
+    text = repr(v)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 # --------------------------------------------------------------------------- parsing
+
+_TYPE_NAMES = {bool: "boolean", str: "string", int: "integer", float: "float", list: "array", dict: "table"}
+
+
+def _show(v: Any, limit: int = 100) -> str:
+    """``repr(v)`` (shortened) and its TOML type, for messages."""
+    text = _short(v, limit)
+    kind = _TYPE_NAMES.get(type(v), type(v).__name__)
+    return f"{text} ({kind})"
+
+
+def _join(key: str, k: str) -> str:
+    return f"{key}.{k}" if key else k
 
 
 class _Reader:
@@ -320,209 +512,287 @@ class _Reader:
     def __init__(self) -> None:
         self.problems: list[str] = []
 
+    def add(self, msg: str) -> None:
+        self.problems.append(msg)
+
     def table(self, data: Any, key: str) -> dict[str, Any] | None:
         if not isinstance(data, dict):
-            self.problems.append(f"{key}: expected a table, got {data!r}")
+            self.add(f"{key}: expected a table, got {_show(data)}")
             return None
         return data
 
     def keys(self, data: dict[str, Any], key: str, required: set[str], optional: set[str] = frozenset()) -> None:
-        prefix = f"{key}." if key else ""
-        for k in sorted(set(data) - required - set(optional)):
-            self.problems.append(f"{prefix}{k}: unknown key (value {data[k]!r})")
-        for k in sorted(required - set(data)):
-            self.problems.append(f"{prefix}{k}: missing key")
+        allowed = set(required) | set(optional)
+        for k in sorted(set(data) - allowed):
+            close = difflib.get_close_matches(k, sorted(allowed), n=1)
+            hint = f"did you mean {close[0]!r}?" if close else f"allowed: {', '.join(sorted(allowed))}"
+            self.add(f"{_join(key, k)}: unknown key ({hint}), got {_show(data[k])}")
+        for k in sorted(set(required) - set(data)):
+            self.add(f"{_join(key, k)}: missing key")
 
-    def number(self, data: dict[str, Any], k: str, key: str, *, low: float | None = None, low_open: bool = False, high: float | None = None, high_open: bool = False) -> float | None:
-        if k not in data:
-            return None
-        return self._check_number(data[k], f"{key}.{k}" if key else k, low, low_open, high, high_open)
-
-    def _check_number(self, v: Any, full: str, low: float | None, low_open: bool, high: float | None = None, high_open: bool = False) -> float | None:
+    def check_number(
+        self, v: Any, full: str, low: float | None = None, low_open: bool = False, high: float | None = None
+    ) -> float | None:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            self.problems.append(f"{full}: expected a number, got {v!r}")
+            self.add(f"{full}: expected a number, got {_show(v)}")
             return None
-        v = float(v)
-        if not math.isfinite(v):
-            self.problems.append(f"{full}: must be finite, got {v!r}")
+        x = _finite_float(v)
+        if x is None:
+            self.add(f"{full}: must be finite, got {_short(v)}")
             return None
-        if low is not None and (v < low or (low_open and v == low)):
-            rel = ">" if low_open else ">="
-            self.problems.append(f"{full}: must be {rel} {low:g}, got {v!r}")
+        if low is not None and (x < low or (low_open and x == low)):
+            self.add(f"{full}: must be {'>' if low_open else '>='} {low:g}, got {v!r}")
             return None
-        if high is not None and (v > high or (high_open and v == high)):
-            rel = "<" if high_open else "<="
-            self.problems.append(f"{full}: must be {rel} {high:g}, got {v!r}")
+        if high is not None and x > high:
+            self.add(f"{full}: must be <= {high:g}, got {v!r}")
             return None
-        return v
+        return x
 
-    def vector(self, data: dict[str, Any], k: str, key: str, size: int, *, low: float | None = None, low_open: bool = False, angles: bool = False) -> tuple[float, ...] | None:
+    def number(self, data: dict[str, Any], k: str, key: str, *, low: float | None = None, low_open: bool = False):
         if k not in data:
             return None
-        full = f"{key}.{k}" if key else k
+        return self.check_number(data[k], _join(key, k), low, low_open)
+
+    def vector(
+        self,
+        data: dict[str, Any],
+        k: str,
+        key: str,
+        size: int,
+        *,
+        low: float | None = None,
+        low_open: bool = False,
+        angles: bool = False,
+    ) -> tuple[float, ...] | None:
+        """A list of ``size`` numbers (or angles); one problem per bad element."""
+        if k not in data:
+            return None
+        full = _join(key, k)
         v = data[k]
         if not isinstance(v, list) or len(v) != size:
-            self.problems.append(f"{full}: expected a list of {size} {'angles' if angles else 'numbers'}, got {v!r}")
+            what = "angles" if angles else "numbers"
+            self.add(f"{full}: expected an array of {size} {what}, got {_show(v)}")
             return None
-        out = []
+        out: list[float | None] = []
         for idx, item in enumerate(v):
             if angles:
                 try:
                     out.append(parse_angle(item, f"{full}[{idx}]"))
                 except ValueError as exc:
-                    self.problems.append(str(exc))
-                    return None
+                    self.add(str(exc))
+                    out.append(None)
             else:
-                x = self._check_number(item, f"{full}[{idx}]", low, low_open)
-                if x is None:
-                    return None
-                out.append(x)
-        return tuple(out)
+                out.append(self.check_number(item, f"{full}[{idx}]", low, low_open))
+        if any(x is None for x in out):
+            return None
+        return tuple(out)  # type: ignore[arg-type]
 
     def angle(self, data: dict[str, Any], k: str, key: str) -> float | None:
         if k not in data:
             return None
         try:
-            return parse_angle(data[k], f"{key}.{k}")
+            return parse_angle(data[k], _join(key, k))
         except ValueError as exc:
-            self.problems.append(str(exc))
+            self.add(str(exc))
             return None
 
-    def string(self, data: dict[str, Any], k: str, key: str) -> str | None:
+    def string(self, data: dict[str, Any], k: str, key: str, *, nonempty: bool = False) -> str | None:
         if k not in data:
             return None
         v = data[k]
         if not isinstance(v, str):
-            self.problems.append(f"{key + '.' if key else ''}{k}: expected a string, got {v!r}")
+            self.add(f"{_join(key, k)}: expected a string, got {_show(v)}")
+            return None
+        if nonempty and not v.strip():
+            self.add(f"{_join(key, k)}: must not be empty, got {v!r}")
             return None
         return v
 
 
-_GAIN_KEYS = {"walls", "obstacles", "bay_lines", "moving", "singularities", "speeds", "angle_gains", "convergence"}
-_ROBOT_KEYS = {"platform_length", "platform_width", "link_lengths", "clearances", "max_speed", "max_steering_angle", "max_link_rates"}
+_TOP_REQUIRED = {"name", "workspace", "robot", "gains", "robots"}
+_TOP_OPTIONAL = {"description", "obstacles", "random_start"}
+_SCALAR_GAINS = ("walls", "obstacles", "bay_lines", "moving", "singularities", "speeds")
+_GAIN_KEYS = {*_SCALAR_GAINS, "angle_gains", "convergence"}
+_ROBOT_KEYS = {
+    "platform_length",
+    "platform_width",
+    "link_lengths",
+    "clearances",
+    "max_speed",
+    "max_steering_angle",
+    "max_link_rates",
+}
+_ROBOTS_KEYS = {"name", "start", "target", "bay"}
 _RANDOM_KEYS = {"platform_x", "platform_y", "heading", "link1", "link2", "speed", "margin"}
+_POSITION_KEYS = ("platform_center", "end_effector")
+_DEFAULT_MAX_TRIES = 10000
 
 
-def _read_gains(rd: _Reader, data: dict[str, Any], key: str, defaults: Gains | None) -> Gains | None:
-    rd.keys(data, key, set() if defaults is not None else set(_GAIN_KEYS), _GAIN_KEYS)
-    vals: dict[str, Any] = {}
-    for k in ("walls", "obstacles", "bay_lines", "moving", "singularities", "speeds"):
-        vals[k] = rd.number(data, k, key, low=0.0)
+def _read_gains(rd: _Reader, data: dict[str, Any], key: str, defaults: Gains | None, partial: bool) -> Gains | None:
+    """Gains from ``data``; ``partial`` (a robot's override) makes every key optional.
+
+    Missing keys of a partial table come from ``defaults``; with ``defaults`` None (the
+    shared ``[gains]`` table is itself invalid) the table is still checked.
+    """
+    rd.keys(data, key, set() if partial else set(_GAIN_KEYS), _GAIN_KEYS)
+    vals: dict[str, Any] = {k: rd.number(data, k, key, low=0.0) for k in _SCALAR_GAINS}
     vals["angle_gains"] = rd.vector(data, "angle_gains", key, 3, low=0.0)
     vals["convergence"] = rd.vector(data, "convergence", key, 4, low=0.0, low_open=True)
-    if defaults is not None:
+    if partial:
+        if defaults is None:
+            return None
         vals = {k: (v if k in data else getattr(defaults, k)) for k, v in vals.items()}
     if any(v is None for v in vals.values()):
         return None
     return Gains(**vals)
 
 
-def _read_robot_geometry(rd: _Reader, data: dict[str, Any]) -> RobotGeometry | None:
+def _read_workspace(rd: _Reader, data: Any) -> dict[str, float | None]:
+    """``{"width": ..., "height": ...}``, ``None`` for a missing or invalid dimension."""
+    key = "workspace"
+    if (t := rd.table(data, key)) is None:
+        return {"width": None, "height": None}
+    rd.keys(t, key, {"width", "height"})
+    return {k: rd.number(t, k, key, low=0.0, low_open=True) for k in ("width", "height")}
+
+
+def _read_robot_geometry(rd: _Reader, data: Any) -> RobotGeometry | None:
     key = "robot"
-    rd.keys(data, key, _ROBOT_KEYS)
+    if (t := rd.table(data, key)) is None:
+        return None
+    rd.keys(t, key, _ROBOT_KEYS)
     vals = {
-        "platform_length": rd.number(data, "platform_length", key, low=0.0, low_open=True),
-        "platform_width": rd.number(data, "platform_width", key, low=0.0, low_open=True),
-        "link_lengths": rd.vector(data, "link_lengths", key, 2, low=0.0, low_open=True),
-        "clearances": rd.vector(data, "clearances", key, 3, low=0.0, low_open=True),
-        "max_speed": rd.number(data, "max_speed", key, low=0.0, low_open=True),
-        "max_steering_angle": rd.angle(data, "max_steering_angle", key),
-        "max_link_rates": rd.vector(data, "max_link_rates", key, 2, low=0.0, low_open=True),
+        "platform_length": rd.number(t, "platform_length", key, low=0.0, low_open=True),
+        "platform_width": rd.number(t, "platform_width", key, low=0.0, low_open=True),
+        "link_lengths": rd.vector(t, "link_lengths", key, 2, low=0.0, low_open=True),
+        "clearances": rd.vector(t, "clearances", key, 3, low=0.0),
+        "max_speed": rd.number(t, "max_speed", key, low=0.0, low_open=True),
+        "max_steering_angle": rd.angle(t, "max_steering_angle", key),
+        "max_link_rates": rd.vector(t, "max_link_rates", key, 2, low=0.0, low_open=True),
     }
     phi = vals["max_steering_angle"]
     if phi is not None and not (0.0 < phi < math.pi / 2):
-        rd.problems.append(f"robot.max_steering_angle: must lie in (0, pi/2), got {data['max_steering_angle']!r} = {phi:.6g} rad")
+        rd.add(f"robot.max_steering_angle: must lie in (0, pi/2), got {t['max_steering_angle']!r} = {phi:.6g} rad")
         vals["max_steering_angle"] = None
     if any(v is None for v in vals.values()):
         return None
-    return RobotGeometry(**vals)
-
-
-def _read_start(rd: _Reader, data: Any, key: str, geom: RobotGeometry | None) -> Start | None:
-    t = rd.table(data, key)
-    if t is None:
+    geom = RobotGeometry(**vals)
+    try:
+        derived = (*geom.protective_radii, *geom.speed_bounds)
+    except (OverflowError, ZeroDivisionError):
+        derived = (math.inf,)
+    if not all(math.isfinite(v) and v > 0.0 for v in derived):
+        shown = ", ".join(f"{k} = {t[k]!r}" for k in sorted(_ROBOT_KEYS))
+        rd.add(
+            f"robot: the protective radii and rate bounds derived from it are not finite positive numbers, got {shown}"
+        )
         return None
-    rd.keys(t, key, {"angles", "velocities"}, {"platform_center", "end_effector"})
-    has_pc, has_ee = "platform_center" in t, "end_effector" in t
-    if has_pc == has_ee:
-        rd.problems.append(f"{key}: give exactly one of platform_center or end_effector, got {sorted(k for k in t if k in ('platform_center', 'end_effector'))}")
+    return geom
+
+
+def _read_position(rd: _Reader, t: dict[str, Any], key: str) -> tuple[str | None, tuple[float, float] | None]:
+    """Exactly one of ``platform_center`` / ``end_effector``: (the key used, its value)."""
+    given = [k for k in _POSITION_KEYS if k in t]
+    values = {k: rd.vector(t, k, key, 2) for k in given}
+    if len(given) == 0:
+        rd.add(f"{key}: missing key, give exactly one of platform_center or end_effector")
+        return None, None
+    if len(given) == 2:
+        rd.add(
+            f"{key}: give exactly one of platform_center or end_effector, got both "
+            f"platform_center = {t['platform_center']!r} and end_effector = {t['end_effector']!r}"
+        )
+        return None, None
+    return given[0], values[given[0]]
+
+
+def _read_start(rd: _Reader, data: Any, key: str, geom: RobotGeometry | None) -> tuple[Start | None, str | None]:
+    if (t := rd.table(data, key)) is None:
+        return None, None
+    rd.keys(t, key, {"angles", "velocities"}, set(_POSITION_KEYS))
+    which, pos = _read_position(rd, t, key)
     angles = rd.vector(t, "angles", key, 3, angles=True)
     vel = rd.vector(t, "velocities", key, 4)
-    pos = rd.vector(t, "platform_center" if has_pc else "end_effector", key, 2)
-    if angles is None or vel is None or pos is None or has_pc == has_ee:
-        return None
-    if has_pc:
+    if angles is None or vel is None or pos is None:
+        return None, which
+    if which == "platform_center":
         if geom is None:
-            return None
+            return None, which
         pos = platform_center_to_end_effector(pos, angles, geom)
-    return Start(tuple(pos), angles, vel)
+    return Start(pos, angles, vel), which
 
 
-def platform_center_to_end_effector(center: tuple[float, float], angles: tuple[float, float, float], geom: RobotGeometry) -> tuple[float, float]:
-    """End-effector position from the platform centre (2.2 inverted; erratum 12)."""
-    l0 = geom.platform_length
-    l1, l2 = geom.link_lengths
-    t1 = angles[0]
-    tq = t1 + angles[1]
-    tt = tq + angles[2]
-    x = center[0] + 0.5 * l0 * math.cos(t1) + l1 * math.cos(tq) + l2 * math.cos(tt)
-    y = center[1] + 0.5 * l0 * math.sin(t1) + l1 * math.sin(tq) + l2 * math.sin(tt)
-    return (x, y)
-
-
-def _read_target(rd: _Reader, data: Any, key: str) -> Target | None:
-    t = rd.table(data, key)
-    if t is None:
-        return None
-    rd.keys(t, key, {"end_effector", "radius", "angles", "antitarget_gain"})
-    vals = {
-        "end_effector": rd.vector(t, "end_effector", key, 2),
-        "radius": rd.number(t, "radius", key, low=0.0, low_open=True),
-        "angles": rd.vector(t, "angles", key, 3, angles=True),
-        "antitarget_gain": rd.number(t, "antitarget_gain", key, low=0.0),
-    }
-    if any(v is None for v in vals.values()):
-        return None
-    return Target(**vals)
+def _read_target(rd: _Reader, data: Any, key: str, geom: RobotGeometry | None) -> tuple[Target | None, str | None]:
+    if (t := rd.table(data, key)) is None:
+        return None, None
+    rd.keys(t, key, {"radius", "angles", "antitarget_gain"}, set(_POSITION_KEYS))
+    which, pos = _read_position(rd, t, key)
+    radius = rd.number(t, "radius", key, low=0.0, low_open=True)
+    angles = rd.vector(t, "angles", key, 3, angles=True)
+    zeta = rd.number(t, "antitarget_gain", key, low=0.0)
+    if pos is None or radius is None or angles is None or zeta is None:
+        return None, which
+    if which == "platform_center":
+        if geom is None:
+            return None, which
+        pos = platform_center_to_end_effector(pos, angles, geom)
+    return Target(pos, radius, angles, zeta), which
 
 
 def _read_bay(rd: _Reader, data: Any, key: str) -> tuple[tuple[float, float, float, float], ...] | None:
-    if not isinstance(data, list):
-        rd.problems.append(f"{key}: expected a list of segments [a1, b1, a2, b2], got {data!r}")
+    if not isinstance(data, list) or (data and not any(isinstance(seg, list) for seg in data)):
+        # a flat [a1, b1, a2, b2] is one problem (a missing level of brackets), not four
+        rd.add(f"{key}: expected an array of segments [[a1, b1, a2, b2], ...], got {_show(data)}")
         return None
     segs = []
     ok = True
     for s, seg in enumerate(data):
         full = f"{key}[{s}]"
         if not isinstance(seg, list) or len(seg) != 4:
-            rd.problems.append(f"{full}: expected a segment [a1, b1, a2, b2], got {seg!r}")
+            rd.add(f"{full}: expected a segment [a1, b1, a2, b2] of 4 numbers, got {_show(seg)}")
             ok = False
             continue
-        vals = [rd._check_number(v, f"{full}[{c}]", None, False) for c, v in enumerate(seg)]
+        vals = [rd.check_number(v, f"{full}[{c}]") for c, v in enumerate(seg)]
         if any(v is None for v in vals):
             ok = False
             continue
         a1, b1, a2, b2 = vals
         if math.hypot(a2 - a1, b2 - b1) <= 1e-9:
-            rd.problems.append(f"{full}: zero-length bay segment {seg!r}")
+            rd.add(f"{full}: zero-length bay segment (both end points coincide), got {seg!r}")
             ok = False
             continue
         segs.append((a1, b1, a2, b2))
     return tuple(segs) if ok else None
 
 
+def _read_obstacles(rd: _Reader, data: Any) -> list[Obstacle | None]:
+    if not isinstance(data, list):
+        rd.add(f"obstacles: expected an array of tables [[obstacles]], got {_show(data)}")
+        return []
+    out: list[Obstacle | None] = []
+    for l, od in enumerate(data):
+        key = f"obstacles[{l}]"
+        if (t := rd.table(od, key)) is None:
+            out.append(None)
+            continue
+        rd.keys(t, key, {"center", "radius"})
+        c = rd.vector(t, "center", key, 2)
+        r = rd.number(t, "radius", key, low=0.0, low_open=True)
+        out.append(Obstacle(c, r) if c is not None and r is not None else None)
+    return out
+
+
 def _read_interval(rd: _Reader, data: dict[str, Any], k: str, key: str, angles: bool) -> tuple[float, float] | None:
     v = rd.vector(data, k, key, 2, angles=angles)
     if v is not None and v[0] > v[1]:
-        rd.problems.append(f"{key}.{k}: interval must have low <= high, got {data[k]!r}")
+        rd.add(f"{key}.{k}: interval must have low <= high, got {data[k]!r}")
         return None
     return v
 
 
 def _read_random_start(rd: _Reader, data: Any) -> RandomStart | None:
     key = "random_start"
-    t = rd.table(data, key)
-    if t is None:
+    if (t := rd.table(data, key)) is None:
         return None
     rd.keys(t, key, _RANDOM_KEYS, {"max_tries"})
     vals: dict[str, Any] = {
@@ -533,12 +803,12 @@ def _read_random_start(rd: _Reader, data: Any) -> RandomStart | None:
         "link2": _read_interval(rd, t, "link2", key, True),
         "speed": _read_interval(rd, t, "speed", key, False),
         "margin": rd.number(t, "margin", key, low=0.0),
-        "max_tries": 10000,
+        "max_tries": _DEFAULT_MAX_TRIES,
     }
     if "max_tries" in t:
         mt = t["max_tries"]
         if isinstance(mt, bool) or not isinstance(mt, int) or mt < 1:
-            rd.problems.append(f"{key}.max_tries: expected a positive integer, got {mt!r}")
+            rd.add(f"{key}.max_tries: expected a positive integer, got {_show(mt)}")
             vals["max_tries"] = None
         else:
             vals["max_tries"] = mt
@@ -547,122 +817,237 @@ def _read_random_start(rd: _Reader, data: Any) -> RandomStart | None:
     return RandomStart(**vals)
 
 
+@dataclass
+class _Parsed:
+    """Pieces of a scenario as read, ``None`` where a piece is invalid (index = file index)."""
+
+    workspace: Workspace | None = None
+    dims: dict[str, float | None] = field(default_factory=dict)
+    geom: RobotGeometry | None = None
+    obstacles: list[Obstacle | None] = field(default_factory=list)
+    robots: list[Robot | None] = field(default_factory=list)
+    # per robot: {"start"/"target": (key used, its value as read)}
+    position_keys: list[dict[str, tuple[str | None, Any]]] = field(default_factory=list)
+    random_start: RandomStart | None = None
+    random_start_data: dict[str, Any] = field(default_factory=dict)
+
+
 def _parse(data: dict[str, Any], source: str) -> Scenario:
     rd = _Reader()
-    rd.keys(data, "", {"name", "workspace", "robot", "gains", "robots"}, {"description", "obstacles", "random_start"})
-    name = rd.string(data, "name", "")
+    rd.keys(data, "", _TOP_REQUIRED, _TOP_OPTIONAL)
+    name = rd.string(data, "name", "", nonempty=True)
     description = rd.string(data, "description", "") if "description" in data else ""
 
-    workspace = None
-    if "workspace" in data and (t := rd.table(data["workspace"], "workspace")) is not None:
-        rd.keys(t, "workspace", {"width", "height"})
-        w = rd.number(t, "width", "workspace", low=0.0, low_open=True)
-        h = rd.number(t, "height", "workspace", low=0.0, low_open=True)
-        if w is not None and h is not None:
-            workspace = Workspace(w, h)
-
-    geom = None
-    if "robot" in data and (t := rd.table(data["robot"], "robot")) is not None:
-        geom = _read_robot_geometry(rd, t)
-
+    p = _Parsed()
+    if "workspace" in data:
+        p.dims = _read_workspace(rd, data["workspace"])
+        if p.dims["width"] is not None and p.dims["height"] is not None:
+            p.workspace = Workspace(p.dims["width"], p.dims["height"])
+    if "robot" in data:
+        p.geom = _read_robot_geometry(rd, data["robot"])
     gains = None
     if "gains" in data and (t := rd.table(data["gains"], "gains")) is not None:
-        gains = _read_gains(rd, t, "gains", None)
+        gains = _read_gains(rd, t, "gains", None, partial=False)
+    if "obstacles" in data:
+        p.obstacles = _read_obstacles(rd, data["obstacles"])
 
-    obstacles: list[Obstacle] = []
-    obs_data = data.get("obstacles", [])
-    if not isinstance(obs_data, list):
-        rd.problems.append(f"obstacles: expected an array of tables [[obstacles]], got {obs_data!r}")
-        obs_data = []
-    for l, od in enumerate(obs_data):
-        key = f"obstacles[{l}]"
-        if (t := rd.table(od, key)) is None:
-            continue
-        rd.keys(t, key, {"center", "radius"})
-        c = rd.vector(t, "center", key, 2)
-        r = rd.number(t, "radius", key, low=0.0, low_open=True)
-        if c is not None and r is not None:
-            obstacles.append(Obstacle(c, r))
-
-    robots: list[Robot] = []
     rob_data = data.get("robots", [])
-    if not isinstance(rob_data, list) or ("robots" in data and len(rob_data) == 0):
-        rd.problems.append(f"robots: expected a non-empty array of tables [[robots]], got {rob_data!r}")
+    if "robots" in data and (not isinstance(rob_data, list) or len(rob_data) == 0):
+        rd.add(f"robots: expected a non-empty array of tables [[robots]], got {_show(rob_data)}")
         rob_data = []
     for i, rdata in enumerate(rob_data):
         key = f"robots[{i}]"
+        p.position_keys.append({"start": (None, None), "target": (None, None)})
         if (t := rd.table(rdata, key)) is None:
+            p.robots.append(None)
             continue
-        rd.keys(t, key, {"name", "start", "target", "bay"}, {"gains"})
-        rname = rd.string(t, "name", key)
-        start = _read_start(rd, t["start"], f"{key}.start", geom) if "start" in t else None
-        target = _read_target(rd, t["target"], f"{key}.target") if "target" in t else None
-        bay = _read_bay(rd, t["bay"], f"{key}.bay") if "bay" in t else None
+        rd.keys(t, key, _ROBOTS_KEYS, {"gains"})
+        rname = rd.string(t, "name", key, nonempty=True)
+        start = target = bay = None
+        if "start" in t:
+            start, used = _read_start(rd, t["start"], f"{key}.start", p.geom)
+            p.position_keys[i]["start"] = (used, t["start"][used] if used else None)
+        if "target" in t:
+            target, used = _read_target(rd, t["target"], f"{key}.target", p.geom)
+            p.position_keys[i]["target"] = (used, t["target"][used] if used else None)
+        if "bay" in t:
+            bay = _read_bay(rd, t["bay"], f"{key}.bay")
         rgains = gains
-        if "gains" in t and (gt := rd.table(t["gains"], f"{key}.gains")) is not None and gains is not None:
-            rgains = _read_gains(rd, gt, f"{key}.gains", gains)
-        if None not in (rname, start, target, bay, rgains):
-            robots.append(Robot(rname, start, target, bay, rgains))
-    names = [r.name for r in robots]
-    for dup in sorted({x for x in names if names.count(x) > 1}):
-        rd.problems.append(f"robots.name: duplicate robot name {dup!r}")
+        if "gains" in t:
+            gt = rd.table(t["gains"], f"{key}.gains")
+            rgains = _read_gains(rd, gt, f"{key}.gains", gains, partial=True) if gt is not None else None
+        ok = None not in (rname, start, target, bay, rgains)
+        p.robots.append(Robot(rname, start, target, bay, rgains) if ok else None)
+    seen: dict[str, int] = {}
+    for i, r in enumerate(p.robots):
+        if r is None:
+            continue
+        if r.name in seen:
+            rd.add(f"robots[{i}].name: duplicate robot name (robots[{seen[r.name]}] has it too), got {r.name!r}")
+        else:
+            seen[r.name] = i
 
-    random_start = _read_random_start(rd, data["random_start"]) if "random_start" in data else None
+    if "random_start" in data:
+        p.random_start = _read_random_start(rd, data["random_start"])
+        if isinstance(data["random_start"], dict):
+            p.random_start_data = data["random_start"]
 
+    rd.problems += _placement_problems(p)
     if rd.problems:
         raise ScenarioError(source, rd.problems)
-    assert name is not None and workspace is not None and geom is not None and gains is not None
-    sc = Scenario(name, description, workspace, geom, gains, tuple(obstacles), tuple(robots), random_start, source)
-    _check_geometry(sc)
+    assert name is not None and description is not None and gains is not None
+    assert p.workspace is not None and p.geom is not None
+    sc = Scenario(
+        name,
+        description,
+        p.workspace,
+        p.geom,
+        gains,
+        tuple(p.obstacles),  # type: ignore[arg-type]
+        tuple(p.robots),  # type: ignore[arg-type]
+        p.random_start,
+        source,
+    )
+    problems = _domain_problems(sc, sc.target_state(), "target") + _domain_problems(sc, sc.initial_state(), "start")
+    if problems:
+        raise ScenarioError(source, problems)
     return sc
 
 
-def _check_geometry(sc: Scenario) -> None:
-    """Impossible geometry: workspace too small, points outside it, x0 or x_e outside D(L)."""
+def _placement_problems(p: _Parsed) -> list[str]:
+    """Impossible geometry visible without the avoidance functions.
+
+    The workspace must exceed 2 (r1 + r2 + r3) both ways; start and target end-effectors,
+    bay end points, obstacle centres and the random-start box must lie in the workspace.
+    Checked on whatever pieces parsed, so these problems join the parsing ones.
+    """
+    if p.geom is None:
+        return []
     problems: list[str] = []
-    r1, r2, r3 = sc.robot.protective_radii
+    r1, r2, r3 = p.geom.protective_radii
     need = 2.0 * (r1 + r2 + r3)
-    for k, eta in (("width", sc.workspace.width), ("height", sc.workspace.height)):
-        if eta <= need:
-            problems.append(f"workspace.{k}: workspace too small, got {eta!r} m but it must exceed 2(r1 + r2 + r3) = {need:.6g} m")
-    if problems:
-        raise ScenarioError(sc.source, problems)
-    W, H = sc.workspace.width, sc.workspace.height
-    for i, r in enumerate(sc.robots):
-        for what, p in (("start", r.start.end_effector), ("target", r.target.end_effector)):
-            if not (0.0 <= p[0] <= W and 0.0 <= p[1] <= H):
-                problems.append(f"robots[{i}].{what}: end-effector {list(p)} lies outside the workspace [0, {W:g}] x [0, {H:g}]")
+    for k, eta in p.dims.items():
+        if eta is not None and eta <= need:
+            problems.append(
+                f"workspace.{k}: workspace too small, it must exceed 2 (r1 + r2 + r3) = {need:.6g} m, got {eta!r}"
+            )
+    if problems or p.workspace is None:
+        return problems  # everything else would be a consequence
+    W, H = p.workspace.width, p.workspace.height
+    box = f"[0, {W:g}] x [0, {H:g}]"
+
+    def inside(x: float, y: float) -> bool:
+        return 0.0 <= x <= W and 0.0 <= y <= H
+
+    for i, r in enumerate(p.robots):
+        if r is None:
+            continue
+        for what, ee in (("start", r.start.end_effector), ("target", r.target.end_effector)):
+            if inside(*ee):
+                continue
+            used, pos = p.position_keys[i][what]
+            shown = [round(v, 6) for v in ee]
+            if used == "platform_center":
+                problems.append(
+                    f"robots[{i}].{what}.platform_center: the end-effector computed from it by (2.2), {shown}, "
+                    f"lies outside the workspace {box}, got {list(pos)}"
+                )
+            else:
+                problems.append(f"robots[{i}].{what}.end_effector: lies outside the workspace {box}, got {shown}")
         for s, seg in enumerate(r.bay):
-            for e, (a, b) in enumerate(((seg[0], seg[1]), (seg[2], seg[3]))):
-                if not (0.0 <= a <= W and 0.0 <= b <= H):
-                    problems.append(f"robots[{i}].bay[{s}]: end point {e} ({a:g}, {b:g}) lies outside the workspace")
-    for l, o in enumerate(sc.obstacles):
-        if not (0.0 <= o.center[0] <= W and 0.0 <= o.center[1] <= H):
-            problems.append(f"obstacles[{l}].center: {list(o.center)} lies outside the workspace")
-    if problems:
-        raise ScenarioError(sc.source, problems)
-    problems += _domain_problems(sc, sc.target_state(), "target")
-    problems += _domain_problems(sc, sc.initial_state(), "start")
-    if problems:
-        raise ScenarioError(sc.source, problems)
+            if not (inside(seg[0], seg[1]) and inside(seg[2], seg[3])):
+                problems.append(f"robots[{i}].bay[{s}]: segment leaves the workspace {box}, got {list(seg)}")
+    for l, o in enumerate(p.obstacles):
+        if o is not None and not inside(*o.center):
+            problems.append(f"obstacles[{l}].center: lies outside the workspace {box}, got {list(o.center)}")
+    rs = p.random_start
+    if rs is not None:
+        for k, (lo, hi), size in (("platform_x", rs.platform_x, W), ("platform_y", rs.platform_y, H)):
+            if lo < 0.0 or hi > size:
+                problems.append(
+                    f"random_start.{k}: interval leaves the workspace [0, {size:g}], got {p.random_start_data[k]!r}"
+                )
+        vmax = p.geom.max_speed
+        if rs.speed[0] < -vmax or rs.speed[1] > vmax:
+            problems.append(
+                f"random_start.speed: interval must lie within [-max_speed, max_speed] = [{-vmax:g}, {vmax:g}], "
+                f"got {p.random_start_data['speed']!r}"
+            )
+    return problems
+
+
+_BODIES = ("platform", "Link 1", "Link 2")
+_WALL_SIDES = ("left wall (x = 0)", "lower wall (y = 0)", "right wall (x = width)", "upper wall (y = height)")
+_RATES = ("v", "w1", "w2", "w3")
 
 
 def _domain_problems(sc: Scenario, state: np.ndarray, what: str) -> list[str]:
-    """One message per robot and avoidance family whose value is <= 0 at ``state``."""
-    from .avoidance import avoidance  # local: avoidance needs a built Scenario
+    """Where ``state`` (n, 9) leaves D(L): one message per robot and offending object.
 
-    problems = []
+    Grouping: walls per side, obstacles per obstacle, bay lines per bay, antitargets per
+    target, moving obstacles per pair of robots (reported once, under the lower index),
+    singularities per angle, speeds per rate; each message gives the worst value.
+    """
+    from .avoidance import FAMILIES, avoidance  # local: avoidance needs a built Scenario
+
+    n = sc.n_robots
     values = avoidance(sc, state)
-    for fam, arr in values.items():
-        flat = arr.reshape(sc.n_robots, -1)
-        for i in range(sc.n_robots):
-            if flat.shape[1] and (m := float(np.min(flat[i]))) <= 0.0:
-                idx = np.unravel_index(int(np.argmin(arr[i])), arr.shape[1:])
-                problems.append(
-                    f"robots[{i}] ({sc.robots[i].name}): {what} state outside D(L): "
-                    f"avoidance family {fam!r} at index {tuple(int(v) for v in idx)} has value {m:.6g} <= 0"
-                )
-    return problems
+    bay_owner = [(j, s) for j, r in enumerate(sc.robots) for s in range(len(r.bay))]
+    others = [[j for j in range(n) if j != i] for i in range(n)]
+    bounds = sc.robot.speed_bounds
+    worst: dict[tuple, tuple[float, str, str, str]] = {}
+    for f, fam in enumerate(FAMILIES):
+        arr = values[fam]
+        for idx in np.argwhere(~(arr > 0.0)):
+            i, rest = int(idx[0]), tuple(int(v) for v in idx[1:])
+            v = float(arr[tuple(idx)])
+            path = f"robots[{i}].{what}"
+            if fam == "walls":
+                k = rest[0]
+                group, detail = k % 4, f"{_BODIES[0 if k < 4 else 2]} vs the {_WALL_SIDES[k % 4]}"
+            elif fam == "obstacles":
+                m, l = rest
+                group, detail = l, f"{_BODIES[m]} vs obstacles[{l}]"
+            elif fam == "bay_lines":
+                m, k = rest
+                j, s = bay_owner[k]
+                own = " (its own bay)" if j == i else ""
+                group, detail = j, f"{_BODIES[m]} vs robots[{j}].bay[{s}]{own}"
+            elif fam == "antitargets":
+                m, jj = rest
+                j = others[i][jj]
+                group, detail = j, f"{_BODIES[m]} vs the target of robots[{j}] ({sc.robots[j].name!r})"
+            elif fam == "moving":
+                m, jj, u = rest
+                j = others[i][jj]
+                if j < i:
+                    continue  # the same overlap, already reported under robot j
+                group, detail = j, f"{_BODIES[m]} vs {_BODIES[u]} of robots[{j}] ({sc.robots[j].name!r})"
+            elif fam == "singularities":
+                p = rest[0]
+                if p < 2:
+                    path += ".angles[2]"
+                    form = "S1 = |th3|" if p == 0 else "S2 = pi - |th3|"
+                    group, detail = "th3", f"{form} with th3 = {state[i, 4]:.6g}"
+                else:
+                    path += ".angles[1]"
+                    group, detail = "th2", f"S3 = (pi/2 - th2)(pi/2 + th2)/2 with th2 = {state[i, 3]:.6g}"
+            else:  # speeds
+                r = rest[0]
+                path += f".velocities[{r}]"
+                group = r
+                detail = f"U{r + 1}: |{_RATES[r]}| = {abs(state[i, 5 + r]):.6g} must be < {bounds[r]:.6g}"
+            gk = (i, f, group)
+            if gk not in worst or v < worst[gk][0]:
+                worst[gk] = (v, path, fam, detail)
+    out = []
+    noun = "posture" if what == "target" else "state"
+    for (i, _, _), (v, path, fam, detail) in sorted(worst.items(), key=lambda kv: kv[0][:2]):
+        out.append(
+            f"{path}: {what} {noun} of robot {i} ({sc.robots[i].name!r}) lies outside D(L): "
+            f"avoidance family {fam!r} is <= 0 ({detail}), got {v:.6g}"
+        )
+    return out
 
 
 # --------------------------------------------------------------------------- loading
@@ -677,7 +1062,9 @@ def bundled_scenarios() -> list[str]:
 def load_scenario(scenario: str | Path | Scenario) -> Scenario:
     """Load a bundled scenario by name (``"scenario1"``) or a TOML file by path.
 
-    Raises :class:`ScenarioError` naming every malformed key and value, and
+    A string that names an existing file, or ends in ``.toml``, is a path; any other
+    string must be a bundled name (:func:`bundled_scenarios`). Raises
+    :class:`ScenarioError` naming every malformed key and value, and
     ``FileNotFoundError`` for an unknown name or path.
     """
     if isinstance(scenario, Scenario):
@@ -686,12 +1073,15 @@ def load_scenario(scenario: str | Path | Scenario) -> Scenario:
         raise TypeError(f"scenario must be a bundled name, a path or a Scenario, got {scenario!r}")
     path = Path(scenario)
     if isinstance(scenario, str) and not scenario.endswith(".toml") and not path.exists():
+        names = bundled_scenarios()
+        if scenario not in names:
+            raise FileNotFoundError(
+                f"unknown scenario {scenario!r}: no such file, and not one of the bundled scenarios {names}"
+            )
         res = resources.files("mm_envs") / "scenarios" / f"{scenario}.toml"
-        if not res.is_file():
-            raise FileNotFoundError(f"unknown scenario {scenario!r}: not a file, and not one of the bundled scenarios {bundled_scenarios()}")
         return loads_scenario(res.read_text(encoding="utf-8"), source=f"{scenario!r} (bundled)")
     if not path.is_file():
-        raise FileNotFoundError(f"scenario file {str(path)!r} does not exist")
+        raise FileNotFoundError(f"scenario file {str(path)!r} does not exist or is not a file")
     return loads_scenario(path.read_text(encoding="utf-8"), source=str(path))
 
 
