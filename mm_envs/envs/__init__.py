@@ -1,0 +1,57 @@
+"""Environments: PettingZoo ``ParallelEnv`` (one agent per 2MM) and Gymnasium ``MMParking-v0``.
+
+Importing this package is cheap; the environment modules (numba kernels, gymnasium,
+pettingzoo) load on first use of a name below.
+
+* :func:`parallel_env`, :func:`env`, :class:`raw_env` - PettingZoo factories
+  (module :mod:`mm_envs.envs.mm_parking_v0`).
+* :class:`MMParkingEnv` - Gymnasium env, registered as ``MMParking-v0`` and
+  ``MMParkingRandom-v0`` (:mod:`mm_envs.envs.registration`).
+* :class:`MMParkingVectorEnv` - its batched vector version (``gym.make_vec``).
+* :class:`EnvConfig`, :class:`RewardWeights` - every option, validated.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from .registration import ENV_IDS, register_envs
+
+__all__ = [
+    "ENV_IDS",
+    "EnvConfig",
+    "MMParkingEnv",
+    "MMParkingVectorEnv",
+    "RewardWeights",
+    "env",
+    "parallel_env",
+    "raw_env",
+    "register_envs",
+]
+
+_LAZY = {
+    "env": "mm_parking_v0",
+    "parallel_env": "mm_parking_v0",
+    "raw_env": "mm_parking_v0",
+    "MMParkingEnv": "gym_env",
+    "MMParkingVectorEnv": "vector",
+    "EnvConfig": "config",
+    "RewardWeights": "config",
+}
+
+
+def __getattr__(name: str) -> Any:
+    mod = _LAZY.get(name)
+    if mod is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{mod}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))
+
+
+register_envs()

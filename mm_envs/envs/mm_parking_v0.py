@@ -1,0 +1,309 @@
+"""PettingZoo ``ParallelEnv``: several 2-link mobile manipulators park in their bays.
+
+Factories in PettingZoo's pattern: :func:`parallel_env` (the native parallel API),
+:func:`env` (AEC, via ``parallel_to_aec``) and :class:`raw_env` (the class itself).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle, seeding
+from pettingzoo import AECEnv, ParallelEnv
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from .config import EnvConfig
+from .task import VIOLATIONS, ParkingTask, StepBatch
+
+__all__ = ["env", "parallel_env", "raw_env"]
+
+
+class raw_env(ParallelEnv, EzPickle):
+    r"""Multi-agent parking of 2-link mobile manipulators (2MMs), one agent per 2MM.
+
+    ## Description
+
+    Each 2MM is a car-like platform carrying a 2-link arm; its state is
+    ``(x, y, th1, th2, th3, v, w1, w2, w3)`` with ``(x, y)`` the end-effector, th1 the
+    platform heading, th2/th3 the link angles, v the platform speed and w1..w3 the
+    angular rates (SPEC.md section 1). Every agent must bring its end-effector to its
+    target with a prescribed orientation, inside its parking bay, without entering any
+    avoidance region of the Lyapunov-based control scheme (LbCS) of the paper: walls,
+    fixed obstacles, bay lines, other robots' targets (antitargets), other robots
+    (moving obstacles), arm singularities and speed bounds. The dynamics are
+    ``dq/dt = J(q) w, dw/dt = u`` (2.1); the domain D(L) where every avoidance function
+    is positive is where the LbCS is defined.
+
+    ## Action Space
+
+    ``Box(-1, 1, (4,), float32)`` per agent, scaled by ``action_scale`` (default
+    (5 m/s^2, 10 rad/s^2, 2 rad/s^2, 2 rad/s^2)) to ``(dv/dt, dw1/dt, dw2/dt, dw3/dt)``;
+    values outside [-1, 1] are clipped, NaN/inf raise ``ValueError``.
+
+    * ``action_mode="acceleration"``: u = scale * a, held over the control interval dt.
+    * ``action_mode="residual"``: u(t) = u_LbCS(x(t)) + scale * a, the LbCS reference
+      re-evaluated at every integrator step; zero actions reproduce
+      :func:`mm_envs.simulate`.
+
+    ## Observation Space
+
+    ``Box(-1, 1, (D,), float32)`` per agent, the same for every agent, with
+    ``D = 27 + 14 (n - 1)`` (``23 + 14 (n - 1)`` with ``observe_reference=False``).
+    Angles are given as sin/cos; vectors are rotated into the frame of the agent's
+    target heading p3; every entry is clipped to [-1, 1], never NaN:
+
+    ====================  =====  ==============================================================
+    index                 size   feature
+    ====================  =====  ==============================================================
+    0-1                   2      end-effector minus target, target frame, / workspace diagonal
+    2-7                   6      sin, cos of th1 - p3, th2 - p4, th3 - p5
+    8-11                  4      v / v_max, w1 / w1max, w2 / w2max, w3 / w3max
+    12-18                 7      tanh(m_f / s_f): the agent's minimum of each avoidance family
+                                 f (walls, obstacles, bay_lines, antitargets, moving,
+                                 singularities, speeds); 1 for a family without terms
+    19-22                 4      reference action clip(u_LbCS / scale, -1, 1) (if observed)
+    23-26                 4      2x / width - 1, 2y / height - 1, cos th1, sin th1
+    27 + 14 k ...         14     k-th nearest other robot (by platform centre): present (1),
+                                 parked/stopped (0/1), its 3 body centres relative to this
+                                 agent's platform centre / diagonal (6), their velocities
+                                 relative to it / (2 v_max) (6)
+    ====================  =====  ==============================================================
+
+    ``state()`` is the concatenation of all agents' observations (``state_space``).
+
+    ## Rewards
+
+    Per agent, over one control interval (weights ``reward_weights``, defaults 1, 10,
+    10, 0.01)::
+
+        r_i = w_progress  * [log(1 + L_i(x_k)) - log(1 + L_i(x_k+1))]
+            + w_parking   * 1[parked in this step]
+            - w_violation * 1[entered an avoidance region in this step]
+            - w_effort    * |a|^2 / 4
+
+    with ``L_i = H_i + F_i R_i`` the agent's own term of the Lyapunov function (3.12).
+
+    ## Starting State
+
+    The scenario's start (paper scenarios), or, if the scenario has a
+    ``[random_start]`` table (``random1``, ``random2``, ``random4``), a draw of that
+    distribution from the env's ``np_random`` (reproducible from ``reset(seed=...)``).
+    ``reset(options={"state": array (n, 9)})`` sets an exact start (validated inside
+    D(L)); ``options={"scenario": name}`` switches to another scenario with as many
+    robots.
+
+    ## Episode End
+
+    * An agent **parks** (terminated, ``info["is_success"] = True``) when its
+      end-effector is within ``position_tolerance`` (0.1 m) of its target, each angle
+      within ``angle_tolerance`` (0.1 rad) and |v|, |w1|, |w2|, |w3| within
+      ``speed_tolerance`` (0.1 m/s, rad/s); it then stays in place as a static obstacle
+      (``freeze_parked``).
+    * An agent whose avoidance function reaches 0 is terminated with failure
+      (``info["violation"]`` names the family); by default (``end_on_failure``) this
+      terminates every agent. The failing interval ends at the last state inside D(L).
+    * Truncation after ``time_limit`` (60 s) or ``max_episode_steps``.
+
+    ``infos[agent]``: ``is_success``, ``violation`` (family name, ``"integration"``,
+    or None), ``avoidance_minima`` (7,) raw family minima in ``mm_envs.FAMILIES``
+    order, ``cost`` (1.0 while any normalised avoidance value is below
+    ``safety_margin``), ``lyapunov`` (L_i) and ``reference_action`` (the action that
+    follows the LbCS: clip(u_LbCS / scale) in acceleration mode, zeros in residual mode).
+
+    ## Arguments
+
+    ``scenario`` (default ``"scenario2"``) and every field of
+    :class:`mm_envs.envs.config.EnvConfig` as keywords (an unknown keyword is a
+    ``TypeError``)::
+
+        mm_envs.parallel_env(scenario="scenario2", action_mode="residual", time_limit=30.0)
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {
+        "name": "mm_parking_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 20,
+        "is_parallelizable": True,
+    }
+
+    def __init__(self, scenario: Any = "scenario2", **kwargs: Any) -> None:
+        """:param scenario: bundled scenario name, TOML path or Scenario.
+        :param kwargs: any field of :class:`~mm_envs.envs.config.EnvConfig`.
+        """
+        EzPickle.__init__(self, scenario, **kwargs)
+        self.config = EnvConfig.from_kwargs("mm_parking_v0", scenario=scenario, **kwargs)
+        self.task = ParkingTask(self.config, 1)
+        self.render_mode = self.config.render_mode
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.config.dt}
+        self._np_random: np.random.Generator | None = None
+        self._np_random_seed: int | None = None
+        self._renderer: Any = None
+        self._build_spaces()
+        self.agents: list[str] = []
+        self._last: StepBatch | None = None
+        self._buf = np.zeros((1, self.task.n, 4))
+
+    def _build_spaces(self) -> None:
+        n, D = self.task.n, self.task.obs_dim
+        self.possible_agents = [f"mm_{i}" for i in range(n)]
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        self.observation_spaces = {a: spaces.Box(-1.0, 1.0, (D,), np.float32) for a in self.possible_agents}
+        self.action_spaces = {a: spaces.Box(-1.0, 1.0, (4,), np.float32) for a in self.possible_agents}
+        self.state_space = spaces.Box(-1.0, 1.0, (n * D,), np.float32)
+
+    @property
+    def scenario(self):
+        """The current :class:`~mm_envs.scenario.Scenario`."""
+        return self.task.scenario
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The env's random generator (seeded by ``reset(seed=...)``)."""
+        if self._np_random is None:
+            self._np_random, self._np_random_seed = seeding.np_random()
+        return self._np_random
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self.action_spaces[agent]
+
+    # ------------------------------------------------------------------ API
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        """Start an episode. ``options``: ``{"state": (n, 9)}``, ``{"scenario": name}``."""
+        if seed is not None:
+            self._np_random, self._np_random_seed = seeding.np_random(seed)
+        n_before = self.task.n
+        states = self.task.apply_options(options)
+        if self.task.n != n_before:  # pragma: no cover - set_scenario refuses this
+            self._build_spaces()
+        if states is None:
+            states = self.task.start_state(self.np_random)[None]
+        if self._renderer is not None and self._renderer.scenario is not self.task.scenario:
+            self._renderer.close()
+            self._renderer = None
+        out = self.task.reset(np.ones(1, dtype=np.bool_), states)
+        self._last = out
+        self.agents = self.possible_agents[:]
+        obs = {a: out.obs[0, i] for i, a in enumerate(self.agents)}
+        infos = {a: self._info(out, i) for i, a in enumerate(self.agents)}
+        if self.render_mode == "human":
+            self.render()
+        return obs, infos
+
+    def _info(self, out: StepBatch, i: int) -> dict[str, Any]:
+        v = int(out.violation[0, i])
+        return {
+            "is_success": bool(out.is_success[0, i]),
+            "violation": None if v < 0 else VIOLATIONS[v],
+            "avoidance_minima": out.phys[0, i, 1:8],
+            "cost": float(out.cost[0, i]),
+            "lyapunov": float(out.phys[0, i, 0]),
+            "reference_action": out.reference[0, i],
+        }
+
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict[str, Any]]]:
+        """Advance every live agent by one control interval ``dt``."""
+        if not self.agents:
+            raise RuntimeError(
+                "step() called with no live agents: the episode has ended (or reset() was not called); call reset()"
+            )
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict {{agent: action (4,)}}, got {type(actions).__name__}")
+        buf = self._buf
+        buf.fill(0.0)
+        active = self.task.active[0]
+        index = self._index
+        given = 0
+        for a, act in actions.items():
+            i = index.get(a)
+            if i is None:
+                raise KeyError(f"unknown agent {a!r}; the agents are {self.possible_agents}")
+            if not active[i]:
+                continue  # an agent that has already finished: its action is ignored
+            arr = np.asarray(act, dtype=np.float64)
+            if arr.shape != (4,):
+                raise ValueError(
+                    f"action of agent {a!r} must have shape (4,) (dv/dt, dw1/dt, dw2/dt, dw3/dt in [-1, 1]), got shape {arr.shape}"
+                )
+            buf[0, i] = arr
+            given += 1
+        agents = self.agents
+        if given != len(agents):
+            raise ValueError(f"no action for live agent(s) {[a for a in agents if a not in actions]}")
+        out = self.task.step(buf)
+        self._last = out
+        idx = [index[a] for a in agents]
+        rew = out.rewards[0].tolist()
+        term = out.terminated[0].tolist()
+        trunc = out.truncated[0].tolist()
+        obs = {a: out.obs[0, i] for a, i in zip(agents, idx, strict=True)}
+        rewards = {a: rew[i] for a, i in zip(agents, idx, strict=True)}
+        terminations = {a: term[i] for a, i in zip(agents, idx, strict=True)}
+        truncations = {a: trunc[i] for a, i in zip(agents, idx, strict=True)}
+        infos = {a: self._info(out, i) for a, i in zip(agents, idx, strict=True)}
+        self.agents = [a for a, i in zip(agents, idx, strict=True) if not (term[i] or trunc[i])]
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        """Global state: every agent's observation, concatenated (n D,) float32."""
+        if self._last is None:
+            raise RuntimeError("state() before reset()")
+        return self._last.obs[0].reshape(-1).copy()
+
+    @property
+    def physical_state(self) -> np.ndarray:
+        """The simulated state (n, 9) float64 (a copy): rows (x, y, th1, th2, th3, v, w1, w2, w3)."""
+        return self.task.world.state[0].copy()
+
+    @property
+    def time(self) -> float:
+        """Simulated time of the episode [s]."""
+        return float(self.task.time[0])
+
+    def render(self) -> np.ndarray | None:
+        """An RGB frame (``"rgb_array"``), or show it (``"human"``); None without a render_mode."""
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' or 'human' to the constructor"
+            )
+            return None
+        if self._renderer is None:
+            from .rendering import Renderer
+
+            self._renderer = Renderer(self.task.scenario, self.render_mode, self.metadata["render_fps"])
+        return self._renderer.render(self.task.world.state[0], self.time)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __repr__(self) -> str:
+        return f"mm_parking_v0(scenario={self.task.scenario.name!r}, action_mode={self.config.action_mode!r}, agents={len(self.possible_agents)})"
+
+
+def parallel_env(scenario: Any = "scenario2", **kwargs: Any) -> raw_env:
+    """The ParallelEnv (see :class:`raw_env` for every argument)."""
+    return raw_env(scenario=scenario, **kwargs)
+
+
+def env(scenario: Any = "scenario2", **kwargs: Any) -> AECEnv:
+    """The AEC version: :func:`parallel_env` through PettingZoo's ``parallel_to_aec``."""
+    return parallel_to_aec(raw_env(scenario=scenario, **kwargs))

@@ -1,0 +1,138 @@
+"""Rewards, costs and episode ends of the parking task, from the world's physical outputs.
+
+For agent i over one control interval, with a in [-1, 1]^4 its (clipped) action and
+L_i = H_i + F_i R_i its own term of the Lyapunov function (3.12):
+
+    r_i = w_progress  * [log(1 + L_i(x_k)) - log(1 + L_i(x_k+1))]
+        + w_parking   * 1[agent i reached the parking posture in this step]
+        - w_violation * 1[agent i entered an avoidance region in this step]
+        - w_effort    * |a|^2 / 4
+
+``cost_i`` is 1 while any normalised avoidance value of agent i, tanh(m_f / s_f), is
+below ``safety_margin`` (the Safety-Gymnasium convention of a per-step cost signal).
+
+The physics (:mod:`mm_envs.envs.world`) never computes rewards; this module never
+integrates anything.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+__all__ = ["prepare_controls", "task_step"]
+
+
+@njit(cache=True)
+def prepare_controls(actions, active, scale, clipped, controls):
+    """Clip actions to [-1, 1] into ``clipped`` and scale them into ``controls``.
+
+    ``actions`` (B, n, 4) float; ``active`` (B, n) bool: inactive robots get zero
+    control. Returns False (and stops) at the first value that is not finite.
+    """
+    B, n = actions.shape[0], actions.shape[1]
+    for b in range(B):
+        for i in range(n):
+            for k in range(4):
+                a = actions[b, i, k]
+                if not math.isfinite(a):
+                    return False
+                a = min(1.0, max(-1.0, a))
+                clipped[b, i, k] = a
+                controls[b, i, k] = a * scale[k] if active[b, i] else 0.0
+    return True
+
+
+@njit(cache=True)
+def task_step(
+    advance,
+    active,
+    clipped,
+    phys,
+    event,
+    L_prev,
+    steps,
+    step_limit,
+    weights,
+    end_on_failure,
+    residual,
+    scale,
+    cost_threshold,
+    rewards,
+    terminated,
+    truncated,
+    is_success,
+    violation,
+    cost,
+    reference,
+):
+    """Bookkeeping of one step for every advanced env (in place on the (B, n) arrays).
+
+    ``weights`` = (progress, parking, violation, effort); ``cost_threshold`` (7,) the
+    raw family values below which cost is 1. Updates ``active``, ``L_prev``, ``steps``,
+    ``is_success``, ``violation`` (family index, 7 integration failure, -1 none); writes
+    ``rewards``, ``terminated``, ``truncated``, ``cost`` and ``reference`` (the action
+    that follows the LbCS: clip(u_LbCS / scale) in acceleration mode, 0 in residual mode).
+    """
+    B, n = phys.shape[0], phys.shape[1]
+    wp, wpark, wv, we = weights[0], weights[1], weights[2], weights[3]
+    for b in range(B):
+        for i in range(n):
+            c = 0.0
+            for f in range(7):
+                if phys[b, i, 1 + f] < cost_threshold[f]:
+                    c = 1.0
+            cost[b, i] = c
+            for k in range(4):
+                reference[b, i, k] = 0.0 if residual else min(1.0, max(-1.0, phys[b, i, 8 + k] / scale[k]))
+        if not advance[b]:
+            for i in range(n):
+                rewards[b, i] = 0.0
+                terminated[b, i] = False
+                truncated[b, i] = False
+                L_prev[b, i] = phys[b, i, 0]  # a row just reset: the start of its episode
+            continue
+        steps[b] += 1
+        env_fail = False
+        for i in range(n):
+            if active[b, i] and 0 <= event[b, i] <= 7:
+                env_fail = True
+        limit = steps[b] >= step_limit
+        for i in range(n):
+            L = phys[b, i, 0]
+            if not active[b, i]:
+                rewards[b, i] = 0.0
+                terminated[b, i] = False
+                truncated[b, i] = False
+                L_prev[b, i] = L
+                continue
+            ev = event[b, i]
+            parked = ev == 8
+            failed = 0 <= ev <= 7
+            progress = math.log1p(L_prev[b, i]) - math.log1p(L) if (L > 0.0 and L_prev[b, i] > 0.0) else 0.0
+            if not math.isfinite(progress):
+                progress = 0.0
+            e = 0.0
+            for k in range(4):
+                e += clipped[b, i, k] * clipped[b, i, k]
+            r = wp * progress - we * 0.25 * e
+            if parked:
+                r += wpark
+                is_success[b, i] = True
+            if failed:
+                r -= wv
+                violation[b, i] = ev
+            rewards[b, i] = r
+            term = parked or failed or (end_on_failure and env_fail)
+            terminated[b, i] = term
+            truncated[b, i] = (not term) and limit
+            if term or limit:
+                active[b, i] = False
+            L_prev[b, i] = L
+
+
+def cost_thresholds(avoidance_scales: tuple[float, ...], safety_margin: float) -> np.ndarray:
+    """Raw family values m_f below which tanh(m_f / s_f) < safety_margin."""
+    return np.asarray(avoidance_scales, dtype=np.float64) * math.atanh(safety_margin)

@@ -1,0 +1,182 @@
+"""Vectorised ``MMParking-v0``: B environments stepped by one batched call of the world.
+
+Made by ``gym.make_vec("MMParking-v0", num_envs=B, vectorization_mode="vector_entry_point")``.
+Its results equal those of B separate ``MMParking-v0`` environments in a
+``SyncVectorEnv`` with the same seeds (``reset(seed=s)`` seeds sub-env i with s + i),
+including autoresets (``AutoresetMode.NEXT_STEP``: the step after an episode ends
+resets that sub-env, returning its first observation with reward 0) and the info
+dicts (gymnasium's vector format: one array per key plus a ``_key`` mask).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .config import EnvConfig
+from .task import VIOLATIONS, ParkingTask, StepBatch
+
+__all__ = ["MMParkingVectorEnv"]
+
+
+class MMParkingVectorEnv(VectorEnv):
+    """B copies of :class:`~mm_envs.envs.gym_env.MMParkingEnv` in one batched simulation.
+
+    :param num_envs: number of sub-environments B.
+    :param scenario: bundled scenario name, TOML path or Scenario (default ``"scenario1"``).
+    :param parallel: split the batch over numba threads (opt-in; results do not
+        depend on it).
+    :param kwargs: any field of :class:`~mm_envs.envs.config.EnvConfig`.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, scenario: Any = "scenario1", parallel: bool = False, **kwargs: Any) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        self.num_envs = int(num_envs)
+        self.config = EnvConfig.from_kwargs("MMParking (vector)", scenario=scenario, **kwargs)
+        if self.config.render_mode == "human":
+            raise ValueError("the vector env renders only 'rgb_array' (one frame per sub-env)")
+        self.render_mode = self.config.render_mode
+        self.task = ParkingTask(self.config, self.num_envs, parallel=parallel)
+        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.config.dt}
+        n, D = self.task.n, self.task.obs_dim
+        self.single_observation_space = spaces.Box(-1.0, 1.0, (n * D,), np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (4 * n,), np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
+        self._started = False
+        self._true = np.ones(self.num_envs, dtype=np.bool_)
+        self._renderer: Any = None
+
+    def _rng(self, i: int) -> np.random.Generator:
+        if self._rngs[i] is None:
+            self._rngs[i] = seeding.np_random()[0]
+        return self._rngs[i]
+
+    def _starts(self, rows: np.ndarray) -> np.ndarray:
+        idx = np.flatnonzero(rows)
+        if not self.task.random:
+            return np.broadcast_to(self.task.start_state(self._rng(0)), (idx.size, self.task.n, 9))
+        return np.stack([self.task.start_state(self._rng(int(i))) for i in idx])
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every sub-env (or those of ``options["reset_mask"]``).
+
+        :param seed: None, an int s (sub-env i gets s + i) or a list of B seeds/None.
+        :param options: ``{"state": (n, 9) or (B, n, 9)}``, ``{"scenario": name}``,
+            ``{"reset_mask": (B,) bool}``.
+        """
+        B = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * B
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(B)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != B:
+                raise ValueError(f"seed: a list of seeds must have num_envs = {B} entries, got {len(seeds)}")
+        options = dict(options) if options else {}
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            mask = self._true.copy()
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (B,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({B},) with at least one True, got {mask!r}"
+                )
+        for i, s in enumerate(seeds):
+            if s is not None and mask[i]:
+                self._rngs[i] = seeding.np_random(s)[0]
+        states = self.task.apply_options(options, batch=True)
+        k = int(mask.sum())
+        if states is None:
+            states = self._starts(mask)
+        elif states.shape[0] == 1:
+            states = np.broadcast_to(states, (k, self.task.n, 9))
+        else:
+            states = states[mask]
+        out = self.task.reset(mask, states)
+        self._autoreset[mask] = False
+        self._started = True
+        return out.obs.reshape(B, -1), self._infos(out)
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every sub-env; a sub-env whose episode ended at the last step is reset instead."""
+        if not self._started:
+            raise RuntimeError("step() before reset()")
+        B, n = self.num_envs, self.task.n
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (B, 4 * n):
+            raise ValueError(
+                f"actions must have shape ({B}, {4 * n}) (num_envs, 4 channels x {n} robot(s)), got shape {a.shape}"
+            )
+        a = a.reshape(B, n, 4)
+        resets = self._autoreset
+        if resets.any():
+            a = a.copy()
+            a[resets] = 0.0  # ignored, as a SyncVectorEnv ignores them
+            self.task.load(resets, self._starts(resets))
+            out = self.task.step(a, advance=~resets, observe=resets)
+        else:
+            out = self.task.step(a)
+        failed = (out.violation >= 0).any(axis=1)
+        terminated = failed | out.is_success.all(axis=1)
+        truncated = ~terminated & out.truncated.any(axis=1) & ~self.task.active.any(axis=1)
+        terminated &= ~resets
+        self._autoreset = terminated | truncated
+        return out.obs.reshape(B, -1), out.rewards.sum(axis=1), terminated, truncated, self._infos(out)
+
+    def _infos(self, out: StepBatch) -> dict[str, Any]:
+        B = self.num_envs
+        viol = out.violation
+        first = np.argmax(viol >= 0, axis=1)
+        codes = viol[np.arange(B), first]
+        violation = np.full(B, None, dtype=object)
+        for b in np.flatnonzero(codes >= 0):
+            violation[b] = VIOLATIONS[int(codes[b])]
+        info = {
+            "is_success": out.is_success.all(axis=1),
+            "violation": violation,
+            "parked": out.is_success,
+            "cost": out.cost.max(axis=1),
+            "lyapunov": out.phys[:, :, 0].sum(axis=1),
+            "lyapunov_terms": out.phys[:, :, 0],
+            "avoidance_minima": out.phys[:, :, 1:8],
+            "reference_action": out.reference.reshape(B, -1),
+        }
+        for key in list(info):
+            info["_" + key] = self._true.copy()
+        return info
+
+    @property
+    def physical_state(self) -> np.ndarray:
+        """The simulated states (B, n, 9) float64 (a copy)."""
+        return self.task.world.state.copy()
+
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One RGB frame per sub-env (``render_mode="rgb_array"``)."""
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            from .rendering import Renderer
+
+            self._renderer = Renderer(self.task.scenario, "rgb_array", self.metadata["render_fps"])
+        t = self.task.time
+        return tuple(self._renderer.frame(self.task.world.state[b], float(t[b])) for b in range(self.num_envs))
+
+    def close_extras(self, **kwargs: Any) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,133 @@
+"""The simulation under every environment face: B independent copies of one scenario.
+
+:class:`World` owns the physical state of B environments of n robots each and advances
+all of them with one compiled call per control interval
+(:func:`mm_envs.envs._kernels.step_batch`). It knows physics only: states, frozen
+(parked or failed) robots, the per-robot Lyapunov terms L_i = H_i + F_i R_i, the
+avoidance-family minima, the reference u_LbCS, events (entered a region / parked) and
+the observation vectors. Rewards, terminations and seeding belong to
+:class:`mm_envs.envs.task.ParkingTask`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mm_envs.integrate import IntegratorOptions
+from mm_envs.lyapunov import pack_params
+from mm_envs.scenario import Scenario
+
+from . import _kernels as K
+from .config import EnvConfig
+
+__all__ = ["World"]
+
+# integrator of residual mode: the core's defaults, but a step budget per control
+# interval that fails an interval in well under a second instead of running for minutes
+_RESIDUAL_OPTIONS = IntegratorOptions(max_steps=20_000)
+
+
+class World:
+    """Batched physics of B environments.
+
+    :param scenario: the scenario (loaded).
+    :param config: the environment configuration.
+    :param num_envs: batch size B.
+    :param parallel: split the batch over numba threads (opt-in: on a machine whose
+        cores are busy the thread pool costs more than it gains); results do not depend on it.
+
+    Arrays (views owned by the world, overwritten by every call):
+    ``state`` (B, n, 9), ``frozen`` (B, n) bool, ``phys`` (B, n, 12) = (L_i, family
+    minima (7), u_LbCS (4)), ``event`` (B, n) int64 (see :mod:`mm_envs.envs._kernels`),
+    ``obs`` (B, n, D) float32.
+    """
+
+    def __init__(self, scenario: Scenario, config: EnvConfig, num_envs: int = 1, parallel: bool = False) -> None:
+        self.scenario = scenario
+        self.config = config
+        self.num_envs = B = int(num_envs)
+        self.n = n = scenario.n_robots
+        self.obs_dim = K.obs_size(n, config.observe_reference)
+        self.params = pack_params(scenario.params)
+        bounds = scenario.robot.speed_bounds
+        W, Hh = scenario.workspace.width, scenario.workspace.height
+        self.cfg = np.array(
+            [
+                config.dt,
+                config.substeps,  # Simpson panels
+                0.0 if config.action_mode == "acceleration" else 1.0,
+                config.position_tolerance,
+                config.angle_tolerance,
+                config.speed_tolerance,
+                1.0 if config.freeze_parked else 0.0,
+                1.0 if config.observe_reference else 0.0,
+            ]
+        )
+        tgt = scenario.target_state()[:, 2:5]
+        trig = np.stack([np.cos(tgt), np.sin(tgt)], axis=-1).reshape(n, 6)  # cos p3, sin p3, cos p4, ...
+        self.norm = np.concatenate(
+            [[*config.action_scale, *config.avoidance_scales, float(np.hypot(W, Hh)), W, Hh, *bounds], trig.ravel()]
+        )
+        self.opts = _RESIDUAL_OPTIONS.as_array()
+        self.h_init = _RESIDUAL_OPTIONS.h_init
+        self.state = np.zeros((B, n, 9))
+        self.frozen = np.zeros((B, n), dtype=np.bool_)
+        self.H = np.full(B, self.h_init)
+        self.K1 = np.zeros((B, n, 9))
+        self.stats = np.zeros((B, 4))
+        self.phys = np.zeros((B, n, 12))
+        self.event = np.full((B, n), K.EVENT_NONE, dtype=np.int64)
+        self.obs = np.zeros((B, n, self.obs_dim), dtype=np.float32)
+        self.controls = np.zeros((B, n, 4))
+        self._none = np.zeros(B, dtype=np.bool_)
+        self.parallel = bool(parallel)
+        if self.parallel:
+            import numba
+
+            self._chunks = max(1, min(B, 4 * numba.get_num_threads()))
+
+    def _call(self, advance: np.ndarray, observe: np.ndarray) -> None:
+        args = (
+            self.state,
+            self.controls,
+            self.frozen,
+            advance,
+            observe,
+            self.params,
+            self.cfg,
+            self.norm,
+            self.opts,
+            self.H,
+            self.K1,
+            self.stats,
+            self.phys,
+            self.event,
+            self.obs,
+        )
+        if self.parallel:
+            K.step_batch_parallel(*args, self._chunks)
+        else:
+            K.step_batch(*args)
+
+    def load(self, rows: np.ndarray, states: np.ndarray) -> None:
+        """Put ``states`` (k, n, 9) into the rows ``rows`` (bool mask (B,)); observe them
+        with the next :meth:`step` (``observe=rows``) or :meth:`reset`."""
+        self.state[rows] = states
+        self.frozen[rows] = False
+        self.H[rows] = self.h_init
+        self.stats[rows] = 0.0
+        self.event[rows] = K.EVENT_NONE
+
+    def reset(self, rows: np.ndarray, states: np.ndarray) -> None:
+        """:meth:`load` the rows and observe them at once."""
+        self.load(rows, states)
+        self._call(self._none, rows)
+
+    def step(self, advance: np.ndarray, observe: np.ndarray | None = None) -> None:
+        """Advance the rows ``advance`` (bool (B,)) by one control interval with the
+        ``controls`` buffer (B, n, 4); also observe the rows ``observe`` (just loaded).
+
+        ``controls`` are the accelerations (acceleration mode) or the offsets added to
+        u_LbCS (residual mode), in physical units.
+        """
+        self._call(advance, self._none if observe is None else observe)
