@@ -6,6 +6,8 @@ Commands:
   closed-loop LbCS, print the per-robot table, and with ``--out`` write
   ``trajectory.npz``, ``summary.json`` and four PNG figures.
 * ``mm-envs scenarios``: list the bundled scenarios.
+* ``mm-envs render SCENARIO [--policy lyapunov|zero|random] [--out run.gif]``: roll out a
+  policy in the environment and write an animation.
 
 Exit codes: 0 success, 1 a simulation that ran but left some robot unparked (only with
 ``simulate --strict``), 2 a usage or input error (bad scenario, failed integration,
@@ -144,10 +146,58 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# --------------------------------------------------------------------------- render
+
+
+def _add_render(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "render",
+        help="roll out a policy in the environment and write an animation",
+        description="Roll out a policy in the PettingZoo environment (mm_envs.parallel_env) and write an animation "
+        "(GIF, or MP4 with imageio-ffmpeg). Policy 'lyapunov' is the LbCS itself (residual mode, zero action).",
+    )
+    p.add_argument("scenario", help="bundled scenario name or path to a TOML file")
+    p.add_argument(
+        "--policy", choices=("lyapunov", "zero", "random"), default="lyapunov", help="policy (default: lyapunov)"
+    )
+    p.add_argument("--out", default="run.gif", help="output file (default: run.gif)")
+    p.add_argument("--duration", type=_positive_float, default=60.0, help="episode time limit [s] (default: 60)")
+    p.add_argument("--every", type=int, default=2, help="keep every k-th frame (default: 2)")
+    p.add_argument("--fps", type=_positive_float, default=None, help="animation frame rate (default: real time)")
+    p.add_argument("--seed", type=int, default=None, help="reset seed (random starts, random policy)")
+    p.add_argument("--action-mode", choices=("acceleration", "residual"), default=None, help="environment action mode")
+    p.set_defaults(func=_cmd_render)
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from .envs.rendering import render_rollout
+
+    if args.every < 1:
+        raise CommandError(f"--every must be a positive integer, got {args.every}")
+    try:
+        res = render_rollout(
+            args.scenario,
+            args.out,
+            policy=args.policy,
+            duration=args.duration,
+            fps=args.fps,
+            every=args.every,
+            seed=args.seed,
+            action_mode=args.action_mode,
+        )
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    failed = ", ".join(f"{a} ({f})" for a, f in res["failed"].items()) or "none"
+    print(
+        f"wrote {res['out']}: {res['frames']} frames, {res['steps']} steps ({res['time']:.2f} s); parked: {', '.join(res['parked']) or 'none'}; failed: {failed}"
+    )
+    return EXIT_OK
+
+
 # --------------------------------------------------------------------------- parser and entry point
 
 #: Functions that each add one subcommand to the parser; extend to add commands.
-COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [_add_simulate, _add_scenarios]
+COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [_add_simulate, _add_scenarios, _add_render]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -40,9 +40,8 @@ class Renderer:
         if self._fig is None:
             from matplotlib.figure import Figure
 
-            self._fig = Figure(figsize=(6.0, 6.0), dpi=100)
-        else:
-            self._fig.clear()
+            self._fig = Figure(figsize=(5.0, 5.0), dpi=100)  # Agg canvas, no pyplot: headless
+        # the same figure every call: render_frame keeps the static workspace as a bitmap
         return plotting.render_frame(self.scenario, state, time=time, fig=self._fig)
 
     def render(self, state: np.ndarray, time: float | None = None) -> np.ndarray | None:
