@@ -13,6 +13,20 @@ from .simulate import Trajectory, simulate
 
 __version__ = "0.1.0"
 
+from .envs.registration import register_envs as _register_envs  # noqa: E402
+
+_register_envs()  # MMParking-v0, MMParkingRandom-v0: string entry points, no compilation
+
+
+def __getattr__(name: str):
+    # PettingZoo factories, imported on first use: mm_envs.parallel_env(...), mm_envs.env(...)
+    if name in ("parallel_env", "env", "raw_env"):
+        from .envs import mm_parking_v0
+
+        return getattr(mm_parking_v0, name)
+    raise AttributeError(f"module 'mm_envs' has no attribute {name!r}")
+
+
 __all__ = [
     "FAMILIES",
     "IntegrationError",
@@ -24,6 +38,9 @@ __all__ = [
     "avoidance",
     "avoidance_minima",
     "bundled_scenarios",
+    "env",
+    "parallel_env",
+    "raw_env",
     "load_scenario",
     "simulate",
 ]

@@ -30,20 +30,15 @@ import numpy as np
 from numba import njit
 
 from ._batch import as_state_batch
+from ._jit import JIT
 from .model import body_centers_into, body_trig
 
 __all__ = ["FAMILIES", "avoidance", "avoidance_minima"]
 
-# Floating-point contract of every compiled kernel: reassociation (vectorised sums and
-# minima) and fused multiply-add are allowed; NaN and inf keep their IEEE meaning (the
-# domain guard relies on them). Results may differ from a strict left-to-right
-# evaluation in the last bits.
-FASTMATH = {"reassoc", "contract", "nsz"}
-
 FAMILIES: tuple[str, ...] = ("walls", "obstacles", "bay_lines", "antitargets", "moving", "singularities", "speeds")
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def walls(x1: float, y1: float, x3: float, y3: float, r1: float, r3: float, eta1: float, eta2: float) -> tuple:
     """W_i1..W_i8 (3.3a-d, 3.4a-d) from the platform centre and the Link 2 centre."""
     return (
@@ -58,7 +53,7 @@ def walls(x1: float, y1: float, x3: float, y3: float, r1: float, r3: float, eta1
     )
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def disc(px: float, py: float, ox: float, oy: float, radius: float) -> float:
     """0.5 (|p - o|^2 - R^2): FO (3.5), TO (3.6) and MO (3.7) share this form.
 
@@ -69,7 +64,7 @@ def disc(px: float, py: float, ox: float, oy: float, radius: float) -> float:
     return 0.5 * (dx * dx + dy * dy - radius * radius)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def segment_direction(a1: float, b1: float, a2: float, b2: float) -> tuple[float, float, float, float]:
     """(a2 - a1, b2 - b1, q_k1, q_k2) of a bay segment, MDT (Section 3.1.2)."""
     ea = a2 - a1
@@ -78,7 +73,7 @@ def segment_direction(a1: float, b1: float, a2: float, b2: float) -> tuple[float
     return ea, eb, ea / den, eb / den
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def segment(
     px: float, py: float, a1: float, b1: float, ea: float, eb: float, q1: float, q2: float, r: float
 ) -> tuple[float, float, float]:
@@ -95,20 +90,20 @@ def segment(
     return 0.5 * (dx * dx + dy * dy - r * r), dx, dy
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def singularities(th2: float, th3: float) -> tuple[float, float, float]:
     """S_i1, S_i2, S_i3 (3.8a-c)."""
     a = abs(th3)
     return a, math.pi - a, 0.5 * (0.5 * math.pi - th2) * (0.5 * math.pi + th2)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def speed(w: float, bound: float) -> float:
     """U_ir (3.9a-d): 0.5 (bound^2 - w^2) for one of v, w1, w2, w3."""
     return 0.5 * (bound * bound - w * w)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
     geom, bounds, target, _zeta, _gains, _rho, _delta, obstacles, segments, coef = P
     r = (geom[3], geom[4], geom[5])

@@ -15,9 +15,18 @@ stops and returns a status code; the Python callers turn a non-zero status into
 Control modes (``mode``):
 
 * ``MODE_LBCS``: u = u_LbCS(x(t)) + offset, the controller re-evaluated at every stage.
+* ``MODE_LBCS_FILTERED``: as ``MODE_LBCS`` with the residual ``offset`` passed through
+  the Lyapunov safety filter (:func:`mm_envs.lyapunov.safety_filter`, kappa =
+  ``IntegratorOptions.safety_kappa``, eps = ``IntegratorOptions.safety_epsilon``) at
+  every stage: dL/dt <= -(1 - kappa) sum delta w^2 wherever the right-hand side is
+  evaluated, whatever the offset.
 * ``MODE_OPEN_LOOP``: u = offset, held constant (the controller is not evaluated, but
   the domain guard still is, so a step never ends outside D(L) unnoticed:
   it is reported with ``STATUS_LEFT_DOMAIN`` at the first stage that leaves it).
+
+Besides D(L), every stage keeps each th3 on the side of 0 where the interval started:
+S_i1 = |th3| is positive on both sides, so a stage that jumps across th3 = 0 would
+otherwise go unnoticed (erratum 8).
 """
 
 from __future__ import annotations
@@ -27,10 +36,12 @@ import math
 import numpy as np
 from numba import njit
 
-from .lyapunov import closed_loop_rhs, kinematics_into, lyapunov_core, make_workspace
+from ._jit import JIT
+from .lyapunov import closed_loop_rhs, kinematics_into, lyapunov_core, make_workspace, safety_filter
 
 __all__ = [
     "MODE_LBCS",
+    "MODE_LBCS_FILTERED",
     "MODE_OPEN_LOOP",
     "STATUS_MESSAGES",
     "IntegrationError",
@@ -40,6 +51,7 @@ __all__ = [
 
 MODE_LBCS = 0
 MODE_OPEN_LOOP = 1
+MODE_LBCS_FILTERED = 2
 
 STATUS_OK = 0
 STATUS_STEP_TOO_SMALL = 1
@@ -73,6 +85,9 @@ class IntegratorOptions:
     :param h_min: smallest step before giving up [s].
     :param h_max: largest step [s].
     :param max_steps: step budget (accepted + rejected) per integration call.
+    :param safety_kappa: kappa in [0, 1) of the safety filter (``MODE_LBCS_FILTERED``).
+    :param safety_epsilon: below |h w| = safety_epsilon the filtered residual is scaled
+        down linearly, keeping the filter continuous at w = 0 [units of h w].
     """
 
     def __init__(
@@ -83,6 +98,8 @@ class IntegratorOptions:
         h_min: float = 1e-12,
         h_max: float = 0.5,
         max_steps: int = 10_000_000,
+        safety_kappa: float = 0.5,
+        safety_epsilon: float = 0.01,
     ) -> None:
         for name, v in (("rtol", rtol), ("atol", atol), ("h_init", h_init), ("h_min", h_min), ("h_max", h_max)):
             if not (math.isfinite(v) and v > 0):
@@ -91,6 +108,14 @@ class IntegratorOptions:
             raise ValueError(f"IntegratorOptions.h_min ({h_min}) exceeds h_max ({h_max})")
         if max_steps < 1:
             raise ValueError(f"IntegratorOptions.max_steps must be >= 1, got {max_steps!r}")
+        if not (0.0 <= safety_kappa < 1.0):
+            raise ValueError(f"IntegratorOptions.safety_kappa must lie in [0, 1), got {safety_kappa!r}")
+        self.safety_kappa = float(safety_kappa)
+        if not (math.isfinite(safety_epsilon) and safety_epsilon > 0):
+            raise ValueError(
+                f"IntegratorOptions.safety_epsilon must be a positive finite number, got {safety_epsilon!r}"
+            )
+        self.safety_epsilon = float(safety_epsilon)
         self.rtol, self.atol, self.h_init, self.h_min, self.h_max, self.max_steps = (
             rtol,
             atol,
@@ -101,7 +126,18 @@ class IntegratorOptions:
         )
 
     def as_array(self) -> np.ndarray:
-        return np.array([self.rtol, self.atol, self.h_min, self.h_max, float(self.max_steps)])
+        """(rtol, atol, h_min, h_max, max_steps, safety_kappa, safety_epsilon) for the kernels."""
+        return np.array(
+            [
+                self.rtol,
+                self.atol,
+                self.h_min,
+                self.h_max,
+                float(self.max_steps),
+                self.safety_kappa,
+                self.safety_epsilon,
+            ]
+        )
 
 
 # Dormand-Prince 5(4) tableau
@@ -116,10 +152,17 @@ _B1, _B3, _B4, _B5, _B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
 _E1, _E3, _E4, _E5, _E6, _E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40
 
 
-@njit(cache=True)
-def _rhs(x, P, mode, offset, frozen, ws, xdot, u):
+@njit(**JIT)
+def _rhs(x, P, mode, offset, frozen, ws, xdot, u, opts, rbuf):
     if mode == MODE_LBCS:
         mn = closed_loop_rhs(x, P, offset, ws, xdot, u)
+    elif mode == MODE_LBCS_FILTERED:
+        mn = closed_loop_rhs(x, P, offset, ws, xdot, u)
+        safety_filter(x, P, ws, opts[5], opts[6], offset, rbuf)
+        for i in range(x.shape[0]):
+            for k in range(4):
+                u[i, k] += rbuf[i, k] - offset[i, k]
+                xdot[i, 5 + k] = u[i, k]
     else:
         mn = lyapunov_core(x, P, False, ws)
         kinematics_into(x, P, ws[8], offset, xdot)
@@ -135,7 +178,15 @@ def _rhs(x, P, mode, offset, frozen, ws, xdot, u):
     return mn
 
 
-@njit(cache=True)
+@njit(**JIT)
+def _same_side(x, side):
+    for i in range(x.shape[0]):
+        if x[i, 4] * side[i] <= 0.0:
+            return False
+    return True
+
+
+@njit(**JIT)
 def _finite(a):
     for v in a.flat:
         if not math.isfinite(v):
@@ -143,7 +194,7 @@ def _finite(a):
     return True
 
 
-@njit(cache=True)
+@njit(**JIT)
 def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
     """Integrate one state ``x`` (n, 9) in place from t0 to t1.
 
@@ -167,12 +218,10 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
     k7 = np.empty_like(x)
     y = np.empty_like(x)
     yn = np.empty_like(x)
-    if stats[3] == 0.0:
-        mn = _rhs(x, P, mode, offset, frozen, ws, k1, u)
-        stats[0] += 1
-        if not (mn > 0.0) or not _finite(k1):
-            return STATUS_LEFT_DOMAIN, h
-        stats[3] = 1.0
+    side = np.empty(n)  # sign of th3 at t0 (erratum 8)
+    for i in range(n):
+        side[i] = 1.0 if x[i, 4] > 0.0 else -1.0
+    rbuf = np.empty((n, 4))
     t = t0
     h = min(max(h, h_min), h_max)
     steps = 0
@@ -180,6 +229,12 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
         if steps >= max_steps:
             return STATUS_MAX_STEPS, h
         steps += 1
+        if stats[3] == 0.0:
+            mn = _rhs(x, P, mode, offset, frozen, ws, k1, u, opts, rbuf)
+            stats[0] += 1
+            if not (mn > 0.0) or not _finite(k1) or not _same_side(x, side):
+                return STATUS_LEFT_DOMAIN, h
+            stats[3] = 1.0
         last = False
         hs = h
         if t + hs >= t1 or t1 - (t + hs) < 1e-12 * max(1.0, abs(t1)):
@@ -189,22 +244,22 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
         # stages; reject at the first stage outside D(L)
         for idx in range(x.size):
             y.flat[idx] = x.flat[idx] + hs * _A21 * k1.flat[idx]
-        if not (_rhs(y, P, mode, offset, frozen, ws, k2, u) > 0.0):
+        if not (_rhs(y, P, mode, offset, frozen, ws, k2, u, opts, rbuf) > 0.0 and _same_side(y, side)):
             ok = False
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (_A31 * k1.flat[idx] + _A32 * k2.flat[idx])
-            ok = _rhs(y, P, mode, offset, frozen, ws, k3, u) > 0.0
+            ok = _rhs(y, P, mode, offset, frozen, ws, k3, u, opts, rbuf) > 0.0 and _same_side(y, side)
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (_A41 * k1.flat[idx] + _A42 * k2.flat[idx] + _A43 * k3.flat[idx])
-            ok = _rhs(y, P, mode, offset, frozen, ws, k4, u) > 0.0
+            ok = _rhs(y, P, mode, offset, frozen, ws, k4, u, opts, rbuf) > 0.0 and _same_side(y, side)
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (
                     _A51 * k1.flat[idx] + _A52 * k2.flat[idx] + _A53 * k3.flat[idx] + _A54 * k4.flat[idx]
                 )
-            ok = _rhs(y, P, mode, offset, frozen, ws, k5, u) > 0.0
+            ok = _rhs(y, P, mode, offset, frozen, ws, k5, u, opts, rbuf) > 0.0 and _same_side(y, side)
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (
@@ -214,7 +269,7 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
                     + _A64 * k4.flat[idx]
                     + _A65 * k5.flat[idx]
                 )
-            ok = _rhs(y, P, mode, offset, frozen, ws, k6, u) > 0.0
+            ok = _rhs(y, P, mode, offset, frozen, ws, k6, u, opts, rbuf) > 0.0 and _same_side(y, side)
         if ok:
             for idx in range(x.size):
                 yn.flat[idx] = x.flat[idx] + hs * (
@@ -224,7 +279,12 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
                     + _B5 * k5.flat[idx]
                     + _B6 * k6.flat[idx]
                 )
-            ok = _rhs(yn, P, mode, offset, frozen, ws, k7, u) > 0.0 and _finite(k7) and _finite(yn)
+            ok = (
+                _rhs(yn, P, mode, offset, frozen, ws, k7, u, opts, rbuf) > 0.0
+                and _same_side(yn, side)
+                and _finite(k7)
+                and _finite(yn)
+            )
         stats[0] += 6
         if not ok:
             if mode == MODE_OPEN_LOOP:
@@ -266,7 +326,7 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
     return STATUS_OK, h
 
 
-@njit(cache=True)
+@njit(**JIT)
 def integrate_grid(x0, times, h0, P, mode, offset, opts, states, stats):
     """Integrate from ``times[0]`` through every time of ``times``; states (M, n, 9).
 
@@ -285,7 +345,7 @@ def integrate_grid(x0, times, h0, P, mode, offset, opts, states, stats):
     return STATUS_OK, times.shape[0] - 1
 
 
-@njit(cache=True)
+@njit(**JIT)
 def integrate_batch(X, t0, t1, H, P, mode, offsets, frozen, opts, K1, stats, status):
     """:func:`integrate_interval` for a batch of independent states X (B, n, 9), in place.
 

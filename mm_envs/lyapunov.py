@@ -30,7 +30,8 @@ import numpy as np
 from numba import njit, prange
 
 from ._batch import as_state_batch
-from .avoidance import FASTMATH, disc, segment, segment_direction, singularities, speed, walls
+from ._jit import JIT
+from .avoidance import disc, segment, segment_direction, singularities, speed, walls
 from .model import body_centers_into, body_trig, end_effector_velocity, jacobian_transpose_times
 
 __all__ = ["LyapunovController", "closed_loop_rhs", "lyapunov_core", "lyapunov_terms", "pack_params", "unpack_params"]
@@ -38,7 +39,7 @@ __all__ = ["LyapunovController", "closed_loop_rhs", "lyapunov_core", "lyapunov_t
 _INF = math.inf
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def make_workspace(n):
     """Scratch arrays of :func:`lyapunov_core` for n robots (allocated once per caller).
 
@@ -59,7 +60,7 @@ def make_workspace(n):
     )
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def lyapunov_core(x, P, want_grad, ws):
     """L_i, family minima and (optionally) grad L and h at one state ``x`` (n, 9).
 
@@ -250,7 +251,7 @@ def lyapunov_core(x, P, want_grad, ws):
     return total_min
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def controls_from_gradient(x, P, ws, u):
     """(3.11): u_iv = -(delta_iv w_iv + c_iv) / h_iv with c_i = J^T grad_q L.
 
@@ -266,7 +267,42 @@ def controls_from_gradient(x, P, ws, u):
             u[i, k] = -(delta[i, k] * x[i, 5 + k] + c[k]) / hdiag[i, k]
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
+def safety_filter(x, P, ws, kappa, eps, residual, filtered):
+    """Lyapunov safety filter: the residual restricted to dL/dt <= -(1 - kappa) sum delta w^2.
+
+    With u = u_LbCS + r, dL/dt = -sum_iv delta_iv w_iv^2 + sum_iv h_iv r_iv w_iv. Robot i's
+    residual r_i (``residual[i]``) is projected (Euclidean) onto the half-space
+
+        sum_v h_iv w_iv r_iv <= kappa sum_v delta_iv w_iv^2,      kappa in [0, 1),
+
+    r' = r - max(0, a.r - b) a / |a|^2 with a = h_i * w_i, b = kappa sum_v delta_iv w_iv^2,
+    and then scaled by min(1, |a| / eps). The projection alone is discontinuous at w = 0
+    (the half-space turns with the direction of w), which makes an adaptive integrator
+    grind to microsecond steps wherever the closed loop slides along w = 0; the scaling
+    makes the filter continuous there and keeps r' inside the half-space (b >= 0, so a
+    shorter vector of the half-space stays in it). ``eps`` > 0 [units of h w]; ``ws``
+    must hold :func:`lyapunov_core` at ``x`` (for h). Writes r' to ``filtered`` (n, 4).
+    """
+    delta = P[6]
+    hdiag = ws[7]
+    for i in range(x.shape[0]):
+        s = 0.0
+        b = 0.0
+        aa = 0.0
+        for k in range(4):
+            a = hdiag[i, k] * x[i, 5 + k]
+            s += a * residual[i, k]
+            b += delta[i, k] * x[i, 5 + k] * x[i, 5 + k]
+            aa += a * a
+        b *= kappa
+        corr = (s - b) / aa if (s > b and aa > 0.0) else 0.0
+        scale = min(1.0, math.sqrt(aa) / eps)
+        for k in range(4):
+            filtered[i, k] = scale * (residual[i, k] - corr * hdiag[i, k] * x[i, 5 + k])
+
+
+@njit(**JIT)
 def kinematics_into(x, P, T, u, xdot):
     """(2.1): xdot = (J(q) w, u) for every robot of one state (n, 9); T holds its trig."""
     geom = P[0]
@@ -283,7 +319,7 @@ def kinematics_into(x, P, T, u, xdot):
             xdot[i, 5 + k] = u[i, k]
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def closed_loop_rhs(x, P, offset, ws, xdot, u):
     """Closed loop (2.1) + (3.11) with ``u = u_LbCS(x) + offset``; returns min avoidance.
 
@@ -303,7 +339,7 @@ def closed_loop_rhs(x, P, offset, ws, xdot, u):
 # --------------------------------------------------------------------------- batch kernels
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def _terms_batch(X, P, terms, fam_min):
     ws = make_workspace(X.shape[1])
     for b in range(X.shape[0]):
@@ -312,7 +348,7 @@ def _terms_batch(X, P, terms, fam_min):
         fam_min[b] = ws[5]
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def _gradient_batch(X, P, terms, grad, hdiag, u, rate):
     n = X.shape[1]
     ws = make_workspace(n)
@@ -343,7 +379,7 @@ def pack_params(params: tuple[np.ndarray, ...]) -> np.ndarray:
     return np.concatenate([np.array([n, q, K], dtype=np.float64)] + [np.ravel(a) for a in params])
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def unpack_params(flat):
     """Inverse of :func:`pack_params`: the params tuple as views into ``flat``."""
     n = int(flat[0])
@@ -372,7 +408,7 @@ def unpack_params(flat):
     return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(**JIT)
 def closed_loop_rhs_batch(X, flat, offset, xdot, u):
     """:func:`closed_loop_rhs` over a batch (B, n, 9), params packed by :func:`pack_params`.
 
@@ -474,7 +510,7 @@ class LyapunovController:
         return rate.reshape(lead)
 
 
-@njit(cache=True, parallel=True, fastmath=FASTMATH)
+@njit(parallel=True, **JIT)
 def closed_loop_rhs_batch_parallel(X, flat, offset, xdot, u):
     """:func:`closed_loop_rhs_batch` with the batch split over threads (opt-in).
 

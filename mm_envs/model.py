@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from ._batch import as_state_batch
+from ._jit import JIT
 
 __all__ = [
     "body_center_velocities",
@@ -38,7 +39,7 @@ def center_coefficients(l0: float, l1: float, l2: float) -> np.ndarray:
     return np.array([[0.5 * l0, l1, l2], [0.0, 0.5 * l1, l2], [0.0, 0.0, 0.5 * l2]], dtype=np.float64)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def body_trig(th1: float, th2: float, th3: float) -> tuple[float, float, float, float, float, float]:
     """(cos th1, sin th1, cos thQ, sin thQ, cos thT, sin thT)."""
     tq = th1 + th2
@@ -46,7 +47,7 @@ def body_trig(th1: float, th2: float, th3: float) -> tuple[float, float, float, 
     return math.cos(th1), math.sin(th1), math.cos(tq), math.sin(tq), math.cos(tt), math.sin(tt)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def body_centers_into(x: float, y: float, trig: tuple, coef: np.ndarray, out: np.ndarray, i: int) -> None:
     """Body centres (2.2) of robot i: ``out[i, m] = e - sum_k K[m, k] a(Theta_k)``.
 
@@ -59,7 +60,7 @@ def body_centers_into(x: float, y: float, trig: tuple, coef: np.ndarray, out: np
         out[i, m, 1] = y - coef[m, 0] * s1 - coef[m, 1] * sq - coef[m, 2] * st
 
 
-@njit(cache=True)
+@njit(**JIT)
 def end_effector_velocity(
     v: float, w1: float, w2: float, w3: float, trig: tuple, l0: float, l1: float, l2: float
 ) -> tuple[float, float]:
@@ -72,7 +73,7 @@ def end_effector_velocity(
     return xd, yd
 
 
-@njit(cache=True)
+@njit(**JIT)
 def jacobian_transpose_times(
     gx: float, gy: float, g1: float, g2: float, g3: float, trig: tuple, l0: float, l1: float, l2: float
 ) -> tuple[float, float, float, float]:
@@ -92,7 +93,7 @@ def jacobian_transpose_times(
     )
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _state_derivative_batch(X: np.ndarray, U: np.ndarray, geom: np.ndarray, out: np.ndarray) -> None:
     l0, l1, l2 = geom[0], geom[1], geom[2]
     for b in range(X.shape[0]):
@@ -109,7 +110,7 @@ def _state_derivative_batch(X: np.ndarray, U: np.ndarray, geom: np.ndarray, out:
                 out[b, i, 5 + r] = U[b, i, r]
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _centers_batch(X: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
     for b in range(X.shape[0]):
         ob = out[b]
@@ -117,7 +118,7 @@ def _centers_batch(X: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
             body_centers_into(X[b, i, 0], X[b, i, 1], body_trig(X[b, i, 2], X[b, i, 3], X[b, i, 4]), coef, ob, i)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _center_velocities_batch(X: np.ndarray, geom: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
     l0, l1, l2 = geom[0], geom[1], geom[2]
     for b in range(X.shape[0]):

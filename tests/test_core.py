@@ -309,3 +309,76 @@ def test_trajectory_save_round_trip(tmp_path, run):
     summary = json.loads(js.read_text())
     assert summary["all_parked"] is True
     assert [r["name"] for r in summary["robots"]] == list(run.scenario.robot_names)
+
+
+def test_safety_filter_keeps_lyapunov_decreasing_under_random_residuals():
+    """u = u_LbCS + r with r projected at every integrator stage: L never increases."""
+    from mm_envs.integrate import MODE_LBCS, MODE_LBCS_FILTERED
+
+    sc = mm_envs.load_scenario("scenario2")
+    ctrl = mm_envs.LyapunovController(sc)
+    rng = np.random.default_rng(8)
+    frozen = np.zeros(sc.n_robots, dtype=np.bool_)
+    increases = {}
+    # start near the parking posture, where L is small and a residual matters most
+    x_near = mm_envs.simulate(sc, duration=12.0).states[-1]
+    for mode in (MODE_LBCS, MODE_LBCS_FILTERED):
+        x = x_near.copy()
+        opts = IntegratorOptions(safety_kappa=0.5).as_array()
+        h, L, worst = 1e-3, [ctrl.lyapunov(x)], 0.0
+        for _ in range(200):
+            offset = rng.uniform(-1.0, 1.0, size=(sc.n_robots, 4)) * np.array([5.0, 10.0, 2.0, 2.0])
+            stats = np.zeros(4)
+            status, h = integrate_interval(
+                x, 0.0, 0.05, h, sc.params, mode, offset, frozen, opts, np.empty_like(x), stats
+            )
+            if status != 0:
+                break
+            L.append(ctrl.lyapunov(x))
+            worst = max(worst, L[-1] - L[-2])
+        increases[mode] = worst
+    assert increases[MODE_LBCS_FILTERED] <= 1e-9 * max(1.0, L[0])
+    assert increases[MODE_LBCS] > 1e-3  # the unfiltered residual does push L up
+
+
+def test_safety_filter_is_a_projection_onto_the_half_space(run):
+    """The filtered residual satisfies sum h r w <= kappa sum delta w^2 and moves minimally."""
+    from mm_envs.lyapunov import lyapunov_core, make_workspace, safety_filter
+
+    sc = run.scenario
+    ctrl = mm_envs.LyapunovController(sc)
+    x = _states_in_domain(run, 20, seed=9)
+    r = np.random.default_rng(10).normal(scale=5.0, size=x.shape[:2] + (4,))
+    delta = sc.params[6]
+    kappa = 0.3
+    eps = 1e-6  # the continuity scaling only acts for |h w| < eps: not at these states
+    for b in range(x.shape[0]):
+        ws = make_workspace(sc.n_robots)
+        lyapunov_core(x[b], sc.params, True, ws)
+        rf = np.empty((sc.n_robots, 4))
+        safety_filter(x[b], sc.params, ws, kappa, eps, r[b], rf)
+        hw = ctrl.h(x[b]) * x[b, :, 5:]
+        assert np.all(np.linalg.norm(hw, axis=-1) > eps)
+        bound = kappa * np.sum(delta * x[b, :, 5:] ** 2, axis=-1)
+        lhs = np.sum(hw * rf, axis=-1)
+        assert np.all(lhs <= bound + 1e-9 * (1 + np.abs(bound)))
+        inside = np.sum(hw * r[b], axis=-1) <= bound
+        np.testing.assert_allclose(rf[inside], r[b][inside], atol=1e-12)
+        # outside, the correction is along h * w and lands on the boundary (a projection)
+        np.testing.assert_allclose(lhs[~inside], bound[~inside], rtol=1e-9, atol=1e-9)
+        d = r[b] - rf
+        cross = d[:, :, None] * hw[:, None, :] - d[:, None, :] * hw[:, :, None]
+        np.testing.assert_allclose(cross, 0.0, atol=1e-9 * (1 + np.abs(d).max() * np.abs(hw).max()))
+        xdot, _ = ctrl.closed_loop(x[b], rf)
+        rate = np.sum(ctrl.gradient(x[b]) * xdot)
+        assert rate <= -(1 - kappa) * np.sum(delta * x[b, :, 5:] ** 2) + 1e-8 * (1 + abs(rate))
+    # near rest the filtered residual shrinks continuously to 0, staying in the half-space
+    xs = x[0].copy()
+    xs[:, 5:] *= 1e-4 / np.abs(xs[:, 5:]).max()
+    ws = make_workspace(sc.n_robots)
+    lyapunov_core(xs, sc.params, True, ws)
+    rf = np.empty((sc.n_robots, 4))
+    safety_filter(xs, sc.params, ws, kappa, 0.01, r[0], rf)
+    assert np.abs(rf).max() < 0.05 * np.abs(r[0]).max()
+    hw = ctrl.h(xs) * xs[:, 5:]
+    assert np.all(np.sum(hw * rf, axis=-1) <= kappa * np.sum(delta * xs[:, 5:] ** 2, axis=-1) + 1e-15)

@@ -40,6 +40,8 @@ from mm_envs.integrate import MODE_LBCS, STATUS_MAX_STEPS, STATUS_OK, STATUS_STE
 from mm_envs.lyapunov import controls_from_gradient, lyapunov_core, make_workspace, unpack_params
 from mm_envs.model import _center_velocities_batch, body_trig, end_effector_velocity
 
+from .._jit import JIT
+
 EVENT_NONE = -1
 EVENT_INTEGRATION = 7
 EVENT_PARKED = 8
@@ -54,7 +56,7 @@ def obs_size(n_robots: int, observe_reference: bool) -> int:
     return OBS_OWN_NO_REF + (OBS_REF if observe_reference else 0) + OBS_PER_NEIGHBOUR * (n_robots - 1)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _scratch(n):
     ws = make_workspace(n)
     return (
@@ -74,7 +76,7 @@ def _scratch(n):
     )
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _ee_velocity_at(s, u, t, l0, l1, l2):
     """End-effector velocity (2.1) at time t of an interval with u held (exact angles/rates)."""
     hh = 0.5 * t * t
@@ -82,7 +84,7 @@ def _ee_velocity_at(s, u, t, l0, l1, l2):
     return end_effector_velocity(s[5] + u[0] * t, s[6] + u[1] * t, s[7] + u[2] * t, s[8] + u[3] * t, trig, l0, l1, l2)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _crosses(a0, rate, acc, t1, level):
     """Does a0 + rate t + acc t^2 / 2 reach ``level`` for some t in (0, t1]?"""
     a1 = a0 + rate * t1 + 0.5 * acc * t1 * t1
@@ -97,7 +99,7 @@ def _crosses(a0, rate, acc, t1, level):
     return False
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _finite(a):
     for v in a.flat:
         if not math.isfinite(v):
@@ -105,7 +107,7 @@ def _finite(a):
     return True
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _family_minima_safe(x, P, out):
     """Per-robot family minima (n, 7) by the core's avoidance functions, no 1/value.
 
@@ -134,7 +136,7 @@ def _family_minima_safe(x, P, out):
         out[i, 6] = Uo[0, i].min()
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _first_violated_family(fam_min, i):
     for f in range(7):
         if not (fam_min[i, f] > 0.0):
@@ -142,7 +144,7 @@ def _first_violated_family(fam_min, i):
     return EVENT_INTEGRATION
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
     """One control interval with u held; False if it left D(L) (x then stays unchanged).
 
@@ -228,7 +230,7 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
     return True
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event):
     """DP5(4) over one interval with u = u_LbCS + offset; False if the interval failed."""
     ws = scr[0]
@@ -285,7 +287,7 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event):
     return False
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _angle_errors(T, norm, i):
     """(sin, cos) of th1 - p3, th2 - p4, th3 - p5 of robot i from the cached trig T of
     (th1, thQ, thT) and the target trig in ``norm`` (no new sin/cos evaluations)."""
@@ -306,7 +308,7 @@ def _angle_errors(T, norm, i):
     )
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
     """phys and obs rows of one env from the workspace filled by lyapunov_core(x, grad=True)."""
     ws = scr[0]
@@ -395,7 +397,7 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
                 o[k] = 1.0
 
 
-@njit(cache=True)
+@njit(**JIT)
 def _step_env(x, u, frozen, advance, P, cfg, norm, opts, H, k1, stats, scr, phys, event, obs):
     n = x.shape[0]
     ws = scr[0]
@@ -443,7 +445,7 @@ def _step_env(x, u, frozen, advance, P, cfg, norm, opts, H, k1, stats, scr, phys
     _observe(x, P, cfg, norm, frozen, scr, phys, obs)
 
 
-@njit(cache=True)
+@njit(**JIT)
 def step_batch(X, U, frozen, advance, observe, flat, cfg, norm, opts, H, K1, stats, phys, event, obs):
     """Advance the rows with ``advance[b]`` by one control interval; observe those with
     ``observe[b]``. ``flat``: the scenario parameters packed by
@@ -471,7 +473,7 @@ def step_batch(X, U, frozen, advance, observe, flat, cfg, norm, opts, H, K1, sta
             )
 
 
-@njit(cache=True, parallel=True)
+@njit(parallel=True, **JIT)
 def step_batch_parallel(X, U, frozen, advance, observe, flat, cfg, norm, opts, H, K1, stats, phys, event, obs, chunks):
     """:func:`step_batch` with the rows split into ``chunks`` blocks over numba threads."""
     P = unpack_params(flat)

@@ -22,10 +22,12 @@ import math
 import numpy as np
 from numba import njit
 
+from .._jit import JIT
+
 __all__ = ["prepare_controls", "task_step"]
 
 
-@njit(cache=True)
+@njit(**JIT)
 def prepare_controls(actions, active, scale, clipped, controls):
     """Clip actions to [-1, 1] into ``clipped`` and scale them into ``controls``.
 
@@ -45,7 +47,7 @@ def prepare_controls(actions, active, scale, clipped, controls):
     return True
 
 
-@njit(cache=True)
+@njit(**JIT)
 def task_step(
     advance,
     active,

@@ -1,0 +1,17 @@
+"""The one set of numba options every compiled kernel of the package uses.
+
+* ``cache=True``: compiled once, then loaded from ``__pycache__`` (kept consistent with
+  the sources by :mod:`mm_envs._kernel_cache`).
+* ``error_model="numpy"``: a float division by zero gives +-inf or NaN, as in numpy,
+  instead of raising ``ZeroDivisionError`` (and without a zero test before every
+  division). An avoidance function that is exactly 0 at a trial state then makes the
+  domain test fail and the step is rejected, rather than aborting the integration.
+* ``fastmath``: reassociation (vectorised sums and minima) and fused multiply-add are
+  allowed; NaN and inf keep their IEEE meaning (the domain guard relies on them).
+  Results may differ from strict left-to-right evaluation in the last bits.
+"""
+
+from __future__ import annotations
+
+FASTMATH = {"reassoc", "contract", "nsz"}
+JIT = {"cache": True, "error_model": "numpy", "fastmath": FASTMATH}
