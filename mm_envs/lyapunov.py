@@ -92,13 +92,16 @@ def lyapunov_core(x, P, want_grad, ws):
         F[i] = 0.5 * (ex * ex + ey * ey + rho[i, 0] * e1 * e1 + rho[i, 1] * e2 * e2 + rho[i, 2] * e3 * e3)
 
     # MDT directions and q_k1, q_k2 of every bay segment, once per call
-    Q = np.empty((K, 4))
+    # (structure of arrays: the segment loop below vectorises)
+    Q = np.empty((6, K))
     for k in range(K):
         ea, eb, q1, q2 = segment_direction(segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3])
-        Q[k, 0] = ea
-        Q[k, 1] = eb
-        Q[k, 2] = q1
-        Q[k, 3] = q2
+        Q[0, k] = segments[k, 0]
+        Q[1, k] = segments[k, 1]
+        Q[2, k] = ea
+        Q[3, k] = eb
+        Q[4, k] = q1
+        Q[5, k] = q2
 
     total_min = _INF
     for i in range(n):
@@ -155,7 +158,7 @@ def lyapunov_core(x, P, want_grad, ws):
                 gy -= c * (py - obstacles[l, 1])
             # bay lines with MDT (3.2)
             for k in range(K):
-                v, dx, dy = segment(px, py, segments[k, 0], segments[k, 1], Q[k, 0], Q[k, 1], Q[k, 2], Q[k, 3], rm)
+                v, dx, dy = segment(px, py, Q[0, k], Q[1, k], Q[2, k], Q[3, k], Q[4, k], Q[5, k], rm)
                 iv = 1.0 / v
                 Ri += varphi * iv
                 ls_min = min(ls_min, v)
