@@ -8,6 +8,10 @@ Commands:
 * ``mm-envs scenarios``: list the bundled scenarios.
 * ``mm-envs render SCENARIO [--policy lyapunov|zero|random] [--out run.gif]``: roll out a
   policy in the environment and write an animation.
+* ``mm-envs train [--algo ppo|sac] [--env ID] [--residual/--no-residual] ...``: train an
+  SB3 policy (:mod:`baselines.train`; needs the ``rl`` extra).
+* ``mm-envs benchmark [POLICY ...] [--episodes N] [--seed S] [--out DIR]``: evaluate
+  policies against the Lyapunov controller (:mod:`baselines.benchmark`).
 
 Exit codes: 0 success, 1 a simulation that ran but left some robot unparked (only with
 ``simulate --strict``), 2 a usage or input error (bad scenario, failed integration,
@@ -194,10 +198,63 @@ def _cmd_render(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+# --------------------------------------------------------------------------- train / benchmark
+
+
+def _add_train(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "train",
+        help="train an SB3 PPO/SAC policy (residual on the Lyapunov controller by default)",
+        description="Train a stable-baselines3 PPO or SAC policy on MMParkingRandom-v0, MMParking-v0 or the multi-agent "
+        "mm_parking_v0 (one shared policy); hyperparameters from baselines/hyperparams/<algo>.yml. Needs the 'rl' extra.",
+    )
+    from baselines.train import add_arguments
+
+    add_arguments(p)
+    p.set_defaults(func=_cmd_train)
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    from baselines.train import run
+
+    try:
+        return run(args)
+    except (KeyError, ValueError) as exc:
+        raise CommandError(str(exc)) from None
+
+
+def _add_benchmark(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "benchmark",
+        help="evaluate policies against the Lyapunov controller on a fixed seeded suite",
+        description="Evaluate policies (lyapunov, zero, random, checkpoints) on scenario1, scenario2 and random starts "
+        "of 1, 2 and 4 robots; writes benchmark.json, benchmark.md and plots.",
+    )
+    from baselines.benchmark import add_arguments
+
+    add_arguments(p)
+    p.set_defaults(func=_cmd_benchmark)
+
+
+def _cmd_benchmark(args: argparse.Namespace) -> int:
+    from baselines.benchmark import run
+
+    try:
+        return run(args)
+    except (KeyError, ValueError) as exc:
+        raise CommandError(str(exc)) from None
+
+
 # --------------------------------------------------------------------------- parser and entry point
 
 #: Functions that each add one subcommand to the parser; extend to add commands.
-COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [_add_simulate, _add_scenarios, _add_render]
+COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
+    _add_simulate,
+    _add_scenarios,
+    _add_render,
+    _add_train,
+    _add_benchmark,
+]
 
 
 def build_parser() -> argparse.ArgumentParser:

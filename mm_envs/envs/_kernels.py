@@ -12,14 +12,15 @@ The equations are the core's (:mod:`mm_envs.lyapunov`, :mod:`mm_envs.model`,
   region can be crossed unnoticed; an excursion into a region and out again within one
   interval (a depth of order |acceleration| dt^2 / 8) can be;
 * residual mode: the core's adaptive DP5(4) :func:`mm_envs.integrate.integrate_interval`
-  in ``MODE_LBCS`` with the scaled action as the offset.
+  in ``MODE_LBCS`` with the scaled action as the offset (``MODE_LBCS_FILTERED``, the
+  Lyapunov safety filter applied to the offset at every stage, with ``safety_filter``).
 
 Then parking detection, freezing, the per-robot L_i, family minima, the reference
 u_LbCS and the observation of every robot. No rewards are computed here.
 
 Packed arrays (built by :class:`mm_envs.envs.world.World`):
 
-* ``cfg`` (float64): dt, substeps, mode (0 acceleration, 1 residual), position tol,
+* ``cfg`` (float64): dt, substeps, mode (0 acceleration, 1 residual, 2 filtered residual), position tol,
   angle tol, speed tol, freeze_parked (0/1), observe_reference (0/1).
 * ``norm`` (float64): action scale (4), avoidance scales (7), workspace diagonal,
   width, height, v bounds (4), then per robot cos/sin of its target angles p3, p4, p5 (6).
@@ -36,7 +37,14 @@ import numpy as np
 from numba import njit, prange
 
 from mm_envs.avoidance import _avoidance_batch
-from mm_envs.integrate import MODE_LBCS, STATUS_MAX_STEPS, STATUS_OK, STATUS_STEP_TOO_SMALL, integrate_interval
+from mm_envs.integrate import (
+    MODE_LBCS,
+    MODE_LBCS_FILTERED,
+    STATUS_MAX_STEPS,
+    STATUS_OK,
+    STATUS_STEP_TOO_SMALL,
+    integrate_interval,
+)
 from mm_envs.lyapunov import controls_from_gradient, lyapunov_core, make_workspace, unpack_params
 from mm_envs.model import _center_velocities_batch, body_trig, end_effector_velocity
 
@@ -231,7 +239,7 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
 
 
 @njit(**JIT)
-def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event):
+def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode):
     """DP5(4) over one interval with u = u_LbCS + offset; False if the interval failed."""
     ws = scr[0]
     x0 = scr[6]
@@ -241,7 +249,7 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event):
         x0.flat[idx] = x.flat[idx]
     stats[3] = 0.0  # the offset changes every step: f(x) of the last call is stale
     try:
-        st, h = integrate_interval(x, 0.0, dt, H[0], P, MODE_LBCS, u, frozen, opts, k1, stats)
+        st, h = integrate_interval(x, 0.0, dt, H[0], P, mode, u, frozen, opts, k1, stats)
     except Exception:
         # a trial state with an avoidance value exactly 0 makes the core divide by 0;
         # x is still the last accepted state: the same situation as a step too small
@@ -408,7 +416,8 @@ def _step_env(x, u, frozen, advance, P, cfg, norm, opts, H, k1, stats, scr, phys
         if cfg[2] < 0.5:
             fresh = _advance_open_loop(x, u, frozen, P, cfg[0], int(cfg[1]), scr, event)
         else:
-            _advance_residual(x, u, frozen, P, cfg[0], opts, H, k1, stats, scr, event)
+            mode = MODE_LBCS if cfg[2] < 1.5 else MODE_LBCS_FILTERED
+            _advance_residual(x, u, frozen, P, cfg[0], opts, H, k1, stats, scr, event, mode)
     if not fresh:
         lyapunov_core(x, P, True, ws)
     if advance:

@@ -84,6 +84,11 @@ class EnvConfig:
         in acceleration mode (angles and rates are integrated exactly).
     :param reward_weights: :class:`RewardWeights` or a dict of its fields.
     :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
+    :param safety_filter: residual mode only: project each robot's residual r, at every
+        integrator stage, onto the half-space sum_v h_v r_v w_v <= kappa sum_v delta_v w_v^2
+        (the Lyapunov safety filter, :func:`mm_envs.lyapunov.safety_filter`), so that
+        dL/dt <= -(1 - kappa) sum delta w^2 <= 0 whatever the policy does.
+    :param safety_kappa: kappa in [0, 1) of the safety filter.
     """
 
     scenario: Any = "scenario1"
@@ -104,6 +109,8 @@ class EnvConfig:
     substeps: int = 1
     reward_weights: RewardWeights = field(default_factory=RewardWeights)
     render_mode: str | None = None
+    safety_filter: bool = False
+    safety_kappa: float = 0.5
 
     def __post_init__(self) -> None:
         from mm_envs.scenario import Scenario
@@ -123,7 +130,7 @@ class EnvConfig:
             m = self.max_episode_steps
             if isinstance(m, bool) or not isinstance(m, int) or m < 1:
                 raise ValueError(f"max_episode_steps must be a positive integer or None, got {m!r}")
-        for name in ("freeze_parked", "end_on_failure", "observe_reference"):
+        for name in ("freeze_parked", "end_on_failure", "observe_reference", "safety_filter"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.random_start is not None and not isinstance(self.random_start, bool):
@@ -133,6 +140,14 @@ class EnvConfig:
                 "freeze_parked=False needs action_mode='residual': in acceleration mode a parked agent that no "
                 "longer acts would coast at its last velocity"
             )
+        if self.safety_filter and self.action_mode != "residual":
+            raise ValueError(
+                "safety_filter=True needs action_mode='residual' (it filters the residual added to u_LbCS)"
+            )
+        k = self.safety_kappa
+        if isinstance(k, bool) or not isinstance(k, numbers.Real) or not (0.0 <= k < 1.0):
+            raise ValueError(f"safety_kappa must be a number in [0, 1), got {k!r}")
+        object.__setattr__(self, "safety_kappa", float(k))
         m = self.safety_margin
         if isinstance(m, bool) or not isinstance(m, numbers.Real) or not (0.0 <= m < 1.0):
             raise ValueError(f"safety_margin must be a number in [0, 1) (normalised avoidance value), got {m!r}")

@@ -23,8 +23,14 @@ from .config import EnvConfig
 __all__ = ["World"]
 
 # integrator of residual mode: the core's defaults, but a step budget per control
-# interval that fails an interval in well under a second instead of running for minutes
-_RESIDUAL_OPTIONS = IntegratorOptions(max_steps=20_000)
+# interval that fails an interval in well under a second instead of running for minutes,
+# and event location: a residual that drives the state out of D(L) (in practice across a
+# speed barrier, where the closed loop turns singular) ends the interval once a stage
+# comes within 1e-4 of the boundary or a step leaving it shrinks below 0.1 ms, instead
+# of the integrator creeping up to the boundary with steps of 1e-12 s. The closed loop
+# of the paper scenarios stays 1e-2 away from every boundary and never rejects a step
+# for leaving D(L) below 1e-3 s: zero residuals reproduce simulate() unchanged.
+_RESIDUAL_OPTIONS = IntegratorOptions(max_steps=20_000, h_event=1e-4, domain_margin=1e-4)
 
 
 class World:
@@ -55,7 +61,7 @@ class World:
             [
                 config.dt,
                 config.substeps,  # Simpson panels
-                0.0 if config.action_mode == "acceleration" else 1.0,
+                0.0 if config.action_mode == "acceleration" else (2.0 if config.safety_filter else 1.0),
                 config.position_tolerance,
                 config.angle_tolerance,
                 config.speed_tolerance,
@@ -68,7 +74,10 @@ class World:
         self.norm = np.concatenate(
             [[*config.action_scale, *config.avoidance_scales, float(np.hypot(W, Hh)), W, Hh, *bounds], trig.ravel()]
         )
-        self.opts = _RESIDUAL_OPTIONS.as_array()
+        opts = _RESIDUAL_OPTIONS
+        if config.safety_filter:
+            opts = IntegratorOptions(max_steps=opts.max_steps, safety_kappa=config.safety_kappa)
+        self.opts = opts.as_array()
         self.h_init = _RESIDUAL_OPTIONS.h_init
         self.state = np.zeros((B, n, 9))
         self.frozen = np.zeros((B, n), dtype=np.bool_)

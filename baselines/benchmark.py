@@ -1,0 +1,393 @@
+"""Benchmark policies against the Lyapunov controller on one fixed, seeded suite.
+
+    python -m baselines.benchmark lyapunov baselines/checkpoints/ppo_residual_random1.zip random zero \\
+        --episodes 100 --seed 0 --out runs/benchmark
+
+The suite: the paper's ``scenario1`` and ``scenario2`` (their fixed starts, one episode
+each) and ``--episodes`` random starts for each of 1, 2 and 4 robots (bundled
+``random1``, ``random2``, ``random4``; starts drawn by ``Scenario.sample_start`` from
+``numpy.random.default_rng([seed, n_robots])``, a stream no training run uses: training
+resets are seeded with plain integers). Every policy sees the same starts. Episodes run
+on the per-agent interface of the ``ParallelEnv`` (the batched :class:`ParkingTask` under
+it, all episodes of a suite stepped together): each live agent's observation is one row
+of the policy's batch, so a policy trained on one robot runs on every suite (parameter
+sharing, see :mod:`baselines.policies`). Default env options (60 s limit, 0.1 m /
+0.1 rad / 0.1 parking tolerances, parked robots frozen, an avoidance violation ends the
+episode).
+
+Metrics per policy and suite (an episode succeeds when every robot parks):
+
+* ``success_rate`` with its 95% Wilson interval ``success_ci``;
+* ``violation_rate``: fraction of episodes in which some robot entered an avoidance
+  region, and ``violations`` per family (and ``integration``);
+* ``robots_parked``: fraction of robots parked;
+* ``time_to_park``: mean time [s] until the last robot parked, successful episodes;
+* ``position_error`` [m] / ``angle_error`` [rad]: final end-effector distance to the
+  target and largest wrapped |angle - prescribed angle| of th1..th3, mean over robots
+  and episodes (parked robots keep their parked posture);
+* ``min_clearance``: smallest normalised avoidance value tanh(m_f / s_f) of the
+  geometric families (walls, obstacles, bay lines, antitargets, moving obstacles) seen
+  by any robot during the episode, mean over episodes (0: touching a region);
+* ``control_effort``: mean over robot-steps of |u / scale|^2 (u the applied
+  acceleration at the start of each interval, u_LbCS + scale a in residual mode).
+
+Writes ``OUT/benchmark.json``, ``OUT/benchmark.md`` (Markdown table),
+``OUT/success_rates.png`` and ``OUT/trajectories_<suite>.png`` (end-effector paths of
+the first episode of each suite for each policy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.policies import Policy, make_policy
+
+__all__ = ["FIXED_SUITES", "RANDOM_SUITES", "evaluate", "main", "run_benchmark", "wilson_interval"]
+
+FIXED_SUITES = ("scenario1", "scenario2")
+RANDOM_SUITES = ("random1", "random2", "random4")
+GEOMETRIC = slice(12, 17)  # observation indices of walls .. moving obstacles
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """95% Wilson score interval of a binomial proportion.
+
+    :param successes: number of successes.
+    :param n: number of trials (0 gives (0, 1)).
+    :param z: normal quantile (default: 95%).
+    """
+    if n == 0:
+        return 0.0, 1.0
+    p = successes / n
+    d = 1.0 + z * z / n
+    c = (p + z * z / (2 * n)) / d
+    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
+    return max(0.0, c - h), min(1.0, c + h)
+
+
+def suite_starts(scenario: str, episodes: int, seed: int) -> np.ndarray:
+    """The start states (E, n, 9) of a suite: a paper scenario's fixed start (E = 1) or
+    ``episodes`` draws of a random scenario from ``default_rng([seed, n_robots])``.
+
+    :param scenario: bundled scenario name.
+    :param episodes: number of random starts.
+    :param seed: suite seed.
+    """
+    from mm_envs.scenario import load_scenario
+
+    sc = load_scenario(scenario)
+    if sc.random_start is None:
+        return sc.initial_state()[None]
+    rng = np.random.default_rng([int(seed), sc.n_robots])
+    return np.stack([np.asarray(sc.sample_start(rng), dtype=np.float64) for _ in range(episodes)])
+
+
+def evaluate(
+    policy: Policy,
+    scenario: str,
+    starts: np.ndarray,
+    record: int = 1,
+    progress: Any = None,
+    **env_kwargs: Any,
+) -> tuple[dict[str, Any], list[np.ndarray]]:
+    """Run ``policy`` from every start (all episodes stepped together) and score it.
+
+    :param policy: the policy (its ``action_mode`` and ``env_kwargs`` set the env).
+    :param scenario: bundled scenario name.
+    :param starts: start states (E, n, 9).
+    :param record: number of episodes whose end-effector paths are returned.
+    :param progress: optional tqdm bar, advanced by one per control interval.
+    :param env_kwargs: other env options (:class:`mm_envs.envs.config.EnvConfig`).
+    :return: (metrics dict, list of (T, n, 2) end-effector paths).
+    """
+    from mm_envs.avoidance import FAMILIES
+    from mm_envs.envs.config import EnvConfig
+    from mm_envs.envs.task import VIOLATIONS, ParkingTask
+
+    cfg = EnvConfig(
+        scenario=scenario,
+        action_mode=policy.action_mode,
+        random_start=False,
+        **{**policy.env_kwargs, **env_kwargs},
+    )
+    E, n = starts.shape[0], starts.shape[1]
+    task = ParkingTask(cfg, E)
+    rows = np.ones(E, dtype=np.bool_)
+    out = task.reset(rows, starts)
+    policy.reset()
+    scale = np.asarray(cfg.action_scale)
+    tgt = task.scenario.target_state()
+    park_step = np.full((E, n), -1, dtype=np.int64)
+    min_clear = out.obs[:, :, GEOMETRIC].min(axis=(1, 2)).astype(np.float64)
+    effort_sum = np.zeros(E)
+    effort_cnt = np.zeros(E)
+    paths = [[task.world.state[k, :, :2].copy()] for k in range(min(record, E))]
+    actions = np.zeros((E, n, 4))
+    step = 0
+    while task.active.any():
+        act = task.active.copy()
+        actions[:] = 0.0
+        if act.any():
+            actions[act] = np.asarray(policy(out.obs[act]), dtype=np.float64)
+        a = np.clip(actions, -1.0, 1.0)
+        u = a + (out.phys[:, :, 8:12] / scale if cfg.action_mode == "residual" else 0.0)
+        effort_sum += ((u**2).sum(axis=2) * act).sum(axis=1)
+        effort_cnt += act.sum(axis=1)
+        out = task.step(actions)
+        step += 1
+        newly = out.is_success & (park_step < 0)
+        park_step[newly] = step
+        clear = np.where(act[:, :, None], out.obs[:, :, GEOMETRIC], 1.0).min(axis=(1, 2))
+        min_clear = np.minimum(min_clear, clear)
+        for k in range(len(paths)):
+            paths[k].append(task.world.state[k, :, :2].copy())
+        if progress is not None:
+            progress.update(1)
+    state = task.world.state
+    pos_err = np.hypot(state[:, :, 0] - tgt[:, 0], state[:, :, 1] - tgt[:, 1])
+    dang = state[:, :, 2:5] - tgt[:, 2:5]
+    ang_err = np.abs(np.arctan2(np.sin(dang), np.cos(dang))).max(axis=2)
+    success = task.is_success.all(axis=1)
+    viol = task.violation
+    s = int(success.sum())
+    lo, hi = wilson_interval(s, E)
+    t_park = park_step.max(axis=1)[success] * cfg.dt
+    names = (*FAMILIES, "integration")
+    assert tuple(names) == tuple(VIOLATIONS)
+    metrics = {
+        "episodes": E,
+        "n_robots": n,
+        "successes": s,
+        "success_rate": s / E,
+        "success_ci": [lo, hi],
+        "robots_parked": float(task.is_success.mean()),
+        "violation_rate": float((viol >= 0).any(axis=1).mean()),
+        "violations": {f: float((viol == c).any(axis=1).mean()) for c, f in enumerate(names)},
+        "time_to_park": float(t_park.mean()) if t_park.size else None,
+        "position_error": float(pos_err.mean()),
+        "angle_error": float(ang_err.mean()),
+        "min_clearance": float(min_clear.mean()),
+        "control_effort": float(effort_sum.sum() / max(effort_cnt.sum(), 1.0)),
+        "action_mode": cfg.action_mode,
+    }
+    return metrics, [np.stack(p) for p in paths]
+
+
+def run_benchmark(
+    policies: Sequence[str | Policy],
+    episodes: int = 100,
+    seed: int = 0,
+    out: str | Path | None = "runs/benchmark",
+    suites: Sequence[str] = (*FIXED_SUITES, *RANDOM_SUITES),
+    plots: bool = True,
+    progress: bool = True,
+    **env_kwargs: Any,
+) -> dict[str, Any]:
+    """Evaluate every policy on every suite; write JSON, Markdown and plots to ``out``.
+
+    :param policies: policy names / checkpoint paths (see :func:`make_policy`) or policies.
+    :param episodes: random starts per random suite.
+    :param seed: suite seed (and the random policy's seed).
+    :param out: output directory, or None to write nothing.
+    :param suites: the scenarios of the suite.
+    :param plots: write the PNG figures.
+    :param progress: show a progress bar (tqdm).
+    :param env_kwargs: env options for every episode (default: the env defaults).
+    :return: the results (also ``benchmark.json``).
+    """
+    from tqdm.auto import tqdm
+
+    pols = [make_policy(p, seed=seed) for p in policies]
+    names = [p.name for p in pols]
+    if len(set(names)) != len(names):
+        raise ValueError(f"policy names must be unique, got {names}; label checkpoints as NAME=PATH")
+    starts = {s: suite_starts(s, episodes, seed) for s in suites}
+    from mm_envs.envs.config import EnvConfig
+
+    limit = EnvConfig(**{k: v for k, v in env_kwargs.items() if k in ("time_limit", "dt")}).step_limit
+    bar = tqdm(total=len(pols) * len(suites) * limit, disable=not progress, unit="step", desc="benchmark")
+    results: dict[str, Any] = {
+        "seed": seed,
+        "episodes": episodes,
+        "env_kwargs": env_kwargs,
+        "policies": names,
+        "suites": {},
+    }
+    paths: dict[str, dict[str, list[np.ndarray]]] = {}
+    t0 = time.time()
+    for suite in suites:
+        results["suites"][suite] = {"episodes": int(starts[suite].shape[0]), "policies": {}}
+        paths[suite] = {}
+        for pol in pols:
+            bar.set_postfix_str(f"{suite} / {pol.name}")
+            before = bar.n
+            m, p = evaluate(pol, suite, starts[suite], progress=bar, **env_kwargs)
+            bar.update(max(0, limit - (bar.n - before)))
+            results["suites"][suite]["policies"][pol.name] = m
+            paths[suite][pol.name] = p
+    bar.close()
+    results["wall_time_s"] = round(time.time() - t0, 1)
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "benchmark.json").write_text(json.dumps(results, indent=2) + "\n")
+        (out / "benchmark.md").write_text(markdown_table(results))
+        if plots:
+            plot_results(results, paths, out)
+    return results
+
+
+def _fmt(v: float | None, digits: int = 2) -> str:
+    return "-" if v is None else f"{v:.{digits}f}"
+
+
+def markdown_table(results: dict[str, Any]) -> str:
+    """The Markdown table of a benchmark result (one row per suite and policy).
+
+    :param results: the output of :func:`run_benchmark`.
+    """
+    lines = [
+        f"Benchmark: seed {results['seed']}, {results['episodes']} random starts per random suite.",
+        "",
+        "| suite | policy | success [95% CI] | robots parked | violations (by family) | time to park [s] "
+        "| pos. error [m] | angle error [rad] | min clearance | effort |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for suite, sres in results["suites"].items():
+        for name, m in sres["policies"].items():
+            fam = ", ".join(f"{f} {v:.0%}" for f, v in m["violations"].items() if v > 0)
+            viol = f"{m['violation_rate']:.0%}" + (f" ({fam})" if fam else "")
+            lo, hi = m["success_ci"]
+            lines.append(
+                f"| {suite} (n={m['n_robots']}, {m['episodes']} ep.) | {name} | {m['success_rate']:.0%} "
+                f"[{lo:.0%}, {hi:.0%}] | {m['robots_parked']:.0%} | {viol} | {_fmt(m['time_to_park'], 1)} "
+                f"| {_fmt(m['position_error'])} | {_fmt(m['angle_error'])} | {_fmt(m['min_clearance'])} "
+                f"| {_fmt(m['control_effort'])} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.ndarray]]], out: Path) -> list[Path]:
+    """Success-rate bar chart and example end-effector paths.
+
+    :param results: the output of :func:`run_benchmark`.
+    :param paths: suite -> policy -> list of (T, n, 2) paths.
+    :param out: output directory.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mm_envs.plotting import draw_workspace, robot_color
+    from mm_envs.scenario import load_scenario
+
+    written = []
+    suites = list(results["suites"])
+    names = results["policies"]
+    fig, ax = plt.subplots(figsize=(1.6 + 1.4 * len(suites), 3.6), dpi=110)
+    w = 0.8 / max(len(names), 1)
+    for j, name in enumerate(names):
+        rates = [results["suites"][s]["policies"][name]["success_rate"] for s in suites]
+        ci = np.array([results["suites"][s]["policies"][name]["success_ci"] for s in suites]).T
+        x = np.arange(len(suites)) + (j - (len(names) - 1) / 2) * w
+        ax.bar(x, rates, w, label=name)
+        ax.errorbar(x, rates, yerr=[np.array(rates) - ci[0], ci[1] - np.array(rates)], fmt="none", ecolor="k", lw=0.8)
+    ax.set_xticks(np.arange(len(suites)), suites)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("success rate (95% CI)")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    p = out / "success_rates.png"
+    fig.savefig(p)
+    plt.close(fig)
+    written.append(p)
+    for suite in suites:
+        sc = load_scenario(suite)
+        fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.0), dpi=100, squeeze=False)
+        for ax, name in zip(axes[0], names, strict=True):
+            draw_workspace(ax, sc)
+            for traj in paths[suite][name][:1]:
+                for i in range(traj.shape[1]):
+                    ax.plot(traj[:, i, 0], traj[:, i, 1], color=robot_color(i), lw=1.2)
+                    ax.plot(traj[0, i, 0], traj[0, i, 1], "o", color=robot_color(i), ms=3)
+            ok = results["suites"][suite]["policies"][name]["success_rate"]
+            ax.set_title(f"{name} ({ok:.0%})", fontsize=8)
+            ax.tick_params(labelsize=6)
+        fig.tight_layout()
+        p = out / f"trajectories_{suite}.png"
+        fig.savefig(p)
+        plt.close(fig)
+        written.append(p)
+    return written
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command-line flags of the benchmark (shared with ``mm-envs benchmark``).
+
+    :param p: the parser to add them to.
+    """
+    p.add_argument(
+        "policies",
+        nargs="*",
+        default=["lyapunov", "zero", "random"],
+        help="lyapunov, lyapunov-held, zero, random, random-residual, or a checkpoint .zip (NAME=PATH to label it)",
+    )
+    p.add_argument("--episodes", type=int, default=100, help="random starts per random suite (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="suite seed (default 0)")
+    p.add_argument("--out", default="runs/benchmark", help="output directory (default runs/benchmark)")
+    p.add_argument(
+        "--suites",
+        nargs="+",
+        default=[*FIXED_SUITES, *RANDOM_SUITES],
+        help="scenarios of the suite (default scenario1 scenario2 random1 random2 random4)",
+    )
+    p.add_argument("--time-limit", type=float, default=None, help="episode time limit [s] (default: the env's 60)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the benchmark from parsed arguments and print the Markdown table.
+
+    :param args: the parsed flags.
+    """
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be positive, got {args.episodes}")
+    kw = {} if args.time_limit is None else {"time_limit": args.time_limit}
+    res = run_benchmark(
+        args.policies,
+        episodes=args.episodes,
+        seed=args.seed,
+        out=args.out,
+        suites=args.suites,
+        plots=not args.no_plots,
+        progress=not args.no_progress,
+        **kw,
+    )
+    print(markdown_table(res), end="")
+    print(f"wrote {args.out}/benchmark.json, benchmark.md and plots")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``python -m baselines.benchmark``.
+
+    :param argv: the arguments (default ``sys.argv[1:]``).
+    """
+    p = argparse.ArgumentParser(prog="python -m baselines.benchmark", description=__doc__.split("\n\n")[0])
+    add_arguments(p)
+    return run(p.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,52 @@
+# SAC hyperparameters per env id (rl-baselines3-zoo style). `env_kwargs` go to the env
+# (any field of mm_envs.envs.config.EnvConfig); `policy_kwargs` is a Python expression.
+MMParkingRandom-v0:
+  n_envs: 8
+  n_timesteps: 300000
+  policy: MlpPolicy
+  learning_rate: 3.0e-4
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 5000
+  gamma: 0.99
+  tau: 0.005
+  train_freq: 8
+  gradient_steps: 2
+  ent_coef: auto
+  policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-2.0)"
+  env_kwargs:
+    time_limit: 40.0
+    reward_weights: {progress: 1.0, parking: 20.0, violation: 20.0, effort: 0.01}
+
+MMParking-v0:
+  n_envs: 8
+  n_timesteps: 300000
+  policy: MlpPolicy
+  learning_rate: 3.0e-4
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 5000
+  gamma: 0.99
+  train_freq: 8
+  gradient_steps: 2
+  policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-2.0)"
+  env_kwargs:
+    time_limit: 60.0
+    reward_weights: {progress: 1.0, parking: 20.0, violation: 20.0, effort: 0.01}
+
+mm_parking_v0:
+  n_envs: 4
+  n_timesteps: 300000
+  policy: MlpPolicy
+  learning_rate: 3.0e-4
+  buffer_size: 300000
+  batch_size: 256
+  learning_starts: 5000
+  gamma: 0.99
+  train_freq: 8
+  gradient_steps: 2
+  policy_kwargs: "dict(net_arch=[128, 128], log_std_init=-2.0)"
+  env_kwargs:
+    scenario: random2
+    time_limit: 40.0
+    reward_weights: {progress: 1.0, parking: 20.0, violation: 20.0, effort: 0.01}

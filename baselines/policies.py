@@ -1,0 +1,210 @@
+"""Policies with one batched interface, for the benchmark and for rollouts.
+
+A :class:`Policy` maps per-agent observations (B, obs_dim) float32 to actions (B, 4) in
+[-1, 1] (B = every live agent of every env being evaluated), and says in which
+``action_mode`` its actions are meant (``"residual"``: added to the Lyapunov controller,
+``"acceleration"``: raw accelerations). Observations follow the per-agent layout of
+``docs/environments.md``: the first 27 entries (own features) are the same for every
+number of robots, the neighbour blocks follow, so a policy trained on one robot
+(obs_dim 27) is applied to a multi-robot agent's observation by truncating it to its
+first ``obs_dim`` entries (parameter sharing, no view of the neighbours).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["LyapunovPolicy", "Policy", "RandomPolicy", "SB3Policy", "ZeroPolicy", "make_policy"]
+
+
+class Policy:
+    """Batched per-agent policy: ``policy(obs (B, D)) -> actions (B, 4)``.
+
+    :ivar name: label in benchmark tables.
+    :ivar action_mode: the env ``action_mode`` the actions are meant for.
+    :ivar env_kwargs: extra env keyword arguments the policy needs (e.g. ``safety_filter``).
+    """
+
+    name: str = "policy"
+    action_mode: str = "acceleration"
+    env_kwargs: dict[str, Any] = {}
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Actions (B, 4) float32 in [-1, 1] for observations (B, D).
+
+        :param obs: per-agent observations, one row per agent.
+        """
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Forget any internal state (called before each batch of episodes)."""
+
+
+class LyapunovPolicy(Policy):
+    """The Lyapunov controller (LbCS) exactly: zero residual in residual mode.
+
+    :param name: label.
+    """
+
+    action_mode = "residual"
+
+    def __init__(self, name: str = "lyapunov") -> None:
+        self.name = name
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.zeros((np.asarray(obs).shape[0], 4), dtype=np.float32)
+
+
+class ReferencePolicy(Policy):
+    """The LbCS from the observation in acceleration mode: the reference action
+    ``clip(u_LbCS / scale, -1, 1)`` of observation indices 19-22 (``observe_reference``),
+    held over the control interval (an approximation of :class:`LyapunovPolicy`).
+
+    :param name: label.
+    """
+
+    action_mode = "acceleration"
+
+    def __init__(self, name: str = "lyapunov-held") -> None:
+        self.name = name
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.asarray(obs, dtype=np.float32)[:, 19:23].copy()
+
+
+class ZeroPolicy(Policy):
+    """Zero acceleration: every robot keeps its velocities (a floor).
+
+    :param name: label.
+    """
+
+    action_mode = "acceleration"
+
+    def __init__(self, name: str = "zero") -> None:
+        self.name = name
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.zeros((np.asarray(obs).shape[0], 4), dtype=np.float32)
+
+
+class RandomPolicy(Policy):
+    """Uniform random accelerations in [-1, 1]^4 (a floor); reproducible from ``seed``.
+
+    :param seed: seed of the generator (re-seeded by :meth:`reset`).
+    :param action_mode: ``"acceleration"`` (default) or ``"residual"`` (random residuals).
+    :param name: label.
+    """
+
+    def __init__(self, seed: int = 0, action_mode: str = "acceleration", name: str = "random") -> None:
+        self.seed = int(seed)
+        self.action_mode = action_mode
+        self.name = name
+        self.rng = np.random.default_rng(self.seed)
+
+    def reset(self) -> None:
+        self.rng = np.random.default_rng(self.seed)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.rng.uniform(-1.0, 1.0, (np.asarray(obs).shape[0], 4)).astype(np.float32)
+
+
+class SB3Policy(Policy):
+    """A stable-baselines3 checkpoint (deterministic ``predict``).
+
+    Its action mode and safety-filter setting are read from ``<checkpoint>.json`` or
+    ``train_info.json`` in the checkpoint's directory or its parent (written by
+    :mod:`baselines.train`); without either, ``action_mode`` (default residual).
+
+    :param path: the ``.zip`` checkpoint (PPO or SAC).
+    :param action_mode: override the action mode.
+    :param name: label (default: the file name).
+    """
+
+    def __init__(self, path: str | Path, action_mode: str | None = None, name: str | None = None) -> None:
+        import torch
+        from stable_baselines3 import PPO, SAC
+
+        torch.set_num_threads(1)
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"no checkpoint {self.path}")
+        meta = self.metadata(self.path)
+        algo = str(meta.get("algo", "")).lower()
+        cls = {"ppo": PPO, "sac": SAC}.get(algo)
+        if cls is None:
+            for cls in (PPO, SAC):
+                try:
+                    self.model = cls.load(str(self.path), device="cpu")
+                    break
+                except Exception:  # noqa: BLE001 - try the other algorithm
+                    continue
+            else:
+                raise ValueError(f"{self.path} is neither a PPO nor a SAC checkpoint")
+        else:
+            self.model = cls.load(str(self.path), device="cpu")
+        self.obs_dim = int(self.model.observation_space.shape[0])
+        if self.model.action_space.shape != (4,):
+            raise ValueError(
+                f"{self.path}: action space {self.model.action_space.shape} is not one robot's (4,); "
+                "train on MMParkingRandom-v0 or the multi-agent mm_parking_v0"
+            )
+        residual = meta.get("residual")
+        self.action_mode = action_mode or ("acceleration" if residual is False else "residual")
+        self.env_kwargs = {"safety_filter": True} if meta.get("safety_filter") else {}
+        self.name = name or self.path.stem
+
+    @staticmethod
+    def metadata(path: Path) -> dict[str, Any]:
+        """Training metadata of a checkpoint (``{}`` if none is found).
+
+        :param path: the checkpoint ``.zip``.
+        """
+        for cand in (
+            path.with_suffix(".json"),
+            path.parent / "train_info.json",
+            path.parent.parent / "train_info.json",
+        ):
+            if cand.is_file():
+                return json.loads(cand.read_text())
+        return {}
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        if obs.shape[1] < self.obs_dim:
+            raise ValueError(f"observations of size {obs.shape[1]} are shorter than the policy's {self.obs_dim}")
+        act, _ = self.model.predict(obs[:, : self.obs_dim], deterministic=True)
+        return np.clip(np.asarray(act, dtype=np.float32).reshape(obs.shape[0], 4), -1.0, 1.0)
+
+
+def make_policy(spec: str | Policy, seed: int = 0) -> Policy:
+    """A policy from a name (``lyapunov``, ``lyapunov-held``, ``zero``, ``random``,
+    ``random-residual``) or a checkpoint path (``.zip``; ``NAME=PATH`` sets the label).
+
+    :param spec: the name, path, or a :class:`Policy` (returned as is).
+    :param seed: seed of the random policies.
+    """
+    if isinstance(spec, Policy):
+        return spec
+    simple = {
+        "lyapunov": LyapunovPolicy,
+        "lyapunov-held": ReferencePolicy,
+        "zero": ZeroPolicy,
+    }
+    if spec in simple:
+        return simple[spec]()
+    if spec == "random":
+        return RandomPolicy(seed)
+    if spec == "random-residual":
+        return RandomPolicy(seed, action_mode="residual", name="random-residual")
+    name = None
+    if "=" in spec:
+        name, spec = spec.split("=", 1)
+    if spec.endswith(".zip") or Path(spec).is_file():
+        return SB3Policy(spec, name=name)
+    raise ValueError(
+        f"unknown policy {spec!r}: use lyapunov, lyapunov-held, zero, random, random-residual or a checkpoint .zip"
+    )

@@ -1,0 +1,243 @@
+"""Train a stable-baselines3 PPO or SAC policy on a parking env (also ``mm-envs train``).
+
+    python -m baselines.train --algo ppo --env MMParkingRandom-v0 --residual --seed 0 --out runs/ppo
+
+Hyperparameters come from ``baselines/hyperparams/{ppo,sac}.yml``, keyed by env id
+(``MMParking-v0``, ``MMParkingRandom-v0``, or ``mm_parking_v0`` for the multi-agent
+``ParallelEnv`` with one shared policy, through :class:`mm_envs.sb3.ParallelEnvAdapter`).
+Writes ``OUT/model.zip``, periodic checkpoints ``OUT/checkpoints/``, TensorBoard logs
+``OUT/tb/`` (when tensorboard is installed) and ``OUT/train_info.json`` (command,
+hyperparameters, wall time, env steps/s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["HYPERPARAMS_DIR", "add_arguments", "load_hyperparams", "main", "train"]
+
+HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
+ALGOS = ("ppo", "sac")
+_ENV_SETTINGS = ("n_envs", "n_timesteps", "policy", "env_kwargs", "policy_kwargs")
+
+
+def load_hyperparams(algo: str, env_id: str) -> dict[str, Any]:
+    """The hyperparameters of ``algo`` for ``env_id`` from ``hyperparams/<algo>.yml``.
+
+    :param algo: ``"ppo"`` or ``"sac"``.
+    :param env_id: a key of the YAML file.
+    :return: a fresh dict (``policy_kwargs`` still a string).
+    """
+    import yaml
+
+    path = HYPERPARAMS_DIR / f"{algo}.yml"
+    table = yaml.safe_load(path.read_text())
+    if env_id not in table:
+        raise KeyError(f"{path.name} has no entry for {env_id!r}; known: {sorted(table)}")
+    return dict(table[env_id])
+
+
+def _policy_kwargs(text: str | dict | None) -> dict[str, Any]:
+    if text is None:
+        return {}
+    if isinstance(text, dict):
+        return dict(text)
+    import torch
+
+    return eval(text, {"dict": dict, "nn": torch.nn})  # zoo style: a trusted expression of our YAML
+
+
+def train(
+    algo: str = "ppo",
+    env_id: str = "MMParkingRandom-v0",
+    residual: bool = True,
+    safety_filter: bool = False,
+    seed: int = 0,
+    total_timesteps: int | None = None,
+    n_envs: int | None = None,
+    out: str | Path = "runs/train",
+    resume: str | Path | None = None,
+    checkpoint_every: int = 100_000,
+    progress_bar: bool = True,
+    torch_threads: int = 1,
+    env_overrides: dict[str, Any] | None = None,
+    verbose: int = 1,
+) -> Path:
+    """Train and save a model; returns the path of ``OUT/model.zip``.
+
+    :param algo: ``"ppo"`` or ``"sac"``.
+    :param env_id: ``"MMParkingRandom-v0"``, ``"MMParking-v0"`` or ``"mm_parking_v0"``
+        (multi-agent ``ParallelEnv``, one shared policy).
+    :param residual: residual mode (u = u_LbCS + scale a) instead of raw accelerations.
+    :param safety_filter: pass the residual through the Lyapunov safety filter.
+    :param seed: seed of the model and of the env resets.
+    :param total_timesteps: env steps (agent steps for the multi-agent env); default
+        from the YAML file.
+    :param n_envs: env copies; default from the YAML file.
+    :param out: output directory.
+    :param resume: a checkpoint ``.zip`` to continue training from.
+    :param checkpoint_every: save a checkpoint every this many env steps (0: never).
+    :param progress_bar: show SB3's progress bar (tqdm + rich).
+    :param torch_threads: ``torch.set_num_threads`` (1 is fastest on 2 shared cores).
+    :param env_overrides: extra env keyword arguments (override the YAML's ``env_kwargs``).
+    :param verbose: SB3 verbosity.
+    """
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.callbacks import CheckpointCallback
+    from stable_baselines3.common.vec_env import VecMonitor  # noqa: F401  (SB3 is importable)
+
+    from mm_envs.sb3 import make_vec_env
+
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
+    torch.set_num_threads(int(torch_threads))
+    hp = load_hyperparams(algo, env_id)
+    n_envs = int(n_envs or hp.get("n_envs", 8))
+    total = int(total_timesteps or hp.get("n_timesteps", 100_000))
+    env_kwargs = dict(hp.get("env_kwargs") or {})
+    env_kwargs["action_mode"] = "residual" if residual else "acceleration"
+    if safety_filter:
+        if not residual:
+            raise ValueError("--safety-filter needs --residual")
+        env_kwargs["safety_filter"] = True
+    env_kwargs.update(env_overrides or {})
+    algo_kwargs = {k: v for k, v in hp.items() if k not in _ENV_SETTINGS}
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    venv = make_vec_env(env_id, n_envs=n_envs, seed=seed, **env_kwargs)
+    try:
+        import tensorboard  # noqa: F401
+
+        tb: str | None = str(out / "tb")
+    except ImportError:
+        tb = None
+    cls = {"ppo": PPO, "sac": SAC}[algo]
+    if resume is not None:
+        model = cls.load(str(resume), env=venv, tensorboard_log=tb, device="cpu")
+        reset_num_timesteps = False
+    else:
+        model = cls(
+            hp.get("policy", "MlpPolicy"),
+            venv,
+            seed=seed,
+            verbose=verbose,
+            tensorboard_log=tb,
+            device="cpu",
+            policy_kwargs=_policy_kwargs(hp.get("policy_kwargs")),
+            **algo_kwargs,
+        )
+        reset_num_timesteps = True
+    callbacks = []
+    if checkpoint_every > 0:
+        callbacks.append(
+            CheckpointCallback(
+                save_freq=max(1, checkpoint_every // venv.num_envs),
+                save_path=str(out / "checkpoints"),
+                name_prefix=algo,
+            )
+        )
+    t0 = time.time()
+    steps0 = model.num_timesteps
+    model.learn(
+        total_timesteps=total,
+        callback=callbacks,
+        progress_bar=progress_bar,
+        reset_num_timesteps=reset_num_timesteps,
+        tb_log_name=algo,
+    )
+    wall = time.time() - t0
+    path = out / "model.zip"
+    model.save(str(path))
+    info = {
+        "command": " ".join(shlex.quote(a) for a in sys.argv),
+        "algo": algo,
+        "env_id": env_id,
+        "residual": residual,
+        "safety_filter": safety_filter,
+        "seed": seed,
+        "n_envs": n_envs,
+        "slots": venv.num_envs,
+        "total_timesteps": model.num_timesteps,
+        "env_kwargs": env_kwargs,
+        "hyperparams": {k: v for k, v in hp.items() if k != "env_kwargs"},
+        "wall_time_s": round(wall, 1),
+        "env_steps_per_s": round((model.num_timesteps - steps0) / max(wall, 1e-9), 1),
+        "torch_threads": torch_threads,
+    }
+    (out / "train_info.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
+    venv.close()
+    return path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command-line flags of :func:`train` (shared with ``mm-envs train``).
+
+    :param p: the parser to add them to.
+    """
+    p.add_argument("--algo", choices=ALGOS, default="ppo", help="SB3 algorithm (default ppo)")
+    p.add_argument(
+        "--env",
+        default="MMParkingRandom-v0",
+        help="MMParkingRandom-v0 (default), MMParking-v0, or mm_parking_v0 (multi-agent, shared policy)",
+    )
+    p.add_argument(
+        "--residual",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="residual on the Lyapunov controller (default) or raw accelerations (--no-residual)",
+    )
+    p.add_argument("--safety-filter", action="store_true", help="Lyapunov safety filter on the residual")
+    p.add_argument("--seed", type=int, default=0, help="seed (default 0)")
+    p.add_argument("--total-timesteps", type=int, default=None, help="env steps (default: the YAML's n_timesteps)")
+    p.add_argument("--n-envs", type=int, default=None, help="env copies (default: the YAML's n_envs)")
+    p.add_argument("--out", default="runs/train", help="output directory (default runs/train)")
+    p.add_argument("--resume", default=None, metavar="CHECKPOINT", help="continue from a checkpoint .zip")
+    p.add_argument("--checkpoint-every", type=int, default=100_000, help="env steps between checkpoints (0: none)")
+    p.add_argument("--scenario", default=None, help="override the env's scenario (e.g. random2 for mm_parking_v0)")
+    p.add_argument("--torch-threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run :func:`train` from parsed arguments (see :func:`add_arguments`).
+
+    :param args: the parsed flags.
+    """
+    path = train(
+        algo=args.algo,
+        env_id=args.env,
+        residual=args.residual,
+        safety_filter=args.safety_filter,
+        seed=args.seed,
+        total_timesteps=args.total_timesteps,
+        n_envs=args.n_envs,
+        out=args.out,
+        resume=args.resume,
+        checkpoint_every=args.checkpoint_every,
+        progress_bar=not args.no_progress,
+        torch_threads=args.torch_threads,
+        env_overrides={"scenario": args.scenario} if args.scenario else None,
+    )
+    print(f"saved {path}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``python -m baselines.train``.
+
+    :param argv: the arguments (default ``sys.argv[1:]``).
+    """
+    p = argparse.ArgumentParser(prog="python -m baselines.train", description=__doc__.split("\n\n")[0])
+    add_arguments(p)
+    return run(p.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,277 @@
+"""Adapters from the package's environments to stable-baselines3's ``VecEnv``.
+
+Needs the ``rl`` extra (stable-baselines3); ``import mm_envs`` never imports this module.
+
+* :class:`VectorEnvAdapter`: a Gymnasium ``VectorEnv`` (the package's batched
+  ``gym.make_vec(id, num_envs=B, vectorization_mode="vector_entry_point")``, or any
+  vector env with ``AutoresetMode.NEXT_STEP``) as an SB3 ``VecEnv``: B slots.
+* :class:`ParallelEnvAdapter`: C copies of the PettingZoo ``ParallelEnv``
+  (:func:`mm_envs.envs.parallel_env`) as one SB3 ``VecEnv`` with one slot per agent of
+  every copy (C n slots), for training one shared policy (parameter sharing).
+
+Both follow SB3's conventions: a slot whose episode ended returns ``done = True``, the
+first observation of its next episode, ``infos[k]["terminal_observation"]`` (the last
+observation of the finished episode), ``infos[k]["TimeLimit.truncated"]`` (the episode was
+cut by the time limit, so the learner bootstraps from the terminal observation),
+``infos[k]["is_success"]`` and ``infos[k]["episode"] = {"r", "l", "t"}`` (return, length,
+wall time, as SB3's ``Monitor`` writes it; read by the loggers).
+
+Agents that finish before the others (a robot parks and is frozen as a static obstacle
+while the others still drive) are ended in their slot at once (``done``, with their
+terminal observation). Until their copy's episode ends, such a slot plays a *dead*
+episode: it observes the agent's last observation, its actions are ignored, its reward
+is 0 and it is not reported as an episode. When the copy ends, the dead slot reports
+``done = True`` (not truncated: a finished agent has no future reward) and starts the
+next episode with every other slot of the copy. The value target of a dead slot is 0,
+which is correct: nothing it does earns or costs anything.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+__all__ = ["ParallelEnvAdapter", "VectorEnvAdapter", "make_vec_env"]
+
+
+class _EpisodeStats:
+    """Per-slot return/length counters for the ``"episode"`` info."""
+
+    def __init__(self, n: int) -> None:
+        self.ret = np.zeros(n)
+        self.len = np.zeros(n, dtype=np.int64)
+        self.t0 = time.time()
+
+    def add(self, rewards: np.ndarray, live: np.ndarray | None = None) -> None:
+        if live is None:
+            self.ret += rewards
+            self.len += 1
+        else:
+            self.ret[live] += rewards[live]
+            self.len[live] += 1
+
+    def pop(self, k: int) -> dict[str, float]:
+        ep = {"r": float(self.ret[k]), "l": int(self.len[k]), "t": round(time.time() - self.t0, 6)}
+        self.ret[k] = 0.0
+        self.len[k] = 0
+        return ep
+
+
+class _BaseAdapter(VecEnv):
+    """Common no-op parts of SB3's ``VecEnv`` interface."""
+
+    _seed: int | None = None
+
+    def seed(self, seed: int | None = None) -> Sequence[None | int]:  # SB3 < 2.2 API
+        self._seed = seed
+        return [None if seed is None else seed + k for k in range(self.num_envs)]
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        if attr_name == "render_mode":
+            return [None for _ in self._get_indices(indices)]
+        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name: str, *args: Any, indices: VecEnvIndices = None, **kwargs: Any) -> list[Any]:
+        raise NotImplementedError(f"{type(self).__name__} has no per-slot env_method ({method_name!r})")
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._get_indices(indices)]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [None] * self.num_envs
+
+    def _get_indices(self, indices: VecEnvIndices) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, int):
+            return [indices]
+        return list(indices)
+
+
+class VectorEnvAdapter(_BaseAdapter):
+    """A Gymnasium ``VectorEnv`` with next-step autoreset as an SB3 ``VecEnv``.
+
+    The sub-envs whose episode ended are reset in the same step (through
+    ``reset(options={"reset_mask": mask})``, which the package's vector env supports;
+    other vector envs are reset by stepping them once more with zero actions, which their
+    next-step autoreset turns into a reset).
+
+    :param venv: the vector env (its ``single_observation_space`` and
+        ``single_action_space`` become the slots' spaces).
+    :param seed: seed of the first reset (sub-env i gets seed + i); ``None``: unseeded.
+    """
+
+    def __init__(self, venv: gym.vector.VectorEnv, seed: int | None = None) -> None:
+        self.venv = venv
+        super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
+        self._seed = seed
+        self._actions: np.ndarray | None = None
+        self._stats = _EpisodeStats(self.num_envs)
+        self._mask_reset = hasattr(venv, "task")  # the package's MMParkingVectorEnv
+
+    def reset(self) -> VecEnvObs:
+        obs, _ = self.venv.reset(seed=self._seed)
+        self._seed = None
+        self._stats = _EpisodeStats(self.num_envs)
+        return np.array(obs)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        assert self._actions is not None, "step_async() first"
+        obs, rew, term, trunc, info = self.venv.step(self._actions)
+        obs = np.array(obs)
+        rew = np.asarray(rew, dtype=np.float32)
+        done = np.logical_or(term, trunc)
+        self._stats.add(rew)
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for k in range(self.num_envs):
+            infos[k]["is_success"] = bool(info["is_success"][k])
+            infos[k]["violation"] = info["violation"][k]
+            infos[k]["lyapunov"] = float(info["lyapunov"][k])
+        if done.any():
+            for k in np.flatnonzero(done):
+                infos[k]["terminal_observation"] = obs[k].copy()
+                infos[k]["TimeLimit.truncated"] = bool(trunc[k] and not term[k])
+                infos[k]["episode"] = self._stats.pop(k)
+            if self._mask_reset:
+                new_obs, _ = self.venv.reset(options={"reset_mask": done.copy()})
+            else:
+                new_obs, *_ = self.venv.step(np.zeros_like(self._actions))
+            obs[done] = np.asarray(new_obs)[done]
+        return obs, rew, done, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+
+class ParallelEnvAdapter(_BaseAdapter):
+    """C copies of a PettingZoo ``ParallelEnv`` as one SB3 ``VecEnv`` (one slot per agent).
+
+    Slot ``c * n + i`` is agent ``possible_agents[i]`` of copy c. Every agent must have
+    the same observation and action spaces (parameter sharing). A copy is reset when its
+    last agent has finished; see the module docstring for agents that finish early.
+
+    :param env_fns: one callable per copy that makes the ``ParallelEnv``.
+    :param seed: seed of the first reset (copy c gets seed + c); ``None``: unseeded.
+    """
+
+    def __init__(self, env_fns: Sequence[Callable[[], Any]], seed: int | None = None) -> None:
+        self.envs = [fn() for fn in env_fns]
+        if not self.envs:
+            raise ValueError("env_fns must make at least one ParallelEnv")
+        agents = list(self.envs[0].possible_agents)
+        self.agents = agents
+        self.n = len(agents)
+        obs_space = self.envs[0].observation_space(agents[0])
+        act_space = self.envs[0].action_space(agents[0])
+        for e in self.envs:
+            for a in e.possible_agents:
+                if e.observation_space(a) != obs_space or e.action_space(a) != act_space:
+                    raise ValueError(
+                        f"agent {a!r} has other spaces than {agents[0]!r}: one shared policy needs equal spaces"
+                    )
+        super().__init__(len(self.envs) * self.n, obs_space, act_space)
+        self._seed = seed
+        self._obs = np.zeros((self.num_envs, *obs_space.shape), dtype=obs_space.dtype)
+        self._live = np.ones(self.num_envs, dtype=np.bool_)
+        self._actions: np.ndarray | None = None
+        self._stats = _EpisodeStats(self.num_envs)
+
+    def _reset_copy(self, c: int, seed: int | None) -> None:
+        obs, _ = self.envs[c].reset(seed=seed)
+        for i, a in enumerate(self.agents):
+            self._obs[c * self.n + i] = obs[a]
+        self._live[c * self.n : (c + 1) * self.n] = True
+
+    def reset(self) -> VecEnvObs:
+        for c in range(len(self.envs)):
+            self._reset_copy(c, None if self._seed is None else self._seed + c)
+        self._seed = None
+        self._stats = _EpisodeStats(self.num_envs)
+        return self._obs.copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        assert self._actions is not None, "step_async() first"
+        n = self.n
+        rew = np.zeros(self.num_envs, dtype=np.float32)
+        done = np.zeros(self.num_envs, dtype=np.bool_)
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        live_before = self._live.copy()
+        for c, env in enumerate(self.envs):
+            acts = {a: self._actions[c * n + i] for i, a in enumerate(self.agents) if self._live[c * n + i]}
+            obs, r, term, trunc, inf = env.step(acts)
+            for i, a in enumerate(self.agents):
+                k = c * n + i
+                if a not in obs:
+                    continue
+                self._obs[k] = obs[a]
+                rew[k] = r[a]
+                infos[k].update(inf[a])
+                if term[a] or trunc[a]:
+                    done[k] = True
+                    self._live[k] = False
+                    infos[k]["terminal_observation"] = obs[a].copy()
+                    infos[k]["TimeLimit.truncated"] = bool(trunc[a] and not term[a])
+            sl = np.zeros(self.num_envs, dtype=np.bool_)
+            sl[c * n : (c + 1) * n] = live_before[c * n : (c + 1) * n]
+            self._stats.add(rew, sl)
+            for i in range(n):
+                k = c * n + i
+                if done[k]:
+                    infos[k]["episode"] = self._stats.pop(k)
+            if not env.agents:  # the copy's episode is over: dead slots end too, then reset
+                for i in range(n):
+                    k = c * n + i
+                    if not done[k]:
+                        done[k] = True
+                        infos[k]["terminal_observation"] = self._obs[k].copy()
+                        infos[k]["TimeLimit.truncated"] = False
+                        infos[k]["dead"] = True
+                self._reset_copy(c, None)
+        return self._obs.copy(), rew, done, infos
+
+    def close(self) -> None:
+        for e in self.envs:
+            e.close()
+
+
+def make_vec_env(
+    env_id: str,
+    n_envs: int = 8,
+    seed: int | None = None,
+    multi_agent: bool = False,
+    **env_kwargs: Any,
+) -> VecEnv:
+    """An SB3 ``VecEnv`` for a package env id or the multi-agent ``ParallelEnv``.
+
+    :param env_id: ``"MMParking-v0"``, ``"MMParkingRandom-v0"`` (batched vector env) or
+        ``"mm_parking_v0"`` (the ``ParallelEnv``, one slot per agent; pass ``scenario``).
+    :param n_envs: number of env copies.
+    :param seed: seed of the first reset.
+    :param multi_agent: use the ``ParallelEnv`` (one slot per agent) for a Gymnasium id's
+        scenario instead of the centralised view.
+    :param env_kwargs: keyword arguments of the env (:class:`mm_envs.envs.config.EnvConfig`).
+    """
+    import mm_envs  # noqa: F401  (registers the ids)
+    from mm_envs.envs import ENV_IDS, parallel_env
+
+    if env_id == "mm_parking_v0" or multi_agent:
+        kw = dict(env_kwargs)
+        if env_id in ENV_IDS:
+            kw.setdefault("scenario", ENV_IDS[env_id]["scenario"])
+        return ParallelEnvAdapter([lambda: parallel_env(**kw) for _ in range(n_envs)], seed=seed)
+    venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
+    return VectorEnvAdapter(venv, seed=seed)

@@ -1,0 +1,394 @@
+"""Residual RL, safety filter, SB3 adapters, training scripts, benchmark, shipped checkpoint."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import mm_envs
+from mm_envs.envs import parallel_env
+
+ROOT = Path(__file__).resolve().parents[1]
+CHECKPOINT = ROOT / "baselines" / "checkpoints" / "ppo_residual_random1.zip"
+
+
+# ---------------------------------------------------------------- residual / Lyapunov policy
+
+
+@pytest.mark.parametrize("scenario", ["scenario1", "scenario2"])
+def test_lyapunov_policy_is_the_lbcs(scenario: str) -> None:
+    """The Lyapunov policy (zero residual) driven through the batched policy interface
+    reproduces the closed-loop LbCS of ``mm_envs.simulate``."""
+    from baselines.policies import LyapunovPolicy
+
+    pol = LyapunovPolicy()
+    assert pol.action_mode == "residual"
+    traj = mm_envs.simulate(scenario, duration=10.0)
+    env = parallel_env(scenario, action_mode=pol.action_mode, freeze_parked=False, time_limit=10.0)
+    obs, _ = env.reset()
+    k = 0
+    while env.agents:
+        batch = np.stack([obs[a] for a in env.agents])
+        act = pol(batch)
+        assert act.shape == (len(env.agents), 4)
+        obs, *_ = env.step({a: act[i] for i, a in enumerate(env.agents)})
+        k += 1
+        assert np.abs(env.physical_state - traj.states[k]).max() < 1e-6
+    assert k == 200
+
+
+def test_reference_policy_outputs_the_observed_reference() -> None:
+    """In acceleration mode the reference policy returns clip(u_LbCS / scale) of the
+    observation (indices 19-22), which is the env's info["reference_action"]."""
+    from baselines.policies import ReferencePolicy
+
+    env = parallel_env("scenario2")
+    obs, infos = env.reset()
+    pol = ReferencePolicy()
+    for _ in range(5):
+        batch = np.stack([obs[a] for a in env.agents])
+        act = pol(batch)
+        for i, a in enumerate(env.agents):
+            np.testing.assert_array_equal(act[i], infos[a]["reference_action"])
+        obs, _, _, _, infos = env.step({a: act[i] for i, a in enumerate(env.agents)})
+
+
+# ---------------------------------------------------------------- safety filter
+
+
+def _lyapunov_along(safety_filter: bool, seed: int, steps: int = 200) -> np.ndarray:
+    env = gym.make("MMParkingRandom-v0", action_mode="residual", safety_filter=safety_filter, max_episode_steps=steps)
+    rng = np.random.default_rng(seed)
+    _, info = env.reset(seed=seed)
+    L = [info["lyapunov"]]
+    done = False
+    while not done:
+        _, _, term, trunc, info = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+        L.append(info["lyapunov"])
+        done = term or trunc
+    return np.array(L)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_safety_filter_keeps_lyapunov_decreasing(seed: int) -> None:
+    """With the filter on, L never increases along an episode driven by random residuals;
+    without it, the same residuals make L increase."""
+    L = _lyapunov_along(True, seed)
+    assert np.all(np.diff(L) <= 1e-9 * np.maximum(1.0, L[:-1])), np.diff(L).max()
+    assert L[-1] < L[0]
+    L_raw = _lyapunov_along(False, seed)
+    assert np.diff(L_raw).max() > 1e-3
+
+
+def test_safety_filter_multi_robot_parallel_env() -> None:
+    """The filter also holds for the sum over robots in the two-robot ParallelEnv (no
+    robot is frozen early: freeze_parked=False)."""
+    env = parallel_env(
+        "random2", action_mode="residual", safety_filter=True, freeze_parked=False, max_episode_steps=150
+    )
+    rng = np.random.default_rng(5)
+    env.reset(seed=5)
+    L = [mm_envs.LyapunovController(env.scenario).lyapunov(env.physical_state)]
+    while env.agents:
+        env.step({a: rng.uniform(-1, 1, 4) for a in env.agents})
+        L.append(mm_envs.LyapunovController(env.scenario).lyapunov(env.physical_state))
+    L = np.array(L)
+    assert np.all(np.diff(L) <= 1e-9 * np.maximum(1.0, L[:-1]))
+
+
+def test_safety_filter_option_validation() -> None:
+    with pytest.raises(ValueError, match="safety_filter"):
+        gym.make("MMParkingRandom-v0", safety_filter=True)  # acceleration mode
+    with pytest.raises(ValueError, match="safety_kappa"):
+        gym.make("MMParkingRandom-v0", action_mode="residual", safety_filter=True, safety_kappa=1.0)
+
+
+def test_safety_filter_off_is_unchanged() -> None:
+    """safety_filter=False (default) is bit-identical to not passing it."""
+    a = gym.make("MMParkingRandom-v0", action_mode="residual")
+    b = gym.make("MMParkingRandom-v0", action_mode="residual", safety_filter=False)
+    oa, _ = a.reset(seed=3)
+    ob, _ = b.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        act = rng.uniform(-0.3, 0.3, 4).astype(np.float32)
+        oa, _, te, tr, _ = a.step(act)
+        ob, *_ = b.step(act)
+        np.testing.assert_array_equal(oa, ob)
+        if te or tr:
+            break
+
+
+# ---------------------------------------------------------------- SB3 adapters
+
+
+def test_vector_adapter_matches_separate_envs() -> None:
+    """VectorEnvAdapter: SB3 semantics (same-step reset, terminal_observation,
+    TimeLimit.truncated, episode stats) against separate gym envs with the same seeds."""
+    from mm_envs.sb3 import make_vec_env
+
+    B, steps = 3, 25
+    venv = make_vec_env("MMParkingRandom-v0", n_envs=B, seed=10, action_mode="residual", max_episode_steps=steps)
+    envs = [gym.make("MMParkingRandom-v0", action_mode="residual", max_episode_steps=steps) for _ in range(B)]
+    obs = venv.reset()
+    ref = [e.reset(seed=10 + i)[0] for i, e in enumerate(envs)]
+    np.testing.assert_array_equal(obs, np.stack(ref))
+    rng = np.random.default_rng(0)
+    ends = 0
+    for _ in range(2 * steps + 3):
+        act = rng.uniform(-1, 1, (B, 4)).astype(np.float32)
+        obs, rew, done, infos = venv.step(act)
+        for i, e in enumerate(envs):
+            o, r, te, tr, info = e.step(act[i])
+            assert rew[i] == pytest.approx(r, abs=1e-5)
+            assert done[i] == (te or tr)
+            if te or tr:
+                ends += 1
+                np.testing.assert_array_equal(infos[i]["terminal_observation"], o)
+                assert infos[i]["TimeLimit.truncated"] == (tr and not te)
+                assert infos[i]["episode"]["l"] >= 1
+                o, _ = e.reset()
+            np.testing.assert_array_equal(obs[i], o)
+    assert ends >= B
+
+
+def test_parallel_adapter_slots_and_dead_agents() -> None:
+    """ParallelEnvAdapter: one slot per agent; an agent that finishes early reports done
+    once with its terminal observation, then plays a dead episode (reward 0, actions
+    ignored) until its copy resets; observations equal a plain ParallelEnv's."""
+    from mm_envs.sb3 import ParallelEnvAdapter
+
+    kw = dict(scenario="scenario1", action_mode="residual", time_limit=40.0)
+    adapter = ParallelEnvAdapter([lambda: parallel_env(**kw) for _ in range(2)], seed=0)
+    assert adapter.num_envs == 4
+    plain = parallel_env(**kw)
+    obs = adapter.reset()
+    pobs, _ = plain.reset(seed=0)
+    np.testing.assert_array_equal(obs[0], pobs["mm_0"])
+    np.testing.assert_array_equal(obs[1], pobs["mm_1"])
+    zeros = np.zeros((4, 4), dtype=np.float32)
+    done_steps: dict[int, list[int]] = {k: [] for k in range(4)}
+    dead_seen = False
+    for t in range(1, 801):
+        obs, rew, done, infos = adapter.step(zeros)
+        if plain.agents:
+            po, pr, pte, ptr, _ = plain.step({a: np.zeros(4) for a in plain.agents})
+            for i, a in enumerate(("mm_0", "mm_1")):
+                if a in po:
+                    assert rew[i] == pytest.approx(pr[a], abs=1e-6)
+                    if not done[i]:
+                        np.testing.assert_array_equal(obs[i], po[a])
+                    else:
+                        np.testing.assert_array_equal(infos[i]["terminal_observation"], po[a])
+                else:
+                    assert rew[i] == 0.0
+        for k in range(4):
+            if done[k]:
+                done_steps[k].append(t)
+                dead_seen |= bool(infos[k].get("dead"))
+                assert "terminal_observation" in infos[k]
+    # scenario1 under the LbCS: both robots park, at different times
+    first = [done_steps[0][0], done_steps[1][0]]
+    assert first[0] != first[1]
+    assert dead_seen
+    # the copy resets once both are done: the later robot's end and the dead slot's end coincide
+    later = max(first)
+    assert later in done_steps[0] and later in done_steps[1]
+
+
+# ---------------------------------------------------------------- training (subprocess)
+
+
+def _train(tmp_path: Path, *args: str) -> Path:
+    out = tmp_path / "run"
+    cmd = [
+        sys.executable,
+        "-m",
+        "mm_envs",
+        "train",
+        *args,
+        "--total-timesteps",
+        "256",
+        "--n-envs",
+        "2",
+        "--checkpoint-every",
+        "128",
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT, env=env)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert (out / "model.zip").is_file()
+    info = json.loads((out / "train_info.json").read_text())
+    assert info["total_timesteps"] >= 256
+    assert list((out / "checkpoints").glob("*.zip"))
+    return out
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("--algo", "ppo", "--env", "MMParkingRandom-v0"),
+        ("--algo", "sac", "--env", "MMParkingRandom-v0", "--no-residual"),
+        ("--algo", "ppo", "--env", "mm_parking_v0", "--scenario", "random2", "--safety-filter"),
+        ("--algo", "sac", "--env", "mm_parking_v0", "--scenario", "random2"),
+    ],
+    ids=["ppo-single", "sac-single-accel", "ppo-multi-filter", "sac-multi"],
+)
+def test_train_smoke_and_checkpoint_roundtrip(tmp_path: Path, args: tuple[str, ...]) -> None:
+    """A few hundred steps of training in a subprocess; the checkpoint loads, evaluates
+    on a tiny suite, and resumes."""
+    from baselines.benchmark import evaluate, suite_starts
+    from baselines.policies import SB3Policy
+
+    out = _train(tmp_path, *args)
+    pol = SB3Policy(out / "model.zip")
+    assert pol.action_mode == ("acceleration" if "--no-residual" in args else "residual")
+    assert pol.env_kwargs.get("safety_filter", False) == ("--safety-filter" in args)
+    obs = np.zeros((5, pol.obs_dim + 14), dtype=np.float32)  # longer obs: neighbours ignored
+    act = pol(obs)
+    assert act.shape == (5, 4) and np.all(np.abs(act) <= 1)
+    np.testing.assert_array_equal(act, pol(obs))  # deterministic
+    m, paths = evaluate(pol, "random2", suite_starts("random2", 2, 0), time_limit=2.0)
+    assert m["episodes"] == 2 and paths[0].shape[1:] == (2, 2)
+
+
+def test_train_resume(tmp_path: Path) -> None:
+    out = _train(tmp_path, "--algo", "ppo")
+    ck = sorted((out / "checkpoints").glob("*.zip"))[-1]
+    out2 = tmp_path / "resumed"
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "baselines.train",
+            "--resume",
+            str(ck),
+            "--total-timesteps",
+            "256",
+            "--n-envs",
+            "2",
+            "--out",
+            str(out2),
+            "--no-progress",
+            "--checkpoint-every",
+            "0",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=ROOT,
+    )
+    assert res.returncode == 0, res.stderr[-3000:]
+    info = json.loads((out2 / "train_info.json").read_text())
+    assert info["total_timesteps"] > 256  # continued from the checkpoint's count
+
+
+# ---------------------------------------------------------------- benchmark
+
+
+def test_wilson_interval() -> None:
+    from baselines.benchmark import wilson_interval
+
+    lo, hi = wilson_interval(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-3) and hi == pytest.approx(0.9433, abs=1e-3)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == pytest.approx(1.0)
+
+
+def test_benchmark_tiny_suite_writes_every_field(tmp_path: Path) -> None:
+    from baselines.benchmark import run_benchmark
+
+    kw = dict(episodes=2, seed=3, suites=("scenario1", "random1", "random2"), progress=False, time_limit=3.0)
+    res = run_benchmark(["lyapunov", "zero", "random"], out=tmp_path, **kw)
+    for f in ("benchmark.json", "benchmark.md", "success_rates.png", "trajectories_random1.png"):
+        assert (tmp_path / f).stat().st_size > 0, f
+    data = json.loads((tmp_path / "benchmark.json").read_text())
+    fields = {
+        "episodes",
+        "n_robots",
+        "successes",
+        "success_rate",
+        "success_ci",
+        "robots_parked",
+        "violation_rate",
+        "violations",
+        "time_to_park",
+        "position_error",
+        "angle_error",
+        "min_clearance",
+        "control_effort",
+    }
+    for suite in kw["suites"]:
+        for name in ("lyapunov", "zero", "random"):
+            m = data["suites"][suite]["policies"][name]
+            assert fields <= set(m), fields - set(m)
+            assert set(m["violations"]) == {*mm_envs.FAMILIES, "integration"}
+    assert data["suites"]["random2"]["policies"]["lyapunov"]["n_robots"] == 2
+    # same seeds, same numbers
+    again = run_benchmark(["lyapunov", "zero", "random"], out=None, **kw)
+    assert json.dumps(again["suites"]) == json.dumps(res["suites"])
+    other = run_benchmark(["lyapunov"], out=None, **{**kw, "seed": 4})
+    a = res["suites"]["random1"]["policies"]["lyapunov"]
+    b = other["suites"]["random1"]["policies"]["lyapunov"]
+    assert a["position_error"] != b["position_error"]
+    md = (tmp_path / "benchmark.md").read_text()
+    assert "| random2 (n=2, 2 ep.) | lyapunov |" in md
+
+
+def test_benchmark_cli(tmp_path: Path) -> None:
+    from mm_envs.cli import main
+
+    code = main(
+        [
+            "benchmark",
+            "lyapunov",
+            "--episodes",
+            "1",
+            "--suites",
+            "random1",
+            "--time-limit",
+            "1",
+            "--no-plots",
+            "--no-progress",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert code == 0
+    assert (tmp_path / "benchmark.json").is_file()
+    assert main(["benchmark", "no-such-policy", "--no-progress", "--out", str(tmp_path)]) == 2
+
+
+def test_shipped_checkpoint_loads_and_runs() -> None:
+    """The shipped residual PPO policy loads, runs on single and multi-robot suites and
+    carries the command that trained it."""
+    from baselines.benchmark import evaluate, suite_starts
+    from baselines.policies import SB3Policy
+
+    assert CHECKPOINT.is_file()
+    meta = json.loads(CHECKPOINT.with_suffix(".json").read_text())
+    assert "train" in meta["command"] and meta["residual"] is True
+    pol = SB3Policy(CHECKPOINT)
+    assert pol.action_mode == "residual" and pol.obs_dim == 27
+    m, _ = evaluate(pol, "random1", suite_starts("random1", 4, 0), time_limit=5.0)
+    assert m["episodes"] == 4
+    m, _ = evaluate(pol, "random4", suite_starts("random4", 1, 0), time_limit=2.0)
+    assert m["n_robots"] == 4
+
+
+def test_import_mm_envs_does_not_import_torch() -> None:
+    code = (
+        "import sys, gymnasium as gym, mm_envs, mm_envs.cli; mm_envs.cli.build_parser(); "
+        "gym.make('MMParkingRandom-v0').reset(seed=0); mm_envs.envs.parallel_env().reset(); "
+        "sys.exit(int('torch' in sys.modules or 'stable_baselines3' in sys.modules))"
+    )
+    assert subprocess.run([sys.executable, "-c", code], cwd=ROOT).returncode == 0
