@@ -88,6 +88,15 @@ class IntegratorOptions:
     :param safety_kappa: kappa in [0, 1) of the safety filter (``MODE_LBCS_FILTERED``).
     :param safety_epsilon: below |h w| = safety_epsilon the filtered residual is scaled
         down linearly, keeping the filter continuous at w = 0 [units of h w].
+    :param h_event: a step that leaves D(L) and shrinks below this size ends the call with
+        ``STATUS_LEFT_DOMAIN`` (the crossing located to within h_event) instead of
+        creeping up to the boundary down to ``h_min`` [s]; 0 (default) disables it. The
+        environments use it: a policy that drives a robot out of D(L) fails quickly.
+    :param domain_margin: a stage counts as outside D(L) once any avoidance function is
+        <= domain_margin (default 0, D(L) itself). Near the speed barriers the closed
+        loop is singular (h_iv = 1 + beta F_i / U_iv^2), and a residual pushing across
+        makes the error control shrink the step towards ``h_min``; a small margin
+        turns that approach into a located event.
     """
 
     def __init__(
@@ -100,6 +109,8 @@ class IntegratorOptions:
         max_steps: int = 10_000_000,
         safety_kappa: float = 0.5,
         safety_epsilon: float = 0.01,
+        h_event: float = 0.0,
+        domain_margin: float = 0.0,
     ) -> None:
         for name, v in (("rtol", rtol), ("atol", atol), ("h_init", h_init), ("h_min", h_min), ("h_max", h_max)):
             if not (math.isfinite(v) and v > 0):
@@ -116,6 +127,12 @@ class IntegratorOptions:
                 f"IntegratorOptions.safety_epsilon must be a positive finite number, got {safety_epsilon!r}"
             )
         self.safety_epsilon = float(safety_epsilon)
+        if not (math.isfinite(h_event) and h_event >= 0):
+            raise ValueError(f"IntegratorOptions.h_event must be a finite number >= 0, got {h_event!r}")
+        self.h_event = float(h_event)
+        if not (math.isfinite(domain_margin) and domain_margin >= 0):
+            raise ValueError(f"IntegratorOptions.domain_margin must be a finite number >= 0, got {domain_margin!r}")
+        self.domain_margin = float(domain_margin)
         self.rtol, self.atol, self.h_init, self.h_min, self.h_max, self.max_steps = (
             rtol,
             atol,
@@ -126,7 +143,8 @@ class IntegratorOptions:
         )
 
     def as_array(self) -> np.ndarray:
-        """(rtol, atol, h_min, h_max, max_steps, safety_kappa, safety_epsilon) for the kernels."""
+        """The options as the kernels read them, in this order: rtol, atol, h_min, h_max,
+        max_steps, safety_kappa, safety_epsilon, h_event, domain_margin."""
         return np.array(
             [
                 self.rtol,
@@ -136,6 +154,8 @@ class IntegratorOptions:
                 float(self.max_steps),
                 self.safety_kappa,
                 self.safety_epsilon,
+                self.h_event,
+                self.domain_margin,
             ]
         )
 
@@ -206,7 +226,7 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
     return. ``h`` is the trial step; returns ``(status, h_next)``. ``stats`` accumulates
     (rhs evaluations, accepted steps, rejected steps, k1-valid flag).
     """
-    rtol, atol, h_min, h_max, max_steps = opts[0], opts[1], opts[2], opts[3], opts[4]
+    rtol, atol, h_min, h_max, max_steps, h_event, margin = opts[0], opts[1], opts[2], opts[3], opts[4], opts[7], opts[8]
     n = x.shape[0]
     ws = make_workspace(n)
     u = np.empty((n, 4))
@@ -244,22 +264,22 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
         # stages; reject at the first stage outside D(L)
         for idx in range(x.size):
             y.flat[idx] = x.flat[idx] + hs * _A21 * k1.flat[idx]
-        if not (_rhs(y, P, mode, offset, frozen, ws, k2, u, opts, rbuf) > 0.0 and _same_side(y, side)):
+        if not (_rhs(y, P, mode, offset, frozen, ws, k2, u, opts, rbuf) > margin and _same_side(y, side)):
             ok = False
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (_A31 * k1.flat[idx] + _A32 * k2.flat[idx])
-            ok = _rhs(y, P, mode, offset, frozen, ws, k3, u, opts, rbuf) > 0.0 and _same_side(y, side)
+            ok = _rhs(y, P, mode, offset, frozen, ws, k3, u, opts, rbuf) > margin and _same_side(y, side)
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (_A41 * k1.flat[idx] + _A42 * k2.flat[idx] + _A43 * k3.flat[idx])
-            ok = _rhs(y, P, mode, offset, frozen, ws, k4, u, opts, rbuf) > 0.0 and _same_side(y, side)
+            ok = _rhs(y, P, mode, offset, frozen, ws, k4, u, opts, rbuf) > margin and _same_side(y, side)
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (
                     _A51 * k1.flat[idx] + _A52 * k2.flat[idx] + _A53 * k3.flat[idx] + _A54 * k4.flat[idx]
                 )
-            ok = _rhs(y, P, mode, offset, frozen, ws, k5, u, opts, rbuf) > 0.0 and _same_side(y, side)
+            ok = _rhs(y, P, mode, offset, frozen, ws, k5, u, opts, rbuf) > margin and _same_side(y, side)
         if ok:
             for idx in range(x.size):
                 y.flat[idx] = x.flat[idx] + hs * (
@@ -269,7 +289,7 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
                     + _A64 * k4.flat[idx]
                     + _A65 * k5.flat[idx]
                 )
-            ok = _rhs(y, P, mode, offset, frozen, ws, k6, u, opts, rbuf) > 0.0 and _same_side(y, side)
+            ok = _rhs(y, P, mode, offset, frozen, ws, k6, u, opts, rbuf) > margin and _same_side(y, side)
         if ok:
             for idx in range(x.size):
                 yn.flat[idx] = x.flat[idx] + hs * (
@@ -280,7 +300,7 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
                     + _B6 * k6.flat[idx]
                 )
             ok = (
-                _rhs(yn, P, mode, offset, frozen, ws, k7, u, opts, rbuf) > 0.0
+                _rhs(yn, P, mode, offset, frozen, ws, k7, u, opts, rbuf) > margin
                 and _same_side(yn, side)
                 and _finite(k7)
                 and _finite(yn)
@@ -294,6 +314,9 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
             h = 0.25 * hs
             if h < h_min:
                 return STATUS_STEP_TOO_SMALL, h
+            if h < h_event:
+                # the boundary of D(L) lies within h_event of t: located well enough
+                return STATUS_LEFT_DOMAIN, h
             continue
         err = 0.0
         for idx in range(x.size):

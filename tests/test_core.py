@@ -382,3 +382,28 @@ def test_safety_filter_is_a_projection_onto_the_half_space(run):
     assert np.abs(rf).max() < 0.05 * np.abs(r[0]).max()
     hw = ctrl.h(xs) * xs[:, 5:]
     assert np.all(np.sum(hw * rf, axis=-1) <= kappa * np.sum(delta * xs[:, 5:] ** 2, axis=-1) + 1e-15)
+
+
+def test_event_options_end_a_failing_interval_early_and_leave_the_closed_loop_alone():
+    """h_event / domain_margin turn a residual pushed across a barrier into a quick event."""
+    from mm_envs.integrate import MODE_LBCS, STATUS_STEP_TOO_SMALL
+
+    sc = mm_envs.load_scenario("scenario2")
+    offset = np.tile([5.0, 0.0, 0.0, 0.0], (sc.n_robots, 1))  # full throttle past v_max
+    frozen = np.zeros(sc.n_robots, dtype=np.bool_)
+    results = {}
+    for name, opts in (("plain", IntegratorOptions()), ("event", IntegratorOptions(h_event=1e-4, domain_margin=1e-4))):
+        x = sc.initial_state()
+        stats = np.zeros(4)
+        status, _ = integrate_interval(
+            x, 0.0, 0.05, 1e-3, sc.params, MODE_LBCS, offset, frozen, opts.as_array(), np.empty_like(x), stats
+        )
+        results[name] = (status, stats[0], mm_envs.avoidance_minima(sc, x).min())
+    assert results["plain"][0] == STATUS_STEP_TOO_SMALL
+    assert results["event"][0] == STATUS_LEFT_DOMAIN
+    assert results["event"][1] < 0.7 * results["plain"][1]
+    assert 0.0 < results["event"][2] and results["plain"][2] > 0.0  # both stop inside D(L)
+    for name in PAPER:
+        a = mm_envs.simulate(name, duration=30.0)
+        b = mm_envs.simulate(name, duration=30.0, options=IntegratorOptions(h_event=1e-4, domain_margin=1e-4))
+        np.testing.assert_array_equal(a.states, b.states)
