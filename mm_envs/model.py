@@ -119,20 +119,31 @@ def _centers_batch(X: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(**JIT)
+def body_center_velocity(
+    x: np.ndarray, i: int, trig: tuple, geom: np.ndarray, coef: np.ndarray, m: int
+) -> tuple[float, float]:
+    """d/dt of body centre m of robot i (2.2) along (2.1): (vx, vy) [m/s].
+
+    ``trig`` is :func:`body_trig` of robot i; ``x`` the state (n, 9).
+    """
+    xd, yd = end_effector_velocity(x[i, 5], x[i, 6], x[i, 7], x[i, 8], trig, geom[0], geom[1], geom[2])
+    om0 = x[i, 6]
+    om1 = om0 + x[i, 7]
+    om2 = om1 + x[i, 8]
+    # d/dt of -K a(Theta_k) = K Omega_k (sin, -cos)
+    vx = xd + coef[m, 0] * om0 * trig[1] + coef[m, 1] * om1 * trig[3] + coef[m, 2] * om2 * trig[5]
+    vy = yd - coef[m, 0] * om0 * trig[0] - coef[m, 1] * om1 * trig[2] - coef[m, 2] * om2 * trig[4]
+    return vx, vy
+
+
+@njit(**JIT)
 def _center_velocities_batch(X: np.ndarray, geom: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
-    l0, l1, l2 = geom[0], geom[1], geom[2]
     for b in range(X.shape[0]):
+        xb = X[b]
         for i in range(X.shape[1]):
-            s = X[b, i]
-            trig = body_trig(s[2], s[3], s[4])
-            xd, yd = end_effector_velocity(s[5], s[6], s[7], s[8], trig, l0, l1, l2)
-            om = (s[6], s[6] + s[7], s[6] + s[7] + s[8])
+            trig = body_trig(xb[i, 2], xb[i, 3], xb[i, 4])
             for m in range(3):
-                vx, vy = xd, yd
-                for k in range(3):
-                    # d/dt of -K a(Theta_k) = K Omega_k (sin, -cos)
-                    vx += coef[m, k] * om[k] * trig[2 * k + 1]
-                    vy -= coef[m, k] * om[k] * trig[2 * k]
+                vx, vy = body_center_velocity(xb, i, trig, geom, coef, m)
                 out[b, i, m, 0] = vx
                 out[b, i, m, 1] = vy
 

@@ -46,7 +46,7 @@ from mm_envs.integrate import (
     integrate_interval,
 )
 from mm_envs.lyapunov import controls_from_gradient, lyapunov_core, make_workspace, unpack_params
-from mm_envs.model import _center_velocities_batch, body_trig, end_effector_velocity
+from mm_envs.model import body_center_velocity, body_trig, end_effector_velocity
 
 from .._jit import JIT
 
@@ -321,7 +321,7 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
     """phys and obs rows of one env from the workspace filled by lyapunov_core(x, grad=True)."""
     ws = scr[0]
     C, terms, fam_min, T = ws[0], ws[4], ws[5], ws[8]
-    V = scr[8]
+    V = scr[8][0]
     dist = scr[9]
     order = scr[10]
     n = x.shape[0]
@@ -332,7 +332,13 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
     Hh = norm[13]
     u = scr[12]
     controls_from_gradient(x, P, ws, u)
-    _center_velocities_batch(x.reshape((1, n, 9)), P[0], P[9], V)
+    geom, coef = P[0], P[9]
+    for i in range(n):
+        trig = (T[i, 0], T[i, 1], T[i, 2], T[i, 3], T[i, 4], T[i, 5])
+        for m in range(3):
+            vx, vy = body_center_velocity(x, i, trig, geom, coef, m)
+            V[i, m, 0] = vx
+            V[i, m, 1] = vy
     vscale = 2.0 * norm[14]
     for i in range(n):
         phys[i, 0] = terms[i]
@@ -340,31 +346,30 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
             phys[i, 1 + f] = fam_min[i, f]
         for k in range(4):
             phys[i, 8 + k] = 0.0 if frozen[i] else u[i, k]
-        o = obs[i]
         b = 18 + 6 * i
         c = norm[b]  # cos p3: the target frame
         s = norm[b + 1]
         ex = x[i, 0] - target[i, 0]
         ey = x[i, 1] - target[i, 1]
-        o[0] = (c * ex + s * ey) / diag
-        o[1] = (-s * ex + c * ey) / diag
+        obs[i, 0] = (c * ex + s * ey) / diag
+        obs[i, 1] = (-s * ex + c * ey) / diag
         ae = _angle_errors(T, norm, i)
         for k in range(6):
-            o[2 + k] = ae[k]
+            obs[i, 2 + k] = ae[k]
         for k in range(4):
-            o[8 + k] = x[i, 5 + k] / norm[14 + k]
+            obs[i, 8 + k] = x[i, 5 + k] / norm[14 + k]
         for f in range(7):
             m = fam_min[i, f]
-            o[12 + f] = 1.0 if m == math.inf else math.tanh(m / norm[4 + f])
+            obs[i, 12 + f] = 1.0 if m == math.inf else math.tanh(m / norm[4 + f])
         p = 19
         if observe_ref:
             for k in range(4):
-                o[p + k] = phys[i, 8 + k] / norm[k]
+                obs[i, p + k] = phys[i, 8 + k] / norm[k]
             p += 4
-        o[p] = 2.0 * x[i, 0] / W - 1.0
-        o[p + 1] = 2.0 * x[i, 1] / Hh - 1.0
-        o[p + 2] = T[i, 0]
-        o[p + 3] = T[i, 1]
+        obs[i, p] = 2.0 * x[i, 0] / W - 1.0
+        obs[i, p + 1] = 2.0 * x[i, 1] / Hh - 1.0
+        obs[i, p + 2] = T[i, 0]
+        obs[i, p + 3] = T[i, 1]
         p += 4
         # the other robots, nearest platform centre first
         m = 0
@@ -385,24 +390,24 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
             order[q + 1] = oj
         for a in range(m):
             j = order[a]
-            o[p] = 1.0
-            o[p + 1] = 1.0 if frozen[j] else 0.0
+            obs[i, p] = 1.0
+            obs[i, p + 1] = 1.0 if frozen[j] else 0.0
             for k in range(3):
                 dx = C[j, k, 0] - C[i, 0, 0]
                 dy = C[j, k, 1] - C[i, 0, 1]
-                o[p + 2 + 2 * k] = (c * dx + s * dy) / diag
-                o[p + 3 + 2 * k] = (-s * dx + c * dy) / diag
-                dvx = V[0, j, k, 0] - V[0, i, 0, 0]
-                dvy = V[0, j, k, 1] - V[0, i, 0, 1]
-                o[p + 8 + 2 * k] = (c * dvx + s * dvy) / vscale
-                o[p + 9 + 2 * k] = (-s * dvx + c * dvy) / vscale
+                obs[i, p + 2 + 2 * k] = (c * dx + s * dy) / diag
+                obs[i, p + 3 + 2 * k] = (-s * dx + c * dy) / diag
+                dvx = V[j, k, 0] - V[i, 0, 0]
+                dvy = V[j, k, 1] - V[i, 0, 1]
+                obs[i, p + 8 + 2 * k] = (c * dvx + s * dvy) / vscale
+                obs[i, p + 9 + 2 * k] = (-s * dvx + c * dvy) / vscale
             p += OBS_PER_NEIGHBOUR
-        for k in range(o.shape[0]):
-            v = o[k]
+        for k in range(obs.shape[1]):
+            v = obs[i, k]
             if not (v >= -1.0):  # also NaN
-                o[k] = -1.0 if v < -1.0 else 0.0
+                obs[i, k] = -1.0 if v < -1.0 else 0.0
             elif v > 1.0:
-                o[k] = 1.0
+                obs[i, k] = 1.0
 
 
 @njit(**JIT)

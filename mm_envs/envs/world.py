@@ -76,7 +76,12 @@ class World:
         )
         opts = _RESIDUAL_OPTIONS
         if config.safety_filter:
-            opts = IntegratorOptions(max_steps=opts.max_steps, safety_kappa=config.safety_kappa)
+            opts = IntegratorOptions(
+                max_steps=opts.max_steps,
+                h_event=opts.h_event,
+                domain_margin=opts.domain_margin,
+                safety_kappa=config.safety_kappa,
+            )
         self.opts = opts.as_array()
         self.h_init = _RESIDUAL_OPTIONS.h_init
         self.state = np.zeros((B, n, 9))
