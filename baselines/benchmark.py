@@ -28,8 +28,9 @@ Metrics per policy and suite (an episode succeeds when every robot parks):
 * ``min_clearance``: smallest normalised avoidance value tanh(m_f / s_f) of the
   geometric families (walls, obstacles, bay lines, antitargets, moving obstacles) seen
   by any robot during the episode, mean over episodes (0: touching a region);
-* ``control_effort``: mean over robot-steps of |u / scale|^2 (u the applied
-  acceleration at the start of each interval, u_LbCS + scale a in residual mode).
+* ``control_effort``: mean over robot-steps of |u / (5, 10, 2, 2)|^2 (u the applied
+  acceleration at the start of each interval, u_LbCS + scale a in residual mode,
+  normalised by the default acceleration limits whatever the policy's ``action_scale``).
 
 Writes ``OUT/benchmark.json``, ``OUT/benchmark.md`` (Markdown table),
 ``OUT/success_rates.png`` and ``OUT/trajectories_<suite>.png`` (end-effector paths of
@@ -110,7 +111,7 @@ def evaluate(
     :return: (metrics dict, list of (T, n, 2) end-effector paths).
     """
     from mm_envs.avoidance import FAMILIES
-    from mm_envs.envs.config import EnvConfig
+    from mm_envs.envs.config import DEFAULT_ACTION_SCALE, EnvConfig
     from mm_envs.envs.task import VIOLATIONS, ParkingTask
 
     cfg = EnvConfig(
@@ -125,6 +126,7 @@ def evaluate(
     out = task.reset(rows, starts)
     policy.reset()
     scale = np.asarray(cfg.action_scale)
+    unit = np.asarray(DEFAULT_ACTION_SCALE)
     tgt = task.scenario.target_state()
     park_step = np.full((E, n), -1, dtype=np.int64)
     min_clear = out.obs[:, :, GEOMETRIC].min(axis=(1, 2)).astype(np.float64)
@@ -139,7 +141,8 @@ def evaluate(
         if act.any():
             actions[act] = np.asarray(policy(out.obs[act]), dtype=np.float64)
         a = np.clip(actions, -1.0, 1.0)
-        u = a + (out.phys[:, :, 8:12] / scale if cfg.action_mode == "residual" else 0.0)
+        u = a * scale + (out.phys[:, :, 8:12] if cfg.action_mode == "residual" else 0.0)
+        u /= unit
         effort_sum += ((u**2).sum(axis=2) * act).sum(axis=1)
         effort_cnt += act.sum(axis=1)
         out = task.step(actions)

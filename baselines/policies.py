@@ -115,7 +115,8 @@ class RandomPolicy(Policy):
 class SB3Policy(Policy):
     """A stable-baselines3 checkpoint (deterministic ``predict``).
 
-    Its action mode and safety-filter setting are read from ``<checkpoint>.json`` or
+    Its action mode, ``action_scale`` and safety-filter setting (the env options that
+    change what an action means) are read from ``<checkpoint>.json`` or
     ``train_info.json`` in the checkpoint's directory or its parent (written by
     :mod:`baselines.train`); without either, ``action_mode`` (default residual).
 
@@ -154,7 +155,10 @@ class SB3Policy(Policy):
             )
         residual = meta.get("residual")
         self.action_mode = action_mode or ("acceleration" if residual is False else "residual")
-        self.env_kwargs = {"safety_filter": True} if meta.get("safety_filter") else {}
+        trained = meta.get("env_kwargs") or {}
+        self.env_kwargs = {k: trained[k] for k in ("action_scale", "safety_filter", "safety_kappa") if k in trained}
+        if "action_scale" in self.env_kwargs:
+            self.env_kwargs["action_scale"] = tuple(self.env_kwargs["action_scale"])
         self.name = name or self.path.stem
 
     @staticmethod

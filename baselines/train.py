@@ -24,7 +24,7 @@ __all__ = ["HYPERPARAMS_DIR", "add_arguments", "load_hyperparams", "main", "trai
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 ALGOS = ("ppo", "sac")
-_ENV_SETTINGS = ("n_envs", "n_timesteps", "policy", "env_kwargs", "policy_kwargs")
+_ENV_SETTINGS = ("n_envs", "n_timesteps", "policy", "env_kwargs", "residual_env_kwargs", "policy_kwargs")
 
 
 def load_hyperparams(algo: str, env_id: str) -> dict[str, Any]:
@@ -103,6 +103,8 @@ def train(
     total = int(total_timesteps or hp.get("n_timesteps", 100_000))
     env_kwargs = dict(hp.get("env_kwargs") or {})
     env_kwargs["action_mode"] = "residual" if residual else "acceleration"
+    if residual:
+        env_kwargs.update(hp.get("residual_env_kwargs") or {})
     if safety_filter:
         if not residual:
             raise ValueError("--safety-filter needs --residual")
@@ -166,7 +168,7 @@ def train(
         "slots": venv.num_envs,
         "total_timesteps": model.num_timesteps,
         "env_kwargs": env_kwargs,
-        "hyperparams": {k: v for k, v in hp.items() if k != "env_kwargs"},
+        "hyperparams": {k: v for k, v in hp.items() if k not in ("env_kwargs", "residual_env_kwargs")},
         "wall_time_s": round(wall, 1),
         "env_steps_per_s": round((model.num_timesteps - steps0) / max(wall, 1e-9), 1),
         "torch_threads": torch_threads,

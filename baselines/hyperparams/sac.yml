@@ -17,6 +17,9 @@ MMParkingRandom-v0:
   env_kwargs:
     time_limit: 40.0
     reward_weights: {progress: 1.0, parking: 20.0, violation: 20.0, effort: 0.01}
+  residual_env_kwargs:
+    action_scale: [1.5, 3.0, 0.6, 0.6]
+
 
 MMParking-v0:
   n_envs: 8
@@ -33,6 +36,9 @@ MMParking-v0:
   env_kwargs:
     time_limit: 60.0
     reward_weights: {progress: 1.0, parking: 20.0, violation: 20.0, effort: 0.01}
+  residual_env_kwargs:
+    action_scale: [1.5, 3.0, 0.6, 0.6]
+
 
 mm_parking_v0:
   n_envs: 4
@@ -50,3 +56,5 @@ mm_parking_v0:
     scenario: random2
     time_limit: 40.0
     reward_weights: {progress: 1.0, parking: 20.0, violation: 20.0, effort: 0.01}
+  residual_env_kwargs:
+    action_scale: [1.5, 3.0, 0.6, 0.6]
