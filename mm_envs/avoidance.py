@@ -105,7 +105,7 @@ def speed(w: float, bound: float) -> float:
 
 @njit(**JIT)
 def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
-    geom, bounds, target, _zeta, _gains, _rho, _delta, obstacles, segments, coef = P
+    geom, bounds, target, _zeta, _gains, _rho, _delta, obstacles, segments, coef, _mdt = P
     r = (geom[3], geom[4], geom[5])
     B, n = X.shape[0], X.shape[1]
     C = np.empty((n, 3, 2))

@@ -31,7 +31,7 @@ from numba import njit, prange
 
 from ._batch import as_state_batch
 from ._jit import JIT
-from .avoidance import disc, segment, segment_direction, singularities, speed, walls
+from .avoidance import disc, segment, singularities, speed, walls
 from .model import body_centers_into, body_trig, end_effector_velocity, jacobian_transpose_times
 
 __all__ = ["LyapunovController", "closed_loop_rhs", "lyapunov_core", "lyapunov_terms", "pack_params", "unpack_params"]
@@ -71,7 +71,7 @@ def lyapunov_core(x, P, want_grad, ws):
     iff it is > 0).
     """
     C, G, F, R, terms, fam_min, grad, hdiag, T = ws
-    geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef = P
+    geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, Q = P
     n = x.shape[0]
     eta1, eta2 = geom[6], geom[7]
     q = obstacles.shape[0]
@@ -91,17 +91,7 @@ def lyapunov_core(x, P, want_grad, ws):
         e3 = x[i, 4] - target[i, 4]
         F[i] = 0.5 * (ex * ex + ey * ey + rho[i, 0] * e1 * e1 + rho[i, 1] * e2 * e2 + rho[i, 2] * e3 * e3)
 
-    # MDT directions and q_k1, q_k2 of every bay segment, once per call
-    # (structure of arrays: the segment loop below vectorises)
-    Q = np.empty((6, K))
-    for k in range(K):
-        ea, eb, q1, q2 = segment_direction(segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3])
-        Q[0, k] = segments[k, 0]
-        Q[1, k] = segments[k, 1]
-        Q[2, k] = ea
-        Q[3, k] = eb
-        Q[4, k] = q1
-        Q[5, k] = q2
+    # Q = mdt: the bay segments as structure of arrays (a1, b1, ea, eb, q1, q2), see Scenario.params
 
     total_min = _INF
     for i in range(n):
@@ -408,7 +398,9 @@ def unpack_params(flat):
     segments = flat[o : o + 4 * K].reshape((K, 4))
     o += 4 * K
     coef = flat[o : o + 9].reshape((3, 3))
-    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef
+    o += 9
+    mdt = flat[o : o + 6 * K].reshape((6, K))
+    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt
 
 
 @njit(**JIT)

@@ -152,7 +152,7 @@ def body_centers(scenario, x: np.ndarray) -> np.ndarray:
     """Body centres (2.2) of every 2MM: ``(..., n, 9) -> (..., n, 3, 2)`` [m]."""
     X, lead = as_state_batch(x, scenario.n_robots)
     out = np.empty(X.shape[:2] + (3, 2))
-    _centers_batch(X, scenario.params[-1], out)
+    _centers_batch(X, scenario.params[9], out)
     return out.reshape(lead + out.shape[1:])
 
 
@@ -160,7 +160,7 @@ def body_center_velocities(scenario, x: np.ndarray) -> np.ndarray:
     """d/dt of the body centres along (2.1), ``(..., n, 9) -> (..., n, 3, 2)`` [m/s]."""
     X, lead = as_state_batch(x, scenario.n_robots)
     out = np.empty(X.shape[:2] + (3, 2))
-    _center_velocities_batch(X, scenario.params[0], scenario.params[-1], out)
+    _center_velocities_batch(X, scenario.params[0], scenario.params[9], out)
     return out.reshape(lead + out.shape[1:])
 
 

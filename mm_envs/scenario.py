@@ -244,7 +244,7 @@ class Scenario:
     def params(self) -> tuple[np.ndarray, ...]:
         """The scenario packed into contiguous float64 arrays for the compiled kernels.
 
-        ``(geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef)``:
+        ``(geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt)``:
 
         * ``geom``: (l0, l1, l2, r1, r2, r3, eta1, eta2)
         * ``bounds``: (v_max, w1max, w2max, w3max)
@@ -255,7 +255,11 @@ class Scenario:
         * ``obstacles``: (q, 3) rows (o1, o2, rad)
         * ``segments``: (2n, 4) rows (a1, b1, a2, b2), every robot's bay lines
         * ``coef``: (3, 3) centre coefficients K of (2.2), see :mod:`mm_envs.model`
+        * ``mdt``: (6, 2n) the bay segments for MDT as a structure of arrays, rows
+          (a1, b1, a2 - a1, b2 - b1, q_k1, q_k2) (Section 3.1.2), so that the kernels
+          never divide by |e_k|^2 and their segment loop vectorises
         """
+        from .avoidance import segment_direction
         from .model import center_coefficients
 
         g = self.robot
@@ -282,9 +286,10 @@ class Scenario:
         obstacles = np.array([[*o.center, o.radius] for o in self.obstacles], dtype=np.float64).reshape(-1, 3)
         segments = np.array([s for r in self.robots for s in r.bay], dtype=np.float64).reshape(-1, 4)
         coef = center_coefficients(g.platform_length, *g.link_lengths)
+        mdt = np.array([[s[0], s[1], *segment_direction(*s)] for s in segments], dtype=np.float64).reshape(-1, 6).T
         out = tuple(
             np.ascontiguousarray(a, dtype=np.float64)
-            for a in (geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef)
+            for a in (geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt)
         )
         for a in out:
             a.setflags(write=False)

@@ -204,7 +204,13 @@ def test_params_shapes(name):
     n, q = sc.n_robots, len(sc.obstacles)
     K = sum(len(r.bay) for r in sc.robots)
     shapes = [a.shape for a in sc.params]
-    assert shapes == [(8,), (4,), (n, 6), (n,), (n, 6), (n, 3), (n, 4), (q, 3), (K, 4), (3, 3)]
+    assert shapes == [(8,), (4,), (n, 6), (n,), (n, 6), (n, 3), (n, 4), (q, 3), (K, 4), (3, 3), (6, K)]
+    # the MDT structure of arrays: a1, b1, a2 - a1, b2 - b1, q1 = (a2 - a1) / |e|^2, q2
+    seg, mdt = sc.params[8], sc.params[10]
+    e = seg[:, 2:] - seg[:, :2]
+    np.testing.assert_allclose(mdt[:2].T, seg[:, :2])
+    np.testing.assert_allclose(mdt[2:4].T, e)
+    np.testing.assert_allclose(mdt[4:6].T, e / np.sum(e**2, axis=1, keepdims=True))
     for a in sc.params:
         assert a.dtype == np.float64 and a.flags.c_contiguous and not a.flags.writeable
     g = sc.robot
