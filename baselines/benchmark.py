@@ -304,7 +304,14 @@ def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.nda
         ci = np.array([results["suites"][s]["policies"][name]["success_ci"] for s in suites]).T
         x = np.arange(len(suites)) + (j - (len(names) - 1) / 2) * w
         ax.bar(x, rates, w, label=name)
-        ax.errorbar(x, rates, yerr=[np.array(rates) - ci[0], ci[1] - np.array(rates)], fmt="none", ecolor="k", lw=0.8)
+        ax.errorbar(
+            x,
+            rates,
+            yerr=np.clip([np.array(rates) - ci[0], ci[1] - np.array(rates)], 0.0, None),
+            fmt="none",
+            ecolor="k",
+            lw=0.8,
+        )
     ax.set_xticks(np.arange(len(suites)), suites)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate (95% CI)")

@@ -123,9 +123,19 @@ class SB3Policy(Policy):
     :param path: the ``.zip`` checkpoint (PPO or SAC).
     :param action_mode: override the action mode.
     :param name: label (default: the file name).
+    :param deterministic: the policy's mean action (default); ``False`` samples (seeded by
+        ``seed`` at every :meth:`reset`).
+    :param seed: seed of the sampling (``deterministic=False``).
     """
 
-    def __init__(self, path: str | Path, action_mode: str | None = None, name: str | None = None) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        action_mode: str | None = None,
+        name: str | None = None,
+        deterministic: bool = True,
+        seed: int = 0,
+    ) -> None:
         import torch
         from stable_baselines3 import PPO, SAC
 
@@ -160,6 +170,14 @@ class SB3Policy(Policy):
         if "action_scale" in self.env_kwargs:
             self.env_kwargs["action_scale"] = tuple(self.env_kwargs["action_scale"])
         self.name = name or self.path.stem
+        self.deterministic = bool(deterministic)
+        self.seed = int(seed)
+
+    def reset(self) -> None:
+        if not self.deterministic:
+            import torch
+
+            torch.manual_seed(self.seed)
 
     @staticmethod
     def metadata(path: Path) -> dict[str, Any]:
@@ -180,7 +198,7 @@ class SB3Policy(Policy):
         obs = np.asarray(obs, dtype=np.float32)
         if obs.shape[1] < self.obs_dim:
             raise ValueError(f"observations of size {obs.shape[1]} are shorter than the policy's {self.obs_dim}")
-        act, _ = self.model.predict(obs[:, : self.obs_dim], deterministic=True)
+        act, _ = self.model.predict(obs[:, : self.obs_dim], deterministic=self.deterministic)
         return np.clip(np.asarray(act, dtype=np.float32).reshape(obs.shape[0], 4), -1.0, 1.0)
 
 

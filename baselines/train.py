@@ -145,6 +145,22 @@ def train(
                 name_prefix=algo,
             )
         )
+    info: dict[str, Any] = {
+        "command": " ".join(shlex.quote(a) for a in sys.argv),
+        "algo": algo,
+        "env_id": env_id,
+        "residual": residual,
+        "safety_filter": safety_filter,
+        "seed": seed,
+        "n_envs": n_envs,
+        "slots": venv.num_envs,
+        "env_kwargs": env_kwargs,
+        "hyperparams": {k: v for k, v in hp.items() if k not in ("env_kwargs", "residual_env_kwargs")},
+        "torch_threads": torch_threads,
+        "status": "running",
+    }
+    # written now too, so that the periodic checkpoints of an unfinished run carry their settings
+    (out / "train_info.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
     t0 = time.time()
     steps0 = model.num_timesteps
     model.learn(
@@ -157,22 +173,12 @@ def train(
     wall = time.time() - t0
     path = out / "model.zip"
     model.save(str(path))
-    info = {
-        "command": " ".join(shlex.quote(a) for a in sys.argv),
-        "algo": algo,
-        "env_id": env_id,
-        "residual": residual,
-        "safety_filter": safety_filter,
-        "seed": seed,
-        "n_envs": n_envs,
-        "slots": venv.num_envs,
-        "total_timesteps": model.num_timesteps,
-        "env_kwargs": env_kwargs,
-        "hyperparams": {k: v for k, v in hp.items() if k not in ("env_kwargs", "residual_env_kwargs")},
-        "wall_time_s": round(wall, 1),
-        "env_steps_per_s": round((model.num_timesteps - steps0) / max(wall, 1e-9), 1),
-        "torch_threads": torch_threads,
-    }
+    info.update(
+        status="done",
+        total_timesteps=model.num_timesteps,
+        wall_time_s=round(wall, 1),
+        env_steps_per_s=round((model.num_timesteps - steps0) / max(wall, 1e-9), 1),
+    )
     (out / "train_info.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
     venv.close()
     return path
