@@ -460,13 +460,8 @@ def _step_env(x, u, frozen, advance, P, cfg, norm, opts, H, k1, stats, scr, phys
 
 
 @njit(**JIT)
-def step_batch(X, U, frozen, advance, observe, flat, cfg, norm, opts, H, K1, stats, phys, event, obs):
-    """Advance the rows with ``advance[b]`` by one control interval; observe those with
-    ``observe[b]``. ``flat``: the scenario parameters packed by
-    :func:`mm_envs.lyapunov.pack_params`."""
-    P = unpack_params(flat)
-    scr = _scratch(X.shape[1])
-    for b in range(X.shape[0]):
+def _step_rows(lo, hi, X, U, frozen, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr):
+    for b in range(lo, hi):
         if advance[b] or observe[b]:
             _step_env(
                 X[b],
@@ -487,6 +482,16 @@ def step_batch(X, U, frozen, advance, observe, flat, cfg, norm, opts, H, K1, sta
             )
 
 
+@njit(**JIT)
+def step_batch(X, U, frozen, advance, observe, flat, cfg, norm, opts, H, K1, stats, phys, event, obs):
+    """Advance the rows with ``advance[b]`` by one control interval; observe those with
+    ``observe[b]``. ``flat``: the scenario parameters packed by
+    :func:`mm_envs.lyapunov.pack_params`."""
+    P = unpack_params(flat)
+    scr = _scratch(X.shape[1])
+    _step_rows(0, X.shape[0], X, U, frozen, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr)
+
+
 @njit(parallel=True, **JIT)
 def step_batch_parallel(X, U, frozen, advance, observe, flat, cfg, norm, opts, H, K1, stats, phys, event, obs, chunks):
     """:func:`step_batch` with the rows split into ``chunks`` blocks over numba threads."""
@@ -495,22 +500,6 @@ def step_batch_parallel(X, U, frozen, advance, observe, flat, cfg, norm, opts, H
     size = (B + chunks - 1) // chunks
     for c in prange(chunks):
         scr = _scratch(X.shape[1])
-        for b in range(c * size, min(B, (c + 1) * size)):
-            if advance[b] or observe[b]:
-                _step_env(
-                    X[b],
-                    U[b],
-                    frozen[b],
-                    advance[b],
-                    P,
-                    cfg,
-                    norm,
-                    opts,
-                    H[b : b + 1],
-                    K1[b],
-                    stats[b],
-                    scr,
-                    phys[b],
-                    event[b],
-                    obs[b],
-                )
+        lo = c * size
+        hi = min(B, lo + size)
+        _step_rows(lo, hi, X, U, frozen, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr)
