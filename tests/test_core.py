@@ -392,7 +392,7 @@ def test_event_options_end_a_failing_interval_early_and_leave_the_closed_loop_al
     offset = np.tile([5.0, 0.0, 0.0, 0.0], (sc.n_robots, 1))  # full throttle past v_max
     frozen = np.zeros(sc.n_robots, dtype=np.bool_)
     results = {}
-    for name, opts in (("plain", IntegratorOptions()), ("event", IntegratorOptions(h_event=1e-4, domain_margin=1e-4))):
+    for name, opts in (("plain", IntegratorOptions()), ("event", IntegratorOptions(h_event=1e-6, domain_margin=1e-6))):
         x = sc.initial_state()
         stats = np.zeros(4)
         status, _ = integrate_interval(
@@ -405,5 +405,5 @@ def test_event_options_end_a_failing_interval_early_and_leave_the_closed_loop_al
     assert 0.0 < results["event"][2] and results["plain"][2] > 0.0  # both stop inside D(L)
     for name in PAPER:
         a = mm_envs.simulate(name, duration=30.0)
-        b = mm_envs.simulate(name, duration=30.0, options=IntegratorOptions(h_event=1e-4, domain_margin=1e-4))
+        b = mm_envs.simulate(name, duration=30.0, options=IntegratorOptions(h_event=1e-6, domain_margin=1e-6))
         np.testing.assert_array_equal(a.states, b.states)

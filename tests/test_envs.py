@@ -443,3 +443,16 @@ def test_cli_render_writes_a_gif(tmp_path) -> None:
     out = tmp_path / "run.gif"
     assert main(["render", "random1", "--policy", "random", "--out", str(out), "--duration", "1", "--seed", "0"]) == 0
     assert out.stat().st_size > 0
+
+
+@pytest.mark.parametrize("scenario", ["random1", "random2", "random4"])
+def test_zero_residual_never_reports_a_violation_from_random_starts(scenario):
+    """The LbCS keeps x in D(L): the residual env's event options must not flag it."""
+    env = mm_envs.parallel_env(scenario=scenario, action_mode="residual", time_limit=20.0)
+    violations = []
+    for seed in range(6):
+        env.reset(seed=seed)
+        while env.agents:
+            _, _, _, _, infos = env.step({a: np.zeros(4, np.float32) for a in env.agents})
+            violations += [inf["violation"] for inf in infos.values() if inf["violation"] is not None]
+    assert violations == []

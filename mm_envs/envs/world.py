@@ -26,11 +26,13 @@ __all__ = ["World"]
 # interval that fails an interval in well under a second instead of running for minutes,
 # and event location: a residual that drives the state out of D(L) (in practice across a
 # speed barrier, where the closed loop turns singular) ends the interval once a stage
-# comes within 1e-4 of the boundary or a step leaving it shrinks below 0.1 ms, instead
-# of the integrator creeping up to the boundary with steps of 1e-12 s. The closed loop
-# of the paper scenarios stays 1e-2 away from every boundary and never rejects a step
-# for leaving D(L) below 1e-3 s: zero residuals reproduce simulate() unchanged.
-_RESIDUAL_OPTIONS = IntegratorOptions(max_steps=20_000, h_event=1e-4, domain_margin=1e-4)
+# comes within 1e-6 of the boundary or a step leaving it shrinks below 1 us, instead of
+# the integrator creeping up to the boundary with steps of 1e-12 s (about 40% fewer
+# evaluations per failing interval). Both thresholds are far below anything the closed
+# loop itself needs: the LbCS from random starts rejects steps for leaving D(L) down to
+# ~1e-4 s, so a 1e-4 s threshold reported false violations (tests/test_envs.py checks
+# that zero residuals never do).
+_RESIDUAL_OPTIONS = IntegratorOptions(max_steps=20_000, h_event=1e-6, domain_margin=1e-6)
 
 
 class World:
