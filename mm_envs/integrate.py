@@ -207,7 +207,8 @@ def _same_side(x, side):
 
 
 @njit(**JIT)
-def _finite(a):
+def all_finite(a):
+    """No NaN or inf in the array ``a``."""
     for v in a.flat:
         if not math.isfinite(v):
             return False
@@ -252,7 +253,7 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
         if stats[3] == 0.0:
             mn = _rhs(x, P, mode, offset, frozen, ws, k1, u, opts, rbuf)
             stats[0] += 1
-            if not (mn > 0.0) or not _finite(k1) or not _same_side(x, side):
+            if not (mn > 0.0) or not all_finite(k1) or not _same_side(x, side):
                 return STATUS_LEFT_DOMAIN, h
             stats[3] = 1.0
         last = False
@@ -302,8 +303,8 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
             ok = (
                 _rhs(yn, P, mode, offset, frozen, ws, k7, u, opts, rbuf) > margin
                 and _same_side(yn, side)
-                and _finite(k7)
-                and _finite(yn)
+                and all_finite(k7)
+                and all_finite(yn)
             )
         stats[0] += 6
         if not ok:

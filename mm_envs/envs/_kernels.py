@@ -43,6 +43,7 @@ from mm_envs.integrate import (
     STATUS_MAX_STEPS,
     STATUS_OK,
     STATUS_STEP_TOO_SMALL,
+    all_finite,
     integrate_interval,
 )
 from mm_envs.lyapunov import controls_from_gradient, lyapunov_core, make_workspace, unpack_params
@@ -105,14 +106,6 @@ def _crosses(a0, rate, acc, t1, level):
             if (am - level > 0.0) != (a0 - level > 0.0) or am == level:
                 return True
     return False
-
-
-@njit(**JIT)
-def _finite(a):
-    for v in a.flat:
-        if not math.isfinite(v):
-            return False
-    return True
 
 
 @njit(**JIT)
@@ -206,7 +199,7 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
             xn[i, 2 + k] = s[2 + k] + s[6 + k] * dt + ui[1 + k] * hh
         for k in range(4):
             xn[i, 5 + k] = s[5 + k] + ui[k] * dt
-    if not _finite(xn):
+    if not all_finite(xn):
         for i in range(n):
             if not frozen[i]:
                 event[i] = EVENT_INTEGRATION
@@ -261,7 +254,7 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode)
         any_flip = any_flip or flipped[i]
     if st == STATUS_OK and not any_flip:
         return True
-    if any_flip or not _finite(x):
+    if any_flip or not all_finite(x):
         # th3 crossed 0 (S_1) or a non-finite state: back to the start of the interval
         for i in range(n):
             if flipped[i]:
