@@ -118,9 +118,6 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
         states = self.task.apply_options(options)
         if states is None:
             states = self.task.start_state(self.np_random)[None]
-        if self._renderer is not None and self._renderer.scenario is not self.task.scenario:
-            self._renderer.close()
-            self._renderer = None
         out = self.task.reset(np.ones(1, dtype=np.bool_), states)
         self._last = out
         if self.render_mode == "human":
@@ -157,16 +154,12 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
 
     def render(self) -> np.ndarray | None:
         """An RGB frame (``"rgb_array"``), or show it (``"human"``)."""
-        if self.render_mode is None:
-            gym.logger.warn(
-                "render() called without a render_mode; pass render_mode='rgb_array' or 'human' to gym.make"
-            )
-            return None
-        if self._renderer is None:
-            from .rendering import Renderer
+        from .rendering import render_task
 
-            self._renderer = Renderer(self.task.scenario, self.render_mode, self.metadata["render_fps"])
-        return self._renderer.render(self.task.world.state[0], float(self.task.time[0]))
+        self._renderer, frame = render_task(
+            self._renderer, self.task, self.render_mode, self.metadata["render_fps"], float(self.task.time[0])
+        )
+        return frame
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -189,9 +189,6 @@ class raw_env(ParallelEnv, EzPickle):
             self._build_spaces()
         if states is None:
             states = self.task.start_state(self.np_random)[None]
-        if self._renderer is not None and self._renderer.scenario is not self.task.scenario:
-            self._renderer.close()
-            self._renderer = None
         out = self.task.reset(np.ones(1, dtype=np.bool_), states)
         self._last = out
         self.agents = self.possible_agents[:]
@@ -277,18 +274,12 @@ class raw_env(ParallelEnv, EzPickle):
 
     def render(self) -> np.ndarray | None:
         """An RGB frame (``"rgb_array"``), or show it (``"human"``); None without a render_mode."""
-        if self.render_mode is None:
-            import gymnasium
+        from .rendering import render_task
 
-            gymnasium.logger.warn(
-                "render() called without a render_mode; pass render_mode='rgb_array' or 'human' to the constructor"
-            )
-            return None
-        if self._renderer is None:
-            from .rendering import Renderer
-
-            self._renderer = Renderer(self.task.scenario, self.render_mode, self.metadata["render_fps"])
-        return self._renderer.render(self.task.world.state[0], self.time)
+        self._renderer, frame = render_task(
+            self._renderer, self.task, self.render_mode, self.metadata["render_fps"], self.time
+        )
+        return frame
 
     def close(self) -> None:
         if self._renderer is not None:

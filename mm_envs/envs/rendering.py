@@ -15,7 +15,7 @@ import numpy as np
 
 from mm_envs.scenario import Scenario
 
-__all__ = ["Renderer", "render_rollout"]
+__all__ = ["Renderer", "render_rollout", "render_task"]
 
 
 class Renderer:
@@ -69,6 +69,33 @@ class Renderer:
             plt.close(self._window[0])
             self._window = None
         self._fig = None
+
+
+def render_task(
+    renderer: Renderer | None, task: Any, render_mode: str | None, fps: float, time: float
+) -> tuple[Renderer | None, np.ndarray | None]:
+    """``render()`` of a single-world environment face: ``(renderer, frame)``.
+
+    :param renderer: the face's renderer so far (None: none yet); replaced when the
+        task's scenario changed (``reset(options={"scenario": ...})``).
+    :param task: the face's :class:`~mm_envs.envs.task.ParkingTask` (row 0 is drawn).
+    :param render_mode: ``"rgb_array"``, ``"human"`` or None (warns, draws nothing).
+    :param fps: playback rate of ``"human"`` frames.
+    :param time: simulated time shown on the frame [s].
+    """
+    if render_mode is None:
+        import gymnasium
+
+        gymnasium.logger.warn(
+            "render() called without a render_mode; pass render_mode='rgb_array' or 'human' when making the env"
+        )
+        return renderer, None
+    if renderer is not None and renderer.scenario is not task.scenario:
+        renderer.close()
+        renderer = None
+    if renderer is None:
+        renderer = Renderer(task.scenario, render_mode, fps)
+    return renderer, renderer.render(task.world.state[0], time)
 
 
 def render_rollout(
