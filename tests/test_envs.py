@@ -220,6 +220,31 @@ def test_without_end_on_failure_only_the_failing_agent_stops() -> None:
             break
 
 
+def test_action_dict_forms_give_the_same_rollout() -> None:
+    """float32 arrays for the live agents (the fast path) and lists for every agent,
+    finished ones included (the validating path, which ignores those), step alike."""
+    a = parallel_env("scenario2", end_on_failure=False, time_limit=5.0)
+    b = parallel_env("scenario2", end_on_failure=False, time_limit=5.0)
+    a.reset(seed=3)
+    b.reset(seed=3)
+    rng = np.random.default_rng(0)
+    finished_seen = False
+    while a.agents:
+        acts = {ag: rng.uniform(-0.2, 0.2, 4).astype(np.float32) for ag in a.possible_agents}
+        out_a = a.step({ag: acts[ag] for ag in a.agents})
+        finished_seen |= len(b.agents) < 4
+        out_b = b.step({ag: acts[ag].tolist() for ag in b.possible_agents})
+        for d_a, d_b in zip(out_a[:4], out_b[:4], strict=True):
+            assert d_a.keys() == d_b.keys()
+            for k in d_a:
+                np.testing.assert_array_equal(d_a[k], d_b[k])
+        assert a.agents == b.agents
+    assert finished_seen
+    with pytest.raises(KeyError, match="unknown agent 'robot7'"):
+        a.reset(seed=0)
+        a.step({**{ag: np.zeros(4) for ag in a.agents}, "robot7": np.zeros(4)})
+
+
 def test_acceleration_mode_matches_the_core_open_loop_integrator() -> None:
     """Exact angles + Simpson for (x, y) vs the core's DP5(4) in MODE_OPEN_LOOP."""
     from mm_envs.integrate import MODE_OPEN_LOOP, IntegratorOptions, integrate_interval

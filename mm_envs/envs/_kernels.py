@@ -67,17 +67,14 @@ def obs_size(n_robots: int, observe_reference: bool) -> int:
 
 @njit(**JIT)
 def _scratch(n):
+    """Scratch arrays of one env step (allocated once per batch call; each allocation
+    costs ~40 ns, which matters at batch size 1)."""
     ws = make_workspace(n)
     return (
         ws,
-        np.empty((n, 6)),  # trig
-        np.empty((n, 9)),  # k1
-        np.empty((n, 9)),  # k2
-        np.empty((n, 9)),  # k3
-        np.empty((n, 9)),  # k4
-        np.empty((n, 9)),  # y
-        np.empty((n, 9)),  # xn
-        np.empty((1, n, 3, 2)),  # body centre velocities
+        np.empty((n, 9)),  # x at the start of a residual interval
+        np.empty((n, 9)),  # xn: end of an open-loop interval
+        np.empty((n, 3, 2)),  # body centre velocities
         np.empty(n),  # neighbour distances
         np.empty(n, dtype=np.int64),  # neighbour order
         np.empty(n, dtype=np.bool_),  # th3 sign flipped
@@ -158,8 +155,8 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
     > 0 at both ends would not exclude a crossing of th3 = 0); the other families are
     checked at the end of the interval with :func:`~mm_envs.lyapunov.lyapunov_core`.
     """
-    ws, xn = scr[0], scr[7]
-    flipped = scr[11]
+    ws, xn = scr[0], scr[2]
+    flipped = scr[6]
     geom = P[0]
     l0, l1, l2 = geom[0], geom[1], geom[2]
     n = x.shape[0]
@@ -235,8 +232,8 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
 def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode):
     """DP5(4) over one interval with u = u_LbCS + offset; False if the interval failed."""
     ws = scr[0]
-    x0 = scr[6]
-    flipped = scr[11]
+    x0 = scr[1]
+    flipped = scr[6]
     n = x.shape[0]
     for idx in range(x.size):
         x0.flat[idx] = x.flat[idx]
@@ -314,16 +311,16 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
     """phys and obs rows of one env from the workspace filled by lyapunov_core(x, grad=True)."""
     ws = scr[0]
     C, terms, fam_min, T = ws[0], ws[4], ws[5], ws[8]
-    V = scr[8][0]
-    dist = scr[9]
-    order = scr[10]
+    V = scr[3]
+    dist = scr[4]
+    order = scr[5]
     n = x.shape[0]
     target = P[2]
     observe_ref = cfg[7] > 0.5
     diag = norm[11]
     W = norm[12]
     Hh = norm[13]
-    u = scr[12]
+    u = scr[7]
     controls_from_gradient(x, P, ws, u)
     geom, coef = P[0], P[9]
     for i in range(n):

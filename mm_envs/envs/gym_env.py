@@ -118,7 +118,7 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
         states = self.task.apply_options(options)
         if states is None:
             states = self.task.start_state(self.np_random)[None]
-        out = self.task.reset(np.ones(1, dtype=np.bool_), states)
+        out = self.task.reset(None, states)
         self._last = out
         if self.render_mode == "human":
             self.render()

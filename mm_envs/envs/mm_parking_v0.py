@@ -189,38 +189,42 @@ class raw_env(ParallelEnv, EzPickle):
             self._build_spaces()
         if states is None:
             states = self.task.start_state(self.np_random)[None]
-        out = self.task.reset(np.ones(1, dtype=np.bool_), states)
+        out = self.task.reset(None, states)
         self._last = out
         self.agents = self.possible_agents[:]
-        obs = {a: out.obs[0, i] for i, a in enumerate(self.agents)}
-        infos = {a: self._info(out, i) for i, a in enumerate(self.agents)}
+        obs_rows = out.obs[0]
+        obs = {a: obs_rows[i] for i, a in enumerate(self.agents)}
+        infos = self._infos(out, self.agents)
         if self.render_mode == "human":
             self.render()
         return obs, infos
 
-    def _info(self, out: StepBatch, i: int) -> dict[str, Any]:
-        v = int(out.violation[0, i])
-        return {
-            "is_success": bool(out.is_success[0, i]),
-            "violation": None if v < 0 else VIOLATIONS[v],
-            "avoidance_minima": out.phys[0, i, 1:8],
-            "cost": float(out.cost[0, i]),
-            "lyapunov": float(out.phys[0, i, 0]),
-            "reference_action": out.reference[0, i],
-        }
+    def _infos(self, out: StepBatch, agents: list[str]) -> dict[str, dict[str, Any]]:
+        # one tolist() per field instead of a numpy scalar per agent and field
+        succ = out.is_success[0].tolist()
+        viol = out.violation[0].tolist()
+        cost = out.cost[0].tolist()
+        lyap = out.phys[0, :, 0].tolist()
+        minima = out.phys[0, :, 1:8]
+        ref = out.reference[0]
+        index = self._index
+        infos = {}
+        for a in agents:
+            i = index[a]
+            v = viol[i]
+            infos[a] = {
+                "is_success": succ[i],
+                "violation": None if v < 0 else VIOLATIONS[v],
+                "avoidance_minima": minima[i],
+                "cost": cost[i],
+                "lyapunov": lyap[i],
+                "reference_action": ref[i],
+            }
+        return infos
 
-    def step(
-        self, actions: dict[str, Any]
-    ) -> tuple[dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict[str, Any]]]:
-        """Advance every live agent by one control interval ``dt``."""
-        if not self.agents:
-            raise RuntimeError(
-                "step() called with no live agents: the episode has ended (or reset() was not called); call reset()"
-            )
-        if not isinstance(actions, dict):
-            raise TypeError(f"actions must be a dict {{agent: action (4,)}}, got {type(actions).__name__}")
+    def _gather_actions(self, actions: dict[str, Any]) -> None:
+        """Validate ``actions`` and write the live agents' rows of the action buffer."""
         buf = self._buf
-        buf.fill(0.0)
         active = self.task.active[0]
         index = self._index
         given = 0
@@ -230,28 +234,70 @@ class raw_env(ParallelEnv, EzPickle):
                 raise KeyError(f"unknown agent {a!r}; the agents are {self.possible_agents}")
             if not active[i]:
                 continue  # an agent that has already finished: its action is ignored
-            arr = np.asarray(act, dtype=np.float64)
-            if arr.shape != (4,):
-                raise ValueError(
-                    f"action of agent {a!r} must have shape (4,) (dv/dt, dw1/dt, dw2/dt, dw3/dt in [-1, 1]), got shape {arr.shape}"
-                )
-            buf[0, i] = arr
+            buf[0, i] = self._action_array(a, act)
             given += 1
+        if given != len(self.agents):
+            raise ValueError(f"no action for live agent(s) {[a for a in self.agents if a not in actions]}")
+
+    @staticmethod
+    def _action_array(agent: str, act: Any) -> np.ndarray:
+        arr = np.asarray(act, dtype=np.float64)
+        if arr.shape != (4,):
+            raise ValueError(
+                f"action of agent {agent!r} must have shape (4,) (dv/dt, dw1/dt, dw2/dt, dw3/dt in [-1, 1]), "
+                f"got shape {arr.shape}"
+            )
+        return arr
+
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict[str, Any]]]:
+        """Advance every live agent by one control interval ``dt``."""
         agents = self.agents
-        if given != len(agents):
-            raise ValueError(f"no action for live agent(s) {[a for a in agents if a not in actions]}")
+        if not agents:
+            raise RuntimeError(
+                "step() called with no live agents: the episode has ended (or reset() was not called); call reset()"
+            )
+        if not isinstance(actions, dict):
+            raise TypeError(f"actions must be a dict {{agent: action (4,)}}, got {type(actions).__name__}")
+        buf = self._buf
+        index = self._index
+        # fast path: exactly one action per live agent, each an array of shape (4,);
+        # anything else goes through the validating path (actions of finished agents
+        # are ignored there, unknown agents and missing actions raise)
+        fast = len(actions) == len(agents)
+        if fast:
+            for a in agents:
+                act = actions.get(a)
+                if act is None:
+                    fast = False
+                    break
+                if type(act) is not np.ndarray or act.shape != (4,):
+                    act = self._action_array(a, act)
+                buf[0, index[a]] = act
+        if not fast:
+            self._gather_actions(actions)
         out = self.task.step(buf)
         self._last = out
-        idx = [index[a] for a in agents]
         rew = out.rewards[0].tolist()
         term = out.terminated[0].tolist()
         trunc = out.truncated[0].tolist()
-        obs = {a: out.obs[0, i] for a, i in zip(agents, idx, strict=True)}
-        rewards = {a: rew[i] for a, i in zip(agents, idx, strict=True)}
-        terminations = {a: term[i] for a, i in zip(agents, idx, strict=True)}
-        truncations = {a: trunc[i] for a, i in zip(agents, idx, strict=True)}
-        infos = {a: self._info(out, i) for a, i in zip(agents, idx, strict=True)}
-        self.agents = [a for a, i in zip(agents, idx, strict=True) if not (term[i] or trunc[i])]
+        obs_rows = out.obs[0]
+        obs = {}
+        rewards = {}
+        terminations = {}
+        truncations = {}
+        live = []
+        for a in agents:
+            i = index[a]
+            obs[a] = obs_rows[i]
+            rewards[a] = rew[i]
+            terminations[a] = term[i]
+            truncations[a] = trunc[i]
+            if not (term[i] or trunc[i]):
+                live.append(a)
+        infos = self._infos(out, agents)
+        self.agents = live
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos

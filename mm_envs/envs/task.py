@@ -11,10 +11,14 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numba import njit
 
+from mm_envs._jit import JIT
 from mm_envs.avoidance import FAMILIES
+from mm_envs.lyapunov import unpack_params
 from mm_envs.scenario import Scenario, ScenarioError, load_scenario
 
+from . import _kernels
 from .config import EnvConfig
 from .rewards import cost_thresholds, prepare_controls, task_step
 from .world import World
@@ -53,6 +57,89 @@ class StepBatch:
         self.violation = np.full((B, n), -1, dtype=np.int64)
 
 
+@njit(**JIT)
+def _step_kernel(
+    actions,
+    advance,
+    observe,
+    active,
+    clipped,
+    L_prev,
+    steps,
+    is_success,
+    violation,
+    tconst,
+    X,
+    controls,
+    frozen,
+    flat,
+    cfg,
+    norm,
+    opts,
+    H,
+    K1,
+    stats,
+    phys,
+    event,
+    obs,
+    out_obs,
+    out_phys,
+    rewards,
+    terminated,
+    truncated,
+    cost,
+    reference,
+    out_success,
+    out_violation,
+):
+    """One step of the task in one compiled call (a Python call into numba costs ~0.2 us
+    per argument, so the three stages are not called separately from Python):
+    :func:`~mm_envs.envs.rewards.prepare_controls`, the world's physics
+    (:func:`mm_envs.envs._kernels.step_batch`), then
+    :func:`~mm_envs.envs.rewards.task_step`, and copies of the results into the fresh
+    ``out_*`` arrays. ``actions`` None: no new actions (a reset). ``tconst`` =
+    (scale (4), weights (4), cost thresholds (7), step limit, end_on_failure, residual).
+    Returns False, with nothing changed, if an action is not finite.
+    """
+    scale = tconst[0:4]
+    if actions is not None:
+        if not prepare_controls(actions, active, scale, clipped, controls):
+            return False
+    P = unpack_params(flat)
+    scr = _kernels._scratch(X.shape[1])
+    B = X.shape[0]
+    _kernels._step_rows(
+        0, B, X, controls, frozen, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr
+    )
+    task_step(
+        advance,
+        active,
+        clipped,
+        phys,
+        event,
+        L_prev,
+        steps,
+        int(tconst[15]),
+        tconst[4:8],
+        tconst[16] > 0.5,
+        tconst[17] > 0.5,
+        scale,
+        tconst[8:15],
+        rewards,
+        terminated,
+        truncated,
+        is_success,
+        violation,
+        cost,
+        reference,
+    )
+    out_obs[...] = obs
+    out_phys[...] = phys
+    out_success[...] = is_success
+    out_violation[...] = violation
+    return True
+
+
 class ParkingTask:
     """B parking episodes of one scenario, stepped together.
 
@@ -76,6 +163,14 @@ class ParkingTask:
         self._scale = np.array(config.action_scale)
         self._cost_threshold = cost_thresholds(config.avoidance_scales, config.safety_margin)
         self._residual = config.action_mode == "residual"
+        self._tconst = np.concatenate(
+            [
+                self._scale,
+                self._weights,
+                self._cost_threshold,
+                [config.step_limit, float(config.end_on_failure), float(self._residual)],
+            ]
+        )
         self.set_scenario(load_scenario(config.scenario))
 
     # ------------------------------------------------------------------ scenario
@@ -160,19 +255,21 @@ class ParkingTask:
 
     # ------------------------------------------------------------------ reset / step
 
-    def load(self, rows: np.ndarray, states: np.ndarray) -> None:
-        """Start new episodes in the rows ``rows`` (bool (B,)) from ``states`` (k, n, 9);
-        they are observed by the next :meth:`step` with ``observe=rows``."""
+    def load(self, rows: np.ndarray | None, states: np.ndarray) -> None:
+        """Start new episodes in the rows ``rows`` (bool (B,), or None for every row) from
+        ``states`` (k, n, 9); they are observed by the next :meth:`step` with ``observe=rows``."""
         self.world.load(rows, states)
+        if rows is None:
+            rows = ...
         self.active[rows] = True
         self.is_success[rows] = False
         self.violation[rows] = -1
         self.steps[rows] = 0
 
-    def reset(self, rows: np.ndarray, states: np.ndarray) -> StepBatch:
-        """Start new episodes in the rows ``rows`` (bool (B,)) and observe them."""
+    def reset(self, rows: np.ndarray | None, states: np.ndarray) -> StepBatch:
+        """Start new episodes in the rows ``rows`` (bool (B,), or None for every row) and observe them."""
         self.load(rows, states)
-        return self.step(None, advance=self._none, observe=rows)
+        return self.step(None, advance=self._none, observe=self._all if rows is None else rows)
 
     def step(
         self, actions: np.ndarray | None, advance: np.ndarray | None = None, observe: np.ndarray | None = None
@@ -186,21 +283,64 @@ class ParkingTask:
         w = self.world
         if advance is None:
             advance = self._all
-        if actions is not None and not prepare_controls(actions, self.active, self._scale, self._clipped, w.controls):
-            bad = np.argwhere(~np.isfinite(actions))[0]
-            raise ValueError(
-                f"action contains NaN or inf (first at batch {bad[0]}, robot {bad[1]}, channel {bad[2]}): {actions[tuple(bad[:2])]}"
-            )
-        w.step(advance, observe)
-        out = StepBatch.__new__(StepBatch)
+        if observe is None:
+            observe = self._none
         B, n = self.num_envs, self.n
-        out.obs = w.obs.copy()
-        out.phys = w.phys.copy()
+        out = StepBatch.__new__(StepBatch)
+        out.obs = np.empty(w.obs.shape, dtype=np.float32)
+        out.phys = np.empty(w.phys.shape)
         out.rewards = np.empty((B, n))
         out.terminated = np.empty((B, n), dtype=np.bool_)
         out.truncated = np.empty((B, n), dtype=np.bool_)
         out.cost = np.empty((B, n))
         out.reference = np.empty((B, n, 4), dtype=np.float32)
+        out.is_success = np.empty((B, n), dtype=np.bool_)
+        out.violation = np.empty((B, n), dtype=np.int64)
+        if w.parallel:
+            # the threaded physics kernel is its own call; the bookkeeping stays serial
+            if actions is not None and not prepare_controls(
+                actions, self.active, self._scale, self._clipped, w.controls
+            ):
+                self._bad_action(actions)
+            w.step(advance, observe)
+            self._score(advance, out)
+            return out
+        ok = _step_kernel(
+            actions,
+            advance,
+            observe,
+            self.active,
+            self._clipped,
+            self.L_prev,
+            self.steps,
+            self.is_success,
+            self.violation,
+            self._tconst,
+            *w.kernel_args,
+            out.obs,
+            out.phys,
+            out.rewards,
+            out.terminated,
+            out.truncated,
+            out.cost,
+            out.reference,
+            out.is_success,
+            out.violation,
+        )
+        if not ok:
+            self._bad_action(actions)
+        return out
+
+    @staticmethod
+    def _bad_action(actions: np.ndarray) -> None:
+        bad = np.argwhere(~np.isfinite(actions))[0]
+        raise ValueError(
+            f"action contains NaN or inf (first at batch {bad[0]}, robot {bad[1]}, channel {bad[2]}): "
+            f"{actions[tuple(bad[:2])]}"
+        )
+
+    def _score(self, advance: np.ndarray, out: StepBatch) -> None:
+        w = self.world
         task_step(
             advance,
             self.active,
@@ -223,9 +363,10 @@ class ParkingTask:
             out.cost,
             out.reference,
         )
-        out.is_success = self.is_success.copy()
-        out.violation = self.violation.copy()
-        return out
+        out.obs[...] = w.obs
+        out.phys[...] = w.phys
+        out.is_success[...] = self.is_success
+        out.violation[...] = self.violation
 
     @property
     def time(self) -> np.ndarray:

@@ -97,6 +97,23 @@ class World:
         self.controls = np.zeros((B, n, 4))
         self._none = np.zeros(B, dtype=np.bool_)
         self.parallel = bool(parallel)
+        # the arrays of the physics kernel after (advance, observe), in its order; every
+        # one is updated in place, never rebound
+        self.kernel_args = (
+            self.state,
+            self.controls,
+            self.frozen,
+            self.params,
+            self.cfg,
+            self.norm,
+            self.opts,
+            self.H,
+            self.K1,
+            self.stats,
+            self.phys,
+            self.event,
+            self.obs,
+        )
         if self.parallel:
             import numba
 
@@ -125,9 +142,11 @@ class World:
         else:
             K.step_batch(*args)
 
-    def load(self, rows: np.ndarray, states: np.ndarray) -> None:
-        """Put ``states`` (k, n, 9) into the rows ``rows`` (bool mask (B,)); observe them
-        with the next :meth:`step` (``observe=rows``) or :meth:`reset`."""
+    def load(self, rows: np.ndarray | None, states: np.ndarray) -> None:
+        """Put ``states`` (k, n, 9) into the rows ``rows`` (bool mask (B,), or None for
+        every row); observe them with the next :meth:`step` (``observe=rows``) or :meth:`reset`."""
+        if rows is None:
+            rows = ...  # a basic index: much cheaper than a boolean mask of all True
         self.state[rows] = states
         self.frozen[rows] = False
         self.H[rows] = self.h_init
@@ -137,7 +156,7 @@ class World:
     def reset(self, rows: np.ndarray, states: np.ndarray) -> None:
         """:meth:`load` the rows and observe them at once."""
         self.load(rows, states)
-        self._call(self._none, rows)
+        self._call(self._none, np.ones(self.num_envs, dtype=np.bool_) if rows is None else rows)
 
     def step(self, advance: np.ndarray, observe: np.ndarray | None = None) -> None:
         """Advance the rows ``advance`` (bool (B,)) by one control interval with the
