@@ -25,11 +25,11 @@ import mm_envs
 import mm_envs.envs  # registers the ids (also done by ``import mm_envs``)
 
 
-def bench_parallel(scenario: str, mode: str, seconds: float) -> tuple[float, int]:
+def bench_parallel(scenario: str, mode: str, seconds: float, amplitude: float = 1.0) -> tuple[float, int]:
     env = mm_envs.envs.parallel_env(scenario=scenario, action_mode=mode)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
-    acts = rng.uniform(-1.0, 1.0, (4096, env.task.n, 4)).astype(np.float32)
+    acts = (amplitude * rng.uniform(-1.0, 1.0, (4096, env.task.n, 4))).astype(np.float32)
     names = env.possible_agents
     # warm-up (compilation, caches)
     for k in range(200):
@@ -73,6 +73,11 @@ def bench_gym(env_id: str, seconds: float, **kwargs) -> tuple[float, int]:
     return steps / (time.perf_counter() - t0), episodes
 
 
+def _busy(stop) -> None:
+    while not stop.is_set():
+        pass
+
+
 def bench_vec(env_id: str, num_envs: int, seconds: float, **kwargs) -> tuple[float, float, int]:
     env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
     n = env.unwrapped.task.n
@@ -106,6 +111,11 @@ def main() -> None:
     for mode, goal in (("acceleration", 20_000), ("residual", 5_000)):
         sps, eps = bench_parallel("scenario2", mode, s)
         print(f"ParallelEnv scenario2 (4 robots) {mode:<12}: {sps:10,.0f} steps/s  ({eps} episodes; goal >= {goal:,})")
+    # context for the residual figure: with random residuals every scenario2 episode
+    # fails inside its first interval (at a speed bound), so that figure is resets plus
+    # the start transient; zero residuals (the LbCS itself) run whole episodes
+    sps, eps = bench_parallel("scenario2", "residual", s, amplitude=0.0)
+    print(f"ParallelEnv scenario2 (4 robots) residual, zero actions (LbCS): {sps:10,.0f} steps/s  ({eps} episodes)")
     for mode in ("acceleration", "residual"):
         sps, eps = bench_gym("MMParking-v0", s, action_mode=mode)
         print(f"gym.make MMParking-v0 (scenario1, 2 robots) {mode:<12}: {sps:10,.0f} steps/s  ({eps} episodes)")
@@ -119,6 +129,26 @@ def main() -> None:
         rsps, esps, ends = bench_vec("MMParking-v0", B, s, scenario="scenario2")
         print(
             f"make_vec scenario2 (4 robots) B={B:<5} acceleration: {rsps:12,.0f} robot-steps/s = {esps:10,.0f} env-steps/s  ({ends} episode ends)"
+        )
+    # the opt-in threaded batch (numba workqueue layer, passive wait), idle and with the
+    # other core kept busy by another process
+    import multiprocessing as mp
+
+    for load in ("idle", "other core busy"):
+        stop = mp.Event()
+        procs = [] if load == "idle" else [mp.Process(target=_busy, args=(stop,))]
+        for p in procs:
+            p.start()
+        try:
+            one, _, _ = bench_vec("MMParking-v0", 1024, s)
+            two, _, _ = bench_vec("MMParking-v0", 1024, s, parallel=True)
+        finally:
+            stop.set()
+            for p in procs:
+                p.join()
+        print(
+            f"make_vec MMParking-v0 B=1024 acceleration, {load:<15}: 1 thread {one:12,.0f}, "
+            f"{numba.get_num_threads()} threads (parallel=True) {two:12,.0f} robot-steps/s"
         )
 
 
