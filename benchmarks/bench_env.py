@@ -4,10 +4,14 @@
 
 Prints, after a warm-up that compiles the numba kernels:
 
-* the PettingZoo ParallelEnv on scenario2 (4 robots), acceleration and residual mode;
+* the PettingZoo ParallelEnv on scenario2 (4 robots), acceleration and residual mode, and
+  residual mode with zero actions (the LbCS alone: with random residuals every episode
+  of scenario2 fails inside its first control interval, at a speed bound);
 * Gymnasium ``MMParking-v0`` (scenario1, 2 robots) through ``gym.make``;
 * ``gym.make_vec(..., vectorization_mode="vector_entry_point")`` at B = 64 and 1024,
-  in robot-steps per second (B x n robots per batch step), acceleration mode.
+  in robot-steps per second (B x n robots per batch step), acceleration mode;
+* the same at B = 1024 with one thread and with the opt-in threaded batch
+  (``parallel=True``), idle and with the other core kept busy.
 
 Episodes that end are reset inside the timed loop (as in training).
 """
