@@ -36,13 +36,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from mm_envs.avoidance import _avoidance_batch
 from mm_envs.integrate import (
     MODE_LBCS,
     MODE_LBCS_FILTERED,
     STATUS_MAX_STEPS,
     STATUS_OK,
-    STATUS_STEP_TOO_SMALL,
     all_finite,
     integrate_interval,
 )
@@ -103,35 +101,6 @@ def _crosses(a0, rate, acc, t1, level):
             if (am - level > 0.0) != (a0 - level > 0.0) or am == level:
                 return True
     return False
-
-
-@njit(**JIT)
-def _family_minima_safe(x, P, out):
-    """Per-robot family minima (n, 7) by the core's avoidance functions, no 1/value.
-
-    Used where lyapunov_core cannot be: at a state with an avoidance value exactly 0
-    (it raises ZeroDivisionError there).
-    """
-    n = x.shape[0]
-    q = P[7].shape[0]
-    K = P[8].shape[0]
-    m = max(n - 1, 0)
-    Wo = np.empty((1, n, 8))
-    FOo = np.empty((1, n, 3, q))
-    LSo = np.empty((1, n, 3, K))
-    TOo = np.empty((1, n, 3, m))
-    MOo = np.empty((1, n, 3, m, 3))
-    So = np.empty((1, n, 3))
-    Uo = np.empty((1, n, 4))
-    _avoidance_batch(x.reshape((1, n, 9)), P, Wo, FOo, LSo, TOo, MOo, So, Uo)
-    for i in range(n):
-        out[i, 0] = Wo[0, i].min()
-        out[i, 1] = FOo[0, i].min() if q > 0 else math.inf
-        out[i, 2] = LSo[0, i].min() if K > 0 else math.inf
-        out[i, 3] = TOo[0, i].min() if m > 0 else math.inf
-        out[i, 4] = MOo[0, i].min() if m > 0 else math.inf
-        out[i, 5] = So[0, i].min()
-        out[i, 6] = Uo[0, i].min()
 
 
 @njit(**JIT)
@@ -202,11 +171,9 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
                 event[i] = EVENT_INTEGRATION
         return False
     fam_min = ws[5]
-    try:
-        mn = lyapunov_core(xn, P, True, ws)
-    except Exception:  # an avoidance value exactly 0: 1/0 in the core
-        _family_minima_safe(xn, P, fam_min)
-        mn = 0.0
+    # an avoidance value exactly 0 is no special case: with error_model="numpy" its
+    # 1/0 is inf, and the minimum 0 fails the test below
+    mn = lyapunov_core(xn, P, True, ws)
     bad = not (mn > 0.0)
     for i in range(n):
         bad = bad or flipped[i]
@@ -238,12 +205,7 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode)
     for idx in range(x.size):
         x0.flat[idx] = x.flat[idx]
     stats[3] = 0.0  # the offset changes every step: f(x) of the last call is stale
-    try:
-        st, h = integrate_interval(x, 0.0, dt, H[0], P, mode, u, frozen, opts, k1, stats)
-    except Exception:
-        # a trial state with an avoidance value exactly 0 makes the core divide by 0;
-        # x is still the last accepted state: the same situation as a step too small
-        st, h = STATUS_STEP_TOO_SMALL, H[0]
+    st, h = integrate_interval(x, 0.0, dt, H[0], P, mode, u, frozen, opts, k1, stats)
     H[0] = h
     any_flip = False
     for i in range(n):
