@@ -385,6 +385,31 @@ def test_shipped_checkpoint_loads_and_runs() -> None:
     assert m["n_robots"] == 4
 
 
+@pytest.mark.parametrize(
+    ("name", "algo", "residual"),
+    [
+        ("sac_residual_random1", "sac", True),
+        ("ppo_pure_random1", "ppo", False),
+        ("sac_pure_random1", "sac", False),
+    ],
+)
+def test_benchmark_checkpoints_load_in_their_action_mode(name: str, algo: str, residual: bool) -> None:
+    """The other checkpoints of the README's table: the sibling .json says how they were
+    trained, and a pure (non-residual) policy is evaluated in acceleration mode."""
+    from baselines.benchmark import evaluate, suite_starts
+    from baselines.policies import SB3Policy
+
+    path = CHECKPOINT.parent / f"{name}.zip"
+    assert path.is_file() and path.stat().st_size < 2_000_000
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert "baselines.train" in meta["command"] and meta["algo"] == algo and meta["residual"] is residual
+    pol = SB3Policy(path)
+    assert pol.action_mode == ("residual" if residual else "acceleration") and pol.obs_dim == 27
+    assert ("action_scale" in pol.env_kwargs) == residual
+    m, _ = evaluate(pol, "random1", suite_starts("random1", 2, 0), time_limit=3.0)
+    assert m["episodes"] == 2
+
+
 def test_import_mm_envs_does_not_import_torch() -> None:
     code = (
         "import sys, gymnasium as gym, mm_envs, mm_envs.cli; mm_envs.cli.build_parser(); "
