@@ -9,9 +9,16 @@
 * ``fastmath``: reassociation (vectorised sums and minima) and fused multiply-add are
   allowed; NaN and inf keep their IEEE meaning (the domain guard relies on them).
   Results may differ from strict left-to-right evaluation in the last bits.
+
+:data:`JIT_NOALLOC` adds ``_nrt=False`` for the kernels that never allocate (everything
+on the closed loop's hot path): numba's runtime (NRT) otherwise increfs every array
+argument on entry and decrefs it on exit, which for the parameter and workspace tuples
+(20 arrays) came to about 150 refcount calls per right-hand-side evaluation and half of
+its time. Such a kernel cannot create arrays, nor call a function that does.
 """
 
 from __future__ import annotations
 
 FASTMATH = {"reassoc", "contract", "nsz"}
 JIT = {"cache": True, "error_model": "numpy", "fastmath": FASTMATH}
+JIT_NOALLOC = {**JIT, "_nrt": False}

@@ -19,8 +19,9 @@ _PACKAGE = Path(__file__).resolve().parent
 
 
 def _kernel_sources() -> list[Path]:
-    """Every module of the package that defines compiled functions."""
-    return sorted(p for p in _PACKAGE.rglob("*.py") if "njit" in p.read_text(encoding="utf-8"))
+    """Every module of the package that defines compiled functions, and ``_jit.py``
+    (their compiler options)."""
+    return sorted(p for p in _PACKAGE.rglob("*.py") if p.name == "_jit.py" or "njit" in p.read_text(encoding="utf-8"))
 
 
 def _sources_hash(sources: list[Path]) -> str:

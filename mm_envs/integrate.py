@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._jit import JIT
+from ._jit import JIT, JIT_NOALLOC
 from .lyapunov import closed_loop_rhs, kinematics_into, lyapunov_core, make_workspace, safety_filter
 
 __all__ = [
@@ -172,7 +172,7 @@ _B1, _B3, _B4, _B5, _B6 = 35 / 384, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84
 _E1, _E3, _E4, _E5, _E6, _E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def _rhs(x, P, mode, offset, frozen, ws, xdot, u, opts, rbuf):
     if mode == MODE_LBCS:
         mn = closed_loop_rhs(x, P, offset, ws, xdot, u)
@@ -198,7 +198,7 @@ def _rhs(x, P, mode, offset, frozen, ws, xdot, u, opts, rbuf):
     return mn
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def _same_side(x, side):
     for i in range(x.shape[0]):
         if x[i, 4] * side[i] <= 0.0:
@@ -206,7 +206,7 @@ def _same_side(x, side):
     return True
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def all_finite(a):
     """No NaN or inf in the array ``a``."""
     for v in a.flat:

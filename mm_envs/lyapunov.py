@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit, prange
 
 from ._batch import as_state_batch
-from ._jit import JIT
+from ._jit import JIT, JIT_NOALLOC
 from .avoidance import disc, segment, singularities, speed, walls
 from .model import body_centers_into, body_trig, end_effector_velocity, jacobian_transpose_times
 
@@ -60,7 +60,7 @@ def make_workspace(n):
     )
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def lyapunov_core(x, P, want_grad, ws):
     """L_i, family minima and (optionally) grad L and h at one state ``x`` (n, 9).
 
@@ -244,7 +244,7 @@ def lyapunov_core(x, P, want_grad, ws):
     return total_min
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def controls_from_gradient(x, P, ws, u):
     """(3.11): u_iv = -(delta_iv w_iv + c_iv) / h_iv with c_i = J^T grad_q L.
 
@@ -260,7 +260,7 @@ def controls_from_gradient(x, P, ws, u):
             u[i, k] = -(delta[i, k] * x[i, 5 + k] + c[k]) / hdiag[i, k]
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def safety_filter(x, P, ws, kappa, eps, residual, filtered):
     """Lyapunov safety filter: the residual restricted to dL/dt <= -(1 - kappa) sum delta w^2.
 
@@ -295,7 +295,7 @@ def safety_filter(x, P, ws, kappa, eps, residual, filtered):
             filtered[i, k] = scale * (residual[i, k] - corr * hdiag[i, k] * x[i, 5 + k])
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def kinematics_into(x, P, T, u, xdot):
     """(2.1): xdot = (J(q) w, u) for every robot of one state (n, 9); T holds its trig."""
     geom = P[0]
@@ -312,7 +312,7 @@ def kinematics_into(x, P, T, u, xdot):
             xdot[i, 5 + k] = u[i, k]
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def closed_loop_rhs(x, P, offset, ws, xdot, u):
     """Closed loop (2.1) + (3.11) with ``u = u_LbCS(x) + offset``; returns min avoidance.
 

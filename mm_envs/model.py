@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from ._batch import as_state_batch
-from ._jit import JIT
+from ._jit import JIT, JIT_NOALLOC
 
 __all__ = [
     "body_center_velocities",
@@ -47,7 +47,7 @@ def body_trig(th1: float, th2: float, th3: float) -> tuple[float, float, float, 
     return math.cos(th1), math.sin(th1), math.cos(tq), math.sin(tq), math.cos(tt), math.sin(tt)
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def body_centers_into(x: float, y: float, trig: tuple, coef: np.ndarray, out: np.ndarray, i: int) -> None:
     """Body centres (2.2) of robot i: ``out[i, m] = e - sum_k K[m, k] a(Theta_k)``.
 
@@ -118,7 +118,7 @@ def _centers_batch(X: np.ndarray, coef: np.ndarray, out: np.ndarray) -> None:
             body_centers_into(X[b, i, 0], X[b, i, 1], body_trig(X[b, i, 2], X[b, i, 3], X[b, i, 4]), coef, ob, i)
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def body_center_velocity(
     x: np.ndarray, i: int, trig: tuple, geom: np.ndarray, coef: np.ndarray, m: int
 ) -> tuple[float, float]:

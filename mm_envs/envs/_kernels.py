@@ -47,7 +47,7 @@ from mm_envs.integrate import (
 from mm_envs.lyapunov import controls_from_gradient, lyapunov_core, make_workspace, unpack_params
 from mm_envs.model import body_center_velocity, body_trig, end_effector_velocity
 
-from .._jit import JIT
+from .._jit import JIT, JIT_NOALLOC
 
 EVENT_NONE = -1
 EVENT_INTEGRATION = 7
@@ -80,7 +80,7 @@ def _scratch(n):
     )
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def _ee_velocity_at(s, u, t, l0, l1, l2):
     """End-effector velocity (2.1) at time t of an interval with u held (exact angles/rates)."""
     hh = 0.5 * t * t
@@ -88,7 +88,7 @@ def _ee_velocity_at(s, u, t, l0, l1, l2):
     return end_effector_velocity(s[5] + u[0] * t, s[6] + u[1] * t, s[7] + u[2] * t, s[8] + u[3] * t, trig, l0, l1, l2)
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def _crosses(a0, rate, acc, t1, level):
     """Does a0 + rate t + acc t^2 / 2 reach ``level`` for some t in (0, t1]?"""
     a1 = a0 + rate * t1 + 0.5 * acc * t1 * t1
@@ -103,7 +103,7 @@ def _crosses(a0, rate, acc, t1, level):
     return False
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def _first_violated_family(fam_min, i):
     for f in range(7):
         if not (fam_min[i, f] > 0.0):
@@ -111,7 +111,7 @@ def _first_violated_family(fam_min, i):
     return EVENT_INTEGRATION
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
     """One control interval with u held; False if it left D(L) (x then stays unchanged).
 
@@ -247,7 +247,7 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode)
     return False
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def _angle_errors(T, norm, i):
     """(sin, cos) of th1 - p3, th2 - p4, th3 - p5 of robot i from the cached trig T of
     (th1, thQ, thT) and the target trig in ``norm`` (no new sin/cos evaluations)."""
@@ -268,7 +268,7 @@ def _angle_errors(T, norm, i):
     )
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
     """phys and obs rows of one env from the workspace filled by lyapunov_core(x, grad=True)."""
     ws = scr[0]

@@ -22,12 +22,12 @@ import math
 import numpy as np
 from numba import njit
 
-from .._jit import JIT
+from .._jit import JIT_NOALLOC
 
 __all__ = ["prepare_controls", "task_step"]
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def prepare_controls(actions, active, scale, clipped, controls):
     """Clip actions to [-1, 1] into ``clipped`` and scale them into ``controls``.
 
@@ -47,7 +47,7 @@ def prepare_controls(actions, active, scale, clipped, controls):
     return True
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def task_step(
     advance,
     active,
