@@ -47,6 +47,8 @@ __all__ = [
     "IntegrationError",
     "IntegratorOptions",
     "integrate_interval",
+    "integrate_interval_into",
+    "make_integrator_scratch",
 ]
 
 MODE_LBCS = 0
@@ -216,6 +218,14 @@ def all_finite(a):
 
 
 @njit(**JIT)
+def make_integrator_scratch(n):
+    """Scratch arrays of :func:`integrate_interval_into` for n robots:
+    ``(ws, u, stages, side, rbuf)`` with the :func:`~mm_envs.lyapunov.make_workspace`
+    ``ws``, u (n, 4), the stage buffers k2..k7, y, yn (8, n, 9), side (n,), rbuf (n, 4)."""
+    return make_workspace(n), np.empty((n, 4)), np.empty((8, n, 9)), np.empty(n), np.empty((n, 4))
+
+
+@njit(**JIT)
 def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
     """Integrate one state ``x`` (n, 9) in place from t0 to t1.
 
@@ -227,22 +237,28 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
     return. ``h`` is the trial step; returns ``(status, h_next)``. ``stats`` accumulates
     (rhs evaluations, accepted steps, rejected steps, k1-valid flag).
     """
+    return integrate_interval_into(
+        x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats, make_integrator_scratch(x.shape[0])
+    )
+
+
+@njit(**JIT_NOALLOC)
+def integrate_interval_into(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats, scratch):
+    """:func:`integrate_interval` with its scratch arrays passed in
+    (:func:`make_integrator_scratch`): no allocation, for callers that step many states."""
     rtol, atol, h_min, h_max, max_steps, h_event, margin = opts[0], opts[1], opts[2], opts[3], opts[4], opts[7], opts[8]
     n = x.shape[0]
-    ws = make_workspace(n)
-    u = np.empty((n, 4))
-    k2 = np.empty_like(x)
-    k3 = np.empty_like(x)
-    k4 = np.empty_like(x)
-    k5 = np.empty_like(x)
-    k6 = np.empty_like(x)
-    k7 = np.empty_like(x)
-    y = np.empty_like(x)
-    yn = np.empty_like(x)
-    side = np.empty(n)  # sign of th3 at t0 (erratum 8)
-    for i in range(n):
+    ws, u, stages, side, rbuf = scratch
+    k2 = stages[0]
+    k3 = stages[1]
+    k4 = stages[2]
+    k5 = stages[3]
+    k6 = stages[4]
+    k7 = stages[5]
+    y = stages[6]
+    yn = stages[7]
+    for i in range(n):  # sign of th3 at t0 (erratum 8)
         side[i] = 1.0 if x[i, 4] > 0.0 else -1.0
-    rbuf = np.empty((n, 4))
     t = t0
     h = min(max(h, h_min), h_max)
     steps = 0
@@ -361,8 +377,11 @@ def integrate_grid(x0, times, h0, P, mode, offset, opts, states, stats):
     frozen = np.zeros(x.shape[0], dtype=np.bool_)
     states[0] = x
     h = h0
+    scratch = make_integrator_scratch(x.shape[0])
     for s in range(1, times.shape[0]):
-        status, h = integrate_interval(x, times[s - 1], times[s], h, P, mode, offset, frozen, opts, k1, stats)
+        status, h = integrate_interval_into(
+            x, times[s - 1], times[s], h, P, mode, offset, frozen, opts, k1, stats, scratch
+        )
         if status != STATUS_OK:
             return status, s - 1
         states[s] = x
@@ -378,6 +397,9 @@ def integrate_batch(X, t0, t1, H, P, mode, offsets, frozen, opts, K1, stats, sta
     valid; clear it whenever X[b] or offsets[b] is changed from outside), ``status`` (B,)
     int64 out. A failing element does not stop the others.
     """
+    scratch = make_integrator_scratch(X.shape[1])
     for b in range(X.shape[0]):
-        st, H[b] = integrate_interval(X[b], t0, t1, H[b], P, mode, offsets[b], frozen[b], opts, K1[b], stats[b])
+        st, H[b] = integrate_interval_into(
+            X[b], t0, t1, H[b], P, mode, offsets[b], frozen[b], opts, K1[b], stats[b], scratch
+        )
         status[b] = st

@@ -42,7 +42,8 @@ from mm_envs.integrate import (
     STATUS_MAX_STEPS,
     STATUS_OK,
     all_finite,
-    integrate_interval,
+    integrate_interval_into,
+    make_integrator_scratch,
 )
 from mm_envs.lyapunov import controls_from_gradient, lyapunov_core, make_workspace, unpack_params
 from mm_envs.model import body_center_velocity, body_trig, end_effector_velocity
@@ -77,6 +78,7 @@ def _scratch(n):
         np.empty(n, dtype=np.int64),  # neighbour order
         np.empty(n, dtype=np.bool_),  # th3 sign flipped
         np.empty((n, 4)),  # u_LbCS
+        make_integrator_scratch(n),  # residual mode
     )
 
 
@@ -195,7 +197,7 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
     return True
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode):
     """DP5(4) over one interval with u = u_LbCS + offset; False if the interval failed."""
     ws = scr[0]
@@ -205,7 +207,7 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode)
     for idx in range(x.size):
         x0.flat[idx] = x.flat[idx]
     stats[3] = 0.0  # the offset changes every step: f(x) of the last call is stale
-    st, h = integrate_interval(x, 0.0, dt, H[0], P, mode, u, frozen, opts, k1, stats)
+    st, h = integrate_interval_into(x, 0.0, dt, H[0], P, mode, u, frozen, opts, k1, stats, scr[8])
     H[0] = h
     any_flip = False
     for i in range(n):
@@ -362,7 +364,7 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
                 obs[i, k] = 1.0
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def _step_env(x, u, frozen, advance, P, cfg, norm, opts, H, k1, stats, scr, phys, event, obs):
     n = x.shape[0]
     ws = scr[0]
@@ -411,7 +413,7 @@ def _step_env(x, u, frozen, advance, P, cfg, norm, opts, H, k1, stats, scr, phys
     _observe(x, P, cfg, norm, frozen, scr, phys, obs)
 
 
-@njit(**JIT)
+@njit(**JIT_NOALLOC)
 def _step_rows(lo, hi, X, U, frozen, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr):
     for b in range(lo, hi):
         if advance[b] or observe[b]:
