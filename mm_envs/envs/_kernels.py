@@ -11,7 +11,7 @@ The equations are the core's (:mod:`mm_envs.lyapunov`, :mod:`mm_envs.model`,
   by at most ~0.5 m per 0.05 s interval, less than the width of every region, so no
   region can be crossed unnoticed; an excursion into a region and out again within one
   interval (a depth of order |acceleration| dt^2 / 8) can be;
-* residual mode: the core's adaptive DP5(4) :func:`mm_envs.integrate.integrate_interval`
+* residual mode: the core's adaptive DP5(4) :func:`mm_envs.integrate.integrate_interval_into`
   in ``MODE_LBCS`` with the scaled action as the offset (``MODE_LBCS_FILTERED``, the
   Lyapunov safety filter applied to the offset at every stage, with ``safety_filter``).
 
