@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["HYPERPARAMS_DIR", "add_arguments", "load_hyperparams", "main", "train"]
+__all__ = ["HYPERPARAMS_DIR", "add_arguments", "load_hyperparams", "main", "reproduce_command", "train"]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 ALGOS = ("ppo", "sac")
@@ -146,7 +146,21 @@ def train(
             )
         )
     info: dict[str, Any] = {
-        "command": " ".join(shlex.quote(a) for a in sys.argv),
+        "command": reproduce_command(
+            algo,
+            env_id,
+            residual,
+            safety_filter,
+            seed,
+            total,
+            n_envs,
+            out,
+            resume,
+            checkpoint_every,
+            torch_threads,
+            env_overrides,
+        ),
+        "argv": sys.argv,
         "algo": algo,
         "env_id": env_id,
         "residual": residual,
@@ -182,6 +196,40 @@ def train(
     (out / "train_info.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
     venv.close()
     return path
+
+
+def reproduce_command(
+    algo: str,
+    env_id: str,
+    residual: bool,
+    safety_filter: bool,
+    seed: int,
+    total_timesteps: int,
+    n_envs: int,
+    out: str | Path,
+    resume: str | Path | None,
+    checkpoint_every: int,
+    torch_threads: int,
+    env_overrides: dict[str, Any] | None,
+) -> str:
+    """The ``python -m baselines.train`` command line (same flags as ``mm-envs train``) that
+    repeats a :func:`train` call; every resolved default is spelled out, so the line does
+    not depend on the YAML file staying the same. Env overrides other than ``scenario``
+    have no flag and are marked as such.
+    """
+    parts = ["python", "-m", "baselines.train", "--algo", algo, "--env", env_id]
+    parts.append("--residual" if residual else "--no-residual")
+    if safety_filter:
+        parts.append("--safety-filter")
+    parts += ["--seed", str(seed), "--total-timesteps", str(total_timesteps), "--n-envs", str(n_envs)]
+    parts += ["--checkpoint-every", str(checkpoint_every), "--torch-threads", str(torch_threads), "--out", str(out)]
+    extra = dict(env_overrides or {})
+    if extra.get("scenario") is not None:
+        parts += ["--scenario", str(extra.pop("scenario"))]
+    if resume is not None:
+        parts += ["--resume", str(resume)]
+    line = " ".join(shlex.quote(a) for a in parts)
+    return line + (f"  # plus env overrides without a flag: {extra}" if extra else "")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -230,6 +230,11 @@ def _train(tmp_path: Path, *args: str) -> Path:
     assert (out / "model.zip").is_file()
     info = json.loads((out / "train_info.json").read_text())
     assert info["total_timesteps"] >= 256
+    # the recorded command repeats the run with every default spelled out
+    cmd_line = info["command"]
+    assert cmd_line.startswith("python -m baselines.train --algo ")
+    assert "--total-timesteps 256" in cmd_line and "--n-envs 2" in cmd_line and f"--out {out}" in cmd_line
+    assert ("--no-residual" in cmd_line) == ("--no-residual" in args)
     assert list((out / "checkpoints").glob("*.zip"))
     return out
 
