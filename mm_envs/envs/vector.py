@@ -17,11 +17,57 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
+from numba import njit
+
+from mm_envs._jit import JIT_NOALLOC
 
 from .config import EnvConfig
 from .task import VIOLATIONS, ParkingTask, StepBatch
 
 __all__ = ["MMParkingVectorEnv"]
+
+
+@njit(**JIT_NOALLOC)
+def _centralised_view(
+    violation, is_success, truncated, active, rewards, cost, phys, resets, reward, terminated, truncated_env, out
+):
+    """Per-env results of the centralised view from the per-robot ones, in one pass
+    (each numpy reduction over (B, n) costs ~20 us at B = 1024; there were ten).
+
+    Writes ``reward`` (B,) the sum over robots, ``terminated`` (B,) (any robot failed or
+    all parked, not for rows just reset), ``truncated_env`` (B,) and ``out`` (B, 4):
+    all parked (0/1), first violation code (-1 none), max cost, L = sum of L_i.
+    """
+    B, n = violation.shape
+    for b in range(B):
+        failed = False
+        first = -1
+        parked = True
+        trunc_any = False
+        live = False
+        r = 0.0
+        c = 0.0
+        L = 0.0
+        for i in range(n):
+            v = violation[b, i]
+            if v >= 0:
+                failed = True
+                if first < 0:
+                    first = v
+            parked = parked and is_success[b, i]
+            trunc_any = trunc_any or truncated[b, i]
+            live = live or active[b, i]
+            r += rewards[b, i]
+            c = max(c, cost[b, i])
+            L += phys[b, i, 0]
+        term = failed or parked
+        reward[b] = r
+        truncated_env[b] = (not term) and trunc_any and not live
+        terminated[b] = term and not resets[b]
+        out[b, 0] = 1.0 if parked else 0.0
+        out[b, 1] = first
+        out[b, 2] = c
+        out[b, 3] = L
 
 
 class MMParkingVectorEnv(VectorEnv):
@@ -131,27 +177,55 @@ class MMParkingVectorEnv(VectorEnv):
             out = self.task.step(a, advance=~resets, observe=resets)
         else:
             out = self.task.step(a)
-        failed = (out.violation >= 0).any(axis=1)
-        terminated = failed | out.is_success.all(axis=1)
-        truncated = ~terminated & out.truncated.any(axis=1) & ~self.task.active.any(axis=1)
-        terminated &= ~resets
+        reward = np.empty(B)
+        terminated = np.empty(B, dtype=np.bool_)
+        truncated = np.empty(B, dtype=np.bool_)
+        view = np.empty((B, 4))
+        _centralised_view(
+            out.violation,
+            out.is_success,
+            out.truncated,
+            self.task.active,
+            out.rewards,
+            out.cost,
+            out.phys,
+            resets,
+            reward,
+            terminated,
+            truncated,
+            view,
+        )
         self._autoreset = terminated | truncated
-        return out.obs.reshape(B, -1), out.rewards.sum(axis=1), terminated, truncated, self._infos(out)
+        return out.obs.reshape(B, -1), reward, terminated, truncated, self._infos(out, view)
 
-    def _infos(self, out: StepBatch) -> dict[str, Any]:
+    def _infos(self, out: StepBatch, view: np.ndarray | None = None) -> dict[str, Any]:
         B = self.num_envs
-        viol = out.violation
-        first = np.argmax(viol >= 0, axis=1)
-        codes = viol[np.arange(B), first]
+        if view is None:
+            view = np.empty((B, 4))
+            _centralised_view(
+                out.violation,
+                out.is_success,
+                out.truncated,
+                self.task.active,
+                out.rewards,
+                out.cost,
+                out.phys,
+                np.ones(B, dtype=np.bool_),
+                np.empty(B),
+                np.empty(B, dtype=np.bool_),
+                np.empty(B, dtype=np.bool_),
+                view,
+            )
         violation = np.full(B, None, dtype=object)
+        codes = view[:, 1]
         for b in np.flatnonzero(codes >= 0):
             violation[b] = VIOLATIONS[int(codes[b])]
         info = {
-            "is_success": out.is_success.all(axis=1),
+            "is_success": view[:, 0] > 0.5,
             "violation": violation,
             "parked": out.is_success,
-            "cost": out.cost.max(axis=1),
-            "lyapunov": out.phys[:, :, 0].sum(axis=1),
+            "cost": view[:, 2].copy(),
+            "lyapunov": view[:, 3].copy(),
             "lyapunov_terms": out.phys[:, :, 0],
             "avoidance_minima": out.phys[:, :, 1:8],
             "reference_action": out.reference.reshape(B, -1),
