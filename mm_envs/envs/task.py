@@ -59,6 +59,7 @@ class StepBatch:
 
 @njit(**JIT)
 def _step_kernel(
+    physics,
     actions,
     advance,
     observe,
@@ -99,18 +100,37 @@ def _step_kernel(
     :func:`~mm_envs.envs.rewards.task_step`, and copies of the results into the fresh
     ``out_*`` arrays. ``actions`` None: no new actions (a reset). ``tconst`` =
     (scale (4), weights (4), cost thresholds (7), step limit, end_on_failure, residual).
-    Returns False, with nothing changed, if an action is not finite.
+    ``physics`` False: the controls and the physics are already done (by the threaded
+    physics kernel); only the bookkeeping runs. Returns False, with nothing changed, if
+    an action is not finite.
     """
     scale = tconst[0:4]
-    if actions is not None:
-        if not prepare_controls(actions, active, scale, clipped, controls):
-            return False
-    P = unpack_params(flat)
-    scr = _kernels._scratch(X.shape[1])
-    B = X.shape[0]
-    _kernels._step_rows(
-        0, B, X, controls, frozen, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr
-    )
+    if physics:
+        if actions is not None:
+            if not prepare_controls(actions, active, scale, clipped, controls):
+                return False
+        P = unpack_params(flat)
+        scr = _kernels._scratch(X.shape[1])
+        _kernels._step_rows(
+            0,
+            X.shape[0],
+            X,
+            controls,
+            frozen,
+            advance,
+            observe,
+            P,
+            cfg,
+            norm,
+            opts,
+            H,
+            K1,
+            stats,
+            phys,
+            event,
+            obs,
+            scr,
+        )
     task_step(
         advance,
         active,
@@ -303,9 +323,8 @@ class ParkingTask:
             ):
                 self._bad_action(actions)
             w.step(advance, observe)
-            self._score(advance, out)
-            return out
         ok = _step_kernel(
+            not w.parallel,
             actions,
             advance,
             observe,
@@ -338,35 +357,6 @@ class ParkingTask:
             f"action contains NaN or inf (first at batch {bad[0]}, robot {bad[1]}, channel {bad[2]}): "
             f"{actions[tuple(bad[:2])]}"
         )
-
-    def _score(self, advance: np.ndarray, out: StepBatch) -> None:
-        w = self.world
-        task_step(
-            advance,
-            self.active,
-            self._clipped,
-            w.phys,
-            w.event,
-            self.L_prev,
-            self.steps,
-            self.config.step_limit,
-            self._weights,
-            self.config.end_on_failure,
-            self._residual,
-            self._scale,
-            self._cost_threshold,
-            out.rewards,
-            out.terminated,
-            out.truncated,
-            self.is_success,
-            self.violation,
-            out.cost,
-            out.reference,
-        )
-        out.obs[...] = w.obs
-        out.phys[...] = w.phys
-        out.is_success[...] = self.is_success
-        out.violation[...] = self.violation
 
     @property
     def time(self) -> np.ndarray:

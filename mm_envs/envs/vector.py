@@ -177,6 +177,13 @@ class MMParkingVectorEnv(VectorEnv):
             out = self.task.step(a, advance=~resets, observe=resets)
         else:
             out = self.task.step(a)
+        reward, terminated, truncated, view = self._view(out, resets)
+        self._autoreset = terminated | truncated
+        return out.obs.reshape(B, -1), reward, terminated, truncated, self._infos(out, view)
+
+    def _view(self, out: StepBatch, resets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(reward, terminated, truncated, view) of :func:`_centralised_view`."""
+        B = self.num_envs
         reward = np.empty(B)
         terminated = np.empty(B, dtype=np.bool_)
         truncated = np.empty(B, dtype=np.bool_)
@@ -195,27 +202,12 @@ class MMParkingVectorEnv(VectorEnv):
             truncated,
             view,
         )
-        self._autoreset = terminated | truncated
-        return out.obs.reshape(B, -1), reward, terminated, truncated, self._infos(out, view)
+        return reward, terminated, truncated, view
 
     def _infos(self, out: StepBatch, view: np.ndarray | None = None) -> dict[str, Any]:
         B = self.num_envs
         if view is None:
-            view = np.empty((B, 4))
-            _centralised_view(
-                out.violation,
-                out.is_success,
-                out.truncated,
-                self.task.active,
-                out.rewards,
-                out.cost,
-                out.phys,
-                np.ones(B, dtype=np.bool_),
-                np.empty(B),
-                np.empty(B, dtype=np.bool_),
-                np.empty(B, dtype=np.bool_),
-                view,
-            )
+            view = self._view(out, self._true)[3]
         violation = np.full(B, None, dtype=object)
         codes = view[:, 1]
         for b in np.flatnonzero(codes >= 0):

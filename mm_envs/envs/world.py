@@ -120,27 +120,11 @@ class World:
             self._chunks = max(1, min(B, 4 * numba.get_num_threads()))
 
     def _call(self, advance: np.ndarray, observe: np.ndarray) -> None:
-        args = (
-            self.state,
-            self.controls,
-            self.frozen,
-            advance,
-            observe,
-            self.params,
-            self.cfg,
-            self.norm,
-            self.opts,
-            self.H,
-            self.K1,
-            self.stats,
-            self.phys,
-            self.event,
-            self.obs,
-        )
+        args = self.kernel_args
         if self.parallel:
-            K.step_batch_parallel(*args, self._chunks)
+            K.step_batch_parallel(*args[:3], advance, observe, *args[3:], self._chunks)
         else:
-            K.step_batch(*args)
+            K.step_batch(*args[:3], advance, observe, *args[3:])
 
     def load(self, rows: np.ndarray | None, states: np.ndarray) -> None:
         """Put ``states`` (k, n, 9) into the rows ``rows`` (bool mask (B,), or None for
