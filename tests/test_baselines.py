@@ -389,6 +389,7 @@ def test_shipped_checkpoint_loads_and_runs() -> None:
     ("name", "algo", "residual"),
     [
         ("sac_residual_random1", "sac", True),
+        ("sac_residual_long_random1", "sac", True),
         ("ppo_pure_random1", "ppo", False),
         ("sac_pure_random1", "sac", False),
     ],
