@@ -16,7 +16,8 @@ import mm_envs
 from mm_envs.envs import parallel_env
 
 ROOT = Path(__file__).resolve().parents[1]
-CHECKPOINT = ROOT / "baselines" / "checkpoints" / "ppo_residual_random1.zip"
+# the shipped residual policy (README "Shipped policy")
+CHECKPOINT = ROOT / "baselines" / "checkpoints" / "sac_residual_long_random1.zip"
 
 
 # ---------------------------------------------------------------- residual / Lyapunov policy
@@ -374,7 +375,7 @@ def test_benchmark_cli(tmp_path: Path) -> None:
 
 
 def test_shipped_checkpoint_loads_and_runs() -> None:
-    """The shipped residual PPO policy loads, runs on single and multi-robot suites and
+    """The shipped residual policy loads, runs on single and multi-robot suites and
     carries the command that trained it."""
     from baselines.benchmark import evaluate, suite_starts
     from baselines.policies import SB3Policy
@@ -393,8 +394,8 @@ def test_shipped_checkpoint_loads_and_runs() -> None:
 @pytest.mark.parametrize(
     ("name", "algo", "residual"),
     [
+        ("ppo_residual_random1", "ppo", True),
         ("sac_residual_random1", "sac", True),
-        ("sac_residual_long_random1", "sac", True),
         ("ppo_pure_random1", "ppo", False),
         ("sac_pure_random1", "sac", False),
     ],
@@ -408,7 +409,8 @@ def test_benchmark_checkpoints_load_in_their_action_mode(name: str, algo: str, r
     path = CHECKPOINT.parent / f"{name}.zip"
     assert path.is_file() and path.stat().st_size < 2_000_000
     meta = json.loads(path.with_suffix(".json").read_text())
-    assert "baselines.train" in meta["command"] and meta["algo"] == algo and meta["residual"] is residual
+    assert ("baselines.train" in meta["command"] or "mm-envs train" in meta["command"]) and meta["algo"] == algo
+    assert meta["residual"] is residual
     pol = SB3Policy(path)
     assert pol.action_mode == ("residual" if residual else "acceleration") and pol.obs_dim == 27
     assert ("action_scale" in pol.env_kwargs) == residual
