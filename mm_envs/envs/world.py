@@ -137,8 +137,8 @@ class World:
         self.stats[rows] = 0.0
         self.event[rows] = K.EVENT_NONE
 
-    def reset(self, rows: np.ndarray, states: np.ndarray) -> None:
-        """:meth:`load` the rows and observe them at once."""
+    def reset(self, rows: np.ndarray | None, states: np.ndarray) -> None:
+        """:meth:`load` the rows (None: every row) and observe them at once."""
         self.load(rows, states)
         self._call(self._none, np.ones(self.num_envs, dtype=np.bool_) if rows is None else rows)
 
