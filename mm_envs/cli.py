@@ -201,48 +201,42 @@ def _cmd_render(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- train / benchmark
 
 
+def _add_baselines_command(sub: argparse._SubParsersAction, name: str, help: str, description: str) -> None:
+    """Subcommand ``name`` backed by ``baselines.<name>``: its ``add_arguments`` and ``run``
+    (imported when the command runs, so the core CLI never needs the ``rl`` extra)."""
+    import importlib
+
+    module = importlib.import_module(f"baselines.{name}")
+    p = sub.add_parser(name, help=help, description=description)
+    module.add_arguments(p)
+
+    def cmd(args: argparse.Namespace) -> int:
+        try:
+            return module.run(args)
+        except (KeyError, ValueError) as exc:
+            raise CommandError(str(exc)) from None
+
+    p.set_defaults(func=cmd)
+
+
 def _add_train(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
+    _add_baselines_command(
+        sub,
         "train",
         help="train an SB3 PPO/SAC policy (residual on the Lyapunov controller by default)",
         description="Train a stable-baselines3 PPO or SAC policy on MMParkingRandom-v0, MMParking-v0 or the multi-agent "
         "mm_parking_v0 (one shared policy); hyperparameters from baselines/hyperparams/<algo>.yml. Needs the 'rl' extra.",
     )
-    from baselines.train import add_arguments
-
-    add_arguments(p)
-    p.set_defaults(func=_cmd_train)
-
-
-def _cmd_train(args: argparse.Namespace) -> int:
-    from baselines.train import run
-
-    try:
-        return run(args)
-    except (KeyError, ValueError) as exc:
-        raise CommandError(str(exc)) from None
 
 
 def _add_benchmark(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
+    _add_baselines_command(
+        sub,
         "benchmark",
         help="evaluate policies against the Lyapunov controller on a fixed seeded suite",
         description="Evaluate policies (lyapunov, zero, random, checkpoints) on scenario1, scenario2 and random starts "
         "of 1, 2 and 4 robots; writes benchmark.json, benchmark.md and plots.",
     )
-    from baselines.benchmark import add_arguments
-
-    add_arguments(p)
-    p.set_defaults(func=_cmd_benchmark)
-
-
-def _cmd_benchmark(args: argparse.Namespace) -> int:
-    from baselines.benchmark import run
-
-    try:
-        return run(args)
-    except (KeyError, ValueError) as exc:
-        raise CommandError(str(exc)) from None
 
 
 # --------------------------------------------------------------------------- parser and entry point
