@@ -38,12 +38,16 @@ class RewardWeights:
     :param parking: bonus on the step an agent reaches the parking posture.
     :param violation: penalty on the step an agent enters an avoidance region.
     :param effort: weight of the mean squared action (a in [-1, 1]^4).
+    :param guide: weight [1/m] of the decrease over one step of the guide distance: the
+        end effector's distance to its target around obstacles and bay lines
+        (:mod:`mm_envs.envs.guide`). 0 (default) switches it off.
     """
 
     progress: float = 1.0
     parking: float = 10.0
     violation: float = 10.0
     effort: float = 0.01
+    guide: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -76,14 +76,17 @@ class raw_env(ParallelEnv, EzPickle):
     ## Rewards
 
     Per agent, over one control interval (weights ``reward_weights``, defaults 1, 10,
-    10, 0.01)::
+    10, 0.01, 0)::
 
         r_i = w_progress  * [log(1 + L_i(x_k)) - log(1 + L_i(x_k+1))]
             + w_parking   * 1[parked in this step]
             - w_violation * 1[entered an avoidance region in this step]
             - w_effort    * |a|^2 / 4
+            + w_guide     * [G_i(x_k) - G_i(x_k+1)]
 
-    with ``L_i = H_i + F_i R_i`` the agent's own term of the Lyapunov function (3.12).
+    with ``L_i = H_i + F_i R_i`` the agent's own term of the Lyapunov function (3.12)
+    and ``G_i`` the guide distance [m] of its end effector to its target around the
+    obstacles and bay lines (:mod:`mm_envs.envs.guide`).
 
     ## Starting State
 
@@ -122,7 +125,7 @@ class raw_env(ParallelEnv, EzPickle):
 
     ## Version History
 
-    * v0: initial version.
+    * v0: initial version (the ``guide`` reward weight added, default 0: rewards unchanged).
     """
 
     metadata = {

@@ -4,9 +4,15 @@ For agent i over one control interval, with a in [-1, 1]^4 its (clipped) action 
 L_i = H_i + F_i R_i its own term of the Lyapunov function (3.12):
 
     r_i = w_progress  * [log(1 + L_i(x_k)) - log(1 + L_i(x_k+1))]
+        + w_guide     * [G_i(x_k) - G_i(x_k+1)]
         + w_parking   * 1[agent i reached the parking posture in this step]
         - w_violation * 1[agent i entered an avoidance region in this step]
         - w_effort    * |a|^2 / 4
+
+with G_i the guide distance [m] of agent i's end effector to its target around the
+obstacles and bay lines (:mod:`mm_envs.envs.guide`; ``w_guide`` is 0 by default, and the
+field is then not built). Both difference terms are potential-based shaping: over an
+episode they sum to the potential at the start minus the potential at the end.
 
 ``cost_i`` is 1 while any normalised avoidance value of agent i, tanh(m_f / s_f), is
 below ``safety_margin`` (the Safety-Gymnasium convention of a per-step cost signal).
@@ -23,6 +29,7 @@ import numpy as np
 from numba import njit
 
 from .._jit import JIT_NOALLOC
+from .guide import guide_distance
 
 __all__ = ["prepare_controls", "task_step"]
 
@@ -55,6 +62,10 @@ def task_step(
     phys,
     event,
     L_prev,
+    X,
+    guide,
+    guide_h,
+    G_prev,
     steps,
     step_limit,
     weights,
@@ -72,14 +83,16 @@ def task_step(
 ):
     """Bookkeeping of one step for every advanced env (in place on the (B, n) arrays).
 
-    ``weights`` = (progress, parking, violation, effort); ``cost_threshold`` (7,) the
-    raw family values below which cost is 1. Updates ``active``, ``L_prev``, ``steps``,
+    ``weights`` = (progress, parking, violation, effort, guide); ``cost_threshold`` (7,)
+    the raw family values below which cost is 1. ``X`` (B, n, 9) the states after the
+    step, ``guide`` (n, ny, nx) the guide node values of spacing ``guide_h`` (read only
+    if the guide weight is not 0). Updates ``active``, ``L_prev``, ``G_prev``, ``steps``,
     ``is_success``, ``violation`` (family index, 7 integration failure, -1 none); writes
     ``rewards``, ``terminated``, ``truncated``, ``cost`` and ``reference`` (the action
     that follows the LbCS: clip(u_LbCS / scale) in acceleration mode, 0 in residual mode).
     """
     B, n = phys.shape[0], phys.shape[1]
-    wp, wpark, wv, we = weights[0], weights[1], weights[2], weights[3]
+    wp, wpark, wv, we, wg = weights[0], weights[1], weights[2], weights[3], weights[4]
     for b in range(B):
         for i in range(n):
             c = 0.0
@@ -95,6 +108,8 @@ def task_step(
                 terminated[b, i] = False
                 truncated[b, i] = False
                 L_prev[b, i] = phys[b, i, 0]  # a row just reset: the start of its episode
+                if wg != 0.0:
+                    G_prev[b, i] = guide_distance(guide, guide_h, i, X[b, i, 0], X[b, i, 1])
             continue
         steps[b] += 1
         env_fail = False
@@ -120,6 +135,10 @@ def task_step(
             for k in range(4):
                 e += clipped[b, i, k] * clipped[b, i, k]
             r = wp * progress - we * 0.25 * e
+            if wg != 0.0:
+                G = guide_distance(guide, guide_h, i, X[b, i, 0], X[b, i, 1])
+                r += wg * (G_prev[b, i] - G)
+                G_prev[b, i] = G
             if parked:
                 r += wpark
                 is_success[b, i] = True

@@ -20,6 +20,7 @@ from mm_envs.scenario import Scenario, ScenarioError, load_scenario
 
 from . import _kernels
 from .config import EnvConfig
+from .guide import GuideField
 from .rewards import cost_thresholds, prepare_controls, task_step
 from .world import World
 
@@ -66,6 +67,9 @@ def _step_kernel(
     active,
     clipped,
     L_prev,
+    guide,
+    guide_h,
+    G_prev,
     steps,
     is_success,
     violation,
@@ -99,7 +103,7 @@ def _step_kernel(
     (:func:`mm_envs.envs._kernels.step_batch`), then
     :func:`~mm_envs.envs.rewards.task_step`, and copies of the results into the fresh
     ``out_*`` arrays. ``actions`` None: no new actions (a reset). ``tconst`` =
-    (scale (4), weights (4), cost thresholds (7), step limit, end_on_failure, residual).
+    (scale (4), weights (5), cost thresholds (7), step limit, end_on_failure, residual).
     ``physics`` False: the controls and the physics are already done (by the threaded
     physics kernel); only the bookkeeping runs. Returns False, with nothing changed, if
     an action is not finite.
@@ -138,13 +142,17 @@ def _step_kernel(
         phys,
         event,
         L_prev,
+        X,
+        guide,
+        guide_h,
+        G_prev,
         steps,
-        int(tconst[15]),
-        tconst[4:8],
-        tconst[16] > 0.5,
+        int(tconst[16]),
+        tconst[4:9],
         tconst[17] > 0.5,
+        tconst[18] > 0.5,
         scale,
-        tconst[8:15],
+        tconst[9:16],
         rewards,
         terminated,
         truncated,
@@ -178,6 +186,7 @@ class ParkingTask:
                 config.reward_weights.parking,
                 config.reward_weights.violation,
                 config.reward_weights.effort,
+                config.reward_weights.guide,
             ]
         )
         self._scale = np.array(config.action_scale)
@@ -216,6 +225,13 @@ class ParkingTask:
         self.violation = np.full((B, n), -1, dtype=np.int64)
         self.steps = np.zeros(B, dtype=np.int64)
         self.L_prev = np.zeros((B, n))
+        self.G_prev = np.zeros((B, n))
+        if self.config.reward_weights.guide != 0.0:
+            self.guide: GuideField | None = GuideField(scenario)
+            self._guide_values, self._guide_h = self.guide.values, self.guide.h
+        else:  # not read by the kernel
+            self.guide = None
+            self._guide_values, self._guide_h = np.zeros((n, 2, 2)), 1.0
         self._clipped = np.zeros((B, n, 4))
         self._all = np.ones(B, dtype=np.bool_)
         self._none = np.zeros(B, dtype=np.bool_)
@@ -331,6 +347,9 @@ class ParkingTask:
             self.active,
             self._clipped,
             self.L_prev,
+            self._guide_values,
+            self._guide_h,
+            self.G_prev,
             self.steps,
             self.is_success,
             self.violation,
