@@ -115,8 +115,9 @@ class RandomPolicy(Policy):
 class SB3Policy(Policy):
     """A stable-baselines3 checkpoint (deterministic ``predict``).
 
-    Its action mode, ``action_scale`` and safety-filter setting (the env options that
-    change what an action means) are read from ``<checkpoint>.json`` or
+    Its action mode, ``action_scale``, ``action_deadband``, control interval ``dt`` and
+    safety-filter setting
+    (the env options that change what an action means) are read from ``<checkpoint>.json`` or
     ``train_info.json`` in the checkpoint's directory or its parent (written by
     :mod:`baselines.train`); without either, ``action_mode`` (default residual).
 
@@ -166,7 +167,11 @@ class SB3Policy(Policy):
         residual = meta.get("residual")
         self.action_mode = action_mode or ("acceleration" if residual is False else "residual")
         trained = meta.get("env_kwargs") or {}
-        self.env_kwargs = {k: trained[k] for k in ("action_scale", "safety_filter", "safety_kappa") if k in trained}
+        self.env_kwargs = {
+            k: trained[k]
+            for k in ("action_scale", "action_deadband", "dt", "safety_filter", "safety_kappa")
+            if k in trained
+        }
         if "action_scale" in self.env_kwargs:
             self.env_kwargs["action_scale"] = tuple(self.env_kwargs["action_scale"])
         self.name = name or self.path.stem

@@ -402,6 +402,35 @@ def test_bad_construction_raises_clear_errors() -> None:
         parallel_env("scenario1", random_start=True)
     with pytest.raises(TypeError, match="reward_weights: unknown key"):
         parallel_env("scenario1", reward_weights={"bonus": 1.0})
+    for bad in (1.0, -0.1, float("nan"), True):
+        with pytest.raises(ValueError, match=r"action_deadband must be a number in \[0, 1\), got"):
+            parallel_env("scenario1", action_deadband=bad)
+    with pytest.raises(ValueError, match=r"reward_weights.guide must be a finite number, got inf"):
+        parallel_env("scenario1", reward_weights={"guide": float("inf")})
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_action_deadband_maps_the_band_to_zero_and_keeps_the_limits(mode: str) -> None:
+    def rollout(deadband: float, value: float) -> tuple[np.ndarray, list[float]]:
+        env = parallel_env("scenario1", action_mode=mode, action_deadband=deadband)
+        env.reset(seed=0)
+        rewards = []
+        for _ in range(5):
+            _, rew, _, _, _ = env.step({a: np.full(4, value, dtype=np.float32) for a in env.agents})
+            rewards.append(sum(rew.values()))
+        return env.physical_state, rewards
+
+    zero, _ = rollout(0.0, 0.0)
+    inside, _ = rollout(0.25, 0.2)
+    np.testing.assert_array_equal(inside, zero)  # |a| <= d is exactly a zero action
+    half, r_half = rollout(0.0, 0.5)
+    mapped, r_mapped = rollout(0.25, 0.625)  # (0.625 - 0.25) / 0.75 = 0.5, exact in binary
+    np.testing.assert_allclose(mapped, half, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r_mapped, r_half, rtol=0, atol=1e-12)  # the effort term sees the mapped action
+    assert not np.allclose(half, zero)
+    full, _ = rollout(0.0, 1.0)
+    full_db, _ = rollout(0.25, 1.0)
+    np.testing.assert_array_equal(full_db, full)  # the limits stay the limits
 
 
 def test_start_outside_domain_is_rejected_with_the_family() -> None:

@@ -65,6 +65,10 @@ class EnvConfig:
     :param action_mode: ``"acceleration"`` (u = scale * a, held over the control
         interval) or ``"residual"`` (u(t) = u_LbCS(x(t)) + scale * a).
     :param action_scale: per-channel acceleration limits (4,) [m/s^2, rad/s^2 x 3].
+    :param action_deadband: d in [0, 1): each action channel is mapped
+        a -> sign(a) max(|a| - d, 0) / (1 - d) before scaling, so a policy can command
+        exactly zero (in residual mode: exactly the LbCS) over a band of outputs; 0
+        (default) leaves actions unchanged.
     :param dt: control interval [s].
     :param time_limit: episode truncation time [s].
     :param max_episode_steps: optional step limit; truncation happens at the earlier of
@@ -98,6 +102,7 @@ class EnvConfig:
     scenario: Any = "scenario1"
     action_mode: str = "acceleration"
     action_scale: tuple[float, float, float, float] = DEFAULT_ACTION_SCALE
+    action_deadband: float = 0.0
     dt: float = 0.05
     time_limit: float = 60.0
     max_episode_steps: int | None = None
@@ -148,6 +153,10 @@ class EnvConfig:
             raise ValueError(
                 "safety_filter=True needs action_mode='residual' (it filters the residual added to u_LbCS)"
             )
+        d = self.action_deadband
+        if isinstance(d, bool) or not isinstance(d, numbers.Real) or not (0.0 <= d < 1.0):
+            raise ValueError(f"action_deadband must be a number in [0, 1), got {d!r}")
+        object.__setattr__(self, "action_deadband", float(d))
         k = self.safety_kappa
         if isinstance(k, bool) or not isinstance(k, numbers.Real) or not (0.0 <= k < 1.0):
             raise ValueError(f"safety_kappa must be a number in [0, 1), got {k!r}")

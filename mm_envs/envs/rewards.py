@@ -1,6 +1,7 @@
 """Rewards, costs and episode ends of the parking task, from the world's physical outputs.
 
-For agent i over one control interval, with a in [-1, 1]^4 its (clipped) action and
+For agent i over one control interval, with a in [-1, 1]^4 its (clipped, dead-banded)
+action and
 L_i = H_i + F_i R_i its own term of the Lyapunov function (3.12):
 
     r_i = w_progress  * [log(1 + L_i(x_k)) - log(1 + L_i(x_k+1))]
@@ -35,11 +36,14 @@ __all__ = ["prepare_controls", "task_step"]
 
 
 @njit(**JIT_NOALLOC)
-def prepare_controls(actions, active, scale, clipped, controls):
-    """Clip actions to [-1, 1] into ``clipped`` and scale them into ``controls``.
+def prepare_controls(actions, active, scale, deadband, clipped, controls):
+    """Clip actions to [-1, 1], apply the dead band, into ``clipped``; scale them into
+    ``controls``.
 
     ``actions`` (B, n, 4) float; ``active`` (B, n) bool: inactive robots get zero
-    control. Returns False (and stops) at the first value that is not finite.
+    control. ``deadband`` d in [0, 1): a -> sign(a) max(|a| - d, 0) / (1 - d), so that
+    every |a| <= d acts as exactly 0 and +-1 stay the limits. Returns False (and stops)
+    at the first value that is not finite.
     """
     B, n = actions.shape[0], actions.shape[1]
     for b in range(B):
@@ -49,6 +53,9 @@ def prepare_controls(actions, active, scale, clipped, controls):
                 if not math.isfinite(a):
                     return False
                 a = min(1.0, max(-1.0, a))
+                if deadband > 0.0:
+                    m = max(abs(a) - deadband, 0.0) / (1.0 - deadband)
+                    a = m if a > 0.0 else -m
                 clipped[b, i, k] = a
                 controls[b, i, k] = a * scale[k] if active[b, i] else 0.0
     return True

@@ -103,7 +103,8 @@ def _step_kernel(
     (:func:`mm_envs.envs._kernels.step_batch`), then
     :func:`~mm_envs.envs.rewards.task_step`, and copies of the results into the fresh
     ``out_*`` arrays. ``actions`` None: no new actions (a reset). ``tconst`` =
-    (scale (4), weights (5), cost thresholds (7), step limit, end_on_failure, residual).
+    (scale (4), weights (5), cost thresholds (7), step limit, end_on_failure, residual,
+    action dead band).
     ``physics`` False: the controls and the physics are already done (by the threaded
     physics kernel); only the bookkeeping runs. Returns False, with nothing changed, if
     an action is not finite.
@@ -111,7 +112,7 @@ def _step_kernel(
     scale = tconst[0:4]
     if physics:
         if actions is not None:
-            if not prepare_controls(actions, active, scale, clipped, controls):
+            if not prepare_controls(actions, active, scale, tconst[19], clipped, controls):
                 return False
         P = unpack_params(flat)
         scr = _kernels._scratch(X.shape[1])
@@ -197,7 +198,7 @@ class ParkingTask:
                 self._scale,
                 self._weights,
                 self._cost_threshold,
-                [config.step_limit, float(config.end_on_failure), float(self._residual)],
+                [config.step_limit, float(config.end_on_failure), float(self._residual), config.action_deadband],
             ]
         )
         self.set_scenario(load_scenario(config.scenario))
@@ -335,7 +336,7 @@ class ParkingTask:
         if w.parallel:
             # the threaded physics kernel is its own call; the bookkeeping stays serial
             if actions is not None and not prepare_controls(
-                actions, self.active, self._scale, self._clipped, w.controls
+                actions, self.active, self._scale, self.config.action_deadband, self._clipped, w.controls
             ):
                 self._bad_action(actions)
             w.step(advance, observe)
