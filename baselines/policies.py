@@ -115,8 +115,8 @@ class RandomPolicy(Policy):
 class SB3Policy(Policy):
     """A stable-baselines3 checkpoint (deterministic ``predict``).
 
-    Its action mode, ``action_scale``, ``action_deadband``, control interval ``dt`` and
-    safety-filter setting
+    Its action mode, ``action_scale``, ``action_deadband``, control interval ``dt``,
+    safety-filter and speed-guard settings
     (the env options that change what an action means) are read from ``<checkpoint>.json`` or
     ``train_info.json`` in the checkpoint's directory or its parent (written by
     :mod:`baselines.train`); without either, ``action_mode`` (default residual).
@@ -169,7 +169,7 @@ class SB3Policy(Policy):
         trained = meta.get("env_kwargs") or {}
         self.env_kwargs = {
             k: trained[k]
-            for k in ("action_scale", "action_deadband", "dt", "safety_filter", "safety_kappa")
+            for k in ("action_scale", "action_deadband", "dt", "safety_filter", "safety_kappa", "speed_guard")
             if k in trained
         }
         if "action_scale" in self.env_kwargs:

@@ -20,6 +20,9 @@ Control modes (``mode``):
   ``IntegratorOptions.safety_kappa``, eps = ``IntegratorOptions.safety_epsilon``) at
   every stage: dL/dt <= -(1 - kappa) sum delta w^2 wherever the right-hand side is
   evaluated, whatever the offset.
+* ``IntegratorOptions.speed_guard`` g > 0 (both LbCS modes, after the filter): the
+  residual passes through :func:`mm_envs.lyapunov.speed_guard` at every stage, so no
+  residual drives a rate across its bound.
 * ``MODE_OPEN_LOOP``: u = offset, held constant (the controller is not evaluated, but
   the domain guard still is, so a step never ends outside D(L) unnoticed:
   it is reported with ``STATUS_LEFT_DOMAIN`` at the first stage that leaves it).
@@ -37,7 +40,14 @@ import numpy as np
 from numba import njit
 
 from ._jit import JIT, JIT_NOALLOC
-from .lyapunov import closed_loop_rhs, kinematics_into, lyapunov_core, make_workspace, safety_filter
+from .lyapunov import (
+    closed_loop_rhs,
+    kinematics_into,
+    lyapunov_core,
+    make_workspace,
+    safety_filter,
+    speed_guard,
+)
 
 __all__ = [
     "MODE_LBCS",
@@ -94,6 +104,9 @@ class IntegratorOptions:
         ``STATUS_LEFT_DOMAIN`` (the crossing located to within h_event) instead of
         creeping up to the boundary down to ``h_min`` [s]; 0 (default) disables it. The
         environments use it: a policy that drives a robot out of D(L) fails quickly.
+    :param speed_guard: g in [0, 1]: with g > 0 the residual of the LbCS modes passes
+        through :func:`mm_envs.lyapunov.speed_guard` (components pushing a rate towards
+        its bound fade out once |w| > sqrt(1 - g) b); 0 (default) disables it.
     :param domain_margin: a stage counts as outside D(L) once any avoidance function is
         <= domain_margin (default 0, D(L) itself). Near the speed barriers the closed
         loop is singular (h_iv = 1 + beta F_i / U_iv^2), and a residual pushing across
@@ -113,6 +126,7 @@ class IntegratorOptions:
         safety_epsilon: float = 0.01,
         h_event: float = 0.0,
         domain_margin: float = 0.0,
+        speed_guard: float = 0.0,
     ) -> None:
         for name, v in (("rtol", rtol), ("atol", atol), ("h_init", h_init), ("h_min", h_min), ("h_max", h_max)):
             if not (math.isfinite(v) and v > 0):
@@ -135,6 +149,9 @@ class IntegratorOptions:
         if not (math.isfinite(domain_margin) and domain_margin >= 0):
             raise ValueError(f"IntegratorOptions.domain_margin must be a finite number >= 0, got {domain_margin!r}")
         self.domain_margin = float(domain_margin)
+        if not (math.isfinite(speed_guard) and 0.0 <= speed_guard <= 1.0):
+            raise ValueError(f"IntegratorOptions.speed_guard must lie in [0, 1], got {speed_guard!r}")
+        self.speed_guard = float(speed_guard)
         self.rtol, self.atol, self.h_init, self.h_min, self.h_max, self.max_steps = (
             rtol,
             atol,
@@ -146,7 +163,7 @@ class IntegratorOptions:
 
     def as_array(self) -> np.ndarray:
         """The options as the kernels read them, in this order: rtol, atol, h_min, h_max,
-        max_steps, safety_kappa, safety_epsilon, h_event, domain_margin."""
+        max_steps, safety_kappa, safety_epsilon, h_event, domain_margin, speed_guard."""
         return np.array(
             [
                 self.rtol,
@@ -158,6 +175,7 @@ class IntegratorOptions:
                 self.safety_epsilon,
                 self.h_event,
                 self.domain_margin,
+                self.speed_guard,
             ]
         )
 
@@ -176,11 +194,19 @@ _E1, _E3, _E4, _E5, _E6, _E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 3392
 
 @njit(**JIT_NOALLOC)
 def _rhs(x, P, mode, offset, frozen, ws, xdot, u, opts, rbuf):
+    guard = opts[9]
     if mode == MODE_LBCS:
-        mn = closed_loop_rhs(x, P, offset, ws, xdot, u)
+        if guard > 0.0:
+            speed_guard(x, P, guard, offset, rbuf)
+            mn = closed_loop_rhs(x, P, rbuf, ws, xdot, u)
+        else:
+            mn = closed_loop_rhs(x, P, offset, ws, xdot, u)
     elif mode == MODE_LBCS_FILTERED:
         mn = closed_loop_rhs(x, P, offset, ws, xdot, u)
         safety_filter(x, P, ws, opts[5], opts[6], offset, rbuf)
+        if guard > 0.0:
+            # after the filter: shrinking components with r w > 0 keeps r in its half-space
+            speed_guard(x, P, guard, rbuf, rbuf)
         for i in range(x.shape[0]):
             for k in range(4):
                 u[i, k] += rbuf[i, k] - offset[i, k]

@@ -407,3 +407,56 @@ def test_event_options_end_a_failing_interval_early_and_leave_the_closed_loop_al
         a = mm_envs.simulate(name, duration=30.0)
         b = mm_envs.simulate(name, duration=30.0, options=IntegratorOptions(h_event=1e-6, domain_margin=1e-6))
         np.testing.assert_array_equal(a.states, b.states)
+
+
+def test_speed_guard_fades_only_components_pushing_towards_a_bound():
+    from mm_envs.lyapunov import speed_guard
+
+    sc = mm_envs.load_scenario("scenario1")
+    bounds = np.asarray(sc.robot.speed_bounds)
+    g = 0.19  # acts once |w| > 0.9 b
+    x = sc.initial_state()
+    r = np.array([[3.0, -4.0, 1.5, -0.5], [-2.0, 2.0, -1.0, 1.0]])
+    out = np.empty_like(r)
+    x[:, 5:] = 0.5 * bounds  # far from every bound: unchanged
+    speed_guard(x, sc.params, g, r, out)
+    np.testing.assert_array_equal(out, r)
+    for frac in (0.92, 0.97, 0.999, 1.0):
+        x[0, 5:] = frac * bounds * np.sign(r[0])  # robot 0: every component pushes outwards
+        x[1, 5:] = frac * bounds * np.sign(r[1]) * -1.0  # robot 1: every component pulls back
+        speed_guard(x, sc.params, g, r, out)
+        expect = min(1.0, (1.0 - frac**2) / g)
+        np.testing.assert_allclose(out[0], r[0] * expect, rtol=1e-12, atol=1e-15)
+        np.testing.assert_array_equal(out[1], r[1])
+    assert np.all(out[0] == 0.0)  # at the bound nothing pushes further
+
+
+def test_speed_guard_keeps_rates_inside_their_bounds_under_random_residuals():
+    """Random residuals at the full default acceleration limits carry Scenario 2's speeds
+    across their bounds within a fraction of a second; guarded, never (and L may rise)."""
+    from mm_envs.integrate import MODE_LBCS
+
+    sc = mm_envs.load_scenario("scenario2")
+    ctrl = mm_envs.LyapunovController(sc)
+    frozen = np.zeros(sc.n_robots, dtype=np.bool_)
+    bounds = np.asarray(sc.robot.speed_bounds)
+    status_of = {}
+    for guard in (0.0, 0.2):
+        rng = np.random.default_rng(4)
+        x = sc.initial_state()
+        opts = IntegratorOptions(speed_guard=guard, max_steps=200_000).as_array()
+        h, L, status, worst_rate = 1e-3, [ctrl.lyapunov(x)], 0, 0.0
+        for _ in range(20):
+            offset = rng.uniform(-1.0, 1.0, size=(sc.n_robots, 4)) * np.array([5.0, 10.0, 2.0, 2.0])
+            status, h = integrate_interval(
+                x, 0.0, 0.05, h, sc.params, MODE_LBCS, offset, frozen, opts, np.empty_like(x), np.zeros(4)
+            )
+            if status != 0:
+                break
+            L.append(ctrl.lyapunov(x))
+            worst_rate = max(worst_rate, float((np.abs(x[:, 5:]) / bounds).max()))
+        status_of[guard] = status
+        if guard > 0.0:
+            assert status == 0 and worst_rate < 1.0
+            assert max(np.diff(L)) > 0.0  # the guard does not make L decrease
+    assert status_of[0.0] != 0  # unguarded, the residual leaves D(L)

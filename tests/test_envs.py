@@ -409,6 +409,33 @@ def test_bad_construction_raises_clear_errors() -> None:
         parallel_env("scenario1", reward_weights={"guide": float("inf")})
 
 
+def test_speed_guard_option() -> None:
+    with pytest.raises(ValueError, match=r"speed_guard=0.2 needs action_mode='residual'"):
+        parallel_env("scenario1", speed_guard=0.2)
+    for bad in (-0.1, 1.5, float("nan"), True):
+        with pytest.raises(ValueError, match=r"speed_guard must be a number in \[0, 1\], got"):
+            parallel_env("scenario1", action_mode="residual", speed_guard=bad)
+    # zero residuals: the guard has nothing to scale, the rollout is the LbCS's exactly
+    states = []
+    for guard in (0.0, 0.3):
+        env = parallel_env("scenario2", action_mode="residual", speed_guard=guard)
+        env.reset(seed=0)
+        for _ in range(10):
+            env.step({a: np.zeros(4, dtype=np.float32) for a in env.agents})
+        states.append(env.physical_state)
+    np.testing.assert_array_equal(states[0], states[1])
+    # random residuals in Scenario 2 cross a speed bound in the first steps; guarded, never
+    for guard, expect_violation in ((0.0, True), (0.2, False)):
+        env = parallel_env("scenario2", action_mode="residual", speed_guard=guard, max_episode_steps=40)
+        rng = np.random.default_rng(1)
+        env.reset(seed=1)
+        violated = False
+        while env.agents:
+            _, _, _, _, infos = env.step({a: rng.uniform(-1, 1, 4).astype(np.float32) for a in env.agents})
+            violated |= any(i["violation"] is not None for i in infos.values())
+        assert violated == expect_violation
+
+
 @pytest.mark.parametrize("mode", MODES)
 def test_action_deadband_maps_the_band_to_zero_and_keeps_the_limits(mode: str) -> None:
     def rollout(deadband: float, value: float) -> tuple[np.ndarray, list[float]]:

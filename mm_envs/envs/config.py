@@ -97,6 +97,11 @@ class EnvConfig:
         (the Lyapunov safety filter, :func:`mm_envs.lyapunov.safety_filter`), so that
         dL/dt <= -(1 - kappa) sum delta w^2 <= 0 whatever the policy does.
     :param safety_kappa: kappa in [0, 1) of the safety filter.
+    :param speed_guard: residual mode only: g in [0, 1]. With g > 0, at every integrator
+        stage each residual component that pushes a rate (v, w1, w2, w3) towards its
+        bound is scaled by min(1, U / (g b^2 / 2)), U = (b^2 - w^2) / 2
+        (:func:`mm_envs.lyapunov.speed_guard`): no residual can carry a rate across its
+        bound, while the residual stays free elsewhere (L may increase). 0 (default): off.
     """
 
     scenario: Any = "scenario1"
@@ -120,6 +125,7 @@ class EnvConfig:
     render_mode: str | None = None
     safety_filter: bool = False
     safety_kappa: float = 0.5
+    speed_guard: float = 0.0
 
     def __post_init__(self) -> None:
         from mm_envs.scenario import Scenario
@@ -157,6 +163,14 @@ class EnvConfig:
         if isinstance(d, bool) or not isinstance(d, numbers.Real) or not (0.0 <= d < 1.0):
             raise ValueError(f"action_deadband must be a number in [0, 1), got {d!r}")
         object.__setattr__(self, "action_deadband", float(d))
+        g = self.speed_guard
+        if isinstance(g, bool) or not isinstance(g, numbers.Real) or not (0.0 <= g <= 1.0):
+            raise ValueError(f"speed_guard must be a number in [0, 1], got {g!r}")
+        object.__setattr__(self, "speed_guard", float(g))
+        if self.speed_guard > 0.0 and self.action_mode != "residual":
+            raise ValueError(
+                f"speed_guard={self.speed_guard} needs action_mode='residual' (it guards the residual added to u_LbCS)"
+            )
         k = self.safety_kappa
         if isinstance(k, bool) or not isinstance(k, numbers.Real) or not (0.0 <= k < 1.0):
             raise ValueError(f"safety_kappa must be a number in [0, 1), got {k!r}")

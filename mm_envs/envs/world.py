@@ -77,12 +77,13 @@ class World:
             [[*config.action_scale, *config.avoidance_scales, float(np.hypot(W, Hh)), W, Hh, *bounds], trig.ravel()]
         )
         opts = _RESIDUAL_OPTIONS
-        if config.safety_filter:
+        if config.safety_filter or config.speed_guard > 0.0:
             opts = IntegratorOptions(
                 max_steps=opts.max_steps,
                 h_event=opts.h_event,
                 domain_margin=opts.domain_margin,
                 safety_kappa=config.safety_kappa,
+                speed_guard=config.speed_guard,
             )
         self.opts = opts.as_array()
         self.h_init = _RESIDUAL_OPTIONS.h_init
