@@ -425,3 +425,29 @@ def test_import_mm_envs_does_not_import_torch() -> None:
         "sys.exit(int('torch' in sys.modules or 'stable_baselines3' in sys.modules))"
     )
     assert subprocess.run([sys.executable, "-c", code], cwd=ROOT).returncode == 0
+
+
+# ---------------------------------------------------------------- failure modes script
+
+
+def test_failure_modes_agree_with_the_benchmark_and_the_geometry() -> None:
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import failure_modes
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    from baselines.benchmark import evaluate, suite_starts
+    from baselines.policies import make_policy
+
+    sc = mm_envs.load_scenario("random1")
+    target = np.array(sc.robots[0].target.end_effector)
+    bay = sc.robots[0].bay
+    assert failure_modes.behind_bay_wall(np.array([22.6, 26.7]), target, bay)  # above the upper wall
+    assert not failure_modes.behind_bay_wall(np.array([22.0, 22.0]), target, bay)  # in the bay mouth
+    assert not failure_modes.behind_bay_wall(np.array([5.0, 5.0]), target, bay)  # beyond the walls' extent
+    starts = suite_starts("random1", 12, 0)
+    modes = failure_modes.classify("lyapunov", "random1", starts, 60.0)
+    assert len(modes) == 12 and set(modes) <= set(failure_modes.MODES)
+    m, _ = evaluate(make_policy("lyapunov"), "random1", starts)
+    assert modes.count("parked") == m["successes"]
+    assert "behind a bay wall" in modes  # the LbCS's typical trap is among the first 12 starts
