@@ -106,7 +106,8 @@ class IntegratorOptions:
         environments use it: a policy that drives a robot out of D(L) fails quickly.
     :param speed_guard: g in [0, 1]: with g > 0 the residual of the LbCS modes passes
         through :func:`mm_envs.lyapunov.speed_guard` (components pushing a rate towards
-        its bound fade out once |w| > sqrt(1 - g) b); 0 (default) disables it.
+        its bound fade out once |w| > sqrt(1 - g) b, and are 0 near it); 0 (default)
+        disables it.
     :param domain_margin: a stage counts as outside D(L) once any avoidance function is
         <= domain_margin (default 0, D(L) itself). Near the speed barriers the closed
         loop is singular (h_iv = 1 + beta F_i / U_iv^2), and a residual pushing across

@@ -298,17 +298,18 @@ def safety_filter(x, P, ws, kappa, eps, residual, filtered):
 @njit(**JIT_NOALLOC)
 def speed_guard(x, P, guard, residual, guarded):
     """Speed guard: each residual component that pushes a rate towards its bound is
-    scaled down as the rate nears it.
+    faded out as the rate nears the bound, and is 0 close to it.
 
-    For rate w_v (v, w1, w2, w3) with bound b_v and U_v = (b_v^2 - w_v^2) / 2 (3.9), a
-    component with r_v w_v > 0 becomes r_v min(1, U_v / (g b_v^2 / 2)), g = ``guard`` in
-    (0, 1] (the guard acts once |w_v| > sqrt(1 - g) b_v); the others are unchanged.
-    Why this keeps every U_v > 0: dU_v/dt = -w_v (u_LbCS,v + r_v). Near the bound the
-    LbCS term is O(U_v^2) (u_LbCS,v = -(delta w + c) / h_v with h_v = 1 + beta F / U_v^2),
-    and the guarded residual term is O(U_v), so dU_v/dt >= -K U_v and U_v decays at most
-    exponentially: it never reaches 0, whatever the policy does. Unlike the safety filter
-    it does not restrict dL/dt (a policy may still climb out of a minimum of L). Writes
-    the guarded residual to ``guarded`` (n, 4) (may be ``residual`` itself).
+    For rate w_v (v, w1, w2, w3) with bound b_v, U_v = (b_v^2 - w_v^2) / 2 (3.9) and
+    U_g = g b_v^2 / 2 (g = ``guard`` in (0, 1]), a component with r_v w_v > 0 becomes
+    r_v clip((U_v / U_g - 1/5) / (4/5), 0, 1): unchanged while U_v >= U_g (|w_v| <=
+    sqrt(1 - g) b_v), 0 once U_v <= U_g / 5. The others are unchanged. Why no rate then
+    crosses its bound: dU_v/dt = -w_v (u_LbCS,v + r_v), and below U_g / 5 only the LbCS
+    term can push, which is O(U_v^2) there (u_LbCS,v = -(delta w + c) / h_v with
+    h_v = 1 + beta F / U_v^2), so U_v decays no faster than 1 / t: it never reaches 0
+    (nor, within an episode, the env's event margin). Unlike the safety filter it does
+    not restrict dL/dt (a policy may still climb out of a minimum of L). Writes the
+    guarded residual to ``guarded`` (n, 4) (may be ``residual`` itself).
     """
     bounds = P[1]
     for i in range(x.shape[0]):
@@ -317,7 +318,7 @@ def speed_guard(x, P, guard, residual, guarded):
             w = x[i, 5 + k]
             if r * w > 0.0:
                 b2 = bounds[k] * bounds[k]
-                f = (b2 - w * w) / (guard * b2)
+                f = 1.25 * (b2 - w * w) / (guard * b2) - 0.25
                 if f < 1.0:
                     r *= max(f, 0.0)
             guarded[i, k] = r

@@ -414,18 +414,18 @@ def test_speed_guard_fades_only_components_pushing_towards_a_bound():
 
     sc = mm_envs.load_scenario("scenario1")
     bounds = np.asarray(sc.robot.speed_bounds)
-    g = 0.19  # acts once |w| > 0.9 b
+    g = 0.19  # acts once |w| > 0.9 b, zero push once U <= U_g / 5
     x = sc.initial_state()
     r = np.array([[3.0, -4.0, 1.5, -0.5], [-2.0, 2.0, -1.0, 1.0]])
     out = np.empty_like(r)
     x[:, 5:] = 0.5 * bounds  # far from every bound: unchanged
     speed_guard(x, sc.params, g, r, out)
     np.testing.assert_array_equal(out, r)
-    for frac in (0.92, 0.97, 0.999, 1.0):
+    for frac in (0.92, 0.97, 0.985, 0.999, 1.0):
         x[0, 5:] = frac * bounds * np.sign(r[0])  # robot 0: every component pushes outwards
         x[1, 5:] = frac * bounds * np.sign(r[1]) * -1.0  # robot 1: every component pulls back
         speed_guard(x, sc.params, g, r, out)
-        expect = min(1.0, (1.0 - frac**2) / g)
+        expect = min(1.0, max(0.0, 1.25 * (1.0 - frac**2) / g - 0.25))
         np.testing.assert_allclose(out[0], r[0] * expect, rtol=1e-12, atol=1e-15)
         np.testing.assert_array_equal(out[1], r[1])
     assert np.all(out[0] == 0.0)  # at the bound nothing pushes further

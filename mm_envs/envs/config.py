@@ -99,7 +99,7 @@ class EnvConfig:
     :param safety_kappa: kappa in [0, 1) of the safety filter.
     :param speed_guard: residual mode only: g in [0, 1]. With g > 0, at every integrator
         stage each residual component that pushes a rate (v, w1, w2, w3) towards its
-        bound is scaled by min(1, U / (g b^2 / 2)), U = (b^2 - w^2) / 2
+        bound fades out once |w| > sqrt(1 - g) b and is 0 near the bound
         (:func:`mm_envs.lyapunov.speed_guard`): no residual can carry a rate across its
         bound, while the residual stays free elsewhere (L may increase). 0 (default): off.
     """
