@@ -289,6 +289,15 @@ def test_rewards_follow_the_documented_formula() -> None:
         assert rew[a] == pytest.approx(expect, rel=1e-9, abs=1e-12)
         assert infos[a]["cost"] in (0.0, 1.0)
         np.testing.assert_array_equal(infos[a]["reference_action"], 0.0)  # residual mode
+    env = parallel_env("scenario1", action_mode="residual", reward_weights={"effort": 0.0, "progress_offset": 0.01})
+    _, infos = env.reset()
+    L0 = {a: i["lyapunov"] for a, i in infos.items()}
+    _, rew, _, _, infos = env.step(act)
+    for a in rew:
+        expect = np.log(0.01 + L0[a]) - np.log(0.01 + infos[a]["lyapunov"])
+        assert rew[a] == pytest.approx(expect, rel=1e-9, abs=1e-12)
+    with pytest.raises(ValueError, match="reward_weights.progress_offset must be positive, got 0.0"):
+        parallel_env("scenario1", reward_weights={"progress_offset": 0.0})
 
 
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -34,13 +34,16 @@ DEFAULT_AVOIDANCE_SCALES = (2.0, 5.0, 2.0, 2.0, 5.0, 0.5, 0.25)
 class RewardWeights:
     """Weights of the per-agent reward (see :mod:`mm_envs.envs.rewards` for the formula).
 
-    :param progress: weight of the decrease of log(1 + L_i) over one step.
+    :param progress: weight of the decrease of log(progress_offset + L_i) over one step.
     :param parking: bonus on the step an agent reaches the parking posture.
     :param violation: penalty on the step an agent enters an avoidance region.
     :param effort: weight of the mean squared action (a in [-1, 1]^4).
     :param guide: weight [1/m] of the decrease over one step of the guide distance: the
         end effector's distance to its target around obstacles and bay lines
         (:mod:`mm_envs.envs.guide`). 0 (default) switches it off.
+    :param progress_offset: eps > 0 of the progress term log(eps + L_i) (default 1). A
+        small eps (e.g. 0.01) keeps the progress term informative down to the parking
+        tolerances, where L_i is of order 0.01.
     """
 
     progress: float = 1.0
@@ -48,6 +51,7 @@ class RewardWeights:
     violation: float = 10.0
     effort: float = 0.01
     guide: float = 0.0
+    progress_offset: float = 1.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -55,6 +59,8 @@ class RewardWeights:
             if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
                 raise ValueError(f"reward_weights.{f.name} must be a finite number, got {v!r}")
             object.__setattr__(self, f.name, float(v))
+        if self.progress_offset <= 0.0:
+            raise ValueError(f"reward_weights.progress_offset must be positive, got {self.progress_offset!r}")
 
 
 @dataclass(frozen=True)

@@ -50,11 +50,12 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
 
     The sum over the robots that are still active of::
 
-        r_i = w_progress  * [log(1 + L_i(x_k)) - log(1 + L_i(x_k+1))]
+        r_i = w_progress  * [log(eps + L_i(x_k)) - log(eps + L_i(x_k+1))]
             + w_parking   * 1[parked in this step] - w_violation * 1[failed in this step]
             - w_effort    * |a_i|^2 / 4 + w_guide * [G_i(x_k) - G_i(x_k+1)]
 
-    (defaults 1, 10, 10, 0.01, 0; ``L_i = H_i + F_i R_i``, the robot's term of (3.12);
+    (defaults 1, 10, 10, 0.01, 0, eps = ``progress_offset`` 1; ``L_i = H_i + F_i R_i``,
+    the robot's term of (3.12);
     ``G_i`` the guide distance [m] to the target around obstacles and bay lines,
     :mod:`mm_envs.envs.guide`).
 

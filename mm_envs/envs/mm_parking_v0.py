@@ -78,7 +78,7 @@ class raw_env(ParallelEnv, EzPickle):
     Per agent, over one control interval (weights ``reward_weights``, defaults 1, 10,
     10, 0.01, 0)::
 
-        r_i = w_progress  * [log(1 + L_i(x_k)) - log(1 + L_i(x_k+1))]
+        r_i = w_progress  * [log(eps + L_i(x_k)) - log(eps + L_i(x_k+1))]
             + w_parking   * 1[parked in this step]
             - w_violation * 1[entered an avoidance region in this step]
             - w_effort    * |a|^2 / 4
@@ -86,7 +86,8 @@ class raw_env(ParallelEnv, EzPickle):
 
     with ``L_i = H_i + F_i R_i`` the agent's own term of the Lyapunov function (3.12)
     and ``G_i`` the guide distance [m] of its end effector to its target around the
-    obstacles and bay lines (:mod:`mm_envs.envs.guide`).
+    obstacles and bay lines (:mod:`mm_envs.envs.guide`); eps is
+    ``reward_weights["progress_offset"]`` (default 1).
 
     ## Starting State
 

@@ -4,13 +4,15 @@ For agent i over one control interval, with a in [-1, 1]^4 its (clipped, dead-ba
 action and
 L_i = H_i + F_i R_i its own term of the Lyapunov function (3.12):
 
-    r_i = w_progress  * [log(1 + L_i(x_k)) - log(1 + L_i(x_k+1))]
+    r_i = w_progress  * [log(eps + L_i(x_k)) - log(eps + L_i(x_k+1))]
         + w_guide     * [G_i(x_k) - G_i(x_k+1)]
         + w_parking   * 1[agent i reached the parking posture in this step]
         - w_violation * 1[agent i entered an avoidance region in this step]
         - w_effort    * |a|^2 / 4
 
-with G_i the guide distance [m] of agent i's end effector to its target around the
+with eps = ``progress_offset`` (default 1: log(1 + L), nearly linear in L near the
+target; a small eps makes the same relative decrease of L worth the same reward at every
+scale, down to the parking tolerances, where L is of order 0.01), G_i the guide distance [m] of agent i's end effector to its target around the
 obstacles and bay lines (:mod:`mm_envs.envs.guide`; ``w_guide`` is 0 by default, and the
 field is then not built). Both difference terms are potential-based shaping: over an
 episode they sum to the potential at the start minus the potential at the end.
@@ -90,7 +92,8 @@ def task_step(
 ):
     """Bookkeeping of one step for every advanced env (in place on the (B, n) arrays).
 
-    ``weights`` = (progress, parking, violation, effort, guide); ``cost_threshold`` (7,)
+    ``weights`` = (progress, parking, violation, effort, guide, progress offset eps);
+    ``cost_threshold`` (7,)
     the raw family values below which cost is 1. ``X`` (B, n, 9) the states after the
     step, ``guide`` (n, ny, nx) the guide node values of spacing ``guide_h`` (read only
     if the guide weight is not 0). Updates ``active``, ``L_prev``, ``G_prev``, ``steps``,
@@ -99,7 +102,7 @@ def task_step(
     that follows the LbCS: clip(u_LbCS / scale) in acceleration mode, 0 in residual mode).
     """
     B, n = phys.shape[0], phys.shape[1]
-    wp, wpark, wv, we, wg = weights[0], weights[1], weights[2], weights[3], weights[4]
+    wp, wpark, wv, we, wg, eps = weights[0], weights[1], weights[2], weights[3], weights[4], weights[5]
     for b in range(B):
         for i in range(n):
             c = 0.0
@@ -135,7 +138,12 @@ def task_step(
             ev = event[b, i]
             parked = ev == 8
             failed = 0 <= ev <= 7
-            progress = math.log1p(L_prev[b, i]) - math.log1p(L) if (L > 0.0 and L_prev[b, i] > 0.0) else 0.0
+            if not (L > 0.0 and L_prev[b, i] > 0.0):
+                progress = 0.0
+            elif eps == 1.0:
+                progress = math.log1p(L_prev[b, i]) - math.log1p(L)
+            else:
+                progress = math.log(eps + L_prev[b, i]) - math.log(eps + L)
             if not math.isfinite(progress):
                 progress = 0.0
             e = 0.0

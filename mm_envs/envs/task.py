@@ -103,8 +103,8 @@ def _step_kernel(
     (:func:`mm_envs.envs._kernels.step_batch`), then
     :func:`~mm_envs.envs.rewards.task_step`, and copies of the results into the fresh
     ``out_*`` arrays. ``actions`` None: no new actions (a reset). ``tconst`` =
-    (scale (4), weights (5), cost thresholds (7), step limit, end_on_failure, residual,
-    action dead band).
+    (scale (4), reward weights (6), cost thresholds (7), step limit, end_on_failure,
+    residual, action dead band).
     ``physics`` False: the controls and the physics are already done (by the threaded
     physics kernel); only the bookkeeping runs. Returns False, with nothing changed, if
     an action is not finite.
@@ -112,7 +112,7 @@ def _step_kernel(
     scale = tconst[0:4]
     if physics:
         if actions is not None:
-            if not prepare_controls(actions, active, scale, tconst[19], clipped, controls):
+            if not prepare_controls(actions, active, scale, tconst[20], clipped, controls):
                 return False
         P = unpack_params(flat)
         scr = _kernels._scratch(X.shape[1])
@@ -148,12 +148,12 @@ def _step_kernel(
         guide_h,
         G_prev,
         steps,
-        int(tconst[16]),
-        tconst[4:9],
-        tconst[17] > 0.5,
+        int(tconst[17]),
+        tconst[4:10],
         tconst[18] > 0.5,
+        tconst[19] > 0.5,
         scale,
-        tconst[9:16],
+        tconst[10:17],
         rewards,
         terminated,
         truncated,
@@ -188,6 +188,7 @@ class ParkingTask:
                 config.reward_weights.violation,
                 config.reward_weights.effort,
                 config.reward_weights.guide,
+                config.reward_weights.progress_offset,
             ]
         )
         self._scale = np.array(config.action_scale)
