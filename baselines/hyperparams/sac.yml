@@ -17,8 +17,13 @@ MMParkingRandom-v0:
   env_kwargs:
     time_limit: 40.0
     reward_weights: {progress: 1.0, parking: 20.0, violation: 20.0, effort: 0.01}
-  residual_env_kwargs:
-    action_scale: [1.5, 3.0, 0.6, 0.6]
+  residual_env_kwargs:  # with --residual (they override env_kwargs)
+    # the residual needs authority: the LbCS damps rates with delta = 15 1/s, so a residual
+    # acceleration r moves a rate by only about r / 15; 30 rad/s^2 on w1 lets it steer
+    reward_weights: {progress: 0.5, progress_offset: 0.01, guide: 1.0, parking: 20.0, violation: 20.0, effort: 0.05}
+    action_scale: [1.0, 30.0, 0.6, 0.6]
+    action_deadband: 0.1
+    speed_guard: 0.2
 
 
 MMParking-v0:
