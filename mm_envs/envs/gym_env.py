@@ -88,7 +88,9 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
 
     ## Version History
 
-    * v0: initial version (the ``guide`` reward weight added, default 0: rewards unchanged).
+    * v0: initial version. Options added since, each off by default (defaults give the
+      same rollouts and rewards): ``reward_weights`` ``guide`` and ``progress_offset``,
+      ``action_deadband``, ``speed_guard``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
