@@ -39,8 +39,6 @@ from .._jit import JIT, JIT_NOALLOC
 
 __all__ = ["GuideField", "guide_distance"]
 
-_SQRT2 = math.sqrt(2.0)
-
 
 @njit(**JIT)
 def _dijkstra(dist, passable, h):

@@ -1,8 +1,7 @@
 """Rewards, costs and episode ends of the parking task, from the world's physical outputs.
 
 For agent i over one control interval, with a in [-1, 1]^4 its (clipped, dead-banded)
-action and
-L_i = H_i + F_i R_i its own term of the Lyapunov function (3.12):
+action and L_i = H_i + F_i R_i its own term of the Lyapunov function (3.12):
 
     r_i = w_progress  * [log(eps + L_i(x_k)) - log(eps + L_i(x_k+1))]
         + w_guide     * [G_i(x_k) - G_i(x_k+1)]
@@ -12,9 +11,10 @@ L_i = H_i + F_i R_i its own term of the Lyapunov function (3.12):
 
 with eps = ``progress_offset`` (default 1: log(1 + L), nearly linear in L near the
 target; a small eps makes the same relative decrease of L worth the same reward at every
-scale, down to the parking tolerances, where L is of order 0.01), G_i the guide distance [m] of agent i's end effector to its target around the
-obstacles and bay lines (:mod:`mm_envs.envs.guide`; ``w_guide`` is 0 by default, and the
-field is then not built). Both difference terms are potential-based shaping: over an
+scale, down to the parking tolerances, where L is of order 0.01) and G_i the guide
+distance [m] of agent i's end effector to its target around the obstacles and bay lines
+(:mod:`mm_envs.envs.guide`; ``w_guide`` is 0 by default, and the field is then not
+built). Both difference terms are potential-based shaping: over an
 episode they sum to the potential at the start minus the potential at the end.
 
 ``cost_i`` is 1 while any normalised avoidance value of agent i, tanh(m_f / s_f), is
@@ -93,8 +93,7 @@ def task_step(
     """Bookkeeping of one step for every advanced env (in place on the (B, n) arrays).
 
     ``weights`` = (progress, parking, violation, effort, guide, progress offset eps);
-    ``cost_threshold`` (7,)
-    the raw family values below which cost is 1. ``X`` (B, n, 9) the states after the
+    ``cost_threshold`` (7,) the raw family values below which cost is 1. ``X`` (B, n, 9) the states after the
     step, ``guide`` (n, ny, nx) the guide node values of spacing ``guide_h`` (read only
     if the guide weight is not 0). Updates ``active``, ``L_prev``, ``G_prev``, ``steps``,
     ``is_success``, ``violation`` (family index, 7 integration failure, -1 none); writes
