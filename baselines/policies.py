@@ -18,7 +18,21 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["LyapunovPolicy", "Policy", "RandomPolicy", "SB3Policy", "ZeroPolicy", "make_policy"]
+__all__ = ["MEANING_KWARGS", "LyapunovPolicy", "Policy", "RandomPolicy", "SB3Policy", "ZeroPolicy", "make_policy"]
+
+
+# the env options that change what a learned policy's action means: read from its training
+# metadata, so that it is evaluated in the env it was trained in
+MEANING_KWARGS = (
+    "action_scale",
+    "action_deadband",
+    "dt",
+    "safety_filter",
+    "safety_kappa",
+    "speed_guard",
+    "observe_reference",
+    "observe_guide",
+)
 
 
 class Policy:
@@ -158,23 +172,46 @@ class SB3Policy(Policy):
                 raise ValueError(f"{self.path} is neither a PPO nor a SAC checkpoint")
         else:
             self.model = cls.load(str(self.path), device="cpu")
+        self._configure(meta, action_mode, name or self.path.stem, deterministic, seed)
+
+    @classmethod
+    def from_model(
+        cls,
+        model: Any,
+        meta: dict[str, Any],
+        name: str = "model",
+        deterministic: bool = True,
+    ) -> SB3Policy:
+        """A policy of a live SB3 model (e.g. during training), without a file.
+
+        :param model: a PPO or SAC model with a (4,) action space.
+        :param meta: its training metadata (``residual``, ``env_kwargs``), as in
+            ``train_info.json``.
+        :param name: label.
+        :param deterministic: the policy's mean action (default).
+        """
+        self = cls.__new__(cls)
+        self.path = None
+        self.model = model
+        self._configure(meta, None, name, deterministic, 0)
+        return self
+
+    def _configure(
+        self, meta: dict[str, Any], action_mode: str | None, name: str, deterministic: bool, seed: int
+    ) -> None:
         self.obs_dim = int(self.model.observation_space.shape[0])
         if self.model.action_space.shape != (4,):
             raise ValueError(
-                f"{self.path}: action space {self.model.action_space.shape} is not one robot's (4,); "
+                f"{self.path or name}: action space {self.model.action_space.shape} is not one robot's (4,); "
                 "train on MMParkingRandom-v0 or the multi-agent mm_parking_v0"
             )
         residual = meta.get("residual")
         self.action_mode = action_mode or ("acceleration" if residual is False else "residual")
         trained = meta.get("env_kwargs") or {}
-        self.env_kwargs = {
-            k: trained[k]
-            for k in ("action_scale", "action_deadband", "dt", "safety_filter", "safety_kappa", "speed_guard")
-            if k in trained
-        }
+        self.env_kwargs = {k: trained[k] for k in MEANING_KWARGS if k in trained}
         if "action_scale" in self.env_kwargs:
             self.env_kwargs["action_scale"] = tuple(self.env_kwargs["action_scale"])
-        self.name = name or self.path.stem
+        self.name = name
         self.deterministic = bool(deterministic)
         self.seed = int(seed)
 

@@ -8,6 +8,21 @@ Hyperparameters come from ``baselines/hyperparams/{ppo,sac}.yml``, keyed by env 
 Writes ``OUT/model.zip``, periodic checkpoints ``OUT/checkpoints/``, TensorBoard logs
 ``OUT/tb/`` (when tensorboard is installed) and ``OUT/train_info.json`` (command,
 hyperparameters, wall time, env steps/s).
+
+Validation and model selection (``--eval-every N``, rl-baselines3-zoo's ``--eval-freq``):
+every N env steps the current policy runs deterministically from ``--eval-episodes``
+random starts of the training scenario drawn with suite seed ``--eval-seed`` (default
+1; the benchmark's held-out suite is seed 0, so selection never sees it), scored by
+:func:`baselines.benchmark.evaluate`. ``OUT/best_model.zip`` is the evaluated policy with
+the highest success rate among those with no more violations than the Lyapunov
+controller on the same starts (ties: the earlier one); ``OUT/evaluations.json`` lists
+every evaluation. ``--time-limit S`` stops training after S seconds of wall time
+(evaluations included) and saves what it has, like an end of ``--total-timesteps``.
+
+The YAML entry of an env id may carry ``eval_every``, ``eval_episodes`` and
+``time_limit_s`` (defaults of those flags), and ``residual_overrides``: keys that replace
+the entry's own with ``--residual`` (e.g. a longer ``n_timesteps``), as
+``residual_env_kwargs`` does for ``env_kwargs``.
 """
 
 from __future__ import annotations
@@ -20,11 +35,33 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["HYPERPARAMS_DIR", "add_arguments", "load_hyperparams", "main", "reproduce_command", "train"]
+__all__ = [
+    "HYPERPARAMS_DIR",
+    "add_arguments",
+    "load_hyperparams",
+    "main",
+    "reproduce_command",
+    "resolve_hyperparams",
+    "select_best",
+    "train",
+]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 ALGOS = ("ppo", "sac")
-_ENV_SETTINGS = ("n_envs", "n_timesteps", "policy", "env_kwargs", "residual_env_kwargs", "policy_kwargs")
+_ENV_SETTINGS = (
+    "n_envs",
+    "n_timesteps",
+    "policy",
+    "env_kwargs",
+    "residual_env_kwargs",
+    "residual_overrides",
+    "policy_kwargs",
+    "eval_every",
+    "eval_episodes",
+    "time_limit_s",
+)
+# scenario of an env id's validation episodes (the id's own; mm_parking_v0 takes env_kwargs')
+_EVAL_SCENARIO = {"MMParkingRandom-v0": "random1", "MMParking-v0": "scenario1", "mm_parking_v0": "scenario1"}
 
 
 def load_hyperparams(algo: str, env_id: str) -> dict[str, Any]:
@@ -41,6 +78,133 @@ def load_hyperparams(algo: str, env_id: str) -> dict[str, Any]:
     if env_id not in table:
         raise KeyError(f"{path.name} has no entry for {env_id!r}; known: {sorted(table)}")
     return dict(table[env_id])
+
+
+def resolve_hyperparams(algo: str, env_id: str, residual: bool) -> dict[str, Any]:
+    """The hyperparameters of a run: :func:`load_hyperparams`, with ``residual_overrides``
+    applied for a residual run and ``residual_env_kwargs`` merged into ``env_kwargs``
+    (``residual_*`` keys removed).
+
+    :param algo: ``"ppo"`` or ``"sac"``.
+    :param env_id: a key of the YAML file.
+    :param residual: a residual run (``--residual``).
+    """
+    hp = load_hyperparams(algo, env_id)
+    overrides = hp.pop("residual_overrides", None) or {}
+    residual_env = hp.pop("residual_env_kwargs", None) or {}
+    env_kwargs = dict(hp.get("env_kwargs") or {})
+    if residual:
+        unknown = sorted(set(overrides) & {"env_kwargs", "residual_env_kwargs", "residual_overrides"})
+        if unknown:
+            raise ValueError(f"{algo}.yml {env_id}: residual_overrides may not set {unknown}")
+        hp.update(overrides)
+        env_kwargs.update(residual_env)
+    hp["env_kwargs"] = env_kwargs
+    return hp
+
+
+def select_best(evaluations: list[dict[str, Any]], reference_violation_rate: float) -> dict[str, Any] | None:
+    """The evaluation whose policy ``best_model.zip`` keeps: the highest success rate among
+    those with a violation rate no higher than ``reference_violation_rate`` (the Lyapunov
+    controller's on the same starts), the earlier one on ties; ``None`` if none qualifies.
+
+    :param evaluations: dicts with ``success_rate`` and ``violation_rate``, in training order.
+    :param reference_violation_rate: the largest violation rate a selected policy may have.
+    """
+    best = None
+    for ev in evaluations:
+        if ev["violation_rate"] > reference_violation_rate + 1e-12:
+            continue
+        if best is None or ev["success_rate"] > best["success_rate"]:
+            best = ev
+    return best
+
+
+def _make_callbacks(
+    out: Path,
+    info: dict[str, Any],
+    eval_every: int,
+    eval_episodes: int,
+    eval_seed: int,
+    eval_scenario: str,
+    time_limit_s: float,
+    t_start: float,
+    verbose: int,
+) -> list[Any]:
+    """The validation (best-model selection) and wall-time-limit callbacks of :func:`train`."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    callbacks: list[Any] = []
+    if eval_every > 0:
+        from baselines.benchmark import evaluate, suite_starts
+        from baselines.policies import LyapunovPolicy, SB3Policy
+
+        starts = suite_starts(eval_scenario, eval_episodes, eval_seed)
+        reference, _ = evaluate(LyapunovPolicy(), eval_scenario, starts)
+
+        class ValidationCallback(BaseCallback):
+            """Every ``eval_every`` env steps: evaluate, log, keep the best policy."""
+
+            def __init__(self) -> None:
+                super().__init__(verbose)
+                self.evaluations: list[dict[str, Any]] = []
+                self.next_at = eval_every
+
+            def _on_training_start(self) -> None:
+                # at multiples of eval_every, also when resumed from a checkpoint
+                self.next_at = (self.num_timesteps // eval_every + 1) * eval_every
+
+            def _on_step(self) -> bool:
+                if self.num_timesteps < self.next_at:
+                    return True
+                self.next_at += eval_every
+                pol = SB3Policy.from_model(self.model, info, name=f"{self.num_timesteps}_steps")
+                m, _ = evaluate(pol, eval_scenario, starts)
+                ev = {
+                    "timesteps": int(self.num_timesteps),
+                    "wall_time_s": round(time.time() - t_start, 1),
+                    "success_rate": m["success_rate"],
+                    "violation_rate": m["violation_rate"],
+                    "robots_parked": m["robots_parked"],
+                }
+                self.evaluations.append(ev)
+                self.logger.record("eval/success_rate", m["success_rate"])
+                self.logger.record("eval/violation_rate", m["violation_rate"])
+                best = select_best(self.evaluations, reference["violation_rate"])
+                if best is ev:
+                    self.model.save(str(out / "best_model.zip"))
+                if self.verbose:
+                    print(
+                        f"eval at {ev['timesteps']} steps: success {ev['success_rate']:.2f}, "
+                        f"violations {ev['violation_rate']:.2f} (best {best['success_rate'] if best else None})",
+                        flush=True,
+                    )
+                record = {
+                    "scenario": eval_scenario,
+                    "episodes": int(starts.shape[0]),
+                    "suite_seed": int(eval_seed),
+                    "lyapunov": {k: reference[k] for k in ("success_rate", "violation_rate")},
+                    "best": best,
+                    "evaluations": self.evaluations,
+                }
+                (out / "evaluations.json").write_text(json.dumps(record, indent=2) + "\n")
+                info["validation"] = {k: v for k, v in record.items() if k != "evaluations"}
+                return True
+
+        callbacks.append(ValidationCallback())
+    if time_limit_s > 0:
+
+        class WallTimeLimit(BaseCallback):
+            """Stop ``learn`` once ``time_limit_s`` seconds of wall time have passed."""
+
+            def _on_step(self) -> bool:
+                if time.time() - t_start < time_limit_s:
+                    return True
+                info["stopped_by"] = f"time limit {time_limit_s:g} s"
+                return False
+
+        callbacks.append(WallTimeLimit())
+    return callbacks
 
 
 def _policy_kwargs(text: str | dict | None) -> dict[str, Any]:
@@ -68,6 +232,10 @@ def train(
     torch_threads: int = 1,
     env_overrides: dict[str, Any] | None = None,
     verbose: int = 1,
+    eval_every: int | None = None,
+    eval_episodes: int | None = None,
+    eval_seed: int = 1,
+    time_limit_s: float | None = None,
 ) -> Path:
     """Train and save a model; returns the path of ``OUT/model.zip``.
 
@@ -87,6 +255,12 @@ def train(
     :param torch_threads: ``torch.set_num_threads`` (1 is fastest on 2 shared cores).
     :param env_overrides: extra env keyword arguments (override the YAML's ``env_kwargs``).
     :param verbose: SB3 verbosity.
+    :param eval_every: validate every this many env steps and keep ``OUT/best_model.zip``
+        (0: never); default from the YAML file (``eval_every``, else 0).
+    :param eval_episodes: validation starts; default from the YAML file, else 100.
+    :param eval_seed: suite seed of the validation starts (the benchmark's is 0).
+    :param time_limit_s: stop after this many seconds of wall time (0: no limit);
+        default from the YAML file (``time_limit_s``, else 0).
     """
     import torch
     from stable_baselines3 import PPO, SAC
@@ -95,22 +269,30 @@ def train(
 
     from mm_envs.sb3 import make_vec_env
 
+    t_start = time.time()  # the time limit counts from here: setup and validation included
     if algo not in ALGOS:
         raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     torch.set_num_threads(int(torch_threads))
-    hp = load_hyperparams(algo, env_id)
+    hp = resolve_hyperparams(algo, env_id, residual)
     n_envs = int(n_envs or hp.get("n_envs", 8))
     total = int(total_timesteps or hp.get("n_timesteps", 100_000))
     env_kwargs = dict(hp.get("env_kwargs") or {})
     env_kwargs["action_mode"] = "residual" if residual else "acceleration"
-    if residual:
-        env_kwargs.update(hp.get("residual_env_kwargs") or {})
     if safety_filter:
         if not residual:
             raise ValueError("--safety-filter needs --residual")
         env_kwargs["safety_filter"] = True
     env_kwargs.update(env_overrides or {})
     algo_kwargs = {k: v for k, v in hp.items() if k not in _ENV_SETTINGS}
+    eval_every = int(hp.get("eval_every", 0) if eval_every is None else eval_every)
+    eval_episodes = int(hp.get("eval_episodes", 100) if eval_episodes is None else eval_episodes)
+    time_limit_s = float(hp.get("time_limit_s", 0) if time_limit_s is None else time_limit_s)
+    if eval_every < 0 or eval_episodes < 1 or time_limit_s < 0:
+        raise ValueError(
+            f"need eval_every >= 0, eval_episodes >= 1, time_limit_s >= 0; got eval_every={eval_every}, "
+            f"eval_episodes={eval_episodes}, time_limit_s={time_limit_s}"
+        )
+    eval_scenario = str(env_kwargs.get("scenario") or _EVAL_SCENARIO.get(env_id, "random1"))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     venv = make_vec_env(env_id, n_envs=n_envs, seed=seed, **env_kwargs)
@@ -159,6 +341,10 @@ def train(
             checkpoint_every,
             torch_threads,
             env_overrides,
+            eval_every,
+            eval_episodes,
+            eval_seed,
+            time_limit_s,
         ),
         "argv": sys.argv,
         "algo": algo,
@@ -169,12 +355,17 @@ def train(
         "n_envs": n_envs,
         "slots": venv.num_envs,
         "env_kwargs": env_kwargs,
-        "hyperparams": {k: v for k, v in hp.items() if k not in ("env_kwargs", "residual_env_kwargs")},
+        "hyperparams": {k: v for k, v in hp.items() if k != "env_kwargs"},
         "torch_threads": torch_threads,
+        "eval_every": eval_every,
+        "time_limit_s": time_limit_s,
         "status": "running",
     }
     # written now too, so that the periodic checkpoints of an unfinished run carry their settings
     (out / "train_info.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
+    callbacks += _make_callbacks(
+        out, info, eval_every, eval_episodes, eval_seed, eval_scenario, time_limit_s, t_start, verbose
+    )
     t0 = time.time()
     steps0 = model.num_timesteps
     model.learn(
@@ -185,12 +376,14 @@ def train(
         tb_log_name=algo,
     )
     wall = time.time() - t0
+    info.setdefault("stopped_by", "total timesteps")
     path = out / "model.zip"
     model.save(str(path))
     info.update(
         status="done",
         total_timesteps=model.num_timesteps,
         wall_time_s=round(wall, 1),
+        total_wall_time_s=round(time.time() - t_start, 1),
         env_steps_per_s=round((model.num_timesteps - steps0) / max(wall, 1e-9), 1),
     )
     (out / "train_info.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
@@ -211,6 +404,10 @@ def reproduce_command(
     checkpoint_every: int,
     torch_threads: int,
     env_overrides: dict[str, Any] | None,
+    eval_every: int = 0,
+    eval_episodes: int = 100,
+    eval_seed: int = 1,
+    time_limit_s: float = 0.0,
 ) -> str:
     """The ``python -m baselines.train`` command line (same flags as ``mm-envs train``) that
     repeats a :func:`train` call; every resolved default is spelled out, so the line does
@@ -223,6 +420,10 @@ def reproduce_command(
         parts.append("--safety-filter")
     parts += ["--seed", str(seed), "--total-timesteps", str(total_timesteps), "--n-envs", str(n_envs)]
     parts += ["--checkpoint-every", str(checkpoint_every), "--torch-threads", str(torch_threads), "--out", str(out)]
+    parts += ["--eval-every", str(eval_every)]
+    if eval_every > 0:
+        parts += ["--eval-episodes", str(eval_episodes), "--eval-seed", str(eval_seed)]
+    parts += ["--time-limit", f"{time_limit_s:g}"]
     extra = dict(env_overrides or {})
     if extra.get("scenario") is not None:
         parts += ["--scenario", str(extra.pop("scenario"))]
@@ -258,6 +459,23 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--checkpoint-every", type=int, default=100_000, help="env steps between checkpoints (0: none)")
     p.add_argument("--scenario", default=None, help="override the env's scenario (e.g. random2 for mm_parking_v0)")
     p.add_argument("--torch-threads", type=int, default=1, help="torch threads (default 1)")
+    p.add_argument(
+        "--eval-every",
+        type=int,
+        default=None,
+        help="validate every N env steps and keep OUT/best_model.zip (0: never; default: the YAML's eval_every, else 0)",
+    )
+    p.add_argument("--eval-episodes", type=int, default=None, help="validation starts (default: the YAML's, else 100)")
+    p.add_argument(
+        "--eval-seed", type=int, default=1, help="suite seed of the validation starts (default 1; the benchmark's is 0)"
+    )
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="stop after this much wall time (0: none; default: the YAML's time_limit_s, else 0)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -280,6 +498,10 @@ def run(args: argparse.Namespace) -> int:
         progress_bar=not args.no_progress,
         torch_threads=args.torch_threads,
         env_overrides={"scenario": args.scenario} if args.scenario else None,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        eval_seed=args.eval_seed,
+        time_limit_s=args.time_limit,
     )
     print(f"saved {path}")
     return 0

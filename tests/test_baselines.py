@@ -243,7 +243,7 @@ def _train(tmp_path: Path, *args: str) -> Path:
 @pytest.mark.parametrize(
     "args",
     [
-        ("--algo", "ppo", "--env", "MMParkingRandom-v0"),
+        ("--algo", "ppo", "--env", "MMParkingRandom-v0", "--eval-every", "128", "--eval-episodes", "2"),
         ("--algo", "sac", "--env", "MMParkingRandom-v0", "--no-residual"),
         ("--algo", "ppo", "--env", "mm_parking_v0", "--scenario", "random2", "--safety-filter"),
         ("--algo", "sac", "--env", "mm_parking_v0", "--scenario", "random2"),
@@ -266,6 +266,75 @@ def test_train_smoke_and_checkpoint_roundtrip(tmp_path: Path, args: tuple[str, .
     np.testing.assert_array_equal(act, pol(obs))  # deterministic
     m, paths = evaluate(pol, "random2", suite_starts("random2", 2, 0), time_limit=2.0)
     assert m["episodes"] == 2 and paths[0].shape[1:] == (2, 2)
+    info = json.loads((out / "train_info.json").read_text())
+    if "--eval-every" in args:
+        # validation every 128 steps (PPO ends at a full rollout) on 2 starts of suite seed 1;
+        # the best policy is kept
+        ev = json.loads((out / "evaluations.json").read_text())
+        assert [e["timesteps"] for e in ev["evaluations"]] == list(range(128, info["total_timesteps"] + 1, 128))
+        assert ev["suite_seed"] == 1 and ev["episodes"] == 2 and ev["scenario"] == "random1"
+        assert ev["best"] in ev["evaluations"] and info["validation"]["best"] == ev["best"]
+        assert "--eval-every 128 --eval-episodes 2 --eval-seed 1" in info["command"]
+        best = SB3Policy(out / "best_model.zip")
+        assert best.action_mode == pol.action_mode and best.obs_dim == pol.obs_dim
+    else:
+        assert not (out / "best_model.zip").exists() and "--eval-every 0" in info["command"]
+    assert info["stopped_by"] == "total timesteps"
+
+
+def test_select_best_keeps_the_most_successful_policy_within_the_violation_bound() -> None:
+    from baselines.train import select_best
+
+    evs = [
+        {"success_rate": 0.4, "violation_rate": 0.0},
+        {"success_rate": 0.7, "violation_rate": 0.05},  # more violations than the LbCS
+        {"success_rate": 0.5, "violation_rate": 0.0},
+        {"success_rate": 0.5, "violation_rate": 0.0},  # a tie: the earlier stays
+    ]
+    assert select_best(evs, 0.0) is evs[2]
+    assert select_best(evs, 0.05) is evs[1]
+    assert select_best(evs[1:2], 0.0) is None
+
+
+def test_residual_overrides_apply_to_residual_runs_only() -> None:
+    from baselines.train import load_hyperparams, resolve_hyperparams
+
+    raw = load_hyperparams("sac", "MMParkingRandom-v0")
+    res = resolve_hyperparams("sac", "MMParkingRandom-v0", residual=True)
+    pure = resolve_hyperparams("sac", "MMParkingRandom-v0", residual=False)
+    for key, value in raw["residual_overrides"].items():
+        assert res[key] == value
+        assert pure.get(key) == raw.get(key)
+    assert res["time_limit_s"] == 1800 and res["eval_every"] > 0  # the shipped policy's 30 min budget
+    assert res["env_kwargs"] == {**raw["env_kwargs"], **raw["residual_env_kwargs"]}
+    assert pure["env_kwargs"] == raw["env_kwargs"]
+    assert not any(k.startswith("residual_") for k in (*res, *pure))
+
+
+def test_train_stops_at_its_wall_time_limit(tmp_path: Path) -> None:
+    """With a time limit that has passed at the first step, training stops there and
+    still saves its model; the record says why it stopped."""
+    from baselines.train import train
+
+    path = train(
+        algo="ppo",
+        env_id="MMParkingRandom-v0",
+        total_timesteps=100_000,
+        n_envs=2,
+        out=tmp_path / "run",
+        checkpoint_every=0,
+        progress_bar=False,
+        verbose=0,
+        eval_every=0,
+        time_limit_s=1e-3,
+    )
+    assert path.is_file()
+    info = json.loads((tmp_path / "run" / "train_info.json").read_text())
+    assert info["stopped_by"] == "time limit 0.001 s"
+    assert info["total_timesteps"] < 100_000
+    assert "--time-limit 0.001" in info["command"]
+    with pytest.raises(ValueError, match="eval_episodes"):
+        train(algo="ppo", out=tmp_path / "bad", eval_episodes=0, progress_bar=False, verbose=0)
 
 
 def test_train_resume(tmp_path: Path) -> None:

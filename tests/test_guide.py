@@ -92,3 +92,78 @@ def test_zero_guide_weight_builds_no_field_and_leaves_rewards_unchanged() -> Non
     g_before = [with_guide.guide(0, *s[0, :2]) for s in starts]
     g_after = [with_guide.guide(0, *s[0, :2]) for s in with_guide.world.state]
     np.testing.assert_allclose(r1 - r0, 0.5 * (np.array(g_before) - np.array(g_after))[:, None], atol=1e-9)
+
+
+# ---------------------------------------------------------------- guide observation
+
+
+def _observed(
+    scenario: str, observe_guide: bool, observe_reference: bool = True, steps: int = 10
+) -> tuple[np.ndarray, ParkingTask]:
+    from baselines.benchmark import suite_starts
+
+    starts = suite_starts(scenario, 4, 2)
+    cfg = EnvConfig(
+        scenario=scenario,
+        action_mode="residual",
+        random_start=False,
+        observe_guide=observe_guide,
+        observe_reference=observe_reference,
+    )
+    task = ParkingTask(cfg, starts.shape[0])
+    out = task.reset(None, starts)
+    for _ in range(steps):
+        out = task.step(np.zeros((starts.shape[0], starts.shape[1], 4)))
+    return out.obs, task
+
+
+@pytest.mark.parametrize("observe_reference", [True, False])
+@pytest.mark.parametrize("scenario", ["random1", "random2", "scenario2"])
+def test_guide_observation_is_inserted_before_the_neighbour_blocks(scenario: str, observe_reference: bool) -> None:
+    """The three guide slots follow the own features; everything else is unchanged, so a
+    policy's first ``obs_dim`` entries are still its own features."""
+    plain, _ = _observed(scenario, False, observe_reference)
+    guided, task = _observed(scenario, True, observe_reference)
+    own = 27 if observe_reference else 23
+    n = task.n
+    assert guided.shape[-1] == own + 3 + 14 * (n - 1) == task.obs_dim
+    np.testing.assert_array_equal(guided[..., :own], plain[..., :own])
+    np.testing.assert_array_equal(guided[..., own + 3 :], plain[..., own:])
+    assert np.isfinite(guided).all() and np.abs(guided).max() <= 1.0
+
+
+def test_guide_observation_values_point_down_the_guide_distance() -> None:
+    """Slot 0 is tanh(G / diagonal); slots 1-2 are a unit vector, in the target frame,
+    along which G decreases."""
+    _, task = _observed("random1", True, steps=0)
+    sc, g = task.scenario, task.guide
+    diag = math.hypot(sc.workspace.width, sc.workspace.height)
+    p3 = sc.robots[0].target.angles[0]
+    c, s = math.cos(p3), math.sin(p3)
+    rng = np.random.default_rng(5)
+    starts = np.stack([task.start_state(rng) for _ in range(200)])
+    task2 = ParkingTask(task.config, starts.shape[0])
+    obs = task2.reset(None, starts).obs[:, 0, 27:30].astype(np.float64)
+    checked = 0
+    for (x, y), (t, dx, dy) in zip(starts[:, 0, :2], obs, strict=True):
+        G = g(0, x, y)
+        assert t == pytest.approx(math.tanh(G / diag), abs=1e-6)
+        if dx == 0.0 and dy == 0.0:
+            continue
+        assert math.hypot(dx, dy) == pytest.approx(1.0, abs=1e-5)
+        wx, wy = c * dx - s * dy, s * dx + c * dy  # back to the world frame
+        eps = 1e-4
+        assert g(0, x + eps * wx, y + eps * wy) < G
+        checked += 1
+    assert checked > 150
+
+
+def test_guide_observation_env_passes_gymnasium_check_env() -> None:
+    import gymnasium as gym
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make("MMParkingRandom-v0", observe_guide=True, action_mode="residual", time_limit=3.0)
+    assert env.observation_space.shape == (30,)
+    check_env(env.unwrapped, skip_render_check=True)
+    with pytest.raises(TypeError, match="observe_guide"):
+        EnvConfig(scenario="random1", observe_guide=1)

@@ -24,6 +24,10 @@ MMParkingRandom-v0:
     action_scale: [1.0, 30.0, 0.6, 0.6]
     action_deadband: 0.1
     speed_guard: 0.2
+  residual_overrides:  # with --residual: train up to 30 min of wall time, keep the best validated policy
+    n_timesteps: 4000000  # constant learning rate, so this only caps the run
+    time_limit_s: 1800  # [s], setup and validation included
+    eval_every: 100000  # env steps; 100 validation starts (suite seed 1), about 4 s each time
 
 
 MMParking-v0:

@@ -21,7 +21,9 @@ u_LbCS and the observation of every robot. No rewards are computed here.
 Packed arrays (built by :class:`mm_envs.envs.world.World`):
 
 * ``cfg`` (float64): dt, substeps, mode (0 acceleration, 1 residual, 2 filtered residual), position tol,
-  angle tol, speed tol, freeze_parked (0/1), observe_reference (0/1).
+  angle tol, speed tol, freeze_parked (0/1), observe_reference (0/1), number of own
+  observation slots left for the task to fill before the neighbour blocks (the guide
+  features, 0 or :data:`OBS_GUIDE`).
 * ``norm`` (float64): action scale (4), avoidance scales (7), workspace diagonal,
   width, height, v bounds (4), then per robot cos/sin of its target angles p3, p4, p5 (6).
 * ``phys`` out (B, n, 12): L_i, family minima (7, :data:`mm_envs.FAMILIES` order), u_LbCS (4).
@@ -56,12 +58,18 @@ EVENT_PARKED = 8
 
 OBS_OWN_NO_REF = 23  # own features without the reference action
 OBS_REF = 4
+OBS_GUIDE = 3  # guide distance and direction, filled by the task (mm_envs.envs.guide)
 OBS_PER_NEIGHBOUR = 14
 
 
-def obs_size(n_robots: int, observe_reference: bool) -> int:
+def own_obs_size(observe_reference: bool, observe_guide: bool = False) -> int:
+    """Length of an agent's own features (before the neighbour blocks)."""
+    return OBS_OWN_NO_REF + (OBS_REF if observe_reference else 0) + (OBS_GUIDE if observe_guide else 0)
+
+
+def obs_size(n_robots: int, observe_reference: bool, observe_guide: bool = False) -> int:
     """Length of one agent's observation vector."""
-    return OBS_OWN_NO_REF + (OBS_REF if observe_reference else 0) + OBS_PER_NEIGHBOUR * (n_robots - 1)
+    return own_obs_size(observe_reference, observe_guide) + OBS_PER_NEIGHBOUR * (n_robots - 1)
 
 
 @njit(**JIT)
@@ -324,7 +332,7 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
         obs[i, p + 1] = 2.0 * x[i, 1] / Hh - 1.0
         obs[i, p + 2] = T[i, 0]
         obs[i, p + 3] = T[i, 1]
-        p += 4
+        p += 4 + int(cfg[8])  # slots the task fills (the guide features)
         # the other robots, nearest platform centre first
         m = 0
         for j in range(n):

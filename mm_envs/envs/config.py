@@ -91,6 +91,11 @@ class EnvConfig:
         ``None`` (default) does so iff the scenario has one.
     :param observe_reference: add the normalised reference action u_LbCS / scale
         (clipped to [-1, 1]) to each observation.
+    :param observe_guide: add three guide features to each agent's own observation
+        (after the absolute pose, before the neighbour blocks): tanh(G_i / diagonal) and
+        the unit direction of -grad G_i in the target frame, G_i the end effector's
+        shortest-path distance to its target around obstacles, bay lines and walls
+        (:mod:`mm_envs.envs.guide`); the direction is (0, 0) where the gradient vanishes.
     :param safety_margin: ``info["cost"]`` is 1 while any normalised avoidance value of
         the agent, tanh(m_f / s_f), is below this number.
     :param avoidance_scales: the s_f of the observation's avoidance features (7,).
@@ -124,6 +129,7 @@ class EnvConfig:
     end_on_failure: bool = True
     random_start: bool | None = None
     observe_reference: bool = True
+    observe_guide: bool = False
     safety_margin: float = 0.1
     avoidance_scales: tuple[float, ...] = DEFAULT_AVOIDANCE_SCALES
     substeps: int = 1
@@ -151,7 +157,7 @@ class EnvConfig:
             m = self.max_episode_steps
             if isinstance(m, bool) or not isinstance(m, int) or m < 1:
                 raise ValueError(f"max_episode_steps must be a positive integer or None, got {m!r}")
-        for name in ("freeze_parked", "end_on_failure", "observe_reference", "safety_filter"):
+        for name in ("freeze_parked", "end_on_failure", "observe_reference", "observe_guide", "safety_filter"):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.random_start is not None and not isinstance(self.random_start, bool):

@@ -37,7 +37,7 @@ from numba import njit
 
 from .._jit import JIT, JIT_NOALLOC
 
-__all__ = ["GuideField", "guide_distance"]
+__all__ = ["GuideField", "guide_distance", "guide_observation"]
 
 
 @njit(**JIT)
@@ -149,3 +149,56 @@ def guide_distance(values, h, i, x, y):
     v10 = values[i, j + 1, k]
     v11 = values[i, j + 1, k + 1]
     return (1.0 - ty) * ((1.0 - tx) * v00 + tx * v01) + ty * ((1.0 - tx) * v10 + tx * v11)
+
+
+@njit(**JIT_NOALLOC)
+def guide_gradient(values, h, i, x, y):
+    """Gradient (dG/dx, dG/dy) of the bilinear interpolant of robot i's node values at
+    (x, y); 0 along an axis on which the point is clamped onto the grid."""
+    ny, nx = values.shape[1], values.shape[2]
+    fx = x / h
+    fy = y / h
+    inside_x = 0.0 <= fx <= nx - 1.0
+    inside_y = 0.0 <= fy <= ny - 1.0
+    fx = min(max(fx, 0.0), nx - 1.0)
+    fy = min(max(fy, 0.0), ny - 1.0)
+    k = min(int(fx), nx - 2)
+    j = min(int(fy), ny - 2)
+    tx = fx - k
+    ty = fy - j
+    v00 = values[i, j, k]
+    v01 = values[i, j, k + 1]
+    v10 = values[i, j + 1, k]
+    v11 = values[i, j + 1, k + 1]
+    gx = ((1.0 - ty) * (v01 - v00) + ty * (v11 - v10)) / h if inside_x else 0.0
+    gy = ((1.0 - tx) * (v10 - v00) + tx * (v11 - v01)) / h if inside_y else 0.0
+    return gx, gy
+
+
+@njit(**JIT_NOALLOC)
+def guide_observation(values, h, X, norm, obs, offset):
+    """Write every agent's guide features into ``obs[:, :, offset:offset + 3]``:
+    tanh(G_i / diagonal) and the unit vector of -grad G_i rotated into the frame of the
+    target heading p3 ((0, 0) where the gradient vanishes, e.g. on a node's plateau at the
+    target). ``norm`` is the world's packed normalisation array (diagonal at 11, cos/sin
+    p3 of robot i at 18 + 6 i)."""
+    B, n = X.shape[0], X.shape[1]
+    diag = norm[11]
+    for b in range(B):
+        for i in range(n):
+            x = X[b, i, 0]
+            y = X[b, i, 1]
+            G = guide_distance(values, h, i, x, y)
+            gx, gy = guide_gradient(values, h, i, x, y)
+            c = norm[18 + 6 * i]
+            s = norm[19 + 6 * i]
+            g = math.sqrt(gx * gx + gy * gy)
+            obs[b, i, offset] = math.tanh(G / diag)
+            if g > 1e-9 and math.isfinite(g):
+                dx = -gx / g
+                dy = -gy / g
+                obs[b, i, offset + 1] = c * dx + s * dy
+                obs[b, i, offset + 2] = -s * dx + c * dy
+            else:
+                obs[b, i, offset + 1] = 0.0
+                obs[b, i, offset + 2] = 0.0

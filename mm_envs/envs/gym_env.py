@@ -41,7 +41,7 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
     ## Observation Space
 
     ``Box(-1, 1, (n D,), float32)``: the n per-robot observations of the PettingZoo env
-    concatenated (``D = 27 + 14 (n - 1)``; see :class:`mm_envs.envs.mm_parking_v0.raw_env`
+    concatenated (``D = 27 + 14 (n - 1)``, 3 more with ``observe_guide``; see :class:`mm_envs.envs.mm_parking_v0.raw_env`
     for the layout): pose relative to the target (sin/cos angles), normalised
     velocities, normalised avoidance minima per family, the normalised reference action,
     the absolute pose and the other robots' body centres and velocities.
@@ -90,7 +90,7 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
 
     * v0: initial version. Options added since, each off by default (defaults give the
       same rollouts and rewards): ``reward_weights`` ``guide`` and ``progress_offset``,
-      ``action_deadband``, ``speed_guard``.
+      ``action_deadband``, ``speed_guard``, ``observe_guide``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}

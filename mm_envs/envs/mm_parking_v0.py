@@ -50,7 +50,8 @@ class raw_env(ParallelEnv, EzPickle):
     ## Observation Space
 
     ``Box(-1, 1, (D,), float32)`` per agent, the same for every agent, with
-    ``D = 27 + 14 (n - 1)`` (``23 + 14 (n - 1)`` with ``observe_reference=False``).
+    ``D = 27 + 14 (n - 1)`` (``23 + 14 (n - 1)`` with ``observe_reference=False``; 3 more
+    with ``observe_guide=True``).
     Angles are given as sin/cos; vectors are rotated into the frame of the agent's
     target heading p3; every entry is clipped to [-1, 1], never NaN:
 
@@ -65,6 +66,9 @@ class raw_env(ParallelEnv, EzPickle):
                                  singularities, speeds); 1 for a family without terms
     19-22                 4      reference action clip(u_LbCS / scale, -1, 1) (if observed)
     23-26                 4      2x / width - 1, 2y / height - 1, cos th1, sin th1
+    27-29                 3      (``observe_guide`` only; the neighbour blocks then start at 30)
+                                 tanh(G / diagonal), unit direction of -grad G in the target
+                                 frame; G the guide distance (:mod:`mm_envs.envs.guide`)
     27 + 14 k ...         14     k-th nearest other robot (by platform centre): present (1),
                                  parked/stopped (0/1), its 3 body centres relative to this
                                  agent's platform centre / diagonal (6), their velocities
@@ -128,7 +132,7 @@ class raw_env(ParallelEnv, EzPickle):
 
     * v0: initial version. Options added since, each off by default (defaults give the
       same rollouts and rewards): ``reward_weights`` ``guide`` and ``progress_offset``,
-      ``action_deadband``, ``speed_guard``.
+      ``action_deadband``, ``speed_guard``, ``observe_guide``.
     """
 
     metadata = {

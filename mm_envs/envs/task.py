@@ -20,7 +20,7 @@ from mm_envs.scenario import Scenario, ScenarioError, load_scenario
 
 from . import _kernels
 from .config import EnvConfig
-from .guide import GuideField
+from .guide import GuideField, guide_observation
 from .rewards import cost_thresholds, prepare_controls, task_step
 from .world import World
 
@@ -104,7 +104,7 @@ def _step_kernel(
     :func:`~mm_envs.envs.rewards.task_step`, and copies of the results into the fresh
     ``out_*`` arrays. ``actions`` None: no new actions (a reset). ``tconst`` =
     (scale (4), reward weights (6), cost thresholds (7), step limit, end_on_failure,
-    residual, action dead band).
+    residual, action dead band, observe_guide (0/1), offset of the guide features).
     ``physics`` False: the controls and the physics are already done (by the threaded
     physics kernel); only the bookkeeping runs. Returns False, with nothing changed, if
     an action is not finite.
@@ -162,6 +162,8 @@ def _step_kernel(
         cost,
         reference,
     )
+    if tconst[21] > 0.5:
+        guide_observation(guide, guide_h, X, norm, obs, int(tconst[22]))
     out_obs[...] = obs
     out_phys[...] = phys
     out_success[...] = is_success
@@ -199,7 +201,14 @@ class ParkingTask:
                 self._scale,
                 self._weights,
                 self._cost_threshold,
-                [config.step_limit, float(config.end_on_failure), float(self._residual), config.action_deadband],
+                [
+                    config.step_limit,
+                    float(config.end_on_failure),
+                    float(self._residual),
+                    config.action_deadband,
+                    float(config.observe_guide),
+                    float(_kernels.own_obs_size(config.observe_reference)),
+                ],
             ]
         )
         self.set_scenario(load_scenario(config.scenario))
@@ -228,7 +237,7 @@ class ParkingTask:
         self.steps = np.zeros(B, dtype=np.int64)
         self.L_prev = np.zeros((B, n))
         self.G_prev = np.zeros((B, n))
-        if self.config.reward_weights.guide != 0.0:
+        if self.config.reward_weights.guide != 0.0 or self.config.observe_guide:
             self.guide: GuideField | None = GuideField(scenario)
             self._guide_values, self._guide_h = self.guide.values, self.guide.h
         else:  # not read by the kernel

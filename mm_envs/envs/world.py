@@ -55,7 +55,7 @@ class World:
         self.config = config
         self.num_envs = B = int(num_envs)
         self.n = n = scenario.n_robots
-        self.obs_dim = K.obs_size(n, config.observe_reference)
+        self.obs_dim = K.obs_size(n, config.observe_reference, config.observe_guide)
         self.params = pack_params(scenario.params)
         bounds = scenario.robot.speed_bounds
         W, Hh = scenario.workspace.width, scenario.workspace.height
@@ -69,6 +69,7 @@ class World:
                 config.speed_tolerance,
                 1.0 if config.freeze_parked else 0.0,
                 1.0 if config.observe_reference else 0.0,
+                float(K.OBS_GUIDE if config.observe_guide else 0),
             ]
         )
         tgt = scenario.target_state()[:, 2:5]
