@@ -41,8 +41,8 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
     ## Observation Space
 
     ``Box(-1, 1, (n D,), float32)``: the n per-robot observations of the PettingZoo env
-    concatenated (``D = 27 + 14 (n - 1)``, 3 more with ``observe_guide``; see :class:`mm_envs.envs.mm_parking_v0.raw_env`
-    for the layout): pose relative to the target (sin/cos angles), normalised
+    concatenated (``D = 27 + 14 (n - 1)``, 3 more with ``observe_guide``; see
+    :class:`mm_envs.envs.mm_parking_v0.raw_env` for the layout): pose relative to the target (sin/cos angles), normalised
     velocities, normalised avoidance minima per family, the normalised reference action,
     the absolute pose and the other robots' body centres and velocities.
 
