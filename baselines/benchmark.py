@@ -350,7 +350,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "policies",
         nargs="*",
         default=["lyapunov", "zero", "random"],
-        help="lyapunov, lyapunov-held, zero, random, random-residual, or a checkpoint .zip (NAME=PATH to label it)",
+        help=(
+            "lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual, or a checkpoint .zip "
+            "(NAME=PATH to label it)"
+        ),
     )
     p.add_argument("--episodes", type=int, default=100, help="random starts per random suite (default 100)")
     p.add_argument("--seed", type=int, default=0, help="suite seed (default 0)")

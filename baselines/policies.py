@@ -18,7 +18,16 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MEANING_KWARGS", "LyapunovPolicy", "Policy", "RandomPolicy", "SB3Policy", "ZeroPolicy", "make_policy"]
+__all__ = [
+    "MEANING_KWARGS",
+    "LyapunovPolicy",
+    "WrappedLyapunovPolicy",
+    "Policy",
+    "RandomPolicy",
+    "SB3Policy",
+    "ZeroPolicy",
+    "make_policy",
+]
 
 
 # the env options that change what a learned policy's action means: read from its training
@@ -32,6 +41,7 @@ MEANING_KWARGS = (
     "speed_guard",
     "observe_reference",
     "observe_guide",
+    "wrap_heading",
 )
 
 
@@ -71,6 +81,19 @@ class LyapunovPolicy(Policy):
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         return np.zeros((np.asarray(obs).shape[0], 4), dtype=np.float32)
+
+
+class WrappedLyapunovPolicy(LyapunovPolicy):
+    """The Lyapunov controller from start headings wrapped to within pi of their targets
+    (env option ``wrap_heading``): the same controller and L, the short way round.
+
+    :param name: label.
+    """
+
+    env_kwargs = {"wrap_heading": True}  # noqa: RUF012 - read only
+
+    def __init__(self, name: str = "lyapunov-wrapped") -> None:
+        self.name = name
 
 
 class ReferencePolicy(Policy):
@@ -245,7 +268,7 @@ class SB3Policy(Policy):
 
 
 def make_policy(spec: str | Policy, seed: int = 0) -> Policy:
-    """A policy from a name (``lyapunov``, ``lyapunov-held``, ``zero``, ``random``,
+    """A policy from a name (``lyapunov``, ``lyapunov-wrapped``, ``lyapunov-held``, ``zero``, ``random``,
     ``random-residual``) or a checkpoint path (``.zip``; ``NAME=PATH`` sets the label).
 
     :param spec: the name, path, or a :class:`Policy` (returned as is).
@@ -255,6 +278,7 @@ def make_policy(spec: str | Policy, seed: int = 0) -> Policy:
         return spec
     simple = {
         "lyapunov": LyapunovPolicy,
+        "lyapunov-wrapped": WrappedLyapunovPolicy,
         "lyapunov-held": ReferencePolicy,
         "zero": ZeroPolicy,
     }
@@ -270,5 +294,5 @@ def make_policy(spec: str | Policy, seed: int = 0) -> Policy:
     if spec.endswith(".zip") or Path(spec).is_file():
         return SB3Policy(spec, name=name)
     raise ValueError(
-        f"unknown policy {spec!r}: use lyapunov, lyapunov-held, zero, random, random-residual or a checkpoint .zip"
+        f"unknown policy {spec!r}: use lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual or a checkpoint .zip"
     )

@@ -91,6 +91,13 @@ class EnvConfig:
         ``None`` (default) does so iff the scenario has one.
     :param observe_reference: add the normalised reference action u_LbCS / scale
         (clipped to [-1, 1]) to each observation.
+    :param wrap_heading: at every reset, shift each robot's start heading th1 by a
+        multiple of 2 pi into [p3 - pi, p3 + pi) (the same pose). L of (3.12) penalises
+        (th1 - p3)^2 unwrapped, so from a start more than pi from p3 the LbCS turns the
+        platform the long way round (about 13% of random1's starts; parking checks the
+        wrapped angle). Only the start is shifted: within an episode th1 stays continuous,
+        and with it L, so the Lyapunov argument holds along every episode. The
+        observation does not change (it sees angles through sin and cos).
     :param observe_guide: add three guide features to each agent's own observation
         (after the absolute pose, before the neighbour blocks): tanh(G_i / diagonal) and
         the unit direction of -grad G_i in the target frame, G_i the end effector's
@@ -130,6 +137,7 @@ class EnvConfig:
     random_start: bool | None = None
     observe_reference: bool = True
     observe_guide: bool = False
+    wrap_heading: bool = False
     safety_margin: float = 0.1
     avoidance_scales: tuple[float, ...] = DEFAULT_AVOIDANCE_SCALES
     substeps: int = 1
@@ -157,7 +165,14 @@ class EnvConfig:
             m = self.max_episode_steps
             if isinstance(m, bool) or not isinstance(m, int) or m < 1:
                 raise ValueError(f"max_episode_steps must be a positive integer or None, got {m!r}")
-        for name in ("freeze_parked", "end_on_failure", "observe_reference", "observe_guide", "safety_filter"):
+        for name in (
+            "freeze_parked",
+            "end_on_failure",
+            "observe_reference",
+            "observe_guide",
+            "wrap_heading",
+            "safety_filter",
+        ):
             if not isinstance(getattr(self, name), bool):
                 raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.random_start is not None and not isinstance(self.random_start, bool):
