@@ -84,13 +84,14 @@ class LyapunovPolicy(Policy):
 
 
 class WrappedLyapunovPolicy(LyapunovPolicy):
-    """The Lyapunov controller from start headings wrapped to within pi of their targets
-    (env option ``wrap_heading``): the same controller and L, the short way round.
+    """The Lyapunov controller with the platform heading kept within pi of its target
+    (env option ``wrap_heading="always"``): zero residual, the heading error taken
+    modulo 2 pi, so the LbCS turns the short way round.
 
     :param name: label.
     """
 
-    env_kwargs = {"wrap_heading": True}  # noqa: RUF012 - read only
+    env_kwargs = {"wrap_heading": "always"}  # noqa: RUF012 - read only
 
     def __init__(self, name: str = "lyapunov-wrapped") -> None:
         self.name = name

@@ -22,6 +22,7 @@ ACTION_MODES = ("acceleration", "residual")
 # (dv/dt [m/s^2], dw1/dt [rad/s^2], dw2/dt [rad/s^2], dw3/dt [rad/s^2]). They cover
 # the 99th percentile of |u_LbCS| along Scenario 1's closed loop.
 DEFAULT_ACTION_SCALE = (5.0, 10.0, 2.0, 2.0)
+WRAP_HEADING_MODES = ("off", "start", "always")
 
 # Normalisation of the per-family avoidance minima in the observation, tanh(m_f / s_f),
 # in the units of each family (FAMILIES order): walls [m], obstacles, bay lines,
@@ -91,13 +92,22 @@ class EnvConfig:
         ``None`` (default) does so iff the scenario has one.
     :param observe_reference: add the normalised reference action u_LbCS / scale
         (clipped to [-1, 1]) to each observation.
-    :param wrap_heading: at every reset, shift each robot's start heading th1 by a
-        multiple of 2 pi into [p3 - pi, p3 + pi) (the same pose). L of (3.12) penalises
-        (th1 - p3)^2 unwrapped, so from a start more than pi from p3 the LbCS turns the
-        platform the long way round (about 13% of random1's starts; parking checks the
-        wrapped angle). Only the start is shifted: within an episode th1 stays continuous,
-        and with it L, so the Lyapunov argument holds along every episode. The
-        observation does not change (it sees angles through sin and cos).
+    :param wrap_heading: which representative of the platform heading th1 (an angle) the
+        state carries. L of (3.12) penalises (th1 - p3)^2 unwrapped (in F_i, (3.10)), so
+        from a heading more than pi from p3 the LbCS turns the platform the long way round,
+        and parking (which checks the wrapped angle) then needs the turn undone (about 13%
+        of random1's starts start so; more wind up on the way). ``"off"`` (default): the
+        paper's, th1 as given and integrated. ``"start"``: at every reset th1 is shifted by
+        a multiple of 2 pi into [p3 - pi, p3 + pi) (the same pose), then integrated as
+        usual: every episode runs the LbCS exactly, with the target heading's
+        representative nearest the start. ``"always"``: also after every control interval
+        a robot whose |th1 - p3| > pi is shifted back into that range. Only F_i's term
+        rho_i1 (th1 - p3)^2 / 2 changes, and it drops, so L only jumps down: along an
+        episode L is still non-increasing under the LbCS (dL/dt = -sum delta w^2 between
+        shifts), but after a shift zero residual is the LbCS of the heading error modulo
+        2 pi, sampled every interval, no longer (3.11) of the unwrapped state. The
+        observation does not change (it sees angles through sin and cos), except through
+        the reference action.
     :param observe_guide: add three guide features to each agent's own observation
         (after the absolute pose, before the neighbour blocks): tanh(G_i / diagonal) and
         the unit direction of -grad G_i in the target frame, G_i the end effector's
@@ -137,7 +147,7 @@ class EnvConfig:
     random_start: bool | None = None
     observe_reference: bool = True
     observe_guide: bool = False
-    wrap_heading: bool = False
+    wrap_heading: str = "off"
     safety_margin: float = 0.1
     avoidance_scales: tuple[float, ...] = DEFAULT_AVOIDANCE_SCALES
     substeps: int = 1
@@ -170,7 +180,6 @@ class EnvConfig:
             "end_on_failure",
             "observe_reference",
             "observe_guide",
-            "wrap_heading",
             "safety_filter",
         ):
             if not isinstance(getattr(self, name), bool):
@@ -186,6 +195,8 @@ class EnvConfig:
             raise ValueError(
                 "safety_filter=True needs action_mode='residual' (it filters the residual added to u_LbCS)"
             )
+        if self.wrap_heading not in WRAP_HEADING_MODES:
+            raise ValueError(f"wrap_heading must be one of {WRAP_HEADING_MODES}, got {self.wrap_heading!r}")
         d = self.action_deadband
         if isinstance(d, bool) or not isinstance(d, numbers.Real) or not (0.0 <= d < 1.0):
             raise ValueError(f"action_deadband must be a number in [0, 1), got {d!r}")

@@ -306,9 +306,9 @@ class ParkingTask:
     def load(self, rows: np.ndarray | None, states: np.ndarray) -> None:
         """Start new episodes in the rows ``rows`` (bool (B,), or None for every row) from
         ``states`` (k, n, 9); they are observed by the next :meth:`step` with ``observe=rows``.
-        With ``wrap_heading`` each start heading th1 is first shifted by a multiple of 2 pi
-        into [p3 - pi, p3 + pi) (the same pose)."""
-        if self.config.wrap_heading:
+        With ``wrap_heading`` ``"start"`` or ``"always"`` each start heading th1 is first
+        shifted by a multiple of 2 pi into [p3 - pi, p3 + pi) (the same pose)."""
+        if self.config.wrap_heading != "off":
             states = np.array(states, dtype=np.float64)  # a copy: the caller's array stays
             states[..., 2] = self._p3 + np.mod(states[..., 2] - self._p3 + np.pi, 2.0 * np.pi) - np.pi
         self.world.load(rows, states)

@@ -70,6 +70,7 @@ class World:
                 1.0 if config.freeze_parked else 0.0,
                 1.0 if config.observe_reference else 0.0,
                 float(K.OBS_GUIDE if config.observe_guide else 0),
+                1.0 if config.wrap_heading == "always" else 0.0,
             ]
         )
         tgt = scenario.target_state()[:, 2:5]
