@@ -391,7 +391,7 @@ def _step_env(x, u, frozen, advance, P, cfg, norm, opts, H, k1, stats, scr, phys
             tg = P[2]
             for i in range(n):
                 e = x[i, 2] - tg[i, 2]
-                if not frozen[i] and abs(e) > math.pi:
+                if not frozen[i] and (e < -math.pi or e >= math.pi):
                     x[i, 2] -= 2.0 * math.pi * math.floor((e + math.pi) / (2.0 * math.pi))
                     fresh = False
     if not fresh:

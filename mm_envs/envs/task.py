@@ -310,7 +310,9 @@ class ParkingTask:
         shifted by a multiple of 2 pi into [p3 - pi, p3 + pi) (the same pose)."""
         if self.config.wrap_heading != "off":
             states = np.array(states, dtype=np.float64)  # a copy: the caller's array stays
-            states[..., 2] = self._p3 + np.mod(states[..., 2] - self._p3 + np.pi, 2.0 * np.pi) - np.pi
+            # minus 2 pi k, k = 0 (the heading exactly unchanged) inside the range
+            k = np.floor((states[..., 2] - self._p3 + np.pi) / (2.0 * np.pi))
+            states[..., 2] -= 2.0 * np.pi * k
         self.world.load(rows, states)
         if rows is None:
             rows = ...
