@@ -90,7 +90,8 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
 
     * v0: initial version. Options added since, each off by default (defaults give the
       same rollouts and rewards): ``reward_weights`` ``guide`` and ``progress_offset``,
-      ``action_deadband``, ``speed_guard``, ``observe_guide``.
+      ``action_deadband``, ``speed_guard``, ``observe_guide``,
+      ``wrap_heading``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}

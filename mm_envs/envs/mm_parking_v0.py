@@ -132,7 +132,8 @@ class raw_env(ParallelEnv, EzPickle):
 
     * v0: initial version. Options added since, each off by default (defaults give the
       same rollouts and rewards): ``reward_weights`` ``guide`` and ``progress_offset``,
-      ``action_deadband``, ``speed_guard``, ``observe_guide``.
+      ``action_deadband``, ``speed_guard``, ``observe_guide``,
+      ``wrap_heading``.
     """
 
     metadata = {
