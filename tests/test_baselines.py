@@ -17,7 +17,7 @@ from mm_envs.envs import parallel_env
 
 ROOT = Path(__file__).resolve().parents[1]
 # the shipped residual policy (README "Shipped policy")
-CHECKPOINT = ROOT / "baselines" / "checkpoints" / "sac_residual_guided_random1.zip"
+CHECKPOINT = ROOT / "baselines" / "checkpoints" / "sac_residual_wrapped_random1.zip"
 
 
 # ---------------------------------------------------------------- residual / Lyapunov policy
@@ -459,6 +459,7 @@ def test_shipped_checkpoint_loads_and_runs() -> None:
         "action_scale": tuple(meta["env_kwargs"]["action_scale"]),
         "action_deadband": meta["env_kwargs"]["action_deadband"],
         "speed_guard": meta["env_kwargs"]["speed_guard"],
+        "wrap_heading": "always",
     }
     assert pol.env_kwargs["speed_guard"] > 0.0
     m, _ = evaluate(pol, "random1", suite_starts("random1", 4, 0), time_limit=5.0)
@@ -473,6 +474,7 @@ def test_shipped_checkpoint_loads_and_runs() -> None:
         ("ppo_residual_random1", "ppo", True),
         ("sac_residual_random1", "sac", True),
         ("sac_residual_long_random1", "sac", True),
+        ("sac_residual_guided_random1", "sac", True),
         ("ppo_pure_random1", "ppo", False),
         ("sac_pure_random1", "sac", False),
     ],

@@ -135,19 +135,28 @@ class GuideField:
 
 
 @njit(**JIT_NOALLOC)
-def guide_distance(values, h, i, x, y):
-    """Bilinear interpolation of robot i's node values at (x, y) (clamped onto the grid)."""
+def _cell(values, h, i, x, y):
+    """Robot i's grid cell around (x, y), clamped onto the grid: the offsets (tx, ty) in
+    [0, 1] and the node values v00, v01 (next in x), v10 (next in y), v11."""
     ny, nx = values.shape[1], values.shape[2]
     fx = min(max(x / h, 0.0), nx - 1.0)
     fy = min(max(y / h, 0.0), ny - 1.0)
     k = min(int(fx), nx - 2)
     j = min(int(fy), ny - 2)
-    tx = fx - k
-    ty = fy - j
-    v00 = values[i, j, k]
-    v01 = values[i, j, k + 1]
-    v10 = values[i, j + 1, k]
-    v11 = values[i, j + 1, k + 1]
+    return (
+        fx - k,
+        fy - j,
+        values[i, j, k],
+        values[i, j, k + 1],
+        values[i, j + 1, k],
+        values[i, j + 1, k + 1],
+    )
+
+
+@njit(**JIT_NOALLOC)
+def guide_distance(values, h, i, x, y):
+    """Bilinear interpolation of robot i's node values at (x, y) (clamped onto the grid)."""
+    tx, ty, v00, v01, v10, v11 = _cell(values, h, i, x, y)
     return (1.0 - ty) * ((1.0 - tx) * v00 + tx * v01) + ty * ((1.0 - tx) * v10 + tx * v11)
 
 
@@ -155,21 +164,9 @@ def guide_distance(values, h, i, x, y):
 def guide_gradient(values, h, i, x, y):
     """Gradient (dG/dx, dG/dy) of the bilinear interpolant of robot i's node values at
     (x, y); 0 along an axis on which the point is clamped onto the grid."""
-    ny, nx = values.shape[1], values.shape[2]
-    fx = x / h
-    fy = y / h
-    inside_x = 0.0 <= fx <= nx - 1.0
-    inside_y = 0.0 <= fy <= ny - 1.0
-    fx = min(max(fx, 0.0), nx - 1.0)
-    fy = min(max(fy, 0.0), ny - 1.0)
-    k = min(int(fx), nx - 2)
-    j = min(int(fy), ny - 2)
-    tx = fx - k
-    ty = fy - j
-    v00 = values[i, j, k]
-    v01 = values[i, j, k + 1]
-    v10 = values[i, j + 1, k]
-    v11 = values[i, j + 1, k + 1]
+    tx, ty, v00, v01, v10, v11 = _cell(values, h, i, x, y)
+    inside_x = 0.0 <= x / h <= values.shape[2] - 1.0
+    inside_y = 0.0 <= y / h <= values.shape[1] - 1.0
     gx = ((1.0 - ty) * (v01 - v00) + ty * (v11 - v10)) / h if inside_x else 0.0
     gy = ((1.0 - tx) * (v10 - v00) + tx * (v11 - v01)) / h if inside_y else 0.0
     return gx, gy
