@@ -1,6 +1,6 @@
 """Benchmark policies against the Lyapunov controller on one fixed, seeded suite.
 
-    python -m baselines.benchmark lyapunov baselines/checkpoints/sac_residual_guided_random1.zip random zero \\
+    python -m baselines.benchmark lyapunov baselines/checkpoints/sac_residual_wrapped_random1.zip random zero \\
         --episodes 100 --seed 0 --out runs/benchmark
 
 The suite: the paper's ``scenario1`` and ``scenario2`` (their fixed starts, one episode
