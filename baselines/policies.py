@@ -4,9 +4,9 @@ A :class:`Policy` maps per-agent observations (B, obs_dim) float32 to actions (B
 [-1, 1] (B = every live agent of every env being evaluated), and says in which
 ``action_mode`` its actions are meant (``"residual"``: added to the Lyapunov controller,
 ``"acceleration"``: raw accelerations). Observations follow the per-agent layout of
-``docs/environments.md``: the first 27 entries (own features) are the same for every
-number of robots, the neighbour blocks follow, so a policy trained on one robot
-(obs_dim 27) is applied to a multi-robot agent's observation by truncating it to its
+``docs/environments.md``: the first 27 entries (own features; 30 with ``observe_guide``)
+are the same for every number of robots, the neighbour blocks follow, so a policy trained
+on one robot (obs_dim 27 or 30) is applied to a multi-robot agent's observation by truncating it to its
 first ``obs_dim`` entries (parameter sharing, no view of the neighbours).
 """
 
