@@ -23,7 +23,8 @@ Packed arrays (built by :class:`mm_envs.envs.world.World`):
 * ``cfg`` (float64): dt, substeps, mode (0 acceleration, 1 residual, 2 filtered residual), position tol,
   angle tol, speed tol, freeze_parked (0/1), observe_reference (0/1), number of own
   observation slots left for the task to fill before the neighbour blocks (the guide
-  features, 0 or :data:`OBS_GUIDE`), wrap th1 after every advance (0/1, ``wrap_heading="always"``).
+  features, 0 or :data:`OBS_GUIDE`), wrap_heading (0 off, 1 start: wrap th1 when a row is
+  observed without advancing, i.e. at a reset, 2 always: also after every advance).
 * ``norm`` (float64): action scale (4), avoidance scales (7), workspace diagonal,
   width, height, v bounds (4), then per robot cos/sin of its target angles p3, p4, p5 (6).
 * ``phys`` out (B, n, 12): L_i, family minima (7, :data:`mm_envs.FAMILIES` order), u_LbCS (4).
@@ -385,15 +386,16 @@ def _step_env(x, u, frozen, advance, P, cfg, norm, opts, H, k1, stats, scr, phys
         else:
             mode = MODE_LBCS if cfg[2] < 1.5 else MODE_LBCS_FILTERED
             _advance_residual(x, u, frozen, P, cfg[0], opts, H, k1, stats, scr, event, mode)
-        if cfg[9] > 0.5:
-            # wrap_heading="always": th1 back into [p3 - pi, p3 + pi); only F_i's term
-            # rho (th1 - p3)^2 / 2 changes, and it drops, so L only jumps down
-            tg = P[2]
-            for i in range(n):
-                e = x[i, 2] - tg[i, 2]
-                if not frozen[i] and (e < -math.pi or e >= math.pi):
-                    x[i, 2] -= 2.0 * math.pi * math.floor((e + math.pi) / (2.0 * math.pi))
-                    fresh = False
+    if cfg[9] > (1.5 if advance else 0.5):
+        # wrap_heading: th1 back into [p3 - pi, p3 + pi) at a reset (a row observed, not
+        # advanced; "start" and "always") and after every interval ("always"). Only F_i's
+        # term rho (th1 - p3)^2 / 2 changes, and it drops, so L only jumps down.
+        tg = P[2]
+        for i in range(n):
+            e = x[i, 2] - tg[i, 2]
+            if not frozen[i] and (e < -math.pi or e >= math.pi):
+                x[i, 2] -= 2.0 * math.pi * math.floor((e + math.pi) / (2.0 * math.pi))
+                fresh = False
     if not fresh:
         lyapunov_core(x, P, True, ws)
     if advance:

@@ -248,7 +248,6 @@ class ParkingTask:
         self._none = np.zeros(B, dtype=np.bool_)
         self._initial = scenario.initial_state()
         self._initial.setflags(write=False)
-        self._p3 = scenario.target_state()[:, 2]  # target headings (n,) [rad]
 
     # ------------------------------------------------------------------ starts
 
@@ -305,14 +304,9 @@ class ParkingTask:
 
     def load(self, rows: np.ndarray | None, states: np.ndarray) -> None:
         """Start new episodes in the rows ``rows`` (bool (B,), or None for every row) from
-        ``states`` (k, n, 9); they are observed by the next :meth:`step` with ``observe=rows``.
-        With ``wrap_heading`` ``"start"`` or ``"always"`` each start heading th1 is first
-        shifted by a multiple of 2 pi into [p3 - pi, p3 + pi) (the same pose)."""
-        if self.config.wrap_heading != "off":
-            states = np.array(states, dtype=np.float64)  # a copy: the caller's array stays
-            # minus 2 pi k, k = 0 (the heading exactly unchanged) inside the range
-            k = np.floor((states[..., 2] - self._p3 + np.pi) / (2.0 * np.pi))
-            states[..., 2] -= 2.0 * np.pi * k
+        ``states`` (k, n, 9); they are observed by the next :meth:`step` with ``observe=rows``
+        (which, with ``wrap_heading`` ``"start"`` or ``"always"``, first shifts each start
+        heading th1 by a multiple of 2 pi into [p3 - pi, p3 + pi): the same pose)."""
         self.world.load(rows, states)
         if rows is None:
             rows = ...

@@ -18,7 +18,7 @@ from mm_envs.lyapunov import pack_params
 from mm_envs.scenario import Scenario
 
 from . import _kernels as K
-from .config import EnvConfig
+from .config import WRAP_HEADING_MODES, EnvConfig
 
 __all__ = ["World"]
 
@@ -70,7 +70,7 @@ class World:
                 1.0 if config.freeze_parked else 0.0,
                 1.0 if config.observe_reference else 0.0,
                 float(K.OBS_GUIDE if config.observe_guide else 0),
-                1.0 if config.wrap_heading == "always" else 0.0,
+                float(WRAP_HEADING_MODES.index(config.wrap_heading)),  # 0 off, 1 start, 2 always
             ]
         )
         tgt = scenario.target_state()[:, 2:5]
