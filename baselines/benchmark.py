@@ -5,11 +5,11 @@
 
 The suite: the paper's ``scenario1`` and ``scenario2`` (their fixed starts, one episode
 each) and ``--episodes`` random starts for each of 1, 2 and 4 robots (bundled
-``random1``, ``random2``, ``random4``; starts drawn by ``Scenario.sample_start`` from
+``random1``, ``random2``, ``random4``; starts drawn by :func:`mm_envs.sample_starts` from
 ``numpy.random.default_rng([seed, n_robots])``, a stream no training run uses: training
 resets are seeded with plain integers). Every policy sees the same starts. Episodes run
-on the per-agent interface of the ``ParallelEnv`` (the batched :class:`ParkingTask` under
-it, all episodes of a suite stepped together): each live agent's observation is one row
+on the batched task API (:class:`mm_envs.envs.task.ParkingTask`, the per-agent interface
+under every env face, all episodes of a suite stepped together): each live agent's observation is one row
 of the policy's batch, so a policy trained on one robot runs on every suite (parameter
 sharing, see :mod:`baselines.policies`). Default env options (60 s limit, 0.1 m /
 0.1 rad / 0.1 parking tolerances, parked robots frozen, an avoidance violation ends the
@@ -23,16 +23,21 @@ Metrics per policy and suite (an episode succeeds when every robot parks):
 * ``robots_parked``: fraction of robots parked;
 * ``time_to_park``: mean time [s] until the last robot parked, successful episodes;
 * ``position_error`` [m] / ``angle_error`` [rad]: final end-effector distance to the
-  target and largest wrapped |angle - prescribed angle| of th1..th3, mean over robots
-  and episodes (parked robots keep their parked posture);
+  target and largest wrapped |angle - prescribed angle| of th1..th3
+  (:func:`mm_envs.posture_errors`), mean over robots and episodes (parked robots keep
+  their parked posture);
 * ``min_clearance``: smallest normalised avoidance value tanh(m_f / s_f) of the
   geometric families (walls, obstacles, bay lines, antitargets, moving obstacles) seen
   by any robot during the episode, mean over episodes (0: touching a region);
 * ``control_effort``: mean over robot-steps of |u / (5, 10, 2, 2)|^2 (u the applied
   acceleration at the start of each interval, u_LbCS + scale a in residual mode,
-  normalised by the default acceleration limits whatever the policy's ``action_scale``).
+  normalised by the default acceleration limits whatever the policy's ``action_scale``);
+* ``end_modes`` (with ``--failure-modes``): how each robot's episode ended, counted by
+  mode (:func:`mm_envs.core.parking.end_modes`: parked, violation by family, at target
+  with the posture off, heading wound, behind a bay wall, elsewhere).
 
-Writes ``OUT/benchmark.json``, ``OUT/benchmark.md`` (Markdown table),
+Writes ``OUT/benchmark.json``, ``OUT/benchmark.md`` (Markdown table; with
+``--failure-modes`` a second table of the end modes),
 ``OUT/success_rates.png`` and ``OUT/trajectories_<suite>.png`` (end-effector paths of
 the first episode of each suite for each policy).
 """
@@ -50,13 +55,19 @@ from typing import Any
 
 import numpy as np
 
+import mm_envs
 from baselines.policies import Policy, make_policy
+from mm_envs.core.layout import N_GEOMETRIC, OBS_AVOIDANCE, VIOLATIONS
+from mm_envs.core.parking import END_MODES, Tolerances, end_modes
+from mm_envs.envs.config import DEFAULT_ACTION_SCALE, EnvConfig
+from mm_envs.envs.task import ParkingTask
 
 __all__ = ["FIXED_SUITES", "RANDOM_SUITES", "evaluate", "main", "run_benchmark", "wilson_interval"]
 
 FIXED_SUITES = ("scenario1", "scenario2")
 RANDOM_SUITES = ("random1", "random2", "random4")
-GEOMETRIC = slice(12, 17)  # observation indices of walls .. moving obstacles
+# observation entries of the geometric families (walls .. moving obstacles)
+GEOMETRIC = slice(OBS_AVOIDANCE, OBS_AVOIDANCE + N_GEOMETRIC)
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -83,13 +94,10 @@ def suite_starts(scenario: str, episodes: int, seed: int) -> np.ndarray:
     :param episodes: number of random starts.
     :param seed: suite seed.
     """
-    from mm_envs.scenario import load_scenario
-
-    sc = load_scenario(scenario)
+    sc = mm_envs.load_scenario(scenario)
     if sc.random_start is None:
         return sc.initial_state()[None]
-    rng = np.random.default_rng([int(seed), sc.n_robots])
-    return np.stack([np.asarray(sc.sample_start(rng), dtype=np.float64) for _ in range(episodes)])
+    return mm_envs.sample_starts(sc, episodes, seed)
 
 
 def evaluate(
@@ -98,6 +106,7 @@ def evaluate(
     starts: np.ndarray,
     record: int = 1,
     progress: Any = None,
+    failure_modes: bool = False,
     **env_kwargs: Any,
 ) -> tuple[dict[str, Any], list[np.ndarray]]:
     """Run ``policy`` from every start (all episodes stepped together) and score it.
@@ -107,13 +116,10 @@ def evaluate(
     :param starts: start states (E, n, 9).
     :param record: number of episodes whose end-effector paths are returned.
     :param progress: optional tqdm bar, advanced by one per control interval.
+    :param failure_modes: add ``end_modes``, the count of each robot's end mode.
     :param env_kwargs: other env options (:class:`mm_envs.envs.config.EnvConfig`).
     :return: (metrics dict, list of (T, n, 2) end-effector paths).
     """
-    from mm_envs.avoidance import FAMILIES
-    from mm_envs.envs.config import DEFAULT_ACTION_SCALE, EnvConfig
-    from mm_envs.envs.task import VIOLATIONS, ParkingTask
-
     cfg = EnvConfig(
         scenario=scenario,
         action_mode=policy.action_mode,
@@ -127,12 +133,11 @@ def evaluate(
     policy.reset()
     scale = np.asarray(cfg.action_scale)
     unit = np.asarray(DEFAULT_ACTION_SCALE)
-    tgt = task.scenario.target_state()
     park_step = np.full((E, n), -1, dtype=np.int64)
     min_clear = out.obs[:, :, GEOMETRIC].min(axis=(1, 2)).astype(np.float64)
     effort_sum = np.zeros(E)
     effort_cnt = np.zeros(E)
-    paths = [[task.world.state[k, :, :2].copy()] for k in range(min(record, E))]
+    paths = [[task.state[k, :, :2].copy()] for k in range(min(record, E))]
     actions = np.zeros((E, n, 4))
     step = 0
     while task.active.any():
@@ -141,7 +146,7 @@ def evaluate(
         if act.any():
             actions[act] = np.asarray(policy(out.obs[act]), dtype=np.float64)
         a = np.clip(actions, -1.0, 1.0)
-        u = a * scale + (out.phys[:, :, 8:12] if cfg.action_mode == "residual" else 0.0)
+        u = a * scale + (out.u_lbcs if cfg.action_mode == "residual" else 0.0)
         u /= unit
         effort_sum += ((u**2).sum(axis=2) * act).sum(axis=1)
         effort_cnt += act.sum(axis=1)
@@ -152,20 +157,17 @@ def evaluate(
         clear = np.where(act[:, :, None], out.obs[:, :, GEOMETRIC], 1.0).min(axis=(1, 2))
         min_clear = np.minimum(min_clear, clear)
         for k in range(len(paths)):
-            paths[k].append(task.world.state[k, :, :2].copy())
+            paths[k].append(task.state[k, :, :2].copy())
         if progress is not None:
             progress.update(1)
-    state = task.world.state
-    pos_err = np.hypot(state[:, :, 0] - tgt[:, 0], state[:, :, 1] - tgt[:, 1])
-    dang = state[:, :, 2:5] - tgt[:, 2:5]
-    ang_err = np.abs(np.arctan2(np.sin(dang), np.cos(dang))).max(axis=2)
+    state = task.state
+    pos_err, dang = mm_envs.posture_errors(task.scenario, state)
+    ang_err = np.abs(dang).max(axis=2)
     success = task.is_success.all(axis=1)
     viol = task.violation
     s = int(success.sum())
     lo, hi = wilson_interval(s, E)
     t_park = park_step.max(axis=1)[success] * cfg.dt
-    names = (*FAMILIES, "integration")
-    assert tuple(names) == tuple(VIOLATIONS)
     metrics = {
         "episodes": E,
         "n_robots": n,
@@ -174,7 +176,7 @@ def evaluate(
         "success_ci": [lo, hi],
         "robots_parked": float(task.is_success.mean()),
         "violation_rate": float((viol >= 0).any(axis=1).mean()),
-        "violations": {f: float((viol == c).any(axis=1).mean()) for c, f in enumerate(names)},
+        "violations": {f: float((viol == c).any(axis=1).mean()) for c, f in enumerate(VIOLATIONS)},
         "time_to_park": float(t_park.mean()) if t_park.size else None,
         "position_error": float(pos_err.mean()),
         "angle_error": float(ang_err.mean()),
@@ -182,6 +184,11 @@ def evaluate(
         "control_effort": float(effort_sum.sum() / max(effort_cnt.sum(), 1.0)),
         "action_mode": cfg.action_mode,
     }
+    if failure_modes:
+        tol = Tolerances(cfg.position_tolerance, cfg.angle_tolerance, cfg.speed_tolerance)
+        modes = [m for ep in end_modes(task.scenario, state, task.is_success, viol, tol) for m in ep]
+        keys = [*END_MODES, *sorted({m for m in modes if m not in END_MODES})]
+        metrics["end_modes"] = {k: modes.count(k) for k in keys}
     return metrics, [np.stack(p) for p in paths]
 
 
@@ -193,6 +200,7 @@ def run_benchmark(
     suites: Sequence[str] = (*FIXED_SUITES, *RANDOM_SUITES),
     plots: bool = True,
     progress: bool = True,
+    failure_modes: bool = False,
     **env_kwargs: Any,
 ) -> dict[str, Any]:
     """Evaluate every policy on every suite; write JSON, Markdown and plots to ``out``.
@@ -204,6 +212,7 @@ def run_benchmark(
     :param suites: the scenarios of the suite.
     :param plots: write the PNG figures.
     :param progress: show a progress bar (tqdm).
+    :param failure_modes: count how each robot's episode ended (``end_modes``).
     :param env_kwargs: env options for every episode (default: the env defaults).
     :return: the results (also ``benchmark.json``).
     """
@@ -214,8 +223,6 @@ def run_benchmark(
     if len(set(names)) != len(names):
         raise ValueError(f"policy names must be unique, got {names}; label checkpoints as NAME=PATH")
     starts = {s: suite_starts(s, episodes, seed) for s in suites}
-    from mm_envs.envs.config import EnvConfig
-
     limit = EnvConfig(**{k: v for k, v in env_kwargs.items() if k in ("time_limit", "dt")}).step_limit
     bar = tqdm(total=len(pols) * len(suites) * limit, disable=not progress, unit="step", desc="benchmark")
     results: dict[str, Any] = {
@@ -233,7 +240,7 @@ def run_benchmark(
         for pol in pols:
             bar.set_postfix_str(f"{suite} / {pol.name}")
             before = bar.n
-            m, p = evaluate(pol, suite, starts[suite], progress=bar, **env_kwargs)
+            m, p = evaluate(pol, suite, starts[suite], progress=bar, failure_modes=failure_modes, **env_kwargs)
             bar.update(max(0, limit - (bar.n - before)))
             results["suites"][suite]["policies"][pol.name] = m
             paths[suite][pol.name] = p
@@ -276,6 +283,19 @@ def markdown_table(results: dict[str, Any]) -> str:
                 f"| {_fmt(m['position_error'])} | {_fmt(m['angle_error'])} | {_fmt(m['min_clearance'])} "
                 f"| {_fmt(m['control_effort'])} |"
             )
+    modes = [
+        (suite, name, m["end_modes"])
+        for suite, sres in results["suites"].items()
+        for name, m in sres["policies"].items()
+        if "end_modes" in m
+    ]
+    if modes:
+        keys = list(END_MODES) + sorted({k for _, _, em in modes for k in em if k not in END_MODES})
+        lines += ["", "How each robot's episode ended (robot-episodes):", ""]
+        lines.append("| suite | policy | " + " | ".join(keys) + " |")
+        lines.append("| --- | --- | " + " | ".join("---" for _ in keys) + " |")
+        for suite, name, em in modes:
+            lines.append(f"| {suite} | {name} | " + " | ".join(str(em.get(k, 0)) for k in keys) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -291,8 +311,7 @@ def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.nda
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from mm_envs.plotting import draw_workspace, robot_color
-    from mm_envs.scenario import load_scenario
+    from mm_envs.viz.plotting import draw_workspace, robot_color
 
     written = []
     suites = list(results["suites"])
@@ -322,7 +341,7 @@ def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.nda
     plt.close(fig)
     written.append(p)
     for suite in suites:
-        sc = load_scenario(suite)
+        sc = mm_envs.load_scenario(suite)
         fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.0), dpi=100, squeeze=False)
         for ax, name in zip(axes[0], names, strict=True):
             draw_workspace(ax, sc)
@@ -366,6 +385,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--time-limit", type=float, default=None, help="episode time limit [s] (default: the env's 60)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--failure-modes",
+        action="store_true",
+        help="also count how each robot's episode ended (parked, violation, posture off, heading wound, "
+        "behind a bay wall, elsewhere)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -385,10 +410,11 @@ def run(args: argparse.Namespace) -> int:
         suites=args.suites,
         plots=not args.no_plots,
         progress=not args.no_progress,
+        failure_modes=args.failure_modes,
         **kw,
     )
     print(markdown_table(res), end="")
-    print(f"wrote {args.out}/benchmark.json, benchmark.md and plots")
+    print(f"wrote {args.out}/benchmark.json, benchmark.md" + ("" if args.no_plots else " and plots"))
     return 0
 
 

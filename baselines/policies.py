@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from mm_envs.core.layout import OBS_OPTIONAL, OBS_REFERENCE_SIZE
+
 __all__ = [
     "MEANING_KWARGS",
     "LyapunovPolicy",
@@ -29,6 +31,9 @@ __all__ = [
     "make_policy",
 ]
 
+
+# the reference action's entries of an observation (observe_reference, the default)
+_REFERENCE = slice(OBS_OPTIONAL, OBS_OPTIONAL + OBS_REFERENCE_SIZE)
 
 # the env options that change what a learned policy's action means: read from its training
 # metadata, so that it is evaluated in the env it was trained in
@@ -99,8 +104,9 @@ class WrappedLyapunovPolicy(LyapunovPolicy):
 
 class ReferencePolicy(Policy):
     """The LbCS from the observation in acceleration mode: the reference action
-    ``clip(u_LbCS / scale, -1, 1)`` of observation indices 19-22 (``observe_reference``),
-    held over the control interval (an approximation of :class:`LyapunovPolicy`).
+    ``clip(u_LbCS / scale, -1, 1)`` (the observation's ``"reference_action"`` entries,
+    ``observe_reference``), held over the control interval (an approximation of
+    :class:`LyapunovPolicy`).
 
     :param name: label.
     """
@@ -111,7 +117,7 @@ class ReferencePolicy(Policy):
         self.name = name
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return np.asarray(obs, dtype=np.float32)[:, 19:23].copy()
+        return np.asarray(obs, dtype=np.float32)[:, _REFERENCE].copy()
 
 
 class ZeroPolicy(Policy):

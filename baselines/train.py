@@ -4,7 +4,7 @@
 
 Hyperparameters come from ``baselines/hyperparams/{ppo,sac}.yml``, keyed by env id
 (``MMParking-v0``, ``MMParkingRandom-v0``, or ``mm_parking_v0`` for the multi-agent
-``ParallelEnv`` with one shared policy, through :class:`mm_envs.sb3.ParallelEnvAdapter`).
+``ParallelEnv`` with one shared policy, through :class:`mm_envs.rl.sb3.ParallelEnvAdapter`).
 Writes ``OUT/model.zip``, periodic checkpoints ``OUT/checkpoints/``, TensorBoard logs
 ``OUT/tb/`` (when tensorboard is installed) and ``OUT/train_info.json`` (command,
 hyperparameters, wall time, env steps/s).
@@ -34,6 +34,9 @@ import sys
 import time
 from pathlib import Path
 from typing import Any
+
+from baselines.benchmark import evaluate, suite_starts
+from baselines.policies import LyapunovPolicy, SB3Policy
 
 __all__ = [
     "HYPERPARAMS_DIR",
@@ -136,9 +139,6 @@ def _make_callbacks(
 
     callbacks: list[Any] = []
     if eval_every > 0:
-        from baselines.benchmark import evaluate, suite_starts
-        from baselines.policies import LyapunovPolicy, SB3Policy
-
         starts = suite_starts(eval_scenario, eval_episodes, eval_seed)
         reference, _ = evaluate(LyapunovPolicy(), eval_scenario, starts)
 
@@ -267,7 +267,7 @@ def train(
     from stable_baselines3.common.callbacks import CheckpointCallback
     from stable_baselines3.common.vec_env import VecMonitor  # noqa: F401  (SB3 is importable)
 
-    from mm_envs.sb3 import make_vec_env
+    from mm_envs.rl.sb3 import make_vec_env
 
     t_start = time.time()  # the time limit counts from here: setup and validation included
     if algo not in ALGOS:

@@ -62,7 +62,8 @@ def bench_rhs() -> None:
     from numba import njit
 
     import mm_envs
-    from mm_envs.lyapunov import closed_loop_rhs, closed_loop_rhs_batch, make_workspace, pack_params
+    from mm_envs.core.layout import pack_params, scenario_params
+    from mm_envs.core.lyapunov import closed_loop_rhs, closed_loop_rhs_batch, make_workspace
 
     @njit(cache=False)
     def compiled_loop(X, P, reps, xdot, u, offset):
@@ -74,7 +75,7 @@ def bench_rhs() -> None:
         return acc
 
     sc = mm_envs.load_scenario("scenario2")
-    flat = pack_params(sc.params)
+    flat = pack_params(scenario_params(sc))
     n = sc.n_robots
     pool = _states(sc, 1024)
     for batch in (1, 64, 1024):
@@ -86,8 +87,8 @@ def bench_rhs() -> None:
         reps = max(1, 400_000 // batch)
         dt = min(_timed(lambda: [closed_loop_rhs_batch(X, flat, off, xdot, u) for _ in range(reps)]) for _ in range(3))
         py_rate = reps * batch * n / dt
-        compiled_loop(X, sc.params, 1, xdot, u, off)
-        dt = min(_timed(lambda: compiled_loop(X, sc.params, reps, xdot, u, off)) for _ in range(3))
+        compiled_loop(X, scenario_params(sc), 1, xdot, u, off)
+        dt = min(_timed(lambda: compiled_loop(X, scenario_params(sc), reps, xdot, u, off)) for _ in range(3))
         loop_rate = reps * batch * n / dt
         print(
             f"closed-loop rhs, n = {n}, batch {batch:5d}: {py_rate / 1e6:5.2f} M robot-evaluations/s per Python call, "
@@ -97,11 +98,12 @@ def bench_rhs() -> None:
 
 def bench_threads() -> None:
     import mm_envs
-    from mm_envs.lyapunov import closed_loop_rhs_batch, pack_params
-    from mm_envs.parallel import closed_loop_rhs_parallel, set_num_threads
+    from mm_envs.core.layout import pack_params, scenario_params
+    from mm_envs.core.lyapunov import closed_loop_rhs_batch
+    from mm_envs.core.parallel import closed_loop_rhs_parallel, set_num_threads
 
     sc = mm_envs.load_scenario("scenario2")
-    flat = pack_params(sc.params)
+    flat = pack_params(scenario_params(sc))
     X = _states(sc, 1024, seed=1)
     n = sc.n_robots
     off = np.zeros((1024, n, 4))

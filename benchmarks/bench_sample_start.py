@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 import mm_envs
-from mm_envs.avoidance import avoidance
+from mm_envs.core.avoidance import avoidance
 
 
 def _minima(sc: mm_envs.Scenario, xs: np.ndarray) -> np.ndarray:
@@ -24,9 +24,9 @@ def main(draws: int = 500) -> None:
     for name in ("random1", "random2", "random4"):
         sc = mm_envs.load_scenario(name)
         rng = np.random.default_rng(0)
-        sc.sample_start(rng)  # compile / warm up
+        mm_envs.sample_start(sc, rng)  # compile / warm up
         t0 = time.perf_counter()
-        xs = np.stack([sc.sample_start(rng) for _ in range(draws)])
+        xs = np.stack([mm_envs.sample_start(sc, rng) for _ in range(draws)])
         per_draw = (time.perf_counter() - t0) / draws
         cand = sc._draw_candidates(np.random.default_rng(1), 20000)
         acceptance = float(np.mean(_minima(sc, cand) > sc.random_start.margin))

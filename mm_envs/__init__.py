@@ -1,46 +1,73 @@
 """mm-envs: multiple 2-link mobile manipulators parking under a Lyapunov-based controller.
 
-Public API (SPEC.md section 6): :func:`load_scenario`, :class:`Scenario`,
-:class:`LyapunovController`, :func:`avoidance`, :func:`simulate`.
+Re-exports only. Layers (docs/architecture.md): :mod:`mm_envs.scenario` (data) ->
+:mod:`mm_envs.core` (model, control, simulation) -> :mod:`mm_envs.viz` ->
+:mod:`mm_envs.envs` (Gymnasium and PettingZoo faces) -> :mod:`mm_envs.rl`.
 """
 
-from . import _kernel_cache  # noqa: F401  (first: drops stale compiled kernels)
-from .avoidance import FAMILIES, avoidance, avoidance_minima
-from .integrate import IntegrationError, IntegratorOptions
-from .lyapunov import LyapunovController
-from .scenario import Scenario, ScenarioError, bundled_scenarios, load_scenario
-from .simulate import Trajectory, simulate
+from .core import (
+    FAMILIES,
+    VIOLATIONS,
+    IntegrationError,
+    IntegratorOptions,
+    LyapunovController,
+    ObservationLayout,
+    Tolerances,
+    Trajectory,
+    avoidance,
+    avoidance_minima,
+    load_scenario,
+    loads_scenario,
+    observation_slices,
+    parked_mask,
+    posture_errors,
+    sample_start,
+    sample_starts,
+    simulate,
+    with_start,
+)
+from .envs import register_envs as _register_envs
+from .scenario import Scenario, ScenarioError, bundled_scenarios
 
 __version__ = "0.1.0"
 
-from .envs.registration import register_envs as _register_envs  # noqa: E402
-
 _register_envs()  # MMParking-v0, MMParkingRandom-v0: string entry points, no compilation
+_LAZY_ENVS = ("parallel_env", "env", "raw_env")
 
 
 def __getattr__(name: str):
-    # PettingZoo factories, imported on first use: mm_envs.parallel_env(...), mm_envs.env(...)
-    if name in ("parallel_env", "env", "raw_env"):
-        from .envs import mm_parking_v0
+    # the PettingZoo factories load pettingzoo and the env modules on first use
+    if name in _LAZY_ENVS:
+        from . import envs
 
-        return getattr(mm_parking_v0, name)
+        return getattr(envs, name)
     raise AttributeError(f"module 'mm_envs' has no attribute {name!r}")
 
 
 __all__ = [
     "FAMILIES",
+    "VIOLATIONS",
     "IntegrationError",
     "IntegratorOptions",
     "LyapunovController",
+    "ObservationLayout",
     "Scenario",
     "ScenarioError",
+    "Tolerances",
     "Trajectory",
     "avoidance",
     "avoidance_minima",
     "bundled_scenarios",
     "env",
-    "parallel_env",
-    "raw_env",
     "load_scenario",
+    "loads_scenario",
+    "observation_slices",
+    "parallel_env",
+    "parked_mask",
+    "posture_errors",
+    "raw_env",
+    "sample_start",
+    "sample_starts",
     "simulate",
+    "with_start",
 ]

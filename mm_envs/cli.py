@@ -99,7 +99,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
             written += traj.save(args.out)
             if not args.no_plot:
                 try:
-                    from . import plotting
+                    from .viz import plotting
 
                     written += plotting.save_all(traj, args.out)
                 except ImportError as exc:
@@ -174,7 +174,7 @@ def _add_render(sub: argparse._SubParsersAction) -> None:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from .envs.rendering import render_rollout
+    from .envs.rollout import render_rollout
 
     if args.every < 1:
         raise CommandError(f"--every must be a positive integer, got {args.every}")
@@ -266,7 +266,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _user_errors() -> tuple[type[BaseException], ...]:
     """Exceptions that are the user's input problem: one message, exit code 2."""
-    from .integrate import IntegrationError
+    from .core.integrator import IntegrationError
     from .scenario import ScenarioError
 
     return (CommandError, ScenarioError, IntegrationError, OSError)

@@ -24,7 +24,8 @@ MMParkingRandom-v0:
     action_scale: [1.0, 30.0, 0.6, 0.6]
     action_deadband: 0.1
     speed_guard: 0.2
-    # the heading within pi of its target: the LbCS turns the short way round (L still never increases)
+    # the heading within pi of its target: the LbCS turns the short way round, L still never
+    # increases (docs/environments.md, wrap_heading)
     wrap_heading: always
   residual_overrides:  # with --residual: train up to 30 min of wall time, keep the best validated policy
     n_timesteps: 4000000  # constant learning rate, so this only caps the run

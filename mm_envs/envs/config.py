@@ -14,7 +14,21 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-__all__ = ["ACTION_MODES", "DEFAULT_ACTION_SCALE", "DEFAULT_AVOIDANCE_SCALES", "EnvConfig", "RewardWeights"]
+import numpy as np
+
+from mm_envs.core import layout as LY
+from mm_envs.core.layout import WRAP_HEADING_MODES, ObservationLayout
+from mm_envs.scenario import Scenario
+
+__all__ = [
+    "ACTION_MODES",
+    "DEFAULT_ACTION_SCALE",
+    "DEFAULT_AVOIDANCE_SCALES",
+    "EnvConfig",
+    "RewardWeights",
+    "physics_records",
+    "task_record",
+]
 
 ACTION_MODES = ("acceleration", "residual")
 
@@ -22,7 +36,6 @@ ACTION_MODES = ("acceleration", "residual")
 # (dv/dt [m/s^2], dw1/dt [rad/s^2], dw2/dt [rad/s^2], dw3/dt [rad/s^2]). They cover
 # the 99th percentile of |u_LbCS| along Scenario 1's closed loop.
 DEFAULT_ACTION_SCALE = (5.0, 10.0, 2.0, 2.0)
-WRAP_HEADING_MODES = ("off", "start", "always")
 
 # Normalisation of the per-family avoidance minima in the observation, tanh(m_f / s_f),
 # in the units of each family (FAMILIES order): walls [m], obstacles, bay lines,
@@ -33,18 +46,18 @@ DEFAULT_AVOIDANCE_SCALES = (2.0, 5.0, 2.0, 2.0, 5.0, 0.5, 0.25)
 
 @dataclass(frozen=True)
 class RewardWeights:
-    """Weights of the per-agent reward (see :mod:`mm_envs.envs.rewards` for the formula).
+    """Weights of the per-agent reward (the formula: docs/environments.md, Rewards).
 
     :param progress: weight of the decrease of log(progress_offset + L_i) over one step.
     :param parking: bonus on the step an agent reaches the parking posture.
-    :param violation: penalty on the step an agent enters an avoidance region.
+    :param violation: penalty on the step an agent fails (enters an avoidance region,
+        or the integrator cannot continue).
     :param effort: weight of the mean squared action (a in [-1, 1]^4).
     :param guide: weight [1/m] of the decrease over one step of the guide distance: the
         end effector's distance to its target around obstacles and bay lines
         (:mod:`mm_envs.envs.guide`). 0 (default) switches it off.
-    :param progress_offset: eps > 0 of the progress term log(eps + L_i) (default 1). A
-        small eps (e.g. 0.01) keeps the progress term informative down to the parking
-        tolerances, where L_i is of order 0.01.
+    :param progress_offset: eps > 0 of the progress term log(eps + L_i) (default 1); a
+        small eps keeps it informative down to the parking tolerances.
     """
 
     progress: float = 1.0
@@ -66,16 +79,19 @@ class RewardWeights:
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """Every option of the parking environments.
+    """Every option of the parking environments, one line each.
+
+    The options that need more than a line (``action_deadband``, ``wrap_heading``,
+    ``safety_filter``, ``speed_guard``), the observation, the rewards and the episode
+    ends are specified in docs/environments.md.
 
     :param scenario: bundled scenario name, path to a TOML file, or a ``Scenario``.
     :param action_mode: ``"acceleration"`` (u = scale * a, held over the control
         interval) or ``"residual"`` (u(t) = u_LbCS(x(t)) + scale * a).
     :param action_scale: per-channel acceleration limits (4,) [m/s^2, rad/s^2 x 3].
-    :param action_deadband: d in [0, 1): each action channel is mapped
-        a -> sign(a) max(|a| - d, 0) / (1 - d) before scaling, so a policy can command
-        exactly zero (in residual mode: exactly the LbCS) over a band of outputs; 0
-        (default) leaves actions unchanged.
+    :param action_deadband: d in [0, 1): every |a| <= d acts as exactly 0 (in residual
+        mode: exactly the LbCS), +-1 stay the limits; 0 (default): off. See
+        docs/environments.md.
     :param dt: control interval [s].
     :param time_limit: episode truncation time [s].
     :param max_episode_steps: optional step limit; truncation happens at the earlier of
@@ -86,33 +102,19 @@ class EnvConfig:
     :param freeze_parked: a parked agent stays in place as a static obstacle (its
         velocities set to 0). ``False`` keeps it under the LbCS with zero residual
         (residual mode only), which is how :func:`mm_envs.simulate` runs.
-    :param end_on_failure: an agent entering an avoidance region ends the episode for
-        all agents; otherwise only that agent stops (and stays as a static obstacle).
+    :param end_on_failure: an agent that fails (enters an avoidance region) ends the
+        episode for all agents; otherwise only that agent stops (and stays as a static
+        obstacle).
     :param random_start: draw starts from the scenario's ``[random_start]`` table;
         ``None`` (default) does so iff the scenario has one.
     :param observe_reference: add the normalised reference action u_LbCS / scale
         (clipped to [-1, 1]) to each observation.
-    :param wrap_heading: which representative of the platform heading th1 (an angle) the
-        state carries. L of (3.12) penalises (th1 - p3)^2 unwrapped (in F_i, (3.10)), so
-        from a heading more than pi from p3 the LbCS turns the platform the long way round,
-        and parking (which checks the wrapped angle) then needs the turn undone (about 13%
-        of random1's starts start so; more wind up on the way). ``"off"`` (default): the
-        paper's, th1 as given and integrated. ``"start"``: at every reset th1 is shifted by
-        a multiple of 2 pi into [p3 - pi, p3 + pi) (the same pose), then integrated as
-        usual: every episode runs the LbCS exactly, with the target heading's
-        representative nearest the start. ``"always"``: also after every control interval
-        a robot whose |th1 - p3| > pi is shifted back into that range. Only F_i's term
-        rho_i1 (th1 - p3)^2 / 2 changes, and it drops, so L only jumps down: along an
-        episode L is still non-increasing under the LbCS (dL/dt = -sum delta w^2 between
-        shifts), but after a shift zero residual is the LbCS of the heading error modulo
-        2 pi, sampled every interval, no longer (3.11) of the unwrapped state. The
-        observation does not change (it sees angles through sin and cos), except through
-        the reference action.
-    :param observe_guide: add three guide features to each agent's own observation
-        (after the absolute pose, before the neighbour blocks): tanh(G_i / diagonal) and
-        the unit direction of -grad G_i in the target frame, G_i the end effector's
-        shortest-path distance to its target around obstacles, bay lines and walls
-        (:mod:`mm_envs.envs.guide`); the direction is (0, 0) where the gradient vanishes.
+    :param wrap_heading: which representative of the platform heading th1 the state
+        carries: ``"off"`` (default, the paper's), ``"start"`` (shifted by 2 pi k into
+        [p3 - pi, p3 + pi) at every reset) or ``"always"`` (also after every control
+        interval). See docs/environments.md.
+    :param observe_guide: add the three ``guide`` features (the guide distance G_i and
+        its descent direction, :mod:`mm_envs.envs.guide`) to each agent's observation.
     :param safety_margin: ``info["cost"]`` is 1 while any normalised avoidance value of
         the agent, tanh(m_f / s_f), is below this number.
     :param avoidance_scales: the s_f of the observation's avoidance features (7,).
@@ -120,16 +122,14 @@ class EnvConfig:
         in acceleration mode (angles and rates are integrated exactly).
     :param reward_weights: :class:`RewardWeights` or a dict of its fields.
     :param render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
-    :param safety_filter: residual mode only: project each robot's residual r, at every
-        integrator stage, onto the half-space sum_v h_v r_v w_v <= kappa sum_v delta_v w_v^2
-        (the Lyapunov safety filter, :func:`mm_envs.lyapunov.safety_filter`), so that
-        dL/dt <= -(1 - kappa) sum delta w^2 <= 0 whatever the policy does.
+    :param safety_filter: residual mode only: the Lyapunov safety filter
+        (:func:`mm_envs.core.filters.safety_filter`) restricts the residual so that L
+        cannot increase. See docs/environments.md.
     :param safety_kappa: kappa in [0, 1) of the safety filter.
-    :param speed_guard: residual mode only: g in [0, 1]. With g > 0, at every integrator
-        stage each residual component that pushes a rate (v, w1, w2, w3) towards its
-        bound fades out once |w| > sqrt(1 - g) b and is 0 near the bound
-        (:func:`mm_envs.lyapunov.speed_guard`): no residual can carry a rate across its
-        bound, while the residual stays free elsewhere (L may increase). 0 (default): off.
+    :param speed_guard: residual mode only: g in [0, 1]; with g > 0 residual components
+        pushing a rate towards its bound fade out once |w| > sqrt(1 - g) b
+        (:func:`mm_envs.core.filters.speed_guard`). 0 (default): off. See
+        docs/environments.md.
     """
 
     scenario: Any = "scenario1"
@@ -158,8 +158,6 @@ class EnvConfig:
     speed_guard: float = 0.0
 
     def __post_init__(self) -> None:
-        from mm_envs.scenario import Scenario
-
         sc = self.scenario
         if not isinstance(sc, (str, Path, Scenario)):
             raise TypeError(f"scenario must be a bundled name, a path to a TOML file or a Scenario, got {sc!r}")
@@ -239,6 +237,10 @@ class EnvConfig:
         steps = max(1, int(math.floor(self.time_limit / self.dt + 1e-9)))
         return steps if self.max_episode_steps is None else min(steps, self.max_episode_steps)
 
+    def observation_layout(self, n_robots: int) -> ObservationLayout:
+        """Where each feature sits in an agent's observation, for ``n_robots`` robots."""
+        return ObservationLayout(n_robots, self.observe_reference, self.observe_guide)
+
     @classmethod
     def from_kwargs(cls, where: str, **kwargs: Any) -> EnvConfig:
         """Build from keyword arguments; an unknown keyword is a ``TypeError`` naming it."""
@@ -263,3 +265,59 @@ def _positive_vector(name: str, v: Any, size: int) -> tuple[float, ...]:
     if len(vals) != size:
         raise ValueError(f"{name} must have {size} entries, got {len(vals)}: {v!r}")
     return tuple(_positive(f"{name}[{k}]", x) for k, x in enumerate(vals))
+
+
+def physics_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The ``cfg`` and ``norm`` records (:mod:`mm_envs.core.layout`) of the env kernels."""
+    cfg = np.empty(LY.CFG_SIZE)
+    cfg[LY.CFG_DT] = config.dt
+    cfg[LY.CFG_SUBSTEPS] = config.substeps
+    if config.action_mode == "acceleration":
+        cfg[LY.CFG_MODE] = LY.PHYSICS_ACCELERATION
+    else:
+        cfg[LY.CFG_MODE] = LY.PHYSICS_FILTERED if config.safety_filter else LY.PHYSICS_RESIDUAL
+    cfg[LY.CFG_POSITION_TOL] = config.position_tolerance
+    cfg[LY.CFG_ANGLE_TOL] = config.angle_tolerance
+    cfg[LY.CFG_SPEED_TOL] = config.speed_tolerance
+    cfg[LY.CFG_FREEZE_PARKED] = 1.0 if config.freeze_parked else 0.0
+    cfg[LY.CFG_OBSERVE_REFERENCE] = 1.0 if config.observe_reference else 0.0
+    cfg[LY.CFG_TASK_SLOTS] = float(LY.OBS_GUIDE_SIZE if config.observe_guide else 0)
+    cfg[LY.CFG_WRAP_HEADING] = float(WRAP_HEADING_MODES.index(config.wrap_heading))
+    n = scenario.n_robots
+    W, H = scenario.workspace.width, scenario.workspace.height
+    norm = np.empty(LY.NORM_TARGET_TRIG + LY.NORM_PER_ROBOT * n)
+    norm[LY.NORM_ACTION_SCALE : LY.NORM_ACTION_SCALE + 4] = config.action_scale
+    norm[LY.NORM_AVOIDANCE_SCALES : LY.NORM_AVOIDANCE_SCALES + LY.N_FAMILIES] = config.avoidance_scales
+    norm[LY.NORM_DIAGONAL] = float(np.hypot(W, H))
+    norm[LY.NORM_WIDTH] = W
+    norm[LY.NORM_HEIGHT] = H
+    norm[LY.NORM_SPEED_BOUNDS : LY.NORM_SPEED_BOUNDS + 4] = scenario.robot.speed_bounds
+    tgt = scenario.target_state()[:, 2:5]
+    # cos p3, sin p3, cos p4, sin p4, cos p5, sin p5 of each robot
+    norm[LY.NORM_TARGET_TRIG :] = np.stack([np.cos(tgt), np.sin(tgt)], axis=-1).reshape(n * LY.NORM_PER_ROBOT)
+    return cfg, norm
+
+
+def task_record(config: EnvConfig, n_robots: int) -> np.ndarray:
+    """The ``tconst`` record (:mod:`mm_envs.core.layout`) of the task kernel."""
+    rw = config.reward_weights
+    t = np.empty(LY.TC_SIZE)
+    t[LY.TC_ACTION_SCALE : LY.TC_ACTION_SCALE + 4] = config.action_scale
+    w = t[LY.TC_WEIGHTS : LY.TC_WEIGHTS + 6]
+    w[LY.W_PROGRESS] = rw.progress
+    w[LY.W_PARKING] = rw.parking
+    w[LY.W_VIOLATION] = rw.violation
+    w[LY.W_EFFORT] = rw.effort
+    w[LY.W_GUIDE] = rw.guide
+    w[LY.W_PROGRESS_OFFSET] = rw.progress_offset
+    # raw family values m_f below which tanh(m_f / s_f) < safety_margin
+    t[LY.TC_COST_THRESHOLD : LY.TC_COST_THRESHOLD + LY.N_FAMILIES] = np.asarray(
+        config.avoidance_scales, dtype=np.float64
+    ) * math.atanh(config.safety_margin)
+    t[LY.TC_STEP_LIMIT] = config.step_limit
+    t[LY.TC_END_ON_FAILURE] = float(config.end_on_failure)
+    t[LY.TC_RESIDUAL] = float(config.action_mode == "residual")
+    t[LY.TC_DEADBAND] = config.action_deadband
+    t[LY.TC_OBSERVE_GUIDE] = float(config.observe_guide)
+    t[LY.TC_GUIDE_OFFSET] = float(config.observation_layout(n_robots).guide)
+    return t

@@ -35,7 +35,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .._jit import JIT, JIT_NOALLOC
+from mm_envs.core._jit import JIT, JIT_NOALLOC
+from mm_envs.core.layout import NORM_DIAGONAL, NORM_PER_ROBOT, NORM_TARGET_TRIG
 
 __all__ = ["GuideField", "guide_distance", "guide_observation"]
 
@@ -177,18 +178,17 @@ def guide_observation(values, h, X, norm, obs, offset):
     """Write every agent's guide features into ``obs[:, :, offset:offset + 3]``:
     tanh(G_i / diagonal) and the unit vector of -grad G_i rotated into the frame of the
     target heading p3 ((0, 0) where the gradient vanishes, e.g. on a node's plateau at the
-    target). ``norm`` is the world's packed normalisation array (diagonal at 11, cos/sin
-    p3 of robot i at 18 + 6 i)."""
+    target). ``norm`` is the world's ``NORM_*`` record."""
     B, n = X.shape[0], X.shape[1]
-    diag = norm[11]
+    diag = norm[NORM_DIAGONAL]
     for b in range(B):
         for i in range(n):
             x = X[b, i, 0]
             y = X[b, i, 1]
             G = guide_distance(values, h, i, x, y)
             gx, gy = guide_gradient(values, h, i, x, y)
-            c = norm[18 + 6 * i]
-            s = norm[19 + 6 * i]
+            c = norm[NORM_TARGET_TRIG + NORM_PER_ROBOT * i]  # cos p3, sin p3
+            s = norm[NORM_TARGET_TRIG + NORM_PER_ROBOT * i + 1]
             g = math.sqrt(gx * gx + gy * gy)
             obs[b, i, offset] = math.tanh(G / diag)
             if g > 1e-9 and math.isfinite(g):

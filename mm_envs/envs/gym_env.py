@@ -10,6 +10,7 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
 from .config import EnvConfig
+from .rendering import render_task
 from .task import VIOLATIONS, ParkingTask, StepBatch
 
 __all__ = ["MMParkingEnv"]
@@ -18,66 +19,50 @@ __all__ = ["MMParkingEnv"]
 class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
     r"""Park every 2-link mobile manipulator (2MM) of a scenario, one controller for all.
 
+    The centralised view of the PettingZoo env :class:`mm_envs.envs.mm_parking_v0.raw_env`
+    (the same simulation and per-robot quantities); this docstring says how it differs.
+    The specification (observation layout, reward formula, info keys, episode ends,
+    options) is docs/environments.md.
+
     ## Description
 
-    The same simulation as the PettingZoo env :mod:`mm_envs.envs.mm_parking_v0`, seen by
-    one centralised agent that controls all n robots: car-like platforms with 2-link
-    arms that must bring their end-effectors to their targets, with prescribed final
-    orientations, inside their bays, without entering any avoidance region of the
-    Lyapunov-based control scheme (walls, obstacles, bay lines, other targets, other
-    robots, arm singularities, speed bounds). ``MMParking-v0`` runs the paper's
-    Scenario 1 (two robots); ``MMParkingRandom-v0`` parks one robot from random starts
-    (``random1``).
+    One agent controls all n robots: car-like platforms with 2-link arms that must bring
+    their end-effectors to their targets, with prescribed final orientations, inside
+    their bays, without entering any avoidance region of the Lyapunov-based control
+    scheme (LbCS). ``MMParking-v0`` runs the paper's Scenario 1 (two robots);
+    ``MMParkingRandom-v0`` parks one robot from random starts (``random1``).
 
     ## Action Space
 
     ``Box(-1, 1, (4 n,), float32)``: robot i's four channels are entries ``4i..4i+3``,
-    scaled by ``action_scale`` (default (5 m/s^2, 10 rad/s^2, 2 rad/s^2, 2 rad/s^2)) to
-    ``(dv/dt, dw1/dt, dw2/dt, dw3/dt)``. ``action_mode="acceleration"``: u = scale * a
-    held over dt; ``"residual"``: u(t) = u_LbCS(x(t)) + scale * a. Values outside
-    [-1, 1] are clipped; NaN/inf or a wrong shape raise ``ValueError``. Actions of
-    robots that have parked are ignored.
+    each as an agent's action of the PettingZoo env (docs/environments.md, Actions). A
+    wrong shape or NaN/inf raise ``ValueError``; actions of robots whose episode has
+    ended are ignored.
 
     ## Observation Space
 
-    ``Box(-1, 1, (n D,), float32)``: the n per-robot observations of the PettingZoo env
-    concatenated (``D = 27 + 14 (n - 1)``, 3 more with ``observe_guide``; see
-    :class:`mm_envs.envs.mm_parking_v0.raw_env` for the layout): pose relative to the target (sin/cos angles), normalised
-    velocities, normalised avoidance minima per family, the normalised reference action,
-    the absolute pose and the other robots' body centres and velocities.
+    ``Box(-1, 1, (n D,), float32)``: the n per-agent observations of the PettingZoo env
+    concatenated (``D = 27 + 14 (n - 1)`` by default); ``observation_structure`` maps
+    ``"mm_<i>/<feature>"`` to sizes. Layout table: docs/environments.md, Observation.
 
     ## Rewards
 
-    The sum over the robots that are still active of::
-
-        r_i = w_progress  * [log(eps + L_i(x_k)) - log(eps + L_i(x_k+1))]
-            + w_parking   * 1[parked in this step] - w_violation * 1[failed in this step]
-            - w_effort    * |a_i|^2 / 4 + w_guide * [G_i(x_k) - G_i(x_k+1)]
-
-    (defaults 1, 10, 10, 0.01, 0, eps = ``progress_offset`` 1; ``L_i = H_i + F_i R_i``,
-    the robot's term of (3.12);
-    ``G_i`` the guide distance [m] to the target around obstacles and bay lines,
-    :mod:`mm_envs.envs.guide`).
+    The sum of the robots' per-agent rewards r_i (0 for a robot whose episode has
+    ended). Formula and defaults: docs/environments.md, Rewards.
 
     ## Starting State
 
-    The scenario's start, or a draw of its ``[random_start]`` distribution from
-    ``self.np_random``; ``reset(options={"state": (n, 9)})`` sets an exact start
-    (validated inside D(L)).
+    As the PettingZoo env: the scenario's start or a draw of its ``[random_start]``
+    table from ``self.np_random``; ``reset(options=...)``: ``"state"`` (n, 9),
+    ``"scenario"``.
 
     ## Episode End
 
-    * Terminated when every robot has parked (end-effector within 0.1 m, angles within
-      0.1 rad, speeds within 0.1; each parked robot then stays in place) -
-      ``info["is_success"] = True`` - or as soon as any robot enters an avoidance region
-      (``info["violation"]`` names the family).
-    * Truncated after ``time_limit`` (60 s) or ``max_episode_steps``.
-
-    ``info``: ``is_success``, ``violation`` (first failing robot's family or None),
-    ``parked`` (n,) bool, ``cost`` (1.0 while any robot is within the safety margin of a
-    region), ``lyapunov`` (L, the sum of the L_i), ``lyapunov_terms`` (n,),
-    ``avoidance_minima`` (n, 7), ``reference_action`` (4 n,) float32 (the action that
-    follows the LbCS).
+    Terminated when every robot has parked (``info["is_success"] = True``) or as soon as
+    any robot fails (``info["violation"]``); truncated after ``time_limit`` or
+    ``max_episode_steps``. ``info`` holds the per-robot quantities reduced over robots
+    (``lyapunov`` the sum, ``cost`` the max) plus ``parked`` and ``lyapunov_terms``:
+    docs/environments.md, Episode ends and Info.
 
     ## Arguments
 
@@ -88,10 +73,9 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
 
     ## Version History
 
-    * v0: initial version. Options added since, each off by default (defaults give the
-      same rollouts and rewards): ``reward_weights`` ``guide`` and ``progress_offset``,
-      ``action_deadband``, ``speed_guard``, ``observe_guide``,
-      ``wrap_heading``.
+    * v0: initial version. Options added since, all off by default: ``reward_weights``
+      ``guide`` and ``progress_offset``, ``action_deadband``, ``speed_guard``,
+      ``observe_guide``, ``wrap_heading``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
@@ -108,6 +92,10 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
         n, D = self.task.n, self.task.obs_dim
         self.observation_space = spaces.Box(-1.0, 1.0, (n * D,), np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (4 * n,), np.float32)
+        # "mm_<i>/<feature>" -> entries, in order: robot i's observation block is the
+        # ParallelEnv agent mm_<i>'s observation
+        per_agent = self.task.layout.structure()
+        self.observation_structure = {f"mm_{i}/{k}": v for i in range(n) for k, v in per_agent.items()}
         self._renderer: Any = None
         self._last: StepBatch | None = None
 
@@ -156,12 +144,10 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
     @property
     def physical_state(self) -> np.ndarray:
         """The simulated state (n, 9) float64 (a copy)."""
-        return self.task.world.state[0].copy()
+        return self.task.state[0].copy()
 
     def render(self) -> np.ndarray | None:
         """An RGB frame (``"rgb_array"``), or show it (``"human"``)."""
-        from .rendering import render_task
-
         self._renderer, frame = render_task(
             self._renderer, self.task, self.render_mode, self.metadata["render_fps"], float(self.task.time[0])
         )
@@ -196,8 +182,8 @@ def episode_info(out: StepBatch, b: int) -> dict[str, Any]:
         "violation": VIOLATIONS[int(viol[failed[0]])] if failed.size else None,
         "parked": out.is_success[b],
         "cost": float(out.cost[b].max()),
-        "lyapunov": float(out.phys[b, :, 0].sum()),
-        "lyapunov_terms": out.phys[b, :, 0],
-        "avoidance_minima": out.phys[b, :, 1:8],
+        "lyapunov": float(out.lyapunov[b].sum()),
+        "lyapunov_terms": out.lyapunov[b],
+        "avoidance_minima": out.avoidance_minima[b],
         "reference_action": out.reference[b].reshape(-1),
     }

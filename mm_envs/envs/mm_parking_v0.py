@@ -15,6 +15,7 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from .config import EnvConfig
+from .rendering import render_task
 from .task import VIOLATIONS, ParkingTask, StepBatch
 
 __all__ = ["env", "parallel_env", "raw_env"]
@@ -23,12 +24,15 @@ __all__ = ["env", "parallel_env", "raw_env"]
 class raw_env(ParallelEnv, EzPickle):
     r"""Multi-agent parking of 2-link mobile manipulators (2MMs), one agent per 2MM.
 
+    The specification (observation layout, reward formula, info keys, episode ends,
+    options) is docs/environments.md; this docstring summarises it.
+
     ## Description
 
     Each 2MM is a car-like platform carrying a 2-link arm; its state is
     ``(x, y, th1, th2, th3, v, w1, w2, w3)`` with ``(x, y)`` the end-effector, th1 the
     platform heading, th2/th3 the link angles, v the platform speed and w1..w3 the
-    angular rates (SPEC.md section 1). Every agent must bring its end-effector to its
+    angular rates (docs/model.md, state). Every agent must bring its end-effector to its
     target with a prescribed orientation, inside its parking bay, without entering any
     avoidance region of the Lyapunov-based control scheme (LbCS) of the paper: walls,
     fixed obstacles, bay lines, other robots' targets (antitargets), other robots
@@ -38,87 +42,37 @@ class raw_env(ParallelEnv, EzPickle):
 
     ## Action Space
 
-    ``Box(-1, 1, (4,), float32)`` per agent, scaled by ``action_scale`` (default
-    (5 m/s^2, 10 rad/s^2, 2 rad/s^2, 2 rad/s^2)) to ``(dv/dt, dw1/dt, dw2/dt, dw3/dt)``;
-    values outside [-1, 1] are clipped, NaN/inf raise ``ValueError``.
-
-    * ``action_mode="acceleration"``: u = scale * a, held over the control interval dt.
-    * ``action_mode="residual"``: u(t) = u_LbCS(x(t)) + scale * a, the LbCS reference
-      re-evaluated at every integrator step; zero actions reproduce
-      :func:`mm_envs.simulate`.
+    ``Box(-1, 1, (4,), float32)`` per agent: clipped, scaled by ``action_scale`` to
+    ``(dv/dt, dw1/dt, dw2/dt, dw3/dt)``; NaN/inf raise ``ValueError``.
+    ``action_mode="acceleration"``: u = scale * a, held over dt; ``"residual"``:
+    u(t) = u_LbCS(x(t)) + scale * a (zero actions are the LbCS). docs/environments.md,
+    Actions.
 
     ## Observation Space
 
-    ``Box(-1, 1, (D,), float32)`` per agent, the same for every agent, with
-    ``D = 27 + 14 (n - 1)`` (``23 + 14 (n - 1)`` with ``observe_reference=False``; 3 more
-    with ``observe_guide=True``).
-    Angles are given as sin/cos; vectors are rotated into the frame of the agent's
-    target heading p3; every entry is clipped to [-1, 1], never NaN:
-
-    ====================  =====  ==============================================================
-    index                 size   feature
-    ====================  =====  ==============================================================
-    0-1                   2      end-effector minus target, target frame, / workspace diagonal
-    2-7                   6      sin, cos of th1 - p3, th2 - p4, th3 - p5
-    8-11                  4      v / v_max, w1 / w1max, w2 / w2max, w3 / w3max
-    12-18                 7      tanh(m_f / s_f): the agent's minimum of each avoidance family
-                                 f (walls, obstacles, bay_lines, antitargets, moving,
-                                 singularities, speeds); 1 for a family without terms
-    19-22                 4      reference action clip(u_LbCS / scale, -1, 1) (if observed)
-    23-26                 4      2x / width - 1, 2y / height - 1, cos th1, sin th1
-    27-29                 3      (``observe_guide`` only; the neighbour blocks then start at 30)
-                                 tanh(G / diagonal), unit direction of -grad G in the target
-                                 frame; G the guide distance (:mod:`mm_envs.envs.guide`)
-    27 + 14 k ...         14     k-th nearest other robot (by platform centre): present (1),
-                                 parked/stopped (0/1), its 3 body centres relative to this
-                                 agent's platform centre / diagonal (6), their velocities
-                                 relative to it / (2 v_max) (6)
-    ====================  =====  ==============================================================
-
-    ``state()`` is the concatenation of all agents' observations (``state_space``).
+    ``Box(-1, 1, (D,), float32)`` per agent, ``D = 27 + 14 (n - 1)`` by default.
+    ``observation_structure`` maps feature names to sizes
+    (:func:`mm_envs.observation_slices` gives the slices); ``state()`` concatenates all
+    agents' observations (``state_space``). Layout table: docs/environments.md,
+    Observation.
 
     ## Rewards
 
-    Per agent, over one control interval (weights ``reward_weights``, defaults 1, 10,
-    10, 0.01, 0)::
-
-        r_i = w_progress  * [log(eps + L_i(x_k)) - log(eps + L_i(x_k+1))]
-            + w_parking   * 1[parked in this step]
-            - w_violation * 1[entered an avoidance region in this step]
-            - w_effort    * |a|^2 / 4
-            + w_guide     * [G_i(x_k) - G_i(x_k+1)]
-
-    with ``L_i = H_i + F_i R_i`` the agent's own term of the Lyapunov function (3.12)
-    and ``G_i`` the guide distance [m] of its end effector to its target around the
-    obstacles and bay lines (:mod:`mm_envs.envs.guide`); eps is
-    ``reward_weights["progress_offset"]`` (default 1).
+    Per agent over one control interval: progress in log(eps + L_i), a parking bonus, a
+    failure penalty, an effort cost and an optional guide term (``reward_weights``).
+    Formula and defaults: docs/environments.md, Rewards.
 
     ## Starting State
 
-    The scenario's start (paper scenarios), or, if the scenario has a
-    ``[random_start]`` table (``random1``, ``random2``, ``random4``), a draw of that
-    distribution from the env's ``np_random`` (reproducible from ``reset(seed=...)``).
-    ``reset(options={"state": array (n, 9)})`` sets an exact start (validated inside
-    D(L)); ``options={"scenario": name}`` switches to another scenario with as many
-    robots.
+    The scenario's start, or a draw of its ``[random_start]`` table from ``np_random``
+    (reproducible from ``reset(seed=...)``). ``reset(options=...)``: ``"state"`` (n, 9)
+    an exact start, ``"scenario"`` a scenario with as many robots.
 
     ## Episode End
 
-    * An agent **parks** (terminated, ``info["is_success"] = True``) when its
-      end-effector is within ``position_tolerance`` (0.1 m) of its target, each angle
-      within ``angle_tolerance`` (0.1 rad) and |v|, |w1|, |w2|, |w3| within
-      ``speed_tolerance`` (0.1 m/s, rad/s); it then stays in place as a static obstacle
-      (``freeze_parked``).
-    * An agent whose avoidance function reaches 0 is terminated with failure
-      (``info["violation"]`` names the family); by default (``end_on_failure``) this
-      terminates every agent. The failing interval ends at the last state inside D(L).
-    * Truncation after ``time_limit`` (60 s) or ``max_episode_steps``.
-
-    ``infos[agent]``: ``is_success``, ``violation`` (family name, ``"integration"``,
-    or None), ``avoidance_minima`` (7,) raw family minima in ``mm_envs.FAMILIES``
-    order, ``cost`` (1.0 while any normalised avoidance value is below
-    ``safety_margin``), ``lyapunov`` (L_i) and ``reference_action`` (the action that
-    follows the LbCS: clip(u_LbCS / scale) in acceleration mode, zeros in residual mode).
+    An agent that parks, or fails (``end_on_failure``: every agent then), is
+    terminated; all are truncated after ``time_limit`` or ``max_episode_steps``. Rules
+    and ``infos[agent]`` keys: docs/environments.md, Episode ends and Info.
 
     ## Arguments
 
@@ -130,10 +84,9 @@ class raw_env(ParallelEnv, EzPickle):
 
     ## Version History
 
-    * v0: initial version. Options added since, each off by default (defaults give the
-      same rollouts and rewards): ``reward_weights`` ``guide`` and ``progress_offset``,
-      ``action_deadband``, ``speed_guard``, ``observe_guide``,
-      ``wrap_heading``.
+    * v0: initial version. Options added since, all off by default: ``reward_weights``
+      ``guide`` and ``progress_offset``, ``action_deadband``, ``speed_guard``,
+      ``observe_guide``, ``wrap_heading``.
     """
 
     metadata = {
@@ -167,6 +120,9 @@ class raw_env(ParallelEnv, EzPickle):
         self.observation_spaces = {a: spaces.Box(-1.0, 1.0, (D,), np.float32) for a in self.possible_agents}
         self.action_spaces = {a: spaces.Box(-1.0, 1.0, (4,), np.float32) for a in self.possible_agents}
         self.state_space = spaces.Box(-1.0, 1.0, (n * D,), np.float32)
+        # feature name -> entries of an agent's observation, in order (Gymnasium's MuJoCo
+        # convention); mm_envs.observation_slices gives the slices
+        self.observation_structure = self.task.layout.structure()
 
     @property
     def scenario(self):
@@ -215,8 +171,8 @@ class raw_env(ParallelEnv, EzPickle):
         succ = out.is_success[0].tolist()
         viol = out.violation[0].tolist()
         cost = out.cost[0].tolist()
-        lyap = out.phys[0, :, 0].tolist()
-        minima = out.phys[0, :, 1:8]
+        lyap = out.lyapunov[0].tolist()
+        minima = out.avoidance_minima[0]
         ref = out.reference[0]
         index = self._index
         infos = {}
@@ -322,7 +278,7 @@ class raw_env(ParallelEnv, EzPickle):
     @property
     def physical_state(self) -> np.ndarray:
         """The simulated state (n, 9) float64 (a copy): rows (x, y, th1, th2, th3, v, w1, w2, w3)."""
-        return self.task.world.state[0].copy()
+        return self.task.state[0].copy()
 
     @property
     def time(self) -> float:
@@ -331,8 +287,6 @@ class raw_env(ParallelEnv, EzPickle):
 
     def render(self) -> np.ndarray | None:
         """An RGB frame (``"rgb_array"``), or show it (``"human"``); None without a render_mode."""
-        from .rendering import render_task
-
         self._renderer, frame = render_task(
             self._renderer, self.task, self.render_mode, self.metadata["render_fps"], self.time
         )

@@ -8,26 +8,51 @@ only convert to their own conventions (dicts per agent, concatenated vectors).
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
 from numba import njit
 
-from mm_envs._jit import JIT
-from mm_envs.avoidance import FAMILIES
-from mm_envs.lyapunov import unpack_params
-from mm_envs.scenario import Scenario, ScenarioError, load_scenario
+from mm_envs.core._jit import JIT, JIT_NOALLOC
+from mm_envs.core.domain import load_scenario, sample_start, with_start
+from mm_envs.core.layout import (
+    N_FAMILIES,
+    PHYS_FAMILY_MIN,
+    PHYS_L,
+    PHYS_SIZE,
+    PHYS_U_LBCS,
+    TC_ACTION_SCALE,
+    TC_COST_THRESHOLD,
+    TC_DEADBAND,
+    TC_END_ON_FAILURE,
+    TC_GUIDE_OFFSET,
+    TC_OBSERVE_GUIDE,
+    TC_RESIDUAL,
+    TC_STEP_LIMIT,
+    TC_WEIGHTS,
+    VIOLATIONS,
+    W_GUIDE,
+    WR_CONTROLS,
+    WR_EVENT,
+    WR_NORM,
+    WR_OBS,
+    WR_PARAMS,
+    WR_PHYS,
+    WR_STATE,
+    unpack_params,
+)
+from mm_envs.scenario import Scenario, ScenarioError
 
-from . import _kernels
-from .config import EnvConfig
-from .guide import GuideField, guide_observation
-from .rewards import cost_thresholds, prepare_controls, task_step
+from . import physics
+from .actions import prepare_controls
+from .config import EnvConfig, task_record
+from .guide import GuideField, guide_distance, guide_observation
+from .rewards import agent_cost, agent_reward
+from .termination import agent_failed, agent_parked, env_failed, episode_end
 from .world import World
 
 __all__ = ["VIOLATIONS", "ParkingTask", "StepBatch"]
-
-# names of the ``violation`` codes: the avoidance families, then a numerical failure
-VIOLATIONS: tuple[str, ...] = (*FAMILIES, "integration")
 
 
 class StepBatch:
@@ -38,13 +63,29 @@ class StepBatch:
     :ivar terminated: (B, n) bool, this step.
     :ivar truncated: (B, n) bool, this step.
     :ivar cost: (B, n) float64 in {0, 1}.
-    :ivar reference: (B, n, 4) float32, the action that follows the LbCS.
+    :ivar reference: (B, n, 4) float32, ``info["reference_action"]``: clip(u_LbCS / scale,
+        -1, 1) in acceleration mode, 0 in residual mode (docs/environments.md, Info).
     :ivar phys: (B, n, 12) float64: L_i, family minima (7), u_LbCS (4).
     :ivar is_success: (B, n) bool, parked during this episode.
     :ivar violation: (B, n) int64, index into :data:`VIOLATIONS` or -1.
     """
 
     __slots__ = ("obs", "rewards", "terminated", "truncated", "cost", "reference", "phys", "is_success", "violation")
+
+    @property
+    def lyapunov(self) -> np.ndarray:
+        """(B, n) each robot's L_i = H_i + F_i R_i (a view of ``phys``)."""
+        return self.phys[:, :, PHYS_L]
+
+    @property
+    def avoidance_minima(self) -> np.ndarray:
+        """(B, n, 7) each robot's minimum of every family, FAMILIES order (a view of ``phys``)."""
+        return self.phys[:, :, PHYS_FAMILY_MIN : PHYS_FAMILY_MIN + N_FAMILIES]
+
+    @property
+    def u_lbcs(self) -> np.ndarray:
+        """(B, n, 4) u_LbCS at the state after the step, 0 for a stopped robot (a view of ``phys``)."""
+        return self.phys[:, :, PHYS_U_LBCS : PHYS_U_LBCS + 4]
 
     def __init__(self, B: int, n: int, D: int) -> None:
         self.obs = np.empty((B, n, D), dtype=np.float32)
@@ -53,126 +94,122 @@ class StepBatch:
         self.truncated = np.zeros((B, n), dtype=np.bool_)
         self.cost = np.zeros((B, n))
         self.reference = np.zeros((B, n, 4), dtype=np.float32)
-        self.phys = np.empty((B, n, 12))
+        self.phys = np.empty((B, n, PHYS_SIZE))
         self.is_success = np.zeros((B, n), dtype=np.bool_)
         self.violation = np.full((B, n), -1, dtype=np.int64)
 
 
+@njit(**JIT_NOALLOC)
+def _bookkeeping(advance, task, world, guide, out):
+    """Rewards, costs, reference actions and episode ends of every env after the physics
+    (in place on the task record's (B, n) arrays; writes the out record's rewards,
+    terminated, truncated, cost and reference). Rows not advanced (just reset) get
+    reward 0 and start their progress and guide potentials."""
+    active, clipped, L_prev, G_prev, steps, is_success, violation, tconst = task
+    X, phys, event = world[WR_STATE], world[WR_PHYS], world[WR_EVENT]
+    values, gh = guide
+    rewards, terminated, truncated, cost, reference = out[2], out[3], out[4], out[5], out[6]
+    weights = tconst[TC_WEIGHTS : TC_WEIGHTS + 6]
+    threshold = tconst[TC_COST_THRESHOLD : TC_COST_THRESHOLD + 7]
+    residual = tconst[TC_RESIDUAL] > 0.5
+    end_on_failure = tconst[TC_END_ON_FAILURE] > 0.5
+    step_limit = int(tconst[TC_STEP_LIMIT])
+    guided = weights[W_GUIDE] != 0.0
+    B, n = phys.shape[0], phys.shape[1]
+    for b in range(B):
+        for i in range(n):
+            cost[b, i] = agent_cost(phys[b, i], threshold)
+            for k in range(4):
+                reference[b, i, k] = (
+                    0.0 if residual else min(1.0, max(-1.0, phys[b, i, PHYS_U_LBCS + k] / tconst[TC_ACTION_SCALE + k]))
+                )
+        if not advance[b]:
+            for i in range(n):
+                rewards[b, i] = 0.0
+                terminated[b, i] = False
+                truncated[b, i] = False
+                L_prev[b, i] = phys[b, i, PHYS_L]  # a row just reset: the start of its episode
+                if guided:
+                    G_prev[b, i] = guide_distance(values, gh, i, X[b, i, 0], X[b, i, 1])
+            continue
+        steps[b] += 1
+        env_fail = env_failed(event, active, b)
+        at_limit = steps[b] >= step_limit
+        for i in range(n):
+            L = phys[b, i, PHYS_L]
+            if not active[b, i]:
+                rewards[b, i] = 0.0
+                terminated[b, i] = False
+                truncated[b, i] = False
+                L_prev[b, i] = L
+                continue
+            ev = event[b, i]
+            parked = agent_parked(ev)
+            failed = agent_failed(ev)
+            dG = 0.0
+            if guided:
+                G = guide_distance(values, gh, i, X[b, i, 0], X[b, i, 1])
+                dG = G_prev[b, i] - G
+                G_prev[b, i] = G
+            rewards[b, i] = agent_reward(weights, L_prev[b, i], L, clipped[b, i], dG, parked, failed)
+            if parked:
+                is_success[b, i] = True
+            if failed:
+                violation[b, i] = ev
+            term, trunc = episode_end(ev, env_fail, end_on_failure, at_limit)
+            terminated[b, i] = term
+            truncated[b, i] = trunc
+            if term or at_limit:
+                active[b, i] = False
+            L_prev[b, i] = L
+
+
 @njit(**JIT)
-def _step_kernel(
-    physics,
-    actions,
-    advance,
-    observe,
-    active,
-    clipped,
-    L_prev,
-    guide,
-    guide_h,
-    G_prev,
-    steps,
-    is_success,
-    violation,
-    tconst,
-    X,
-    controls,
-    frozen,
-    flat,
-    cfg,
-    norm,
-    opts,
-    H,
-    K1,
-    stats,
-    phys,
-    event,
-    obs,
-    out_obs,
-    out_phys,
-    rewards,
-    terminated,
-    truncated,
-    cost,
-    reference,
-    out_success,
-    out_violation,
-):
+def _step_kernel(physics_here, actions, advance, observe, task, guide, world, out):
     """One step of the task in one compiled call (a Python call into numba costs ~0.2 us
-    per argument, so the three stages are not called separately from Python):
-    :func:`~mm_envs.envs.rewards.prepare_controls`, the world's physics
-    (:func:`mm_envs.envs._kernels.step_batch`), then
-    :func:`~mm_envs.envs.rewards.task_step`, and copies of the results into the fresh
-    ``out_*`` arrays. ``actions`` None: no new actions (a reset). ``tconst`` =
-    (scale (4), reward weights (6), cost thresholds (7), step limit, end_on_failure,
-    residual, action dead band, observe_guide (0/1), offset of the guide features).
-    ``physics`` False: the controls and the physics are already done (by the threaded
-    physics kernel); only the bookkeeping runs. Returns False, with nothing changed, if
-    an action is not finite.
+    per argument, so the stages are not called separately from Python): the actions
+    (:func:`~mm_envs.envs.actions.prepare_controls`), the world's physics
+    (:func:`mm_envs.envs.physics.step_world`), the bookkeeping (rewards, costs, episode
+    ends), the guide features, then copies of the results into the fresh out record
+    ``(obs, phys, rewards, terminated, truncated, cost, reference, is_success,
+    violation)``. ``task`` is ``(active, clipped, L_prev, G_prev, steps, is_success,
+    violation, tconst)`` (``tconst`` the ``TC_*`` record), ``guide`` ``(values, h)``,
+    ``world`` the world record. ``actions`` None: no new actions (a reset).
+    ``physics_here`` False: the controls and the physics are already done (by the
+    threaded physics kernel); only the bookkeeping runs. Returns False, with nothing
+    changed, if an action is not finite.
     """
-    scale = tconst[0:4]
-    if physics:
+    active, clipped, tconst = task[0], task[1], task[7]
+    if physics_here:
         if actions is not None:
-            if not prepare_controls(actions, active, scale, tconst[20], clipped, controls):
+            scale = tconst[TC_ACTION_SCALE : TC_ACTION_SCALE + 4]
+            if not prepare_controls(actions, active, scale, tconst[TC_DEADBAND], clipped, world[WR_CONTROLS]):
                 return False
-        P = unpack_params(flat)
-        scr = _kernels._scratch(X.shape[1])
-        _kernels._step_rows(
-            0,
-            X.shape[0],
-            X,
-            controls,
-            frozen,
-            advance,
-            observe,
-            P,
-            cfg,
-            norm,
-            opts,
-            H,
-            K1,
-            stats,
-            phys,
-            event,
-            obs,
-            scr,
+        X = world[WR_STATE]
+        physics.step_world(
+            world, advance, observe, unpack_params(world[WR_PARAMS]), physics.make_scratch(X.shape[1]), 0, X.shape[0]
         )
-    task_step(
-        advance,
-        active,
-        clipped,
-        phys,
-        event,
-        L_prev,
-        X,
-        guide,
-        guide_h,
-        G_prev,
-        steps,
-        int(tconst[17]),
-        tconst[4:10],
-        tconst[18] > 0.5,
-        tconst[19] > 0.5,
-        scale,
-        tconst[10:17],
-        rewards,
-        terminated,
-        truncated,
-        is_success,
-        violation,
-        cost,
-        reference,
-    )
-    if tconst[21] > 0.5:
-        guide_observation(guide, guide_h, X, norm, obs, int(tconst[22]))
-    out_obs[...] = obs
-    out_phys[...] = phys
-    out_success[...] = is_success
-    out_violation[...] = violation
+    _bookkeeping(advance, task, world, guide, out)
+    obs = world[WR_OBS]
+    if tconst[TC_OBSERVE_GUIDE] > 0.5:
+        guide_observation(guide[0], guide[1], world[WR_STATE], world[WR_NORM], obs, int(tconst[TC_GUIDE_OFFSET]))
+    out[0][...] = obs
+    out[1][...] = world[WR_PHYS]
+    out[7][...] = task[5]
+    out[8][...] = task[6]
     return True
 
 
 class ParkingTask:
-    """B parking episodes of one scenario, stepped together.
+    """B parking episodes of one scenario, stepped together: the batched task API.
+
+    Every environment face is a thin view of one ParkingTask, and evaluation code (the
+    benchmark) steps it directly: :meth:`reset` / :meth:`load` start episodes in chosen
+    rows from given states, :meth:`step` advances the live rows with actions (B, n, 4)
+    and returns a fresh :class:`StepBatch`; :attr:`active` (B, n) marks the agents whose
+    episode goes on, :attr:`is_success` and :attr:`violation` (codes of
+    :data:`~mm_envs.core.layout.VIOLATIONS`, -1 none) accumulate over the episode,
+    :attr:`state` is the physical state and :attr:`layout` the observation layout.
 
     :param config: the environment configuration (:class:`EnvConfig`).
     :param num_envs: batch size B.
@@ -183,34 +220,6 @@ class ParkingTask:
         self.config = config
         self.num_envs = int(num_envs)
         self._parallel = parallel
-        self._weights = np.array(
-            [
-                config.reward_weights.progress,
-                config.reward_weights.parking,
-                config.reward_weights.violation,
-                config.reward_weights.effort,
-                config.reward_weights.guide,
-                config.reward_weights.progress_offset,
-            ]
-        )
-        self._scale = np.array(config.action_scale)
-        self._cost_threshold = cost_thresholds(config.avoidance_scales, config.safety_margin)
-        self._residual = config.action_mode == "residual"
-        self._tconst = np.concatenate(
-            [
-                self._scale,
-                self._weights,
-                self._cost_threshold,
-                [
-                    config.step_limit,
-                    float(config.end_on_failure),
-                    float(self._residual),
-                    config.action_deadband,
-                    float(config.observe_guide),
-                    float(_kernels.own_obs_size(config.observe_reference)),
-                ],
-            ]
-        )
         self.set_scenario(load_scenario(config.scenario))
 
     # ------------------------------------------------------------------ scenario
@@ -229,7 +238,10 @@ class ParkingTask:
         self.random = scenario.random_start is not None if rs is None else rs
         self.n = n = scenario.n_robots
         self.world = World(scenario, self.config, self.num_envs, parallel=self._parallel)
+        self.layout = self.world.layout
         self.obs_dim = self.world.obs_dim
+        self._tconst = task_record(self.config, n)
+        self._scale = np.array(self.config.action_scale)
         B = self.num_envs
         self.active = np.zeros((B, n), dtype=np.bool_)
         self.is_success = np.zeros((B, n), dtype=np.bool_)
@@ -248,13 +260,25 @@ class ParkingTask:
         self._none = np.zeros(B, dtype=np.bool_)
         self._initial = scenario.initial_state()
         self._initial.setflags(write=False)
+        # the records of the task kernel: every array is updated in place, never rebound
+        self._task_record = (
+            self.active,
+            self._clipped,
+            self.L_prev,
+            self.G_prev,
+            self.steps,
+            self.is_success,
+            self.violation,
+            self._tconst,
+        )
+        self._guide_record = (self._guide_values, float(self._guide_h))
 
     # ------------------------------------------------------------------ starts
 
     def start_state(self, rng: np.random.Generator) -> np.ndarray:
         """One start (n, 9): a draw of the scenario's start distribution, or its fixed start."""
         if self.random:
-            return np.asarray(self.scenario.sample_start(rng), dtype=np.float64)
+            return np.asarray(sample_start(self.scenario, rng), dtype=np.float64)
         return self._initial
 
     def apply_options(self, options: dict[str, Any] | None, batch: bool = False) -> np.ndarray | None:
@@ -269,8 +293,6 @@ class ParkingTask:
             raise TypeError(f"options must be a dict or None, got {options!r}")
         unknown = sorted(set(options) - {"state", "scenario", "reset_mask"})
         if unknown:
-            import warnings
-
             warnings.warn(
                 f"reset options: ignoring unknown key(s) {unknown}; known: ['scenario', 'state']", stacklevel=3
             )
@@ -293,7 +315,7 @@ class ParkingTask:
             raise ValueError("options['state'] contains NaN or inf")
         for k in range(s.shape[0]):
             try:
-                self.scenario.with_start(s[k])
+                with_start(self.scenario, s[k])
             except ScenarioError as exc:
                 raise ScenarioError(
                     exc.source, [f"options['state']{'' if s.shape[0] == 1 else f'[{k}]'}: {p}" for p in exc.problems]
@@ -357,26 +379,20 @@ class ParkingTask:
             actions,
             advance,
             observe,
-            self.active,
-            self._clipped,
-            self.L_prev,
-            self._guide_values,
-            self._guide_h,
-            self.G_prev,
-            self.steps,
-            self.is_success,
-            self.violation,
-            self._tconst,
-            *w.kernel_args,
-            out.obs,
-            out.phys,
-            out.rewards,
-            out.terminated,
-            out.truncated,
-            out.cost,
-            out.reference,
-            out.is_success,
-            out.violation,
+            self._task_record,
+            self._guide_record,
+            w.record,
+            (
+                out.obs,
+                out.phys,
+                out.rewards,
+                out.terminated,
+                out.truncated,
+                out.cost,
+                out.reference,
+                out.is_success,
+                out.violation,
+            ),
         )
         if not ok:
             self._bad_action(actions)
@@ -391,11 +407,14 @@ class ParkingTask:
         )
 
     @property
+    def state(self) -> np.ndarray:
+        """The physical state of every env (B, n, 9), rows (x, y, th1, th2, th3, v, w1, w2,
+        w3): a read-only view, overwritten by every step (copy it to keep it)."""
+        view = self.world.state.view()
+        view.setflags(write=False)
+        return view
+
+    @property
     def time(self) -> np.ndarray:
         """Simulated time of every env (B,) [s]."""
         return self.steps * self.config.dt
-
-
-def violation_name(code: int) -> str | None:
-    """The name in :data:`VIOLATIONS` of a violation code, None for -1."""
-    return None if code < 0 else VIOLATIONS[code]

@@ -5,7 +5,9 @@ Its results equal those of B separate ``MMParking-v0`` environments in a
 ``SyncVectorEnv`` with the same seeds (``reset(seed=s)`` seeds sub-env i with s + i),
 including autoresets (``AutoresetMode.NEXT_STEP``: the step after an episode ends
 resets that sub-env, returning its first observation with reward 0) and the info
-dicts (gymnasium's vector format: one array per key plus a ``_key`` mask).
+dicts (gymnasium's vector format: one array per key plus a ``_key`` mask). Spaces,
+rewards, episode ends and info keys are those of ``MMParking-v0``, specified in
+docs/environments.md.
 """
 
 from __future__ import annotations
@@ -19,9 +21,11 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import njit
 
-from mm_envs._jit import JIT_NOALLOC
+from mm_envs.core._jit import JIT_NOALLOC
+from mm_envs.core.layout import PHYS_L
 
 from .config import EnvConfig
+from .rendering import Renderer
 from .task import VIOLATIONS, ParkingTask, StepBatch
 
 __all__ = ["MMParkingVectorEnv"]
@@ -32,7 +36,7 @@ def _centralised_view(
     violation, is_success, truncated, active, rewards, cost, phys, resets, reward, terminated, truncated_env, out
 ):
     """Per-env results of the centralised view from the per-robot ones, in one pass
-    (each numpy reduction over (B, n) costs ~20 us at B = 1024; there were ten).
+    (each numpy reduction over (B, n) costs ~20 us at B = 1024, and the view needs ten).
 
     Writes ``reward`` (B,) the sum over robots, ``terminated`` (B,) (any robot failed or
     all parked, not for rows just reset), ``truncated_env`` (B,) and ``out`` (B, 4):
@@ -59,7 +63,7 @@ def _centralised_view(
             live = live or active[b, i]
             r += rewards[b, i]
             c = max(c, cost[b, i])
-            L += phys[b, i, 0]
+            L += phys[b, i, PHYS_L]
         term = failed or parked
         reward[b] = r
         truncated_env[b] = (not term) and trunc_any and not live
@@ -72,6 +76,11 @@ def _centralised_view(
 
 class MMParkingVectorEnv(VectorEnv):
     """B copies of :class:`~mm_envs.envs.gym_env.MMParkingEnv` in one batched simulation.
+
+    Differs from B separate envs only in speed: one compiled call steps every sub-env;
+    ``reset`` also takes a list of seeds, ``options["state"]`` (B, n, 9) and
+    ``options["reset_mask"]``; ``render`` gives one ``"rgb_array"`` frame per sub-env
+    (no ``"human"``). docs/environments.md, Vector env.
 
     :param num_envs: number of sub-environments B.
     :param scenario: bundled scenario name, TOML path or Scenario (default ``"scenario1"``).
@@ -218,8 +227,8 @@ class MMParkingVectorEnv(VectorEnv):
             "parked": out.is_success,
             "cost": view[:, 2].copy(),
             "lyapunov": view[:, 3].copy(),
-            "lyapunov_terms": out.phys[:, :, 0],
-            "avoidance_minima": out.phys[:, :, 1:8],
+            "lyapunov_terms": out.lyapunov,
+            "avoidance_minima": out.avoidance_minima,
             "reference_action": out.reference.reshape(B, -1),
         }
         for key in list(info):
@@ -229,18 +238,16 @@ class MMParkingVectorEnv(VectorEnv):
     @property
     def physical_state(self) -> np.ndarray:
         """The simulated states (B, n, 9) float64 (a copy)."""
-        return self.task.world.state.copy()
+        return self.task.state.copy()
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One RGB frame per sub-env (``render_mode="rgb_array"``)."""
         if self.render_mode is None:
             return None
         if self._renderer is None:
-            from .rendering import Renderer
-
             self._renderer = Renderer(self.task.scenario, "rgb_array", self.metadata["render_fps"])
         t = self.task.time
-        return tuple(self._renderer.frame(self.task.world.state[b], float(t[b])) for b in range(self.num_envs))
+        return tuple(self._renderer.frame(self.task.state[b], float(t[b])) for b in range(self.num_envs))
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._renderer is not None:

@@ -2,7 +2,7 @@
 
 :class:`World` owns the physical state of B environments of n robots each and advances
 all of them with one compiled call per control interval
-(:func:`mm_envs.envs._kernels.step_batch`). It knows physics only: states, frozen
+(:func:`mm_envs.envs.physics.step_world`). It knows physics only: states, frozen
 (parked or failed) robots, the per-robot Lyapunov terms L_i = H_i + F_i R_i, the
 avoidance-family minima, the reference u_LbCS, events (entered a region / parked) and
 the observation vectors. Rewards, terminations and seeding belong to
@@ -11,14 +11,15 @@ the observation vectors. Rewards, terminations and seeding belong to
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
-from mm_envs.integrate import IntegratorOptions
-from mm_envs.lyapunov import pack_params
+from mm_envs.core.integrator import IntegratorOptions
+from mm_envs.core.layout import EVENT_NONE, PHYS_SIZE, pack_params, scenario_params
 from mm_envs.scenario import Scenario
 
-from . import _kernels as K
-from .config import WRAP_HEADING_MODES, EnvConfig
+from . import physics
+from .config import EnvConfig, physics_records
 
 __all__ = ["World"]
 
@@ -45,9 +46,10 @@ class World:
         cores are busy the thread pool costs more than it gains); results do not depend on it.
 
     Arrays (views owned by the world, overwritten by every call):
-    ``state`` (B, n, 9), ``frozen`` (B, n) bool, ``phys`` (B, n, 12) = (L_i, family
-    minima (7), u_LbCS (4)), ``event`` (B, n) int64 (see :mod:`mm_envs.envs._kernels`),
-    ``obs`` (B, n, D) float32.
+    ``state`` (B, n, 9), ``frozen`` (B, n) bool, ``phys`` (B, n, 12) the ``PHYS_*``
+    record (L_i, family minima (7), u_LbCS (4)), ``event`` (B, n) int64 ``EVENT_*`` codes,
+    ``obs`` (B, n, D) float32 (:attr:`layout`); :attr:`record` is all of them as the
+    world record of :mod:`mm_envs.envs.physics`.
     """
 
     def __init__(self, scenario: Scenario, config: EnvConfig, num_envs: int = 1, parallel: bool = False) -> None:
@@ -55,29 +57,10 @@ class World:
         self.config = config
         self.num_envs = B = int(num_envs)
         self.n = n = scenario.n_robots
-        self.obs_dim = K.obs_size(n, config.observe_reference, config.observe_guide)
-        self.params = pack_params(scenario.params)
-        bounds = scenario.robot.speed_bounds
-        W, Hh = scenario.workspace.width, scenario.workspace.height
-        self.cfg = np.array(
-            [
-                config.dt,
-                config.substeps,  # Simpson panels
-                0.0 if config.action_mode == "acceleration" else (2.0 if config.safety_filter else 1.0),
-                config.position_tolerance,
-                config.angle_tolerance,
-                config.speed_tolerance,
-                1.0 if config.freeze_parked else 0.0,
-                1.0 if config.observe_reference else 0.0,
-                float(K.OBS_GUIDE if config.observe_guide else 0),
-                float(WRAP_HEADING_MODES.index(config.wrap_heading)),  # 0 off, 1 start, 2 always
-            ]
-        )
-        tgt = scenario.target_state()[:, 2:5]
-        trig = np.stack([np.cos(tgt), np.sin(tgt)], axis=-1).reshape(n, 6)  # cos p3, sin p3, cos p4, ...
-        self.norm = np.concatenate(
-            [[*config.action_scale, *config.avoidance_scales, float(np.hypot(W, Hh)), W, Hh, *bounds], trig.ravel()]
-        )
+        self.layout = config.observation_layout(n)
+        self.obs_dim = self.layout.size
+        self.params = pack_params(scenario_params(scenario))
+        self.cfg, self.norm = physics_records(config, scenario)
         opts = _RESIDUAL_OPTIONS
         if config.safety_filter or config.speed_guard > 0.0:
             opts = IntegratorOptions(
@@ -94,15 +77,15 @@ class World:
         self.H = np.full(B, self.h_init)
         self.K1 = np.zeros((B, n, 9))
         self.stats = np.zeros((B, 4))
-        self.phys = np.zeros((B, n, 12))
-        self.event = np.full((B, n), K.EVENT_NONE, dtype=np.int64)
+        self.phys = np.zeros((B, n, PHYS_SIZE))
+        self.event = np.full((B, n), EVENT_NONE, dtype=np.int64)
         self.obs = np.zeros((B, n, self.obs_dim), dtype=np.float32)
         self.controls = np.zeros((B, n, 4))
         self._none = np.zeros(B, dtype=np.bool_)
         self.parallel = bool(parallel)
-        # the arrays of the physics kernel after (advance, observe), in its order; every
-        # one is updated in place, never rebound
-        self.kernel_args = (
+        # the world record (mm_envs.core.layout.WR_*): every array is updated in place,
+        # never rebound
+        self.record = (
             self.state,
             self.controls,
             self.frozen,
@@ -117,17 +100,7 @@ class World:
             self.event,
             self.obs,
         )
-        if self.parallel:
-            import numba
-
-            self._chunks = max(1, min(B, 4 * numba.get_num_threads()))
-
-    def _call(self, advance: np.ndarray, observe: np.ndarray) -> None:
-        args = self.kernel_args
-        if self.parallel:
-            K.step_batch_parallel(*args[:3], advance, observe, *args[3:], self._chunks)
-        else:
-            K.step_batch(*args[:3], advance, observe, *args[3:])
+        self._chunks = max(1, min(B, 4 * numba.get_num_threads())) if self.parallel else 1
 
     def load(self, rows: np.ndarray | None, states: np.ndarray) -> None:
         """Put ``states`` (k, n, 9) into the rows ``rows`` (bool mask (B,), or None for
@@ -138,18 +111,19 @@ class World:
         self.frozen[rows] = False
         self.H[rows] = self.h_init
         self.stats[rows] = 0.0
-        self.event[rows] = K.EVENT_NONE
-
-    def reset(self, rows: np.ndarray | None, states: np.ndarray) -> None:
-        """:meth:`load` the rows (None: every row) and observe them at once."""
-        self.load(rows, states)
-        self._call(self._none, np.ones(self.num_envs, dtype=np.bool_) if rows is None else rows)
+        self.event[rows] = EVENT_NONE
 
     def step(self, advance: np.ndarray, observe: np.ndarray | None = None) -> None:
         """Advance the rows ``advance`` (bool (B,)) by one control interval with the
         ``controls`` buffer (B, n, 4); also observe the rows ``observe`` (just loaded).
 
         ``controls`` are the accelerations (acceleration mode) or the offsets added to
-        u_LbCS (residual mode), in physical units.
+        u_LbCS (residual mode), in physical units. The task's compiled step
+        (:mod:`mm_envs.envs.task`) calls the same kernel, :func:`~mm_envs.envs.physics.step_world`,
+        inside its own single call.
         """
-        self._call(advance, self._none if observe is None else observe)
+        observe = self._none if observe is None else observe
+        if self.parallel:
+            physics.step_batch_parallel(self.record, advance, observe, self._chunks)
+        else:
+            physics.step_batch(self.record, advance, observe)

@@ -23,7 +23,8 @@ import numba  # noqa: E402
 if "NUMBA_THREADING_LAYER" not in os.environ:
     numba.config.THREADING_LAYER = "workqueue"
 
-from .lyapunov import closed_loop_rhs_batch_parallel, pack_params  # noqa: E402
+from .layout import pack_params  # noqa: E402
+from .lyapunov import closed_loop_rhs_batch_parallel  # noqa: E402
 
 __all__ = ["closed_loop_rhs_parallel", "pack_params", "set_num_threads"]
 
@@ -40,7 +41,7 @@ def closed_loop_rhs_parallel(
 ) -> float:
     """Closed-loop dx/dt and u for a batch X (B, n, 9) into ``xdot``/``u``, split over threads.
 
-    ``flat_params`` comes from :func:`mm_envs.lyapunov.pack_params`; every array is
+    ``flat_params`` comes from :func:`mm_envs.core.layout.pack_params`; every array is
     C-contiguous float64 (``offset`` (B, n, 4) is added to u_LbCS). Returns the smallest
     avoidance value of the batch.
     """

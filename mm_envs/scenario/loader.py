@@ -1,17 +1,19 @@
-"""Scenario files: typed, frozen configuration of a workspace, its 2MMs and the gains.
+"""Scenario files: TOML -> :class:`~mm_envs.scenario.schema.Scenario`, every problem reported.
 
-A scenario is a TOML file (SPEC.md section 4). :func:`load_scenario` parses it, checks
+A scenario is a TOML file (``docs/scenarios.md``). :func:`read_scenario` parses it, checks
 every key and value, and returns a :class:`Scenario`. Every problem is reported with
 the key that holds it and the offending value; the problems of one file are gathered
-into a single :class:`ScenarioError` so that a user can fix them in one pass. Two
-stages: keys, types, values and placement in the workspace first (all together), then,
-once those pass, whether the start and the target posture lie in D(L).
+into a single :class:`ScenarioError` so that a user can fix them in one pass. This module
+is stage 1: keys, types, values and placement in the workspace (all together). Stage 2,
+whether the start and the target posture lie in D(L), needs the avoidance functions and
+is :func:`mm_envs.core.domain.load_scenario`, which users call as
+:func:`mm_envs.load_scenario`.
 
-Decisions where the paper and SPEC.md are silent (documented here once):
+Decisions where the paper is silent (``docs/model.md``, decisions):
 
 * Gains are one scalar per family (every wall, obstacle, bay line ... of a robot shares
   it); a robot's ``[robots.gains]`` table may override any subset of them.
-* Every robot avoids every bay line, its own included (erratum 5); the bay segments are
+* Every robot avoids every bay line, its own included (docs/model.md, reading 5); the bay segments are
   stored per robot only to keep the file readable.
 * The target posture ``x_e`` (every robot at rest at its target) must lie in D(L), as
   the paper's Assumption requires; a target inside an obstacle, a wall or another
@@ -23,7 +25,7 @@ Decisions where the paper and SPEC.md are silent (documented here once):
 * The random start distribution (``[random_start]``) samples the platform centre
   uniformly in a box and each angle/velocity uniformly in an interval, and rejects a
   draw until every avoidance function of the joint state exceeds ``margin``
-  (:meth:`Scenario.sample_start`).
+  (:func:`mm_envs.core.domain.sample_start`).
 * Messages read ``<key path>: <what is wrong>, got <value>``; a start or target outside
   D(L) names the robot, the avoidance family, the object it meets and the value.
 """
@@ -34,420 +36,31 @@ import difflib
 import math
 import re
 import sys
-from dataclasses import dataclass, field, replace
-from functools import cached_property
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-__all__ = [
-    "Gains",
-    "Obstacle",
-    "RandomStart",
-    "Robot",
-    "RobotGeometry",
-    "Scenario",
-    "ScenarioError",
-    "Start",
-    "Target",
-    "Workspace",
-    "bundled_scenarios",
-    "end_effector_to_platform_center",
-    "funnel_bay",
-    "load_scenario",
-    "loads_scenario",
-    "parse_angle",
-    "platform_center_to_end_effector",
-]
+from .geometry import platform_center_to_end_effector
+from .schema import (
+    Gains,
+    Obstacle,
+    RandomStart,
+    Robot,
+    RobotGeometry,
+    Scenario,
+    ScenarioError,
+    Start,
+    Target,
+    Workspace,
+)
 
-
-class ScenarioError(ValueError):
-    """A scenario file or configuration is malformed or physically impossible.
-
-    ``problems`` lists one message per problem; ``str(err)`` joins them.
-    """
-
-    def __init__(self, source: str, problems: list[str]) -> None:
-        self.source = source
-        self.problems = list(problems)
-        lines = "\n".join(f"  - {p}" for p in self.problems)
-        super().__init__(f"invalid scenario {source}: {len(self.problems)} problem(s)\n{lines}")
-
-
-# --------------------------------------------------------------------------- dataclasses
-
-
-@dataclass(frozen=True)
-class Workspace:
-    """The rectangle [0, width] x [0, height] of Section 3.2.1."""
-
-    width: float  # eta_1 [m]
-    height: float  # eta_2 [m]
-
-
-@dataclass(frozen=True)
-class RobotGeometry:
-    """Dimensions and bounds shared by every 2MM (Table 2)."""
-
-    platform_length: float  # l0 [m]
-    platform_width: float  # b0 [m]
-    link_lengths: tuple[float, float]  # l1, l2 [m]
-    clearances: tuple[float, float, float]  # eps1, eps2, eps3 [m]
-    max_speed: float  # v_max [m/s]
-    max_steering_angle: float  # phi_max [rad]
-    max_link_rates: tuple[float, float]  # w2max, w3max [rad/s]
-
-    @property
-    def protective_radii(self) -> tuple[float, float, float]:
-        """(r1, r2, r3) [m]: platform, Link 1 and Link 2 protective circles (Section 3)."""
-        l0, b0 = self.platform_length, self.platform_width
-        l1, l2 = self.link_lengths
-        e1, e2, e3 = self.clearances
-        r1 = 0.5 * math.sqrt((l0 + 2.0 * e1) ** 2 + (b0 + 2.0 * e2) ** 2)
-        return (r1, 0.5 * l1, 0.5 * l2 + e3)
-
-    @property
-    def min_turning_radius(self) -> float:
-        """rho_min = l0 / tan(phi_max) [m] (Section 3.3.2)."""
-        return self.platform_length / math.tan(self.max_steering_angle)
-
-    @property
-    def speed_bounds(self) -> tuple[float, float, float, float]:
-        """(v_max, w1max, w2max, w3max): bounds of |v|, |w1|, |w2|, |w3| (3.9)."""
-        return (
-            self.max_speed,
-            self.max_speed / self.min_turning_radius,
-            self.max_link_rates[0],
-            self.max_link_rates[1],
-        )
-
-
-@dataclass(frozen=True)
-class Gains:
-    """Tuning parameters of (3.12) and convergence parameters of (3.11)."""
-
-    walls: float  # alpha_is, every s = 1..8
-    obstacles: float  # gamma_iml
-    bay_lines: float  # varphi_imk
-    moving: float  # psi_imju
-    singularities: float  # xi_ip, p = 1..3
-    speeds: float  # beta_ir, r = 1..4
-    angle_gains: tuple[float, float, float]  # rho_i1..rho_i3 (>= 0; 0 switches one off)
-    convergence: tuple[float, float, float, float]  # delta_i1..delta_i4 (> 0)
-
-
-@dataclass(frozen=True)
-class Obstacle:
-    """A fixed disc O_l (Section 3.2.2)."""
-
-    center: tuple[float, float]  # (o_l1, o_l2) [m]
-    radius: float  # rad_l [m]
-
-
-@dataclass(frozen=True)
-class Start:
-    """Initial state of one 2MM, stored with the end-effector position (state layout)."""
-
-    end_effector: tuple[float, float]  # (x, y) [m]
-    angles: tuple[float, float, float]  # th1, th2, th3 [rad]
-    velocities: tuple[float, float, float, float]  # v [m/s], w1, w2, w3 [rad/s]
-
-
-@dataclass(frozen=True)
-class Target:
-    """Target T_i of the end-effector and the prescribed final orientation (3.1)."""
-
-    end_effector: tuple[float, float]  # (p_i1, p_i2) [m]
-    radius: float  # rt_i [m]
-    angles: tuple[float, float, float]  # (p_i3, p_i4, p_i5) [rad]
-    antitarget_gain: float  # zeta used by every other robot to avoid this target (3.6)
-
-
-@dataclass(frozen=True)
-class Robot:
-    """One 2MM: its start, target, parking bay and (resolved) gains."""
-
-    name: str
-    start: Start
-    target: Target
-    bay: tuple[tuple[float, float, float, float], ...]  # segments [a1, b1, a2, b2] [m]
-    gains: Gains
-
-
-@dataclass(frozen=True)
-class RandomStart:
-    """Distribution of random starts: uniform boxes, rejected until inside D(L) by ``margin``.
-
-    Each robot's platform centre is drawn uniformly in ``platform_x`` x ``platform_y``, its
-    heading in ``heading``, Link angles in ``link1``/``link2`` and the platform speed in
-    ``speed``; the angular rates start at zero. A joint draw is accepted once every
-    avoidance function (walls, obstacles, bay lines, antitargets, moving obstacles,
-    singularities, speeds) exceeds ``margin``; after ``max_tries`` rejected draws the
-    sampler raises an error rather than return an infeasible start. ``max_tries`` counts
-    single candidates and defaults to 10000. See :meth:`Scenario.sample_start`.
-    """
-
-    platform_x: tuple[float, float]  # [m]
-    platform_y: tuple[float, float]  # [m]
-    heading: tuple[float, float]  # th1 [rad]
-    link1: tuple[float, float]  # th2 [rad]
-    link2: tuple[float, float]  # th3 [rad]
-    speed: tuple[float, float]  # v [m/s]
-    margin: float  # minimum value of every avoidance function at the start
-    max_tries: int
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A validated scenario. Build one with :func:`load_scenario`."""
-
-    name: str
-    description: str
-    workspace: Workspace
-    robot: RobotGeometry
-    gains: Gains  # defaults before per-robot overrides
-    obstacles: tuple[Obstacle, ...]
-    robots: tuple[Robot, ...]
-    random_start: RandomStart | None = None
-    source: str = field(default="<memory>", compare=False)
-
-    @property
-    def n_robots(self) -> int:
-        return len(self.robots)
-
-    @property
-    def robot_names(self) -> tuple[str, ...]:
-        return tuple(r.name for r in self.robots)
-
-    def initial_state(self) -> np.ndarray:
-        """The start state, shape (n, 9): rows (x, y, th1, th2, th3, v, w1, w2, w3)."""
-        return np.array(
-            [[*r.start.end_effector, *r.start.angles, *r.start.velocities] for r in self.robots],
-            dtype=np.float64,
-        )
-
-    def target_state(self) -> np.ndarray:
-        """x_e: every robot at rest at its target posture, shape (n, 9)."""
-        return np.array(
-            [[*r.target.end_effector, *r.target.angles, 0.0, 0.0, 0.0, 0.0] for r in self.robots],
-            dtype=np.float64,
-        )
-
-    @cached_property
-    def params(self) -> tuple[np.ndarray, ...]:
-        """The scenario packed into contiguous float64 arrays for the compiled kernels.
-
-        ``(geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt)``:
-
-        * ``geom``: (l0, l1, l2, r1, r2, r3, eta1, eta2)
-        * ``bounds``: (v_max, w1max, w2max, w3max)
-        * ``target``: (n, 6) rows (p1, p2, p3, p4, p5, rt)
-        * ``zeta``: (n,) antitarget gain of each robot's target
-        * ``gains``: (n, 6) rows (alpha, gamma, varphi, psi, xi, beta)
-        * ``rho``: (n, 3); ``delta``: (n, 4)
-        * ``obstacles``: (q, 3) rows (o1, o2, rad)
-        * ``segments``: (2n, 4) rows (a1, b1, a2, b2), every robot's bay lines
-        * ``coef``: (3, 3) centre coefficients K of (2.2), see :mod:`mm_envs.model`
-        * ``mdt``: (6, 2n) the bay segments for MDT as a structure of arrays, rows
-          (a1, b1, a2 - a1, b2 - b1, q_k1, q_k2) (Section 3.1.2), so that the kernels
-          never divide by |e_k|^2 and their segment loop vectorises
-        """
-        from .avoidance import segment_direction
-        from .model import center_coefficients
-
-        g = self.robot
-        r1, r2, r3 = g.protective_radii
-        geom = np.array([g.platform_length, *g.link_lengths, r1, r2, r3, self.workspace.width, self.workspace.height])
-        bounds = np.array(g.speed_bounds)
-        target = np.array([[*r.target.end_effector, *r.target.angles, r.target.radius] for r in self.robots])
-        zeta = np.array([r.target.antitarget_gain for r in self.robots])
-        gains = np.array(
-            [
-                [
-                    r.gains.walls,
-                    r.gains.obstacles,
-                    r.gains.bay_lines,
-                    r.gains.moving,
-                    r.gains.singularities,
-                    r.gains.speeds,
-                ]
-                for r in self.robots
-            ]
-        )
-        rho = np.array([r.gains.angle_gains for r in self.robots])
-        delta = np.array([r.gains.convergence for r in self.robots])
-        obstacles = np.array([[*o.center, o.radius] for o in self.obstacles], dtype=np.float64).reshape(-1, 3)
-        segments = np.array([s for r in self.robots for s in r.bay], dtype=np.float64).reshape(-1, 4)
-        coef = center_coefficients(g.platform_length, *g.link_lengths)
-        mdt = np.array([[s[0], s[1], *segment_direction(*s)] for s in segments], dtype=np.float64).reshape(-1, 6).T
-        out = tuple(
-            np.ascontiguousarray(a, dtype=np.float64)
-            for a in (geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt)
-        )
-        for a in out:
-            a.setflags(write=False)
-        return out
-
-    def with_start(self, state: np.ndarray) -> Scenario:
-        """A copy whose start is ``state`` (n, 9), validated to lie inside D(L).
-
-        Raises ``ValueError`` for a wrong shape and :class:`ScenarioError` for a state that
-        is not finite or lies outside D(L) (naming the robot, the family and its value).
-        """
-        state = np.asarray(state, dtype=np.float64)
-        if state.shape != (self.n_robots, 9):
-            raise ValueError(f"start state must have shape ({self.n_robots}, 9), got {state.shape}")
-        bad = [
-            f"robots[{i}].start: state must be finite, got {[float(v) for v in row]}"
-            for i, row in enumerate(state)
-            if not np.all(np.isfinite(row))
-        ]
-        if bad:
-            raise ScenarioError(self.source, bad)
-        robots = tuple(
-            replace(r, start=Start(_floats(s[:2]), _floats(s[2:5]), _floats(s[5:])))
-            for r, s in zip(self.robots, state, strict=True)
-        )
-        new = replace(self, robots=robots)
-        problems = _domain_problems(new, new.initial_state(), "start")
-        if problems:
-            raise ScenarioError(self.source, problems)
-        return new
-
-    def sample_start(self, rng: np.random.Generator, batch: int = 64) -> np.ndarray:
-        """A random joint start state (n, 9) drawn from :attr:`random_start`.
-
-        Candidates are drawn ``batch`` at a time (the batch doubles after every batch
-        without an accepted candidate, up to 4096) and checked in one call of
-        :func:`mm_envs.avoidance.avoidance`; the first candidate whose every avoidance
-        function exceeds ``margin`` is returned. The result depends only on the state of
-        ``rng``. Raises ``ValueError`` if the scenario has no ``[random_start]`` table and
-        ``RuntimeError`` once ``max_tries`` candidates have been rejected.
-        """
-        from .avoidance import avoidance  # local: avoidance imports this module's users
-
-        rs = self.random_start
-        if rs is None:
-            raise ValueError(f"scenario {self.name!r} has no [random_start] table: cannot sample a random start")
-        if batch < 1:
-            raise ValueError(f"batch must be >= 1, got {batch!r}")
-        tried = 0
-        size = int(batch)
-        while tried < rs.max_tries:
-            b = min(size, rs.max_tries - tried)
-            cand = self._draw_candidates(rng, b)
-            ok = np.ones(b, dtype=bool)
-            for arr in avoidance(self, cand).values():
-                if arr[0].size:
-                    ok &= arr.reshape(b, -1).min(axis=1) > rs.margin  # NaN compares False: rejected
-            hit = np.flatnonzero(ok)
-            if hit.size:
-                return cand[hit[0]]
-            tried += b
-            size = min(2 * size, 4096)
-        raise RuntimeError(
-            f"scenario {self.name!r}: no random start with every avoidance function > margin = {rs.margin:g} "
-            f"in {rs.max_tries} tries; widen the [random_start] box, lower the margin or raise max_tries"
-        )
-
-    def _draw_candidates(self, rng: np.random.Generator, b: int) -> np.ndarray:
-        """``b`` unchecked draws (b, n, 9) from :attr:`random_start` (see :class:`RandomStart`)."""
-        rs = self.random_start
-        assert rs is not None
-        shape = (b, self.n_robots)
-        out = np.zeros(shape + (9,))
-        center = np.stack([rng.uniform(*rs.platform_x, size=shape), rng.uniform(*rs.platform_y, size=shape)], axis=-1)
-        out[..., 2] = rng.uniform(*rs.heading, size=shape)
-        out[..., 3] = rng.uniform(*rs.link1, size=shape)
-        out[..., 4] = rng.uniform(*rs.link2, size=shape)
-        out[..., 5] = rng.uniform(*rs.speed, size=shape)
-        out[..., :2] = platform_center_to_end_effector(center, out[..., 2:5], self.robot)
-        return out
-
-
-def _floats(values: Any) -> tuple[float, ...]:
-    return tuple(float(v) for v in values)
-
-
-# --------------------------------------------------------------------------- geometry helpers
-
-
-def platform_center_to_end_effector(center: Any, angles: Any, geom: RobotGeometry) -> Any:
-    """End-effector position from the platform centre: (2.2) solved for ``e`` (erratum 12).
-
-    ``e = c1 + (l0/2) a(th1) + l1 a(thQ) + l2 a(thT)``. Scalars in (``center`` (2,),
-    ``angles`` (3,)) give a tuple ``(x, y)``; arrays ``(..., 2)`` and ``(..., 3)`` give an
-    array ``(..., 2)``.
-    """
-    c = np.asarray(center, dtype=np.float64)
-    a = np.asarray(angles, dtype=np.float64)
-    l0 = geom.platform_length
-    l1, l2 = geom.link_lengths
-    t1 = a[..., 0]
-    tq = t1 + a[..., 1]
-    tt = tq + a[..., 2]
-    x = c[..., 0] + 0.5 * l0 * np.cos(t1) + l1 * np.cos(tq) + l2 * np.cos(tt)
-    y = c[..., 1] + 0.5 * l0 * np.sin(t1) + l1 * np.sin(tq) + l2 * np.sin(tt)
-    e = np.stack([x, y], axis=-1)
-    if e.ndim == 1:
-        return (float(e[0]), float(e[1]))
-    return e
-
-
-def end_effector_to_platform_center(
-    end_effector: tuple[float, float], angles: tuple[float, float, float], geom: RobotGeometry
-) -> tuple[float, float]:
-    """Platform centre c1 of (2.2) from the end-effector position and the three angles."""
-    l0 = geom.platform_length
-    l1, l2 = geom.link_lengths
-    t1 = angles[0]
-    tq = t1 + angles[1]
-    tt = tq + angles[2]
-    x = end_effector[0] - 0.5 * l0 * math.cos(t1) - l1 * math.cos(tq) - l2 * math.cos(tt)
-    y = end_effector[1] - 0.5 * l0 * math.sin(t1) - l1 * math.sin(tq) - l2 * math.sin(tt)
-    return (x, y)
-
-
-def funnel_bay(
-    geom: RobotGeometry,
-    end_effector: tuple[float, float],
-    angles: tuple[float, float, float],
-    *,
-    clearance: float = 0.2,
-    widen: float = 1.5,
-    back: float = 3.5,
-    ahead: float = 2.0,
-) -> tuple[tuple[float, float, float, float], tuple[float, float, float, float]]:
-    """The two bay walls of SPEC.md section 5 around a target posture.
-
-    Both walls run along the final platform heading th1, from ``back`` m behind to
-    ``ahead`` m ahead of the final platform centre (from the target by (2.2)); their
-    half-width is ``r1 + clearance`` at the front and ``widen`` m more at the mouth.
-    Returns the left wall then the right wall, each ``(a1, b1, a2, b2)`` from mouth to front.
-    """
-    cx, cy = end_effector_to_platform_center(end_effector, angles, geom)
-    dx, dy = math.cos(angles[0]), math.sin(angles[0])
-    nx, ny = -dy, dx
-    front = geom.protective_radii[0] + clearance
-    mouth = front + widen
-    walls = []
-    for side in (1.0, -1.0):
-        walls.append(
-            (
-                cx - back * dx + side * mouth * nx,
-                cy - back * dy + side * mouth * ny,
-                cx + ahead * dx + side * front * nx,
-                cy + ahead * dy + side * front * ny,
-            )
-        )
-    return walls[0], walls[1]
+__all__ = ["bundled_scenarios", "parse_angle", "parse_scenario", "read_scenario", "read_scenario_text"]
 
 
 # --------------------------------------------------------------------------- angles
@@ -838,6 +451,7 @@ class _Parsed:
 
 
 def _parse(data: dict[str, Any], source: str) -> Scenario:
+    """Stage 1: keys, types, values and placement, every problem gathered."""
     rd = _Reader()
     rd.keys(data, "", _TOP_REQUIRED, _TOP_OPTIONAL)
     name = rd.string(data, "name", "", nonempty=True)
@@ -913,9 +527,6 @@ def _parse(data: dict[str, Any], source: str) -> Scenario:
         p.random_start,
         source,
     )
-    problems = _domain_problems(sc, sc.target_state(), "target") + _domain_problems(sc, sc.initial_state(), "start")
-    if problems:
-        raise ScenarioError(source, problems)
     return sc
 
 
@@ -981,81 +592,7 @@ def _placement_problems(p: _Parsed) -> list[str]:
     return problems
 
 
-_BODIES = ("platform", "Link 1", "Link 2")
-_WALL_SIDES = ("left wall (x = 0)", "lower wall (y = 0)", "right wall (x = width)", "upper wall (y = height)")
-_RATES = ("v", "w1", "w2", "w3")
-
-
-def _domain_problems(sc: Scenario, state: np.ndarray, what: str) -> list[str]:
-    """Where ``state`` (n, 9) leaves D(L): one message per robot and offending object.
-
-    Grouping: walls per side, obstacles per obstacle, bay lines per bay, antitargets per
-    target, moving obstacles per pair of robots (reported once, under the lower index),
-    singularities per angle, speeds per rate; each message gives the worst value.
-    """
-    from .avoidance import FAMILIES, avoidance  # local: avoidance needs a built Scenario
-
-    n = sc.n_robots
-    values = avoidance(sc, state)
-    bay_owner = [(j, s) for j, r in enumerate(sc.robots) for s in range(len(r.bay))]
-    others = [[j for j in range(n) if j != i] for i in range(n)]
-    bounds = sc.robot.speed_bounds
-    worst: dict[tuple, tuple[float, str, str, str]] = {}
-    for f, fam in enumerate(FAMILIES):
-        arr = values[fam]
-        for idx in np.argwhere(~(arr > 0.0)):
-            i, rest = int(idx[0]), tuple(int(v) for v in idx[1:])
-            v = float(arr[tuple(idx)])
-            path = f"robots[{i}].{what}"
-            if fam == "walls":
-                k = rest[0]
-                group, detail = k % 4, f"{_BODIES[0 if k < 4 else 2]} vs the {_WALL_SIDES[k % 4]}"
-            elif fam == "obstacles":
-                m, l = rest
-                group, detail = l, f"{_BODIES[m]} vs obstacles[{l}]"
-            elif fam == "bay_lines":
-                m, k = rest
-                j, s = bay_owner[k]
-                own = " (its own bay)" if j == i else ""
-                group, detail = j, f"{_BODIES[m]} vs robots[{j}].bay[{s}]{own}"
-            elif fam == "antitargets":
-                m, jj = rest
-                j = others[i][jj]
-                group, detail = j, f"{_BODIES[m]} vs the target of robots[{j}] ({sc.robots[j].name!r})"
-            elif fam == "moving":
-                m, jj, u = rest
-                j = others[i][jj]
-                if j < i:
-                    continue  # the same overlap, already reported under robot j
-                group, detail = j, f"{_BODIES[m]} vs {_BODIES[u]} of robots[{j}] ({sc.robots[j].name!r})"
-            elif fam == "singularities":
-                p = rest[0]
-                if p < 2:
-                    path += ".angles[2]"
-                    form = "S1 = |th3|" if p == 0 else "S2 = pi - |th3|"
-                    group, detail = "th3", f"{form} with th3 = {state[i, 4]:.6g}"
-                else:
-                    path += ".angles[1]"
-                    group, detail = "th2", f"S3 = (pi/2 - th2)(pi/2 + th2)/2 with th2 = {state[i, 3]:.6g}"
-            else:  # speeds
-                r = rest[0]
-                path += f".velocities[{r}]"
-                group = r
-                detail = f"U{r + 1}: |{_RATES[r]}| = {abs(state[i, 5 + r]):.6g} must be < {bounds[r]:.6g}"
-            gk = (i, f, group)
-            if gk not in worst or v < worst[gk][0]:
-                worst[gk] = (v, path, fam, detail)
-    out = []
-    noun = "posture" if what == "target" else "state"
-    for (i, _, _), (v, path, fam, detail) in sorted(worst.items(), key=lambda kv: kv[0][:2]):
-        out.append(
-            f"{path}: {what} {noun} of robot {i} ({sc.robots[i].name!r}) lies outside D(L): "
-            f"avoidance family {fam!r} is <= 0 ({detail}), got {v:.6g}"
-        )
-    return out
-
-
-# --------------------------------------------------------------------------- loading
+# --------------------------------------------------------------------------- reading
 
 
 def bundled_scenarios() -> list[str]:
@@ -1064,16 +601,13 @@ def bundled_scenarios() -> list[str]:
     return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
 
 
-def load_scenario(scenario: str | Path | Scenario) -> Scenario:
-    """Load a bundled scenario by name (``"scenario1"``) or a TOML file by path.
+def read_scenario_text(scenario: str | Path) -> tuple[str, str]:
+    """The TOML text of a bundled scenario (by name) or a file (by path), and its source label.
 
     A string that names an existing file, or ends in ``.toml``, is a path; any other
     string must be a bundled name (:func:`bundled_scenarios`). Raises
-    :class:`ScenarioError` naming every malformed key and value, and
     ``FileNotFoundError`` for an unknown name or path.
     """
-    if isinstance(scenario, Scenario):
-        return scenario
     if not isinstance(scenario, (str, Path)):
         raise TypeError(f"scenario must be a bundled name, a path or a Scenario, got {scenario!r}")
     path = Path(scenario)
@@ -1084,16 +618,29 @@ def load_scenario(scenario: str | Path | Scenario) -> Scenario:
                 f"unknown scenario {scenario!r}: no such file, and not one of the bundled scenarios {names}"
             )
         res = resources.files("mm_envs") / "scenarios" / f"{scenario}.toml"
-        return loads_scenario(res.read_text(encoding="utf-8"), source=f"{scenario!r} (bundled)")
+        return res.read_text(encoding="utf-8"), f"{scenario!r} (bundled)"
     if not path.is_file():
         raise FileNotFoundError(f"scenario file {str(path)!r} does not exist or is not a file")
-    return loads_scenario(path.read_text(encoding="utf-8"), source=str(path))
+    return path.read_text(encoding="utf-8"), str(path)
 
 
-def loads_scenario(text: str, source: str = "<string>") -> Scenario:
-    """Parse and validate a scenario from TOML text."""
+def parse_scenario(text: str, source: str = "<string>") -> Scenario:
+    """Stage 1 of loading: parse TOML text and check keys, types, values and placement.
+
+    Raises :class:`ScenarioError` naming every malformed key and value. Whether the start
+    and target lie in D(L) is stage 2 (:func:`mm_envs.core.domain.check_scenario`).
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(source, [f"not valid TOML: {exc}"]) from None
     return _parse(data, source)
+
+
+def read_scenario(scenario: str | Path | Scenario) -> Scenario:
+    """Stage 1 of loading a bundled scenario (by name) or a TOML file (by path); see
+    :func:`read_scenario_text` and :func:`parse_scenario`. A :class:`Scenario` is returned as is."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    text, source = read_scenario_text(scenario)
+    return parse_scenario(text, source)

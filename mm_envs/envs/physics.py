@@ -1,35 +1,31 @@
 """Compiled kernels of the environment world: one call advances and observes B envs.
 
-The equations are the core's (:mod:`mm_envs.lyapunov`, :mod:`mm_envs.model`,
-:mod:`mm_envs.integrate`); this module only composes them per control interval:
+The equations are the core's (:mod:`mm_envs.core.lyapunov`, :mod:`mm_envs.core.kinematics`,
+:mod:`mm_envs.core.integrator`, :mod:`mm_envs.core.parking`); this module only composes
+them per control interval:
 
 * acceleration mode: u held constant over the interval, fixed RK4 substeps of the
-  open-loop kinematics (2.1) (:func:`mm_envs.lyapunov.kinematics_into`; w(t) = w + u t
+  open-loop kinematics (2.1) (:func:`mm_envs.core.kinematics.end_effector_velocity`; w(t) = w + u t
   is exact), D(L) checked at the end of the interval with
-  :func:`mm_envs.lyapunov.lyapunov_core` plus a sign test of th3 after every substep
+  :func:`mm_envs.core.lyapunov.lyapunov_core` plus a sign test of th3 after every substep
   (S_1 = |th3| would not notice th3 jumping across 0). The open loop moves a body centre
   by at most ~0.5 m per 0.05 s interval, less than the width of every region, so no
   region can be crossed unnoticed; an excursion into a region and out again within one
   interval (a depth of order |acceleration| dt^2 / 8) can be;
-* residual mode: the core's adaptive DP5(4) :func:`mm_envs.integrate.integrate_interval_into`
+* residual mode: the core's adaptive DP5(4) :func:`mm_envs.core.integrator.integrate_interval_into`
   in ``MODE_LBCS`` with the scaled action as the offset (``MODE_LBCS_FILTERED``, the
   Lyapunov safety filter applied to the offset at every stage, with ``safety_filter``).
 
-Then parking detection, freezing, the per-robot L_i, family minima, the reference
-u_LbCS and the observation of every robot. No rewards are computed here.
+Then parking detection (:func:`mm_envs.core.parking.robot_parked`), freezing, the
+per-robot L_i, family minima, the reference u_LbCS and the observation of every robot
+(:class:`mm_envs.core.layout.ObservationLayout`). No rewards are computed here.
 
-Packed arrays (built by :class:`mm_envs.envs.world.World`):
-
-* ``cfg`` (float64): dt, substeps, mode (0 acceleration, 1 residual, 2 filtered residual), position tol,
-  angle tol, speed tol, freeze_parked (0/1), observe_reference (0/1), number of own
-  observation slots left for the task to fill before the neighbour blocks (the guide
-  features, 0 or :data:`OBS_GUIDE`), wrap_heading (0 off, 1 start: wrap th1 when a row is
-  observed without advancing, i.e. at a reset, 2 always: also after every advance).
-* ``norm`` (float64): action scale (4), avoidance scales (7), workspace diagonal,
-  width, height, v bounds (4), then per robot cos/sin of its target angles p3, p4, p5 (6).
-* ``phys`` out (B, n, 12): L_i, family minima (7, :data:`mm_envs.FAMILIES` order), u_LbCS (4).
-* ``event`` out (B, n) int64: -1 nothing, 0..6 entered that family's region, 7
-  integration failure, 8 reached the parking posture (only for advanced rows).
+The world record (built by :class:`mm_envs.envs.world.World`, stepped by :func:`step_world`)
+is the tuple ``(state, controls, frozen, params, cfg, norm, opts, H, K1, stats, phys,
+event, obs)``: ``params`` packed by :func:`mm_envs.core.layout.pack_params`; ``cfg``,
+``norm``, ``opts`` and ``phys`` the ``CFG_*``, ``NORM_*``, ``OPT_*`` and ``PHYS_*`` records
+of :mod:`mm_envs.core.layout`; ``event`` (B, n) int64 the ``EVENT_*`` codes (a family
+index 0..6 for a region entered; only for advanced rows).
 """
 
 from __future__ import annotations
@@ -39,42 +35,85 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from mm_envs.integrate import (
-    MODE_LBCS,
-    MODE_LBCS_FILTERED,
+from mm_envs.core._jit import JIT, JIT_NOALLOC
+from mm_envs.core.integrator import (
     STATUS_MAX_STEPS,
     STATUS_OK,
     all_finite,
     integrate_interval_into,
     make_integrator_scratch,
 )
-from mm_envs.lyapunov import controls_from_gradient, lyapunov_core, make_workspace, unpack_params
-from mm_envs.model import body_center_velocity, body_trig, end_effector_velocity
+from mm_envs.core.kinematics import body_center_velocity, body_trig, end_effector_velocity
+from mm_envs.core.layout import (
+    CFG_ANGLE_TOL,
+    CFG_DT,
+    CFG_FREEZE_PARKED,
+    CFG_MODE,
+    CFG_OBSERVE_REFERENCE,
+    CFG_POSITION_TOL,
+    CFG_SPEED_TOL,
+    CFG_SUBSTEPS,
+    CFG_TASK_SLOTS,
+    CFG_WRAP_HEADING,
+    EVENT_INTEGRATION,
+    EVENT_NONE,
+    EVENT_PARKED,
+    F_SINGULARITIES,
+    G_L0,
+    G_L1,
+    G_L2,
+    MODE_LBCS,
+    MODE_LBCS_FILTERED,
+    N_FAMILIES,
+    NB_POSITIONS,
+    NB_PRESENT,
+    NB_STOPPED,
+    NB_VELOCITIES,
+    NORM_ACTION_SCALE,
+    NORM_AVOIDANCE_SCALES,
+    NORM_DIAGONAL,
+    NORM_HEIGHT,
+    NORM_PER_ROBOT,
+    NORM_SPEED_BOUNDS,
+    NORM_TARGET_TRIG,
+    NORM_WIDTH,
+    OBS_ANGLE_ERRORS,
+    OBS_AVOIDANCE,
+    OBS_OPTIONAL,
+    OBS_PER_NEIGHBOUR,
+    OBS_POSE_SIZE,
+    OBS_RATES,
+    OBS_REFERENCE_SIZE,
+    OBS_TARGET_OFFSET,
+    P_COEF,
+    P_GEOM,
+    P_TARGET,
+    PHYS_FAMILY_MIN,
+    PHYS_L,
+    PHYS_U_LBCS,
+    PHYSICS_ACCELERATION,
+    PHYSICS_RESIDUAL,
+    T_P1,
+    T_P2,
+    T_P3,
+    WR_PARAMS,
+    WR_STATE,
+    WRAP_ALWAYS,
+    WRAP_OFF,
+    WS_CENTERS,
+    WS_FAMILY_MIN,
+    WS_TERMS,
+    WS_TRIG,
+    unpack_params,
+)
+from mm_envs.core.lyapunov import controls_from_gradient, lyapunov_core, make_workspace
+from mm_envs.core.parking import robot_parked
 
-from .._jit import JIT, JIT_NOALLOC
-
-EVENT_NONE = -1
-EVENT_INTEGRATION = 7
-EVENT_PARKED = 8
-
-OBS_OWN_NO_REF = 23  # own features without the reference action
-OBS_REF = 4
-OBS_GUIDE = 3  # guide distance and direction, filled by the task (mm_envs.envs.guide)
-OBS_PER_NEIGHBOUR = 14
-
-
-def own_obs_size(observe_reference: bool, observe_guide: bool = False) -> int:
-    """Length of an agent's own features (before the neighbour blocks)."""
-    return OBS_OWN_NO_REF + (OBS_REF if observe_reference else 0) + (OBS_GUIDE if observe_guide else 0)
-
-
-def obs_size(n_robots: int, observe_reference: bool, observe_guide: bool = False) -> int:
-    """Length of one agent's observation vector."""
-    return own_obs_size(observe_reference, observe_guide) + OBS_PER_NEIGHBOUR * (n_robots - 1)
+__all__ = ["make_scratch", "step_batch", "step_batch_parallel", "step_world"]
 
 
 @njit(**JIT)
-def _scratch(n):
+def make_scratch(n):
     """Scratch arrays of one env step (allocated once per batch call; each allocation
     costs ~40 ns, which matters at batch size 1)."""
     ws = make_workspace(n)
@@ -116,7 +155,7 @@ def _crosses(a0, rate, acc, t1, level):
 
 @njit(**JIT_NOALLOC)
 def _first_violated_family(fam_min, i):
-    for f in range(7):
+    for f in range(N_FAMILIES):
         if not (fam_min[i, f] > 0.0):
             return f
     return EVENT_INTEGRATION
@@ -128,17 +167,17 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
 
     With u constant, w(t) = w + u t and the angles th(t) = th + w t + u t^2 / 2 are
     exact; the end-effector position integrates the core's
-    :func:`~mm_envs.model.end_effector_velocity` along them by Simpson's rule with
+    :func:`~mm_envs.core.kinematics.end_effector_velocity` along them by Simpson's rule with
     ``panels`` panels (error ~ dt^5 / 2880 |d^4 v / dt^4| per panel, sub-micrometre at
     0.05 s). Being exact, the angle and rate trajectories are checked exactly against
     the singularity (3.8) and speed (3.9) regions over the whole interval (S_1 = |th3|
     > 0 at both ends would not exclude a crossing of th3 = 0); the other families are
-    checked at the end of the interval with :func:`~mm_envs.lyapunov.lyapunov_core`.
+    checked at the end of the interval with :func:`~mm_envs.core.lyapunov.lyapunov_core`.
     """
     ws, xn = scr[0], scr[2]
     flipped = scr[6]
-    geom = P[0]
-    l0, l1, l2 = geom[0], geom[1], geom[2]
+    geom = P[P_GEOM]
+    l0, l1, l2 = geom[G_L0], geom[G_L1], geom[G_L2]
     n = x.shape[0]
     half_pi = 0.5 * math.pi
     for i in range(n):
@@ -181,7 +220,7 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
             if not frozen[i]:
                 event[i] = EVENT_INTEGRATION
         return False
-    fam_min = ws[5]
+    fam_min = ws[WS_FAMILY_MIN]
     # an avoidance value exactly 0 is no special case: with error_model="numpy" its
     # 1/0 is inf, and the minimum 0 fails the test below
     mn = lyapunov_core(xn, P, True, ws)
@@ -193,10 +232,10 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
             if frozen[i]:
                 continue
             if flipped[i]:
-                event[i] = 5
+                event[i] = F_SINGULARITIES
                 continue
             own = math.inf
-            for f in range(7):
+            for f in range(N_FAMILIES):
                 own = min(own, fam_min[i, f])
             if not (own > 0.0):
                 event[i] = _first_violated_family(fam_min, i)
@@ -228,7 +267,7 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode)
         # th3 crossed 0 (S_1) or a non-finite state: back to the start of the interval
         for i in range(n):
             if flipped[i]:
-                event[i] = 5
+                event[i] = F_SINGULARITIES
             elif not frozen[i] and not any_flip:
                 event[i] = EVENT_INTEGRATION
         for idx in range(x.size):
@@ -238,18 +277,18 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode)
     # the ones whose region the integrator could not avoid (a moving-obstacle pair shares
     # one value, so both robots of the pair are named)
     lyapunov_core(x, P, False, ws)
-    fam_min = ws[5]
+    fam_min = ws[WS_FAMILY_MIN]
     gmin = math.inf
     for i in range(n):
         if not frozen[i]:
-            for f in range(7):
+            for f in range(N_FAMILIES):
                 gmin = min(gmin, fam_min[i, f])
     for i in range(n):
         if frozen[i]:
             continue
         own = math.inf
         best = 0
-        for f in range(7):
+        for f in range(N_FAMILIES):
             if fam_min[i, f] < own:
                 own = fam_min[i, f]
                 best = f
@@ -267,7 +306,7 @@ def _angle_errors(T, norm, i):
     s2 = sq * c1 - cq * s1
     c3 = ct * cq + st * sq  # th3 = thT - thQ
     s3 = st * cq - ct * sq
-    b = 18 + 6 * i
+    b = NORM_TARGET_TRIG + NORM_PER_ROBOT * i
     cp3, sp3, cp4, sp4, cp5, sp5 = norm[b], norm[b + 1], norm[b + 2], norm[b + 3], norm[b + 4], norm[b + 5]
     return (
         s1 * cp3 - c1 * sp3,
@@ -283,57 +322,57 @@ def _angle_errors(T, norm, i):
 def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
     """phys and obs rows of one env from the workspace filled by lyapunov_core(x, grad=True)."""
     ws = scr[0]
-    C, terms, fam_min, T = ws[0], ws[4], ws[5], ws[8]
+    C, terms, fam_min, T = ws[WS_CENTERS], ws[WS_TERMS], ws[WS_FAMILY_MIN], ws[WS_TRIG]
     V = scr[3]
     dist = scr[4]
     order = scr[5]
     n = x.shape[0]
-    target = P[2]
-    observe_ref = cfg[7] > 0.5
-    diag = norm[11]
-    W = norm[12]
-    Hh = norm[13]
+    target = P[P_TARGET]
+    observe_ref = cfg[CFG_OBSERVE_REFERENCE] > 0.5
+    diag = norm[NORM_DIAGONAL]
+    W = norm[NORM_WIDTH]
+    Hh = norm[NORM_HEIGHT]
     u = scr[7]
     controls_from_gradient(x, P, ws, u)
-    geom, coef = P[0], P[9]
+    geom, coef = P[P_GEOM], P[P_COEF]
     for i in range(n):
         trig = (T[i, 0], T[i, 1], T[i, 2], T[i, 3], T[i, 4], T[i, 5])
         for m in range(3):
             vx, vy = body_center_velocity(x, i, trig, geom, coef, m)
             V[i, m, 0] = vx
             V[i, m, 1] = vy
-    vscale = 2.0 * norm[14]
+    vscale = 2.0 * norm[NORM_SPEED_BOUNDS]  # 2 v_max
     for i in range(n):
-        phys[i, 0] = terms[i]
-        for f in range(7):
-            phys[i, 1 + f] = fam_min[i, f]
+        phys[i, PHYS_L] = terms[i]
+        for f in range(N_FAMILIES):
+            phys[i, PHYS_FAMILY_MIN + f] = fam_min[i, f]
         for k in range(4):
-            phys[i, 8 + k] = 0.0 if frozen[i] else u[i, k]
-        b = 18 + 6 * i
+            phys[i, PHYS_U_LBCS + k] = 0.0 if frozen[i] else u[i, k]
+        b = NORM_TARGET_TRIG + NORM_PER_ROBOT * i
         c = norm[b]  # cos p3: the target frame
         s = norm[b + 1]
-        ex = x[i, 0] - target[i, 0]
-        ey = x[i, 1] - target[i, 1]
-        obs[i, 0] = (c * ex + s * ey) / diag
-        obs[i, 1] = (-s * ex + c * ey) / diag
+        ex = x[i, 0] - target[i, T_P1]
+        ey = x[i, 1] - target[i, T_P2]
+        obs[i, OBS_TARGET_OFFSET] = (c * ex + s * ey) / diag
+        obs[i, OBS_TARGET_OFFSET + 1] = (-s * ex + c * ey) / diag
         ae = _angle_errors(T, norm, i)
         for k in range(6):
-            obs[i, 2 + k] = ae[k]
+            obs[i, OBS_ANGLE_ERRORS + k] = ae[k]
         for k in range(4):
-            obs[i, 8 + k] = x[i, 5 + k] / norm[14 + k]
-        for f in range(7):
+            obs[i, OBS_RATES + k] = x[i, 5 + k] / norm[NORM_SPEED_BOUNDS + k]
+        for f in range(N_FAMILIES):
             m = fam_min[i, f]
-            obs[i, 12 + f] = 1.0 if m == math.inf else math.tanh(m / norm[4 + f])
-        p = 19
+            obs[i, OBS_AVOIDANCE + f] = 1.0 if m == math.inf else math.tanh(m / norm[NORM_AVOIDANCE_SCALES + f])
+        p = OBS_OPTIONAL
         if observe_ref:
             for k in range(4):
-                obs[i, p + k] = phys[i, 8 + k] / norm[k]
-            p += 4
+                obs[i, p + k] = phys[i, PHYS_U_LBCS + k] / norm[NORM_ACTION_SCALE + k]
+            p += OBS_REFERENCE_SIZE
         obs[i, p] = 2.0 * x[i, 0] / W - 1.0
         obs[i, p + 1] = 2.0 * x[i, 1] / Hh - 1.0
         obs[i, p + 2] = T[i, 0]
         obs[i, p + 3] = T[i, 1]
-        p += 4 + int(cfg[8])  # slots the task fills (the guide features)
+        p += OBS_POSE_SIZE + int(cfg[CFG_TASK_SLOTS])  # slots the task fills (the guide features)
         # the other robots, nearest platform centre first
         m = 0
         for j in range(n):
@@ -353,17 +392,17 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
             order[q + 1] = oj
         for a in range(m):
             j = order[a]
-            obs[i, p] = 1.0
-            obs[i, p + 1] = 1.0 if frozen[j] else 0.0
+            obs[i, p + NB_PRESENT] = 1.0
+            obs[i, p + NB_STOPPED] = 1.0 if frozen[j] else 0.0
             for k in range(3):
                 dx = C[j, k, 0] - C[i, 0, 0]
                 dy = C[j, k, 1] - C[i, 0, 1]
-                obs[i, p + 2 + 2 * k] = (c * dx + s * dy) / diag
-                obs[i, p + 3 + 2 * k] = (-s * dx + c * dy) / diag
+                obs[i, p + NB_POSITIONS + 2 * k] = (c * dx + s * dy) / diag
+                obs[i, p + NB_POSITIONS + 1 + 2 * k] = (-s * dx + c * dy) / diag
                 dvx = V[j, k, 0] - V[i, 0, 0]
                 dvy = V[j, k, 1] - V[i, 0, 1]
-                obs[i, p + 8 + 2 * k] = (c * dvx + s * dvy) / vscale
-                obs[i, p + 9 + 2 * k] = (-s * dvx + c * dvy) / vscale
+                obs[i, p + NB_VELOCITIES + 2 * k] = (c * dvx + s * dvy) / vscale
+                obs[i, p + NB_VELOCITIES + 1 + 2 * k] = (-s * dvx + c * dvy) / vscale
             p += OBS_PER_NEIGHBOUR
         for k in range(obs.shape[1]):
             v = obs[i, k]
@@ -381,43 +420,35 @@ def _step_env(x, u, frozen, advance, P, cfg, norm, opts, H, k1, stats, scr, phys
         event[i] = EVENT_NONE
     fresh = False  # the workspace holds lyapunov_core(x, grad=True) of the current x
     if advance:
-        if cfg[2] < 0.5:
-            fresh = _advance_open_loop(x, u, frozen, P, cfg[0], int(cfg[1]), scr, event)
+        physics = int(cfg[CFG_MODE])
+        if physics == PHYSICS_ACCELERATION:
+            fresh = _advance_open_loop(x, u, frozen, P, cfg[CFG_DT], int(cfg[CFG_SUBSTEPS]), scr, event)
         else:
-            mode = MODE_LBCS if cfg[2] < 1.5 else MODE_LBCS_FILTERED
-            _advance_residual(x, u, frozen, P, cfg[0], opts, H, k1, stats, scr, event, mode)
-    if cfg[9] > (1.5 if advance else 0.5):
+            mode = MODE_LBCS if physics == PHYSICS_RESIDUAL else MODE_LBCS_FILTERED
+            _advance_residual(x, u, frozen, P, cfg[CFG_DT], opts, H, k1, stats, scr, event, mode)
+    wrap = int(cfg[CFG_WRAP_HEADING])
+    if wrap == WRAP_ALWAYS or (wrap != WRAP_OFF and not advance):
         # wrap_heading: th1 back into [p3 - pi, p3 + pi) at a reset (a row observed, not
         # advanced; "start" and "always") and after every interval ("always"). Only F_i's
         # term rho (th1 - p3)^2 / 2 changes, and it drops, so L only jumps down.
-        tg = P[2]
+        tg = P[P_TARGET]
         for i in range(n):
-            e = x[i, 2] - tg[i, 2]
+            e = x[i, 2] - tg[i, T_P3]
             if not frozen[i] and (e < -math.pi or e >= math.pi):
                 x[i, 2] -= 2.0 * math.pi * math.floor((e + math.pi) / (2.0 * math.pi))
                 fresh = False
     if not fresh:
         lyapunov_core(x, P, True, ws)
     if advance:
-        target = P[2]
-        freeze_parked = cfg[6] > 0.5
-        cos_tol = math.cos(cfg[4])
+        target = P[P_TARGET]
+        freeze_parked = cfg[CFG_FREEZE_PARKED] > 0.5
+        pos_tol, ang_tol, speed_tol = cfg[CFG_POSITION_TOL], cfg[CFG_ANGLE_TOL], cfg[CFG_SPEED_TOL]
         changed = False
         for i in range(n):
             if frozen[i]:
                 continue
-            if event[i] < 0:
-                # parked: |e - p| <= tol, every wrapped angle error <= tol (cos >= cos tol), speeds <= tol
-                if (x[i, 0] - target[i, 0]) ** 2 + (x[i, 1] - target[i, 1]) ** 2 > cfg[3] * cfg[3]:
-                    continue
-                ok = True
-                for k in range(4):
-                    if abs(x[i, 5 + k]) > cfg[5]:
-                        ok = False
-                ae = _angle_errors(ws[8], norm, i)
-                if ae[1] < cos_tol or ae[3] < cos_tol or ae[5] < cos_tol:
-                    ok = False
-                if not ok:
+            if event[i] == EVENT_NONE:
+                if not robot_parked(x, i, target, pos_tol, ang_tol, speed_tol):
                     continue
                 event[i] = EVENT_PARKED
                 if not freeze_parked:
@@ -455,24 +486,33 @@ def _step_rows(lo, hi, X, U, frozen, advance, observe, P, cfg, norm, opts, H, K1
             )
 
 
+@njit(**JIT_NOALLOC)
+def step_world(world, advance, observe, P, scr, lo, hi):
+    """Advance the rows b in [lo, hi) with ``advance[b]`` by one control interval, observe
+    those with ``observe[b]`` (rows just loaded). ``world`` is the world record (module
+    docstring), ``P`` its parameters unpacked (:func:`mm_envs.core.layout.unpack_params`),
+    ``scr`` a :func:`make_scratch`. The world's controls are read as they are: the
+    accelerations (acceleration mode) or the offsets added to u_LbCS (residual mode)."""
+    X, U, frozen, _flat, cfg, norm, opts, H, K1, stats, phys, event, obs = world
+    _step_rows(lo, hi, X, U, frozen, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr)
+
+
 @njit(**JIT)
-def step_batch(X, U, frozen, advance, observe, flat, cfg, norm, opts, H, K1, stats, phys, event, obs):
-    """Advance the rows with ``advance[b]`` by one control interval; observe those with
-    ``observe[b]``. ``flat``: the scenario parameters packed by
-    :func:`mm_envs.lyapunov.pack_params`."""
-    P = unpack_params(flat)
-    scr = _scratch(X.shape[1])
-    _step_rows(0, X.shape[0], X, U, frozen, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr)
+def step_batch(world, advance, observe):
+    """:func:`step_world` over every row, in one thread."""
+    P = unpack_params(world[WR_PARAMS])
+    scr = make_scratch(world[WR_STATE].shape[1])
+    step_world(world, advance, observe, P, scr, 0, world[WR_STATE].shape[0])
 
 
 @njit(parallel=True, **JIT)
-def step_batch_parallel(X, U, frozen, advance, observe, flat, cfg, norm, opts, H, K1, stats, phys, event, obs, chunks):
+def step_batch_parallel(world, advance, observe, chunks):
     """:func:`step_batch` with the rows split into ``chunks`` blocks over numba threads."""
-    P = unpack_params(flat)
-    B = X.shape[0]
+    P = unpack_params(world[WR_PARAMS])
+    B = world[WR_STATE].shape[0]
     size = (B + chunks - 1) // chunks
     for c in prange(chunks):
-        scr = _scratch(X.shape[1])
+        scr = make_scratch(world[WR_STATE].shape[1])
         lo = c * size
         hi = min(B, lo + size)
-        _step_rows(lo, hi, X, U, frozen, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr)
+        step_world(world, advance, observe, P, scr, lo, hi)

@@ -15,7 +15,7 @@ import pytest
 import mm_envs
 from mm_envs.envs import parallel_env
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # the shipped residual policy (README "Shipped policy")
 CHECKPOINT = ROOT / "baselines" / "checkpoints" / "sac_residual_wrapped_random1.zip"
 
@@ -133,7 +133,7 @@ def test_safety_filter_off_is_unchanged() -> None:
 def test_vector_adapter_matches_separate_envs() -> None:
     """VectorEnvAdapter: SB3 semantics (same-step reset, terminal_observation,
     TimeLimit.truncated, episode stats) against separate gym envs with the same seeds."""
-    from mm_envs.sb3 import make_vec_env
+    from mm_envs.rl.sb3 import make_vec_env
 
     B, steps = 3, 25
     venv = make_vec_env("MMParkingRandom-v0", n_envs=B, seed=10, action_mode="residual", max_episode_steps=steps)
@@ -164,7 +164,7 @@ def test_parallel_adapter_slots_and_dead_agents() -> None:
     """ParallelEnvAdapter: one slot per agent; an agent that finishes early reports done
     once with its terminal observation, then plays a dead episode (reward 0, actions
     ignored) until its copy resets; observations equal a plain ParallelEnv's."""
-    from mm_envs.sb3 import ParallelEnvAdapter
+    from mm_envs.rl.sb3 import ParallelEnvAdapter
 
     kw = dict(scenario="scenario1", action_mode="residual", time_limit=40.0)
     adapter = ParallelEnvAdapter([lambda: parallel_env(**kw) for _ in range(2)], seed=0)
@@ -506,27 +506,23 @@ def test_import_mm_envs_does_not_import_torch() -> None:
     assert subprocess.run([sys.executable, "-c", code], cwd=ROOT).returncode == 0
 
 
-# ---------------------------------------------------------------- failure modes script
+# ---------------------------------------------------------------- failure modes
 
 
 def test_failure_modes_agree_with_the_benchmark_and_the_geometry() -> None:
-    sys.path.insert(0, str(ROOT / "benchmarks"))
-    try:
-        import failure_modes
-    finally:
-        sys.path.remove(str(ROOT / "benchmarks"))
     from baselines.benchmark import evaluate, suite_starts
     from baselines.policies import make_policy
+    from mm_envs.core.parking import END_MODES, behind_bay_wall
 
     sc = mm_envs.load_scenario("random1")
     target = np.array(sc.robots[0].target.end_effector)
     bay = sc.robots[0].bay
-    assert failure_modes.behind_bay_wall(np.array([22.6, 26.7]), target, bay)  # above the upper wall
-    assert not failure_modes.behind_bay_wall(np.array([22.0, 22.0]), target, bay)  # in the bay mouth
-    assert not failure_modes.behind_bay_wall(np.array([5.0, 5.0]), target, bay)  # beyond the walls' extent
+    assert behind_bay_wall(np.array([22.6, 26.7]), target, bay)  # above the upper wall
+    assert not behind_bay_wall(np.array([22.0, 22.0]), target, bay)  # in the bay mouth
+    assert not behind_bay_wall(np.array([5.0, 5.0]), target, bay)  # beyond the walls' extent
     starts = suite_starts("random1", 12, 0)
-    modes = failure_modes.classify("lyapunov", "random1", starts, 60.0)
-    assert len(modes) == 12 and set(modes) <= set(failure_modes.MODES)
-    m, _ = evaluate(make_policy("lyapunov"), "random1", starts)
-    assert modes.count("parked") == m["successes"]
-    assert "behind a bay wall" in modes  # the LbCS's typical trap is among the first 12 starts
+    m, _ = evaluate(make_policy("lyapunov"), "random1", starts, failure_modes=True)
+    modes = m["end_modes"]
+    assert sum(modes.values()) == 12 and set(modes) <= set(END_MODES)
+    assert modes["parked"] == m["successes"]
+    assert modes["behind a bay wall"] > 0  # the LbCS's typical trap is among the first 12 starts

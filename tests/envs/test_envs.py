@@ -18,6 +18,7 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 import mm_envs
 import mm_envs.envs
+from mm_envs.core.layout import scenario_params
 from mm_envs.envs import ENV_IDS, MMParkingEnv, parallel_env
 from mm_envs.envs.config import EnvConfig
 from mm_envs.envs.task import VIOLATIONS
@@ -203,7 +204,7 @@ def test_failure_ends_the_episode_and_names_the_family() -> None:
     assert all(rew[a] < -5.0 for a in failed)
     assert not any(i["is_success"] for i in infos.values())
     # the state stays inside D(L): the failing interval ends at the last state inside
-    _, fam = mm_envs.lyapunov.lyapunov_terms(env.scenario, env.physical_state)
+    _, fam = mm_envs.core.lyapunov.lyapunov_terms(env.scenario, env.physical_state)
     assert np.all(fam > 0)
 
 
@@ -247,7 +248,7 @@ def test_action_dict_forms_give_the_same_rollout() -> None:
 
 def test_acceleration_mode_matches_the_core_open_loop_integrator() -> None:
     """Exact angles + Simpson for (x, y) vs the core's DP5(4) in MODE_OPEN_LOOP."""
-    from mm_envs.integrate import MODE_OPEN_LOOP, IntegratorOptions, integrate_interval
+    from mm_envs.core.integrator import MODE_OPEN_LOOP, IntegratorOptions, integrate_interval
 
     sc = mm_envs.load_scenario("scenario1")
     rng = np.random.default_rng(0)
@@ -265,7 +266,7 @@ def test_acceleration_mode_matches_the_core_open_loop_integrator() -> None:
             0.0,
             env.config.dt,
             1e-3,
-            sc.params,
+            scenario_params(sc),
             MODE_OPEN_LOOP,
             u,
             np.zeros(sc.n_robots, bool),

@@ -1,4 +1,4 @@
-"""Figures and frames of mm_envs.plotting."""
+"""Figures and frames of mm_envs.viz.plotting."""
 
 from __future__ import annotations
 
@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 import mm_envs
-from mm_envs.model import body_centers
+from mm_envs.core.kinematics import body_centers
 
 pytest.importorskip("matplotlib")
 iio = pytest.importorskip("imageio.v3")
 
-from mm_envs import plotting  # noqa: E402
+from mm_envs.viz import plotting  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +97,7 @@ def test_snapshot_indices(traj: mm_envs.Trajectory) -> None:
 
 
 def test_import_does_not_load_matplotlib() -> None:
-    code = "import sys, mm_envs, mm_envs.plotting; sys.exit('matplotlib' in sys.modules)"
+    code = "import sys, mm_envs, mm_envs.viz.plotting; sys.exit('matplotlib' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], timeout=180).returncode == 0
 
 

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 import mm_envs
-from mm_envs.integrate import MODE_OPEN_LOOP, STATUS_LEFT_DOMAIN, IntegratorOptions, integrate_interval
-from mm_envs.model import body_center_velocities, body_centers, state_derivative
-from mm_envs.simulate import posture_errors
+from mm_envs.core.integrator import MODE_OPEN_LOOP, STATUS_LEFT_DOMAIN, IntegratorOptions, integrate_interval
+from mm_envs.core.kinematics import body_center_velocities, body_centers, state_derivative
+from mm_envs.core.layout import scenario_params
+from mm_envs.core.parking import posture_errors
 
 PAPER = ("scenario1", "scenario2")
 
@@ -103,11 +104,11 @@ def test_gradient_matches_central_differences(run):
 
 
 def test_lyapunov_rate_is_minus_sum_delta_w_squared(run):
-    """dL/dt = grad L . f(x) = -sum delta w^2 (SPEC.md section 3), relative error < 1e-9."""
+    """dL/dt = grad L . f(x) = -sum delta w^2 (docs/model.md), relative error < 1e-9."""
     sc = run.scenario
     ctrl = mm_envs.LyapunovController(sc)
     x = _states_in_domain(run, 40, seed=3)
-    delta = sc.params[6]
+    delta = scenario_params(sc)[6]
     expected = -np.sum(delta * x[..., 5:] ** 2, axis=(-2, -1))
     rate = ctrl.lyapunov_rate(x)
     np.testing.assert_allclose(rate, expected, rtol=1e-9)
@@ -142,21 +143,21 @@ def test_batch_equals_one_call_per_state(run):
     ctrl = mm_envs.LyapunovController(sc)
     x = _states_in_domain(run, 6, seed=5).reshape(2, 3, sc.n_robots, 9)
     L, u, g = ctrl.lyapunov(x), ctrl.accelerations(x), ctrl.gradient(x)
-    av = mm_envs.avoidance(sc, x)
+    av = mm_envs.core.avoidance(sc, x)
     assert L.shape == (2, 3) and u.shape == (2, 3, sc.n_robots, 4) and g.shape == x.shape
     for a in range(2):
         for b in range(3):
             assert L[a, b] == ctrl.lyapunov(x[a, b])
             np.testing.assert_array_equal(u[a, b], ctrl.accelerations(x[a, b]))
             np.testing.assert_array_equal(g[a, b], ctrl.gradient(x[a, b]))
-            one = mm_envs.avoidance(sc, x[a, b])
+            one = mm_envs.core.avoidance(sc, x[a, b])
             for fam in mm_envs.FAMILIES:
                 np.testing.assert_array_equal(av[fam][a, b], one[fam])
 
 
 def test_closed_loop_and_parallel_path_agree_with_the_pieces(run):
-    from mm_envs.lyapunov import pack_params, unpack_params
-    from mm_envs.parallel import closed_loop_rhs_parallel
+    from mm_envs.core.layout import pack_params, unpack_params
+    from mm_envs.core.parallel import closed_loop_rhs_parallel
 
     sc = run.scenario
     ctrl = mm_envs.LyapunovController(sc)
@@ -165,8 +166,8 @@ def test_closed_loop_and_parallel_path_agree_with_the_pieces(run):
     xdot, u = ctrl.closed_loop(x, offset)
     np.testing.assert_allclose(u, ctrl.accelerations(x) + offset, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(xdot, state_derivative(sc, x, u), rtol=1e-12, atol=1e-12)
-    flat = pack_params(sc.params)
-    for a, b in zip(unpack_params(flat), sc.params, strict=True):
+    flat = pack_params(scenario_params(sc))
+    for a, b in zip(unpack_params(flat), scenario_params(sc), strict=True):
         np.testing.assert_array_equal(a, b)
     xd2, u2 = np.empty_like(x), np.empty_like(u)
     closed_loop_rhs_parallel(flat, np.ascontiguousarray(x), offset, xd2, u2)
@@ -176,7 +177,7 @@ def test_closed_loop_and_parallel_path_agree_with_the_pieces(run):
 def test_avoidance_shapes_and_minima_agree():
     sc = mm_envs.load_scenario("scenario2")
     x = sc.initial_state()
-    av = mm_envs.avoidance(sc, x)
+    av = mm_envs.core.avoidance(sc, x)
     n, q, K = 4, 1, 8
     shapes = {
         "walls": (n, 8),
@@ -206,7 +207,7 @@ def test_bay_line_uses_the_clipped_closest_point():
     pc = np.array([a2, b2]) + 3.0 * d - np.array([0.0, 6.0])
     x = sc.initial_state()
     x[0, 0:2] = pc + (x[0, 0:2] - body_centers(sc, x)[0, 0])
-    ls = mm_envs.avoidance(sc, x)["bay_lines"][0, 0, 0]
+    ls = mm_envs.core.avoidance(sc, x)["bay_lines"][0, 0, 0]
     assert ls == pytest.approx(0.5 * (np.sum((pc - [a2, b2]) ** 2) - r1**2), rel=1e-12)
 
 
@@ -221,7 +222,7 @@ def test_lyapunov_never_increases_along_the_paper_scenarios(run):
 
 
 def test_paper_scenarios_park_as_specified(run):
-    """SPEC.md section 5: every robot parks (0.1 m, 0.1 rad) and stays; D(L) never left."""
+    """docs/model.md, parked: every robot parks (0.1 m, 0.1 rad) and stays; D(L) never left."""
     assert run.parked.all(), run.table()
     pos, ang = posture_errors(run.scenario, run.states[-10:])
     assert np.all(pos <= 0.1) and np.all(np.abs(ang) <= 0.1)
@@ -253,7 +254,7 @@ def test_open_loop_into_a_wall_is_reported_not_hidden():
         0.0,
         10.0,
         1e-3,
-        sc.params,
+        scenario_params(sc),
         MODE_OPEN_LOOP,
         offset,
         frozen,
@@ -270,14 +271,14 @@ def test_frozen_robots_do_not_move():
     x0 = x.copy()
     frozen = np.array([True, False, False, False])
     stats = np.zeros(4)
-    from mm_envs.integrate import MODE_LBCS
+    from mm_envs.core.integrator import MODE_LBCS
 
     status, _ = integrate_interval(
         x,
         0.0,
         0.5,
         1e-3,
-        sc.params,
+        scenario_params(sc),
         MODE_LBCS,
         np.zeros((4, 4)),
         frozen,
@@ -313,7 +314,7 @@ def test_trajectory_save_round_trip(tmp_path, run):
 
 def test_safety_filter_keeps_lyapunov_decreasing_under_random_residuals():
     """u = u_LbCS + r with r projected at every integrator stage: L never increases."""
-    from mm_envs.integrate import MODE_LBCS, MODE_LBCS_FILTERED
+    from mm_envs.core.integrator import MODE_LBCS, MODE_LBCS_FILTERED
 
     sc = mm_envs.load_scenario("scenario2")
     ctrl = mm_envs.LyapunovController(sc)
@@ -330,7 +331,7 @@ def test_safety_filter_keeps_lyapunov_decreasing_under_random_residuals():
             offset = rng.uniform(-1.0, 1.0, size=(sc.n_robots, 4)) * np.array([5.0, 10.0, 2.0, 2.0])
             stats = np.zeros(4)
             status, h = integrate_interval(
-                x, 0.0, 0.05, h, sc.params, mode, offset, frozen, opts, np.empty_like(x), stats
+                x, 0.0, 0.05, h, scenario_params(sc), mode, offset, frozen, opts, np.empty_like(x), stats
             )
             if status != 0:
                 break
@@ -343,20 +344,21 @@ def test_safety_filter_keeps_lyapunov_decreasing_under_random_residuals():
 
 def test_safety_filter_is_a_projection_onto_the_half_space(run):
     """The filtered residual satisfies sum h r w <= kappa sum delta w^2 and moves minimally."""
-    from mm_envs.lyapunov import lyapunov_core, make_workspace, safety_filter
+    from mm_envs.core.filters import safety_filter
+    from mm_envs.core.lyapunov import lyapunov_core, make_workspace
 
     sc = run.scenario
     ctrl = mm_envs.LyapunovController(sc)
     x = _states_in_domain(run, 20, seed=9)
     r = np.random.default_rng(10).normal(scale=5.0, size=x.shape[:2] + (4,))
-    delta = sc.params[6]
+    delta = scenario_params(sc)[6]
     kappa = 0.3
     eps = 1e-6  # the continuity scaling only acts for |h w| < eps: not at these states
     for b in range(x.shape[0]):
         ws = make_workspace(sc.n_robots)
-        lyapunov_core(x[b], sc.params, True, ws)
+        lyapunov_core(x[b], scenario_params(sc), True, ws)
         rf = np.empty((sc.n_robots, 4))
-        safety_filter(x[b], sc.params, ws, kappa, eps, r[b], rf)
+        safety_filter(x[b], scenario_params(sc), ws, kappa, eps, r[b], rf)
         hw = ctrl.h(x[b]) * x[b, :, 5:]
         assert np.all(np.linalg.norm(hw, axis=-1) > eps)
         bound = kappa * np.sum(delta * x[b, :, 5:] ** 2, axis=-1)
@@ -376,9 +378,9 @@ def test_safety_filter_is_a_projection_onto_the_half_space(run):
     xs = x[0].copy()
     xs[:, 5:] *= 1e-4 / np.abs(xs[:, 5:]).max()
     ws = make_workspace(sc.n_robots)
-    lyapunov_core(xs, sc.params, True, ws)
+    lyapunov_core(xs, scenario_params(sc), True, ws)
     rf = np.empty((sc.n_robots, 4))
-    safety_filter(xs, sc.params, ws, kappa, 0.01, r[0], rf)
+    safety_filter(xs, scenario_params(sc), ws, kappa, 0.01, r[0], rf)
     assert np.abs(rf).max() < 0.05 * np.abs(r[0]).max()
     hw = ctrl.h(xs) * xs[:, 5:]
     assert np.all(np.sum(hw * rf, axis=-1) <= kappa * np.sum(delta * xs[:, 5:] ** 2, axis=-1) + 1e-15)
@@ -386,7 +388,7 @@ def test_safety_filter_is_a_projection_onto_the_half_space(run):
 
 def test_event_options_end_a_failing_interval_early_and_leave_the_closed_loop_alone():
     """h_event / domain_margin turn a residual pushed across a barrier into a quick event."""
-    from mm_envs.integrate import MODE_LBCS, STATUS_STEP_TOO_SMALL
+    from mm_envs.core.integrator import MODE_LBCS, STATUS_STEP_TOO_SMALL
 
     sc = mm_envs.load_scenario("scenario2")
     offset = np.tile([5.0, 0.0, 0.0, 0.0], (sc.n_robots, 1))  # full throttle past v_max
@@ -396,7 +398,7 @@ def test_event_options_end_a_failing_interval_early_and_leave_the_closed_loop_al
         x = sc.initial_state()
         stats = np.zeros(4)
         status, _ = integrate_interval(
-            x, 0.0, 0.05, 1e-3, sc.params, MODE_LBCS, offset, frozen, opts.as_array(), np.empty_like(x), stats
+            x, 0.0, 0.05, 1e-3, scenario_params(sc), MODE_LBCS, offset, frozen, opts.as_array(), np.empty_like(x), stats
         )
         results[name] = (status, stats[0], mm_envs.avoidance_minima(sc, x).min())
     assert results["plain"][0] == STATUS_STEP_TOO_SMALL
@@ -410,7 +412,7 @@ def test_event_options_end_a_failing_interval_early_and_leave_the_closed_loop_al
 
 
 def test_speed_guard_fades_only_components_pushing_towards_a_bound():
-    from mm_envs.lyapunov import speed_guard
+    from mm_envs.core.filters import speed_guard
 
     sc = mm_envs.load_scenario("scenario1")
     bounds = np.asarray(sc.robot.speed_bounds)
@@ -419,12 +421,12 @@ def test_speed_guard_fades_only_components_pushing_towards_a_bound():
     r = np.array([[3.0, -4.0, 1.5, -0.5], [-2.0, 2.0, -1.0, 1.0]])
     out = np.empty_like(r)
     x[:, 5:] = 0.5 * bounds  # far from every bound: unchanged
-    speed_guard(x, sc.params, g, r, out)
+    speed_guard(x, scenario_params(sc), g, r, out)
     np.testing.assert_array_equal(out, r)
     for frac in (0.92, 0.97, 0.985, 0.999, 1.0):
         x[0, 5:] = frac * bounds * np.sign(r[0])  # robot 0: every component pushes outwards
         x[1, 5:] = frac * bounds * np.sign(r[1]) * -1.0  # robot 1: every component pulls back
-        speed_guard(x, sc.params, g, r, out)
+        speed_guard(x, scenario_params(sc), g, r, out)
         expect = min(1.0, max(0.0, 1.25 * (1.0 - frac**2) / g - 0.25))
         np.testing.assert_allclose(out[0], r[0] * expect, rtol=1e-12, atol=1e-15)
         np.testing.assert_array_equal(out[1], r[1])
@@ -434,7 +436,7 @@ def test_speed_guard_fades_only_components_pushing_towards_a_bound():
 def test_speed_guard_keeps_rates_inside_their_bounds_under_random_residuals():
     """Random residuals at the full default acceleration limits carry Scenario 2's speeds
     across their bounds within a fraction of a second; guarded, never (and L may rise)."""
-    from mm_envs.integrate import MODE_LBCS
+    from mm_envs.core.integrator import MODE_LBCS
 
     sc = mm_envs.load_scenario("scenario2")
     ctrl = mm_envs.LyapunovController(sc)
@@ -449,7 +451,7 @@ def test_speed_guard_keeps_rates_inside_their_bounds_under_random_residuals():
         for _ in range(20):
             offset = rng.uniform(-1.0, 1.0, size=(sc.n_robots, 4)) * np.array([5.0, 10.0, 2.0, 2.0])
             status, h = integrate_interval(
-                x, 0.0, 0.05, h, sc.params, MODE_LBCS, offset, frozen, opts, np.empty_like(x), np.zeros(4)
+                x, 0.0, 0.05, h, scenario_params(sc), MODE_LBCS, offset, frozen, opts, np.empty_like(x), np.zeros(4)
             )
             if status != 0:
                 break

@@ -36,6 +36,8 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
+from mm_envs.envs import ENV_IDS, parallel_env
+
 __all__ = ["ParallelEnvAdapter", "VectorEnvAdapter", "make_vec_env"]
 
 
@@ -265,9 +267,6 @@ def make_vec_env(
         scenario instead of the centralised view.
     :param env_kwargs: keyword arguments of the env (:class:`mm_envs.envs.config.EnvConfig`).
     """
-    import mm_envs  # noqa: F401  (registers the ids)
-    from mm_envs.envs import ENV_IDS, parallel_env
-
     if env_id == "mm_parking_v0" or multi_agent:
         kw = dict(env_kwargs)
         if env_id in ENV_IDS:

@@ -14,12 +14,12 @@ family             paper        per robot i
 ``speeds``         U (3.9)      4: (v_max^2 - v^2)/2, ... for v, w1, w2, w3
 =================  ===========  ============================================================
 
-K = 2n: every robot avoids every bay line, its own included (erratum 5). In the
+K = 2n: every robot avoids every bay line, its own included (docs/model.md, reading 5). In the
 ``antitargets`` and ``moving`` arrays the axis of the other robots skips i itself and
 keeps the order of the others.
 
 The scalar functions here are the single implementation of each formula; the Lyapunov
-kernel (:mod:`mm_envs.lyapunov`) and :func:`avoidance` both call them.
+kernel (:mod:`mm_envs.core.lyapunov`) and :func:`avoidance` both call them.
 """
 
 from __future__ import annotations
@@ -29,13 +29,35 @@ import math
 import numpy as np
 from numba import njit
 
+from mm_envs.scenario import Scenario
+
 from ._batch import as_state_batch
 from ._jit import JIT
-from .model import body_centers_into, body_trig
+from .kinematics import body_centers_into, body_trig
+from .layout import (
+    FAMILIES,
+    G_ETA1,
+    G_ETA2,
+    G_R1,
+    G_R3,
+    G_RADII,
+    O_RADIUS,
+    O_X,
+    O_Y,
+    P_BOUNDS,
+    P_COEF,
+    P_GEOM,
+    P_OBSTACLES,
+    P_SEGMENTS,
+    P_TARGET,
+    T_P1,
+    T_P2,
+    T_RADIUS,
+    scenario_params,
+    segment_direction,
+)
 
-__all__ = ["FAMILIES", "avoidance", "avoidance_minima"]
-
-FAMILIES: tuple[str, ...] = ("walls", "obstacles", "bay_lines", "antitargets", "moving", "singularities", "speeds")
+__all__ = ["FAMILIES", "avoidance"]
 
 
 @njit(**JIT)
@@ -65,23 +87,14 @@ def disc(px: float, py: float, ox: float, oy: float, radius: float) -> float:
 
 
 @njit(**JIT)
-def segment_direction(a1: float, b1: float, a2: float, b2: float) -> tuple[float, float, float, float]:
-    """(a2 - a1, b2 - b1, q_k1, q_k2) of a bay segment, MDT (Section 3.1.2)."""
-    ea = a2 - a1
-    eb = b2 - b1
-    den = ea * ea + eb * eb
-    return ea, eb, ea / den, eb / den
-
-
-@njit(**JIT)
 def segment(
     px: float, py: float, a1: float, b1: float, ea: float, eb: float, q1: float, q2: float, r: float
 ) -> tuple[float, float, float]:
-    """LS (3.2) with the MDT closest point, lambda clipped to [0, 1] (erratum 4).
+    """LS (3.2) with the MDT closest point, lambda clipped to [0, 1] (docs/model.md, reading 4).
 
     The segment starts at (a1, b1); ``(ea, eb, q1, q2)`` come from
-    :func:`segment_direction`. Returns ``(LS, dx, dy)`` where ``(dx, dy) = p - (c, d)``
-    is the gradient of LS with respect to the body centre p (erratum 5).
+    :func:`mm_envs.core.layout.segment_direction`. Returns ``(LS, dx, dy)`` where ``(dx, dy) = p - (c, d)``
+    is the gradient of LS with respect to the body centre p (docs/model.md, reading 5).
     """
     # lambda = (x - a1) q1 + (y - b1) q2, clipped without branches
     lam = min(max((px - a1) * q1 + (py - b1) * q2, 0.0), 1.0)
@@ -105,8 +118,9 @@ def speed(w: float, bound: float) -> float:
 
 @njit(**JIT)
 def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
-    geom, bounds, target, _zeta, _gains, _rho, _delta, obstacles, segments, coef, _mdt = P
-    r = (geom[3], geom[4], geom[5])
+    geom, bounds, target = P[P_GEOM], P[P_BOUNDS], P[P_TARGET]
+    obstacles, segments, coef = P[P_OBSTACLES], P[P_SEGMENTS], P[P_COEF]
+    r = (geom[G_RADII], geom[G_RADII + 1], geom[G_RADII + 2])
     B, n = X.shape[0], X.shape[1]
     C = np.empty((n, 3, 2))
     for b in range(B):
@@ -115,13 +129,15 @@ def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
             body_centers_into(s[0], s[1], body_trig(s[2], s[3], s[4]), coef, C, i)
         for i in range(n):
             s = X[b, i]
-            w = walls(C[i, 0, 0], C[i, 0, 1], C[i, 2, 0], C[i, 2, 1], r[0], r[2], geom[6], geom[7])
+            w = walls(
+                C[i, 0, 0], C[i, 0, 1], C[i, 2, 0], C[i, 2, 1], geom[G_R1], geom[G_R3], geom[G_ETA1], geom[G_ETA2]
+            )
             for k in range(8):
                 Wo[b, i, k] = w[k]
             for m in range(3):
                 px, py = C[i, m, 0], C[i, m, 1]
                 for l in range(obstacles.shape[0]):
-                    FOo[b, i, m, l] = disc(px, py, obstacles[l, 0], obstacles[l, 1], r[m] + obstacles[l, 2])
+                    FOo[b, i, m, l] = disc(px, py, obstacles[l, O_X], obstacles[l, O_Y], r[m] + obstacles[l, O_RADIUS])
                 for k in range(segments.shape[0]):
                     ea, eb, q1, q2 = segment_direction(segments[k, 0], segments[k, 1], segments[k, 2], segments[k, 3])
                     LSo[b, i, m, k] = segment(px, py, segments[k, 0], segments[k, 1], ea, eb, q1, q2, r[m])[0]
@@ -129,7 +145,7 @@ def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
                 for j in range(n):
                     if j == i:
                         continue
-                    TOo[b, i, m, jj] = disc(px, py, target[j, 0], target[j, 1], r[m] + target[j, 5])
+                    TOo[b, i, m, jj] = disc(px, py, target[j, T_P1], target[j, T_P2], r[m] + target[j, T_RADIUS])
                     for u in range(3):
                         MOo[b, i, m, jj, u] = disc(px, py, C[j, u, 0], C[j, u, 1], r[m] + r[u])
                     jj += 1
@@ -140,7 +156,7 @@ def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
                 Uo[b, i, k] = speed(s[5 + k], bounds[k])
 
 
-def avoidance(scenario, x: np.ndarray) -> dict[str, np.ndarray]:
+def avoidance(scenario: Scenario, x: np.ndarray) -> dict[str, np.ndarray]:
     """Every avoidance function at ``x`` (..., n, 9), by family (see the module table).
 
     Each value is positive inside D(L); a value <= 0 means that region has been entered.
@@ -149,7 +165,8 @@ def avoidance(scenario, x: np.ndarray) -> dict[str, np.ndarray]:
     X, lead = as_state_batch(x, n)
     B = X.shape[0]
     q = len(scenario.obstacles)
-    K = scenario.params[8].shape[0]
+    P = scenario_params(scenario)
+    K = P[P_SEGMENTS].shape[0]
     out = {
         "walls": np.empty((B, n, 8)),
         "obstacles": np.empty((B, n, 3, q)),
@@ -159,15 +176,5 @@ def avoidance(scenario, x: np.ndarray) -> dict[str, np.ndarray]:
         "singularities": np.empty((B, n, 3)),
         "speeds": np.empty((B, n, 4)),
     }
-    _avoidance_batch(X, scenario.params, *out.values())
+    _avoidance_batch(X, P, *out.values())
     return {k: v.reshape(lead + v.shape[1:]) for k, v in out.items()}
-
-
-def avoidance_minima(scenario, x: np.ndarray) -> np.ndarray:
-    """Per-robot minimum of each family, ``(..., n, 9) -> (..., n, 7)`` in :data:`FAMILIES` order.
-
-    A family with no terms (no obstacles, a single robot's ``moving``) has minimum +inf.
-    """
-    from .lyapunov import lyapunov_terms
-
-    return lyapunov_terms(scenario, x)[1]

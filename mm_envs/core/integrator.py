@@ -1,7 +1,7 @@
 """Adaptive Dormand-Prince 5(4) integration of the closed loop with a domain guard.
 
 The closed loop is stiff near a barrier (|u| reaches several hundred in Scenario 2) and
-fixed-step RK4 at dt >= 1e-3 jumps across barriers (SPEC.md section 3). Each step here
+fixed-step RK4 at dt >= 1e-3 jumps across barriers (docs/model.md, integration). Each step here
 is an embedded Dormand-Prince 5(4) step with the usual error control, and a step is
 *rejected and shrunk* whenever any stage state, or the end state, is not finite or lies
 outside D(L) (some avoidance function <= 0): L and the controller are only defined on
@@ -16,12 +16,12 @@ Control modes (``mode``):
 
 * ``MODE_LBCS``: u = u_LbCS(x(t)) + offset, the controller re-evaluated at every stage.
 * ``MODE_LBCS_FILTERED``: as ``MODE_LBCS`` with the residual ``offset`` passed through
-  the Lyapunov safety filter (:func:`mm_envs.lyapunov.safety_filter`, kappa =
+  the Lyapunov safety filter (:func:`mm_envs.core.filters.safety_filter`, kappa =
   ``IntegratorOptions.safety_kappa``, eps = ``IntegratorOptions.safety_epsilon``) at
   every stage: dL/dt <= -(1 - kappa) sum delta w^2 wherever the right-hand side is
   evaluated, whatever the offset.
 * ``IntegratorOptions.speed_guard`` g > 0 (both LbCS modes, after the filter): the
-  residual passes through :func:`mm_envs.lyapunov.speed_guard` at every stage, so no
+  residual passes through :func:`mm_envs.core.filters.speed_guard` at every stage, so no
   residual drives a rate across its bound.
 * ``MODE_OPEN_LOOP``: u = offset, held constant (the controller is not evaluated, but
   the domain guard still is, so a step never ends outside D(L) unnoticed:
@@ -29,7 +29,7 @@ Control modes (``mode``):
 
 Besides D(L), every stage keeps each th3 on the side of 0 where the interval started:
 S_i1 = |th3| is positive on both sides, so a stage that jumps across th3 = 0 would
-otherwise go unnoticed (erratum 8).
+otherwise go unnoticed (docs/model.md, reading 8).
 """
 
 from __future__ import annotations
@@ -40,14 +40,27 @@ import numpy as np
 from numba import njit
 
 from ._jit import JIT, JIT_NOALLOC
-from .lyapunov import (
-    closed_loop_rhs,
-    kinematics_into,
-    lyapunov_core,
-    make_workspace,
-    safety_filter,
-    speed_guard,
+from .filters import safety_filter, speed_guard
+from .kinematics import kinematics_into
+from .layout import (
+    MODE_LBCS,
+    MODE_LBCS_FILTERED,
+    MODE_OPEN_LOOP,
+    OPT_ATOL,
+    OPT_DOMAIN_MARGIN,
+    OPT_H_EVENT,
+    OPT_H_MAX,
+    OPT_H_MIN,
+    OPT_MAX_STEPS,
+    OPT_RTOL,
+    OPT_SAFETY_EPSILON,
+    OPT_SAFETY_KAPPA,
+    OPT_SIZE,
+    OPT_SPEED_GUARD,
+    P_GEOM,
+    WS_TRIG,
 )
+from .lyapunov import closed_loop_rhs, lyapunov_core, make_workspace
 
 __all__ = [
     "MODE_LBCS",
@@ -60,10 +73,6 @@ __all__ = [
     "integrate_interval_into",
     "make_integrator_scratch",
 ]
-
-MODE_LBCS = 0
-MODE_OPEN_LOOP = 1
-MODE_LBCS_FILTERED = 2
 
 STATUS_OK = 0
 STATUS_STEP_TOO_SMALL = 1
@@ -105,7 +114,7 @@ class IntegratorOptions:
         creeping up to the boundary down to ``h_min`` [s]; 0 (default) disables it. The
         environments use it: a policy that drives a robot out of D(L) fails quickly.
     :param speed_guard: g in [0, 1]: with g > 0 the residual of the LbCS modes passes
-        through :func:`mm_envs.lyapunov.speed_guard` (components pushing a rate towards
+        through :func:`mm_envs.core.filters.speed_guard` (components pushing a rate towards
         its bound fade out once |w| > sqrt(1 - g) b, and are 0 near it); 0 (default)
         disables it.
     :param domain_margin: a stage counts as outside D(L) once any avoidance function is
@@ -163,22 +172,20 @@ class IntegratorOptions:
         )
 
     def as_array(self) -> np.ndarray:
-        """The options as the kernels read them, in this order: rtol, atol, h_min, h_max,
-        max_steps, safety_kappa, safety_epsilon, h_event, domain_margin, speed_guard."""
-        return np.array(
-            [
-                self.rtol,
-                self.atol,
-                self.h_min,
-                self.h_max,
-                float(self.max_steps),
-                self.safety_kappa,
-                self.safety_epsilon,
-                self.h_event,
-                self.domain_margin,
-                self.speed_guard,
-            ]
-        )
+        """The options as the kernels read them: the ``OPT_*`` record of
+        :mod:`mm_envs.core.layout` (``h_init`` is the caller's first trial step)."""
+        out = np.empty(OPT_SIZE)
+        out[OPT_RTOL] = self.rtol
+        out[OPT_ATOL] = self.atol
+        out[OPT_H_MIN] = self.h_min
+        out[OPT_H_MAX] = self.h_max
+        out[OPT_MAX_STEPS] = float(self.max_steps)
+        out[OPT_SAFETY_KAPPA] = self.safety_kappa
+        out[OPT_SAFETY_EPSILON] = self.safety_epsilon
+        out[OPT_H_EVENT] = self.h_event
+        out[OPT_DOMAIN_MARGIN] = self.domain_margin
+        out[OPT_SPEED_GUARD] = self.speed_guard
+        return out
 
 
 # Dormand-Prince 5(4) tableau
@@ -195,7 +202,7 @@ _E1, _E3, _E4, _E5, _E6, _E7 = 71 / 57600, -71 / 16695, 71 / 1920, -17253 / 3392
 
 @njit(**JIT_NOALLOC)
 def _rhs(x, P, mode, offset, frozen, ws, xdot, u, opts, rbuf):
-    guard = opts[9]
+    guard = opts[OPT_SPEED_GUARD]
     if mode == MODE_LBCS:
         if guard > 0.0:
             speed_guard(x, P, guard, offset, rbuf)
@@ -204,7 +211,7 @@ def _rhs(x, P, mode, offset, frozen, ws, xdot, u, opts, rbuf):
             mn = closed_loop_rhs(x, P, offset, ws, xdot, u)
     elif mode == MODE_LBCS_FILTERED:
         mn = closed_loop_rhs(x, P, offset, ws, xdot, u)
-        safety_filter(x, P, ws, opts[5], opts[6], offset, rbuf)
+        safety_filter(x, P, ws, opts[OPT_SAFETY_KAPPA], opts[OPT_SAFETY_EPSILON], offset, rbuf)
         if guard > 0.0:
             # after the filter: shrinking components with r w > 0 keeps r in its half-space
             speed_guard(x, P, guard, rbuf, rbuf)
@@ -214,7 +221,7 @@ def _rhs(x, P, mode, offset, frozen, ws, xdot, u, opts, rbuf):
                 xdot[i, 5 + k] = u[i, k]
     else:
         mn = lyapunov_core(x, P, False, ws)
-        kinematics_into(x, P, ws[8], offset, xdot)
+        kinematics_into(x, P[P_GEOM], ws[WS_TRIG], offset, xdot)
         for i in range(x.shape[0]):
             for k in range(4):
                 u[i, k] = offset[i, k]
@@ -247,7 +254,7 @@ def all_finite(a):
 @njit(**JIT)
 def make_integrator_scratch(n):
     """Scratch arrays of :func:`integrate_interval_into` for n robots:
-    ``(ws, u, stages, side, rbuf)`` with the :func:`~mm_envs.lyapunov.make_workspace`
+    ``(ws, u, stages, side, rbuf)`` with the :func:`~mm_envs.core.lyapunov.make_workspace`
     ``ws``, u (n, 4), the stage buffers k2..k7, y, yn (8, n, 9), side (n,), rbuf (n, 4)."""
     return make_workspace(n), np.empty((n, 4)), np.empty((8, n, 9)), np.empty(n), np.empty((n, 4))
 
@@ -273,7 +280,8 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
 def integrate_interval_into(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats, scratch):
     """:func:`integrate_interval` with its scratch arrays passed in
     (:func:`make_integrator_scratch`): no allocation, for callers that step many states."""
-    rtol, atol, h_min, h_max, max_steps, h_event, margin = opts[0], opts[1], opts[2], opts[3], opts[4], opts[7], opts[8]
+    rtol, atol, h_min, h_max = opts[OPT_RTOL], opts[OPT_ATOL], opts[OPT_H_MIN], opts[OPT_H_MAX]
+    max_steps, h_event, margin = opts[OPT_MAX_STEPS], opts[OPT_H_EVENT], opts[OPT_DOMAIN_MARGIN]
     n = x.shape[0]
     ws, u, stages, side, rbuf = scratch
     k2 = stages[0]
@@ -284,7 +292,7 @@ def integrate_interval_into(x, t0, t1, h, P, mode, offset, frozen, opts, k1, sta
     k7 = stages[5]
     y = stages[6]
     yn = stages[7]
-    for i in range(n):  # sign of th3 at t0 (erratum 8)
+    for i in range(n):  # sign of th3 at t0 (docs/model.md, reading 8)
         side[i] = 1.0 if x[i, 4] > 0.0 else -1.0
     t = t0
     h = min(max(h, h_min), h_max)

@@ -1,7 +1,7 @@
 """The 2MM model: kinematics (2.1), body centres (2.2) and protective radii.
 
 State rows are ``(x, y, th1, th2, th3, v, w1, w2, w3)`` with ``(x, y)`` the end-effector
-(SPEC.md section 1). Angles of the three bodies in the world frame are
+(``docs/model.md``, state). Angles of the three bodies in the world frame are
 ``Theta = (th1, thQ, thT)`` with ``thQ = th1 + th2`` and ``thT = thQ + th3``; their rates
 are ``Omega = (w1, w1 + w2, w1 + w2 + w3)``.
 
@@ -23,20 +23,20 @@ import math
 import numpy as np
 from numba import njit
 
+from mm_envs.scenario import Scenario
+
 from ._batch import as_state_batch
 from ._jit import JIT, JIT_NOALLOC
+from .layout import G_L0, G_L1, G_L2, P_COEF, P_GEOM, center_coefficients, scenario_params
 
 __all__ = [
     "body_center_velocities",
     "body_centers",
     "center_coefficients",
+    "jacobian_transpose_times",
+    "kinematics_into",
     "state_derivative",
 ]
-
-
-def center_coefficients(l0: float, l1: float, l2: float) -> np.ndarray:
-    """K of (2.2): row m gives the lengths along a(th1), a(thQ), a(thT) from e to c_m."""
-    return np.array([[0.5 * l0, l1, l2], [0.0, 0.5 * l1, l2], [0.0, 0.0, 0.5 * l2]], dtype=np.float64)
 
 
 @njit(**JIT)
@@ -77,7 +77,7 @@ def end_effector_velocity(
 def jacobian_transpose_times(
     gx: float, gy: float, g1: float, g2: float, g3: float, trig: tuple, l0: float, l1: float, l2: float
 ) -> tuple[float, float, float, float]:
-    """J(q)^T g for g = grad_q (5,) -> (4,): the c_iv of SPEC.md section 3."""
+    """J(q)^T g for g = grad_q (5,) -> (4,): the c_iv of (3.11), docs/model.md."""
     c1, s1, cq, sq, ct, st = trig
     a3x = -l2 * st
     a3y = l2 * ct
@@ -93,21 +93,32 @@ def jacobian_transpose_times(
     )
 
 
+@njit(**JIT_NOALLOC)
+def kinematics_into(x, geom, T, u, xdot):
+    """(2.1): xdot = (J(q) w, u) for every robot of one state x (n, 9); T (n, 6) holds
+    :func:`body_trig` of each robot (cached by the Lyapunov kernel), ``geom`` = P[P_GEOM]."""
+    l0, l1, l2 = geom[G_L0], geom[G_L1], geom[G_L2]
+    for i in range(x.shape[0]):
+        trig = (T[i, 0], T[i, 1], T[i, 2], T[i, 3], T[i, 4], T[i, 5])
+        xd, yd = end_effector_velocity(x[i, 5], x[i, 6], x[i, 7], x[i, 8], trig, l0, l1, l2)
+        xdot[i, 0] = xd
+        xdot[i, 1] = yd
+        xdot[i, 2] = x[i, 6]
+        xdot[i, 3] = x[i, 7]
+        xdot[i, 4] = x[i, 8]
+        for k in range(4):
+            xdot[i, 5 + k] = u[i, k]
+
+
 @njit(**JIT)
-def _state_derivative_batch(X: np.ndarray, U: np.ndarray, geom: np.ndarray, out: np.ndarray) -> None:
-    l0, l1, l2 = geom[0], geom[1], geom[2]
+def _state_derivative_batch(X, U, geom, out):
+    T = np.empty((X.shape[1], 6))
     for b in range(X.shape[0]):
         for i in range(X.shape[1]):
-            s = X[b, i]
-            trig = body_trig(s[2], s[3], s[4])
-            xd, yd = end_effector_velocity(s[5], s[6], s[7], s[8], trig, l0, l1, l2)
-            out[b, i, 0] = xd
-            out[b, i, 1] = yd
-            out[b, i, 2] = s[6]
-            out[b, i, 3] = s[7]
-            out[b, i, 4] = s[8]
-            for r in range(4):
-                out[b, i, 5 + r] = U[b, i, r]
+            trig = body_trig(X[b, i, 2], X[b, i, 3], X[b, i, 4])
+            for k in range(6):
+                T[i, k] = trig[k]
+        kinematics_into(X[b], geom, T, U[b], out[b])
 
 
 @njit(**JIT)
@@ -126,7 +137,7 @@ def body_center_velocity(
 
     ``trig`` is :func:`body_trig` of robot i; ``x`` the state (n, 9).
     """
-    xd, yd = end_effector_velocity(x[i, 5], x[i, 6], x[i, 7], x[i, 8], trig, geom[0], geom[1], geom[2])
+    xd, yd = end_effector_velocity(x[i, 5], x[i, 6], x[i, 7], x[i, 8], trig, geom[G_L0], geom[G_L1], geom[G_L2])
     om0 = x[i, 6]
     om1 = om0 + x[i, 7]
     om2 = om1 + x[i, 8]
@@ -148,28 +159,29 @@ def _center_velocities_batch(X: np.ndarray, geom: np.ndarray, coef: np.ndarray, 
                 out[b, i, m, 1] = vy
 
 
-def body_centers(scenario, x: np.ndarray) -> np.ndarray:
+def body_centers(scenario: Scenario, x: np.ndarray) -> np.ndarray:
     """Body centres (2.2) of every 2MM: ``(..., n, 9) -> (..., n, 3, 2)`` [m]."""
     X, lead = as_state_batch(x, scenario.n_robots)
     out = np.empty(X.shape[:2] + (3, 2))
-    _centers_batch(X, scenario.params[9], out)
+    _centers_batch(X, scenario_params(scenario)[P_COEF], out)
     return out.reshape(lead + out.shape[1:])
 
 
-def body_center_velocities(scenario, x: np.ndarray) -> np.ndarray:
+def body_center_velocities(scenario: Scenario, x: np.ndarray) -> np.ndarray:
     """d/dt of the body centres along (2.1), ``(..., n, 9) -> (..., n, 3, 2)`` [m/s]."""
     X, lead = as_state_batch(x, scenario.n_robots)
     out = np.empty(X.shape[:2] + (3, 2))
-    _center_velocities_batch(X, scenario.params[0], scenario.params[9], out)
+    P = scenario_params(scenario)
+    _center_velocities_batch(X, P[P_GEOM], P[P_COEF], out)
     return out.reshape(lead + out.shape[1:])
 
 
-def state_derivative(scenario, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+def state_derivative(scenario: Scenario, x: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Right-hand side of (2.1): ``dx/dt = (J(q) w, u)``; x (..., n, 9), u (..., n, 4)."""
     X, lead = as_state_batch(x, scenario.n_robots)
     U = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=np.float64), lead + (scenario.n_robots, 4))).reshape(
         -1, scenario.n_robots, 4
     )
     out = np.empty_like(X)
-    _state_derivative_batch(X, U, scenario.params[0], out)
+    _state_derivative_batch(X, U, scenario_params(scenario)[P_GEOM], out)
     return out.reshape(lead + out.shape[1:])

@@ -10,34 +10,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .avoidance import FAMILIES
-from .integrate import MODE_LBCS, IntegrationError, IntegratorOptions, integrate_grid
+from mm_envs.scenario import Scenario
+
+from .domain import load_scenario, with_start
+from .integrator import IntegrationError, IntegratorOptions, integrate_grid
+from .layout import FAMILIES, MODE_LBCS, scenario_params
 from .lyapunov import LyapunovController, lyapunov_terms
-from .scenario import Scenario, load_scenario
+from .parking import DEFAULT_TOLERANCES, Tolerances, parked_mask, posture_errors
 
-__all__ = ["POSITION_TOLERANCE", "ANGLE_TOLERANCE", "Trajectory", "posture_errors", "simulate"]
-
-POSITION_TOLERANCE = 0.1  # [m] end-effector distance to its target for "parked"
-ANGLE_TOLERANCE = 0.1  # [rad] each of th1, th2, th3 to its prescribed value for "parked"
-
-
-def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Angles to (-pi, pi]."""
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
-
-
-def posture_errors(scenario: Scenario, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(end-effector distance to target (..., n) [m], angle errors (..., n, 3) [rad]).
-
-    Angle errors are wrapped to (-pi, pi]: a heading one full turn away from the
-    prescribed one is the same physical posture. (th2 and th3 live in (-pi/2, pi/2) and
-    (-pi, pi) inside D(L), so the wrap only matters for the heading th1.)
-    """
-    x = np.asarray(x, dtype=np.float64)
-    tgt = scenario.target_state()
-    pos = np.hypot(x[..., 0] - tgt[:, 0], x[..., 1] - tgt[:, 1])
-    ang = wrap_angle(x[..., 2:5] - tgt[:, 2:5])
-    return pos, ang
+__all__ = ["Trajectory", "simulate"]
 
 
 @dataclass
@@ -51,7 +32,8 @@ class Trajectory:
     :ivar lyapunov_rate: (M,) dL/dt = grad L . f along the closed loop
     :ivar lyapunov_terms: (M, n) each robot's L_i = H_i + F_i R_i
     :ivar avoidance_minima: (M, n, 7) per-robot minimum of each family, :data:`FAMILIES` order
-    :ivar parked: (n,) within tolerance at the end and from ``parking_times`` on
+    :ivar parked: (n,) parked (:mod:`mm_envs.core.parking`: position, wrapped angles and
+        speeds within tolerance) at the end and from ``parking_times`` on
     :ivar parking_times: (n,) first sample time from which the robot stays parked; NaN if never
     :ivar stats: integrator counters and wall time
     """
@@ -154,14 +136,6 @@ class Trajectory:
         return npz, js
 
 
-def parked_mask(
-    scenario: Scenario, states: np.ndarray, pos_tol: float = POSITION_TOLERANCE, ang_tol: float = ANGLE_TOLERANCE
-) -> np.ndarray:
-    """(..., n) True where the end-effector and all three angles are within tolerance."""
-    pos, ang = posture_errors(scenario, states)
-    return (pos <= pos_tol) & np.all(np.abs(ang) <= ang_tol, axis=-1)
-
-
 def simulate(
     scenario: Scenario | str | Path,
     duration: float = 60.0,
@@ -169,6 +143,7 @@ def simulate(
     dt: float = 0.05,
     x0: np.ndarray | None = None,
     options: IntegratorOptions | None = None,
+    tolerances: Tolerances = DEFAULT_TOLERANCES,
 ) -> Trajectory:
     """Run the closed-loop LbCS (2.1) + (3.11) from the scenario's start.
 
@@ -177,7 +152,8 @@ def simulate(
     :param dt: sampling interval of the record [s]; the integrator adapts its own step
         inside each interval.
     :param x0: start state (n, 9) instead of the scenario's (must lie in D(L)).
-    :param options: integrator tolerances (:class:`~mm_envs.integrate.IntegratorOptions`).
+    :param options: integrator tolerances (:class:`~mm_envs.core.integrator.IntegratorOptions`).
+    :param tolerances: the parking tolerances of the record's ``parked`` and ``parking_times``.
     :raises IntegrationError: if the integrator cannot make progress inside D(L).
     """
     sc = load_scenario(scenario)
@@ -186,7 +162,7 @@ def simulate(
     if not (math.isfinite(dt) and 0 < dt <= duration):
         raise ValueError(f"dt must lie in (0, duration], got {dt!r}")
     if x0 is not None:
-        sc = sc.with_start(x0)
+        sc = with_start(sc, x0)
     opts = options or IntegratorOptions()
     steps = int(round(duration / dt))
     times = np.linspace(0.0, steps * dt, steps + 1)
@@ -198,7 +174,7 @@ def simulate(
         sc.initial_state(),
         times,
         opts.h_init,
-        sc.params,
+        scenario_params(sc),
         MODE_LBCS,
         np.zeros((n, 4)),
         opts.as_array(),
@@ -210,7 +186,7 @@ def simulate(
         raise IntegrationError(status, float(times[last]), states[last].copy(), f"scenario {sc.name!r}")
     ctrl = LyapunovController(sc)
     terms, fam_min = lyapunov_terms(sc, states)
-    parked_at = parked_mask(sc, states)
+    parked_at = parked_mask(sc, states, tolerances)
     # parking time: first sample after which the robot is parked at every sample
     stays = np.flip(np.logical_and.accumulate(np.flip(parked_at, axis=0), axis=0), axis=0)
     first = np.argmax(stays, axis=0)

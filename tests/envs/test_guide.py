@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import mm_envs
+from mm_envs import load_scenario
 from mm_envs.envs.config import EnvConfig
 from mm_envs.envs.guide import GuideField
 from mm_envs.envs.task import ParkingTask
-from mm_envs.scenario import load_scenario
 
 
 @pytest.mark.parametrize("name", mm_envs.bundled_scenarios())
@@ -100,9 +100,8 @@ def test_zero_guide_weight_builds_no_field_and_leaves_rewards_unchanged() -> Non
 def _observed(
     scenario: str, observe_guide: bool, observe_reference: bool = True, steps: int = 10
 ) -> tuple[np.ndarray, ParkingTask]:
-    from baselines.benchmark import suite_starts
-
-    starts = suite_starts(scenario, 4, 2)
+    sc = mm_envs.load_scenario(scenario)
+    starts = sc.initial_state()[None] if sc.random_start is None else mm_envs.sample_starts(sc, 4, 2)
     cfg = EnvConfig(
         scenario=scenario,
         action_mode="residual",

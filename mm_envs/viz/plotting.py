@@ -6,7 +6,7 @@ the object-oriented API (:class:`matplotlib.figure.Figure` on an Agg canvas), ne
 ``pyplot``: that is headless-safe on any machine and leaves the user's global backend
 alone.
 
-Drawing conventions (SPEC.md section 1): a state row is
+Drawing conventions (docs/model.md, state): a state row is
 ``(x, y, th1, th2, th3, v, w1, w2, w3)`` with ``(x, y)`` the end-effector. The platform
 is a rectangle ``l0 x b0`` around the platform centre ``c1`` (2.2), heading ``th1``; Link 1
 starts at the mid-front axle point ``c1 + (l0/2) a(th1)`` at angle ``th1 + th2``; Link 2
@@ -21,12 +21,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mm_envs.core.kinematics import body_centers
+from mm_envs.scenario import Scenario
+
 if TYPE_CHECKING:  # pragma: no cover - typing only
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from .scenario import Scenario
-    from .simulate import Trajectory
+    from mm_envs.core.simulate import Trajectory
 
 __all__ = [
     "ROBOT_COLORS",
@@ -82,8 +84,6 @@ def scene_geometry(scenario: Scenario, state: np.ndarray) -> dict[str, np.ndarra
     :param scenario: the scenario that gives the dimensions.
     :param state: one joint state, shape (n, 9).
     """
-    from .model import body_centers
-
     x = _check_state(scenario, state)
     g = scenario.robot
     l0, b0 = g.platform_length, g.platform_width

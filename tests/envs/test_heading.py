@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from baselines.benchmark import suite_starts
+import mm_envs
 from mm_envs.envs.config import EnvConfig
 from mm_envs.envs.task import ParkingTask
 
@@ -36,7 +36,7 @@ def _rollout(mode: str, starts: np.ndarray, steps: int, seed: int | None = None,
 
 
 def _far_and_near() -> tuple[np.ndarray, np.ndarray]:
-    st = suite_starts("random1", 100, 0)
+    st = mm_envs.sample_starts(mm_envs.load_scenario("random1"), 100, 0)
     far = np.abs(st[:, 0, 2] - P3) > math.pi
     return st[far], st[~far][:8]
 
@@ -79,7 +79,7 @@ def test_always_wrap_keeps_the_heading_within_pi_and_l_never_increases(seed: int
     """``"always"``: after every control interval |th1 - p3| <= pi; a shift by 2 pi only
     lowers L, so under the LbCS (zero residual) L never increases, shifts included.
     With random residuals (seed 3) L may rise, but the heading stays in range."""
-    st = suite_starts("random1", 24, 4)
+    st = mm_envs.sample_starts(mm_envs.load_scenario("random1"), 24, 4)
     X, L = _rollout("always", st, 200, seed=seed)
     assert np.all(np.abs(X[:, :, 2] - P3) <= math.pi + 1e-12)
     jumps = np.abs(np.diff(X[:, :, 2], axis=0)) > 4.0

@@ -2,7 +2,7 @@
 
 Bad files are built from a bundled scenario's parsed TOML: :func:`edit` changes one key
 path (``"robots[0].target.angles[1]"``), :func:`dumps_toml` writes the dict back as
-TOML and :func:`mm_envs.scenario.loads_scenario` must reject it with one problem per
+TOML and :func:`mm_envs.loads_scenario` must reject it with one problem per
 defect that names the key path and the offending value.
 """
 
@@ -13,7 +13,6 @@ import json
 import math
 import re
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -23,15 +22,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import mm_envs
-from mm_envs.avoidance import FAMILIES, avoidance
-from mm_envs.model import body_centers
+from mm_envs import loads_scenario
+from mm_envs.core.avoidance import FAMILIES, avoidance
+from mm_envs.core.kinematics import body_centers
+from mm_envs.core.layout import scenario_params
 from mm_envs.scenario import (
     Gains,
     Scenario,
     ScenarioError,
     end_effector_to_platform_center,
     funnel_bay,
-    loads_scenario,
     parse_angle,
     platform_center_to_end_effector,
 )
@@ -43,7 +43,7 @@ else:  # pragma: no cover - Python 3.10
 
 PI = math.pi
 PACKAGE_DIR = Path(mm_envs.__file__).parent / "scenarios"
-USER_DIR = Path(__file__).resolve().parents[1] / "scenarios"
+USER_DIR = Path(__file__).resolve().parents[2] / "scenarios"
 RANDOM = {"random1": 1, "random2": 2, "random4": 4}
 BUNDLED = ["scenario1", "scenario2", *RANDOM]
 
@@ -166,9 +166,12 @@ def test_bundled_loads_by_name_and_by_path(name):
     assert mm_envs.load_scenario(by_name) is by_name
 
 
-@pytest.mark.parametrize("name", ["scenario1", "scenario2"])
-def test_user_facing_copies_match_the_bundled_files(name):
-    assert mm_envs.load_scenario(USER_DIR / f"{name}.toml") == mm_envs.load_scenario(name)
+def test_each_bundled_scenario_is_kept_once():
+    # the bundled files live in the package only; the top-level scenarios/ holds no copy
+    bundled = {p.read_text(encoding="utf-8") for p in PACKAGE_DIR.glob("*.toml")}
+    assert len(bundled) == len(BUNDLED) >= 5
+    copies = [p.name for p in USER_DIR.glob("*.toml") if p.read_text(encoding="utf-8") in bundled]
+    assert copies == [], copies
 
 
 def test_scenario1_start_converts_platform_centre_by_2_2(sc1):
@@ -203,19 +206,19 @@ def test_params_shapes(name):
     sc = mm_envs.load_scenario(name)
     n, q = sc.n_robots, len(sc.obstacles)
     K = sum(len(r.bay) for r in sc.robots)
-    shapes = [a.shape for a in sc.params]
+    shapes = [a.shape for a in scenario_params(sc)]
     assert shapes == [(8,), (4,), (n, 6), (n,), (n, 6), (n, 3), (n, 4), (q, 3), (K, 4), (3, 3), (6, K)]
     # the MDT structure of arrays: a1, b1, a2 - a1, b2 - b1, q1 = (a2 - a1) / |e|^2, q2
-    seg, mdt = sc.params[8], sc.params[10]
+    seg, mdt = scenario_params(sc)[8], scenario_params(sc)[10]
     e = seg[:, 2:] - seg[:, :2]
     np.testing.assert_allclose(mdt[:2].T, seg[:, :2])
     np.testing.assert_allclose(mdt[2:4].T, e)
     np.testing.assert_allclose(mdt[4:6].T, e / np.sum(e**2, axis=1, keepdims=True))
-    for a in sc.params:
+    for a in scenario_params(sc):
         assert a.dtype == np.float64 and a.flags.c_contiguous and not a.flags.writeable
     g = sc.robot
-    np.testing.assert_allclose(sc.params[0][:3], [g.platform_length, *g.link_lengths])
-    np.testing.assert_allclose(sc.params[1], [10.0, 10.0 * math.tan(7 * PI / 18) / 2.0, 1.0, 1.0])
+    np.testing.assert_allclose(scenario_params(sc)[0][:3], [g.platform_length, *g.link_lengths])
+    np.testing.assert_allclose(scenario_params(sc)[1], [10.0, 10.0 * math.tan(7 * PI / 18) / 2.0, 1.0, 1.0])
 
 
 def test_protective_radii_of_table_2(sc1):
@@ -479,7 +482,7 @@ def test_obstacles_are_optional(how, sc1):
     edit(data, "obstacles", DELETE if how == "deleted" else [])
     sc = loads_scenario(dumps_toml(data))
     assert sc.obstacles == ()
-    assert sc.params[7].shape == (0, 3)
+    assert scenario_params(sc)[7].shape == (0, 3)
     np.testing.assert_array_equal(sc.initial_state(), sc1.initial_state())
     vals = avoidance(sc, sc.initial_state())
     assert vals["obstacles"].shape == (2, 3, 0)
@@ -495,7 +498,7 @@ def test_zero_length_bay_segment():
 def test_empty_bay_is_allowed():
     sc = loads_scenario(dumps_toml(edit(parsed("scenario1"), "robots[1].bay", [])))
     assert sc.robots[1].bay == ()
-    assert sc.params[8].shape == (2, 4)
+    assert scenario_params(sc)[8].shape == (2, 4)
 
 
 def test_bay_leaving_the_workspace():
@@ -828,9 +831,9 @@ def test_partial_robot_gains_override(sc1):
         0.1,
         (15.0, 15.0, 15.0, 15.0),
     )
-    np.testing.assert_allclose(sc.params[4][1], [0.02, 0.5, 1.0, 0.5, 0.5, 0.1])
-    np.testing.assert_allclose(sc.params[5], [[1.0, 1.0, 1.0], [1.0, 0.0, 2.0]])
-    np.testing.assert_array_equal(sc.params[4][0], sc1.params[4][0])
+    np.testing.assert_allclose(scenario_params(sc)[4][1], [0.02, 0.5, 1.0, 0.5, 0.5, 0.1])
+    np.testing.assert_allclose(scenario_params(sc)[5], [[1.0, 1.0, 1.0], [1.0, 0.0, 2.0]])
+    np.testing.assert_array_equal(scenario_params(sc)[4][0], scenario_params(sc1)[4][0])
 
 
 def test_empty_robot_gains_table_changes_nothing(sc1):
@@ -887,7 +890,7 @@ def test_random_start_missing_keys(key):
 def test_a_point_interval_is_allowed():
     data = edit(parsed("random1"), "random_start.speed", [1.0, 1.0])
     sc = loads_scenario(dumps_toml(data))
-    assert np.all(sc.sample_start(np.random.default_rng(0))[:, 5] == 1.0)
+    assert np.all(mm_envs.sample_start(sc, np.random.default_rng(0))[:, 5] == 1.0)
 
 
 # --------------------------------------------------------------------------- sample_start
@@ -896,15 +899,15 @@ def test_a_point_interval_is_allowed():
 @pytest.mark.parametrize("name", list(RANDOM))
 def test_sample_start_is_reproducible(name):
     sc = mm_envs.load_scenario(name)
-    a = [sc.sample_start(np.random.default_rng(42)) for _ in range(2)]
+    a = [mm_envs.sample_start(sc, np.random.default_rng(42)) for _ in range(2)]
     np.testing.assert_array_equal(a[0], a[1])
     rng = np.random.default_rng(42)
-    seq1 = [sc.sample_start(rng) for _ in range(3)]
+    seq1 = [mm_envs.sample_start(sc, rng) for _ in range(3)]
     rng = np.random.default_rng(42)
-    seq2 = [sc.sample_start(rng) for _ in range(3)]
+    seq2 = [mm_envs.sample_start(sc, rng) for _ in range(3)]
     np.testing.assert_array_equal(seq1, seq2)
     assert not np.array_equal(seq1[0], seq1[1])
-    assert not np.array_equal(a[0], sc.sample_start(np.random.default_rng(43)))
+    assert not np.array_equal(a[0], mm_envs.sample_start(sc, np.random.default_rng(43)))
 
 
 @pytest.mark.parametrize("name", list(RANDOM))
@@ -912,7 +915,7 @@ def test_sample_start_lies_in_D_by_margin_and_in_the_box(name):
     sc = mm_envs.load_scenario(name)
     rs = sc.random_start
     rng = np.random.default_rng(7)
-    xs = np.stack([sc.sample_start(rng) for _ in range(30)])
+    xs = np.stack([mm_envs.sample_start(sc, rng) for _ in range(30)])
     assert xs.shape == (30, sc.n_robots, 9) and xs.dtype == np.float64
     for fam, m in _min_by_family(sc, xs).items():
         assert m is None or np.all(m > rs.margin), fam
@@ -925,24 +928,13 @@ def test_sample_start_lies_in_D_by_margin_and_in_the_box(name):
     # draws spread over the box rather than sticking to one spot
     assert np.ptp(centres[..., 0]) > 8.0 and np.ptp(centres[..., 1]) > 8.0
     # a sampled start is a valid start
-    assert np.array_equal(sc.with_start(xs[0]).initial_state(), xs[0])
-
-
-@pytest.mark.parametrize("name", list(RANDOM))
-def test_sample_start_is_fast(name):
-    sc = mm_envs.load_scenario(name)
-    rng = np.random.default_rng(0)
-    sc.sample_start(rng)  # compile / warm up
-    t0 = time.perf_counter()
-    for _ in range(20):
-        sc.sample_start(rng)
-    assert (time.perf_counter() - t0) / 20 < 0.1
+    assert np.array_equal(mm_envs.with_start(sc, xs[0]).initial_state(), xs[0])
 
 
 def test_sample_start_checks_candidates_in_batches(monkeypatch):
     sc = mm_envs.load_scenario("random4")
     calls: list[tuple[int, ...]] = []
-    module = importlib.import_module("mm_envs.avoidance")  # mm_envs.avoidance is the function
+    module = importlib.import_module("mm_envs.core.domain")  # where sample_start looks avoidance up
 
     def counting(scenario, x):
         calls.append(np.shape(x))
@@ -951,14 +943,14 @@ def test_sample_start_checks_candidates_in_batches(monkeypatch):
     monkeypatch.setattr(module, "avoidance", counting)
     rng = np.random.default_rng(5)
     for _ in range(10):
-        sc.sample_start(rng)
+        mm_envs.sample_start(sc, rng)
     assert calls and all(len(s) == 3 and s[0] >= 64 and s[1:] == (4, 9) for s in calls), calls
     assert len(calls) <= 30
 
 
 def test_sample_start_without_random_start_raises(sc1):
     with pytest.raises(ValueError, match="random_start"):
-        sc1.sample_start(np.random.default_rng(0))
+        mm_envs.sample_start(sc1, np.random.default_rng(0))
 
 
 def test_sample_start_gives_up_after_max_tries():
@@ -967,7 +959,7 @@ def test_sample_start_gives_up_after_max_tries():
     edit(data, "random_start.max_tries", 300)
     sc = loads_scenario(dumps_toml(data))
     with pytest.raises(RuntimeError, match="300 tries"):
-        sc.sample_start(np.random.default_rng(0))
+        mm_envs.sample_start(sc, np.random.default_rng(0))
 
 
 # --------------------------------------------------------------------------- with_start and loading
@@ -976,7 +968,7 @@ def test_sample_start_gives_up_after_max_tries():
 def test_with_start_accepts_a_state_inside_D(sc1):
     x = sc1.initial_state()
     x[0, 5] = 1.0
-    new = sc1.with_start(x)
+    new = mm_envs.with_start(sc1, x)
     np.testing.assert_array_equal(new.initial_state(), x)
     assert sc1.initial_state()[0, 5] == 5.0  # the original is unchanged
     assert all(isinstance(v, float) for v in new.robots[0].start.velocities)
@@ -992,17 +984,17 @@ def test_with_start_outside_D_raises(sc1, robot, col, value, family):
     if family == "obstacles":
         x[robot, 1] = 15.0
     with pytest.raises(ScenarioError) as info:
-        sc1.with_start(x)
+        mm_envs.with_start(sc1, x)
     assert any(p.startswith(f"robots[{robot}].start") and f"{family!r}" in p for p in info.value.problems)
 
 
 def test_with_start_rejects_bad_shapes_and_non_finite_states(sc1):
     with pytest.raises(ValueError, match=r"\(2, 9\)"):
-        sc1.with_start(np.zeros((3, 9)))
+        mm_envs.with_start(sc1, np.zeros((3, 9)))
     x = sc1.initial_state()
     x[1, 6] = math.nan
     with pytest.raises(ScenarioError, match=r"robots\[1\]\.start: state must be finite"):
-        sc1.with_start(x)
+        mm_envs.with_start(sc1, x)
 
 
 def test_unknown_scenario_name():

@@ -1,0 +1,380 @@
+"""The named layout of every packed array at the kernel boundary, declared once.
+
+Compiled kernels take plain float64/int64 arrays (and tuples of them); this module is the
+only place that says what each position of those arrays means. Kernels and their Python
+callers read the positions through the names below; numba freezes module-level integers
+as compile-time constants, so a name costs nothing over a literal.
+
+Records:
+
+* state rows (``..., n, 9``) and controls (``..., n, 4``): :data:`STATE_SLOTS`;
+* avoidance families :data:`FAMILIES` and the event / violation codes;
+* the scenario parameter record ``P`` (:func:`scenario_params`, :func:`pack_params`,
+  :func:`unpack_params`): ``P[P_GEOM][G_R1]`` is r1;
+* the integrator options (:data:`OPT_SIZE` slots, built by
+  :meth:`mm_envs.core.integrator.IntegratorOptions.as_array`);
+* the environment records built from :class:`mm_envs.envs.config.EnvConfig`: ``cfg``
+  (physics switches), ``norm`` (normalisation), ``phys`` (physical outputs per robot) and
+  ``tconst`` (task constants);
+* the per-agent observation: :class:`ObservationLayout` (published to users as
+  ``observation_structure`` and by :func:`observation_slices`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from mm_envs.scenario import Scenario
+
+from ._jit import JIT
+
+# --------------------------------------------------------------------------- state, controls
+
+S_X, S_Y, S_TH1, S_TH2, S_TH3, S_V, S_W1, S_W2, S_W3 = range(9)
+STATE_SIZE = 9
+S_ANGLES = S_TH1  # th1, th2, th3 at S_ANGLES + 0..2
+S_RATES = S_V  # v, w1, w2, w3 at S_RATES + 0..3
+CONTROL_SIZE = 4  # u = (dv/dt, dw1/dt, dw2/dt, dw3/dt)
+STATE_SLOTS = ("x", "y", "th1", "th2", "th3", "v", "w1", "w2", "w3")
+
+# --------------------------------------------------------------------------- families, events
+
+FAMILIES: tuple[str, ...] = ("walls", "obstacles", "bay_lines", "antitargets", "moving", "singularities", "speeds")
+F_WALLS, F_OBSTACLES, F_BAY_LINES, F_ANTITARGETS, F_MOVING, F_SINGULARITIES, F_SPEEDS = range(7)
+N_FAMILIES = 7
+N_GEOMETRIC = 5  # walls .. moving: the families of positions (not of angles and rates)
+
+# event codes written by the env kernels per robot; 0..6 are the family entered (F_*)
+EVENT_NONE = -1
+EVENT_INTEGRATION = 7  # the integrator could not continue inside D(L)
+EVENT_PARKED = 8
+# names of the violation codes 0..7 (info["violation"]): the families, then a numerical failure
+VIOLATIONS: tuple[str, ...] = (*FAMILIES, "integration")
+
+# --------------------------------------------------------------------------- scenario parameters
+
+# the parameter record P: a tuple of arrays, in this order
+P_GEOM, P_BOUNDS, P_TARGET, P_ZETA, P_GAINS, P_RHO, P_DELTA, P_OBSTACLES, P_SEGMENTS, P_COEF, P_MDT = range(11)
+# P[P_GEOM] (8,)
+G_L0, G_L1, G_L2, G_R1, G_R2, G_R3, G_ETA1, G_ETA2 = range(8)
+G_RADII = G_R1  # r1, r2, r3 at G_RADII + m
+# P[P_BOUNDS] (4,): v_max, w1max, w2max, w3max
+# P[P_TARGET] (n, 6) rows
+T_P1, T_P2, T_P3, T_P4, T_P5, T_RADIUS = range(6)
+T_ANGLES = T_P3  # p3, p4, p5 at T_ANGLES + 0..2
+# P[P_GAINS] (n, 6) rows: the tuning parameters of (3.12)
+K_ALPHA, K_GAMMA, K_VARPHI, K_PSI, K_XI, K_BETA = range(6)
+# P[P_OBSTACLES] (q, 3) rows (o1, o2, rad); P[P_SEGMENTS] (2n, 4) rows (a1, b1, a2, b2)
+O_X, O_Y, O_RADIUS = range(3)
+# P[P_MDT] (6, K): the bay segments as a structure of arrays (no division by |e_k|^2 in
+# the kernels, and their segment loop vectorises)
+MDT_A1, MDT_B1, MDT_EA, MDT_EB, MDT_Q1, MDT_Q2 = range(6)
+
+
+def center_coefficients(l0: float, l1: float, l2: float) -> np.ndarray:
+    """K of (2.2): row m gives the lengths along a(th1), a(thQ), a(thT) from e to body
+    centre m (see :mod:`mm_envs.core.kinematics`)."""
+    return np.array([[0.5 * l0, l1, l2], [0.0, 0.5 * l1, l2], [0.0, 0.0, 0.5 * l2]], dtype=np.float64)
+
+
+@njit(**JIT)
+def segment_direction(a1: float, b1: float, a2: float, b2: float) -> tuple[float, float, float, float]:
+    """(a2 - a1, b2 - b1, q_k1, q_k2) of a bay segment: the MDT constants of Section 3.1.2,
+    with lambda = (x - a1) q_k1 + (y - b1) q_k2 (:func:`mm_envs.core.avoidance.segment`).
+    Compiled, and called from Python too, so that every caller gets the same bits."""
+    ea = a2 - a1
+    eb = b2 - b1
+    den = ea * ea + eb * eb
+    return ea, eb, ea / den, eb / den
+
+
+def scenario_params(scenario: Scenario) -> tuple[np.ndarray, ...]:
+    """The scenario packed into the parameter record P (read-only contiguous float64
+    arrays, in the ``P_*`` order), computed once per scenario object.
+
+    * ``P_GEOM``: (l0, l1, l2, r1, r2, r3, eta1, eta2) (``G_*``)
+    * ``P_BOUNDS``: (v_max, w1max, w2max, w3max)
+    * ``P_TARGET``: (n, 6) rows (p1, p2, p3, p4, p5, rt) (``T_*``)
+    * ``P_ZETA``: (n,) antitarget gain of each robot's target
+    * ``P_GAINS``: (n, 6) rows (alpha, gamma, varphi, psi, xi, beta) (``K_*``)
+    * ``P_RHO``: (n, 3); ``P_DELTA``: (n, 4)
+    * ``P_OBSTACLES``: (q, 3) rows (o1, o2, rad)
+    * ``P_SEGMENTS``: (2n, 4) rows (a1, b1, a2, b2), every robot's bay lines
+    * ``P_COEF``: (3, 3) centre coefficients K of (2.2), see :mod:`mm_envs.core.kinematics`
+    * ``P_MDT``: (6, 2n) rows (a1, b1, a2 - a1, b2 - b1, q_k1, q_k2) (``MDT_*``)
+    """
+    cached = scenario.derived.get("params")
+    if cached is not None:
+        return cached
+    g = scenario.robot
+    r1, r2, r3 = g.protective_radii
+    geom = np.array(
+        [g.platform_length, *g.link_lengths, r1, r2, r3, scenario.workspace.width, scenario.workspace.height]
+    )
+    bounds = np.array(g.speed_bounds)
+    target = np.array([[*r.target.end_effector, *r.target.angles, r.target.radius] for r in scenario.robots])
+    zeta = np.array([r.target.antitarget_gain for r in scenario.robots])
+    gains = np.array(
+        [
+            [r.gains.walls, r.gains.obstacles, r.gains.bay_lines, r.gains.moving, r.gains.singularities, r.gains.speeds]
+            for r in scenario.robots
+        ]
+    )
+    rho = np.array([r.gains.angle_gains for r in scenario.robots])
+    delta = np.array([r.gains.convergence for r in scenario.robots])
+    obstacles = np.array([[*o.center, o.radius] for o in scenario.obstacles], dtype=np.float64).reshape(-1, 3)
+    segments = np.array([s for r in scenario.robots for s in r.bay], dtype=np.float64).reshape(-1, 4)
+    coef = center_coefficients(g.platform_length, *g.link_lengths)
+    mdt = np.array([[s[0], s[1], *segment_direction(*s)] for s in segments], dtype=np.float64).reshape(-1, 6).T
+    out = tuple(
+        np.ascontiguousarray(a, dtype=np.float64)
+        for a in (geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt)
+    )
+    for a in out:
+        a.setflags(write=False)
+    scenario.derived["params"] = out
+    return out
+
+
+def pack_params(params: tuple[np.ndarray, ...]) -> np.ndarray:
+    """The parameter record as one flat float64 array (header n, q, K), see :func:`unpack_params`.
+
+    A compiled kernel called from Python pays the unboxing of every array argument
+    (~0.3 us each); one flat array instead of a tuple of eleven saves ~2 us per call.
+    """
+    n = params[P_TARGET].shape[0]
+    q = params[P_OBSTACLES].shape[0]
+    K = params[P_SEGMENTS].shape[0]
+    return np.concatenate([np.array([n, q, K], dtype=np.float64)] + [np.ravel(a) for a in params])
+
+
+@njit(**JIT)
+def unpack_params(flat):
+    """Inverse of :func:`pack_params`: the parameter record as views into ``flat``."""
+    n = int(flat[0])
+    q = int(flat[1])
+    K = int(flat[2])
+    o = 3
+    geom = flat[o : o + 8]
+    o += 8
+    bounds = flat[o : o + 4]
+    o += 4
+    target = flat[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    zeta = flat[o : o + n]
+    o += n
+    gains = flat[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    rho = flat[o : o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    delta = flat[o : o + 4 * n].reshape((n, 4))
+    o += 4 * n
+    obstacles = flat[o : o + 3 * q].reshape((q, 3))
+    o += 3 * q
+    segments = flat[o : o + 4 * K].reshape((K, 4))
+    o += 4 * K
+    coef = flat[o : o + 9].reshape((3, 3))
+    o += 9
+    mdt = flat[o : o + 6 * K].reshape((6, K))
+    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt
+
+
+# the workspace of the Lyapunov kernel (mm_envs.core.lyapunov.make_workspace), a tuple in this order
+(
+    WS_CENTERS,  # (n, 3, 2) body centres
+    WS_G,  # (n, 3, 2) d(sum_j F_j R_j) / d c_im
+    WS_F,  # (n,) F_i (3.10)
+    WS_R,  # (n,) R_i
+    WS_TERMS,  # (n,) L_i = H_i + F_i R_i
+    WS_FAMILY_MIN,  # (n, 7) per-robot minimum of each family
+    WS_GRAD,  # (n, 9) dL/dx
+    WS_H,  # (n, 4) h_iv
+    WS_TRIG,  # (n, 6) cos/sin of th1, thQ, thT
+) = range(9)
+
+# --------------------------------------------------------------------------- integrator options
+
+(
+    OPT_RTOL,
+    OPT_ATOL,
+    OPT_H_MIN,
+    OPT_H_MAX,
+    OPT_MAX_STEPS,
+    OPT_SAFETY_KAPPA,
+    OPT_SAFETY_EPSILON,
+    OPT_H_EVENT,
+    OPT_DOMAIN_MARGIN,
+    OPT_SPEED_GUARD,
+) = range(10)
+OPT_SIZE = 10
+
+# control modes of the integrator's right-hand side
+MODE_LBCS = 0  # u = u_LbCS(x(t)) + offset
+MODE_OPEN_LOOP = 1  # u = offset, held
+MODE_LBCS_FILTERED = 2  # as MODE_LBCS, the offset through the safety filter
+
+# --------------------------------------------------------------------------- environment records
+
+# cfg (float64): the physics switches of an env, built by mm_envs.envs.config.physics_records
+(
+    CFG_DT,
+    CFG_SUBSTEPS,  # Simpson panels per interval (acceleration mode)
+    CFG_MODE,  # one of PHYSICS_*
+    CFG_POSITION_TOL,
+    CFG_ANGLE_TOL,
+    CFG_SPEED_TOL,
+    CFG_FREEZE_PARKED,  # 0/1
+    CFG_OBSERVE_REFERENCE,  # 0/1
+    CFG_TASK_SLOTS,  # own observation slots the task fills before the neighbour blocks
+    CFG_WRAP_HEADING,  # one of WRAP_*
+) = range(10)
+CFG_SIZE = 10
+PHYSICS_ACCELERATION, PHYSICS_RESIDUAL, PHYSICS_FILTERED = range(3)
+WRAP_HEADING_MODES = ("off", "start", "always")
+WRAP_OFF, WRAP_START, WRAP_ALWAYS = range(3)
+
+# the world record: the tuple of a World's arrays that the env kernels take
+# (mm_envs.envs.physics.step_world), in this order
+(
+    WR_STATE,
+    WR_CONTROLS,
+    WR_FROZEN,
+    WR_PARAMS,
+    WR_CFG,
+    WR_NORM,
+    WR_OPTS,
+    WR_H,
+    WR_K1,
+    WR_STATS,
+    WR_PHYS,
+    WR_EVENT,
+    WR_OBS,
+) = range(13)
+
+# norm (float64): normalisation of the observation
+NORM_ACTION_SCALE = 0  # (4,)
+NORM_AVOIDANCE_SCALES = 4  # (7,) s_f of tanh(m_f / s_f)
+NORM_DIAGONAL = 11
+NORM_WIDTH = 12
+NORM_HEIGHT = 13
+NORM_SPEED_BOUNDS = 14  # (4,)
+NORM_TARGET_TRIG = 18  # per robot i at NORM_TARGET_TRIG + 6 i: cos p3, sin p3, cos p4, sin p4, cos p5, sin p5
+NORM_PER_ROBOT = 6
+
+# phys (B, n, PHYS_SIZE) float64: the physical outputs of a robot after a step
+PHYS_L = 0  # L_i = H_i + F_i R_i
+PHYS_FAMILY_MIN = 1  # (7,) minimum of each family, FAMILIES order
+PHYS_U_LBCS = 8  # (4,) u_LbCS (0 for a frozen robot)
+PHYS_SIZE = 12
+
+# tconst (float64): the task's constants, built by mm_envs.envs.config.task_record
+TC_ACTION_SCALE = 0  # (4,)
+TC_WEIGHTS = 4  # (6,) reward weights, W_* order
+TC_COST_THRESHOLD = 10  # (7,) raw family values below which the cost is 1
+TC_STEP_LIMIT = 17
+TC_END_ON_FAILURE = 18
+TC_RESIDUAL = 19
+TC_DEADBAND = 20
+TC_OBSERVE_GUIDE = 21
+TC_GUIDE_OFFSET = 22  # observation index of the guide features
+TC_SIZE = 23
+W_PROGRESS, W_PARKING, W_VIOLATION, W_EFFORT, W_GUIDE, W_PROGRESS_OFFSET = range(6)
+
+# --------------------------------------------------------------------------- observation
+
+# own features of an agent, in order; the fixed part first
+OBS_TARGET_OFFSET = 0  # (2,) end effector minus target, target frame, / diagonal
+OBS_ANGLE_ERRORS = 2  # (6,) sin, cos of th1 - p3, th2 - p4, th3 - p5
+OBS_RATES = 8  # (4,) v / v_max, w1 / w1max, w2 / w2max, w3 / w3max
+OBS_AVOIDANCE = 12  # (7,) tanh(m_f / s_f), FAMILIES order; 1 for a family without terms
+OBS_OPTIONAL = 19  # the reference action (if observed), then the pose
+OBS_REFERENCE_SIZE = 4  # clip(u_LbCS / scale, -1, 1)
+OBS_POSE_SIZE = 4  # 2x / width - 1, 2y / height - 1, cos th1, sin th1
+OBS_GUIDE_SIZE = 3  # tanh(G / diagonal), unit direction of -grad G in the target frame
+# a neighbour block: the k-th nearest other robot by platform centre
+NB_PRESENT = 0
+NB_STOPPED = 1
+NB_POSITIONS = 2  # (6,) its 3 body centres relative to this agent's platform centre / diagonal
+NB_VELOCITIES = 8  # (6,) their velocities relative to it / (2 v_max)
+OBS_PER_NEIGHBOUR = 14
+
+
+@dataclass(frozen=True)
+class ObservationLayout:
+    """Where each feature sits in one agent's observation vector.
+
+    :param n_robots: robots of the scenario (n - 1 neighbour blocks).
+    :param observe_reference: the reference action is observed.
+    :param observe_guide: the guide features are observed.
+    """
+
+    n_robots: int
+    observe_reference: bool = True
+    observe_guide: bool = False
+
+    @property
+    def pose(self) -> int:
+        """Index of the pose features."""
+        return OBS_OPTIONAL + (OBS_REFERENCE_SIZE if self.observe_reference else 0)
+
+    @property
+    def guide(self) -> int:
+        """Index of the guide features (meaningful with ``observe_guide``)."""
+        return self.pose + OBS_POSE_SIZE
+
+    @property
+    def own_size(self) -> int:
+        """Length of the agent's own features (before the neighbour blocks)."""
+        return self.guide + (OBS_GUIDE_SIZE if self.observe_guide else 0)
+
+    @property
+    def size(self) -> int:
+        """Length of one agent's observation."""
+        return self.own_size + OBS_PER_NEIGHBOUR * (self.n_robots - 1)
+
+    def slices(self) -> dict[str, slice]:
+        """Feature name -> slice of the observation, in order (absent features omitted)."""
+        out = {
+            "target_offset": slice(OBS_TARGET_OFFSET, OBS_TARGET_OFFSET + 2),
+            "angle_errors": slice(OBS_ANGLE_ERRORS, OBS_ANGLE_ERRORS + 6),
+            "rates": slice(OBS_RATES, OBS_RATES + 4),
+            "avoidance": slice(OBS_AVOIDANCE, OBS_AVOIDANCE + N_FAMILIES),
+        }
+        if self.observe_reference:
+            out["reference_action"] = slice(OBS_OPTIONAL, OBS_OPTIONAL + OBS_REFERENCE_SIZE)
+        out["pose"] = slice(self.pose, self.pose + OBS_POSE_SIZE)
+        if self.observe_guide:
+            out["guide"] = slice(self.guide, self.guide + OBS_GUIDE_SIZE)
+        out["neighbours"] = slice(self.own_size, self.size)
+        return out
+
+    def structure(self) -> dict[str, int]:
+        """Feature name -> number of entries (Gymnasium's ``observation_structure``)."""
+        return {k: s.stop - s.start for k, s in self.slices().items()}
+
+
+def observation_slices(n_robots: int, observe_reference: bool = True, observe_guide: bool = False) -> dict[str, slice]:
+    """Feature name -> slice of one agent's observation (see :class:`ObservationLayout`).
+
+    ``"avoidance"`` holds one entry per family in :data:`FAMILIES` order; the first
+    :data:`N_GEOMETRIC` of them are the geometric families. ``"neighbours"`` holds
+    ``n_robots - 1`` blocks of :data:`OBS_PER_NEIGHBOUR` entries.
+    """
+    return ObservationLayout(n_robots, observe_reference, observe_guide).slices()
+
+
+def _check() -> None:
+    # the records are consecutive and complete (a cheap guard against an edited offset)
+    assert NORM_SPEED_BOUNDS + 4 == NORM_TARGET_TRIG
+    assert NORM_AVOIDANCE_SCALES + N_FAMILIES == NORM_DIAGONAL
+    assert PHYS_FAMILY_MIN + N_FAMILIES == PHYS_U_LBCS and PHYS_U_LBCS + 4 == PHYS_SIZE
+    assert TC_WEIGHTS + 6 == TC_COST_THRESHOLD and TC_COST_THRESHOLD + N_FAMILIES == TC_STEP_LIMIT
+    assert OBS_AVOIDANCE + N_FAMILIES == OBS_OPTIONAL
+    assert NB_VELOCITIES + 6 == OBS_PER_NEIGHBOUR
+    assert len(WRAP_HEADING_MODES) == 3 and len(VIOLATIONS) == EVENT_INTEGRATION + 1
+
+
+_check()

@@ -1,0 +1,198 @@
+"""The one definition of "parked", of the wrapped angle error and of the posture error.
+
+A robot is **parked** when (docs/model.md, parked)
+
+* its end effector is within the position tolerance of its target: |e_i - p_i| <= tol_p;
+* each of th1, th2, th3 is within the angle tolerance of its prescribed value, the error
+  wrapped to (-pi, pi] (a heading one full turn away is the same physical posture);
+* each of |v|, |w1|, |w2|, |w3| is within the speed tolerance (at rest, not passing by).
+
+The compiled scalars here are the single implementation: the env kernel calls
+:func:`robot_parked` per robot, and :func:`posture_errors`, :func:`parked_mask` (used by
+:func:`mm_envs.simulate`, the benchmark and the failure-mode analysis) run the same
+scalars over batches. :func:`end_modes` sorts how an episode ended for a robot that did not
+park.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from mm_envs.scenario import Scenario
+
+from ._batch import as_state_batch
+from ._jit import JIT, JIT_NOALLOC
+from .layout import P_TARGET, T_ANGLES, T_P1, T_P2, T_P3, VIOLATIONS, scenario_params
+
+__all__ = [
+    "ANGLE_TOLERANCE",
+    "DEFAULT_TOLERANCES",
+    "END_MODES",
+    "POSITION_TOLERANCE",
+    "SPEED_TOLERANCE",
+    "Tolerances",
+    "angle_error",
+    "behind_bay_wall",
+    "end_modes",
+    "parked_mask",
+    "posture_errors",
+    "robot_parked",
+]
+
+POSITION_TOLERANCE = 0.1  # [m] end-effector distance to its target
+ANGLE_TOLERANCE = 0.1  # [rad] each of th1, th2, th3 to its prescribed value (wrapped)
+SPEED_TOLERANCE = 0.1  # [m/s, rad/s] each of |v|, |w1|, |w2|, |w3|
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """The parking tolerances (defaults: 0.1 m, 0.1 rad, 0.1 m/s and rad/s)."""
+
+    position: float = POSITION_TOLERANCE
+    angle: float = ANGLE_TOLERANCE
+    speed: float = SPEED_TOLERANCE
+
+
+DEFAULT_TOLERANCES = Tolerances()
+
+
+@njit(**JIT_NOALLOC)
+def angle_error(angle: float, prescribed: float) -> float:
+    """angle - prescribed wrapped to (-pi, pi] [rad]."""
+    return math.pi - (math.pi - (angle - prescribed)) % (2.0 * math.pi)
+
+
+@njit(**JIT_NOALLOC)
+def robot_parked(x, i, target, pos_tol, ang_tol, speed_tol):
+    """Is robot i of the state ``x`` (n, 9) parked at its ``target`` row (``P[P_TARGET]``)?"""
+    dx = x[i, 0] - target[i, T_P1]
+    dy = x[i, 1] - target[i, T_P2]
+    if dx * dx + dy * dy > pos_tol * pos_tol:
+        return False
+    for k in range(3):
+        if abs(angle_error(x[i, 2 + k], target[i, T_ANGLES + k])) > ang_tol:
+            return False
+    for k in range(4):
+        if abs(x[i, 5 + k]) > speed_tol:
+            return False
+    return True
+
+
+@njit(**JIT)
+def _posture_batch(X, target, pos, ang):
+    for b in range(X.shape[0]):
+        for i in range(X.shape[1]):
+            pos[b, i] = math.hypot(X[b, i, 0] - target[i, T_P1], X[b, i, 1] - target[i, T_P2])
+            for k in range(3):
+                ang[b, i, k] = angle_error(X[b, i, 2 + k], target[i, T_ANGLES + k])
+
+
+@njit(**JIT)
+def _parked_batch(X, target, pos_tol, ang_tol, speed_tol, out):
+    for b in range(X.shape[0]):
+        for i in range(X.shape[1]):
+            out[b, i] = robot_parked(X[b], i, target, pos_tol, ang_tol, speed_tol)
+
+
+def posture_errors(scenario: Scenario, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(end-effector distance to the target (..., n) [m], wrapped angle errors (..., n, 3) [rad]).
+
+    :param scenario: the scenario (its targets).
+    :param x: states (..., n, 9).
+    """
+    X, lead = as_state_batch(x, scenario.n_robots)
+    pos = np.empty(X.shape[:2])
+    ang = np.empty(X.shape[:2] + (3,))
+    _posture_batch(X, scenario_params(scenario)[P_TARGET], pos, ang)
+    n = scenario.n_robots
+    return pos.reshape(lead + (n,)), ang.reshape(lead + (n, 3))
+
+
+def parked_mask(scenario: Scenario, x: np.ndarray, tolerances: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
+    """(..., n) bool: which robots of the states ``x`` (..., n, 9) are parked.
+
+    :param scenario: the scenario (its targets).
+    :param x: states (..., n, 9).
+    :param tolerances: the parking tolerances.
+    """
+    X, lead = as_state_batch(x, scenario.n_robots)
+    out = np.empty(X.shape[:2], dtype=np.bool_)
+    t = tolerances
+    _parked_batch(X, scenario_params(scenario)[P_TARGET], float(t.position), float(t.angle), float(t.speed), out)
+    return out.reshape(lead + (scenario.n_robots,))
+
+
+# how a robot's episode ended, the first that applies (the violations follow as
+# "violation:<family>")
+END_MODES = ("parked", "at target, posture off", "heading wound", "behind a bay wall", "elsewhere")
+
+
+def behind_bay_wall(p: np.ndarray, target: np.ndarray, bay: tuple[tuple[float, float, float, float], ...]) -> bool:
+    """The point ``p`` (2,) lies on the other side of one of the ``bay`` lines than the
+    ``target`` (2,), within the line's extent."""
+    for a1, b1, a2, b2 in bay:
+        d = np.array([a2 - a1, b2 - b1])
+        ll = float(d @ d)
+        if ll == 0.0:
+            continue
+        t = float((p - (a1, b1)) @ d) / ll
+        side_p = d[0] * (p[1] - b1) - d[1] * (p[0] - a1)
+        side_t = d[0] * (target[1] - b1) - d[1] * (target[0] - a1)
+        if 0.0 <= t <= 1.0 and side_p * side_t < 0.0:
+            return True
+    return False
+
+
+def end_modes(
+    scenario: Scenario,
+    x: np.ndarray,
+    parked: np.ndarray,
+    violation: np.ndarray,
+    tolerances: Tolerances = DEFAULT_TOLERANCES,
+) -> list[list[str]]:
+    """How each robot's episode ended, per episode: the first mode that applies of
+
+    * ``parked``: it parked (``parked``, e.g. the env's ``is_success``);
+    * ``violation:<family>``: it entered an avoidance region (``violation`` >= 0, a code
+      of :data:`~mm_envs.core.layout.VIOLATIONS`);
+    * ``at target, posture off``: its end effector within the position tolerance of the
+      target (:func:`posture_errors`), some angle or rate outside its tolerance;
+    * ``heading wound``: the heading th1 more than pi from p3, unwrapped: L of (3.12)
+      penalises (th1 - p3)^2 unwrapped, so the LbCS unwinds a turn that parking (wrapped
+      angles) does not need;
+    * ``behind a bay wall``: the end effector on the outer side of one of its bay lines,
+      within the line's extent (where L has a local minimum);
+    * ``elsewhere``: anything else (typically still moving at the time limit).
+
+    :param scenario: the scenario.
+    :param x: final states (E, n, 9).
+    :param parked: (E, n) bool.
+    :param violation: (E, n) int violation codes (-1 none).
+    :param tolerances: the parking tolerances.
+    :return: E lists of n mode names.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    pos, _ = posture_errors(scenario, x)
+    target = scenario_params(scenario)[P_TARGET]
+    out = []
+    for k in range(x.shape[0]):
+        modes = []
+        for i, robot in enumerate(scenario.robots):
+            if parked[k, i]:
+                modes.append("parked")
+            elif violation[k, i] >= 0:
+                modes.append(f"violation:{VIOLATIONS[int(violation[k, i])]}")
+            elif pos[k, i] <= tolerances.position:
+                modes.append("at target, posture off")
+            elif abs(x[k, i, 2] - target[i, T_P3]) > math.pi:
+                modes.append("heading wound")
+            elif behind_bay_wall(x[k, i, :2], target[i, :2], robot.bay):
+                modes.append("behind a bay wall")
+            else:
+                modes.append("elsewhere")
+        out.append(modes)
+    return out
