@@ -1,4 +1,4 @@
-"""Speed and acceptance of Scenario.sample_start on the randomised bundled scenarios.
+"""Speed and acceptance of mm_envs.sample_start on the randomised bundled scenarios.
 
 Run: ``python benchmarks/bench_sample_start.py``. Prints, per scenario, the mean time per
 draw, the acceptance rate of raw candidates and the smallest avoidance value of the

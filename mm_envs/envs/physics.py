@@ -4,11 +4,13 @@ The equations are the core's (:mod:`mm_envs.core.lyapunov`, :mod:`mm_envs.core.k
 :mod:`mm_envs.core.integrator`, :mod:`mm_envs.core.parking`); this module only composes
 them per control interval:
 
-* acceleration mode: u held constant over the interval, fixed RK4 substeps of the
-  open-loop kinematics (2.1) (:func:`mm_envs.core.kinematics.end_effector_velocity`; w(t) = w + u t
-  is exact), D(L) checked at the end of the interval with
-  :func:`mm_envs.core.lyapunov.lyapunov_core` plus a sign test of th3 after every substep
-  (S_1 = |th3| would not notice th3 jumping across 0). The open loop moves a body centre
+* acceleration mode: u held constant over the interval; the angles and rates are exact
+  (w(t) = w + u t), the end effector integrates the open-loop kinematics (2.1)
+  (:func:`mm_envs.core.kinematics.end_effector_velocity`) by Simpson's rule over
+  ``substeps`` panels; D(L) is checked at the end of the interval with
+  :func:`mm_envs.core.lyapunov.lyapunov_core`, and the singularity and speed regions over
+  the whole interval from the exact angle and rate trajectories (S_1 = |th3| would not
+  notice th3 jumping across 0). The open loop moves a body centre
   by at most ~0.5 m per 0.05 s interval, less than the width of every region, so no
   region can be crossed unnoticed; an excursion into a region and out again within one
   interval (a depth of order |acceleration| dt^2 / 8) can be;

@@ -31,8 +31,7 @@ __all__ = ["World"]
 # the integrator creeping up to the boundary with steps of 1e-12 s (about 40% fewer
 # evaluations per failing interval). Both thresholds are far below anything the closed
 # loop itself needs: the LbCS from random starts rejects steps for leaving D(L) down to
-# ~1e-4 s, so a 1e-4 s threshold reported false violations (tests/test_envs.py checks
-# that zero residuals never do).
+# ~1e-4 s (tests/envs/test_envs.py checks that zero residuals never report a violation).
 _RESIDUAL_OPTIONS = IntegratorOptions(max_steps=20_000, h_event=1e-6, domain_margin=1e-6)
 
 
