@@ -5,7 +5,10 @@ Kinematics (2.1)-(2.2), avoidance (3.2)-(3.9), the Lyapunov function and control
 sampling, the parking definition and :func:`simulate`. Imports the scenario layer only.
 """
 
-from . import _kernel_cache  # noqa: F401  (first: drops stale compiled kernels)
+from . import (
+    _kernel_cache,  # noqa: F401  (first: drops stale compiled kernels)
+    _threads,  # noqa: F401  (before any kernel: the threading layer and wait policy)
+)
 from .avoidance import avoidance
 from .domain import check_scenario, load_scenario, loads_scenario, sample_start, sample_starts, with_start
 from .integrator import IntegrationError, IntegratorOptions

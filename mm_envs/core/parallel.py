@@ -1,30 +1,19 @@
 """Opt-in multi-threaded batch evaluation of the closed loop.
 
-One thread is the default everywhere in the package. On small shared machines an
-OpenMP pool with the default spin-wait policy collapses whenever another process keeps
-a core busy (spinning threads wait on a core that is not theirs). Before numba starts
-its thread pool this module therefore asks for a *passive* wait policy
-(``OMP_WAIT_POLICY=PASSIVE``, ``KMP_BLOCKTIME=0``), unless the user set those variables,
-and prefers numba's own ``workqueue`` layer, which never spins, when no layer was chosen.
+One thread is the default everywhere in the package. The threading layer, the passive
+wait policy and the lock that keeps concurrent launches from aborting the process are set
+once for every parallel kernel in :mod:`mm_envs.core._threads`.
 ``benchmarks/bench_core.py`` measures both paths, also with the other core loaded.
 """
 
 from __future__ import annotations
 
-import os
-
+import numba
 import numpy as np
 
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-os.environ.setdefault("KMP_BLOCKTIME", "0")
-
-import numba  # noqa: E402
-
-if "NUMBA_THREADING_LAYER" not in os.environ:
-    numba.config.THREADING_LAYER = "workqueue"
-
-from .layout import pack_params  # noqa: E402
-from .lyapunov import closed_loop_rhs_batch_parallel  # noqa: E402
+from ._threads import PARALLEL_LOCK
+from .layout import pack_params
+from .lyapunov import closed_loop_rhs_batch_parallel
 
 __all__ = ["closed_loop_rhs_parallel", "pack_params", "set_num_threads"]
 
@@ -45,4 +34,5 @@ def closed_loop_rhs_parallel(
     C-contiguous float64 (``offset`` (B, n, 4) is added to u_LbCS). Returns the smallest
     avoidance value of the batch.
     """
-    return closed_loop_rhs_batch_parallel(X, flat_params, offset, xdot, u)
+    with PARALLEL_LOCK:
+        return closed_loop_rhs_batch_parallel(X, flat_params, offset, xdot, u)

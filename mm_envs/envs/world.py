@@ -14,6 +14,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from mm_envs.core._threads import PARALLEL_LOCK
 from mm_envs.core.integrator import IntegratorOptions
 from mm_envs.core.layout import EVENT_NONE, PHYS_SIZE, pack_params, scenario_params
 from mm_envs.scenario import Scenario
@@ -24,15 +25,15 @@ from .config import EnvConfig, physics_records
 __all__ = ["World"]
 
 # integrator of residual mode: the core's defaults, but a step budget per control
-# interval that fails an interval in well under a second instead of running for minutes,
-# and event location: a residual that drives the state out of D(L) (in practice across a
-# speed barrier, where the closed loop turns singular) ends the interval once a stage
-# comes within 1e-6 of the boundary or a step leaving it shrinks below 1 us, instead of
-# the integrator creeping up to the boundary with steps of 1e-12 s (about 40% fewer
-# evaluations per failing interval). Both thresholds are far below anything the closed
-# loop itself needs: the LbCS from random starts rejects steps for leaving D(L) down to
-# ~1e-4 s (tests/envs/test_envs.py checks that zero residuals never report a violation).
-_RESIDUAL_OPTIONS = IntegratorOptions(max_steps=20_000, h_event=1e-6, domain_margin=1e-6)
+# interval that fails an interval in well under a second instead of running for minutes.
+# With a nonzero residual (no safety filter) the interval also ends at a located event
+# once a step leaving D(L) shrinks below 1 us: the residual is driving the state out (in
+# practice across a speed barrier, where the closed loop turns singular), and creeping up
+# to the boundary with steps of 1e-12 s would cost about 40% more evaluations. The LbCS
+# alone, and the filtered residual, cannot leave D(L): their intervals run without it
+# (mm_envs.envs.physics._advance_residual).
+_RESIDUAL_OPTIONS = IntegratorOptions(max_steps=20_000)
+_H_EVENT = 1e-6
 
 
 class World:
@@ -60,16 +61,10 @@ class World:
         self.obs_dim = self.layout.size
         self.params = pack_params(scenario_params(scenario))
         self.cfg, self.norm = physics_records(config, scenario)
-        opts = _RESIDUAL_OPTIONS
-        if config.safety_filter or config.speed_guard > 0.0:
-            opts = IntegratorOptions(
-                max_steps=opts.max_steps,
-                h_event=opts.h_event,
-                domain_margin=opts.domain_margin,
-                safety_kappa=config.safety_kappa,
-                speed_guard=config.speed_guard,
-            )
-        self.opts = opts.as_array()
+        base = _RESIDUAL_OPTIONS
+        kw = {"max_steps": base.max_steps, "safety_kappa": config.safety_kappa, "speed_guard": config.speed_guard}
+        # row 0: as simulate (no event location); row 1: events located within _H_EVENT
+        self.opts = np.stack([IntegratorOptions(**kw).as_array(), IntegratorOptions(h_event=_H_EVENT, **kw).as_array()])
         self.h_init = _RESIDUAL_OPTIONS.h_init
         self.state = np.zeros((B, n, 9))
         self.frozen = np.zeros((B, n), dtype=np.bool_)
@@ -123,6 +118,7 @@ class World:
         """
         observe = self._none if observe is None else observe
         if self.parallel:
-            physics.step_batch_parallel(self.record, advance, observe, self._chunks)
+            with PARALLEL_LOCK:  # the threading layer is not thread-safe (mm_envs.core._threads)
+                physics.step_batch_parallel(self.record, advance, observe, self._chunks)
         else:
             physics.step_batch(self.record, advance, observe)

@@ -1,0 +1,29 @@
+"""One threading setup for every parallel kernel of the package (all of them opt-in).
+
+* A passive wait (``OMP_WAIT_POLICY=PASSIVE``, ``KMP_BLOCKTIME=0``) unless the user set
+  those variables: on small shared machines a pool that spin-waits collapses whenever
+  another process keeps a core busy. Set here, before numba starts any thread pool.
+* numba's ``workqueue`` layer unless the user chose one (``NUMBA_THREADING_LAYER``): it
+  never spins.
+* ``workqueue`` is not thread-safe: a second Python thread that launches a parallel kernel
+  while another one runs makes numba abort the process. Every parallel launch of the
+  package therefore holds :data:`PARALLEL_LOCK`; threads then take turns, and never abort
+  (whatever the layer).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+os.environ.setdefault("KMP_BLOCKTIME", "0")
+
+import numba  # noqa: E402  (after the wait policy)
+
+if "NUMBA_THREADING_LAYER" not in os.environ:
+    numba.config.THREADING_LAYER = "workqueue"
+
+PARALLEL_LOCK = threading.Lock()
+
+__all__ = ["PARALLEL_LOCK"]
