@@ -24,8 +24,9 @@ per-robot L_i, family minima, the reference u_LbCS and the observation of every 
 
 The world record (built by :class:`mm_envs.envs.world.World`, stepped by :func:`step_world`)
 is the tuple ``(state, controls, frozen, params, cfg, norm, opts, H, K1, stats, phys,
-event, obs)``: ``params`` packed by :func:`mm_envs.core.layout.pack_params`; ``cfg``,
-``norm``, ``opts`` and ``phys`` the ``CFG_*``, ``NORM_*``, ``OPT_*`` and ``PHYS_*`` records
+event, obs)``: ``params`` packed by :func:`mm_envs.core.layout.pack_params`; ``opts`` (2,
+OPT_SIZE) two integrator-option records (row 0 without, row 1 with event location); ``cfg``,
+``norm`` and ``phys`` the ``CFG_*``, ``NORM_*`` and ``PHYS_*`` records
 of :mod:`mm_envs.core.layout`; ``event`` (B, n) int64 the ``EVENT_*`` codes (a family
 index 0..6 for a region entered; only for advanced rows).
 """
@@ -64,6 +65,7 @@ from mm_envs.core.layout import (
     G_L0,
     G_L1,
     G_L2,
+    G_RADII,
     MODE_LBCS,
     MODE_LBCS_FILTERED,
     N_FAMILIES,
@@ -163,6 +165,72 @@ def _first_violated_family(fam_min, i):
     return EVENT_INTEGRATION
 
 
+# sampling of D(L) along an open-loop interval: at most this fraction of the smallest
+# protective radius r_min travelled by any body centre between two checks. Every region
+# is at least 2 r_min wide (a capsule or disc of radius >= r_min around a line or point),
+# so no body crosses one between two checks; a graze shallower than r_min (1 - sqrt(3)/2)
+# (8 cm for the paper's robots) can fall between them, as it could between two intervals.
+CHECK_SPACING = 1.0
+
+
+@njit(**JIT_NOALLOC)
+def _checks_needed(x, u, frozen, geom, dt):
+    """How many evenly spaced checks of D(L) an open-loop interval needs (1: the end only).
+
+    A bound on the speed of every body centre over the interval, from (2.1)-(2.2):
+    |v| + l0 |Omega_1| + l1 |Omega_2| + (l2 / 2) |Omega_3| (Link 2's centre, the fastest
+    body; the rates are linear in t, so each |rate| is largest at an end)."""
+    l0, l1, l2 = geom[G_L0], geom[G_L1], geom[G_L2]
+    r_min = min(geom[G_RADII], min(geom[G_RADII + 1], geom[G_RADII + 2]))
+    fastest = 0.0
+    for i in range(x.shape[0]):
+        if frozen[i]:
+            continue
+        for end in range(2):
+            t = dt * end
+            v = abs(x[i, 5] + u[i, 0] * t)
+            o1 = x[i, 6] + u[i, 1] * t
+            o2 = o1 + x[i, 7] + u[i, 2] * t
+            o3 = o2 + x[i, 8] + u[i, 3] * t
+            fastest = max(fastest, v + l0 * abs(o1) + l1 * abs(o2) + 0.5 * l2 * abs(o3))
+    travel = fastest * dt
+    spacing = CHECK_SPACING * r_min
+    if not (travel > spacing):
+        return 1
+    return min(int(math.ceil(travel / spacing)), 10_000)
+
+
+@njit(**JIT_NOALLOC)
+def _state_at(x, u, frozen, t, panels, l0, l1, l2, out):
+    """The open-loop state at time t of an interval with u held (end effector by Simpson's
+    rule over ``panels`` panels, angles and rates exact), into ``out``."""
+    hh = 0.5 * t * t
+    for i in range(x.shape[0]):
+        s = x[i]
+        ui = u[i]
+        for k in range(9):
+            out[i, k] = s[k]
+        if frozen[i]:
+            continue
+        h = t / panels
+        vx0, vy0 = _ee_velocity_at(s, ui, 0.0, l0, l1, l2)
+        ax = 0.0
+        ay = 0.0
+        for p in range(panels):
+            t0 = p * h
+            vxm, vym = _ee_velocity_at(s, ui, t0 + 0.5 * h, l0, l1, l2)
+            vx1, vy1 = _ee_velocity_at(s, ui, t0 + h, l0, l1, l2)
+            ax += (h / 6.0) * (vx0 + 4.0 * vxm + vx1)
+            ay += (h / 6.0) * (vy0 + 4.0 * vym + vy1)
+            vx0, vy0 = vx1, vy1
+        out[i, 0] = s[0] + ax
+        out[i, 1] = s[1] + ay
+        for k in range(3):
+            out[i, 2 + k] = s[2 + k] + s[6 + k] * t + ui[1 + k] * hh
+        for k in range(4):
+            out[i, 5 + k] = s[5 + k] + ui[k] * t
+
+
 @njit(**JIT_NOALLOC)
 def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
     """One control interval with u held; False if it left D(L) (x then stays unchanged).
@@ -174,7 +242,10 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
     0.05 s). Being exact, the angle and rate trajectories are checked exactly against
     the singularity (3.8) and speed (3.9) regions over the whole interval (S_1 = |th3|
     > 0 at both ends would not exclude a crossing of th3 = 0); the other families are
-    checked at the end of the interval with :func:`~mm_envs.core.lyapunov.lyapunov_core`.
+    checked with :func:`~mm_envs.core.lyapunov.lyapunov_core` at the end of the interval
+    and, when a body centre can travel farther than r_min (the smallest protective radius,
+    the half-width of the thinnest region) in it, also at evenly spaced times between, so
+    that no region is crossed within one interval (:func:`_checks_needed`).
     """
     ws, xn = scr[0], scr[2]
     flipped = scr[6]
@@ -185,8 +256,6 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
     for i in range(n):
         s = x[i]
         ui = u[i]
-        for k in range(9):
-            xn[i, k] = s[k]
         flipped[i] = False
         if frozen[i]:
             continue
@@ -199,24 +268,7 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
             flipped[i] = True
         if _crosses(s[3], s[7], ui[2], dt, half_pi) or _crosses(s[3], s[7], ui[2], dt, -half_pi):
             flipped[i] = True
-        h = dt / panels
-        vx0, vy0 = _ee_velocity_at(s, ui, 0.0, l0, l1, l2)
-        ax = 0.0
-        ay = 0.0
-        for p in range(panels):
-            t0 = p * h
-            vxm, vym = _ee_velocity_at(s, ui, t0 + 0.5 * h, l0, l1, l2)
-            vx1, vy1 = _ee_velocity_at(s, ui, t0 + h, l0, l1, l2)
-            ax += (h / 6.0) * (vx0 + 4.0 * vxm + vx1)
-            ay += (h / 6.0) * (vy0 + 4.0 * vym + vy1)
-            vx0, vy0 = vx1, vy1
-        xn[i, 0] = s[0] + ax
-        xn[i, 1] = s[1] + ay
-        hh = 0.5 * dt * dt
-        for k in range(3):
-            xn[i, 2 + k] = s[2 + k] + s[6 + k] * dt + ui[1 + k] * hh
-        for k in range(4):
-            xn[i, 5 + k] = s[5 + k] + ui[k] * dt
+    _state_at(x, u, frozen, dt, panels, l0, l1, l2, xn)
     if not all_finite(xn):
         for i in range(n):
             if not frozen[i]:
@@ -225,7 +277,17 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
     fam_min = ws[WS_FAMILY_MIN]
     # an avoidance value exactly 0 is no special case: with error_model="numpy" its
     # 1/0 is inf, and the minimum 0 fails the test below
-    mn = lyapunov_core(xn, P, True, ws)
+    checks = _checks_needed(x, u, frozen, geom, dt)
+    mn = math.inf
+    if checks > 1:
+        xs = scr[1]  # unused in acceleration mode
+        for j in range(1, checks):
+            _state_at(x, u, frozen, dt * j / checks, panels, l0, l1, l2, xs)
+            mn = lyapunov_core(xs, P, False, ws)
+            if not (mn > 0.0):
+                break
+    if mn > 0.0:
+        mn = lyapunov_core(xn, P, True, ws)
     bad = not (mn > 0.0)
     for i in range(n):
         bad = bad or flipped[i]
@@ -257,7 +319,18 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode)
     for idx in range(x.size):
         x0.flat[idx] = x.flat[idx]
     stats[3] = 0.0  # the offset changes every step: f(x) of the last call is stale
-    st, h = integrate_interval_into(x, 0.0, dt, H[0], P, mode, u, frozen, opts, k1, stats, scr[8])
+    # Event location (opts row 1) only where a residual can drive the state out of D(L):
+    # a nonzero residual without the safety filter. Under zero residual the closed loop is
+    # the LbCS, and under the filter L never increases: neither can leave D(L), so a step
+    # that shrinks is stiffness, not a crossing, and the interval runs as simulate runs it
+    # (row 0, no event location), never reported as a violation.
+    pushed = False
+    if mode == MODE_LBCS:
+        for i in range(n):
+            if not frozen[i]:
+                for k in range(4):
+                    pushed = pushed or u[i, k] != 0.0
+    st, h = integrate_interval_into(x, 0.0, dt, H[0], P, mode, u, frozen, opts[1 if pushed else 0], k1, stats, scr[8])
     H[0] = h
     any_flip = False
     for i in range(n):
@@ -295,7 +368,9 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode)
                 own = fam_min[i, f]
                 best = f
         if own == gmin:
-            event[i] = EVENT_INTEGRATION if st == STATUS_MAX_STEPS else best
+            # a family only when a residual pushed the state there; otherwise the integrator
+            # could not continue inside D(L)
+            event[i] = EVENT_INTEGRATION if (st == STATUS_MAX_STEPS or not pushed) else best
     return False
 
 
