@@ -159,14 +159,17 @@ class RandomPolicy(Policy):
 class SB3Policy(Policy):
     """A stable-baselines3 checkpoint (deterministic ``predict``).
 
-    Its action mode, ``action_scale``, ``action_deadband``, control interval ``dt``,
-    safety-filter and speed-guard settings
-    (the env options that change what an action means) are read from ``<checkpoint>.json`` or
-    ``train_info.json`` in the checkpoint's directory or its parent (written by
-    :mod:`baselines.train`); without either, ``action_mode`` (default residual).
+    Its action mode and the env options that change what an action means
+    (:data:`MEANING_KWARGS`: ``action_scale``, ``action_deadband``, ``dt``, the safety
+    filter, the speed guard, ...) are read from the zip itself (the model attribute
+    ``mm_envs_meta``, written by :mod:`baselines.train`), else from ``<checkpoint>.json`` or
+    ``train_info.json`` in the checkpoint's directory or its parent. A checkpoint with none
+    of them is refused (it would run silently in the wrong env) unless ``action_mode`` and
+    ``env_kwargs`` are given explicitly.
 
     :param path: the ``.zip`` checkpoint (PPO or SAC).
     :param action_mode: override the action mode.
+    :param env_kwargs: the env options of a checkpoint without metadata (with ``action_mode``).
     :param name: label (default: the file name).
     :param deterministic: the policy's mean action (default); ``False`` samples (seeded by
         ``seed`` at every :meth:`reset`).
@@ -180,6 +183,7 @@ class SB3Policy(Policy):
         name: str | None = None,
         deterministic: bool = True,
         seed: int = 0,
+        env_kwargs: dict[str, Any] | None = None,
     ) -> None:
         import torch
         from stable_baselines3 import PPO, SAC
@@ -189,7 +193,7 @@ class SB3Policy(Policy):
         if not self.path.is_file():
             raise FileNotFoundError(f"no checkpoint {self.path}")
         meta = self.metadata(self.path)
-        algo = str(meta.get("algo", "")).lower()
+        algo = str(meta.get("algo", "")).lower() or _zip_algo(self.path)
         cls = {"ppo": PPO, "sac": SAC}.get(algo)
         if cls is None:
             for cls in (PPO, SAC):
@@ -202,6 +206,17 @@ class SB3Policy(Policy):
                 raise ValueError(f"{self.path} is neither a PPO nor a SAC checkpoint")
         else:
             self.model = cls.load(str(self.path), device="cpu")
+        embedded = getattr(self.model, "mm_envs_meta", None)
+        if isinstance(embedded, dict):
+            meta = embedded
+        elif not meta:
+            if action_mode is None or env_kwargs is None:
+                raise ValueError(
+                    f"{self.path}: the checkpoint carries no training metadata (none inside the zip, no "
+                    f"{self.path.with_suffix('.json').name} or train_info.json beside it), so what its actions mean "
+                    "(action mode, action_scale, dt, filters) is unknown; pass action_mode and env_kwargs explicitly"
+                )
+            meta = {"residual": action_mode == "residual", "env_kwargs": dict(env_kwargs)}
         self._configure(meta, action_mode, name or self.path.stem, deterministic, seed)
 
     @classmethod
@@ -272,6 +287,19 @@ class SB3Policy(Policy):
             raise ValueError(f"observations of size {obs.shape[1]} are shorter than the policy's {self.obs_dim}")
         act, _ = self.model.predict(obs[:, : self.obs_dim], deterministic=self.deterministic)
         return np.clip(np.asarray(act, dtype=np.float32).reshape(obs.shape[0], 4), -1.0, 1.0)
+
+
+def _zip_algo(path: Path) -> str:
+    """``"ppo"`` or ``"sac"`` from the ``mm_envs_meta`` inside a checkpoint zip, else ``""``."""
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            data = json.loads(z.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return ""
+    meta = data.get("mm_envs_meta")
+    return str(meta.get("algo") or "").lower() if isinstance(meta, dict) else ""
 
 
 def make_policy(spec: str | Policy, seed: int = 0) -> Policy:

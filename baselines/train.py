@@ -36,10 +36,11 @@ from pathlib import Path
 from typing import Any
 
 from baselines.benchmark import evaluate, suite_starts
-from baselines.policies import LyapunovPolicy, SB3Policy
+from baselines.policies import MEANING_KWARGS, LyapunovPolicy, SB3Policy
 
 __all__ = [
     "HYPERPARAMS_DIR",
+    "checkpoint_metadata",
     "add_arguments",
     "load_hyperparams",
     "main",
@@ -262,6 +263,19 @@ def train(
     :param time_limit_s: stop after this many seconds of wall time (0: no limit);
         default from the YAML file (``time_limit_s``, else 0).
     """
+    t_start = time.time()  # the time limit counts from here: setup and validation included
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
+    for name, flag, v, low in (
+        ("total_timesteps", "--total-timesteps", total_timesteps, 1),
+        ("n_envs", "--n-envs", n_envs, 1),
+        ("torch_threads", "--torch-threads", torch_threads, 1),
+        ("checkpoint_every", "--checkpoint-every", checkpoint_every, 0),
+    ):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < low):
+            raise ValueError(f"{name} ({flag}) must be an integer >= {low}, got {v!r}")
+    if resume is not None and not Path(resume).is_file():
+        raise ValueError(f"resume (--resume): no such checkpoint file {str(resume)!r}")
     import torch
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CheckpointCallback
@@ -269,13 +283,10 @@ def train(
 
     from mm_envs.rl.sb3 import make_vec_env
 
-    t_start = time.time()  # the time limit counts from here: setup and validation included
-    if algo not in ALGOS:
-        raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
     torch.set_num_threads(int(torch_threads))
     hp = resolve_hyperparams(algo, env_id, residual)
-    n_envs = int(n_envs or hp.get("n_envs", 8))
-    total = int(total_timesteps or hp.get("n_timesteps", 100_000))
+    n_envs = int(hp.get("n_envs", 8) if n_envs is None else n_envs)
+    total = int(hp.get("n_timesteps", 100_000) if total_timesteps is None else total_timesteps)
     env_kwargs = dict(hp.get("env_kwargs") or {})
     env_kwargs["action_mode"] = "residual" if residual else "acceleration"
     if safety_filter:
@@ -304,7 +315,13 @@ def train(
         tb = None
     cls = {"ppo": PPO, "sac": SAC}[algo]
     if resume is not None:
-        model = cls.load(str(resume), env=venv, tensorboard_log=tb, device="cpu")
+        try:
+            model = cls.load(str(resume), env=venv, tensorboard_log=tb, device="cpu")
+        except Exception as exc:  # a zip of another algorithm or no SB3 checkpoint at all
+            raise ValueError(
+                f"resume (--resume): {str(resume)!r} is not a {algo.upper()} checkpoint for this env "
+                f"({type(exc).__name__}: {exc})"
+            ) from None
         reset_num_timesteps = False
     else:
         model = cls(
@@ -363,6 +380,8 @@ def train(
     }
     # written now too, so that the periodic checkpoints of an unfinished run carry their settings
     (out / "train_info.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
+    # and inside every saved zip (checkpoints, best_model, model): what its actions mean
+    model.mm_envs_meta = checkpoint_metadata(info)
     callbacks += _make_callbacks(
         out, info, eval_every, eval_episodes, eval_seed, eval_scenario, time_limit_s, t_start, verbose
     )
@@ -431,6 +450,22 @@ def reproduce_command(
         parts += ["--resume", str(resume)]
     line = " ".join(shlex.quote(a) for a in parts)
     return line + (f"  # plus env overrides without a flag: {extra}" if extra else "")
+
+
+def checkpoint_metadata(info: dict[str, Any]) -> dict[str, Any]:
+    """The part of a run's ``train_info.json`` that a checkpoint carries inside its zip (as
+    the model attribute ``mm_envs_meta``): the algorithm, residual or not, and the env
+    options that change what an action means (:data:`baselines.policies.MEANING_KWARGS`).
+
+    :param info: the run's ``train_info.json`` contents.
+    """
+    env_kwargs = info.get("env_kwargs") or {}
+    return {
+        "algo": info.get("algo"),
+        "env_id": info.get("env_id"),
+        "residual": info.get("residual"),
+        "env_kwargs": {k: env_kwargs[k] for k in MEANING_KWARGS if k in env_kwargs},
+    }
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

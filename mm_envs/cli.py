@@ -51,6 +51,16 @@ def _positive_float(text: str) -> float:
     return v
 
 
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}")
+    return v
+
+
 # --------------------------------------------------------------------------- simulate
 
 
@@ -84,8 +94,15 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     import mm_envs
 
+    from .core.simulate import MAX_SAMPLES
+
     if args.dt > args.duration:
         raise CommandError(f"--dt ({args.dt:g} s) must not exceed --duration ({args.duration:g} s)")
+    if args.duration / args.dt > MAX_SAMPLES + 0.5:
+        raise CommandError(
+            f"--duration / --dt = {args.duration:g} / {args.dt:g} gives {args.duration / args.dt:.3g} samples; "
+            f"at most {MAX_SAMPLES:,} (raise --dt or shorten --duration)"
+        )
     scenario = mm_envs.load_scenario(args.scenario)
     traj = mm_envs.simulate(scenario, duration=args.duration, dt=args.dt)
     report = (
@@ -168,16 +185,20 @@ def _add_render(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=_positive_float, default=60.0, help="episode time limit [s] (default: 60)")
     p.add_argument("--every", type=int, default=2, help="keep every k-th frame (default: 2)")
     p.add_argument("--fps", type=_positive_float, default=None, help="animation frame rate (default: real time)")
-    p.add_argument("--seed", type=int, default=None, help="reset seed (random starts, random policy)")
+    p.add_argument("--seed", type=_seed, default=None, help="reset seed >= 0 (random starts, random policy)")
     p.add_argument("--action-mode", choices=("acceleration", "residual"), default=None, help="environment action mode")
     p.set_defaults(func=_cmd_render)
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from .envs.rollout import render_rollout
+    from pathlib import Path
+
+    from .envs.rollout import VIDEO_SUFFIXES, render_rollout
 
     if args.every < 1:
         raise CommandError(f"--every must be a positive integer, got {args.every}")
+    if Path(args.out).suffix.lower() not in VIDEO_SUFFIXES:
+        raise CommandError(f"--out must end in one of {', '.join(VIDEO_SUFFIXES)} (the format), got {args.out!r}")
     try:
         res = render_rollout(
             args.scenario,

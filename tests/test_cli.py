@@ -172,3 +172,50 @@ def test_unwritable_out_exit_code_2(tmp_path: Path, capsys: pytest.CaptureFixtur
     captured = capsys.readouterr()
     assert str(blocker) in captured.err
     assert "mm1" in captured.out  # the table is still printed
+
+
+# ---------------------------------------------------------------- user errors: one line, exit 2
+
+
+def _user_error(capsys: pytest.CaptureFixture[str], *argv: str) -> str:
+    """Run the CLI in-process; it must exit 2 with one message on stderr (a scenario's
+    problems one per line under it) and no traceback."""
+    code = cli.main(list(argv))
+    err = capsys.readouterr().err
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert "Traceback" not in err and lines[0].startswith(f"mm-envs {argv[0]}: error: "), err
+    assert all(line.startswith("  - ") for line in lines[1:]), err
+    return err
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (("simulate", "scenario1", "--dt", "1e-7"), "at most 1,000,000"),
+        (("simulate", "scenario1", "--dt", "1e-300"), "at most 1,000,000"),
+        (("simulate", "scenario1", "--duration", "1e300"), "at most 1,000,000"),
+        (("render", "scenario1", "--out", "out/x"), "--out"),
+    ],
+)
+def test_user_errors_are_one_line_and_exit_2(capsys: pytest.CaptureFixture[str], argv: tuple[str, ...], needle: str):
+    assert needle in _user_error(capsys, *argv)
+
+
+def test_simulate_of_a_non_utf8_file_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    p = tmp_path / "x.toml"
+    p.write_bytes(b"name = '\xff'\n")
+    assert "not UTF-8" in _user_error(capsys, "simulate", str(p))
+
+
+def test_render_with_a_negative_seed_exits_2() -> None:
+    proc = run("render", "random1", "--seed", "-1")
+    assert proc.returncode == 2 and "--seed" in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+
+
+def test_render_of_an_unsampleable_random_start_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = (Path(mm_envs.__file__).parent / "scenarios" / "random1.toml").read_text(encoding="utf-8")
+    text = text.replace("max_tries = 100000", "max_tries = 3").replace("margin = 0.05", "margin = 1e6")
+    p = tmp_path / "hopeless.toml"
+    p.write_text(text, encoding="utf-8")
+    assert "no random start" in _user_error(capsys, "render", str(p), "--out", str(tmp_path / "x.gif"))

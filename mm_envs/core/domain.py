@@ -20,7 +20,19 @@ from mm_envs.scenario.geometry import platform_center_to_end_effector
 from .avoidance import avoidance
 from .layout import FAMILIES
 
-__all__ = ["check_scenario", "load_scenario", "loads_scenario", "sample_start", "sample_starts", "with_start"]
+__all__ = [
+    "SamplingError",
+    "check_scenario",
+    "load_scenario",
+    "loads_scenario",
+    "sample_start",
+    "sample_starts",
+    "with_start",
+]
+
+
+class SamplingError(ScenarioError, RuntimeError):
+    """A scenario's ``[random_start]`` table yields no start inside D(L) by its margin."""
 
 
 def check_scenario(scenario: Scenario) -> Scenario:
@@ -92,7 +104,8 @@ def sample_start(scenario: Scenario, rng: np.random.Generator, batch: int = 64) 
     :func:`mm_envs.core.avoidance.avoidance`; the first candidate whose every avoidance
     function exceeds ``margin`` is returned. The result depends only on the state of
     ``rng``. Raises ``ValueError`` if the scenario has no ``[random_start]`` table and
-    ``RuntimeError`` once ``max_tries`` candidates have been rejected.
+    :class:`SamplingError` (a ``ScenarioError`` and a ``RuntimeError``) once ``max_tries``
+    candidates have been rejected.
     """
     rs = scenario.random_start
     if rs is None:
@@ -113,9 +126,12 @@ def sample_start(scenario: Scenario, rng: np.random.Generator, batch: int = 64) 
             return cand[hit[0]]
         tried += b
         size = min(2 * size, 4096)
-    raise RuntimeError(
-        f"scenario {scenario.name!r}: no random start with every avoidance function > margin = {rs.margin:g} "
-        f"in {rs.max_tries} tries; widen the [random_start] box, lower the margin or raise max_tries"
+    raise SamplingError(
+        scenario.source,
+        [
+            f"random_start: no random start with every avoidance function > margin = {rs.margin:g} in "
+            f"{rs.max_tries} tries; widen the [random_start] box, lower the margin or raise max_tries"
+        ],
     )
 
 

@@ -18,7 +18,10 @@ from .layout import FAMILIES, MODE_LBCS, scenario_params
 from .lyapunov import LyapunovController, lyapunov_terms
 from .parking import DEFAULT_TOLERANCES, Tolerances, parked_mask, posture_errors
 
-__all__ = ["Trajectory", "simulate"]
+__all__ = ["MAX_SAMPLES", "Trajectory", "simulate"]
+
+# the record holds about 0.5 kB per sample and robot: a bound checked before anything is allocated
+MAX_SAMPLES = 1_000_000
 
 
 @dataclass
@@ -154,6 +157,7 @@ def simulate(
     :param x0: start state (n, 9) instead of the scenario's (must lie in D(L)).
     :param options: integrator tolerances (:class:`~mm_envs.core.integrator.IntegratorOptions`).
     :param tolerances: the parking tolerances of the record's ``parked`` and ``parking_times``.
+    :raises ValueError: for a duration or dt out of range (at most :data:`MAX_SAMPLES` samples).
     :raises IntegrationError: if the integrator cannot make progress inside D(L).
     """
     sc = load_scenario(scenario)
@@ -163,8 +167,13 @@ def simulate(
         raise ValueError(f"dt must lie in (0, duration], got {dt!r}")
     if x0 is not None:
         sc = with_start(sc, x0)
-    opts = options or IntegratorOptions()
     steps = int(round(duration / dt))
+    if steps > MAX_SAMPLES:
+        raise ValueError(
+            f"duration / dt = {duration:g} / {dt:g} gives {steps:.3g} samples; at most {MAX_SAMPLES:,} "
+            "(raise dt or shorten duration)"
+        )
+    opts = options or IntegratorOptions()
     times = np.linspace(0.0, steps * dt, steps + 1)
     n = sc.n_robots
     states = np.full((times.size, n, 9), np.nan)

@@ -9,12 +9,33 @@ refused (the caller raises ``ValueError``).
 from __future__ import annotations
 
 import math
+from typing import Any
 
+import numpy as np
 from numba import njit
 
 from mm_envs.core._jit import JIT_NOALLOC
 
-__all__ = ["prepare_controls"]
+__all__ = ["action_array", "prepare_controls"]
+
+
+def action_array(value: Any, shape: tuple[int, ...], what: str, layout: str) -> np.ndarray:
+    """``value`` as a float64 array of ``shape``, refusing what is not an array of real
+    numbers (complex numbers, strings, objects, booleans) with a message naming ``what``.
+
+    :param value: the action(s) as given.
+    :param shape: the shape they must have.
+    :param what: the name used in messages (e.g. ``"action of agent 'mm_0'"``).
+    :param layout: what the entries are, for the shape message.
+    """
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        shown = repr(value)
+        shown = shown if len(shown) <= 80 else shown[:77] + "..."
+        raise TypeError(f"{what} must be real numbers (int or float), got dtype {arr.dtype}: {shown}")
+    if arr.shape != shape:
+        raise ValueError(f"{what} must have shape {shape} ({layout}), got shape {arr.shape}")
+    return arr.astype(np.float64, copy=False)
 
 
 @njit(**JIT_NOALLOC)
@@ -23,13 +44,18 @@ def prepare_controls(actions, active, scale, deadband, clipped, controls):
     ``controls``.
 
     ``actions`` (B, n, 4) float; ``active`` (B, n) bool: inactive robots get zero
-    control. ``deadband`` d in [0, 1): a -> sign(a) max(|a| - d, 0) / (1 - d), so that
+    control, and their actions are ignored (not even checked). ``deadband`` d in [0, 1): a -> sign(a) max(|a| - d, 0) / (1 - d), so that
     every |a| <= d acts as exactly 0 and +-1 stay the limits. Returns False (and stops)
     at the first value that is not finite.
     """
     B, n = actions.shape[0], actions.shape[1]
     for b in range(B):
         for i in range(n):
+            if not active[b, i]:
+                for k in range(4):
+                    clipped[b, i, k] = 0.0
+                    controls[b, i, k] = 0.0
+                continue
             for k in range(4):
                 a = actions[b, i, k]
                 if not math.isfinite(a):
@@ -39,5 +65,5 @@ def prepare_controls(actions, active, scale, deadband, clipped, controls):
                     m = max(abs(a) - deadband, 0.0) / (1.0 - deadband)
                     a = m if a > 0.0 else -m
                 clipped[b, i, k] = a
-                controls[b, i, k] = a * scale[k] if active[b, i] else 0.0
+                controls[b, i, k] = a * scale[k]
     return True

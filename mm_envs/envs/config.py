@@ -154,7 +154,7 @@ class EnvConfig:
     reward_weights: RewardWeights = field(default_factory=RewardWeights)
     render_mode: str | None = None
     safety_filter: bool = False
-    safety_kappa: float = 0.5
+    safety_kappa: float = 0.5  # _DEFAULT_KAPPA
     speed_guard: float = 0.0
 
     def __post_init__(self) -> None:
@@ -171,8 +171,9 @@ class EnvConfig:
             raise ValueError(f"time_limit ({self.time_limit} s) must be at least one control interval dt ({self.dt} s)")
         if self.max_episode_steps is not None:
             m = self.max_episode_steps
-            if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+            if not _is_integer(m) or m < 1:
                 raise ValueError(f"max_episode_steps must be a positive integer or None, got {m!r}")
+            object.__setattr__(self, "max_episode_steps", int(m))
         for name in (
             "freeze_parked",
             "end_on_failure",
@@ -180,10 +181,14 @@ class EnvConfig:
             "observe_guide",
             "safety_filter",
         ):
-            if not isinstance(getattr(self, name), bool):
-                raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
-        if self.random_start is not None and not isinstance(self.random_start, bool):
-            raise TypeError(f"random_start must be True, False or None, got {self.random_start!r}")
+            v = getattr(self, name)
+            if not isinstance(v, (bool, np.bool_)):
+                raise TypeError(f"{name} must be True or False, got {v!r}")
+            object.__setattr__(self, name, bool(v))
+        if self.random_start is not None:
+            if not isinstance(self.random_start, (bool, np.bool_)):
+                raise TypeError(f"random_start must be True, False or None, got {self.random_start!r}")
+            object.__setattr__(self, "random_start", bool(self.random_start))
         if not self.freeze_parked and self.action_mode != "residual":
             raise ValueError(
                 "freeze_parked=False needs action_mode='residual': in acceleration mode a parked agent that no "
@@ -211,13 +216,19 @@ class EnvConfig:
         if isinstance(k, bool) or not isinstance(k, numbers.Real) or not (0.0 <= k < 1.0):
             raise ValueError(f"safety_kappa must be a number in [0, 1), got {k!r}")
         object.__setattr__(self, "safety_kappa", float(k))
+        if not self.safety_filter and self.safety_kappa != _DEFAULT_KAPPA:
+            raise ValueError(
+                f"safety_kappa={self.safety_kappa} has no effect without safety_filter=True "
+                "(it is the kappa of the safety filter); pass safety_filter=True or drop safety_kappa"
+            )
         m = self.safety_margin
         if isinstance(m, bool) or not isinstance(m, numbers.Real) or not (0.0 <= m < 1.0):
             raise ValueError(f"safety_margin must be a number in [0, 1) (normalised avoidance value), got {m!r}")
         object.__setattr__(self, "safety_margin", float(m))
         s = self.substeps
-        if isinstance(s, bool) or not isinstance(s, int) or not (1 <= s <= 1000):
+        if not _is_integer(s) or not (1 <= s <= 1000):
             raise ValueError(f"substeps must be an integer in [1, 1000], got {s!r}")
+        object.__setattr__(self, "substeps", int(s))
         rw = self.reward_weights
         if isinstance(rw, dict):
             unknown = set(rw) - {f.name for f in fields(RewardWeights)}
@@ -247,8 +258,21 @@ class EnvConfig:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(kwargs) - known)
         if unknown:
-            raise TypeError(f"{where}: unknown keyword argument(s) {unknown}; known: {sorted(known)}")
+            # Python's own wording (tools such as TorchRL probe keywords by it), then the known ones
+            raise TypeError(
+                f"{where}() got an unexpected keyword argument {unknown[0]!r}"
+                + (f" (and {unknown[1:]})" if len(unknown) > 1 else "")
+                + f"; known: {sorted(known)}"
+            )
         return cls(**kwargs)
+
+
+_DEFAULT_KAPPA = 0.5
+
+
+def _is_integer(v: Any) -> bool:
+    """An int or a numpy integer, not a bool."""
+    return isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))
 
 
 def _positive(name: str, v: Any) -> float:

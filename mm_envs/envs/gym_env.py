@@ -9,14 +9,15 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
+from .actions import action_array
 from .config import EnvConfig
 from .rendering import render_task
-from .task import VIOLATIONS, ParkingTask, StepBatch
+from .task import VIOLATIONS, EpisodeState, ParkingTask, StepBatch
 
 __all__ = ["MMParkingEnv"]
 
 
-class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
+class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
     r"""Park every 2-link mobile manipulator (2MM) of a scenario, one controller for all.
 
     The centralised view of the PettingZoo env :class:`mm_envs.envs.mm_parking_v0.raw_env`
@@ -126,11 +127,7 @@ class MMParkingEnv(gym.Env[np.ndarray, np.ndarray], EzPickle):
         if self._last is None:
             raise RuntimeError("step() before reset()")
         n = self.task.n
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (4 * n,):
-            raise ValueError(
-                f"action must have shape ({4 * n},) (4 channels per robot, {n} robot(s)), got shape {a.shape}"
-            )
+        a = action_array(action, (4 * n,), "action", f"4 channels per robot, {n} robot(s)")
         if not self.task.active[0].any():
             raise RuntimeError("step() after the episode ended; call reset()")
         out = self.task.step(a.reshape(1, n, 4))

@@ -12,16 +12,18 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle, seeding
 from pettingzoo import AECEnv, ParallelEnv
-from pettingzoo.utils.conversions import parallel_to_aec
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
+from .actions import action_array
 from .config import EnvConfig
 from .rendering import render_task
-from .task import VIOLATIONS, ParkingTask, StepBatch
+from .task import VIOLATIONS, EpisodeState, ParkingTask, StepBatch
 
 __all__ = ["env", "parallel_env", "raw_env"]
 
 
-class raw_env(ParallelEnv, EzPickle):
+class raw_env(EpisodeState, ParallelEnv, EzPickle):
     r"""Multi-agent parking of 2-link mobile manipulators (2MMs), one agent per 2MM.
 
     The specification (observation layout, reward formula, info keys, episode ends,
@@ -208,13 +210,7 @@ class raw_env(ParallelEnv, EzPickle):
 
     @staticmethod
     def _action_array(agent: str, act: Any) -> np.ndarray:
-        arr = np.asarray(act, dtype=np.float64)
-        if arr.shape != (4,):
-            raise ValueError(
-                f"action of agent {agent!r} must have shape (4,) (dv/dt, dw1/dt, dw2/dt, dw3/dt in [-1, 1]), "
-                f"got shape {arr.shape}"
-            )
-        return arr
+        return action_array(act, (4,), f"action of agent {agent!r}", "dv/dt, dw1/dt, dw2/dt, dw3/dt in [-1, 1]")
 
     def step(
         self, actions: dict[str, Any]
@@ -239,7 +235,7 @@ class raw_env(ParallelEnv, EzPickle):
                 if act is None:
                     fast = False
                     break
-                if type(act) is not np.ndarray or act.shape != (4,):
+                if type(act) is not np.ndarray or act.shape != (4,) or act.dtype.kind != "f":
                     act = self._action_array(a, act)
                 buf[0, index[a]] = act
         if not fast:
@@ -306,6 +302,20 @@ def parallel_env(scenario: Any = "scenario2", **kwargs: Any) -> raw_env:
     return raw_env(scenario=scenario, **kwargs)
 
 
+class _ParallelToAEC(parallel_to_aec_wrapper):
+    """PettingZoo's ``parallel_to_aec`` that checks each agent's action at that agent's own
+    ``step`` (the parallel env only sees the actions once the last agent has acted)."""
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if not (self.terminations[agent] or self.truncations[agent]):
+            arr = raw_env._action_array(agent, action)
+            if not np.isfinite(arr).all():
+                raise ValueError(f"action of agent {agent!r} contains NaN or inf: {arr.tolist()}")
+        super().step(action)
+
+
 def env(scenario: Any = "scenario2", **kwargs: Any) -> AECEnv:
-    """The AEC version: :func:`parallel_env` through PettingZoo's ``parallel_to_aec``."""
-    return parallel_to_aec(raw_env(scenario=scenario, **kwargs))
+    """The AEC version: :func:`parallel_env` through PettingZoo's ``parallel_to_aec``
+    conversion (with each action checked at its agent's own step)."""
+    return OrderEnforcingWrapper(_ParallelToAEC(raw_env(scenario=scenario, **kwargs)))

@@ -11,7 +11,10 @@ from mm_envs.scenario import Scenario
 
 from .mm_parking_v0 import parallel_env
 
-__all__ = ["render_rollout"]
+__all__ = ["VIDEO_SUFFIXES", "render_rollout"]
+
+# the animation formats imageio writes (MP4 and the other video formats need imageio-ffmpeg)
+VIDEO_SUFFIXES = (".gif", ".mp4", ".webm", ".avi", ".mkv", ".mov")
 
 
 def render_rollout(
@@ -45,6 +48,8 @@ def render_rollout(
         raise ValueError(f"policy must be 'lyapunov', 'zero' or 'random', got {policy!r}")
     if isinstance(every, bool) or not isinstance(every, int) or every < 1:
         raise ValueError(f"every must be a positive integer, got {every!r}")
+    if Path(out).suffix.lower() not in VIDEO_SUFFIXES:
+        raise ValueError(f"out: the file name must end in one of {VIDEO_SUFFIXES} (the format), got {str(out)!r}")
     mode = action_mode or ("residual" if policy == "lyapunov" else "acceleration")
     if policy == "lyapunov" and mode != "residual":
         raise ValueError("policy 'lyapunov' is the LbCS itself: it needs action_mode='residual'")

@@ -52,7 +52,25 @@ from .rewards import agent_cost, agent_reward
 from .termination import agent_failed, agent_parked, env_failed, episode_end
 from .world import World
 
-__all__ = ["VIOLATIONS", "ParkingTask", "StepBatch"]
+__all__ = ["VIOLATIONS", "EpisodeState", "ParkingTask", "StepBatch"]
+
+
+class EpisodeState:
+    """Mixin of the env faces: ``copy.deepcopy`` and ``pickle`` keep the episode.
+
+    A copy holds the whole state of the face (its :class:`ParkingTask` arrays, generator,
+    live agents and last results), not its constructor arguments (as Gymnasium's
+    ``EzPickle`` would rebuild), so it continues step for step like the original. The
+    renderer (a window or a figure) is not copied; the copy makes its own on demand.
+    """
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
 
 
 class StepBatch:
@@ -348,8 +366,8 @@ class ParkingTask:
         """One control interval for the rows ``advance`` (default all); actions (B, n, 4) in [-1, 1].
 
         Rows in ``observe`` (just :meth:`load`-ed) are observed, not advanced; their
-        rewards are 0. Raises ``ValueError`` if an action is NaN or inf; values outside
-        [-1, 1] are clipped.
+        rewards are 0. Raises ``ValueError`` if an active robot's action is NaN or inf
+        (inactive robots' actions are ignored); values outside [-1, 1] are clipped.
         """
         w = self.world
         if advance is None:
@@ -398,9 +416,8 @@ class ParkingTask:
             self._bad_action(actions)
         return out
 
-    @staticmethod
-    def _bad_action(actions: np.ndarray) -> None:
-        bad = np.argwhere(~np.isfinite(actions))[0]
+    def _bad_action(self, actions: np.ndarray) -> None:
+        bad = np.argwhere(~np.isfinite(actions) & self.active[:, :, None])[0]
         raise ValueError(
             f"action contains NaN or inf (first at batch {bad[0]}, robot {bad[1]}, channel {bad[2]}): "
             f"{actions[tuple(bad[:2])]}"

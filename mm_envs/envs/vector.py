@@ -24,6 +24,7 @@ from numba import njit
 from mm_envs.core._jit import JIT_NOALLOC
 from mm_envs.core.layout import PHYS_L
 
+from .actions import action_array
 from .config import EnvConfig
 from .rendering import Renderer
 from .task import VIOLATIONS, ParkingTask, StepBatch
@@ -95,11 +96,13 @@ class MMParkingVectorEnv(VectorEnv):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.num_envs = int(num_envs)
+        if not isinstance(parallel, (bool, np.bool_)):
+            raise TypeError(f"parallel must be True or False, got {parallel!r}")
         self.config = EnvConfig.from_kwargs("MMParking (vector)", scenario=scenario, **kwargs)
         if self.config.render_mode == "human":
             raise ValueError("the vector env renders only 'rgb_array' (one frame per sub-env)")
         self.render_mode = self.config.render_mode
-        self.task = ParkingTask(self.config, self.num_envs, parallel=parallel)
+        self.task = ParkingTask(self.config, self.num_envs, parallel=bool(parallel))
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.config.dt}
         n, D = self.task.n, self.task.obs_dim
         self.single_observation_space = spaces.Box(-1.0, 1.0, (n * D,), np.float32)
@@ -172,11 +175,7 @@ class MMParkingVectorEnv(VectorEnv):
         if not self._started:
             raise RuntimeError("step() before reset()")
         B, n = self.num_envs, self.task.n
-        a = np.asarray(actions, dtype=np.float64)
-        if a.shape != (B, 4 * n):
-            raise ValueError(
-                f"actions must have shape ({B}, {4 * n}) (num_envs, 4 channels x {n} robot(s)), got shape {a.shape}"
-            )
+        a = action_array(actions, (B, 4 * n), "actions", f"num_envs, 4 channels x {n} robot(s)")
         a = a.reshape(B, n, 4)
         resets = self._autoreset
         if resets.any():

@@ -621,7 +621,15 @@ def read_scenario_text(scenario: str | Path) -> tuple[str, str]:
         return res.read_text(encoding="utf-8"), f"{scenario!r} (bundled)"
     if not path.is_file():
         raise FileNotFoundError(f"scenario file {str(path)!r} does not exist or is not a file")
-    return path.read_text(encoding="utf-8"), str(path)
+    try:
+        return path.read_text(encoding="utf-8"), str(path)
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            str(path),
+            [
+                f"not UTF-8 text (a TOML file must be UTF-8): byte {exc.start} is {exc.object[exc.start : exc.start + 1]!r}"
+            ],
+        ) from None
 
 
 def parse_scenario(text: str, source: str = "<string>") -> Scenario:

@@ -398,9 +398,9 @@ def test_bad_actions_raise_clear_errors() -> None:
 def test_bad_construction_raises_clear_errors() -> None:
     with pytest.raises(FileNotFoundError, match="unknown scenario 'nope'"):
         parallel_env("nope")
-    with pytest.raises(TypeError, match=r"unknown keyword argument\(s\) \['colour'\]"):
+    with pytest.raises(TypeError, match=r"got an unexpected keyword argument 'colour'; known: \[.*'time_limit'"):
         gym.make("MMParking-v0", colour="red")
-    with pytest.raises(TypeError, match="unknown keyword"):
+    with pytest.raises(TypeError, match="got an unexpected keyword argument 'time_limt'"):
         parallel_env("scenario1", time_limt=3.0)
     with pytest.raises(ValueError, match="action_mode must be one of"):
         parallel_env("scenario1", action_mode="torque")
