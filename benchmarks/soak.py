@@ -79,8 +79,8 @@ def soak_parallel(scenario: str, kw: dict[str, Any], budget: int, seed: int, sta
                 info = infos[a]
                 if info["is_success"]:
                     stats["ends"]["parked"] += 1
-                elif info["violation"] is not None:
-                    stats["ends"][f"violation:{info['violation']}"] += 1
+                elif info["violation"] >= 0:
+                    stats["ends"][f"violation:{mm_envs.VIOLATIONS[info['violation']]}"] += 1
                 elif trunc[a]:
                     stats["ends"]["truncated"] += 1
                 else:
@@ -112,8 +112,8 @@ def soak_vector(scenario: str, kw: dict[str, Any], budget: int, seed: int, stats
             for i in range(n):
                 if parked[i]:
                     stats["ends"]["parked"] += 1
-                elif viol is not None:
-                    stats["ends"][f"violation:{viol}"] += 1
+                elif viol >= 0:
+                    stats["ends"][f"violation:{mm_envs.VIOLATIONS[viol]}"] += 1
                 else:
                     stats["ends"]["truncated"] += 1
         live = ~ended  # NEXT_STEP autoreset: the next step of an ended env is its reset

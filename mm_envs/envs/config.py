@@ -36,6 +36,7 @@ ACTION_MODES = ("acceleration", "residual")
 # (dv/dt [m/s^2], dw1/dt [rad/s^2], dw2/dt [rad/s^2], dw3/dt [rad/s^2]). They cover
 # the 99th percentile of |u_LbCS| along Scenario 1's closed loop.
 DEFAULT_ACTION_SCALE = (5.0, 10.0, 2.0, 2.0)
+FINISHED_AGENTS = ("stay", "leave")
 
 # Normalisation of the per-family avoidance minima in the observation, tanh(m_f / s_f),
 # in the units of each family (FAMILIES order): walls [m], obstacles, bay lines,
@@ -130,6 +131,14 @@ class EnvConfig:
         pushing a rate towards its bound fade out once |w| > sqrt(1 - g) b
         (:func:`mm_envs.core.filters.speed_guard`). 0 (default): off. See
         docs/environments.md.
+    :param finished_agents: what a PettingZoo agent whose robot has parked or stopped
+        does until the episode ends. ``"stay"`` (default): it stays in ``env.agents``
+        with its observation frozen, reward 0 and its action ignored, and every agent's
+        episode ends on the same step (the fixed agent set that SuperSuit, TorchRL,
+        BenchMARL and RLlib expect). ``"leave"``: it leaves ``env.agents`` on the step it
+        finishes. See docs/environments.md.
+    :param violation_names: add ``info["violation_name"]`` (the family name, ``""`` for
+        none) beside the numeric ``info["violation"]`` code.
     """
 
     scenario: Any = "scenario1"
@@ -156,6 +165,8 @@ class EnvConfig:
     safety_filter: bool = False
     safety_kappa: float = 0.5  # _DEFAULT_KAPPA
     speed_guard: float = 0.0
+    finished_agents: str = "stay"
+    violation_names: bool = False
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -180,6 +191,7 @@ class EnvConfig:
             "observe_reference",
             "observe_guide",
             "safety_filter",
+            "violation_names",
         ):
             v = getattr(self, name)
             if not isinstance(v, (bool, np.bool_)):
@@ -198,6 +210,8 @@ class EnvConfig:
             raise ValueError(
                 "safety_filter=True needs action_mode='residual' (it filters the residual added to u_LbCS)"
             )
+        if self.finished_agents not in FINISHED_AGENTS:
+            raise ValueError(f"finished_agents must be one of {FINISHED_AGENTS}, got {self.finished_agents!r}")
         if self.wrap_heading not in WRAP_HEADING_MODES:
             raise ValueError(f"wrap_heading must be one of {WRAP_HEADING_MODES}, got {self.wrap_heading!r}")
         d = self.action_deadband

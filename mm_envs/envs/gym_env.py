@@ -12,7 +12,7 @@ from gymnasium.utils import EzPickle
 from .actions import action_array
 from .config import EnvConfig
 from .rendering import render_task
-from .task import VIOLATIONS, EpisodeState, ParkingTask, StepBatch
+from .task import EpisodeState, ParkingTask, StepBatch
 
 __all__ = ["MMParkingEnv"]
 
@@ -77,6 +77,8 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
     * v0: initial version. Options added since, all off by default: ``reward_weights``
       ``guide`` and ``progress_offset``, ``action_deadband``, ``speed_guard``,
       ``observe_guide``, ``wrap_heading``.
+    * v0, 0.2: ``info["violation"]`` is an integer code (``violation_names=True`` adds
+      the name). Rollouts and rewards are unchanged.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
@@ -176,7 +178,7 @@ def episode_info(out: StepBatch, b: int) -> dict[str, Any]:
     failed = np.flatnonzero(viol >= 0)
     return {
         "is_success": bool(out.is_success[b].all()),
-        "violation": VIOLATIONS[int(viol[failed[0]])] if failed.size else None,
+        "violation": int(viol[failed[0]]) if failed.size else -1,
         "parked": out.is_success[b],
         "cost": float(out.cost[b].max()),
         "lyapunov": float(out.lyapunov[b].sum()),

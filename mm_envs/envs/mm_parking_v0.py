@@ -89,6 +89,10 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
     * v0: initial version. Options added since, all off by default: ``reward_weights``
       ``guide`` and ``progress_offset``, ``action_deadband``, ``speed_guard``,
       ``observe_guide``, ``wrap_heading``.
+    * v0, 0.2: finished agents stay in ``env.agents`` until the episode ends
+      (``finished_agents="stay"``; ``"leave"`` is the earlier behaviour); ``violation`` is
+      an integer code (``violation_names=True`` adds the name); unknown reset options are
+      ignored, as Gymnasium envs do. Rollouts and rewards are unchanged.
     """
 
     metadata = {
@@ -103,6 +107,10 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         :param kwargs: any field of :class:`~mm_envs.envs.config.EnvConfig`.
         """
         EzPickle.__init__(self, scenario, **kwargs)
+        if "max_cycles" in kwargs:  # PettingZoo's name of the step limit
+            if "max_episode_steps" in kwargs:
+                raise TypeError("mm_parking_v0: pass max_cycles or max_episode_steps, not both (they are one limit)")
+            kwargs["max_episode_steps"] = kwargs.pop("max_cycles")
         self.config = EnvConfig.from_kwargs("mm_parking_v0", scenario=scenario, **kwargs)
         self.task = ParkingTask(self.config, 1)
         self.render_mode = self.config.render_mode
@@ -114,6 +122,9 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         self.agents: list[str] = []
         self._last: StepBatch | None = None
         self._buf = np.zeros((1, self.task.n, 4))
+        self._stay_mode = self.config.finished_agents == "stay"
+        self._ended = {}
+        self._frozen_obs = {}
 
     def _build_spaces(self) -> None:
         n, D = self.task.n, self.task.obs_dim
@@ -161,6 +172,8 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         out = self.task.reset(None, states)
         self._last = out
         self.agents = self.possible_agents[:]
+        self._ended: dict[str, str] = {}  # agent -> "terminated" / "truncated" (finished_agents="stay")
+        self._frozen_obs: dict[str, np.ndarray] = {}
         obs_rows = out.obs[0]
         obs = {a: obs_rows[i] for i, a in enumerate(self.agents)}
         infos = self._infos(out, self.agents)
@@ -178,17 +191,20 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         ref = out.reference[0]
         index = self._index
         infos = {}
+        names = self.config.violation_names
         for a in agents:
             i = index[a]
-            v = viol[i]
-            infos[a] = {
+            info = {
                 "is_success": succ[i],
-                "violation": None if v < 0 else VIOLATIONS[v],
+                "violation": viol[i],
                 "avoidance_minima": minima[i],
                 "cost": cost[i],
                 "lyapunov": lyap[i],
                 "reference_action": ref[i],
             }
+            if names:
+                info["violation_name"] = VIOLATIONS[viol[i]] if viol[i] >= 0 else ""
+            infos[a] = info
         return infos
 
     def _gather_actions(self, actions: dict[str, Any]) -> None:
@@ -205,8 +221,9 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
                 continue  # an agent that has already finished: its action is ignored
             buf[0, i] = self._action_array(a, act)
             given += 1
-        if given != len(self.agents):
-            raise ValueError(f"no action for live agent(s) {[a for a in self.agents if a not in actions]}")
+        missing = [a for a in self.agents if active[index[a]] and a not in actions]
+        if missing:
+            raise ValueError(f"no action for live agent(s) {missing}")
 
     @staticmethod
     def _action_array(agent: str, act: Any) -> np.ndarray:
@@ -228,7 +245,7 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         # fast path: exactly one action per live agent, each an array of shape (4,);
         # anything else goes through the validating path (actions of finished agents
         # are ignored there, unknown agents and missing actions raise)
-        fast = len(actions) == len(agents)
+        fast = len(actions) == len(agents) and (self._stay_mode is False or not self._ended)
         if fast:
             for a in agents:
                 act = actions.get(a)
@@ -250,15 +267,35 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         rewards = {}
         terminations = {}
         truncations = {}
-        live = []
-        for a in agents:
-            i = index[a]
-            obs[a] = obs_rows[i]
-            rewards[a] = rew[i]
-            terminations[a] = term[i]
-            truncations[a] = trunc[i]
-            if not (term[i] or trunc[i]):
-                live.append(a)
+        if self._stay_mode:
+            # every agent stays until the episode ends; a finished one keeps the observation
+            # of the step it finished, gets reward 0 and its action is ignored
+            ended, frozen = self._ended, self._frozen_obs
+            for a in agents:
+                i = index[a]
+                rewards[a] = rew[i]
+                if a in frozen:
+                    obs[a] = frozen[a]
+                    continue
+                obs[a] = obs_rows[i]
+                if term[i] or trunc[i]:
+                    ended[a] = "terminated" if term[i] else "truncated"
+                    frozen[a] = obs_rows[i]
+            over = len(ended) == len(agents)
+            for a in agents:
+                terminations[a] = over and ended[a] == "terminated"
+                truncations[a] = over and ended[a] == "truncated"
+            live = [] if over else agents
+        else:
+            live = []
+            for a in agents:
+                i = index[a]
+                obs[a] = obs_rows[i]
+                rewards[a] = rew[i]
+                terminations[a] = term[i]
+                truncations[a] = trunc[i]
+                if not (term[i] or trunc[i]):
+                    live.append(a)
         infos = self._infos(out, agents)
         self.agents = live
         if self.render_mode == "human":

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from mm_envs.core.layout import VIOLATIONS
 from mm_envs.scenario import Scenario
 
 from .mm_parking_v0 import parallel_env
@@ -71,8 +72,8 @@ def render_rollout(
             for a, info in infos.items():
                 if term[a] and info["is_success"]:
                     parked.append(a)
-                if info["violation"] is not None:
-                    failed[a] = info["violation"]
+                if info["violation"] >= 0:
+                    failed[a] = VIOLATIONS[info["violation"]]
             if steps % every == 0 or not env.agents:
                 frames.append(env.render())
         dt = env.config.dt

@@ -8,7 +8,6 @@ only convert to their own conventions (dicts per agent, concatenated vectors).
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import numpy as np
@@ -303,17 +302,14 @@ class ParkingTask:
         """Handle reset ``options``: ``"scenario"`` switches the scenario, ``"state"`` is
         an exact start (n, 9) (or (B, n, 9) when ``batch``), validated to lie in D(L).
 
-        Returns the validated start states (k, n, 9) or None. Unknown keys warn.
+        Returns the validated start states (k, n, 9) or None. Other keys are ignored, as
+        Gymnasium envs ignore the options they do not know (wrappers and test suites pass
+        their own).
         """
         if not options:
             return None
         if not isinstance(options, dict):
             raise TypeError(f"options must be a dict or None, got {options!r}")
-        unknown = sorted(set(options) - {"state", "scenario", "reset_mask"})
-        if unknown:
-            warnings.warn(
-                f"reset options: ignoring unknown key(s) {unknown}; known: ['scenario', 'state']", stacklevel=3
-            )
         if "scenario" in options and options["scenario"] is not None:
             sc = load_scenario(options["scenario"])
             if sc is not self.scenario:

@@ -27,9 +27,21 @@ from mm_envs.core.layout import PHYS_L
 from .actions import action_array
 from .config import EnvConfig
 from .rendering import Renderer
-from .task import VIOLATIONS, ParkingTask, StepBatch
+from .task import ParkingTask, StepBatch
 
 __all__ = ["MMParkingVectorEnv"]
+
+
+def _autoreset_mode(value: Any) -> AutoresetMode:
+    """An ``AutoresetMode`` from itself, its value (``"NextStep"``) or its name (``"next_step"``)."""
+    if isinstance(value, AutoresetMode):
+        return value
+    if isinstance(value, str):
+        key = value.replace("_", "").lower()
+        for mode in AutoresetMode:
+            if key in (mode.value.lower(), mode.name.replace("_", "").lower()):
+                return mode
+    raise ValueError(f"autoreset_mode must be one of {[m.name for m in AutoresetMode]}, got {value!r}")
 
 
 @njit(**JIT_NOALLOC)
@@ -87,23 +99,41 @@ class MMParkingVectorEnv(VectorEnv):
     :param scenario: bundled scenario name, TOML path or Scenario (default ``"scenario1"``).
     :param parallel: split the batch over numba threads (opt-in; results do not
         depend on it).
+    :param autoreset_mode: Gymnasium's ``AutoresetMode`` (or its value): ``NEXT_STEP``
+        (default: the step after an episode ends resets that sub-env), ``SAME_STEP`` (the
+        ending step returns the first observation of the next episode; the last one is in
+        ``infos["final_obs"]`` and ``infos["final_info"]``) or ``DISABLED`` (the user
+        resets ended sub-envs with ``reset(options={"reset_mask": mask})``), each with
+        the results of a ``SyncVectorEnv`` of the same mode.
     :param kwargs: any field of :class:`~mm_envs.envs.config.EnvConfig`.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int = 1, scenario: Any = "scenario1", parallel: bool = False, **kwargs: Any) -> None:
+    def __init__(
+        self,
+        num_envs: int = 1,
+        scenario: Any = "scenario1",
+        parallel: bool = False,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        **kwargs: Any,
+    ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
         self.num_envs = int(num_envs)
         if not isinstance(parallel, (bool, np.bool_)):
             raise TypeError(f"parallel must be True or False, got {parallel!r}")
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.config = EnvConfig.from_kwargs("MMParking (vector)", scenario=scenario, **kwargs)
         if self.config.render_mode == "human":
             raise ValueError("the vector env renders only 'rgb_array' (one frame per sub-env)")
         self.render_mode = self.config.render_mode
         self.task = ParkingTask(self.config, self.num_envs, parallel=bool(parallel))
-        self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.config.dt}
+        self.metadata = {
+            **type(self).metadata,
+            "render_fps": 1.0 / self.config.dt,
+            "autoreset_mode": self.autoreset_mode,
+        }
         n, D = self.task.n, self.task.obs_dim
         self.single_observation_space = spaces.Box(-1.0, 1.0, (n * D,), np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (4 * n,), np.float32)
@@ -113,6 +143,7 @@ class MMParkingVectorEnv(VectorEnv):
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
         self._started = False
         self._true = np.ones(self.num_envs, dtype=np.bool_)
+        self._false = np.zeros(self.num_envs, dtype=np.bool_)
         self._renderer: Any = None
 
     def _rng(self, i: int) -> np.random.Generator:
@@ -168,17 +199,29 @@ class MMParkingVectorEnv(VectorEnv):
         out = self.task.reset(mask, states)
         self._autoreset[mask] = False
         self._started = True
-        return out.obs.reshape(B, -1), self._infos(out)
+        infos = self._infos(out)
+        if not mask.all():  # as a SyncVectorEnv: infos of the reset sub-envs only
+            for key in [k for k in infos if not k.startswith("_")]:
+                infos[key] = np.where(mask.reshape((B,) + (1,) * (infos[key].ndim - 1)), infos[key], 0).astype(
+                    infos[key].dtype
+                )
+                infos["_" + key] = mask.copy()
+        return out.obs.reshape(B, -1), infos
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """Step every sub-env; a sub-env whose episode ended at the last step is reset instead."""
+        """Step every sub-env; an ended sub-env is reset as ``autoreset_mode`` says."""
         if not self._started:
             raise RuntimeError("step() before reset()")
         B, n = self.num_envs, self.task.n
         a = action_array(actions, (B, 4 * n), "actions", f"num_envs, 4 channels x {n} robot(s)")
         a = a.reshape(B, n, 4)
         resets = self._autoreset
-        if resets.any():
+        if resets.any() and self.autoreset_mode == AutoresetMode.DISABLED:
+            raise RuntimeError(
+                f"sub-env(s) {np.flatnonzero(resets).tolist()} ended at the last step: with autoreset_mode=DISABLED "
+                "reset them first, with reset(options={'reset_mask': mask})"
+            )
+        if resets.any():  # NEXT_STEP: this step resets them
             a = a.copy()
             a[resets] = 0.0  # ignored, as a SyncVectorEnv ignores them
             self.task.load(resets, self._starts(resets))
@@ -186,8 +229,42 @@ class MMParkingVectorEnv(VectorEnv):
         else:
             out = self.task.step(a)
         reward, terminated, truncated, view = self._view(out, resets)
-        self._autoreset = terminated | truncated
-        return out.obs.reshape(B, -1), reward, terminated, truncated, self._infos(out, view)
+        ended = terminated | truncated
+        obs, infos = out.obs.reshape(B, -1), self._infos(out, view)
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and ended.any():
+            obs, infos = self._reset_same_step(ended, obs, infos)
+            ended = np.zeros(B, dtype=np.bool_)
+        self._autoreset = ended
+        return obs, reward, terminated, truncated, infos
+
+    def _reset_same_step(
+        self, ended: np.ndarray, obs: np.ndarray, infos: dict[str, Any]
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """SAME_STEP: reset the ended sub-envs now; their last observation and info go to
+        ``final_obs`` / ``final_info`` in the layout of a ``SyncVectorEnv``."""
+        B = self.num_envs
+        final_obs = np.full(B, None, dtype=object)
+        final_info: dict[str, Any] = {}
+        for key in [k for k in infos if not k.startswith("_")]:
+            value = infos[key]
+            filled = np.zeros_like(value)
+            filled[ended] = value[ended]
+            final_info[key], final_info["_" + key] = filled, ended.copy()
+        for b in np.flatnonzero(ended):
+            final_obs[b] = obs[b].copy()
+        self.task.load(ended, self._starts(ended))
+        out = self.task.step(None, advance=self._false, observe=ended)
+        new_obs = obs.copy()
+        new_obs[ended] = out.obs.reshape(B, -1)[ended]
+        fresh = self._infos(out)
+        merged = {}
+        for key in [k for k in infos if not k.startswith("_")]:
+            value = infos[key].copy()
+            value[ended] = fresh[key][ended]
+            merged[key], merged["_" + key] = value, infos["_" + key]
+        merged["final_obs"], merged["_final_obs"] = final_obs, ended.copy()
+        merged["final_info"], merged["_final_info"] = final_info, ended.copy()
+        return new_obs, merged
 
     def _view(self, out: StepBatch, resets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(reward, terminated, truncated, view) of :func:`_centralised_view`."""
@@ -216,13 +293,9 @@ class MMParkingVectorEnv(VectorEnv):
         B = self.num_envs
         if view is None:
             view = self._view(out, self._true)[3]
-        violation = np.full(B, None, dtype=object)
-        codes = view[:, 1]
-        for b in np.flatnonzero(codes >= 0):
-            violation[b] = VIOLATIONS[int(codes[b])]
         info = {
             "is_success": view[:, 0] > 0.5,
-            "violation": violation,
+            "violation": view[:, 1].astype(np.int64),
             "parked": out.is_success,
             "cost": view[:, 2].copy(),
             "lyapunov": view[:, 3].copy(),

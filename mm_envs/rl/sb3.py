@@ -171,6 +171,12 @@ class ParallelEnvAdapter(_BaseAdapter):
         self.envs = [fn() for fn in env_fns]
         if not self.envs:
             raise ValueError("env_fns must make at least one ParallelEnv")
+        for e in self.envs:
+            if getattr(getattr(e, "config", None), "finished_agents", "leave") != "leave":
+                raise ValueError(
+                    "ParallelEnvAdapter plays a finished agent's dead episode in its slot: make the envs with "
+                    "finished_agents='leave' (make_vec_env does)"
+                )
         agents = list(self.envs[0].possible_agents)
         self.agents = agents
         self.n = len(agents)
@@ -271,6 +277,7 @@ def make_vec_env(
         kw = dict(env_kwargs)
         if env_id in ENV_IDS:
             kw.setdefault("scenario", ENV_IDS[env_id]["scenario"])
+        kw.setdefault("finished_agents", "leave")  # the adapter's dead-slot semantics need it
         return ParallelEnvAdapter([lambda: parallel_env(**kw) for _ in range(n_envs)], seed=seed)
     venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
     return VectorEnvAdapter(venv, seed=seed)

@@ -154,12 +154,12 @@ def test_zero_residual_reproduces_simulate(scenario: str) -> None:
         _, rew, term, trunc, infos = env.step({a: zero for a in env.agents})
         k += 1
         worst = max(worst, float(np.abs(env.task.world.state[0] - traj.states[k]).max()))
-        assert all(v is None for v in (i["violation"] for i in infos.values()))
+        assert all(v < 0 for v in (i["violation"] for i in infos.values()))
     assert worst < 1e-6, worst
     assert all(env.task.is_success[0]), "the LbCS parks every robot within 60 s"
     assert 100 < k < traj.times.size
     # default: parked robots freeze; identical to simulate() until the first one parks
-    env = parallel_env(scenario, action_mode="residual")
+    env = parallel_env(scenario, action_mode="residual", finished_agents="leave")
     env.reset()
     k = 0
     while len(env.agents) == env.task.n:
@@ -171,7 +171,7 @@ def test_zero_residual_reproduces_simulate(scenario: str) -> None:
 
 
 def test_parked_robot_is_frozen_and_success_reported() -> None:
-    env = parallel_env("scenario1", action_mode="residual")
+    env = parallel_env("scenario1", action_mode="residual", finished_agents="leave")
     env.reset()
     zero = np.zeros(4, dtype=np.float32)
     parked: dict[str, np.ndarray] = {}
@@ -179,7 +179,7 @@ def test_parked_robot_is_frozen_and_success_reported() -> None:
         _, rew, term, _, infos = env.step({a: zero for a in env.agents})
         for a in term:
             if term[a]:
-                assert infos[a]["is_success"] and infos[a]["violation"] is None
+                assert infos[a]["is_success"] and infos[a]["violation"] == -1
                 assert rew[a] > 5.0  # the parking bonus
                 parked[a] = env.physical_state[int(a[3:])]
         for a, x in parked.items():
@@ -198,9 +198,9 @@ def test_failure_ends_the_episode_and_names_the_family() -> None:
         if not env.agents:
             break
     assert not env.agents and all(term.values())
-    names = {i["violation"] for i in infos.values()} - {None}
-    assert names and names <= set(VIOLATIONS)
-    failed = [a for a, i in infos.items() if i["violation"] is not None]
+    codes = {i["violation"] for i in infos.values()} - {-1}
+    assert codes and codes <= set(range(len(VIOLATIONS)))
+    failed = [a for a, i in infos.items() if i["violation"] >= 0]
     assert all(rew[a] < -5.0 for a in failed)
     assert not any(i["is_success"] for i in infos.values())
     # the state stays inside D(L): the failing interval ends at the last state inside
@@ -209,14 +209,14 @@ def test_failure_ends_the_episode_and_names_the_family() -> None:
 
 
 def test_without_end_on_failure_only_the_failing_agent_stops() -> None:
-    env = parallel_env("scenario2", end_on_failure=False, time_limit=10.0)
+    env = parallel_env("scenario2", end_on_failure=False, time_limit=10.0, finished_agents="leave")
     env.reset()
     zero = np.zeros(4, dtype=np.float32)
     while env.agents:
         _, _, term, _, infos = env.step({a: zero for a in env.agents})
         done = [a for a in term if term[a]]
         if done:
-            assert all(infos[a]["violation"] is not None for a in done)
+            assert all(infos[a]["violation"] >= 0 for a in done)
             assert len(env.agents) == 4 - len(done) or len(env.agents) < 4
             break
 
@@ -224,8 +224,8 @@ def test_without_end_on_failure_only_the_failing_agent_stops() -> None:
 def test_action_dict_forms_give_the_same_rollout() -> None:
     """float32 arrays for the live agents (the fast path) and lists for every agent,
     finished ones included (the validating path, which ignores those), step alike."""
-    a = parallel_env("scenario2", end_on_failure=False, time_limit=5.0)
-    b = parallel_env("scenario2", end_on_failure=False, time_limit=5.0)
+    a = parallel_env("scenario2", end_on_failure=False, time_limit=5.0, finished_agents="leave")
+    b = parallel_env("scenario2", end_on_failure=False, time_limit=5.0, finished_agents="leave")
     a.reset(seed=3)
     b.reset(seed=3)
     rng = np.random.default_rng(0)
@@ -442,7 +442,7 @@ def test_speed_guard_option() -> None:
         violated = False
         while env.agents:
             _, _, _, _, infos = env.step({a: rng.uniform(-1, 1, 4).astype(np.float32) for a in env.agents})
-            violated |= any(i["violation"] is not None for i in infos.values())
+            violated |= any(i["violation"] >= 0 for i in infos.values())
         assert violated == expect_violation
 
 
@@ -545,5 +545,35 @@ def test_zero_residual_never_reports_a_violation_from_random_starts(scenario):
         env.reset(seed=seed)
         while env.agents:
             _, _, _, _, infos = env.step({a: np.zeros(4, np.float32) for a in env.agents})
-            violations += [inf["violation"] for inf in infos.values() if inf["violation"] is not None]
+            violations += [VIOLATIONS[inf["violation"]] for inf in infos.values() if inf["violation"] >= 0]
     assert violations == []
+
+
+@pytest.mark.parametrize("mode", ["NEXT_STEP", "SAME_STEP", "DISABLED"])
+def test_vector_env_equals_sync_vector_env_in_every_autoreset_mode(mode: str) -> None:
+    B = 4
+    am = gym.vector.AutoresetMode[mode]
+    kw = {"scenario": "random2", "time_limit": 1.0}
+    vec = gym.make_vec("MMParking-v0", num_envs=B, vectorization_mode="vector_entry_point", autoreset_mode=am, **kw)
+    sync = gym.make_vec(
+        "MMParking-v0", num_envs=B, vectorization_mode="sync", vector_kwargs={"autoreset_mode": am}, **kw
+    )
+    assert vec.autoreset_mode == am and vec.metadata["autoreset_mode"] == am
+    assert data_equivalence(vec.reset(seed=5), sync.reset(seed=5))
+    rng = np.random.default_rng(2)
+    ends = 0
+    for _ in range(80):
+        a = (0.3 * rng.uniform(-1, 1, vec.action_space.shape)).astype(np.float32)
+        r1, r2 = vec.step(a), sync.step(a)
+        for x, y, what in zip(r1, r2, ("obs", "reward", "terminated", "truncated", "info"), strict=True):
+            assert data_equivalence(x, y), what
+        ended = r1[2] | r1[3]
+        ends += int(ended.sum())
+        if am == gym.vector.AutoresetMode.DISABLED and ended.any():
+            with pytest.raises(RuntimeError, match="reset them first"):
+                vec.step(a)
+            opts = {"reset_mask": ended.copy()}
+            assert data_equivalence(vec.reset(options=dict(opts)), sync.reset(options=dict(opts)))
+    assert ends > 0
+    if am == gym.vector.AutoresetMode.SAME_STEP:
+        assert "final_obs" in r1[4] or ends > 0

@@ -166,7 +166,7 @@ def test_parallel_adapter_slots_and_dead_agents() -> None:
     ignored) until its copy resets; observations equal a plain ParallelEnv's."""
     from mm_envs.rl.sb3 import ParallelEnvAdapter
 
-    kw = dict(scenario="scenario1", action_mode="residual", time_limit=40.0)
+    kw = dict(scenario="scenario1", action_mode="residual", time_limit=40.0, finished_agents="leave")
     adapter = ParallelEnvAdapter([lambda: parallel_env(**kw) for _ in range(2)], seed=0)
     assert adapter.num_envs == 4
     plain = parallel_env(**kw)

@@ -1,0 +1,107 @@
+"""The agent lifecycle and the numeric infos that the standard MARL wrappers need."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+import mm_envs
+
+
+def test_finished_agents_stay_with_frozen_observation_and_zero_reward() -> None:
+    env = mm_envs.parallel_env(scenario="scenario1", action_mode="residual")  # finished_agents="stay"
+    env.reset(seed=0)
+    zero = {a: np.zeros(4, np.float32) for a in env.possible_agents}
+    parked_at: dict[str, int] = {}
+    frozen: dict[str, np.ndarray] = {}
+    k = 0
+    while env.agents:
+        assert env.agents == env.possible_agents  # a fixed agent set until the end
+        obs, rew, term, trunc, infos = env.step(zero)
+        k += 1
+        over = not env.agents
+        assert all(t == (over and infos[a]["is_success"]) for a, t in term.items()), (k, term)
+        for a in env.possible_agents:
+            if a in parked_at:
+                np.testing.assert_array_equal(obs[a], frozen[a])
+                assert rew[a] == 0.0
+            elif infos[a]["is_success"]:
+                parked_at[a] = k
+                frozen[a] = obs[a].copy()
+                assert rew[a] > 5.0  # the parking bonus, once
+    assert set(parked_at) == set(env.possible_agents)
+    assert len(set(parked_at.values())) == 2  # at different steps, one episode end
+    assert all(term.values()) and not any(trunc.values())
+
+
+def test_mixed_endings_on_the_last_step_end_the_episode_for_every_agent() -> None:
+    # robot mm_1 parks first; the time limit then falls before mm_0 parks
+    env = mm_envs.parallel_env(scenario="scenario1", action_mode="residual", time_limit=22.0)
+    env.reset(seed=0)
+    zero = {a: np.zeros(4, np.float32) for a in env.possible_agents}
+    while env.agents:
+        _, _, term, trunc, infos = env.step(zero)
+    assert term == {"mm_0": False, "mm_1": True} and trunc == {"mm_0": True, "mm_1": False}
+    assert infos["mm_1"]["is_success"] and not infos["mm_0"]["is_success"]
+
+
+def test_leave_mode_removes_an_agent_when_it_finishes() -> None:
+    env = mm_envs.parallel_env(scenario="scenario1", action_mode="residual", finished_agents="leave")
+    env.reset(seed=0)
+    sizes = set()
+    while env.agents:
+        env.step({a: np.zeros(4, np.float32) for a in env.agents})
+        sizes.add(len(env.agents))
+    assert sizes == {2, 1, 0}
+
+
+def test_infos_are_numbers_and_arrays_only() -> None:
+    env = mm_envs.parallel_env(scenario="scenario2")
+    _, infos = env.reset(seed=0)
+    for _ in range(200):
+        _, _, _, _, infos = env.step({a: np.zeros(4, np.float32) for a in env.possible_agents})
+        if not env.agents:
+            break
+    for info in infos.values():
+        for k, v in info.items():
+            assert isinstance(v, (bool, int, float, np.ndarray)), (k, v)
+    codes = [i["violation"] for i in infos.values()]
+    assert any(c >= 0 for c in codes)  # zero acceleration coasts into a region in Scenario 2
+    named = mm_envs.parallel_env(scenario="scenario2", violation_names=True)
+    named.reset(seed=0)
+    while named.agents:
+        _, _, _, _, ninfos = named.step({a: np.zeros(4, np.float32) for a in named.possible_agents})
+    for i in ninfos.values():
+        assert i["violation_name"] == (mm_envs.VIOLATIONS[i["violation"]] if i["violation"] >= 0 else "")
+    genv = gym.make("MMParking-v0")
+    _, info = genv.reset(seed=0)
+    assert isinstance(info["violation"], int) and info["violation"] == -1
+    venv = gym.make_vec("MMParking-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    _, vinfo = venv.reset(seed=0)
+    assert vinfo["violation"].dtype == np.int64 and (vinfo["violation"] == -1).all()
+    assert all(v.dtype != object for k, v in vinfo.items())
+
+
+def test_pettingzoo_max_cycles_test_and_the_alias() -> None:
+    import pytest
+    from pettingzoo.test import max_cycles_test
+
+    import mm_envs.envs.mm_parking_v0 as module
+
+    max_cycles_test(module)
+    assert mm_envs.parallel_env(max_cycles=7).config.max_episode_steps == 7
+    with pytest.raises(TypeError, match="not both"):
+        mm_envs.parallel_env(max_cycles=7, max_episode_steps=8)
+
+
+def test_pettingzoo_api_tests_print_no_warning_of_the_package() -> None:
+    import warnings
+
+    from pettingzoo.test import api_test, parallel_api_test
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        parallel_api_test(mm_envs.parallel_env(scenario="scenario1"), num_cycles=50)
+        api_test(mm_envs.env(scenario="scenario1"), num_cycles=50)
+    ours = [w for w in caught if "mm_envs" in str(w.filename) or "reset options" in str(w.message)]
+    assert not ours, [str(w.message) for w in ours]
