@@ -65,9 +65,18 @@ class _EpisodeStats:
 
 
 class _BaseAdapter(VecEnv):
-    """Common no-op parts of SB3's ``VecEnv`` interface."""
+    """The parts of SB3's ``VecEnv`` interface that both adapters share: attributes,
+    rendering (``render_mode`` of the wrapped envs, frames per slot, so that
+    ``VecVideoRecorder`` records) and ``env_method`` (called on the env behind each slot)."""
 
     _seed: int | None = None
+
+    def _wrapped_render_mode(self) -> str | None:
+        raise NotImplementedError
+
+    def _slot_owner(self, k: int) -> Any:
+        """The object whose methods serve slot ``k``."""
+        raise NotImplementedError
 
     def seed(self, seed: int | None = None) -> Sequence[None | int]:  # SB3 < 2.2 API
         self._seed = seed
@@ -75,20 +84,28 @@ class _BaseAdapter(VecEnv):
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         if attr_name == "render_mode":
-            return [None for _ in self._get_indices(indices)]
+            return [self._wrapped_render_mode() for _ in self._get_indices(indices)]
         return [getattr(self, attr_name) for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         setattr(self, attr_name, value)
 
     def env_method(self, method_name: str, *args: Any, indices: VecEnvIndices = None, **kwargs: Any) -> list[Any]:
-        raise NotImplementedError(f"{type(self).__name__} has no per-slot env_method ({method_name!r})")
+        """``method_name(*args, **kwargs)`` of the env behind each slot (called once per env)."""
+        results: dict[int, Any] = {}
+        out = []
+        for k in self._get_indices(indices):
+            owner = self._slot_owner(k)
+            if id(owner) not in results:
+                results[id(owner)] = getattr(owner, method_name)(*args, **kwargs)
+            out.append(self._slot_result(k, results[id(owner)]))
+        return out
+
+    def _slot_result(self, k: int, result: Any) -> Any:
+        return result
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]
-
-    def get_images(self) -> Sequence[np.ndarray | None]:
-        return [None] * self.num_envs
 
     def _get_indices(self, indices: VecEnvIndices) -> list[int]:
         if indices is None:
@@ -118,6 +135,24 @@ class VectorEnvAdapter(_BaseAdapter):
         self._actions: np.ndarray | None = None
         self._stats = _EpisodeStats(self.num_envs)
         self._mask_reset = hasattr(venv, "task")  # the package's MMParkingVectorEnv
+        self.metadata["render_fps"] = venv.metadata.get("render_fps", 30)
+
+    def _wrapped_render_mode(self) -> str | None:
+        return self.venv.render_mode
+
+    def _slot_owner(self, k: int) -> Any:
+        return self.venv
+
+    def _slot_result(self, k: int, result: Any) -> Any:
+        # a vector env's method gives one result per sub-env (render: a tuple of frames)
+        if isinstance(result, (tuple, list)) and len(result) == self.num_envs:
+            return result[k]
+        return result
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        if self.venv.render_mode != "rgb_array":
+            return [None] * self.num_envs
+        return list(self.venv.render())
 
     def reset(self) -> VecEnvObs:
         obs, _ = self.venv.reset(seed=self._seed)
@@ -194,6 +229,18 @@ class ParallelEnvAdapter(_BaseAdapter):
         self._live = np.ones(self.num_envs, dtype=np.bool_)
         self._actions: np.ndarray | None = None
         self._stats = _EpisodeStats(self.num_envs)
+        self.metadata["render_fps"] = self.envs[0].metadata.get("render_fps", 30)
+
+    def _wrapped_render_mode(self) -> str | None:
+        return self.envs[0].render_mode
+
+    def _slot_owner(self, k: int) -> Any:
+        return self.envs[k // self.n]
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        """One frame per slot: the frame of the slot's copy (its agents share it)."""
+        frames = [e.render() if e.render_mode == "rgb_array" else None for e in self.envs]
+        return [frames[k // self.n] for k in range(self.num_envs)]
 
     def _reset_copy(self, c: int, seed: int | None) -> None:
         obs, _ = self.envs[c].reset(seed=seed)
