@@ -57,6 +57,7 @@ import numpy as np
 
 import mm_envs
 from baselines.policies import Policy, make_policy
+from mm_envs.core._extras import require
 from mm_envs.core.layout import N_GEOMETRIC, OBS_AVOIDANCE, VIOLATIONS
 from mm_envs.core.parking import END_MODES, Tolerances, end_modes
 from mm_envs.envs.config import DEFAULT_ACTION_SCALE, EnvConfig
@@ -216,7 +217,7 @@ def run_benchmark(
     :param env_kwargs: env options for every episode (default: the env defaults).
     :return: the results (also ``benchmark.json``).
     """
-    from tqdm.auto import tqdm
+    tqdm = require("tqdm.auto", "rl", "the benchmark's progress bar").tqdm
 
     pols = [make_policy(p, seed=seed) for p in policies]
     names = [p.name for p in pols]
@@ -306,8 +307,7 @@ def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.nda
     :param paths: suite -> policy -> list of (T, n, 2) paths.
     :param out: output directory.
     """
-    import matplotlib
-
+    matplotlib = require("matplotlib", "plot", "the benchmark's plots (or pass --no-plots)")
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 

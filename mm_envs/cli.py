@@ -287,10 +287,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _user_errors() -> tuple[type[BaseException], ...]:
     """Exceptions that are the user's input problem: one message, exit code 2."""
+    from .core._extras import MissingExtraError
     from .core.integrator import IntegrationError
     from .scenario import ScenarioError
 
-    return (CommandError, ScenarioError, IntegrationError, OSError)
+    return (CommandError, ScenarioError, IntegrationError, MissingExtraError, OSError)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -13,6 +13,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from mm_envs.core._extras import require
 from mm_envs.scenario import Scenario
 from mm_envs.viz import plotting
 
@@ -37,7 +38,7 @@ class Renderer:
     def frame(self, state: np.ndarray, time: float | None = None) -> np.ndarray:
         """An RGB frame (H, W, 3) uint8 of ``state`` (n, 9)."""
         if self._fig is None:
-            from matplotlib.figure import Figure
+            Figure = require("matplotlib.figure", "plot", "rendering").Figure
 
             self._fig = Figure(figsize=(5.0, 5.0), dpi=100)  # Agg canvas, no pyplot: headless
         # the same figure every call: render_frame keeps the static workspace as a bitmap

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from mm_envs.core._extras import require
 from mm_envs.core.layout import VIOLATIONS
 from mm_envs.scenario import Scenario
 
@@ -43,7 +44,7 @@ def render_rollout(
         policy, ``"acceleration"`` otherwise.
     :returns: summary dict (frames, steps, parked and failed agents, output path).
     """
-    import imageio.v2 as imageio  # the plot extra, imported when a video is written
+    imageio = require("imageio.v2", "plot", "writing a rollout video")
 
     if policy not in ("lyapunov", "zero", "random"):
         raise ValueError(f"policy must be 'lyapunov', 'zero' or 'random', got {policy!r}")

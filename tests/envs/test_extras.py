@@ -1,0 +1,64 @@
+"""Without an extra, each path that needs it says which one to install (one line, exit 2)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+
+def _run(blocked: tuple[str, ...], body: str) -> subprocess.CompletedProcess:
+    # a module set to None in sys.modules cannot be imported: as if it were not installed
+    code = "import sys\n" + "".join(f"sys.modules[{m!r}] = None\n" for m in blocked) + textwrap.dedent(body)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+
+
+def test_import_needs_no_extra() -> None:
+    res = _run(
+        ("matplotlib", "torch", "stable_baselines3", "imageio", "tqdm", "yaml"),
+        """
+        import mm_envs, numpy as np
+        env = mm_envs.parallel_env(scenario="scenario1")
+        env.reset(seed=0)
+        env.step({a: np.zeros(4) for a in env.agents})
+        print("ok", "matplotlib" in sys.modules and sys.modules["matplotlib"] is not None)
+        """,
+    )
+    assert res.returncode == 0 and res.stdout.split() == ["ok", "False"], res.stderr
+
+
+def test_render_without_the_plot_extra_names_it() -> None:
+    res = _run(
+        ("matplotlib",),
+        """
+        import mm_envs
+        from mm_envs.core._extras import MissingExtraError
+        env = mm_envs.parallel_env(scenario="scenario1", render_mode="rgb_array")
+        env.reset(seed=0)
+        try:
+            env.render()
+        except MissingExtraError as exc:
+            print(exc)
+        """,
+    )
+    assert 'pip install "mm-envs[plot]"' in res.stdout, res.stdout + res.stderr
+
+
+@pytest.mark.parametrize(
+    ("blocked", "argv", "extra"),
+    [
+        (("matplotlib",), ["render", "scenario1", "--out", "OUT/x.gif"], "plot"),
+        (("imageio",), ["render", "scenario1", "--out", "OUT/x.gif"], "plot"),
+        (("torch",), ["train", "--out", "OUT/run", "--total-timesteps", "10"], "rl"),
+        (("tqdm",), ["benchmark", "zero", "--episodes", "1", "--suites", "random1", "--out", "OUT/b"], "rl"),
+    ],
+)
+def test_cli_without_an_extra_exits_2_naming_it(
+    tmp_path, blocked: tuple[str, ...], argv: list[str], extra: str
+) -> None:
+    argv = [a.replace("OUT", str(tmp_path)) for a in argv]
+    res = _run(blocked, f"from mm_envs.cli import main\nsys.exit(main({argv!r}))\n")
+    assert res.returncode == 2, res.stderr
+    assert "Traceback" not in res.stderr and f'pip install "mm-envs[{extra}]"' in res.stderr, res.stderr
