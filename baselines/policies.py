@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from mm_envs.core._extras import require
 from mm_envs.core.layout import OBS_OPTIONAL, OBS_REFERENCE_SIZE
 
 __all__ = [
@@ -43,6 +44,7 @@ MEANING_KWARGS = (
     "dt",
     "safety_filter",
     "safety_kappa",
+    "safety_epsilon",
     "speed_guard",
     "observe_reference",
     "observe_guide",
@@ -185,8 +187,9 @@ class SB3Policy(Policy):
         seed: int = 0,
         env_kwargs: dict[str, Any] | None = None,
     ) -> None:
-        import torch
-        from stable_baselines3 import PPO, SAC
+        torch = require("torch", "rl", "loading a checkpoint")
+        sb3 = require("stable_baselines3", "rl", "loading a checkpoint")
+        PPO, SAC = sb3.PPO, sb3.SAC
 
         torch.set_num_threads(1)
         self.path = Path(path)

@@ -28,6 +28,7 @@ the entry's own with ``--residual`` (e.g. a longer ``n_timesteps``), as
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import shlex
 import sys
@@ -37,6 +38,8 @@ from typing import Any
 
 from baselines.benchmark import evaluate, suite_starts
 from baselines.policies import MEANING_KWARGS, LyapunovPolicy, SB3Policy
+from mm_envs.core._extras import require
+from mm_envs.envs.config import EnvConfig
 
 __all__ = [
     "HYPERPARAMS_DIR",
@@ -276,6 +279,8 @@ def train(
             raise ValueError(f"{name} ({flag}) must be an integer >= {low}, got {v!r}")
     if resume is not None and not Path(resume).is_file():
         raise ValueError(f"resume (--resume): no such checkpoint file {str(resume)!r}")
+    for module in ("torch", "stable_baselines3", "yaml"):
+        require(module, "rl", "training")
     import torch
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.callbacks import CheckpointCallback
@@ -452,6 +457,9 @@ def reproduce_command(
     return line + (f"  # plus env overrides without a flag: {extra}" if extra else "")
 
 
+_CONFIG_FIELDS = {f.name for f in dataclasses.fields(EnvConfig)}
+
+
 def checkpoint_metadata(info: dict[str, Any]) -> dict[str, Any]:
     """The part of a run's ``train_info.json`` that a checkpoint carries inside its zip (as
     the model attribute ``mm_envs_meta``): the algorithm, residual or not, and the env
@@ -460,11 +468,15 @@ def checkpoint_metadata(info: dict[str, Any]) -> dict[str, Any]:
     :param info: the run's ``train_info.json`` contents.
     """
     env_kwargs = info.get("env_kwargs") or {}
+    # every option spelled out as resolved (so that a later default cannot change it)
+    cfg = EnvConfig(**{k: v for k, v in env_kwargs.items() if k in _CONFIG_FIELDS})
+    resolved = {k: getattr(cfg, k) for k in MEANING_KWARGS}
+    resolved["action_scale"] = list(resolved["action_scale"])
     return {
         "algo": info.get("algo"),
         "env_id": info.get("env_id"),
         "residual": info.get("residual"),
-        "env_kwargs": {k: env_kwargs[k] for k in MEANING_KWARGS if k in env_kwargs},
+        "env_kwargs": resolved,
     }
 
 

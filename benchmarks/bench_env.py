@@ -4,9 +4,10 @@
 
 Prints, after a warm-up that compiles the numba kernels:
 
-* the PettingZoo ParallelEnv on scenario2 (4 robots), acceleration and residual mode, and
-  residual mode with zero actions (the LbCS alone: with random residuals every episode
-  of scenario2 fails inside its first control interval, at a speed bound);
+* the PettingZoo ParallelEnv on scenario2 (4 robots): acceleration mode; residual mode
+  under its defaults (speed guard on), with the safety filter, without the speed guard
+  (then every episode of random residuals fails inside its first control interval, at a
+  speed bound) and with zero actions (the LbCS alone);
 * Gymnasium ``MMParking-v0`` (scenario1, 2 robots) through ``gym.make``;
 * ``gym.make_vec(..., vectorization_mode="vector_entry_point")`` at B = 64 and 1024,
   in robot-steps per second (B x n robots per batch step), acceleration mode;
@@ -29,8 +30,10 @@ import mm_envs
 import mm_envs.envs  # registers the ids (also done by ``import mm_envs``)
 
 
-def bench_parallel(scenario: str, mode: str, seconds: float, amplitude: float = 1.0) -> tuple[float, int]:
-    env = mm_envs.envs.parallel_env(scenario=scenario, action_mode=mode)
+def bench_parallel(
+    scenario: str, mode: str, seconds: float, amplitude: float = 1.0, **env_kw: object
+) -> tuple[float, int]:
+    env = mm_envs.envs.parallel_env(scenario=scenario, action_mode=mode, **env_kw)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = (amplitude * rng.uniform(-1.0, 1.0, (4096, env.task.n, 4))).astype(np.float32)
@@ -115,9 +118,16 @@ def main() -> None:
     for mode, goal in (("acceleration", 20_000), ("residual", 5_000)):
         sps, eps = bench_parallel("scenario2", mode, s)
         print(f"ParallelEnv scenario2 (4 robots) {mode:<12}: {sps:10,.0f} steps/s  ({eps} episodes; goal >= {goal:,})")
-    # context for the residual figure: with random residuals every scenario2 episode
-    # fails inside its first interval (at a speed bound), so that figure is resets plus
-    # the start transient; zero residuals (the LbCS itself) run whole episodes
+    # residual mode under its defaults (the speed guard on), with the safety filter, and
+    # for context without the speed guard (random residuals then end every scenario2
+    # episode inside its first interval, at a speed bound) and with zero residuals (the
+    # LbCS itself)
+    sps, eps = bench_parallel("scenario2", "residual", s, safety_filter=True)
+    print(
+        f"ParallelEnv scenario2 (4 robots) residual, safety filter: {sps:10,.0f} steps/s  ({eps} episodes; goal >= 5,000)"
+    )
+    sps, eps = bench_parallel("scenario2", "residual", s, speed_guard=0.0)
+    print(f"ParallelEnv scenario2 (4 robots) residual, no speed guard: {sps:10,.0f} steps/s  ({eps} episodes)")
     sps, eps = bench_parallel("scenario2", "residual", s, amplitude=0.0)
     print(f"ParallelEnv scenario2 (4 robots) residual, zero actions (LbCS): {sps:10,.0f} steps/s  ({eps} episodes)")
     for mode in ("acceleration", "residual"):

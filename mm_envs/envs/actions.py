@@ -28,6 +28,8 @@ def action_array(value: Any, shape: tuple[int, ...], what: str, layout: str) -> 
     :param what: the name used in messages (e.g. ``"action of agent 'mm_0'"``).
     :param layout: what the entries are, for the shape message.
     """
+    if type(value) is np.ndarray and value.dtype.kind == "f" and value.shape == shape:
+        return value.astype(np.float64, copy=False)  # the common case, checked cheaply
     arr = np.asarray(value)
     if arr.dtype.kind not in "iuf":
         shown = repr(value)

@@ -37,6 +37,7 @@ ACTION_MODES = ("acceleration", "residual")
 # the 99th percentile of |u_LbCS| along Scenario 1's closed loop.
 DEFAULT_ACTION_SCALE = (5.0, 10.0, 2.0, 2.0)
 FINISHED_AGENTS = ("stay", "leave")
+DEFAULT_SPEED_GUARD = 0.2  # residual mode's default speed guard
 
 # Normalisation of the per-family avoidance minima in the observation, tanh(m_f / s_f),
 # in the units of each family (FAMILIES order): walls [m], obstacles, bay lines,
@@ -127,10 +128,17 @@ class EnvConfig:
         (:func:`mm_envs.core.filters.safety_filter`) restricts the residual so that L
         cannot increase. See docs/environments.md.
     :param safety_kappa: kappa in [0, 1) of the safety filter.
+    :param safety_epsilon: below |h w| = safety_epsilon the filtered residual is scaled
+        down linearly (the filter's continuity at w = 0). Default 1: a smaller value keeps
+        more authority at low speeds but makes the filtered residual vary on a time scale
+        of eps / |h u|, and the integrator's step with it (0.01 costs four times the
+        evaluations per interval of 1 under random residuals).
     :param speed_guard: residual mode only: g in [0, 1]; with g > 0 residual components
         pushing a rate towards its bound fade out once |w| > sqrt(1 - g) b
-        (:func:`mm_envs.core.filters.speed_guard`). 0 (default): off. See
-        docs/environments.md.
+        (:func:`mm_envs.core.filters.speed_guard`); 0: off. None (default): 0.2 in residual
+        mode, so that random residuals explore instead of ending at a speed bound within
+        the first interval (a zero residual is the LbCS exactly either way), 0 in
+        acceleration mode. See docs/environments.md.
     :param finished_agents: what a PettingZoo agent whose robot has parked or stopped
         does until the episode ends. ``"stay"`` (default): it stays in ``env.agents``
         with its observation frozen, reward 0 and its action ignored, and every agent's
@@ -164,7 +172,8 @@ class EnvConfig:
     render_mode: str | None = None
     safety_filter: bool = False
     safety_kappa: float = 0.5  # _DEFAULT_KAPPA
-    speed_guard: float = 0.0
+    safety_epsilon: float = 1.0
+    speed_guard: float | None = None
     finished_agents: str = "stay"
     violation_names: bool = False
 
@@ -176,7 +185,7 @@ class EnvConfig:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {self.action_mode!r}")
         object.__setattr__(self, "action_scale", _positive_vector("action_scale", self.action_scale, 4))
         object.__setattr__(self, "avoidance_scales", _positive_vector("avoidance_scales", self.avoidance_scales, 7))
-        for name in ("dt", "time_limit", "position_tolerance", "angle_tolerance", "speed_tolerance"):
+        for name in ("dt", "time_limit", "position_tolerance", "angle_tolerance", "speed_tolerance", "safety_epsilon"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
         if self.time_limit < self.dt:
             raise ValueError(f"time_limit ({self.time_limit} s) must be at least one control interval dt ({self.dt} s)")
@@ -219,6 +228,8 @@ class EnvConfig:
             raise ValueError(f"action_deadband must be a number in [0, 1), got {d!r}")
         object.__setattr__(self, "action_deadband", float(d))
         g = self.speed_guard
+        if g is None:
+            g = DEFAULT_SPEED_GUARD if self.action_mode == "residual" else 0.0
         if isinstance(g, bool) or not isinstance(g, numbers.Real) or not (0.0 <= g <= 1.0):
             raise ValueError(f"speed_guard must be a number in [0, 1], got {g!r}")
         object.__setattr__(self, "speed_guard", float(g))

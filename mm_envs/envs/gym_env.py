@@ -9,6 +9,8 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
+from mm_envs.core.layout import N_FAMILIES, PHYS_FAMILY_MIN, PHYS_L
+
 from .actions import action_array
 from .config import EnvConfig
 from .rendering import render_task
@@ -175,14 +177,15 @@ def episode_end(out: StepBatch, b: int, active: np.ndarray) -> tuple[bool, bool]
 def episode_info(out: StepBatch, b: int) -> dict[str, Any]:
     """The info dict of env ``b`` of the centralised view (fresh arrays)."""
     viol = out.violation[b]
+    phys = out.phys[b]
     failed = np.flatnonzero(viol >= 0)
     return {
         "is_success": bool(out.is_success[b].all()),
         "violation": int(viol[failed[0]]) if failed.size else -1,
         "parked": out.is_success[b],
         "cost": float(out.cost[b].max()),
-        "lyapunov": float(out.lyapunov[b].sum()),
-        "lyapunov_terms": out.lyapunov[b],
-        "avoidance_minima": out.avoidance_minima[b],
+        "lyapunov": float(phys[:, PHYS_L].sum()),
+        "lyapunov_terms": phys[:, PHYS_L],
+        "avoidance_minima": phys[:, PHYS_FAMILY_MIN : PHYS_FAMILY_MIN + N_FAMILIES],
         "reference_action": out.reference[b].reshape(-1),
     }

@@ -15,6 +15,8 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
+from mm_envs.core.layout import N_FAMILIES, PHYS_FAMILY_MIN, PHYS_L
+
 from .actions import action_array
 from .config import EnvConfig
 from .rendering import render_task
@@ -186,8 +188,9 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         succ = out.is_success[0].tolist()
         viol = out.violation[0].tolist()
         cost = out.cost[0].tolist()
-        lyap = out.lyapunov[0].tolist()
-        minima = out.avoidance_minima[0]
+        phys = out.phys[0]
+        lyap = phys[:, PHYS_L].tolist()
+        minima = phys[:, PHYS_FAMILY_MIN : PHYS_FAMILY_MIN + N_FAMILIES]
         ref = out.reference[0]
         index = self._index
         infos = {}
@@ -267,7 +270,7 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         rewards = {}
         terminations = {}
         truncations = {}
-        if self._stay_mode:
+        if self._stay_mode and (self._ended or True in term or True in trunc):
             # every agent stays until the episode ends; a finished one keeps the observation
             # of the step it finished, gets reward 0 and its action is ignored
             ended, frozen = self._ended, self._frozen_obs
@@ -286,6 +289,14 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
                 terminations[a] = over and ended[a] == "terminated"
                 truncations[a] = over and ended[a] == "truncated"
             live = [] if over else agents
+        elif self._stay_mode:  # nobody has finished yet
+            for a in agents:
+                i = index[a]
+                obs[a] = obs_rows[i]
+                rewards[a] = rew[i]
+                terminations[a] = False
+                truncations[a] = False
+            live = agents
         else:
             live = []
             for a in agents:

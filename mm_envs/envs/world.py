@@ -62,7 +62,12 @@ class World:
         self.params = pack_params(scenario_params(scenario))
         self.cfg, self.norm = physics_records(config, scenario)
         base = _RESIDUAL_OPTIONS
-        kw = {"max_steps": base.max_steps, "safety_kappa": config.safety_kappa, "speed_guard": config.speed_guard}
+        kw = {
+            "max_steps": base.max_steps,
+            "safety_kappa": config.safety_kappa,
+            "safety_epsilon": config.safety_epsilon,
+            "speed_guard": config.speed_guard,
+        }
         # row 0: as simulate (no event location); row 1: events located within _H_EVENT
         self.opts = np.stack([IntegratorOptions(**kw).as_array(), IntegratorOptions(h_event=_H_EVENT, **kw).as_array()])
         self.h_init = _RESIDUAL_OPTIONS.h_init

@@ -105,3 +105,24 @@ def test_pettingzoo_api_tests_print_no_warning_of_the_package() -> None:
         api_test(mm_envs.env(scenario="scenario1"), num_cycles=50)
     ours = [w for w in caught if "mm_envs" in str(w.filename) or "reset options" in str(w.message)]
     assert not ours, [str(w.message) for w in ours]
+
+
+def test_residual_mode_guards_the_speed_bounds_by_default() -> None:
+    from mm_envs.envs.config import EnvConfig
+
+    assert EnvConfig(action_mode="residual").speed_guard == 0.2
+    assert EnvConfig(action_mode="acceleration").speed_guard == 0.0
+    assert EnvConfig(action_mode="residual", speed_guard=0.0).speed_guard == 0.0
+    # random residuals now explore: Scenario 2's episodes last, instead of ending at a
+    # speed bound within the first interval (as with speed_guard=0)
+    rng = np.random.default_rng(0)
+    lengths = {}
+    for guard in (None, 0.0):
+        env = mm_envs.parallel_env(scenario="scenario2", action_mode="residual", speed_guard=guard, time_limit=2.0)
+        env.reset(seed=0)
+        k = 0
+        while env.agents:
+            env.step({a: rng.uniform(-1, 1, 4).astype(np.float32) for a in env.possible_agents})
+            k += 1
+        lengths[guard] = k
+    assert lengths[0.0] <= 2 < 20 < lengths[None]

@@ -455,12 +455,18 @@ def test_shipped_checkpoint_loads_and_runs() -> None:
     pol = SB3Policy(CHECKPOINT)
     assert pol.action_mode == "residual" and pol.obs_dim == 27
     # the env options that change what its action means come from its training metadata
-    assert pol.env_kwargs == {
+    trained = {
         "action_scale": tuple(meta["env_kwargs"]["action_scale"]),
         "action_deadband": meta["env_kwargs"]["action_deadband"],
         "speed_guard": meta["env_kwargs"]["speed_guard"],
         "wrap_heading": "always",
     }
+    assert {k: pol.env_kwargs[k] for k in trained} == trained
+    # the others are spelled out too, as the env's defaults were when it was trained
+    from mm_envs.envs.config import EnvConfig
+
+    defaults = EnvConfig(action_mode="residual")
+    assert all(pol.env_kwargs[k] == getattr(defaults, k) for k in pol.env_kwargs if k not in trained)
     assert pol.env_kwargs["speed_guard"] > 0.0
     m, _ = evaluate(pol, "random1", suite_starts("random1", 4, 0), time_limit=5.0)
     assert m["episodes"] == 4
@@ -492,7 +498,11 @@ def test_benchmark_checkpoints_load_in_their_action_mode(name: str, algo: str, r
     assert meta["residual"] is residual
     pol = SB3Policy(path)
     assert pol.action_mode == ("residual" if residual else "acceleration") and pol.obs_dim == 27
-    assert ("action_scale" in pol.env_kwargs) == residual
+    from mm_envs.envs.config import DEFAULT_ACTION_SCALE
+
+    trained_scale = meta["env_kwargs"].get("action_scale", DEFAULT_ACTION_SCALE)
+    assert tuple(pol.env_kwargs["action_scale"]) == tuple(trained_scale)
+    assert (tuple(trained_scale) != DEFAULT_ACTION_SCALE) == residual
     m, _ = evaluate(pol, "random1", suite_starts("random1", 2, 0), time_limit=3.0)
     assert m["episodes"] == 2
 
