@@ -3,8 +3,11 @@
 * A passive wait (``OMP_WAIT_POLICY=PASSIVE``, ``KMP_BLOCKTIME=0``) unless the user set
   those variables: on small shared machines a pool that spin-waits collapses whenever
   another process keeps a core busy. Set here, before numba starts any thread pool.
-* numba's ``workqueue`` layer unless the user chose one (``NUMBA_THREADING_LAYER``): it
-  never spins.
+* numba's ``omp`` layer where an OpenMP runtime loads, else ``workqueue`` (which never
+  spins), unless the user chose one (``NUMBA_THREADING_LAYER``). With the passive wait,
+  ``omp`` measured 1.30 M robot-steps/s idle and 0.84 M with the other core busy
+  (``make_vec`` B = 1024, ``parallel=True``), ``workqueue`` 1.09 M / 0.94 M, and ``omp``
+  spinning (its default) 1.51 M / 0.50 M.
 * ``workqueue`` is not thread-safe: a second Python thread that launches a parallel kernel
   while another one runs makes numba abort the process. Every parallel launch of the
   package therefore holds :data:`PARALLEL_LOCK`; threads then take turns, and never abort
@@ -21,8 +24,8 @@ os.environ.setdefault("KMP_BLOCKTIME", "0")
 
 import numba  # noqa: E402  (after the wait policy)
 
-if "NUMBA_THREADING_LAYER" not in os.environ:
-    numba.config.THREADING_LAYER = "workqueue"
+if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 PARALLEL_LOCK = threading.Lock()
 

@@ -57,10 +57,12 @@ def test_parallel_vector_envs_stepped_from_two_threads_do_not_abort() -> None:
         print(numba.threading_layer(), os.environ["OMP_WAIT_POLICY"], errors)
         """
     )
-    env = {k: v for k, v in __import__("os").environ.items() if k not in ("NUMBA_THREADING_LAYER", "OMP_WAIT_POLICY")}
+    drop = ("NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY", "OMP_WAIT_POLICY")
+    env = {k: v for k, v in __import__("os").environ.items() if k not in drop}
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env)
     assert res.returncode == 0, res.stderr[-2000:]
-    assert res.stdout.split() == ["workqueue", "PASSIVE", "[]"], res.stdout
+    layer, wait, errors = res.stdout.split()
+    assert layer in ("omp", "workqueue") and wait == "PASSIVE" and errors == "[]", res.stdout
 
 
 # ------------------------------------------------------------------ 2. and 8. no false violations
