@@ -13,6 +13,7 @@ first ``obs_dim`` entries (parameter sharing, no view of the neighbours).
 from __future__ import annotations
 
 import json
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -196,7 +197,7 @@ class SB3Policy(Policy):
         if not self.path.is_file():
             raise FileNotFoundError(f"no checkpoint {self.path}")
         meta = self.metadata(self.path)
-        algo = str(meta.get("algo", "")).lower() or _zip_algo(self.path)
+        algo = str(meta.get("algo", "")).lower()
         cls = {"ppo": PPO, "sac": SAC}.get(algo)
         if cls is None:
             for cls in (PPO, SAC):
@@ -209,10 +210,7 @@ class SB3Policy(Policy):
                 raise ValueError(f"{self.path} is neither a PPO nor a SAC checkpoint")
         else:
             self.model = cls.load(str(self.path), device="cpu")
-        embedded = getattr(self.model, "mm_envs_meta", None)
-        if isinstance(embedded, dict):
-            meta = embedded
-        elif not meta:
+        if not meta:
             if action_mode is None or env_kwargs is None:
                 raise ValueError(
                     f"{self.path}: the checkpoint carries no training metadata (none inside the zip, no "
@@ -271,10 +269,19 @@ class SB3Policy(Policy):
 
     @staticmethod
     def metadata(path: Path) -> dict[str, Any]:
-        """Training metadata of a checkpoint (``{}`` if none is found).
+        """Training metadata of a checkpoint (``{}`` if none is found): the ``mm_envs_meta``
+        inside the zip (written by :mod:`baselines.train`), else ``<checkpoint>.json`` or
+        ``train_info.json`` in its directory or its parent.
 
         :param path: the checkpoint ``.zip``.
         """
+        try:
+            with zipfile.ZipFile(path) as z:
+                embedded = json.loads(z.read("data")).get("mm_envs_meta")
+        except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+            embedded = None
+        if isinstance(embedded, dict):
+            return embedded
         for cand in (
             path.with_suffix(".json"),
             path.parent / "train_info.json",
@@ -290,19 +297,6 @@ class SB3Policy(Policy):
             raise ValueError(f"observations of size {obs.shape[1]} are shorter than the policy's {self.obs_dim}")
         act, _ = self.model.predict(obs[:, : self.obs_dim], deterministic=self.deterministic)
         return np.clip(np.asarray(act, dtype=np.float32).reshape(obs.shape[0], 4), -1.0, 1.0)
-
-
-def _zip_algo(path: Path) -> str:
-    """``"ppo"`` or ``"sac"`` from the ``mm_envs_meta`` inside a checkpoint zip, else ``""``."""
-    import zipfile
-
-    try:
-        with zipfile.ZipFile(path) as z:
-            data = json.loads(z.read("data"))
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-        return ""
-    meta = data.get("mm_envs_meta")
-    return str(meta.get("algo") or "").lower() if isinstance(meta, dict) else ""
 
 
 def make_policy(spec: str | Policy, seed: int = 0) -> Policy:

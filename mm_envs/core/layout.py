@@ -269,6 +269,8 @@ PHYS_L = 0  # L_i = H_i + F_i R_i
 PHYS_FAMILY_MIN = 1  # (7,) minimum of each family, FAMILIES order
 PHYS_U_LBCS = 8  # (4,) u_LbCS (0 for a frozen robot)
 PHYS_SIZE = 12
+PHYS_MINIMA = slice(PHYS_FAMILY_MIN, PHYS_FAMILY_MIN + N_FAMILIES)  # for numpy readers
+PHYS_CONTROLS = slice(PHYS_U_LBCS, PHYS_U_LBCS + 4)
 
 # tconst (float64): the task's constants, built by mm_envs.envs.config.task_record
 TC_ACTION_SCALE = 0  # (4,)

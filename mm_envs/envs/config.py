@@ -38,6 +38,7 @@ ACTION_MODES = ("acceleration", "residual")
 DEFAULT_ACTION_SCALE = (5.0, 10.0, 2.0, 2.0)
 FINISHED_AGENTS = ("stay", "leave")
 DEFAULT_SPEED_GUARD = 0.2  # residual mode's default speed guard
+DEFAULT_SAFETY_KAPPA = 0.5
 
 # Normalisation of the per-family avoidance minima in the observation, tanh(m_f / s_f),
 # in the units of each family (FAMILIES order): walls [m], obstacles, bay lines,
@@ -171,7 +172,7 @@ class EnvConfig:
     reward_weights: RewardWeights = field(default_factory=RewardWeights)
     render_mode: str | None = None
     safety_filter: bool = False
-    safety_kappa: float = 0.5  # _DEFAULT_KAPPA
+    safety_kappa: float = DEFAULT_SAFETY_KAPPA
     safety_epsilon: float = 1.0
     speed_guard: float | None = None
     finished_agents: str = "stay"
@@ -241,7 +242,7 @@ class EnvConfig:
         if isinstance(k, bool) or not isinstance(k, numbers.Real) or not (0.0 <= k < 1.0):
             raise ValueError(f"safety_kappa must be a number in [0, 1), got {k!r}")
         object.__setattr__(self, "safety_kappa", float(k))
-        if not self.safety_filter and self.safety_kappa != _DEFAULT_KAPPA:
+        if not self.safety_filter and self.safety_kappa != DEFAULT_SAFETY_KAPPA:
             raise ValueError(
                 f"safety_kappa={self.safety_kappa} has no effect without safety_filter=True "
                 "(it is the kappa of the safety filter); pass safety_filter=True or drop safety_kappa"
@@ -290,9 +291,6 @@ class EnvConfig:
                 + f"; known: {sorted(known)}"
             )
         return cls(**kwargs)
-
-
-_DEFAULT_KAPPA = 0.5
 
 
 def _is_integer(v: Any) -> bool:

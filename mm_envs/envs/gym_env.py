@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from mm_envs.core.layout import N_FAMILIES, PHYS_FAMILY_MIN, PHYS_L
+from mm_envs.core.layout import PHYS_L, PHYS_MINIMA
 
 from .actions import action_array
 from .config import EnvConfig
@@ -186,6 +186,6 @@ def episode_info(out: StepBatch, b: int) -> dict[str, Any]:
         "cost": float(out.cost[b].max()),
         "lyapunov": float(phys[:, PHYS_L].sum()),
         "lyapunov_terms": phys[:, PHYS_L],
-        "avoidance_minima": phys[:, PHYS_FAMILY_MIN : PHYS_FAMILY_MIN + N_FAMILIES],
+        "avoidance_minima": phys[:, PHYS_MINIMA],
         "reference_action": out.reference[b].reshape(-1),
     }

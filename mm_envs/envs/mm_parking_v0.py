@@ -15,7 +15,7 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from mm_envs.core.layout import N_FAMILIES, PHYS_FAMILY_MIN, PHYS_L
+from mm_envs.core.layout import PHYS_L, PHYS_MINIMA
 
 from .actions import action_array
 from .config import EnvConfig
@@ -190,7 +190,7 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         cost = out.cost[0].tolist()
         phys = out.phys[0]
         lyap = phys[:, PHYS_L].tolist()
-        minima = phys[:, PHYS_FAMILY_MIN : PHYS_FAMILY_MIN + N_FAMILIES]
+        minima = phys[:, PHYS_MINIMA]
         ref = out.reference[0]
         index = self._index
         infos = {}
@@ -215,7 +215,6 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         buf = self._buf
         active = self.task.active[0]
         index = self._index
-        given = 0
         for a, act in actions.items():
             i = index.get(a)
             if i is None:
@@ -223,7 +222,6 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
             if not active[i]:
                 continue  # an agent that has already finished: its action is ignored
             buf[0, i] = self._action_array(a, act)
-            given += 1
         missing = [a for a in self.agents if active[index[a]] and a not in actions]
         if missing:
             raise ValueError(f"no action for live agent(s) {missing}")
@@ -266,47 +264,34 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         term = out.terminated[0].tolist()
         trunc = out.truncated[0].tolist()
         obs_rows = out.obs[0]
+        frozen = self._frozen_obs  # empty unless finished_agents="stay" and someone finished
         obs = {}
         rewards = {}
         terminations = {}
         truncations = {}
-        if self._stay_mode and (self._ended or True in term or True in trunc):
+        for a in agents:
+            i = index[a]
+            obs[a] = frozen[a] if frozen and a in frozen else obs_rows[i]
+            rewards[a] = rew[i]
+            terminations[a] = term[i]
+            truncations[a] = trunc[i]
+        if not self._stay_mode:
+            live = [a for a in agents if not (terminations[a] or truncations[a])]
+        elif self._ended or True in term or True in trunc:
             # every agent stays until the episode ends; a finished one keeps the observation
             # of the step it finished, gets reward 0 and its action is ignored
-            ended, frozen = self._ended, self._frozen_obs
+            ended = self._ended
             for a in agents:
-                i = index[a]
-                rewards[a] = rew[i]
-                if a in frozen:
-                    obs[a] = frozen[a]
-                    continue
-                obs[a] = obs_rows[i]
-                if term[i] or trunc[i]:
-                    ended[a] = "terminated" if term[i] else "truncated"
-                    frozen[a] = obs_rows[i]
+                if terminations[a] or truncations[a]:
+                    ended[a] = "terminated" if terminations[a] else "truncated"
+                    frozen[a] = obs[a]
             over = len(ended) == len(agents)
             for a in agents:
                 terminations[a] = over and ended[a] == "terminated"
                 truncations[a] = over and ended[a] == "truncated"
             live = [] if over else agents
-        elif self._stay_mode:  # nobody has finished yet
-            for a in agents:
-                i = index[a]
-                obs[a] = obs_rows[i]
-                rewards[a] = rew[i]
-                terminations[a] = False
-                truncations[a] = False
+        else:  # nobody has finished yet: terminations and truncations are all False
             live = agents
-        else:
-            live = []
-            for a in agents:
-                i = index[a]
-                obs[a] = obs_rows[i]
-                rewards[a] = rew[i]
-                terminations[a] = term[i]
-                truncations[a] = trunc[i]
-                if not (term[i] or trunc[i]):
-                    live.append(a)
         infos = self._infos(out, agents)
         self.agents = live
         if self.render_mode == "human":

@@ -16,9 +16,9 @@ from numba import njit
 from mm_envs.core._jit import JIT, JIT_NOALLOC
 from mm_envs.core.domain import load_scenario, sample_start, with_start
 from mm_envs.core.layout import (
-    N_FAMILIES,
-    PHYS_FAMILY_MIN,
+    PHYS_CONTROLS,
     PHYS_L,
+    PHYS_MINIMA,
     PHYS_SIZE,
     PHYS_U_LBCS,
     TC_ACTION_SCALE,
@@ -97,12 +97,12 @@ class StepBatch:
     @property
     def avoidance_minima(self) -> np.ndarray:
         """(B, n, 7) each robot's minimum of every family, FAMILIES order (a view of ``phys``)."""
-        return self.phys[:, :, PHYS_FAMILY_MIN : PHYS_FAMILY_MIN + N_FAMILIES]
+        return self.phys[:, :, PHYS_MINIMA]
 
     @property
     def u_lbcs(self) -> np.ndarray:
         """(B, n, 4) u_LbCS at the state after the step, 0 for a stopped robot (a view of ``phys``)."""
-        return self.phys[:, :, PHYS_U_LBCS : PHYS_U_LBCS + 4]
+        return self.phys[:, :, PHYS_CONTROLS]
 
     def __init__(self, B: int, n: int, D: int) -> None:
         self.obs = np.empty((B, n, D), dtype=np.float32)

@@ -32,7 +32,7 @@ __all__ = ["World"]
 # to the boundary with steps of 1e-12 s would cost about 40% more evaluations. The LbCS
 # alone, and the filtered residual, cannot leave D(L): their intervals run without it
 # (mm_envs.envs.physics._advance_residual).
-_RESIDUAL_OPTIONS = IntegratorOptions(max_steps=20_000)
+_RESIDUAL_MAX_STEPS = 20_000
 _H_EVENT = 1e-6
 
 
@@ -61,16 +61,16 @@ class World:
         self.obs_dim = self.layout.size
         self.params = pack_params(scenario_params(scenario))
         self.cfg, self.norm = physics_records(config, scenario)
-        base = _RESIDUAL_OPTIONS
         kw = {
-            "max_steps": base.max_steps,
+            "max_steps": _RESIDUAL_MAX_STEPS,
             "safety_kappa": config.safety_kappa,
             "safety_epsilon": config.safety_epsilon,
             "speed_guard": config.speed_guard,
         }
         # row 0: as simulate (no event location); row 1: events located within _H_EVENT
-        self.opts = np.stack([IntegratorOptions(**kw).as_array(), IntegratorOptions(h_event=_H_EVENT, **kw).as_array()])
-        self.h_init = _RESIDUAL_OPTIONS.h_init
+        exact = IntegratorOptions(**kw)
+        self.opts = np.stack([exact.as_array(), IntegratorOptions(h_event=_H_EVENT, **kw).as_array()])
+        self.h_init = exact.h_init
         self.state = np.zeros((B, n, 9))
         self.frozen = np.zeros((B, n), dtype=np.bool_)
         self.H = np.full(B, self.h_init)

@@ -330,6 +330,15 @@ def test_random_actions_never_give_nan(scenario: str, mode: str, seed: int, ampl
 # --------------------------------------------------------------------------- vector env
 
 
+def _step_both(vec, sync, rng: np.random.Generator) -> tuple[tuple, np.ndarray]:
+    """One step of both vector envs with the same random actions; their results must be equal."""
+    a = (0.3 * rng.uniform(-1, 1, vec.action_space.shape)).astype(np.float32)
+    r1, r2 = vec.step(a), sync.step(a)
+    for x, y, what in zip(r1, r2, ("obs", "reward", "terminated", "truncated", "info"), strict=True):
+        assert data_equivalence(x, y), what
+    return r1, a
+
+
 @pytest.mark.parametrize(
     "kwargs",
     [
@@ -348,10 +357,7 @@ def test_vector_env_equals_separate_envs(kwargs: dict) -> None:
     rng = np.random.default_rng(0)
     ends = 0
     for _ in range(120):
-        a = (0.3 * rng.uniform(-1, 1, vec.action_space.shape)).astype(np.float32)
-        r1, r2 = vec.step(a), sync.step(a)
-        for x, y, what in zip(r1, r2, ("obs", "reward", "terminated", "truncated", "info"), strict=True):
-            assert data_equivalence(x, y), what
+        r1, _ = _step_both(vec, sync, rng)
         ends += int(r1[2].sum() + r1[3].sum())
     if kwargs.get("scenario") == "random2":
         assert ends > 0  # autoresets were exercised
@@ -562,11 +568,10 @@ def test_vector_env_equals_sync_vector_env_in_every_autoreset_mode(mode: str) ->
     assert data_equivalence(vec.reset(seed=5), sync.reset(seed=5))
     rng = np.random.default_rng(2)
     ends = 0
+    saw_final = False
     for _ in range(80):
-        a = (0.3 * rng.uniform(-1, 1, vec.action_space.shape)).astype(np.float32)
-        r1, r2 = vec.step(a), sync.step(a)
-        for x, y, what in zip(r1, r2, ("obs", "reward", "terminated", "truncated", "info"), strict=True):
-            assert data_equivalence(x, y), what
+        r1, a = _step_both(vec, sync, rng)
+        saw_final |= "final_obs" in r1[4]
         ended = r1[2] | r1[3]
         ends += int(ended.sum())
         if am == gym.vector.AutoresetMode.DISABLED and ended.any():
@@ -575,5 +580,4 @@ def test_vector_env_equals_sync_vector_env_in_every_autoreset_mode(mode: str) ->
             opts = {"reset_mask": ended.copy()}
             assert data_equivalence(vec.reset(options=dict(opts)), sync.reset(options=dict(opts)))
     assert ends > 0
-    if am == gym.vector.AutoresetMode.SAME_STEP:
-        assert "final_obs" in r1[4] or ends > 0
+    assert saw_final == (am == gym.vector.AutoresetMode.SAME_STEP)
