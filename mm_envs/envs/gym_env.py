@@ -80,7 +80,8 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
       ``guide`` and ``progress_offset``, ``action_deadband``, ``speed_guard``,
       ``observe_guide``, ``wrap_heading``.
     * v0, 0.2: ``info["violation"]`` is an integer code (``violation_names=True`` adds
-      the name). Rollouts and rewards are unchanged.
+      the name); the registered ids carry ``max_episode_steps=1200``, the env's own
+      default limit. Rollouts and rewards are unchanged.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}

@@ -3,11 +3,23 @@
 Called on ``import mm_envs``; the entry points are strings, so ``gym.make`` imports the
 environment modules only when an environment is made (also in subprocess vector envs,
 which find the ids as ``"mm_envs:MMParking-v0"``).
+
+Every id registers ``max_episode_steps=1200``, the env's own default limit (``time_limit``
+60 s over ``dt`` 0.05 s), so that tools reading the horizon from the spec find it.
+Gymnasium applies it: ``gym.make`` wraps the env in ``TimeLimit(1200)`` and
+``gym.make_vec`` passes ``max_episode_steps=1200`` to the vector env. A configuration
+with a longer horizon (a larger ``time_limit`` or a smaller ``dt``) passes its own:
+``gym.make(id, time_limit=120.0, max_episode_steps=2400)``, or ``max_episode_steps=-1``
+(``gym.make``) / ``max_episode_steps=None`` (``gym.make_vec``) to keep only the env's
+``time_limit``.
 """
 
 from __future__ import annotations
 
-__all__ = ["ENV_IDS", "register_envs"]
+__all__ = ["ENV_IDS", "MAX_EPISODE_STEPS", "register_envs"]
+
+# EnvConfig's default step limit, time_limit / dt = 60 / 0.05 (a test holds them equal)
+MAX_EPISODE_STEPS = 1200
 
 ENV_IDS: dict[str, dict[str, object]] = {
     # centralised view of the paper's Scenario 1 (two 2MMs)
@@ -29,4 +41,5 @@ def register_envs() -> None:
             entry_point="mm_envs.envs.gym_env:MMParkingEnv",
             vector_entry_point="mm_envs.envs.vector:MMParkingVectorEnv",
             kwargs=dict(kwargs),
+            max_episode_steps=MAX_EPISODE_STEPS,
         )

@@ -62,3 +62,25 @@ def test_cli_without_an_extra_exits_2_naming_it(
     res = _run(blocked, f"from mm_envs.cli import main\nsys.exit(main({argv!r}))\n")
     assert res.returncode == 2, res.stderr
     assert "Traceback" not in res.stderr and f'pip install "mm-envs[{extra}]"' in res.stderr, res.stderr
+
+
+@pytest.mark.parametrize(
+    ("blocked", "module", "extra"),
+    [
+        (("benchmarl",), "mm_envs.benchmarl", "marl"),
+        (("torchrl",), "mm_envs.benchmarl", "marl"),
+        (("ray",), "mm_envs.rl.rllib", "ray"),
+    ],
+)
+def test_stack_adapters_without_their_extra_name_it(blocked: tuple[str, ...], module: str, extra: str) -> None:
+    res = _run(
+        blocked,
+        f"""
+        from mm_envs.core._extras import MissingExtraError
+        try:
+            import {module}
+        except MissingExtraError as exc:
+            print(exc)
+        """,
+    )
+    assert f'pip install "mm-envs[{extra}]"' in res.stdout, res.stdout + res.stderr

@@ -126,3 +126,39 @@ def test_residual_mode_guards_the_speed_bounds_by_default() -> None:
             k += 1
         lengths[guard] = k
     assert lengths[0.0] <= 2 < 20 < lengths[None]
+
+
+def test_registration_sets_the_env_own_step_limit_and_gymnasium_applies_it() -> None:
+    from mm_envs.envs.config import EnvConfig
+    from mm_envs.envs.registration import ENV_IDS, MAX_EPISODE_STEPS
+
+    assert MAX_EPISODE_STEPS == EnvConfig.from_kwargs("test").step_limit == 1200
+    for env_id in ENV_IDS:
+        assert gym.spec(env_id).max_episode_steps == 1200
+    zero = np.zeros(4, np.float32)
+
+    def length(env) -> int:
+        env.reset(seed=3)
+        k = 0
+        while True:
+            k += 1
+            _, _, term, trunc, _ = env.step(zero)
+            if term or trunc:
+                return k
+
+    # a robot that never parks: zero acceleration from a start with zero speeds
+    still = {"action_mode": "acceleration"}
+    assert length(gym.make("MMParkingRandom-v0", **still)) == 1200
+    # a longer horizon is cut by the registered TimeLimit unless the caller lifts it
+    assert length(gym.make("MMParkingRandom-v0", time_limit=70.0, **still)) == 1200
+    assert length(gym.make("MMParkingRandom-v0", time_limit=70.0, max_episode_steps=-1, **still)) == 1400
+    venv = gym.make_vec("MMParkingRandom-v0", num_envs=2, vectorization_mode="vector_entry_point", time_limit=70.0)
+    assert venv.unwrapped.config.step_limit == 1200
+    venv = gym.make_vec(
+        "MMParkingRandom-v0",
+        num_envs=2,
+        vectorization_mode="vector_entry_point",
+        time_limit=70.0,
+        max_episode_steps=None,
+    )
+    assert venv.unwrapped.config.step_limit == 1400

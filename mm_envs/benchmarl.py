@@ -1,0 +1,180 @@
+"""BenchMARL tasks for the bundled scenarios (the ``marl`` extra).
+
+Usage, with nothing else to write::
+
+    from benchmarl.algorithms import MappoConfig
+    from benchmarl.experiment import Experiment, ExperimentConfig
+    from benchmarl.models.mlp import MlpConfig
+    from mm_envs.benchmarl import MMParkingTask
+
+    Experiment(
+        task=MMParkingTask.RANDOM2.get_task(),  # or get_task({"action_mode": "acceleration"})
+        algorithm_config=MappoConfig.get_from_yaml(),
+        model_config=MlpConfig.get_from_yaml(),
+        critic_model_config=MlpConfig.get_from_yaml(),
+        seed=0,
+        config=ExperimentConfig.get_from_yaml(),
+    ).run()
+
+One task per bundled scenario (``SCENARIO1``, ``SCENARIO2``, ``RANDOM1``, ``RANDOM2``,
+``RANDOM4``). A task's config is a dict of :class:`~mm_envs.envs.config.EnvConfig`
+keywords; the default is :data:`DEFAULT_CONFIG` (residual mode: zero actions are the
+LbCS). Every robot is one agent of the single group ``"agents"``; the agent set is
+fixed for the whole episode (``finished_agents="stay"``), and ``state`` is the
+centralised state of ``env.state()``, for the critics of MAPPO and MASAC.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable
+from typing import Any
+
+from mm_envs.core._extras import require
+from mm_envs.envs.config import EnvConfig
+from mm_envs.envs.mm_parking_v0 import parallel_env
+
+_common = require("benchmarl.environments.common", "marl", "mm_envs.benchmarl")
+_pettingzoo = require("torchrl.envs.libs.pettingzoo", "marl", "mm_envs.benchmarl")
+_specs = require("torchrl.data", "marl", "mm_envs.benchmarl")
+_plot = require("matplotlib", "plot", "mm_envs.benchmarl (evaluation videos)")
+
+__all__ = ["DEFAULT_CONFIG", "GROUP", "MMParkingTask", "MMParkingTaskClass"]
+
+GROUP = "agents"  # the one agent group, as in VMAS
+
+# residual mode: the LbCS is the zero action, and learning starts from a policy that parks
+DEFAULT_CONFIG: dict[str, Any] = {"action_mode": "residual"}
+
+
+class MMParkingTaskClass(_common.TaskClass):
+    """A bundled scenario as a BenchMARL task (:class:`MMParkingTask` makes these).
+
+    :param name: the task's name, the scenario's in capitals (``"RANDOM2"``).
+    :param config: :class:`~mm_envs.envs.config.EnvConfig` keywords; ``scenario`` may
+        name another scenario (a bundled name or a TOML path) with as many robots.
+    """
+
+    def __init__(self, name: str, config: dict[str, Any] | None) -> None:
+        config = dict(DEFAULT_CONFIG if config is None else config)
+        config.setdefault("scenario", name.lower())
+        # validated here, so that a bad key fails when the task is made, not in a worker
+        EnvConfig.from_kwargs(f"MMParkingTask.{name}", **config)
+        super().__init__(name, config)
+
+    def _env_kwargs(self) -> dict[str, Any]:
+        kwargs = copy.deepcopy(self.config)
+        kwargs.setdefault("render_mode", "rgb_array")
+        kwargs["finished_agents"] = "stay"  # BenchMARL stacks a fixed group of agents
+        return kwargs
+
+    def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device: Any) -> Callable[[], Any]:
+        """A maker of one TorchRL env (BenchMARL batches ``num_envs`` of them).
+
+        :param num_envs: ignored here: BenchMARL stacks single envs in a ``SerialEnv``.
+        :param continuous_actions: must be true (the actions are accelerations).
+        :param seed: the env's seed.
+        :param device: the TorchRL device.
+        """
+        if not continuous_actions:
+            raise ValueError(f"MMParkingTask.{self.name} has continuous actions only, got continuous_actions=False")
+        kwargs = self._env_kwargs()
+
+        def make() -> Any:
+            env = parallel_env(**kwargs)
+            return _pettingzoo.PettingZooWrapper(
+                env,
+                return_state=True,
+                group_map={GROUP: list(env.possible_agents)},
+                use_mask=False,
+                seed=seed,
+                device=device,
+            )
+
+        return make
+
+    def supports_continuous_actions(self) -> bool:
+        return True
+
+    def supports_discrete_actions(self) -> bool:
+        return False
+
+    def has_render(self, env: Any) -> bool:
+        return True
+
+    def max_steps(self, env: Any) -> int:
+        """The episode's step limit (``time_limit / dt``, or ``max_episode_steps``)."""
+        return EnvConfig.from_kwargs(f"MMParkingTask.{self.name}", **self.config).step_limit
+
+    def group_map(self, env: Any) -> dict[str, list[str]]:
+        return env.group_map
+
+    def state_spec(self, env: Any) -> Any:
+        return _specs.Composite({"state": env.observation_spec["state"].clone()})
+
+    def action_mask_spec(self, env: Any) -> Any:
+        return None
+
+    def observation_spec(self, env: Any) -> Any:
+        return self._group_entries(env, keep="observation")
+
+    def info_spec(self, env: Any) -> Any:
+        return self._group_entries(env, keep="info")
+
+    def _group_entries(self, env: Any, keep: str) -> Any:
+        spec = env.observation_spec.clone()
+        for group in self.group_map(env):
+            for key in list(spec[group].keys()):
+                if key != keep:
+                    del spec[(group, key)]
+        del spec["state"]
+        return spec
+
+    def action_spec(self, env: Any) -> Any:
+        return env.full_action_spec
+
+    @staticmethod
+    def log_info(batch: Any) -> dict[str, float]:
+        """Share of finished episodes in the batch whose robots all parked."""
+        done = batch.get(("next", "done")).reshape(-1)
+        if not bool(done.any()):
+            return {}
+        success = batch.get(("next", GROUP, "info", "is_success")).reshape(done.shape[0], -1)
+        parked = success[done].bool()
+        return {
+            "mm_parking/episode_success": float(parked.all(dim=-1).float().mean()),
+            "mm_parking/robots_parked": float(parked.float().mean()),
+        }
+
+    @staticmethod
+    def env_name() -> str:
+        return "mm_parking"
+
+
+class MMParkingTask(_common.Task):
+    """The bundled scenarios as BenchMARL tasks; ``get_task(config)`` gives the task class."""
+
+    SCENARIO1 = None
+    SCENARIO2 = None
+    RANDOM1 = None
+    RANDOM2 = None
+    RANDOM4 = None
+
+    @staticmethod
+    def associated_class() -> type[MMParkingTaskClass]:
+        return MMParkingTaskClass
+
+    def get_from_yaml(self, path: str | None = None) -> MMParkingTaskClass:
+        """The task with :data:`DEFAULT_CONFIG`, or with the keywords of a YAML file.
+
+        :param path: a YAML file of ``EnvConfig`` keywords; ``None`` for the defaults
+            (the package ships no YAML inside BenchMARL's configuration tree).
+        """
+        if path is None:
+            return self.get_task(dict(DEFAULT_CONFIG))
+        yaml = require("yaml", "rl", "MMParkingTask.get_from_yaml")
+        with open(path, encoding="utf-8") as fh:
+            config = yaml.safe_load(fh) or {}
+        if not isinstance(config, dict):
+            raise ValueError(f"{path}: a task config is a mapping of EnvConfig keywords, got {type(config).__name__}")
+        return self.get_task(config)
