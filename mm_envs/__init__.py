@@ -32,7 +32,7 @@ from .scenario import Scenario, ScenarioError, bundled_scenarios
 __version__ = "0.1.0"
 
 _register_envs()  # MMParking-v0, MMParkingRandom-v0: string entry points, no compilation
-_LAZY_ENVS = ("parallel_env", "env", "raw_env")
+_LAZY_ENVS = ("parallel_env", "env", "raw_env", "batched_parallel_env")
 
 
 def __getattr__(name: str):
@@ -57,6 +57,7 @@ __all__ = [
     "Trajectory",
     "avoidance",
     "avoidance_minima",
+    "batched_parallel_env",
     "bundled_scenarios",
     "env",
     "load_scenario",

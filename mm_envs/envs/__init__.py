@@ -8,6 +8,8 @@ pettingzoo) load on first use of a name below.
 * :class:`MMParkingEnv` - Gymnasium env, registered as ``MMParking-v0`` and
   ``MMParkingRandom-v0`` (:mod:`mm_envs.envs.registration`).
 * :class:`MMParkingVectorEnv` - its batched vector version (``gym.make_vec``).
+* :func:`batched_parallel_env`, :class:`BatchedParallelEnv` - B multi-agent envs as
+  arrays (B, n, ...) in one batched simulation (:mod:`mm_envs.envs.batched`).
 * :class:`EnvConfig`, :class:`RewardWeights` - every option, validated.
 """
 
@@ -20,10 +22,12 @@ from .registration import ENV_IDS, register_envs
 
 __all__ = [
     "ENV_IDS",
+    "BatchedParallelEnv",
     "EnvConfig",
     "MMParkingEnv",
     "MMParkingVectorEnv",
     "RewardWeights",
+    "batched_parallel_env",
     "env",
     "parallel_env",
     "raw_env",
@@ -31,6 +35,8 @@ __all__ = [
 ]
 
 _LAZY = {
+    "batched_parallel_env": "batched",
+    "BatchedParallelEnv": "batched",
     "env": "mm_parking_v0",
     "parallel_env": "mm_parking_v0",
     "raw_env": "mm_parking_v0",

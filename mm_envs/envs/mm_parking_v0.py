@@ -19,6 +19,7 @@ from mm_envs.core.layout import PHYS_L, PHYS_MINIMA
 
 from .actions import action_array
 from .config import EnvConfig
+from .lifecycle import fixed_agent_set, new_ended
 from .rendering import render_task
 from .task import VIOLATIONS, EpisodeState, ParkingTask, StepBatch
 
@@ -125,8 +126,16 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         self._last: StepBatch | None = None
         self._buf = np.zeros((1, self.task.n, 4))
         self._stay_mode = self.config.finished_agents == "stay"
-        self._ended = {}
-        self._frozen_obs = {}
+        self._fresh = np.zeros(1, dtype=np.bool_)
+        self._over = np.zeros(1, dtype=np.bool_)
+        self._new_episode()
+
+    def _new_episode(self) -> None:
+        # the fixed agent set's record (finished_agents="stay"): who has finished, how
+        self._ended = new_ended(1, self.task.n)
+        self._frozen = np.zeros((1, self.task.n, self.task.obs_dim), dtype=np.float32)
+        self._any_ended = False
+        self._over[:] = False
 
     def _build_spaces(self) -> None:
         n, D = self.task.n, self.task.obs_dim
@@ -174,8 +183,7 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         out = self.task.reset(None, states)
         self._last = out
         self.agents = self.possible_agents[:]
-        self._ended: dict[str, str] = {}  # agent -> "terminated" / "truncated" (finished_agents="stay")
-        self._frozen_obs: dict[str, np.ndarray] = {}
+        self._new_episode()
         obs_rows = out.obs[0]
         obs = {a: obs_rows[i] for i, a in enumerate(self.agents)}
         infos = self._infos(out, self.agents)
@@ -246,7 +254,7 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         # fast path: exactly one action per live agent, each an array of shape (4,);
         # anything else goes through the validating path (actions of finished agents
         # are ignored there, unknown agents and missing actions raise)
-        fast = len(actions) == len(agents) and (self._stay_mode is False or not self._ended)
+        fast = len(actions) == len(agents) and not self._any_ended
         if fast:
             for a in agents:
                 act = actions.get(a)
@@ -260,38 +268,29 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
             self._gather_actions(actions)
         out = self.task.step(buf)
         self._last = out
+        if self._stay_mode and (self._any_ended or out.terminated.any() or out.truncated.any()):
+            # the fixed agent set (mm_envs/envs/lifecycle.py): a finished agent keeps its
+            # observation; every agent's end is reported on the episode's last step
+            fixed_agent_set(out.terminated, out.truncated, self._fresh, self._ended, self._frozen, out.obs, self._over)
+            self._any_ended = True
         rew = out.rewards[0].tolist()
         term = out.terminated[0].tolist()
         trunc = out.truncated[0].tolist()
         obs_rows = out.obs[0]
-        frozen = self._frozen_obs  # empty unless finished_agents="stay" and someone finished
         obs = {}
         rewards = {}
         terminations = {}
         truncations = {}
         for a in agents:
             i = index[a]
-            obs[a] = frozen[a] if frozen and a in frozen else obs_rows[i]
+            obs[a] = obs_rows[i]
             rewards[a] = rew[i]
             terminations[a] = term[i]
             truncations[a] = trunc[i]
         if not self._stay_mode:
             live = [a for a in agents if not (terminations[a] or truncations[a])]
-        elif self._ended or True in term or True in trunc:
-            # every agent stays until the episode ends; a finished one keeps the observation
-            # of the step it finished, gets reward 0 and its action is ignored
-            ended = self._ended
-            for a in agents:
-                if terminations[a] or truncations[a]:
-                    ended[a] = "terminated" if terminations[a] else "truncated"
-                    frozen[a] = obs[a]
-            over = len(ended) == len(agents)
-            for a in agents:
-                terminations[a] = over and ended[a] == "terminated"
-                truncations[a] = over and ended[a] == "truncated"
-            live = [] if over else agents
-        else:  # nobody has finished yet: terminations and truncations are all False
-            live = agents
+        else:
+            live = [] if self._over[0] else agents
         infos = self._infos(out, agents)
         self.agents = live
         if self.render_mode == "human":

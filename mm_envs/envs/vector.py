@@ -16,7 +16,6 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numba import njit
@@ -25,23 +24,13 @@ from mm_envs.core._jit import JIT_NOALLOC
 from mm_envs.core.layout import PHYS_L
 
 from .actions import action_array
+from .autoreset import BatchStarts, check_num_envs, final_infos
+from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
 from .rendering import Renderer
 from .task import ParkingTask, StepBatch
 
 __all__ = ["MMParkingVectorEnv"]
-
-
-def _autoreset_mode(value: Any) -> AutoresetMode:
-    """An ``AutoresetMode`` from itself, its value (``"NextStep"``) or its name (``"next_step"``)."""
-    if isinstance(value, AutoresetMode):
-        return value
-    if isinstance(value, str):
-        key = value.replace("_", "").lower()
-        for mode in AutoresetMode:
-            if key in (mode.value.lower(), mode.name.replace("_", "").lower()):
-                return mode
-    raise ValueError(f"autoreset_mode must be one of {[m.name for m in AutoresetMode]}, got {value!r}")
 
 
 @njit(**JIT_NOALLOC)
@@ -118,12 +107,10 @@ class MMParkingVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        self.num_envs = int(num_envs)
+        self.num_envs = check_num_envs(num_envs)
         if not isinstance(parallel, (bool, np.bool_)):
             raise TypeError(f"parallel must be True or False, got {parallel!r}")
-        self.autoreset_mode = _autoreset_mode(autoreset_mode)
+        self.autoreset_mode = autoreset_mode_of(autoreset_mode)
         self.config = EnvConfig.from_kwargs("MMParking (vector)", scenario=scenario, **kwargs)
         if self.config.render_mode == "human":
             raise ValueError("the vector env renders only 'rgb_array' (one frame per sub-env)")
@@ -139,23 +126,12 @@ class MMParkingVectorEnv(VectorEnv):
         self.single_action_space = spaces.Box(-1.0, 1.0, (4 * n,), np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._starts = BatchStarts(self.task)
         self._autoreset = np.zeros(self.num_envs, dtype=np.bool_)
         self._started = False
         self._true = np.ones(self.num_envs, dtype=np.bool_)
         self._false = np.zeros(self.num_envs, dtype=np.bool_)
         self._renderer: Any = None
-
-    def _rng(self, i: int) -> np.random.Generator:
-        if self._rngs[i] is None:
-            self._rngs[i] = seeding.np_random()[0]
-        return self._rngs[i]
-
-    def _starts(self, rows: np.ndarray) -> np.ndarray:
-        idx = np.flatnonzero(rows)
-        if not self.task.random:
-            return np.broadcast_to(self.task.start_state(self._rng(0)), (idx.size, self.task.n, 9))
-        return np.stack([self.task.start_state(self._rng(int(i))) for i in idx])
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
@@ -167,35 +143,10 @@ class MMParkingVectorEnv(VectorEnv):
             ``{"reset_mask": (B,) bool}``.
         """
         B = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * B
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(B)]
-        else:
-            seeds = list(seed)
-            if len(seeds) != B:
-                raise ValueError(f"seed: a list of seeds must have num_envs = {B} entries, got {len(seeds)}")
         options = dict(options) if options else {}
-        mask = options.pop("reset_mask", None)
-        if mask is None:
-            mask = self._true.copy()
-        else:
-            mask = np.asarray(mask)
-            if mask.shape != (B,) or mask.dtype != np.bool_ or not mask.any():
-                raise ValueError(
-                    f"options['reset_mask'] must be a bool array of shape ({B},) with at least one True, got {mask!r}"
-                )
-        for i, s in enumerate(seeds):
-            if s is not None and mask[i]:
-                self._rngs[i] = seeding.np_random(s)[0]
-        states = self.task.apply_options(options, batch=True)
-        k = int(mask.sum())
-        if states is None:
-            states = self._starts(mask)
-        elif states.shape[0] == 1:
-            states = np.broadcast_to(states, (k, self.task.n, 9))
-        else:
-            states = states[mask]
+        mask = self._starts.reset_mask(options)
+        self._starts.seed(seed, mask)
+        states = self._starts.reset_states(options, mask)
         out = self.task.reset(mask, states)
         self._autoreset[mask] = False
         self._started = True
@@ -224,7 +175,7 @@ class MMParkingVectorEnv(VectorEnv):
         if resets.any():  # NEXT_STEP: this step resets them
             a = a.copy()
             a[resets] = 0.0  # ignored, as a SyncVectorEnv ignores them
-            self.task.load(resets, self._starts(resets))
+            self.task.load(resets, self._starts.starts(resets))
             out = self.task.step(a, advance=~resets, observe=resets)
         else:
             out = self.task.step(a)
@@ -244,15 +195,10 @@ class MMParkingVectorEnv(VectorEnv):
         ``final_obs`` / ``final_info`` in the layout of a ``SyncVectorEnv``."""
         B = self.num_envs
         final_obs = np.full(B, None, dtype=object)
-        final_info: dict[str, Any] = {}
-        for key in [k for k in infos if not k.startswith("_")]:
-            value = infos[key]
-            filled = np.zeros_like(value)
-            filled[ended] = value[ended]
-            final_info[key], final_info["_" + key] = filled, ended.copy()
+        final_info = final_infos(infos, ended)
         for b in np.flatnonzero(ended):
             final_obs[b] = obs[b].copy()
-        self.task.load(ended, self._starts(ended))
+        self.task.load(ended, self._starts.starts(ended))
         out = self.task.step(None, advance=self._false, observe=ended)
         new_obs = obs.copy()
         new_obs[ended] = out.obs.reshape(B, -1)[ended]

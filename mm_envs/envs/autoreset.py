@@ -1,0 +1,123 @@
+"""What the batched faces share: per-env seeding and starts, reset masks, autoreset modes.
+
+Both batched faces (the Gymnasium vector env and the batched multi-agent env) hold B
+episodes of one :class:`~mm_envs.envs.task.ParkingTask`. Env i draws its starts from its
+own generator, seeded with ``seed + i`` by ``reset(seed=seed)``, so that its episodes are
+those of a separate env reset with that seed. ``AutoresetMode`` is Gymnasium's:
+``NEXT_STEP`` resets an ended env on the step after it ended, ``SAME_STEP`` on the step
+itself (the last observation and infos go to ``final_obs`` / ``final_info``), and
+``DISABLED`` leaves it to ``reset(options={"reset_mask": mask})``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode
+
+from .task import ParkingTask
+
+__all__ = ["BatchStarts", "autoreset_mode", "final_infos"]
+
+
+def autoreset_mode(value: Any) -> AutoresetMode:
+    """An ``AutoresetMode`` from itself, its value (``"NextStep"``) or its name (``"next_step"``)."""
+    if isinstance(value, AutoresetMode):
+        return value
+    if isinstance(value, str):
+        key = value.replace("_", "").lower()
+        for mode in AutoresetMode:
+            if key in (mode.value.lower(), mode.name.replace("_", "").lower()):
+                return mode
+    raise ValueError(f"autoreset_mode must be one of {[m.name for m in AutoresetMode]}, got {value!r}")
+
+
+def check_num_envs(num_envs: Any) -> int:
+    """``num_envs`` as a positive int, or ``ValueError`` naming the value."""
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+    return int(num_envs)
+
+
+class BatchStarts:
+    """The start states of B envs of ``task``: one generator per env.
+
+    :param task: the batched task (its ``num_envs``, scenario and start distribution).
+    """
+
+    def __init__(self, task: ParkingTask) -> None:
+        self.task = task
+        self.num_envs = task.num_envs
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self.all = np.ones(self.num_envs, dtype=np.bool_)
+        self.none = np.zeros(self.num_envs, dtype=np.bool_)
+
+    def rng(self, i: int) -> np.random.Generator:
+        """Env i's generator (unseeded until a seed is given)."""
+        if self._rngs[i] is None:
+            self._rngs[i] = seeding.np_random()[0]
+        return self._rngs[i]
+
+    def seed(self, seed: int | list[int | None] | None, mask: np.ndarray) -> None:
+        """Seed the envs of ``mask``: an int s seeds env i with s + i; a list gives one
+        seed (or None) per env; None keeps the generators."""
+        B = self.num_envs
+        if seed is None:
+            return
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds: list[int | None] = [int(seed) + i for i in range(B)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != B:
+                raise ValueError(f"seed: a list of seeds must have num_envs = {B} entries, got {len(seeds)}")
+        for i, s in enumerate(seeds):
+            if s is not None and mask[i]:
+                self._rngs[i] = seeding.np_random(s)[0]
+
+    def reset_mask(self, options: dict[str, Any]) -> np.ndarray:
+        """Pop ``options["reset_mask"]`` (bool (B,), at least one True); every env if absent."""
+        mask = options.pop("reset_mask", None)
+        B = self.num_envs
+        if mask is None:
+            return self.all.copy()
+        mask = np.asarray(mask)
+        if mask.shape != (B,) or mask.dtype != np.bool_ or not mask.any():
+            raise ValueError(
+                f"options['reset_mask'] must be a bool array of shape ({B},) with at least one True, got {mask!r}"
+            )
+        return mask
+
+    def starts(self, rows: np.ndarray) -> np.ndarray:
+        """Start states (k, n, 9) of the k envs of ``rows``, each from its own generator."""
+        task = self.task
+        idx = np.flatnonzero(rows)
+        if not task.random:
+            return np.broadcast_to(task.start_state(self.rng(0)), (idx.size, task.n, 9))
+        return np.stack([task.start_state(self.rng(int(i))) for i in idx])
+
+    def reset_states(self, options: dict[str, Any] | None, mask: np.ndarray) -> np.ndarray:
+        """The start states of the envs of ``mask``: ``options["state"]`` ((n, 9) for
+        all, or (B, n, 9)), else each env's own draw; ``options["scenario"]`` applied."""
+        states = self.task.apply_options(options, batch=True)
+        k = int(mask.sum())
+        if states is None:
+            return self.starts(mask)
+        if states.shape[0] == 1:
+            return np.broadcast_to(states, (k, self.task.n, 9))
+        return states[mask]
+
+
+def final_infos(infos: dict[str, Any], ended: np.ndarray) -> dict[str, Any]:
+    """The ``final_info`` of a ``SAME_STEP`` autoreset: every info array kept where an
+    env ended (zeros elsewhere), each with its ``_key`` mask (Gymnasium's vector layout)."""
+    final: dict[str, Any] = {}
+    for key in [k for k in infos if not k.startswith("_")]:
+        value = infos[key]
+        if isinstance(value, dict):
+            continue
+        filled = np.zeros_like(value)
+        filled[ended] = value[ended]
+        final[key], final["_" + key] = filled, ended.copy()
+    return final

@@ -1,0 +1,64 @@
+"""The fixed agent set (``finished_agents="stay"``): one definition for every face.
+
+The task reports an agent's end on the step it happens (``terminated`` / ``truncated``
+per robot, then the robot is inactive). With the fixed agent set the faces hold that
+back until the whole episode is over: an agent that has finished keeps the observation
+of the step it finished, gets reward 0 (the task's, for an inactive robot) and its
+action is ignored; on the step on which the last agent finishes, every agent is
+``terminated`` (it parked or failed) or ``truncated`` (the time limit stopped it), each
+by how it finished. docs/environments.md, Episode ends.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from mm_envs.core._jit import JIT_NOALLOC
+
+__all__ = ["ENDED_LIVE", "ENDED_TERMINATED", "ENDED_TRUNCATED", "fixed_agent_set", "new_ended"]
+
+ENDED_LIVE, ENDED_TERMINATED, ENDED_TRUNCATED = 0, 1, 2
+
+
+def new_ended(num_envs: int, n: int) -> np.ndarray:
+    """The per-agent end record (B, n) int8: ``ENDED_*`` codes, all live."""
+    return np.zeros((num_envs, n), dtype=np.int8)
+
+
+@njit(**JIT_NOALLOC)
+def fixed_agent_set(terminated, truncated, fresh, ended, frozen, obs, over):
+    """Turn the task's per-step ends into the fixed agent set's, in place.
+
+    ``terminated``, ``truncated`` (B, n) bool: the task's, this step; rewritten to the
+    episode-level flags (true only on the episode's last step). ``fresh`` (B,) bool: rows
+    just reset (their record is cleared, nothing else changes). ``ended`` (B, n) int8:
+    ``ENDED_*`` per agent, updated. ``frozen`` (B, n, D): an agent's observation on the
+    step it finished, kept. ``obs`` (B, n, D): overwritten with ``frozen`` for agents that
+    finished on an earlier step. ``over`` (B,) bool: written, the episode ended this step.
+    """
+    B, n = terminated.shape
+    D = obs.shape[2]
+    for b in range(B):
+        if fresh[b]:
+            for i in range(n):
+                ended[b, i] = ENDED_LIVE
+            over[b] = False
+            continue
+        live = False
+        changed = False
+        for i in range(n):
+            if ended[b, i] != ENDED_LIVE:
+                for k in range(D):  # element loops: views would need numba's allocator
+                    obs[b, i, k] = frozen[b, i, k]
+            elif terminated[b, i] or truncated[b, i]:
+                ended[b, i] = ENDED_TERMINATED if terminated[b, i] else ENDED_TRUNCATED
+                for k in range(D):
+                    frozen[b, i, k] = obs[b, i, k]
+                changed = True
+            else:
+                live = True
+        over[b] = changed and not live
+        for i in range(n):
+            terminated[b, i] = over[b] and ended[b, i] == ENDED_TERMINATED
+            truncated[b, i] = over[b] and ended[b, i] == ENDED_TRUNCATED
