@@ -5,11 +5,15 @@ Needs the ``rl`` extra (stable-baselines3); ``import mm_envs`` never imports thi
 * :class:`VectorEnvAdapter`: a Gymnasium ``VectorEnv`` (the package's batched
   ``gym.make_vec(id, num_envs=B, vectorization_mode="vector_entry_point")``, or any
   vector env with ``AutoresetMode.NEXT_STEP``) as an SB3 ``VecEnv``: B slots.
-* :class:`ParallelEnvAdapter`: C copies of the PettingZoo ``ParallelEnv``
-  (:func:`mm_envs.envs.parallel_env`) as one SB3 ``VecEnv`` with one slot per agent of
-  every copy (C n slots), for training one shared policy (parameter sharing).
+* :class:`BatchedParallelAdapter`: the batched multi-agent env
+  (:func:`mm_envs.batched_parallel_env`, B envs x n agents in one compiled call per
+  step) as one SB3 ``VecEnv`` with one slot per agent (B n slots), for training one
+  shared policy (parameter sharing). ``make_vec_env("mm_parking_v0", ...)`` makes it.
+* :class:`ParallelEnvAdapter`: the same over C separate PettingZoo ``ParallelEnv``
+  copies (:func:`mm_envs.envs.parallel_env`), stepped one after the other in Python: for
+  envs that only exist as a ``ParallelEnv``. Both give equal results.
 
-Both follow SB3's conventions: a slot whose episode ended returns ``done = True``, the
+All follow SB3's conventions: a slot whose episode ended returns ``done = True``, the
 first observation of its next episode, ``infos[k]["terminal_observation"]`` (the last
 observation of the finished episode), ``infos[k]["TimeLimit.truncated"]`` (the episode was
 cut by the time limit, so the learner bootstraps from the terminal observation),
@@ -36,9 +40,12 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from mm_envs.envs import ENV_IDS, parallel_env
+from mm_envs.envs import ENV_IDS, BatchedParallelEnv, batched_parallel_env
 
-__all__ = ["ParallelEnvAdapter", "VectorEnvAdapter", "make_vec_env"]
+__all__ = ["BatchedParallelAdapter", "ParallelEnvAdapter", "VectorEnvAdapter", "make_vec_env"]
+
+# the per-agent info keys a slot reports (the ParallelEnv's infos[agent])
+_AGENT_INFO_KEYS = ("is_success", "violation", "avoidance_minima", "cost", "lyapunov", "reference_action")
 
 
 class _EpisodeStats:
@@ -303,6 +310,110 @@ class ParallelEnvAdapter(_BaseAdapter):
             e.close()
 
 
+class BatchedParallelAdapter(_BaseAdapter):
+    """The batched multi-agent env as one SB3 ``VecEnv``: slot ``b * n + i`` is agent i of env b.
+
+    Equal, slot for slot, to a :class:`ParallelEnvAdapter` over B ``ParallelEnv`` copies
+    with the same seeds (tested): an agent that finishes before its env's episode ends is
+    ``done`` in its slot at once (terminated: only the time limit truncates, and it
+    stops every live agent of the env on one step), then plays the dead episode of the
+    module docstring until its env ends. The env runs with ``SAME_STEP`` autoreset, so an
+    env's next episode starts on the step the last one ended.
+
+    :param benv: a :class:`~mm_envs.envs.batched.BatchedParallelEnv` made with
+        ``autoreset_mode="same_step"``.
+    :param seed: seed of the first reset (env b gets seed + b); ``None``: unseeded.
+    """
+
+    def __init__(self, benv: BatchedParallelEnv, seed: int | None = None) -> None:
+        if benv.autoreset_mode != gym.vector.AutoresetMode.SAME_STEP:
+            raise ValueError(
+                f"BatchedParallelAdapter needs autoreset_mode='same_step', got {benv.autoreset_mode.name} "
+                "(make_vec_env sets it)"
+            )
+        self.benv = benv
+        self.n = benv.n
+        self.agents = list(benv.possible_agents)
+        super().__init__(benv.num_envs * benv.n, benv.single_observation_space, benv.single_action_space)
+        self._seed = seed
+        self._live = np.ones(self.num_envs, dtype=np.bool_)
+        self._obs = np.zeros((self.num_envs, *self.observation_space.shape), dtype=np.float32)
+        self._actions: np.ndarray | None = None
+        self._stats = _EpisodeStats(self.num_envs)
+        self.metadata["render_fps"] = benv.metadata.get("render_fps", 30)
+
+    def _wrapped_render_mode(self) -> str | None:
+        return self.benv.render_mode
+
+    def _slot_owner(self, k: int) -> Any:
+        return self.benv
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        """One frame per slot: the frame of the slot's env (its agents share it)."""
+        if self.benv.render_mode != "rgb_array":
+            return [None] * self.num_envs
+        frames = [self.benv.render(b) for b in range(self.benv.num_envs)]
+        return [frames[k // self.n] for k in range(self.num_envs)]
+
+    def reset(self) -> VecEnvObs:
+        obs, _ = self.benv.reset(seed=self._seed)
+        self._seed = None
+        self._stats = _EpisodeStats(self.num_envs)
+        self._live[:] = True
+        self._obs[:] = obs.reshape(self._obs.shape)
+        return self._obs.copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        assert self._actions is not None, "step_async() first"
+        B, n = self.benv.num_envs, self.n
+        obs, rew, term, trunc, info = self.benv.step(self._actions.reshape(B, n, -1))
+        over = info.get("_final_obs")
+        if over is not None and over.any():  # the envs whose episode ended: their last step
+            last_obs = np.where(over[:, None, None], info["final_obs"], obs)
+            last = {
+                k: np.where(_expand(over, v), info["final_info"][k], v)
+                for k, v in info.items()
+                if k in info["final_info"]
+            }
+            slot_over = np.repeat(over, n)
+        else:
+            last_obs, last, slot_over = obs, info, np.zeros(self.num_envs, dtype=np.bool_)
+        last_obs = last_obs.reshape(self._obs.shape)
+        live_before = self._live
+        finished = live_before & ~last["agent_mask"].reshape(-1)  # on this step
+        truncated = (trunc & ~term).reshape(-1)
+        rewards = rew.reshape(-1).astype(np.float32)
+        self._stats.add(rewards, live_before)
+        columns = {k: (last[k].reshape(self.num_envs, *last[k].shape[2:])) for k in _AGENT_INFO_KEYS}
+        lists = {k: (v.tolist() if v.ndim == 1 else list(v)) for k, v in columns.items()}
+        infos: list[dict[str, Any]] = [
+            {k: lists[k][j] for k in _AGENT_INFO_KEYS} if live_before[j] else {} for j in range(self.num_envs)
+        ]
+        done = finished | slot_over
+        for j in np.flatnonzero(done):
+            infos[j]["terminal_observation"] = last_obs[j].copy()
+            if finished[j]:
+                infos[j]["TimeLimit.truncated"] = bool(truncated[j])
+                infos[j]["episode"] = self._stats.pop(j)
+            else:  # a dead slot, ended with its env
+                infos[j]["TimeLimit.truncated"] = False
+                infos[j]["dead"] = True
+        self._live = info["agent_mask"].reshape(-1).copy()
+        self._obs[:] = obs.reshape(self._obs.shape)
+        return self._obs.copy(), rewards, done, infos
+
+    def close(self) -> None:
+        self.benv.close()
+
+
+def _expand(mask: np.ndarray, value: np.ndarray) -> np.ndarray:
+    """``mask`` (B,) broadcast against ``value`` (B, ...)."""
+    return mask.reshape(mask.shape + (1,) * (value.ndim - 1))
+
+
 def make_vec_env(
     env_id: str,
     n_envs: int = 8,
@@ -313,8 +424,9 @@ def make_vec_env(
     """An SB3 ``VecEnv`` for a package env id or the multi-agent ``ParallelEnv``.
 
     :param env_id: ``"MMParking-v0"``, ``"MMParkingRandom-v0"`` (batched vector env) or
-        ``"mm_parking_v0"`` (the ``ParallelEnv``, one slot per agent; pass ``scenario``).
-    :param n_envs: number of env copies.
+        ``"mm_parking_v0"`` (the batched multi-agent env, one slot per agent; pass
+        ``scenario``).
+    :param n_envs: number of envs (each of n agents for ``"mm_parking_v0"``).
     :param seed: seed of the first reset.
     :param multi_agent: use the ``ParallelEnv`` (one slot per agent) for a Gymnasium id's
         scenario instead of the centralised view.
@@ -324,7 +436,7 @@ def make_vec_env(
         kw = dict(env_kwargs)
         if env_id in ENV_IDS:
             kw.setdefault("scenario", ENV_IDS[env_id]["scenario"])
-        kw.setdefault("finished_agents", "leave")  # the adapter's dead-slot semantics need it
-        return ParallelEnvAdapter([lambda: parallel_env(**kw) for _ in range(n_envs)], seed=seed)
+        kw.setdefault("autoreset_mode", "same_step")
+        return BatchedParallelAdapter(batched_parallel_env(n_envs, **kw), seed=seed)
     venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
     return VectorEnvAdapter(venv, seed=seed)
