@@ -12,6 +12,12 @@ limit on the same step was never over for RLlib. :class:`MMParkingMultiAgentEnv`
 Exactly one of them is true on the last step of every episode, in either lifecycle
 (``finished_agents="stay"``, the default, or ``"leave"``).
 
+RLlib 2.60's multi-agent env runner vectorises only synchronously: it builds a
+``SyncVectorMultiAgentEnv`` of ``num_envs_per_env_runner`` copies of this adapter
+(``VectorizeMode.VECTOR_ENTRY_POINT`` is refused for ``MultiAgentEnv``), so there is no
+RLlib path onto the batched :func:`mm_envs.batched_parallel_env`; each copy is one
+``ParallelEnv`` and its one compiled call per step.
+
 Usage::
 
     from ray.rllib.algorithms.ppo import PPOConfig

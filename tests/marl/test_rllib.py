@@ -63,6 +63,21 @@ def test_rllib_checks_and_samples_episodes_through_the_adapter() -> None:
     runner.stop()
 
 
+def test_rllib_vectorises_copies_of_the_adapter() -> None:
+    # RLlib's only multi-agent vectorisation: a SyncVectorMultiAgentEnv of adapter copies
+    config = (
+        PPOConfig()
+        .environment(MMParkingMultiAgentEnv, env_config={"scenario": "scenario1", "time_limit": 1.0})
+        .multi_agent(policies={"shared"}, policy_mapping_fn=lambda agent_id, *args, **kwargs: "shared")
+        .env_runners(num_env_runners=0, num_envs_per_env_runner=2)
+    )
+    runner = MultiAgentEnvRunner(config=config)
+    assert runner.num_envs == 2
+    episodes = runner.sample(num_episodes=4)
+    assert len(episodes) >= 4 and all(e.is_done and 1 <= e.env_t <= 20 for e in episodes)
+    runner.stop()
+
+
 def test_config_must_be_a_mapping() -> None:
     with pytest.raises(TypeError, match="config must be a mapping"):
         MMParkingMultiAgentEnv(["scenario1"])
