@@ -256,7 +256,9 @@ def main(argv: list[str] | None = None) -> int:
         if "benchmarl" in sections:
             nat = bench_benchmarl(True, args.benchmarl_iterations)
             pz = bench_benchmarl(False, args.benchmarl_iterations)
-            print(f"  BenchMARL MAPPO random2 collection: native {nat:.0f} frames/s, PettingZooWrapper {pz:.0f} = {nat / pz:.2f}x")
+            print(
+                f"  BenchMARL MAPPO random2 collection: native {nat:.0f} frames/s, PettingZooWrapper {pz:.0f} = {nat / pz:.2f}x"
+            )
         sys.stdout.flush()
     return 0
 

@@ -22,6 +22,21 @@ keywords; the default is :data:`DEFAULT_CONFIG` (residual mode: zero actions are
 LbCS). Every robot is one agent of the single group ``"agents"``; the agent set is
 fixed for the whole episode (``finished_agents="stay"``), and ``state`` is the
 centralised state of ``env.state()``, for the critics of MAPPO and MASAC.
+
+The envs are native batched TorchRL envs (:class:`~mm_envs.rl.torchrl.MMParkingTorchRLEnv`,
+B envs x n agents in one compiled call per step): BenchMARL asks for ``num_envs`` envs
+per worker and, as the env's ``batch_size`` is ``(num_envs,)``, uses it as it is (no
+``SerialEnv`` of single envs). The observation, state and action specs a task reports
+are the unbatched ones (one env), as for VMAS.
+
+TorchRL's ``PettingZooWrapper`` over one :func:`mm_envs.parallel_env` per env (batched by
+BenchMARL in a ``SerialEnv``, or a ``ParallelEnv`` with ``parallel_collection``) stays
+available, e.g. to compare collection speed: :func:`pettingzoo_task` gives a task's twin
+(:class:`MMParkingPettingZooTaskClass`, same name and config) whose envs take that path,
+and :func:`pettingzoo_env_fun` is its env maker::
+
+    task = MMParkingTask.RANDOM2.get_task()
+    pz_task = pettingzoo_task(task)  # Experiment(task=pz_task, ...): the PettingZooWrapper path
 """
 
 from __future__ import annotations
@@ -33,13 +48,22 @@ from typing import Any
 from mm_envs.core._extras import require
 from mm_envs.envs.config import EnvConfig
 from mm_envs.envs.mm_parking_v0 import parallel_env
+from mm_envs.rl.torchrl import MMParkingTorchRLEnv
 
 _common = require("benchmarl.environments.common", "marl", "mm_envs.benchmarl")
 _pettingzoo = require("torchrl.envs.libs.pettingzoo", "marl", "mm_envs.benchmarl")
 _specs = require("torchrl.data", "marl", "mm_envs.benchmarl")
 _plot = require("matplotlib", "plot", "mm_envs.benchmarl (evaluation videos)")
 
-__all__ = ["DEFAULT_CONFIG", "GROUP", "MMParkingTask", "MMParkingTaskClass"]
+__all__ = [
+    "DEFAULT_CONFIG",
+    "GROUP",
+    "MMParkingPettingZooTaskClass",
+    "MMParkingTask",
+    "MMParkingTaskClass",
+    "pettingzoo_env_fun",
+    "pettingzoo_task",
+]
 
 GROUP = "agents"  # the one agent group, as in VMAS
 
@@ -69,29 +93,24 @@ class MMParkingTaskClass(_common.TaskClass):
         return kwargs
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device: Any) -> Callable[[], Any]:
-        """A maker of one TorchRL env (BenchMARL batches ``num_envs`` of them).
+        """A maker of one batched TorchRL env of ``num_envs`` envs (used by BenchMARL as it is).
 
-        :param num_envs: ignored here: BenchMARL stacks single envs in a ``SerialEnv``.
+        :param num_envs: number of envs B of the batched env (its ``batch_size`` is ``(B,)``).
         :param continuous_actions: must be true (the actions are accelerations).
-        :param seed: the env's seed.
+        :param seed: the seed of the first reset (env i gets ``seed + i``).
         :param device: the TorchRL device.
         """
-        if not continuous_actions:
-            raise ValueError(f"MMParkingTask.{self.name} has continuous actions only, got continuous_actions=False")
+        self._check_continuous(continuous_actions)
         kwargs = self._env_kwargs()
 
         def make() -> Any:
-            env = parallel_env(**kwargs)
-            return _pettingzoo.PettingZooWrapper(
-                env,
-                return_state=True,
-                group_map={GROUP: list(env.possible_agents)},
-                use_mask=False,
-                seed=seed,
-                device=device,
-            )
+            return MMParkingTorchRLEnv(num_envs=num_envs, group=GROUP, seed=seed, device=device, **kwargs)
 
         return make
+
+    def _check_continuous(self, continuous_actions: bool) -> None:
+        if not continuous_actions:
+            raise ValueError(f"MMParkingTask.{self.name} has continuous actions only, got continuous_actions=False")
 
     def supports_continuous_actions(self) -> bool:
         return True
@@ -109,8 +128,10 @@ class MMParkingTaskClass(_common.TaskClass):
     def group_map(self, env: Any) -> dict[str, list[str]]:
         return env.group_map
 
+    # BenchMARL builds its models from the specs of one env: the unbatched ones (for the
+    # PettingZoo path, whose env has batch_size (), they are the specs themselves)
     def state_spec(self, env: Any) -> Any:
-        return _specs.Composite({"state": env.observation_spec["state"].clone()})
+        return _specs.Composite({"state": env.full_observation_spec_unbatched["state"].clone()})
 
     def action_mask_spec(self, env: Any) -> Any:
         return None
@@ -122,7 +143,7 @@ class MMParkingTaskClass(_common.TaskClass):
         return self._group_entries(env, keep="info")
 
     def _group_entries(self, env: Any, keep: str) -> Any:
-        spec = env.observation_spec.clone()
+        spec = env.full_observation_spec_unbatched.clone()
         for group in self.group_map(env):
             for key in list(spec[group].keys()):
                 if key != keep:
@@ -131,7 +152,7 @@ class MMParkingTaskClass(_common.TaskClass):
         return spec
 
     def action_spec(self, env: Any) -> Any:
-        return env.full_action_spec
+        return env.full_action_spec_unbatched
 
     @staticmethod
     def log_info(batch: Any) -> dict[str, float]:
@@ -149,6 +170,62 @@ class MMParkingTaskClass(_common.TaskClass):
     @staticmethod
     def env_name() -> str:
         return "mm_parking"
+
+
+def pettingzoo_env_fun(
+    task: MMParkingTaskClass, num_envs: int, continuous_actions: bool, seed: int | None, device: Any
+) -> Callable[[], Any]:
+    """A maker of one TorchRL ``PettingZooWrapper`` over :func:`mm_envs.parallel_env` (batch_size ``()``).
+
+    BenchMARL stacks ``num_envs`` of these in a ``SerialEnv`` (or a ``ParallelEnv``).
+
+    :param task: the task (its name and config).
+    :param num_envs: ignored here: BenchMARL stacks single envs.
+    :param continuous_actions: must be true (the actions are accelerations).
+    :param seed: the env's seed.
+    :param device: the TorchRL device.
+    """
+    task._check_continuous(continuous_actions)
+    kwargs = task._env_kwargs()
+
+    def make() -> Any:
+        env = parallel_env(**kwargs)
+        return _pettingzoo.PettingZooWrapper(
+            env,
+            return_state=True,
+            group_map={GROUP: list(env.possible_agents)},
+            use_mask=False,
+            seed=seed,
+            device=device,
+        )
+
+    return make
+
+
+class MMParkingPettingZooTaskClass(MMParkingTaskClass):
+    """The same task through TorchRL's ``PettingZooWrapper``, one ``ParallelEnv`` per env.
+
+    :param name: the task's name, the scenario's in capitals (``"RANDOM2"``).
+    :param config: :class:`~mm_envs.envs.config.EnvConfig` keywords, as for :class:`MMParkingTaskClass`.
+    """
+
+    def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None, device: Any) -> Callable[[], Any]:
+        """:func:`pettingzoo_env_fun` of this task.
+
+        :param num_envs: ignored here: BenchMARL stacks single envs in a ``SerialEnv``.
+        :param continuous_actions: must be true (the actions are accelerations).
+        :param seed: the env's seed.
+        :param device: the TorchRL device.
+        """
+        return pettingzoo_env_fun(self, num_envs, continuous_actions, seed, device)
+
+
+def pettingzoo_task(task: MMParkingTaskClass) -> MMParkingPettingZooTaskClass:
+    """The same task (name and config) through TorchRL's ``PettingZooWrapper``.
+
+    :param task: a task of :class:`MMParkingTask` (``MMParkingTask.RANDOM2.get_task()``).
+    """
+    return MMParkingPettingZooTaskClass(task.name, copy.deepcopy(task.config))
 
 
 class MMParkingTask(_common.Task):

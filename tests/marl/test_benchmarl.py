@@ -8,9 +8,18 @@ pytest.importorskip("benchmarl")
 from benchmarl.algorithms import IppoConfig, MappoConfig  # noqa: E402
 from benchmarl.experiment import Experiment, ExperimentConfig  # noqa: E402
 from benchmarl.models.mlp import MlpConfig  # noqa: E402
+from torchrl.envs import SerialEnv  # noqa: E402
+from torchrl.envs.libs.pettingzoo import PettingZooWrapper  # noqa: E402
 
 import mm_envs  # noqa: E402
-from mm_envs.benchmarl import DEFAULT_CONFIG, GROUP, MMParkingTask  # noqa: E402
+from mm_envs.benchmarl import (  # noqa: E402
+    DEFAULT_CONFIG,
+    GROUP,
+    MMParkingPettingZooTaskClass,
+    MMParkingTask,
+    pettingzoo_task,
+)
+from mm_envs.rl.torchrl import MMParkingTorchRLEnv  # noqa: E402
 
 
 def _small_experiment_config(folder) -> ExperimentConfig:
@@ -28,10 +37,12 @@ def _small_experiment_config(folder) -> ExperimentConfig:
     return cfg
 
 
+@pytest.mark.parametrize("path", ["native", "pettingzoo"])
 @pytest.mark.parametrize("algorithm", [MappoConfig, IppoConfig], ids=["mappo", "ippo"])
-def test_two_iterations_on_random2(algorithm, tmp_path) -> None:
+def test_two_iterations_on_random2(algorithm, path, tmp_path) -> None:
+    task = MMParkingTask.RANDOM2.get_task()
     experiment = Experiment(
-        task=MMParkingTask.RANDOM2.get_task(),
+        task=task if path == "native" else pettingzoo_task(task),
         algorithm_config=algorithm.get_from_yaml(),
         model_config=MlpConfig.get_from_yaml(),
         critic_model_config=MlpConfig.get_from_yaml(),
@@ -44,18 +55,57 @@ def test_two_iterations_on_random2(algorithm, tmp_path) -> None:
     assert experiment.group_map == {GROUP: ["mm_0", "mm_1"]}
     # the centralised critic of MAPPO sees the state: every agent's observation
     assert experiment.state_spec["state"].shape[-1] == 2 * experiment.observation_spec[GROUP, "observation"].shape[-1]
+    # the specs BenchMARL builds its models from are those of one env, on either path
+    assert experiment.observation_spec[GROUP, "observation"].shape[:-1] == (2,)
+    assert experiment.action_spec[GROUP, "action"].shape == (2, 4)
+    # native: the batched env of the 2 envs per worker, as it is; pettingzoo: a SerialEnv of 2
+    env = experiment.env_func().base_env
+    if path == "native":
+        assert type(env) is MMParkingTorchRLEnv and env.batch_size == (2,)
+    else:
+        assert type(env) is SerialEnv and env.batch_size == (2,)
 
 
 @pytest.mark.parametrize("task", list(MMParkingTask), ids=lambda t: t.name)
 def test_every_bundled_scenario_is_a_task(task) -> None:
     t = task.get_task()
     assert t.config == {**DEFAULT_CONFIG, "scenario": task.name.lower()}
-    env = t.get_env_fun(num_envs=1, continuous_actions=True, seed=0, device="cpu")()
+    env = t.get_env_fun(num_envs=2, continuous_actions=True, seed=0, device="cpu")()
+    assert isinstance(env, MMParkingTorchRLEnv) and env.batch_size == (2,)
     n = len(mm_envs.load_scenario(task.name.lower()).robots)
     assert t.group_map(env) == {GROUP: [f"mm_{i}" for i in range(n)]}
     assert t.max_steps(env) == 1200
     td = env.rollout(3)
-    assert td.get(("next", GROUP, "observation")).shape[:2] == (3, n)
+    assert td.get(("next", GROUP, "observation")).shape[:3] == (2, 3, n)
+    assert not t.log_info(td)  # no episode ended
+
+
+def test_both_paths_report_the_same_specs_of_one_env() -> None:
+    native = MMParkingTask.RANDOM2.get_task()
+    pz = pettingzoo_task(native)
+    assert type(pz) is MMParkingPettingZooTaskClass and (pz.name, pz.config) == (native.name, native.config)
+    env = native.get_env_fun(num_envs=3, continuous_actions=True, seed=0, device="cpu")()
+    pz_env = pz.get_env_fun(num_envs=3, continuous_actions=True, seed=0, device="cpu")()
+    assert isinstance(pz_env, PettingZooWrapper) and pz_env.batch_size == ()
+    assert native.group_map(env) == pz.group_map(pz_env)
+    assert native.max_steps(env) == pz.max_steps(pz_env)
+    for spec in ("observation_spec", "state_spec", "action_spec"):
+        ours, theirs = getattr(native, spec)(env), getattr(pz, spec)(pz_env)
+        assert ours.shape == theirs.shape == ()
+        assert {k: v.shape for k, v in ours.items(True, True)} == {k: v.shape for k, v in theirs.items(True, True)}
+    # the infos too; the native env adds agent_mask (the ParallelEnv reports no such info)
+    ours = {k: v.shape for k, v in native.info_spec(env).items(True, True)}
+    theirs = {k: v.shape for k, v in pz.info_spec(pz_env).items(True, True)}
+    assert ours.pop((GROUP, "info", "agent_mask")) == (2,)
+    assert ours == theirs
+
+
+def test_log_info_on_a_batch_of_the_native_env() -> None:
+    task = MMParkingTask.SCENARIO1.get_task()
+    env = task.get_env_fun(num_envs=2, continuous_actions=True, seed=0, device="cpu")()
+    td = env.rollout(480, policy=lambda td: td.update(env.full_action_spec.zero()), break_when_any_done=False)
+    # zero residual = the LbCS: both robots park in both envs (episodes end at step 480)
+    assert task.log_info(td) == {"mm_parking/episode_success": 1.0, "mm_parking/robots_parked": 1.0}
 
 
 def test_a_bad_task_keyword_fails_when_the_task_is_made() -> None:
