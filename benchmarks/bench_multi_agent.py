@@ -6,8 +6,8 @@ Prints, after warm-ups that compile the numba kernels, each figure once per roun
 VM's speed drifts, so peers are measured alternately within each round):
 
 * ``env``: robot-steps/s (agent-steps/s) with random actions at B = 1024:
-  VMAS ``navigation`` (4 agents, CPU, ``pip install vmas``; skipped with a note if it is
-  not installed) and ``batched_parallel_env`` on scenario2 (4 robots) in acceleration
+  VMAS ``navigation`` (4 agents, CPU, torch's default threads, ``pip install vmas``; in a
+  fresh process; skipped with a note if it is not installed) and ``batched_parallel_env`` on scenario2 (4 robots) in acceleration
   mode with one thread and with ``parallel=True`` (two threads, as torch uses both
   cores for VMAS), and in residual mode under the default options;
 * ``sb3``: SB3 PPO on random2 with the ``mm_parking_v0`` hyperparameters of
@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -62,18 +63,27 @@ def bench_batched(mode: str, seconds: float, parallel: bool = False) -> float:
     return _timed(lambda k: env.step(acts[k % 8]), seconds, B * env.n)
 
 
-def bench_vmas(seconds: float) -> float | None:
-    """VMAS navigation, 4 agents, CPU, random actions: agent-steps/s (None: not installed)."""
-    if importlib.util.find_spec("vmas") is None:
-        return None
+def _vmas_figure(seconds: float) -> float:
+    """VMAS navigation, 4 agents, CPU, random actions: agent-steps/s (in this process)."""
     import vmas
 
     env = vmas.make_env("navigation", num_envs=B, device="cpu", continuous_actions=True, n_agents=4, seed=0)
     env.reset()
     acts = [[env.get_random_action(a) for a in env.agents] for _ in range(8)]
-    # VMAS resets its ended envs itself only when asked; navigation's episodes do not
-    # end on their own (no max_steps given), as in its own benchmarks
+    # navigation's episodes do not end on their own (no max_steps given), as in VMAS's benchmarks
     return _timed(lambda k: env.step(acts[k % 8]), seconds, B * 4)
+
+
+def bench_vmas(seconds: float) -> float | None:
+    """VMAS navigation in a fresh process (None: not installed). Its torch gets the
+    OpenMP settings of a process without mm-envs: the passive wait that ``parallel=True``
+    sets here would halve VMAS's speed."""
+    if importlib.util.find_spec("vmas") is None:
+        return None
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "KMP_BLOCKTIME")}
+    cmd = [sys.executable, __file__, "--vmas-only", "--seconds", str(seconds)]
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
+    return float(done.stdout.split()[-1])
 
 
 def _free_vec_env(template):
@@ -217,13 +227,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--only", default="env,sb3,benchmarl", help="comma-separated sections: env, sb3, benchmarl")
     p.add_argument("--sb3-timesteps", type=int, default=16384, help="timed PPO timesteps per figure")
     p.add_argument("--benchmarl-iterations", type=int, default=3, help="timed collection iterations")
+    p.add_argument("--vmas-only", action="store_true", help=argparse.SUPPRESS)  # the VMAS subprocess
     args = p.parse_args(argv)
+    if args.vmas_only:
+        print(_vmas_figure(args.seconds))
+        return 0
     sections = set(args.only.split(","))
     unknown = sections - {"env", "sb3", "benchmarl"}
     if unknown or args.seconds <= 0 or args.rounds < 1 or args.sb3_timesteps < 1 or args.benchmarl_iterations < 1:
         p.error(f"bad arguments: unknown sections {sorted(unknown)}" if unknown else "values must be positive")
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # baselines/, when run from a checkout
-    os.environ.setdefault("OMP_NUM_THREADS", "2")
     for r in range(1, args.rounds + 1):
         print(f"round {r}")
         if "env" in sections:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from ._threads import PARALLEL_LOCK
+from ._threads import prepare_threads
 from .layout import pack_params
 from .lyapunov import closed_loop_rhs_batch_parallel
 
@@ -22,6 +22,7 @@ def set_num_threads(n: int) -> None:
     """Use ``n`` threads (1 <= n <= numba.config.NUMBA_NUM_THREADS) for the parallel kernels."""
     if not 1 <= n <= numba.config.NUMBA_NUM_THREADS:
         raise ValueError(f"n must lie in [1, {numba.config.NUMBA_NUM_THREADS}], got {n!r}")
+    prepare_threads()
     numba.set_num_threads(n)
 
 
@@ -34,5 +35,5 @@ def closed_loop_rhs_parallel(
     C-contiguous float64 (``offset`` (B, n, 4) is added to u_LbCS). Returns the smallest
     avoidance value of the batch.
     """
-    with PARALLEL_LOCK:
+    with prepare_threads():
         return closed_loop_rhs_batch_parallel(X, flat_params, offset, xdot, u)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from mm_envs.core._threads import PARALLEL_LOCK
+from mm_envs.core._threads import PARALLEL_LOCK, prepare_threads
 from mm_envs.core.integrator import IntegratorOptions
 from mm_envs.core.layout import EVENT_NONE, PHYS_SIZE, pack_params, scenario_params
 from mm_envs.scenario import Scenario
@@ -99,6 +99,8 @@ class World:
             self.event,
             self.obs,
         )
+        if self.parallel:
+            prepare_threads()  # before get_num_threads starts numba's pool
         self._chunks = max(1, min(B, 4 * numba.get_num_threads())) if self.parallel else 1
 
     def load(self, rows: np.ndarray | None, states: np.ndarray) -> None:

@@ -65,6 +65,27 @@ def test_parallel_vector_envs_stepped_from_two_threads_do_not_abort() -> None:
     assert layer in ("omp", "workqueue") and wait == "PASSIVE" and errors == "[]", res.stdout
 
 
+def test_the_passive_wait_is_set_only_when_a_parallel_kernel_is_used() -> None:
+    # it reaches every OpenMP runtime loaded later (torch's), so serial use must not set it
+    code = textwrap.dedent(
+        """
+        import os
+        import numpy as np, gymnasium as gym
+        import mm_envs
+        env = mm_envs.batched_parallel_env(4, scenario="scenario1")
+        env.reset(seed=0)
+        env.step(np.zeros((4, 2, 4)))
+        before = os.environ.get("OMP_WAIT_POLICY", "unset")
+        gym.make_vec("MMParking-v0", num_envs=4, vectorization_mode="vector_entry_point", parallel=True)
+        print(before, os.environ.get("OMP_WAIT_POLICY", "unset"))
+        """
+    )
+    env = {k: v for k, v in __import__("os").environ.items() if k != "OMP_WAIT_POLICY"}
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=env)
+    assert res.returncode == 0, res.stderr[-2000:]
+    assert res.stdout.split() == ["unset", "PASSIVE"], res.stdout
+
+
 # ------------------------------------------------------------------ 2. and 8. no false violations
 
 
