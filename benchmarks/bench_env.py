@@ -112,8 +112,11 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="1 s per measurement")
     args = ap.parse_args()
     s = 1.0 if args.quick else args.seconds
+    # NUMBA_NUM_THREADS, not get_num_threads(): that would start numba's pool before the
+    # first parallel kernel sets its wait policy (mm_envs/core/_threads.py)
     print(
-        f"mm-envs {mm_envs.__version__}, numba {numba.__version__} with {numba.get_num_threads()} threads, random actions, {s:g} s each"
+        f"mm-envs {mm_envs.__version__}, numba {numba.__version__} with {numba.config.NUMBA_NUM_THREADS} threads, "
+        f"random actions, {s:g} s each"
     )
     for mode, goal in (("acceleration", 20_000), ("residual", 5_000)):
         sps, eps = bench_parallel("scenario2", mode, s)
