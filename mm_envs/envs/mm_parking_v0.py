@@ -96,6 +96,9 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
       (``finished_agents="stay"``; ``"leave"`` is the earlier behaviour); ``violation`` is
       an integer code (``violation_names=True`` adds the name); unknown reset options are
       ignored, as Gymnasium envs do. Rollouts and rewards are unchanged.
+    * v0, 0.3: ``state()`` holds a finished agent's frozen observation, as ``step``
+      returns it (it held the current one); the fixed agent set is one compiled kernel
+      (``mm_envs/envs/lifecycle.py``) shared with :func:`mm_envs.batched_parallel_env`.
     """
 
     metadata = {
