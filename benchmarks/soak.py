@@ -4,8 +4,9 @@
 
 Runs uniform random actions in [-1, 1] over every bundled scenario and every action mode
 (acceleration; residual; residual with the safety filter; residual with the speed guard),
-through the PettingZoo ``ParallelEnv`` and the batched vector env (``gym.make_vec``, 16
-envs), with N agent-steps split evenly over the configurations. A script, not a unit
+through the PettingZoo ``ParallelEnv``, the batched vector env (``gym.make_vec``, 16
+envs) and the batched multi-agent env (``batched_parallel_env``, 16 envs), with N
+agent-steps split evenly over the configurations. A script, not a unit
 test. It prints:
 
 * the agent-steps run (one robot advanced by one control interval is one agent-step);
@@ -121,6 +122,37 @@ def soak_vector(scenario: str, kw: dict[str, Any], budget: int, seed: int, stats
     return done
 
 
+def soak_batched(scenario: str, kw: dict[str, Any], budget: int, seed: int, stats: dict[str, Any]) -> int:
+    """Random actions in the batched multi-agent env (16 envs) until ``budget`` agent-steps."""
+    B = 16
+    env = mm_envs.batched_parallel_env(B, scenario=scenario, **kw)
+    rng = np.random.default_rng(seed)
+    obs, infos = env.reset(seed=seed)
+    done = 0
+    while done < budget:
+        mask = env.agent_mask
+        obs, rew, term, trunc, infos = env.step(rng.uniform(-1.0, 1.0, (B, env.n, 4)).astype(np.float32))
+        done += int(mask.sum())  # NEXT_STEP: a row that resets on this step advances no robot
+        stats["nonfinite_obs"] += _bad(obs)
+        stats["nonfinite_rewards"] += _bad(rew)
+        stats["nonfinite_infos"] += sum(_bad(v) for k, v in infos.items() if k != "avoidance_minima")
+        ended = term | trunc  # every agent of an env, on its last step
+        for b, i in zip(*np.nonzero(ended), strict=True):
+            if infos["is_success"][b, i]:
+                stats["ends"]["parked"] += 1
+            elif infos["violation"][b, i] >= 0:
+                stats["ends"][f"violation:{mm_envs.VIOLATIONS[infos['violation'][b, i]]}"] += 1
+            elif trunc[b, i]:
+                stats["ends"]["truncated"] += 1
+            else:
+                stats["ends"]["stopped (another robot failed)"] += 1
+    env.close()
+    return done
+
+
+FACES = {"parallel": soak_parallel, "vector": soak_vector, "batched": soak_batched}
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--agent-steps", type=int, default=200_000, help="agent-steps in all (default 200000)")
@@ -128,9 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.agent_steps < 1:
         p.error(f"--agent-steps must be a positive integer, got {args.agent_steps}")
-    configs = [
-        (face, sc, mode) for face in ("parallel", "vector") for sc in mm_envs.bundled_scenarios() for mode in MODES
-    ]
+    configs = [(face, sc, mode) for face in FACES for sc in mm_envs.bundled_scenarios() for mode in MODES]
     share = max(1, args.agent_steps // len(configs))
     stats: dict[str, Any] = {"nonfinite_obs": 0, "nonfinite_rewards": 0, "nonfinite_infos": 0, "ends": Counter()}
     exceptions: list[str] = []
@@ -138,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.time()
     total = 0
     for k, (face, sc, mode) in enumerate(configs):
-        run = soak_parallel if face == "parallel" else soak_vector
+        run = FACES[face]
         try:
             total += run(sc, MODES[mode], share, args.seed + 1000 * k, stats)
         except Exception:  # counted and shown: the point of a soak run
