@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import copy
+import pickle
+
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
@@ -167,3 +170,20 @@ def test_render_draws_a_chosen_env() -> None:
     benv.reset(seed=0)
     f0, f1 = benv.render(), benv.render(1)
     assert f0.ndim == 3 and f0.shape == f1.shape and not np.array_equal(f0, f1)
+
+
+def test_a_copy_continues_step_for_step() -> None:
+    benv = mm_envs.batched_parallel_env(3, scenario="random2", action_mode="residual", time_limit=3.0)
+    benv.reset(seed=4)
+    rng = np.random.default_rng(1)
+    for _ in range(30):
+        benv.step(rng.uniform(-0.3, 0.3, (3, 2, 4)))
+    twins = [copy.deepcopy(benv), pickle.loads(pickle.dumps(benv))]
+    for _ in range(60):  # through the time limit and the next-step resets
+        a = rng.uniform(-0.3, 0.3, (3, 2, 4))
+        want = benv.step(a)
+        for twin in twins:
+            got = twin.step(a)
+            for x, y in zip(got[:4], want[:4], strict=True):
+                np.testing.assert_array_equal(x, y)
+            np.testing.assert_array_equal(twin.agent_mask, benv.agent_mask)
