@@ -34,7 +34,8 @@ Metrics per policy and suite (an episode succeeds when every robot parks):
   normalised by the default acceleration limits whatever the policy's ``action_scale``);
 * ``end_modes`` (with ``--failure-modes``): how each robot's episode ended, counted by
   mode (:func:`mm_envs.core.parking.end_modes`: parked, violation by family, at target
-  with the posture off, heading wound, behind a bay wall, elsewhere).
+  with the posture off, heading wound, blocked by another robot, behind a bay wall,
+  elsewhere).
 
 Writes ``OUT/benchmark.json``, ``OUT/benchmark.md`` (Markdown table; with
 ``--failure-modes`` a second table of the end modes),

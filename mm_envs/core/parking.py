@@ -26,6 +26,7 @@ from mm_envs.scenario import Scenario
 
 from ._batch import as_state_batch
 from ._jit import JIT, JIT_NOALLOC
+from .kinematics import body_centers
 from .layout import P_TARGET, T_ANGLES, T_P1, T_P2, T_P3, VIOLATIONS, scenario_params
 
 __all__ = [
@@ -37,6 +38,7 @@ __all__ = [
     "Tolerances",
     "angle_error",
     "behind_bay_wall",
+    "blocked_pairs",
     "end_modes",
     "parked_mask",
     "posture_errors",
@@ -128,7 +130,63 @@ def parked_mask(scenario: Scenario, x: np.ndarray, tolerances: Tolerances = DEFA
 
 # how a robot's episode ended, the first that applies (the violations follow as
 # "violation:<family>")
-END_MODES = ("parked", "at target, posture off", "heading wound", "behind a bay wall", "elsewhere")
+END_MODES = (
+    "parked",
+    "at target, posture off",
+    "heading wound",
+    "blocked by another robot",
+    "behind a bay wall",
+    "elsewhere",
+)
+
+
+def blocked_pairs(scenario: Scenario, x: np.ndarray, free: np.ndarray, tolerances: Tolerances = DEFAULT_TOLERANCES):
+    """Robots held up by one another: (E, n) bool, True for robot i when i and some j
+
+    * are both ``free`` (neither parked nor failed) and neither moves (|v| and every |w|
+      within the speed tolerance);
+    * are each other's nearest obstacle, in the paper's sense of obstacles (the fixed
+      discs and the moving ones, the other robots): the clearance between their
+      protective circles (body-centre distance less the radii, the least over their
+      bodies) is smaller than each one's clearance to every other robot and every fixed
+      obstacle.
+
+    Walls and bay lines bound the robots rather than obstruct them, and the bays lie
+    along the walls, so they are left out (a robot stopped behind a bay line is
+    ``behind a bay wall``).
+
+    :param scenario: the scenario.
+    :param x: final states (E, n, 9).
+    :param free: (E, n) bool, the robots neither parked nor failed.
+    :param tolerances: the speed tolerance of "not moving".
+    """
+    x = np.asarray(x, dtype=np.float64)
+    E, n = x.shape[0], x.shape[1]
+    blocked = np.zeros((E, n), dtype=np.bool_)
+    if n < 2:
+        return blocked
+    c = body_centers(scenario, x)  # (E, n, 3, 2)
+    r = np.asarray(scenario.robot.protective_radii)  # (3,)
+    # robot-robot clearance: the least over body pairs (E, n, n), inf on the diagonal
+    d = np.linalg.norm(c[:, :, None, :, None, :] - c[:, None, :, None, :, :], axis=-1)
+    rr = (d - (r[:, None] + r[None, :])).min(axis=(-2, -1))
+    rr[:, np.arange(n), np.arange(n)] = np.inf
+    partner = rr.argmin(axis=-1)
+    nearest_robot = rr.min(axis=-1)
+    # clearance to the fixed obstacles (E, n); the paper's obstacles are the fixed discs
+    # and the moving ones (the other robots), the walls bound the workspace
+    other = np.full((E, n), np.inf)
+    if scenario.obstacles:
+        o = np.array([ob.center for ob in scenario.obstacles])
+        orad = np.array([ob.radius for ob in scenario.obstacles])
+        do = np.linalg.norm(c[:, :, :, None, :] - o, axis=-1) - (r[:, None] + orad)  # (E, n, 3, L)
+        other = do.min(axis=(-2, -1))
+    still = (np.abs(x[..., 5:9]) <= tolerances.speed).all(axis=-1)
+    candidate = free & still & (nearest_robot < other)
+    rows = np.arange(E)[:, None]
+    mutual = partner[rows, partner] == np.arange(n)
+    blocked = candidate & mutual & candidate[rows, partner]
+    return blocked
 
 
 def behind_bay_wall(p: np.ndarray, target: np.ndarray, bay: tuple[tuple[float, float, float, float], ...]) -> bool:
@@ -164,6 +222,8 @@ def end_modes(
     * ``heading wound``: the heading th1 more than pi from p3, unwrapped: L of (3.12)
       penalises (th1 - p3)^2 unwrapped, so the LbCS unwinds a turn that parking (wrapped
       angles) does not need;
+    * ``blocked by another robot``: it and another robot, both stopped and unparked, are
+      each other's nearest obstacle (:func:`blocked_pairs`);
     * ``behind a bay wall``: the end effector on the outer side of one of its bay lines,
       within the line's extent (where L has a local minimum);
     * ``elsewhere``: anything else (typically still moving at the time limit).
@@ -178,6 +238,9 @@ def end_modes(
     x = np.asarray(x, dtype=np.float64)
     pos, _ = posture_errors(scenario, x)
     target = scenario_params(scenario)[P_TARGET]
+    parked = np.asarray(parked, dtype=np.bool_)
+    violation = np.asarray(violation)
+    blocked = blocked_pairs(scenario, x, ~parked & (violation < 0), tolerances)
     out = []
     for k in range(x.shape[0]):
         modes = []
@@ -190,6 +253,8 @@ def end_modes(
                 modes.append("at target, posture off")
             elif abs(x[k, i, 2] - target[i, T_P3]) > math.pi:
                 modes.append("heading wound")
+            elif blocked[k, i]:
+                modes.append("blocked by another robot")
             elif behind_bay_wall(x[k, i, :2], target[i, :2], robot.bay):
                 modes.append("behind a bay wall")
             else:
