@@ -19,7 +19,7 @@ from gymnasium.vector import AutoresetMode
 
 from .task import ParkingTask
 
-__all__ = ["BatchStarts", "autoreset_mode", "final_infos"]
+__all__ = ["BatchStarts", "autoreset_mode", "final_infos", "same_step_infos"]
 
 
 def autoreset_mode(value: Any) -> AutoresetMode:
@@ -121,3 +121,22 @@ def final_infos(infos: dict[str, Any], ended: np.ndarray) -> dict[str, Any]:
         filled[ended] = value[ended]
         final[key], final["_" + key] = filled, ended.copy()
     return final
+
+
+def same_step_infos(
+    infos: dict[str, Any], fresh: dict[str, Any], ended: np.ndarray, final_obs: np.ndarray
+) -> dict[str, Any]:
+    """The infos a ``SAME_STEP`` autoreset returns: ``fresh`` (the new episodes' first
+    infos) where an env ended, ``infos`` elsewhere, with ``final_obs`` and ``final_info``
+    (the ended episodes' last ones) under their ``_key`` masks. ``_key`` masks of
+    ``infos`` are kept as they are."""
+    merged: dict[str, Any] = {}
+    for key, value in infos.items():
+        if key.startswith("_"):
+            merged[key] = value
+            continue
+        merged[key] = value.copy()
+        merged[key][ended] = fresh[key][ended]
+    merged["final_obs"], merged["_final_obs"] = final_obs, ended.copy()
+    merged["final_info"], merged["_final_info"] = final_infos(infos, ended), ended.copy()
+    return merged

@@ -18,7 +18,7 @@ from gymnasium.vector import AutoresetMode
 from mm_envs.core.layout import VIOLATIONS
 
 from .actions import action_array
-from .autoreset import BatchStarts, check_num_envs, final_infos
+from .autoreset import BatchStarts, check_num_envs, same_step_infos
 from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
 from .lifecycle import ENDED_LIVE, fixed_agent_set, new_ended
@@ -157,15 +157,13 @@ class BatchedParallelEnv(EpisodeState):
         mask = self._starts.reset_mask(options)
         self._starts.seed(seed, mask)
         states = self._starts.reset_states(options, mask)
-        if self._last is not None and not mask.all():
-            obs_before = self._last.obs
+        keep = None if self._last is None or mask.all() else ~mask
+        obs_before = None if keep is None else self._last.obs
         out = self.task.reset(mask, states)
         self._ended[mask] = ENDED_LIVE
         self._over[mask] = False
         self._autoreset[mask] = False
-        if self._last is not None and not mask.all():
-            # the envs not reset keep their results (frozen observations included)
-            keep = ~mask
+        if keep is not None:  # the envs not reset keep their observations (frozen ones included)
             out.obs[keep] = obs_before[keep]
         self._last = out
         return out.obs, self._infos(out)
@@ -211,23 +209,13 @@ class BatchedParallelEnv(EpisodeState):
         and infos go to ``final_obs`` / ``final_info``."""
         final_obs = np.zeros_like(out.obs)
         final_obs[ended] = out.obs[ended]
-        final_info = final_infos(infos, ended)
         self.task.load(ended, self._starts.starts(ended))
         fresh = self.task.step(None, advance=self._starts.none, observe=ended)
         self._ended[ended] = ENDED_LIVE
         self._over[ended] = False
-        obs = out.obs.copy()
-        obs[ended] = fresh.obs[ended]
-        new = self._infos(fresh)
-        merged = {}
-        for key, value in infos.items():
-            merged[key] = value.copy()
-            merged[key][ended] = new[key][ended]
-        merged["final_obs"], merged["_final_obs"] = final_obs, ended.copy()
-        merged["final_info"], merged["_final_info"] = final_info, ended.copy()
-        # state() and later frozen observations read the new episodes' first ones
+        # the new episodes' first observations, also for state()
         out.obs[ended] = fresh.obs[ended]
-        return obs, merged
+        return out.obs.copy(), same_step_infos(infos, self._infos(fresh), ended, final_obs)
 
     def _infos(self, out: StepBatch) -> dict[str, Any]:
         info = {

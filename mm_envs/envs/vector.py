@@ -24,7 +24,7 @@ from mm_envs.core._jit import JIT_NOALLOC
 from mm_envs.core.layout import PHYS_L
 
 from .actions import action_array
-from .autoreset import BatchStarts, check_num_envs, final_infos
+from .autoreset import BatchStarts, check_num_envs, same_step_infos
 from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
 from .rendering import Renderer
@@ -195,21 +195,13 @@ class MMParkingVectorEnv(VectorEnv):
         ``final_obs`` / ``final_info`` in the layout of a ``SyncVectorEnv``."""
         B = self.num_envs
         final_obs = np.full(B, None, dtype=object)
-        final_info = final_infos(infos, ended)
         for b in np.flatnonzero(ended):
             final_obs[b] = obs[b].copy()
         self.task.load(ended, self._starts.starts(ended))
         out = self.task.step(None, advance=self._false, observe=ended)
         new_obs = obs.copy()
         new_obs[ended] = out.obs.reshape(B, -1)[ended]
-        fresh = self._infos(out)
-        merged = {}
-        for key in [k for k in infos if not k.startswith("_")]:
-            value = infos[key].copy()
-            value[ended] = fresh[key][ended]
-            merged[key], merged["_" + key] = value, infos["_" + key]
-        merged["final_obs"], merged["_final_obs"] = final_obs, ended.copy()
-        merged["final_info"], merged["_final_info"] = final_info, ended.copy()
+        merged = same_step_infos(infos, self._infos(out), ended, final_obs)
         return new_obs, merged
 
     def _view(self, out: StepBatch, resets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
