@@ -211,7 +211,11 @@ def _make_callbacks(
     return callbacks
 
 
-def _policy_kwargs(text: str | dict | None) -> dict[str, Any]:
+def parse_policy_kwargs(text: str | dict | None) -> dict[str, Any]:
+    """The ``policy_kwargs`` of a hyperparameter entry: a dict, or its Python expression.
+
+    :param text: the YAML value (a trusted expression of the package's own files), a dict or None.
+    """
     if text is None:
         return {}
     if isinstance(text, dict):
@@ -336,7 +340,7 @@ def train(
             verbose=verbose,
             tensorboard_log=tb,
             device="cpu",
-            policy_kwargs=_policy_kwargs(hp.get("policy_kwargs")),
+            policy_kwargs=parse_policy_kwargs(hp.get("policy_kwargs")),
             **algo_kwargs,
         )
         reset_num_timesteps = True

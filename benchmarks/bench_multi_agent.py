@@ -125,6 +125,18 @@ def _free_vec_env(template):
     return FreeVecEnv()
 
 
+def _sb3_venv(adapter: str, n_envs: int, kw: dict):
+    """The SB3 VecEnv of ``n_envs`` multi-agent envs: ``"batched"`` (make_vec_env) or
+    ``"copies"`` (ParallelEnvAdapter over ParallelEnv copies)."""
+    from mm_envs.rl.sb3 import ParallelEnvAdapter, make_vec_env
+
+    if adapter == "batched":
+        return make_vec_env("mm_parking_v0", n_envs=n_envs, seed=0, **kw)
+    return ParallelEnvAdapter(
+        [lambda: mm_envs.parallel_env(finished_agents="leave", **kw) for _ in range(n_envs)], seed=0
+    )
+
+
 def bench_sb3(adapter: str, mode: str, timesteps: int) -> float:
     """SB3 PPO learn() on random2 with the mm_parking_v0 hyperparameters: env-steps/s.
 
@@ -134,8 +146,7 @@ def bench_sb3(adapter: str, mode: str, timesteps: int) -> float:
     import torch
     from stable_baselines3 import PPO
 
-    from baselines.train import resolve_hyperparams
-    from mm_envs.rl.sb3 import ParallelEnvAdapter, make_vec_env
+    from baselines.train import parse_policy_kwargs, resolve_hyperparams
 
     torch.set_num_threads(1)
     hp = resolve_hyperparams("ppo", "mm_parking_v0", residual=mode == "residual")
@@ -143,15 +154,10 @@ def bench_sb3(adapter: str, mode: str, timesteps: int) -> float:
     hp.pop("n_timesteps")
     kw = dict(hp.pop("env_kwargs"))
     kw.update(scenario="random2", action_mode=mode)
-    policy_kwargs = eval(hp.pop("policy_kwargs"))  # the YAML's Python expression, as train.py reads it
-    if adapter in ("batched", "free"):
-        venv = make_vec_env("mm_parking_v0", n_envs=n_envs, seed=0, **kw)
-        if adapter == "free":
-            venv = _free_vec_env(venv)
-    else:
-        venv = ParallelEnvAdapter(
-            [lambda: mm_envs.parallel_env(finished_agents="leave", **kw) for _ in range(n_envs)], seed=0
-        )
+    policy_kwargs = parse_policy_kwargs(hp.pop("policy_kwargs"))
+    venv = _sb3_venv("batched" if adapter == "free" else adapter, n_envs, kw)
+    if adapter == "free":
+        venv = _free_vec_env(venv)
     model = PPO(hp.pop("policy"), venv, policy_kwargs=policy_kwargs, seed=0, device="cpu", verbose=0, **hp)
     model.learn(2 * model.n_steps * venv.num_envs)  # warm-up: two rollouts and updates
     t0 = time.perf_counter()
@@ -162,15 +168,7 @@ def bench_sb3(adapter: str, mode: str, timesteps: int) -> float:
 
 def bench_adapter(adapter: str, mode: str, seconds: float, n_envs: int = 4) -> float:
     """The SB3 VecEnv alone on random2, random actions, no learner: env-steps/s."""
-    from mm_envs.rl.sb3 import ParallelEnvAdapter, make_vec_env
-
-    kw = {"scenario": "random2", "action_mode": mode}
-    if adapter == "batched":
-        venv = make_vec_env("mm_parking_v0", n_envs=n_envs, seed=0, **kw)
-    else:
-        venv = ParallelEnvAdapter(
-            [lambda: mm_envs.parallel_env(finished_agents="leave", **kw) for _ in range(n_envs)], seed=0
-        )
+    venv = _sb3_venv(adapter, n_envs, {"scenario": "random2", "action_mode": mode})
     venv.reset()
     rng = np.random.default_rng(0)
     acts = [rng.uniform(-1.0, 1.0, (venv.num_envs, 4)).astype(np.float32) for _ in range(8)]
