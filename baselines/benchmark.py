@@ -64,12 +64,29 @@ from mm_envs.core.parking import END_MODES, Tolerances, end_modes
 from mm_envs.envs.config import DEFAULT_ACTION_SCALE, EnvConfig
 from mm_envs.envs.task import ParkingTask
 
-__all__ = ["FIXED_SUITES", "RANDOM_SUITES", "evaluate", "main", "run_benchmark", "wilson_interval"]
+__all__ = ["FIXED_SUITES", "RANDOM_SUITES", "evaluate", "main", "run_benchmark", "select_best", "wilson_interval"]
 
 FIXED_SUITES = ("scenario1", "scenario2")
 RANDOM_SUITES = ("random1", "random2", "random4")
 # observation entries of the geometric families (walls .. moving obstacles)
 GEOMETRIC = slice(OBS_AVOIDANCE, OBS_AVOIDANCE + N_GEOMETRIC)
+
+
+def select_best(evaluations: list[dict[str, Any]], reference_violation_rate: float) -> dict[str, Any] | None:
+    """The evaluation whose policy ``best_model.zip`` keeps: the highest success rate among
+    those with a violation rate no higher than ``reference_violation_rate`` (the Lyapunov
+    controller's on the same starts), the earlier one on ties; ``None`` if none qualifies.
+
+    :param evaluations: dicts with ``success_rate`` and ``violation_rate``, in training order.
+    :param reference_violation_rate: the largest violation rate a selected policy may have.
+    """
+    best = None
+    for ev in evaluations:
+        if ev["violation_rate"] > reference_violation_rate + 1e-12:
+            continue
+        if best is None or ev["success_rate"] > best["success_rate"]:
+            best = ev
+    return best
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:

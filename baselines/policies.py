@@ -29,9 +29,14 @@ __all__ = [
     "Policy",
     "RandomPolicy",
     "SB3Policy",
+    "TorchRLPolicy",
     "ZeroPolicy",
     "make_policy",
+    "save_torchrl_policy",
 ]
+
+# the format tag of a TorchRL actor file (save_torchrl_policy)
+TORCHRL_FORMAT = "mm_envs.torchrl_policy/1"
 
 
 # the reference action's entries of an observation (observe_reference, the default)
@@ -49,6 +54,7 @@ MEANING_KWARGS = (
     "speed_guard",
     "observe_reference",
     "observe_guide",
+    "neighbour_slots",
     "wrap_heading",
 )
 
@@ -299,6 +305,81 @@ class SB3Policy(Policy):
         return np.clip(np.asarray(act, dtype=np.float32).reshape(obs.shape[0], 4), -1.0, 1.0)
 
 
+def save_torchrl_policy(path: str | Path, policy: Any, n_agents: int, meta: dict[str, Any]) -> Path:
+    """Write a TorchRL actor (e.g. a BenchMARL experiment's ``experiment.policy``) as a
+    ``.pt`` file that :class:`TorchRLPolicy` loads: the module itself (pickled by
+    ``torch.save``), its group's agent count and the training metadata.
+
+    :param path: the ``.pt`` file to write.
+    :param policy: a ``TensorDictModule`` reading ``("agents", "observation")`` (B, n, D)
+        and writing ``("agents", "action")`` (B, n, 4).
+    :param n_agents: n, the agent count the actor was built for.
+    :param meta: ``residual`` and ``env_kwargs`` (the :data:`MEANING_KWARGS`), as SB3
+        checkpoints carry them.
+    """
+    torch = require("torch", "marl", "saving a TorchRL policy")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    torch.save({"format": TORCHRL_FORMAT, "policy": policy, "n_agents": int(n_agents), "meta": dict(meta)}, tmp)
+    tmp.replace(path)  # a reader never sees half a file
+    return path
+
+
+class TorchRLPolicy(Policy):
+    """A TorchRL actor saved by :func:`save_torchrl_policy` (BenchMARL's MASAC and MAPPO
+    actors, ``mm-envs train --backend benchmarl``), run deterministically.
+
+    The actor is parameter-shared and decentralised (each agent's action depends on its
+    own observation only), so any number of observation rows is run by packing them into
+    groups of the actor's n agents (the last group padded with zeros, its extra rows
+    dropped).
+
+    :param path: the ``.pt`` file.
+    :param name: label (default: the file name).
+    """
+
+    def __init__(self, path: str | Path, name: str | None = None) -> None:
+        torch = require("torch", "marl", "loading a TorchRL policy")
+        self._tensordict = require("tensordict", "marl", "loading a TorchRL policy")
+        self._envs_utils = require("torchrl.envs.utils", "marl", "loading a TorchRL policy")
+        self._torch = torch
+        torch.set_num_threads(1)
+        self.path = Path(path)
+        if not self.path.is_file():
+            raise FileNotFoundError(f"no policy file {self.path}")
+        try:
+            blob = torch.load(self.path, map_location="cpu", weights_only=False)
+        except Exception as exc:  # noqa: BLE001 - any unreadable file
+            raise ValueError(f"{self.path}: not a TorchRL policy file ({type(exc).__name__}: {exc})") from None
+        if not isinstance(blob, dict) or blob.get("format") != TORCHRL_FORMAT:
+            raise ValueError(f"{self.path}: not a TorchRL policy file of this package (format {TORCHRL_FORMAT})")
+        self.module = blob["policy"]
+        self.n_agents = int(blob["n_agents"])
+        meta = blob["meta"]
+        self.action_mode = "residual" if meta.get("residual", True) else "acceleration"
+        trained = meta.get("env_kwargs") or {}
+        self.env_kwargs = {k: trained[k] for k in MEANING_KWARGS if k in trained}
+        if "action_scale" in self.env_kwargs:
+            self.env_kwargs["action_scale"] = tuple(self.env_kwargs["action_scale"])
+        self.name = name or self.path.stem
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        torch = self._torch
+        obs = np.asarray(obs, dtype=np.float32)
+        m, d = obs.shape
+        n = self.n_agents
+        groups = -(-m // n)
+        packed = np.zeros((groups * n, d), dtype=np.float32)
+        packed[:m] = obs
+        td = self._tensordict.TensorDict(
+            {("agents", "observation"): torch.from_numpy(packed.reshape(groups, n, d))}, batch_size=[groups]
+        )
+        with torch.no_grad(), self._envs_utils.set_exploration_type(self._envs_utils.ExplorationType.DETERMINISTIC):
+            act = self.module(td).get(("agents", "action"))
+        return np.clip(act.reshape(groups * n, -1)[:m].numpy().astype(np.float32), -1.0, 1.0)
+
+
 def make_policy(spec: str | Policy, seed: int = 0) -> Policy:
     """A policy from a name (``lyapunov``, ``lyapunov-wrapped``, ``lyapunov-held``, ``zero``, ``random``,
     ``random-residual``) or a checkpoint path (``.zip``; ``NAME=PATH`` sets the label).
@@ -323,8 +404,11 @@ def make_policy(spec: str | Policy, seed: int = 0) -> Policy:
     name = None
     if "=" in spec:
         name, spec = spec.split("=", 1)
+    if spec.endswith(".pt"):
+        return TorchRLPolicy(spec, name=name)
     if spec.endswith(".zip") or Path(spec).is_file():
         return SB3Policy(spec, name=name)
     raise ValueError(
-        f"unknown policy {spec!r}: use lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual or a checkpoint .zip"
+        f"unknown policy {spec!r}: use lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual, "
+        "an SB3 checkpoint .zip or a TorchRL policy .pt"
     )

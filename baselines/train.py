@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 import json
 import shlex
 import sys
@@ -36,7 +37,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from baselines.benchmark import evaluate, suite_starts
+import numpy as np
+
+from baselines.benchmark import evaluate, select_best, suite_starts
 from baselines.policies import MEANING_KWARGS, LyapunovPolicy, SB3Policy
 from mm_envs.core._extras import require
 from mm_envs.envs.config import EnvConfig
@@ -55,6 +58,7 @@ __all__ = [
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 ALGOS = ("ppo", "sac")
+BENCHMARL_ALGOS = ("masac", "mappo")  # --backend benchmarl (baselines/train_benchmarl.py)
 _ENV_SETTINGS = (
     "n_envs",
     "n_timesteps",
@@ -110,21 +114,17 @@ def resolve_hyperparams(algo: str, env_id: str, residual: bool) -> dict[str, Any
     return hp
 
 
-def select_best(evaluations: list[dict[str, Any]], reference_violation_rate: float) -> dict[str, Any] | None:
-    """The evaluation whose policy ``best_model.zip`` keeps: the highest success rate among
-    those with a violation rate no higher than ``reference_violation_rate`` (the Lyapunov
-    controller's on the same starts), the earlier one on ties; ``None`` if none qualifies.
+def _pooled(metrics: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The validation figures over several scenarios: the mean over scenarios of each
+    one's success, violation and robots-parked rates (each scenario weighs the same),
+    with the per-scenario figures under ``per_scenario``.
 
-    :param evaluations: dicts with ``success_rate`` and ``violation_rate``, in training order.
-    :param reference_violation_rate: the largest violation rate a selected policy may have.
+    :param metrics: scenario -> the metrics of :func:`baselines.benchmark.evaluate`.
     """
-    best = None
-    for ev in evaluations:
-        if ev["violation_rate"] > reference_violation_rate + 1e-12:
-            continue
-        if best is None or ev["success_rate"] > best["success_rate"]:
-            best = ev
-    return best
+    keys = ("success_rate", "violation_rate", "robots_parked")
+    out: dict[str, Any] = {k: float(np.mean([m[k] for m in metrics.values()])) for k in keys}
+    out["per_scenario"] = {sc: {k: m[k] for k in keys} for sc, m in metrics.items()}
+    return out
 
 
 def _make_callbacks(
@@ -133,7 +133,7 @@ def _make_callbacks(
     eval_every: int,
     eval_episodes: int,
     eval_seed: int,
-    eval_scenario: str,
+    eval_scenarios: list[str],
     time_limit_s: float,
     t_start: float,
     verbose: int,
@@ -143,8 +143,9 @@ def _make_callbacks(
 
     callbacks: list[Any] = []
     if eval_every > 0:
-        starts = suite_starts(eval_scenario, eval_episodes, eval_seed)
-        reference, _ = evaluate(LyapunovPolicy(), eval_scenario, starts)
+        suites = eval_scenarios
+        starts = {sc: suite_starts(sc, eval_episodes, eval_seed) for sc in suites}
+        reference = _pooled({sc: evaluate(LyapunovPolicy(), sc, starts[sc])[0] for sc in suites})
 
         class ValidationCallback(BaseCallback):
             """Every ``eval_every`` env steps: evaluate, log, keep the best policy."""
@@ -163,7 +164,7 @@ def _make_callbacks(
                     return True
                 self.next_at += eval_every
                 pol = SB3Policy.from_model(self.model, info, name=f"{self.num_timesteps}_steps")
-                m, _ = evaluate(pol, eval_scenario, starts)
+                m = _pooled({sc: evaluate(pol, sc, starts[sc])[0] for sc in suites})
                 ev = {
                     "timesteps": int(self.num_timesteps),
                     "wall_time_s": round(time.time() - t_start, 1),
@@ -171,6 +172,8 @@ def _make_callbacks(
                     "violation_rate": m["violation_rate"],
                     "robots_parked": m["robots_parked"],
                 }
+                if len(suites) > 1:
+                    ev["per_scenario"] = m["per_scenario"]
                 self.evaluations.append(ev)
                 self.logger.record("eval/success_rate", m["success_rate"])
                 self.logger.record("eval/violation_rate", m["violation_rate"])
@@ -184,8 +187,8 @@ def _make_callbacks(
                         flush=True,
                     )
                 record = {
-                    "scenario": eval_scenario,
-                    "episodes": int(starts.shape[0]),
+                    "scenario": suites[0] if len(suites) == 1 else list(suites),
+                    "episodes": int(eval_episodes),
                     "suite_seed": int(eval_seed),
                     "lyapunov": {k: reference[k] for k in ("success_rate", "violation_rate")},
                     "best": best,
@@ -312,7 +315,15 @@ def train(
             f"need eval_every >= 0, eval_episodes >= 1, time_limit_s >= 0; got eval_every={eval_every}, "
             f"eval_episodes={eval_episodes}, time_limit_s={time_limit_s}"
         )
-    eval_scenario = str(env_kwargs.get("scenario") or _EVAL_SCENARIO.get(env_id, "random1"))
+    scenario = env_kwargs.get("scenario")
+    if isinstance(scenario, str) and "," in scenario:  # --scenario a,b,c: a mix (mm_parking_v0)
+        scenario = env_kwargs["scenario"] = [x.strip() for x in scenario.split(",")]
+    if isinstance(scenario, (list, tuple)):
+        if env_id != "mm_parking_v0":
+            raise ValueError(f"scenario: a list of scenarios ({list(scenario)}) needs --env mm_parking_v0")
+        eval_scenarios = [str(x) for x in scenario]
+    else:
+        eval_scenarios = [str(scenario or _EVAL_SCENARIO.get(env_id, "random1"))]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     venv = make_vec_env(env_id, n_envs=n_envs, seed=seed, **env_kwargs)
@@ -392,7 +403,7 @@ def train(
     # and inside every saved zip (checkpoints, best_model, model): what its actions mean
     model.mm_envs_meta = checkpoint_metadata(info)
     callbacks += _make_callbacks(
-        out, info, eval_every, eval_episodes, eval_seed, eval_scenario, time_limit_s, t_start, verbose
+        out, info, eval_every, eval_episodes, eval_seed, eval_scenarios, time_limit_s, t_start, verbose
     )
     t0 = time.time()
     steps0 = model.num_timesteps
@@ -454,7 +465,8 @@ def reproduce_command(
     parts += ["--time-limit", f"{time_limit_s:g}"]
     extra = dict(env_overrides or {})
     if extra.get("scenario") is not None:
-        parts += ["--scenario", str(extra.pop("scenario"))]
+        sc = extra.pop("scenario")
+        parts += ["--scenario", ",".join(map(str, sc)) if isinstance(sc, (list, tuple)) else str(sc)]
     if resume is not None:
         parts += ["--resume", str(resume)]
     line = " ".join(shlex.quote(a) for a in parts)
@@ -473,7 +485,8 @@ def checkpoint_metadata(info: dict[str, Any]) -> dict[str, Any]:
     """
     env_kwargs = info.get("env_kwargs") or {}
     # every option spelled out as resolved (so that a later default cannot change it)
-    cfg = EnvConfig(**{k: v for k, v in env_kwargs.items() if k in _CONFIG_FIELDS})
+    # (the scenario does not change what an action means, and a mix is a list)
+    cfg = EnvConfig(**{k: v for k, v in env_kwargs.items() if k in _CONFIG_FIELDS and k != "scenario"})
     resolved = {k: getattr(cfg, k) for k in MEANING_KWARGS}
     resolved["action_scale"] = list(resolved["action_scale"])
     return {
@@ -489,7 +502,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     :param p: the parser to add them to.
     """
-    p.add_argument("--algo", choices=ALGOS, default="ppo", help="SB3 algorithm (default ppo)")
+    p.add_argument(
+        "--backend",
+        choices=("sb3", "benchmarl"),
+        default="sb3",
+        help="sb3 (default: PPO or SAC, one shared policy for the multi-agent env) or benchmarl "
+        "(MASAC or MAPPO with a centralised critic, baselines/train_benchmarl.py)",
+    )
+    p.add_argument(
+        "--algo",
+        choices=ALGOS + BENCHMARL_ALGOS,
+        default=None,
+        help="ppo or sac (sb3; default ppo), masac or mappo (benchmarl; default masac)",
+    )
     p.add_argument(
         "--env",
         default="MMParkingRandom-v0",
@@ -508,7 +533,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="runs/train", help="output directory (default runs/train)")
     p.add_argument("--resume", default=None, metavar="CHECKPOINT", help="continue from a checkpoint .zip")
     p.add_argument("--checkpoint-every", type=int, default=100_000, help="env steps between checkpoints (0: none)")
-    p.add_argument("--scenario", default=None, help="override the env's scenario (e.g. random2 for mm_parking_v0)")
+    p.add_argument(
+        "--scenario",
+        default=None,
+        help="override the env's scenario (e.g. random2 for mm_parking_v0; a comma-separated list trains one "
+        "shared policy on a mix: random1,random2,random4)",
+    )
     p.add_argument("--torch-threads", type=int, default=1, help="torch threads (default 1)")
     p.add_argument(
         "--eval-every",
@@ -535,8 +565,13 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed flags.
     """
+    if args.backend == "benchmarl":
+        return _run_benchmarl(args)
+    algo = args.algo or "ppo"
+    if algo not in ALGOS:
+        raise ValueError(f"--algo {algo} needs --backend benchmarl (the sb3 backend runs {' or '.join(ALGOS)})")
     path = train(
-        algo=args.algo,
+        algo=algo,
         env_id=args.env,
         residual=args.residual,
         safety_filter=args.safety_filter,
@@ -553,6 +588,47 @@ def run(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes,
         eval_seed=args.eval_seed,
         time_limit_s=args.time_limit,
+    )
+    print(f"saved {path}")
+    return 0
+
+
+def _run_benchmarl(args: argparse.Namespace) -> int:
+    """:func:`baselines.train_benchmarl.train_benchmarl` from parsed arguments; the flags it
+    has no use for are refused rather than ignored."""
+    algo = args.algo or "masac"
+    if algo not in BENCHMARL_ALGOS:
+        raise ValueError(
+            f"--algo {algo} needs --backend sb3 (the benchmarl backend runs {' or '.join(BENCHMARL_ALGOS)})"
+        )
+    unused = [
+        flag
+        for flag, value, default in (
+            ("--no-residual", args.residual, True),
+            ("--safety-filter", args.safety_filter, False),
+            ("--n-envs", args.n_envs, None),
+            ("--resume", args.resume, None),
+            ("--env", args.env, "MMParkingRandom-v0"),
+        )
+        if value != default
+    ]
+    if unused:
+        raise ValueError(
+            f"{', '.join(unused)}: not taken by --backend benchmarl (its task, envs and residual mode come from "
+            f"baselines/hyperparams/{algo}.yml)"
+        )
+    # imported here: the benchmarl backend needs the marl extra, the sb3 one does not
+    path = importlib.import_module("baselines.train_benchmarl").train_benchmarl(
+        algo=algo,
+        scenario=args.scenario or "random2",
+        seed=args.seed,
+        out=args.out,
+        time_limit_s=args.time_limit,
+        max_frames=args.total_timesteps,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        eval_seed=args.eval_seed,
+        torch_threads=args.torch_threads,
     )
     print(f"saved {path}")
     return 0

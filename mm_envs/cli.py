@@ -9,7 +9,9 @@ Commands:
 * ``mm-envs render SCENARIO [--policy lyapunov|zero|random] [--out run.gif]``: roll out a
   policy in the environment and write an animation.
 * ``mm-envs train [--algo ppo|sac] [--env ID] [--residual/--no-residual] ...``: train an
-  SB3 policy (:mod:`baselines.train`; needs the ``rl`` extra).
+  SB3 policy (:mod:`baselines.train`; needs the ``rl`` extra); ``--backend benchmarl
+  --algo masac|mappo --scenario S``: a centralised-critic MARL policy
+  (:mod:`baselines.train_benchmarl`; needs the ``marl`` extra).
 * ``mm-envs benchmark [POLICY ...] [--episodes N] [--seed S] [--out DIR]``: evaluate
   policies against the Lyapunov controller (:mod:`baselines.benchmark`).
 
@@ -244,9 +246,10 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     _add_baselines_command(
         sub,
         "train",
-        help="train an SB3 PPO/SAC policy (residual on the Lyapunov controller by default)",
+        help="train an SB3 PPO/SAC or a BenchMARL MASAC/MAPPO policy (residual on the Lyapunov controller by default)",
         description="Train a stable-baselines3 PPO or SAC policy on MMParkingRandom-v0, MMParking-v0 or the multi-agent "
-        "mm_parking_v0 (one shared policy); hyperparameters from baselines/hyperparams/<algo>.yml. Needs the 'rl' extra.",
+        "mm_parking_v0 (one shared policy; 'rl' extra), or with --backend benchmarl a MASAC or MAPPO policy with a "
+        "centralised critic on a BenchMARL task ('marl' extra); hyperparameters from baselines/hyperparams/<algo>.yml.",
     )
 
 

@@ -52,6 +52,11 @@ MMParking-v0:
     action_scale: [1.5, 3.0, 0.6, 0.6]
 
 
+# the multi-agent env: one shared policy for every robot (slot = agent), through the
+# batched adapter. With --residual it trains on a mix of robot counts and bays: n_envs
+# envs of each of random1, random2 and random4 (28 slots), every agent seeing K = 3
+# neighbour blocks (empty ones where there are fewer robots), so one network serves
+# 1 to 4 robots (and more, seeing the 3 nearest).
 mm_parking_v0:
   n_envs: 4
   n_timesteps: 300000
@@ -68,5 +73,19 @@ mm_parking_v0:
     scenario: random2
     time_limit: 40.0
     reward_weights: {progress: 1.0, parking: 20.0, violation: 20.0, effort: 0.01}
-  residual_env_kwargs:
-    action_scale: [1.5, 3.0, 0.6, 0.6]
+  residual_env_kwargs:  # with --residual: the single-robot residual settings of MMParkingRandom-v0
+    scenario: [random1, random2, random4]
+    neighbour_slots: 3
+    reward_weights: {progress: 0.5, progress_offset: 0.01, guide: 1.0, parking: 20.0, violation: 20.0, effort: 0.05}
+    action_scale: [1.0, 30.0, 0.6, 0.6]
+    action_deadband: 0.1
+    speed_guard: 0.2
+    wrap_heading: always
+  residual_overrides:
+    n_timesteps: 20000000  # agent steps; the time limit ends the run
+    buffer_size: 500000
+    train_freq: 4
+    gradient_steps: 3
+    time_limit_s: 3600  # [s], setup and validation included
+    eval_every: 500000  # agent steps; 50 validation starts of each scenario (suite seed 1)
+    eval_episodes: 50

@@ -230,8 +230,9 @@ MODE_LBCS_FILTERED = 2  # as MODE_LBCS, the offset through the safety filter
     CFG_OBSERVE_REFERENCE,  # 0/1
     CFG_TASK_SLOTS,  # own observation slots the task fills before the neighbour blocks
     CFG_WRAP_HEADING,  # one of WRAP_*
-) = range(10)
-CFG_SIZE = 10
+    CFG_NEIGHBOUR_SLOTS,  # neighbour blocks per observation (K, or n - 1)
+) = range(11)
+CFG_SIZE = 11
 PHYSICS_ACCELERATION, PHYSICS_RESIDUAL, PHYSICS_FILTERED = range(3)
 WRAP_HEADING_MODES = ("off", "start", "always")
 WRAP_OFF, WRAP_START, WRAP_ALWAYS = range(3)
@@ -308,14 +309,22 @@ OBS_PER_NEIGHBOUR = 14
 class ObservationLayout:
     """Where each feature sits in one agent's observation vector.
 
-    :param n_robots: robots of the scenario (n - 1 neighbour blocks).
+    :param n_robots: robots of the scenario.
     :param observe_reference: the reference action is observed.
     :param observe_guide: the guide features are observed.
+    :param neighbour_slots: K neighbour blocks (the K nearest other robots, then empty
+        blocks); ``None``: n - 1.
     """
 
     n_robots: int
     observe_reference: bool = True
     observe_guide: bool = False
+    neighbour_slots: int | None = None
+
+    @property
+    def neighbour_blocks(self) -> int:
+        """Number of neighbour blocks: ``neighbour_slots``, or n - 1."""
+        return self.n_robots - 1 if self.neighbour_slots is None else self.neighbour_slots
 
     @property
     def pose(self) -> int:
@@ -335,7 +344,7 @@ class ObservationLayout:
     @property
     def size(self) -> int:
         """Length of one agent's observation."""
-        return self.own_size + OBS_PER_NEIGHBOUR * (self.n_robots - 1)
+        return self.own_size + OBS_PER_NEIGHBOUR * self.neighbour_blocks
 
     def slices(self) -> dict[str, slice]:
         """Feature name -> slice of the observation, in order (absent features omitted)."""
@@ -358,14 +367,16 @@ class ObservationLayout:
         return {k: s.stop - s.start for k, s in self.slices().items()}
 
 
-def observation_slices(n_robots: int, observe_reference: bool = True, observe_guide: bool = False) -> dict[str, slice]:
+def observation_slices(
+    n_robots: int, observe_reference: bool = True, observe_guide: bool = False, neighbour_slots: int | None = None
+) -> dict[str, slice]:
     """Feature name -> slice of one agent's observation (see :class:`ObservationLayout`).
 
     ``"avoidance"`` holds one entry per family in :data:`FAMILIES` order; the first
     :data:`N_GEOMETRIC` of them are the geometric families. ``"neighbours"`` holds
-    ``n_robots - 1`` blocks of :data:`OBS_PER_NEIGHBOUR` entries.
+    ``neighbour_slots`` (default ``n_robots - 1``) blocks of :data:`OBS_PER_NEIGHBOUR` entries.
     """
-    return ObservationLayout(n_robots, observe_reference, observe_guide).slices()
+    return ObservationLayout(n_robots, observe_reference, observe_guide, neighbour_slots).slices()
 
 
 def _check() -> None:

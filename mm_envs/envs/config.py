@@ -39,6 +39,7 @@ DEFAULT_ACTION_SCALE = (5.0, 10.0, 2.0, 2.0)
 FINISHED_AGENTS = ("stay", "leave")
 DEFAULT_SPEED_GUARD = 0.2  # residual mode's default speed guard
 DEFAULT_SAFETY_KAPPA = 0.5
+MAX_NEIGHBOUR_SLOTS = 64  # neighbour_slots: far above any bundled scenario, a guard against typos
 
 # Normalisation of the per-family avoidance minima in the observation, tanh(m_f / s_f),
 # in the units of each family (FAMILIES order): walls [m], obstacles, bay lines,
@@ -118,6 +119,10 @@ class EnvConfig:
         interval). See docs/environments.md.
     :param observe_guide: add the three ``guide`` features (the guide distance G_i and
         its descent direction, :mod:`mm_envs.envs.guide`) to each agent's observation.
+    :param neighbour_slots: K, the number of neighbour blocks in each agent's observation:
+        the K nearest other robots, then empty blocks (all zeros, ``present`` 0) when
+        there are fewer, so that one policy sees the same observation size D = 27 + 14 K
+        on any robot count. ``None`` (default): n - 1, every other robot.
     :param safety_margin: ``info["cost"]`` is 1 while any normalised avoidance value of
         the agent, tanh(m_f / s_f), is below this number.
     :param avoidance_scales: the s_f of the observation's avoidance features (7,).
@@ -166,6 +171,7 @@ class EnvConfig:
     observe_reference: bool = True
     observe_guide: bool = False
     wrap_heading: str = "off"
+    neighbour_slots: int | None = None
     safety_margin: float = 0.1
     avoidance_scales: tuple[float, ...] = DEFAULT_AVOIDANCE_SCALES
     substeps: int = 1
@@ -265,6 +271,11 @@ class EnvConfig:
             object.__setattr__(self, "reward_weights", RewardWeights(**rw))
         elif not isinstance(rw, RewardWeights):
             raise TypeError(f"reward_weights must be a RewardWeights or a dict, got {rw!r}")
+        k = self.neighbour_slots
+        if k is not None:
+            if not _is_integer(k) or not (0 <= k <= MAX_NEIGHBOUR_SLOTS):
+                raise ValueError(f"neighbour_slots must be None or an integer in [0, {MAX_NEIGHBOUR_SLOTS}], got {k!r}")
+            object.__setattr__(self, "neighbour_slots", int(k))
         if self.render_mode not in (None, "rgb_array", "human"):
             raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {self.render_mode!r}")
 
@@ -276,7 +287,7 @@ class EnvConfig:
 
     def observation_layout(self, n_robots: int) -> ObservationLayout:
         """Where each feature sits in an agent's observation, for ``n_robots`` robots."""
-        return ObservationLayout(n_robots, self.observe_reference, self.observe_guide)
+        return ObservationLayout(n_robots, self.observe_reference, self.observe_guide, self.neighbour_slots)
 
     @classmethod
     def from_kwargs(cls, where: str, **kwargs: Any) -> EnvConfig:
@@ -330,6 +341,7 @@ def physics_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, 
     cfg[LY.CFG_OBSERVE_REFERENCE] = 1.0 if config.observe_reference else 0.0
     cfg[LY.CFG_TASK_SLOTS] = float(LY.OBS_GUIDE_SIZE if config.observe_guide else 0)
     cfg[LY.CFG_WRAP_HEADING] = float(WRAP_HEADING_MODES.index(config.wrap_heading))
+    cfg[LY.CFG_NEIGHBOUR_SLOTS] = float(config.observation_layout(scenario.n_robots).neighbour_blocks)
     n = scenario.n_robots
     W, H = scenario.workspace.width, scenario.workspace.height
     norm = np.empty(LY.NORM_TARGET_TRIG + LY.NORM_PER_ROBOT * n)

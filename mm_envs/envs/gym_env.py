@@ -45,7 +45,7 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
     ## Observation Space
 
     ``Box(-1, 1, (n D,), float32)``: the n per-agent observations of the PettingZoo env
-    concatenated (``D = 27 + 14 (n - 1)`` by default); ``observation_structure`` maps
+    concatenated (``D = 27 + 14 (n - 1)`` by default, ``27 + 14 K`` with ``neighbour_slots=K``); ``observation_structure`` maps
     ``"mm_<i>/<feature>"`` to sizes. Layout table: docs/environments.md, Observation.
 
     ## Rewards
@@ -82,6 +82,8 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
     * v0, 0.2: ``info["violation"]`` is an integer code (``violation_names=True`` adds
       the name); the registered ids carry ``max_episode_steps=1200``, the env's own
       default limit. Rollouts and rewards are unchanged.
+    * v0, 0.4: option ``neighbour_slots`` (off by default): a fixed number of neighbour
+      blocks per robot, empty ones padded.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}

@@ -55,7 +55,7 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
 
     ## Observation Space
 
-    ``Box(-1, 1, (D,), float32)`` per agent, ``D = 27 + 14 (n - 1)`` by default.
+    ``Box(-1, 1, (D,), float32)`` per agent, ``D = 27 + 14 (n - 1)`` by default (``27 + 14 K`` with ``neighbour_slots=K``).
     ``observation_structure`` maps feature names to sizes
     (:func:`mm_envs.observation_slices` gives the slices); ``state()`` concatenates all
     agents' observations (``state_space``). Layout table: docs/environments.md,
@@ -99,6 +99,8 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
     * v0, 0.3: ``state()`` holds a finished agent's frozen observation, as ``step``
       returns it (it held the current one); the fixed agent set is one compiled kernel
       (``mm_envs/envs/lifecycle.py``) shared with :func:`mm_envs.batched_parallel_env`.
+    * v0, 0.4: option ``neighbour_slots`` (off by default): a fixed number K of neighbour
+      blocks, empty ones padded, so that one policy runs on any robot count.
     """
 
     metadata = {

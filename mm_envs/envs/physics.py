@@ -52,6 +52,7 @@ from mm_envs.core.layout import (
     CFG_DT,
     CFG_FREEZE_PARKED,
     CFG_MODE,
+    CFG_NEIGHBOUR_SLOTS,
     CFG_OBSERVE_REFERENCE,
     CFG_POSITION_TOL,
     CFG_SPEED_TOL,
@@ -467,7 +468,9 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
                 q -= 1
             dist[q + 1] = dj
             order[q + 1] = oj
-        for a in range(m):
+        blocks = int(cfg[CFG_NEIGHBOUR_SLOTS])  # the nearest `blocks`, then empty blocks
+        shown = min(m, blocks)
+        for a in range(shown):
             j = order[a]
             obs[i, p + NB_PRESENT] = 1.0
             obs[i, p + NB_STOPPED] = 1.0 if frozen[j] else 0.0
@@ -480,6 +483,10 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
                 dvy = V[j, k, 1] - V[i, 0, 1]
                 obs[i, p + NB_VELOCITIES + 2 * k] = (c * dvx + s * dvy) / vscale
                 obs[i, p + NB_VELOCITIES + 1 + 2 * k] = (-s * dvx + c * dvy) / vscale
+            p += OBS_PER_NEIGHBOUR
+        for _ in range(shown, blocks):
+            for k in range(OBS_PER_NEIGHBOUR):
+                obs[i, p + k] = 0.0
             p += OBS_PER_NEIGHBOUR
         for k in range(obs.shape[1]):
             v = obs[i, k]

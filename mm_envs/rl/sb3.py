@@ -9,6 +9,10 @@ Needs the ``rl`` extra (stable-baselines3); ``import mm_envs`` never imports thi
   (:func:`mm_envs.batched_parallel_env`, B envs x n agents in one compiled call per
   step) as one SB3 ``VecEnv`` with one slot per agent (B n slots), for training one
   shared policy (parameter sharing). ``make_vec_env("mm_parking_v0", ...)`` makes it.
+* :class:`ScenarioMixAdapter`: several batched adapters (one per scenario, e.g. random1,
+  random2 and random4) as one ``VecEnv`` whose slots are theirs in order, for one shared
+  policy trained across robot counts and bays (``neighbour_slots`` gives every scenario
+  the same observation size). ``make_vec_env("mm_parking_v0", scenario=[...])`` makes it.
 * :class:`ParallelEnvAdapter`: the same over C separate PettingZoo ``ParallelEnv``
   copies (:func:`mm_envs.envs.parallel_env`), stepped one after the other in Python: for
   envs that only exist as a ``ParallelEnv``. Both give equal results.
@@ -42,7 +46,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 from mm_envs.envs import ENV_IDS, BatchedParallelEnv, batched_parallel_env
 
-__all__ = ["BatchedParallelAdapter", "ParallelEnvAdapter", "VectorEnvAdapter", "make_vec_env"]
+__all__ = ["BatchedParallelAdapter", "ParallelEnvAdapter", "ScenarioMixAdapter", "VectorEnvAdapter", "make_vec_env"]
 
 # the per-agent info keys a slot reports (the ParallelEnv's infos[agent])
 _AGENT_INFO_KEYS = ("is_success", "violation", "avoidance_minima", "cost", "lyapunov", "reference_action")
@@ -409,6 +413,66 @@ class BatchedParallelAdapter(_BaseAdapter):
         self.benv.close()
 
 
+class ScenarioMixAdapter(_BaseAdapter):
+    """Several :class:`BatchedParallelAdapter` s as one ``VecEnv``: their slots in order
+    (the first adapter's slots, then the second's, ...), stepped one after the other.
+
+    Every part must have the same observation and action spaces: scenarios of different
+    robot counts agree when they are made with the same ``neighbour_slots``.
+
+    :param parts: the adapters, e.g. one per scenario.
+    """
+
+    def __init__(self, parts: Sequence[BatchedParallelAdapter]) -> None:
+        if not parts:
+            raise ValueError("ScenarioMixAdapter needs at least one adapter")
+        first = parts[0]
+        for p in parts[1:]:
+            if p.observation_space != first.observation_space or p.action_space != first.action_space:
+                raise ValueError(
+                    f"the scenarios' spaces differ ({first.observation_space} and {p.observation_space}); "
+                    "give every scenario the same neighbour_slots"
+                )
+        self.parts = list(parts)
+        self._bounds = np.cumsum([0] + [p.num_envs for p in self.parts])
+        super().__init__(int(self._bounds[-1]), first.observation_space, first.action_space)
+        self._actions: np.ndarray | None = None
+        self.metadata["render_fps"] = first.metadata.get("render_fps", 30)
+
+    def _wrapped_render_mode(self) -> str | None:
+        return self.parts[0]._wrapped_render_mode()
+
+    def _part(self, k: int) -> tuple[BatchedParallelAdapter, int]:
+        j = int(np.searchsorted(self._bounds, k, side="right")) - 1
+        return self.parts[j], k - int(self._bounds[j])
+
+    def _slot_owner(self, k: int) -> Any:
+        part, local = self._part(k)
+        return part._slot_owner(local)
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        return [img for p in self.parts for img in p.get_images()]
+
+    def reset(self) -> VecEnvObs:
+        return np.concatenate([p.reset() for p in self.parts])
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        assert self._actions is not None, "step_async() first"
+        out = []
+        for j, p in enumerate(self.parts):
+            p.step_async(self._actions[self._bounds[j] : self._bounds[j + 1]])
+            out.append(p.step_wait())
+        obs, rew, done, infos = zip(*out, strict=True)
+        return np.concatenate(obs), np.concatenate(rew), np.concatenate(done), [i for part in infos for i in part]
+
+    def close(self) -> None:
+        for p in self.parts:
+            p.close()
+
+
 def _expand(mask: np.ndarray, value: np.ndarray) -> np.ndarray:
     """``mask`` (B,) broadcast against ``value`` (B, ...)."""
     return mask.reshape(mask.shape + (1,) * (value.ndim - 1))
@@ -425,8 +489,10 @@ def make_vec_env(
 
     :param env_id: ``"MMParking-v0"``, ``"MMParkingRandom-v0"`` (batched vector env) or
         ``"mm_parking_v0"`` (the batched multi-agent env, one slot per agent; pass
-        ``scenario``).
-    :param n_envs: number of envs (each of n agents for ``"mm_parking_v0"``).
+        ``scenario``, or a list of scenarios for a :class:`ScenarioMixAdapter` with
+        ``n_envs`` envs of each, env seeds consecutive across the list).
+    :param n_envs: number of envs (each of n agents for ``"mm_parking_v0"``; per scenario
+        for a list).
     :param seed: seed of the first reset.
     :param multi_agent: use the ``ParallelEnv`` (one slot per agent) for a Gymnasium id's
         scenario instead of the centralised view.
@@ -437,6 +503,15 @@ def make_vec_env(
         if env_id in ENV_IDS:
             kw.setdefault("scenario", ENV_IDS[env_id]["scenario"])
         kw.setdefault("autoreset_mode", "same_step")
+        scenarios = kw.get("scenario")
+        if isinstance(scenarios, (list, tuple)):
+            if not scenarios:
+                raise ValueError("scenario: an empty list of scenarios")
+            parts = []
+            for j, sc in enumerate(scenarios):
+                part_seed = None if seed is None else seed + j * n_envs
+                parts.append(BatchedParallelAdapter(batched_parallel_env(n_envs, **{**kw, "scenario": sc}), part_seed))
+            return ScenarioMixAdapter(parts)
         return BatchedParallelAdapter(batched_parallel_env(n_envs, **kw), seed=seed)
     venv = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **env_kwargs)
     return VectorEnvAdapter(venv, seed=seed)

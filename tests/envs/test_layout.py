@@ -45,3 +45,50 @@ def test_centralised_observation_structure_is_the_agents_blocks_in_order() -> No
     per_agent = mm_envs.observation_slices(2)
     assert sum(env.observation_structure.values()) == env.observation_space.shape[0]
     assert list(env.observation_structure)[: len(per_agent)] == [f"mm_0/{k}" for k in per_agent]
+
+
+@pytest.mark.parametrize("scenario", ["random1", "random2", "random4"])
+@pytest.mark.parametrize("K", [0, 1, 3, 5])
+def test_neighbour_slots_fix_the_observation_size(scenario: str, K: int) -> None:
+    """With neighbour_slots=K every agent sees the K nearest other robots' blocks exactly
+    as the default observation shows them, then empty blocks: D = own + 14 K on any n."""
+    full = mm_envs.parallel_env(scenario=scenario, action_mode="residual")
+    fixed = mm_envs.parallel_env(scenario=scenario, action_mode="residual", neighbour_slots=K)
+    o_full, _ = full.reset(seed=3)
+    o_fixed, _ = fixed.reset(seed=3)
+    n = len(full.agents)
+    own = mm_envs.observation_slices(n)["neighbours"].start
+    assert fixed.observation_space("mm_0").shape == (own + OBS_PER_NEIGHBOUR * K,)
+    assert fixed.observation_structure["neighbours"] == OBS_PER_NEIGHBOUR * K
+    rng = np.random.default_rng(0)
+    for _ in range(30):  # the same physics: equal observations along the way
+        for a in full.agents:
+            a_full, a_fixed = o_full[a], o_fixed[a]
+            assert a_fixed.shape == fixed.observation_space(a).shape
+            np.testing.assert_array_equal(a_fixed[:own], a_full[:own])
+            shown = min(K, n - 1) * OBS_PER_NEIGHBOUR
+            np.testing.assert_array_equal(a_fixed[own : own + shown], a_full[own : own + shown])
+            assert not a_fixed[own + shown :].any()  # empty blocks: present = 0 and all zeros
+        act = {a: rng.uniform(-1, 1, 4).astype(np.float32) for a in full.agents}
+        o_full, *_ = full.step(act)
+        o_fixed, *_ = fixed.step(act)
+
+
+@pytest.mark.parametrize("bad", [-1, 65, 1.5, True, "3"])
+def test_neighbour_slots_rejects_bad_values(bad: object) -> None:
+    with pytest.raises(ValueError, match="neighbour_slots"):
+        mm_envs.parallel_env(scenario="random2", neighbour_slots=bad)
+
+
+def test_neighbour_slots_in_every_face() -> None:
+    """The batched env, the vector env and MMParking-v0 take the option too."""
+    import gymnasium as gym
+
+    b = mm_envs.batched_parallel_env(3, scenario="random4", neighbour_slots=1)
+    obs, _ = b.reset(seed=0)
+    assert obs.shape == (3, 4, 27 + 14)
+    env = gym.make("MMParking-v0", scenario="scenario2", neighbour_slots=5)
+    assert env.observation_space.shape == (4 * (27 + 5 * 14),)
+    v = gym.make_vec("MMParkingRandom-v0", num_envs=2, vectorization_mode="vector_entry_point", neighbour_slots=2)
+    assert v.single_observation_space.shape == (27 + 28,)
+    assert mm_envs.observation_slices(1, neighbour_slots=2)["neighbours"] == slice(27, 55)

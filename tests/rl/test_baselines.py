@@ -278,7 +278,13 @@ def test_train_smoke_and_checkpoint_roundtrip(tmp_path: Path, args: tuple[str, .
         best = SB3Policy(out / "best_model.zip")
         assert best.action_mode == pol.action_mode and best.obs_dim == pol.obs_dim
     else:
-        assert not (out / "best_model.zip").exists() and "--eval-every 0" in info["command"]
+        # the YAML's own eval_every (0, or more steps than this run takes)
+        from baselines.train import resolve_hyperparams
+
+        algo, env_id = args[1], args[3]
+        every = resolve_hyperparams(algo, env_id, "--no-residual" not in args).get("eval_every", 0)
+        assert every == 0 or every > info["total_timesteps"]
+        assert not (out / "best_model.zip").exists() and f"--eval-every {every}" in info["command"]
     assert info["stopped_by"] == "total timesteps"
 
 
@@ -536,3 +542,37 @@ def test_failure_modes_agree_with_the_benchmark_and_the_geometry() -> None:
     assert sum(modes.values()) == 12 and set(modes) <= set(END_MODES)
     assert modes["parked"] == m["successes"]
     assert modes["behind a bay wall"] > 0  # the LbCS's typical trap is among the first 12 starts
+
+
+def test_train_shared_policy_on_a_scenario_mix(tmp_path: Path) -> None:
+    """--scenario a,b: one shared SAC policy over a mix of robot counts (K = 3 neighbour
+    slots), validated on each scenario; the checkpoint runs on any robot count."""
+    from baselines.benchmark import evaluate, suite_starts
+    from baselines.policies import SB3Policy
+
+    out = _train(
+        tmp_path, "--algo", "sac", "--env", "mm_parking_v0", "--scenario", "random1,random4",
+        "--eval-every", "128", "--eval-episodes", "2",
+    )  # fmt: skip
+    info = json.loads((out / "train_info.json").read_text())
+    assert info["env_kwargs"]["scenario"] == ["random1", "random4"] and info["env_kwargs"]["neighbour_slots"] == 3
+    assert info["slots"] == 2 * (1 + 4) and "--scenario random1,random4" in info["command"]
+    ev = json.loads((out / "evaluations.json").read_text())
+    assert ev["scenario"] == ["random1", "random4"] and len(ev["evaluations"]) == 2
+    for e in ev["evaluations"]:
+        per = e["per_scenario"]
+        assert set(per) == {"random1", "random4"}
+        assert e["success_rate"] == pytest.approx(np.mean([p["success_rate"] for p in per.values()]))
+        assert e["robots_parked"] == pytest.approx(np.mean([p["robots_parked"] for p in per.values()]))
+    pol = SB3Policy(out / "best_model.zip")
+    assert pol.obs_dim == 27 + 3 * 14 and pol.env_kwargs["neighbour_slots"] == 3
+    for suite in ("random1", "random2", "random4"):  # 0, 1 and 3 neighbours: the same network
+        m, _ = evaluate(pol, suite, suite_starts(suite, 2, 0), time_limit=1.0)
+        assert m["episodes"] == 2
+
+
+def test_a_scenario_list_needs_the_multi_agent_env() -> None:
+    from baselines.train import train
+
+    with pytest.raises(ValueError, match="needs --env mm_parking_v0"):
+        train("sac", "MMParkingRandom-v0", env_overrides={"scenario": "random1,random2"}, total_timesteps=10)

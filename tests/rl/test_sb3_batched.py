@@ -70,3 +70,41 @@ def test_ppo_learns_on_the_batched_adapter() -> None:
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, verbose=0)
     model.learn(256)
     assert model.num_timesteps == 256
+
+
+def test_scenario_mix_is_its_parts_side_by_side() -> None:
+    """make_vec_env("mm_parking_v0", scenario=[...]): the slots of one batched adapter per
+    scenario, in order, each seeded as if made alone (env seeds consecutive over the list)."""
+    from mm_envs.rl.sb3 import ScenarioMixAdapter
+
+    kw = {"action_mode": "residual", "neighbour_slots": 3, "time_limit": 3.0}
+    mix = make_vec_env("mm_parking_v0", n_envs=2, seed=5, scenario=["random1", "random2", "random4"], **kw)
+    assert isinstance(mix, ScenarioMixAdapter) and mix.num_envs == 2 * (1 + 2 + 4)
+    parts = [
+        make_vec_env("mm_parking_v0", n_envs=2, seed=5 + 2 * j, scenario=sc, **kw)
+        for j, sc in enumerate(["random1", "random2", "random4"])
+    ]
+    np.testing.assert_array_equal(mix.reset(), np.concatenate([p.reset() for p in parts]))
+    rng = np.random.default_rng(1)
+    done_seen = 0
+    for t in range(80):  # past the 3 s time limit: every part resets on its own
+        actions = rng.uniform(-1, 1, (mix.num_envs, 4)).astype(np.float32)
+        obs, rew, done, infos = mix.step(actions)
+        k = 0
+        for p in parts:
+            o, r, d, i = p.step(actions[k : k + p.num_envs])
+            np.testing.assert_array_equal(obs[k : k + p.num_envs], o, err_msg=f"step {t}")
+            np.testing.assert_array_equal(rew[k : k + p.num_envs], r)
+            np.testing.assert_array_equal(done[k : k + p.num_envs], d)
+            assert [sorted(x) for x in infos[k : k + p.num_envs]] == [sorted(x) for x in i]
+            k += p.num_envs
+        done_seen += int(done.sum())
+    assert done_seen >= mix.num_envs
+    assert len(mix.env_method("render")) == mix.num_envs
+
+
+def test_scenario_mix_needs_equal_spaces() -> None:
+    with pytest.raises(ValueError, match="neighbour_slots"):
+        make_vec_env("mm_parking_v0", n_envs=1, scenario=["random1", "random2"])
+    with pytest.raises(ValueError, match="empty list"):
+        make_vec_env("mm_parking_v0", n_envs=1, scenario=[])
