@@ -146,6 +146,8 @@ def evaluate(
         **{**policy.env_kwargs, **env_kwargs},
     )
     E, n = starts.shape[0], starts.shape[1]
+    if policy.joint is not None and policy.joint != n:
+        raise ValueError(f"a centralised policy of {policy.joint} robots cannot run {n}-robot episodes")
     task = ParkingTask(cfg, E)
     rows = np.ones(E, dtype=np.bool_)
     out = task.reset(rows, starts)
@@ -162,7 +164,11 @@ def evaluate(
     while task.active.any():
         act = task.active.copy()
         actions[:] = 0.0
-        if act.any():
+        if policy.joint is not None:  # centralised: every robot of each live env at once
+            live = act.any(axis=1)
+            actions[live] = np.asarray(policy(out.obs[live]), dtype=np.float64)
+            actions[~act] = 0.0  # finished robots' actions are ignored
+        elif act.any():
             actions[act] = np.asarray(policy(out.obs[act]), dtype=np.float64)
         a = np.clip(actions, -1.0, 1.0)
         u = a * scale + (out.u_lbcs if cfg.action_mode == "residual" else 0.0)
@@ -259,7 +265,11 @@ def run_benchmark(
         for pol in pols:
             bar.set_postfix_str(f"{suite} / {pol.name}")
             before = bar.n
-            m, p = evaluate(pol, suite, starts[suite], progress=bar, failure_modes=failure_modes, **env_kwargs)
+            try:
+                m, p = evaluate(pol, suite, starts[suite], progress=bar, failure_modes=failure_modes, **env_kwargs)
+            except Exception as exc:  # noqa: BLE001 - a policy that cannot run this suite: skip it, say why
+                m, p = {"skipped": f"{type(exc).__name__}: {exc}"}, []
+                bar.write(f"{pol.name} skipped on {suite}: {m['skipped']}")
             bar.update(max(0, limit - (bar.n - before)))
             results["suites"][suite]["policies"][pol.name] = m
             paths[suite][pol.name] = p
@@ -293,6 +303,9 @@ def markdown_table(results: dict[str, Any]) -> str:
     ]
     for suite, sres in results["suites"].items():
         for name, m in sres["policies"].items():
+            if "skipped" in m:
+                lines.append(f"| {suite} | {name} | skipped: {m['skipped']} |" + " |" * 7)
+                continue
             fam = ", ".join(f"{f} {v:.0%}" for f, v in m["violations"].items() if v > 0)
             viol = f"{m['violation_rate']:.0%}" + (f" ({fam})" if fam else "")
             lo, hi = m["success_ci"]
@@ -337,8 +350,9 @@ def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.nda
     fig, ax = plt.subplots(figsize=(1.6 + 1.4 * len(suites), 3.6), dpi=110)
     w = 0.8 / max(len(names), 1)
     for j, name in enumerate(names):
-        rates = [results["suites"][s]["policies"][name]["success_rate"] for s in suites]
-        ci = np.array([results["suites"][s]["policies"][name]["success_ci"] for s in suites]).T
+        ms = [results["suites"][s]["policies"][name] for s in suites]
+        rates = [m.get("success_rate", np.nan) for m in ms]  # nan: skipped on that suite
+        ci = np.array([m.get("success_ci", [np.nan, np.nan]) for m in ms]).T
         x = np.arange(len(suites)) + (j - (len(names) - 1) / 2) * w
         ax.bar(x, rates, w, label=name)
         ax.errorbar(
@@ -367,8 +381,8 @@ def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.nda
                 for i in range(traj.shape[1]):
                     ax.plot(traj[:, i, 0], traj[:, i, 1], color=robot_color(i), lw=1.2)
                     ax.plot(traj[0, i, 0], traj[0, i, 1], "o", color=robot_color(i), ms=3)
-            ok = results["suites"][suite]["policies"][name]["success_rate"]
-            ax.set_title(f"{name} ({ok:.0%})", fontsize=8)
+            m = results["suites"][suite]["policies"][name]
+            ax.set_title(f"{name} ({m['success_rate']:.0%})" if "skipped" not in m else f"{name} (skipped)", fontsize=8)
             ax.tick_params(labelsize=6)
         fig.tight_layout()
         p = out / f"trajectories_{suite}.png"
@@ -388,8 +402,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         nargs="*",
         default=["lyapunov", "zero", "random"],
         help=(
-            "lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual, or a checkpoint .zip "
-            "(NAME=PATH to label it)"
+            "lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual, an SB3 checkpoint .zip, "
+            "a TorchRL policy .pt, or a callable module:attr mapping (B, D) observations to (B, 4) actions "
+            "(NAME=SPEC to label it); a policy that cannot run a suite is skipped there, with the reason"
         ),
     )
     p.add_argument("--episodes", type=int, default=100, help="random starts per random suite (default 100)")

@@ -12,6 +12,7 @@ first ``obs_dim`` entries (parameter sharing, no view of the neighbours).
 
 from __future__ import annotations
 
+import importlib
 import json
 import zipfile
 from pathlib import Path
@@ -24,6 +25,7 @@ from mm_envs.core.layout import OBS_OPTIONAL, OBS_REFERENCE_SIZE
 
 __all__ = [
     "MEANING_KWARGS",
+    "CallablePolicy",
     "LyapunovPolicy",
     "WrappedLyapunovPolicy",
     "Policy",
@@ -70,6 +72,10 @@ class Policy:
     name: str = "policy"
     action_mode: str = "acceleration"
     env_kwargs: dict[str, Any] = {}
+    #: robots of a centralised policy (one network for every robot at once, e.g. an SB3
+    #: checkpoint of ``MMParking-v0``): it is called on (B, n, D) with n = ``joint`` and
+    #: returns (B, n, 4); ``None`` for per-agent policies
+    joint: int | None = None
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         """Actions (B, 4) float32 in [-1, 1] for observations (B, D).
@@ -252,11 +258,15 @@ class SB3Policy(Policy):
         self, meta: dict[str, Any], action_mode: str | None, name: str, deterministic: bool, seed: int
     ) -> None:
         self.obs_dim = int(self.model.observation_space.shape[0])
-        if self.model.action_space.shape != (4,):
+        shape = self.model.action_space.shape
+        if len(shape) != 1 or shape[0] % 4 or self.obs_dim % (shape[0] // 4):
             raise ValueError(
-                f"{self.path or name}: action space {self.model.action_space.shape} is not one robot's (4,); "
-                "train on MMParkingRandom-v0 or the multi-agent mm_parking_v0"
+                f"{self.path or name}: action space {shape} and observation size {self.obs_dim} are not those of "
+                "one robot (4,) nor of a centralised MMParking-v0 policy (4n,)"
             )
+        self.joint = None if shape[0] == 4 else shape[0] // 4  # a centralised MMParking-v0 policy
+        if self.joint is not None:
+            self.obs_dim //= self.joint  # one robot's block
         residual = meta.get("residual")
         self.action_mode = action_mode or ("acceleration" if residual is False else "residual")
         trained = meta.get("env_kwargs") or {}
@@ -299,8 +309,16 @@ class SB3Policy(Policy):
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
-        if obs.shape[1] < self.obs_dim:
-            raise ValueError(f"observations of size {obs.shape[1]} are shorter than the policy's {self.obs_dim}")
+        if obs.shape[-1] < self.obs_dim:
+            raise ValueError(f"observations of size {obs.shape[-1]} are shorter than the policy's {self.obs_dim}")
+        if self.joint is not None:  # (B, n, D) -> (B, n, 4), the robots' blocks concatenated
+            if obs.ndim != 3 or obs.shape[1] != self.joint or obs.shape[2] != self.obs_dim:
+                raise ValueError(
+                    f"a centralised policy of {self.joint} robots with {self.obs_dim} observation entries each; "
+                    f"this suite's observations are {obs.shape[1:] if obs.ndim == 3 else obs.shape}"
+                )
+            act, _ = self.model.predict(obs.reshape(obs.shape[0], -1), deterministic=self.deterministic)
+            return np.clip(np.asarray(act, dtype=np.float32).reshape(obs.shape[0], self.joint, 4), -1.0, 1.0)
         act, _ = self.model.predict(obs[:, : self.obs_dim], deterministic=self.deterministic)
         return np.clip(np.asarray(act, dtype=np.float32).reshape(obs.shape[0], 4), -1.0, 1.0)
 
@@ -380,9 +398,68 @@ class TorchRLPolicy(Policy):
         return np.clip(act.reshape(groups * n, -1)[:m].numpy().astype(np.float32), -1.0, 1.0)
 
 
+class CallablePolicy(Policy):
+    """Any Python callable as a policy: ``fn(obs (B, D) float32) -> actions (B, 4)``.
+
+    The callable may carry ``action_mode`` (default ``"residual"``: its actions are added
+    to the LbCS, so a callable returning zeros is the LbCS) and ``env_kwargs`` (the env
+    options its actions need) as attributes, and a ``reset()`` method.
+
+    :param fn: the callable.
+    :param name: label.
+    """
+
+    def __init__(self, fn: Any, name: str) -> None:
+        if not callable(fn):
+            raise ValueError(f"{name}: {fn!r} is not callable")
+        self.fn = fn
+        self.name = name
+        self.action_mode = str(getattr(fn, "action_mode", "residual"))
+        if self.action_mode not in ("residual", "acceleration"):
+            raise ValueError(f"{name}: action_mode must be 'residual' or 'acceleration', got {self.action_mode!r}")
+        self.env_kwargs = dict(getattr(fn, "env_kwargs", {}) or {})
+
+    def reset(self) -> None:
+        if callable(getattr(self.fn, "reset", None)):
+            self.fn.reset()
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        act = np.asarray(self.fn(obs), dtype=np.float32)
+        if act.shape != (obs.shape[0], 4):
+            raise ValueError(f"{self.name} returned actions of shape {act.shape} for {obs.shape[0]} observations")
+        if not np.isfinite(act).all():
+            raise ValueError(f"{self.name} returned non-finite actions")
+        return np.clip(act, -1.0, 1.0)
+
+
+def _load_callable(spec: str, name: str | None) -> Policy:
+    """``module:attr`` (``attr`` may be dotted): a :class:`Policy` instance as it is, a
+    :class:`Policy` subclass instantiated, any other callable wrapped in :class:`CallablePolicy`."""
+    module_name, _, attr = spec.partition(":")
+    try:
+        obj: Any = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"policy {spec!r}: cannot import module {module_name!r} ({exc})") from None
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"policy {spec!r}: module {module_name!r} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    if isinstance(obj, type) and issubclass(obj, Policy):
+        obj = obj()
+    if isinstance(obj, Policy):
+        if name:
+            obj.name = name
+        return obj
+    return CallablePolicy(obj, name or attr)
+
+
 def make_policy(spec: str | Policy, seed: int = 0) -> Policy:
     """A policy from a name (``lyapunov``, ``lyapunov-wrapped``, ``lyapunov-held``, ``zero``, ``random``,
-    ``random-residual``) or a checkpoint path (``.zip``; ``NAME=PATH`` sets the label).
+    ``random-residual``), a checkpoint path (an SB3 ``.zip``: single-robot, shared multi-robot
+    or centralised ``MMParking-v0``; a TorchRL ``.pt`` of ``mm-envs train --backend
+    benchmarl``) or a callable ``module:attr`` (:class:`CallablePolicy`); ``NAME=SPEC``
+    sets the label.
 
     :param spec: the name, path, or a :class:`Policy` (returned as is).
     :param seed: seed of the random policies.
@@ -404,11 +481,13 @@ def make_policy(spec: str | Policy, seed: int = 0) -> Policy:
     name = None
     if "=" in spec:
         name, spec = spec.split("=", 1)
+    if ":" in spec and not Path(spec).exists() and not spec.endswith((".zip", ".pt")):
+        return _load_callable(spec, name)
     if spec.endswith(".pt"):
         return TorchRLPolicy(spec, name=name)
     if spec.endswith(".zip") or Path(spec).is_file():
         return SB3Policy(spec, name=name)
     raise ValueError(
         f"unknown policy {spec!r}: use lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual, "
-        "an SB3 checkpoint .zip or a TorchRL policy .pt"
+        "an SB3 checkpoint .zip, a TorchRL policy .pt or a callable module:attr"
     )

@@ -576,3 +576,65 @@ def test_a_scenario_list_needs_the_multi_agent_env() -> None:
 
     with pytest.raises(ValueError, match="needs --env mm_parking_v0"):
         train("sac", "MMParkingRandom-v0", env_overrides={"scenario": "random1,random2"}, total_timesteps=10)
+
+
+def test_benchmark_takes_a_centralised_checkpoint_and_skips_suites_it_cannot_run(tmp_path: Path) -> None:
+    """An SB3 checkpoint of MMParking-v0 (one network for both robots of scenario1) runs on
+    the two-robot suites; on the one-robot suite it is skipped, with the reason, and the run
+    goes on (table, JSON and plots)."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from baselines.benchmark import markdown_table, run_benchmark
+    from mm_envs.rl.sb3 import make_vec_env
+
+    model = PPO("MlpPolicy", make_vec_env("MMParking-v0", n_envs=2, action_mode="residual"), n_steps=8, batch_size=16)
+    with torch.no_grad():  # a zero residual: the LbCS, through the centralised network
+        model.policy.action_net.weight.zero_()
+        model.policy.action_net.bias.zero_()
+    model.mm_envs_meta = {"algo": "ppo", "env_id": "MMParking-v0", "residual": True, "env_kwargs": {}}
+    model.save(str(tmp_path / "central.zip"))
+    res = run_benchmark(
+        ["lyapunov", f"central={tmp_path / 'central.zip'}"],
+        episodes=2,
+        out=tmp_path / "bench",
+        suites=["scenario1", "random1"],
+        progress=False,
+    )
+    s1 = res["suites"]["scenario1"]["policies"]
+    assert s1["central"] == s1["lyapunov"] and s1["central"]["success_rate"] == 1.0
+    skipped = res["suites"]["random1"]["policies"]["central"]["skipped"]
+    assert "centralised policy of 2 robots" in skipped
+    assert res["suites"]["random1"]["policies"]["lyapunov"]["episodes"] == 2
+    saved = json.loads((tmp_path / "bench" / "benchmark.json").read_text())
+    assert saved["suites"]["random1"]["policies"]["central"] == {"skipped": skipped}
+    assert f"| random1 | central | skipped: {skipped} |" in markdown_table(res)
+    assert (tmp_path / "bench" / "success_rates.png").is_file()
+    assert (tmp_path / "bench" / "trajectories_random1.png").is_file()
+
+
+def test_benchmark_takes_a_python_callable(tmp_path: Path) -> None:
+    """``module:attr``: a function of (B, D) observations (zeros: the LbCS in residual
+    mode), a Policy subclass, or a callable with a wrong output, skipped with the reason."""
+    (tmp_path / "my_policies.py").write_text(
+        "import numpy as np\n"
+        "from baselines.policies import ZeroPolicy\n"
+        "def lbcs(obs):\n    return np.zeros((obs.shape[0], 4))\n"
+        "def wrong(obs):\n    return np.zeros((obs.shape[0], 3))\n"
+        "class Coast(ZeroPolicy):\n    pass\n"
+    )
+    env = {**os.environ, "PYTHONPATH": f"{tmp_path}{os.pathsep}{ROOT}"}
+    cmd = [sys.executable, "-m", "mm_envs", "benchmark", "lyapunov", "my_policies:lbcs", "bad=my_policies:wrong"]
+    cmd += ["my_policies:Coast", "--suites", "scenario1", "--no-plots", "--no-progress", "--out", str(tmp_path / "b")]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=600, cwd=ROOT, env=env)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert "and plots" not in res.stdout
+    pols = json.loads((tmp_path / "b" / "benchmark.json").read_text())["suites"]["scenario1"]["policies"]
+    assert pols["lbcs"] == pols["lyapunov"]
+    assert pols["bad"] == {"skipped": "ValueError: bad returned actions of shape (2, 3) for 2 observations"}
+    assert pols["zero"]["action_mode"] == "acceleration"  # the Policy subclass, its own name
+    bad = subprocess.run(
+        [sys.executable, "-m", "mm_envs", "benchmark", "my_policies:missing", "--suites", "scenario1"],
+        capture_output=True, text=True, timeout=600, cwd=ROOT, env=env,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "has no attribute 'missing'" in bad.stderr and "Traceback" not in bad.stderr
