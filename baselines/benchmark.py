@@ -29,9 +29,14 @@ Metrics per policy and suite (an episode succeeds when every robot parks):
 * ``min_clearance``: smallest normalised avoidance value tanh(m_f / s_f) of the
   geometric families (walls, obstacles, bay lines, antitargets, moving obstacles) seen
   by any robot during the episode, mean over episodes (0: touching a region);
-* ``control_effort``: mean over robot-steps of |u / (5, 10, 2, 2)|^2 (u the applied
+* ``control_effort``: the median over episodes of each episode's mean over its live
+  robot-steps of |clip(u / (5, 10, 2, 2), -1, 1)|^2 / 4, in [0, 1] (u the applied
   acceleration at the start of each interval, u_LbCS + scale a in residual mode,
-  normalised by the default acceleration limits whatever the policy's ``action_scale``);
+  normalised by the default acceleration limits whatever the policy's ``action_scale``).
+  Clipping at the limits keeps the LbCS's unbounded start spikes (1518 m/s^2 at Scenario
+  2's start) from dominating, and the median keeps a few such episodes from moving the
+  figure as episodes are added (the former unclipped mean read 2.7, 14.1 and 83.7 for the
+  LbCS on random2 at 20, 50 and 100 episodes);
 * ``end_modes`` (with ``--failure-modes``): how each robot's episode ended, counted by
   mode (:func:`mm_envs.core.parking.end_modes`: parked, violation by family, at target
   with the posture off, heading wound, blocked by another robot, behind a bay wall,
@@ -172,8 +177,8 @@ def evaluate(
             actions[act] = np.asarray(policy(out.obs[act]), dtype=np.float64)
         a = np.clip(actions, -1.0, 1.0)
         u = a * scale + (out.u_lbcs if cfg.action_mode == "residual" else 0.0)
-        u /= unit
-        effort_sum += ((u**2).sum(axis=2) * act).sum(axis=1)
+        u = np.clip(u / unit, -1.0, 1.0)  # clipped: the LbCS's start spikes (1518 m/s^2) count as 1
+        effort_sum += ((u**2).sum(axis=2) / 4.0 * act).sum(axis=1)
         effort_cnt += act.sum(axis=1)
         out = task.step(actions)
         step += 1
@@ -206,7 +211,8 @@ def evaluate(
         "position_error": float(pos_err.mean()),
         "angle_error": float(ang_err.mean()),
         "min_clearance": float(min_clear.mean()),
-        "control_effort": float(effort_sum.sum() / max(effort_cnt.sum(), 1.0)),
+        # the median over episodes of each episode's mean over robot-steps (see the module docstring)
+        "control_effort": float(np.median(effort_sum / np.maximum(effort_cnt, 1.0))),
         "action_mode": cfg.action_mode,
     }
     if failure_modes:

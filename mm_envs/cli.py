@@ -6,7 +6,7 @@ Commands:
   closed-loop LbCS, print the per-robot table, and with ``--out`` write
   ``trajectory.npz``, ``summary.json`` and four PNG figures.
 * ``mm-envs scenarios``: list the bundled scenarios.
-* ``mm-envs render SCENARIO [--policy lyapunov|zero|random] [--out run.gif]``: roll out a
+* ``mm-envs render SCENARIO [--policy P] [--compare P2 ...] [--out run.gif]``: roll out a
   policy in the environment and write an animation.
 * ``mm-envs train [--algo ppo|sac] [--env ID] [--residual/--no-residual] ...``: train an
   SB3 policy (:mod:`baselines.train`; needs the ``rl`` extra); ``--backend benchmarl
@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable, Sequence
+from typing import Any
 
 __all__ = ["COMMANDS", "CommandError", "build_parser", "main"]
 
@@ -181,7 +182,17 @@ def _add_render(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("scenario", help="bundled scenario name or path to a TOML file")
     p.add_argument(
-        "--policy", choices=("lyapunov", "zero", "random"), default="lyapunov", help="policy (default: lyapunov)"
+        "--policy",
+        default="lyapunov",
+        help="lyapunov (default), zero, random, or any policy the benchmark takes: lyapunov-wrapped, "
+        "lyapunov-held, an SB3 checkpoint .zip, a TorchRL policy .pt, a callable module:attr (rl / marl extras)",
+    )
+    p.add_argument(
+        "--compare",
+        nargs="+",
+        default=(),
+        metavar="POLICY",
+        help="more policies from the same start, drawn side by side with --policy in one animation",
     )
     p.add_argument("--out", default="run.gif", help="output file (default: run.gif)")
     p.add_argument("--duration", type=_positive_float, default=60.0, help="episode time limit [s] (default: 60)")
@@ -202,10 +213,13 @@ def _cmd_render(args: argparse.Namespace) -> int:
     if Path(args.out).suffix.lower() not in VIDEO_SUFFIXES:
         raise CommandError(f"--out must end in one of {', '.join(VIDEO_SUFFIXES)} (the format), got {args.out!r}")
     try:
+        policy = _render_policy(args.policy)
+        compare = [_render_policy(p) for p in args.compare]
         res = render_rollout(
             args.scenario,
             args.out,
-            policy=args.policy,
+            policy=policy,
+            compare=compare,
             duration=args.duration,
             fps=args.fps,
             every=args.every,
@@ -214,11 +228,31 @@ def _cmd_render(args: argparse.Namespace) -> int:
         )
     except ValueError as exc:
         raise CommandError(str(exc)) from None
-    failed = ", ".join(f"{a} ({f})" for a, f in res["failed"].items()) or "none"
-    print(
-        f"wrote {res['out']}: {res['frames']} frames, {res['steps']} steps ({res['time']:.2f} s); parked: {', '.join(res['parked']) or 'none'}; failed: {failed}"
-    )
+    for r in res.get("panels", [res]):
+        failed = ", ".join(f"{a} ({f})" for a, f in r["failed"].items()) or "none"
+        label = f"{r['name']}: " if "panels" in res else ""
+        print(
+            f"{label}{r['steps']} steps ({r['time']:.2f} s); parked: {', '.join(r['parked']) or 'none'}; failed: {failed}"
+        )
+    print(f"wrote {res['out']}: {res['frames']} frames")
     return EXIT_OK
+
+
+def _render_policy(spec: str) -> Any:
+    """A policy of ``mm-envs render``: the three names the env layer knows as they are,
+    anything else through the benchmark's :func:`baselines.policies.make_policy`."""
+    if spec in ("lyapunov", "zero", "random"):
+        return spec
+    import importlib
+
+    try:  # the baselines package needs the rl extra for checkpoints, nothing for names
+        policies = importlib.import_module("baselines.policies")
+    except ImportError as exc:
+        raise CommandError(f"--policy {spec}: {exc}") from None
+    try:
+        return policies.make_policy(spec)
+    except (FileNotFoundError, ValueError) as exc:
+        raise CommandError(f"--policy {spec}: {exc}") from None
 
 
 # --------------------------------------------------------------------------- train / benchmark

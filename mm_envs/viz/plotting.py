@@ -39,6 +39,7 @@ __all__ = [
     "plot_lyapunov",
     "plot_trajectory",
     "render_frame",
+    "text_banner",
     "robot_color",
     "save_all",
     "scene_geometry",
@@ -533,6 +534,21 @@ def save_all(traj: Trajectory, directory: str | Path) -> list[Path]:
 
 
 # --------------------------------------------------------------------------- frames for render()
+
+
+def text_banner(text: str, width: int, height: int = 28) -> np.ndarray:
+    """An RGB strip (height, width, 3) uint8 with ``text`` centred: a panel's label in
+    side-by-side rollout videos.
+
+    :param text: the label.
+    :param width: width in pixels (the panel's).
+    :param height: height in pixels.
+    """
+    fig = _new_figure((width / 100.0, height / 100.0), dpi=100)
+    fig.text(0.5, 0.5, text, ha="center", va="center", fontsize=10)
+    fig.canvas.draw()
+    img = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
+    return img[:height, :width] if img.shape[:2] != (height, width) else img
 
 
 def render_frame(

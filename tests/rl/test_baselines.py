@@ -638,3 +638,54 @@ def test_benchmark_takes_a_python_callable(tmp_path: Path) -> None:
         capture_output=True, text=True, timeout=600, cwd=ROOT, env=env,
     )  # fmt: skip
     assert bad.returncode == 2 and "has no attribute 'missing'" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_control_effort_is_stable_in_the_number_of_episodes() -> None:
+    """The effort metric (median over episodes of the clipped normalised |u|^2) barely moves
+    as episodes are added, and stays in [0, 1] under the LbCS's start spikes (the former
+    unclipped mean read 2.7, 14.1 and 83.7 on random2 at 20, 50 and 100 episodes)."""
+    from baselines.benchmark import evaluate, suite_starts
+    from baselines.policies import LyapunovPolicy
+
+    starts = suite_starts("random2", 100, 0)
+    e = [evaluate(LyapunovPolicy(), "random2", starts[:k])[0]["control_effort"] for k in (20, 50, 100)]
+    assert all(0.0 < x <= 1.0 for x in e)
+    assert max(e) / min(e) < 1.1, e
+    spike = evaluate(LyapunovPolicy(), "scenario2", suite_starts("scenario2", 1, 0))[0]["control_effort"]
+    assert 0.0 < spike <= 1.0
+
+
+def test_render_a_checkpoint_side_by_side_with_the_lbcs(tmp_path: Path) -> None:
+    """mm-envs render --policy CHECKPOINT --compare lyapunov: one animation, panels side by
+    side under their labels, from the same start; each panel's episode is the policy's own."""
+    import imageio.v2 as imageio
+
+    from mm_envs.cli import main
+
+    ckpt = ROOT / "baselines/checkpoints/sac_residual_wrapped_random1.zip"
+    out = tmp_path / "cmp.gif"
+    args = ["render", "random2", "--policy", str(ckpt), "--compare", "lyapunov", "--seed", "4"]
+    assert main([*args, "--duration", "2", "--every", "5", "--out", str(out)]) == 0
+    frames = imageio.mimread(out)
+    alone = tmp_path / "alone.gif"
+    assert main(["render", "random2", "--seed", "4", "--duration", "2", "--every", "5", "--out", str(alone)]) == 0
+    single = imageio.mimread(alone)
+    assert len(frames) == len(single) and frames[0].shape[1] == 2 * single[0].shape[1]
+    assert frames[0].shape[0] > single[0].shape[0]  # the label strip
+    # the right panel is the LbCS alone, frame for frame, below its label
+    h = single[0].shape[0]
+    w = single[0].shape[1]
+
+    def diff(a: np.ndarray, b: np.ndarray) -> float:  # GIF palettes differ a little between files
+        return float(np.abs(a[..., :3].astype(int) - b[..., :3].astype(int)).mean())
+
+    assert diff(frames[-1][-h:, w:], single[-1]) < 0.5
+    assert diff(frames[-1][-h:, :w], single[-1]) > 4 * diff(frames[-1][-h:, w:], single[-1])  # it drives elsewhere
+
+
+def test_render_refuses_an_unknown_policy_in_one_line(capsys: pytest.CaptureFixture[str]) -> None:
+    from mm_envs.cli import main
+
+    assert main(["render", "scenario1", "--policy", "no_such_policy", "--out", "x.gif"]) == 2
+    err = capsys.readouterr().err
+    assert "--policy no_such_policy: unknown policy" in err and "Traceback" not in err
