@@ -42,6 +42,12 @@ Metrics per policy and suite (an episode succeeds when every robot parks):
   with the posture off, heading wound, blocked by another robot, behind a bay wall,
   elsewhere).
 
+Several checkpoints of one configuration (one per training seed: ``NAME=PATH1,PATH2,...``
+or ``NAME=GLOB``) are benchmarked as ``NAME[0]``, ``NAME[1]``, ... and aggregated
+(:mod:`baselines.aggregate`): success per run, mean, range, the interquartile mean over
+runs with a stratified-bootstrap 95% interval, and the probability of improvement of each
+configuration over the others (``aggregates`` in the JSON, a third table).
+
 Writes ``OUT/benchmark.json``, ``OUT/benchmark.md`` (Markdown table; with
 ``--failure-modes`` a second table of the end modes),
 ``OUT/success_rates.png`` and ``OUT/trajectories_<suite>.png`` (end-effector paths of
@@ -62,6 +68,8 @@ from typing import Any
 import numpy as np
 
 import mm_envs
+from baselines.aggregate import aggregate_configurations, aggregate_table, expand_configurations
+from baselines.plots import success_figure, trajectory_grid
 from baselines.policies import Policy, make_policy
 from mm_envs.core._extras import require
 from mm_envs.core.layout import N_GEOMETRIC, OBS_AVOIDANCE, VIOLATIONS
@@ -249,7 +257,8 @@ def run_benchmark(
     """
     tqdm = require("tqdm.auto", "rl", "the benchmark's progress bar").tqdm
 
-    pols = [make_policy(p, seed=seed) for p in policies]
+    specs, configs = expand_configurations([p for p in policies if isinstance(p, str)])
+    pols = [make_policy(p, seed=seed) for p in specs] + [p for p in policies if not isinstance(p, str)]
     names = [p.name for p in pols]
     if len(set(names)) != len(names):
         raise ValueError(f"policy names must be unique, got {names}; label checkpoints as NAME=PATH")
@@ -280,6 +289,9 @@ def run_benchmark(
             results["suites"][suite]["policies"][pol.name] = m
             paths[suite][pol.name] = p
     bar.close()
+    if configs:
+        results["configurations"] = configs
+        results["aggregates"] = aggregate_configurations(results, configs)
     results["wall_time_s"] = round(time.time() - t0, 1)
     if out is not None:
         out = Path(out)
@@ -334,67 +346,26 @@ def markdown_table(results: dict[str, Any]) -> str:
         lines.append("| --- | --- | " + " | ".join("---" for _ in keys) + " |")
         for suite, name, em in modes:
             lines.append(f"| {suite} | {name} | " + " | ".join(str(em.get(k, 0)) for k in keys) + " |")
-    return "\n".join(lines) + "\n"
+    text = "\n".join(lines) + "\n"
+    if results.get("aggregates"):
+        text += "\n" + aggregate_table(results["aggregates"])
+    return text
 
 
 def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.ndarray]]], out: Path) -> list[Path]:
-    """Success-rate bar chart and example end-effector paths.
+    """The success figure (:func:`baselines.plots.success_figure`) and one grid of example
+    end-effector paths per suite (:func:`baselines.plots.trajectory_grid`).
 
     :param results: the output of :func:`run_benchmark`.
     :param paths: suite -> policy -> list of (T, n, 2) paths.
     :param out: output directory.
     """
-    matplotlib = require("matplotlib", "plot", "the benchmark's plots (or pass --no-plots)")
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from mm_envs.viz.plotting import draw_workspace, robot_color
-
-    written = []
-    suites = list(results["suites"])
-    names = results["policies"]
-    fig, ax = plt.subplots(figsize=(1.6 + 1.4 * len(suites), 3.6), dpi=110)
-    w = 0.8 / max(len(names), 1)
-    for j, name in enumerate(names):
-        ms = [results["suites"][s]["policies"][name] for s in suites]
-        rates = [m.get("success_rate", np.nan) for m in ms]  # nan: skipped on that suite
-        ci = np.array([m.get("success_ci", [np.nan, np.nan]) for m in ms]).T
-        x = np.arange(len(suites)) + (j - (len(names) - 1) / 2) * w
-        ax.bar(x, rates, w, label=name)
-        ax.errorbar(
-            x,
-            rates,
-            yerr=np.clip([np.array(rates) - ci[0], ci[1] - np.array(rates)], 0.0, None),
-            fmt="none",
-            ecolor="k",
-            lw=0.8,
-        )
-    ax.set_xticks(np.arange(len(suites)), suites)
-    ax.set_ylim(0, 1.05)
-    ax.set_ylabel("success rate (95% CI)")
-    ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    p = out / "success_rates.png"
-    fig.savefig(p)
-    plt.close(fig)
-    written.append(p)
-    for suite in suites:
-        sc = mm_envs.load_scenario(suite)
-        fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.0), dpi=100, squeeze=False)
-        for ax, name in zip(axes[0], names, strict=True):
-            draw_workspace(ax, sc)
-            for traj in paths[suite][name][:1]:
-                for i in range(traj.shape[1]):
-                    ax.plot(traj[:, i, 0], traj[:, i, 1], color=robot_color(i), lw=1.2)
-                    ax.plot(traj[0, i, 0], traj[0, i, 1], "o", color=robot_color(i), ms=3)
-            m = results["suites"][suite]["policies"][name]
-            ax.set_title(f"{name} ({m['success_rate']:.0%})" if "skipped" not in m else f"{name} (skipped)", fontsize=8)
-            ax.tick_params(labelsize=6)
-        fig.tight_layout()
-        p = out / f"trajectories_{suite}.png"
-        fig.savefig(p)
-        plt.close(fig)
-        written.append(p)
+    table = {s: r["policies"] for s, r in results["suites"].items()}
+    title = f"suite seed {results['seed']}, {results['episodes']} random starts per random suite"
+    written = [success_figure(table, out / "success_rates.png", title)]
+    for suite, by_policy in paths.items():
+        rates = {n: ("skipped" if "skipped" in m else f"{m['success_rate']:.0%}") for n, m in table[suite].items()}
+        written.append(trajectory_grid(suite, by_policy, rates, out / f"trajectories_{suite}.png"))
     return written
 
 
@@ -410,7 +381,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help=(
             "lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual, an SB3 checkpoint .zip, "
             "a TorchRL policy .pt, or a callable module:attr mapping (B, D) observations to (B, 4) actions "
-            "(NAME=SPEC to label it); a policy that cannot run a suite is skipped there, with the reason"
+            "(NAME=SPEC to label it); NAME=PATH1,PATH2,... or NAME=GLOB: one configuration of several seeds, "
+            "aggregated (IQM, bootstrap CIs); a policy that cannot run a suite is skipped there, with the reason"
         ),
     )
     p.add_argument("--episodes", type=int, default=100, help="random starts per random suite (default 100)")

@@ -8,6 +8,8 @@ Commands:
 * ``mm-envs scenarios``: list the bundled scenarios.
 * ``mm-envs render SCENARIO [--policy P] [--compare P2 ...] [--out run.gif]``: roll out a
   policy in the environment and write an animation.
+* ``mm-envs results DIR... [--into FILE]``: merge benchmark runs into one leaderboard;
+  ``mm-envs plot-training RUN...``: learning curves (:mod:`baselines.results`).
 * ``mm-envs train [--algo ppo|sac] [--env ID] [--residual/--no-residual] ...``: train an
   SB3 policy (:mod:`baselines.train`; needs the ``rl`` extra); ``--backend benchmarl
   --algo masac|mappo --scenario S``: a centralised-critic MARL policy
@@ -258,18 +260,27 @@ def _render_policy(spec: str) -> Any:
 # --------------------------------------------------------------------------- train / benchmark
 
 
-def _add_baselines_command(sub: argparse._SubParsersAction, name: str, help: str, description: str) -> None:
-    """Subcommand ``name`` backed by ``baselines.<name>``: its ``add_arguments`` and ``run``
-    (imported when the command runs, so the core CLI never needs the ``rl`` extra)."""
+def _add_baselines_command(
+    sub: argparse._SubParsersAction,
+    name: str,
+    help: str,
+    description: str,
+    module_name: str | None = None,
+    add: str = "add_arguments",
+    run: str = "run",
+) -> None:
+    """Subcommand ``name`` backed by ``baselines.<module_name or name>``: its ``add`` and
+    ``run`` functions (imported when the command runs, so the core CLI never needs the
+    ``rl`` extra)."""
     import importlib
 
-    module = importlib.import_module(f"baselines.{name}")
+    module = importlib.import_module(f"baselines.{module_name or name}")
     p = sub.add_parser(name, help=help, description=description)
-    module.add_arguments(p)
+    getattr(module, add)(p)
 
     def cmd(args: argparse.Namespace) -> int:
         try:
-            return module.run(args)
+            return getattr(module, run)(args)
         except (KeyError, ValueError) as exc:
             raise CommandError(str(exc)) from None
 
@@ -297,6 +308,29 @@ def _add_benchmark(sub: argparse._SubParsersAction) -> None:
     )
 
 
+def _add_results(sub: argparse._SubParsersAction) -> None:
+    _add_baselines_command(
+        sub,
+        "results",
+        help="merge benchmark runs into one leaderboard (Markdown and a figure)",
+        description="Merge the benchmark.json of several runs into one leaderboard: OUT/leaderboard.md and "
+        "OUT/leaderboard.png; --into FILE rewrites the generated section of FILE (docs/results.md).",
+    )
+
+
+def _add_plot_training(sub: argparse._SubParsersAction) -> None:
+    _add_baselines_command(
+        sub,
+        "plot-training",
+        help="learning curves of training runs (validation success against agent steps)",
+        description="Draw the validation success of training runs (their evaluations.json) against agent steps, "
+        "one line per run, seeds of one configuration (NAME_s0, NAME_s1, ...) in one colour.",
+        module_name="results",
+        add="add_plot_arguments",
+        run="run_plot",
+    )
+
+
 # --------------------------------------------------------------------------- parser and entry point
 
 #: Functions that each add one subcommand to the parser; extend to add commands.
@@ -306,6 +340,8 @@ COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
     _add_render,
     _add_train,
     _add_benchmark,
+    _add_results,
+    _add_plot_training,
 ]
 
 

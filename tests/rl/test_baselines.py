@@ -689,3 +689,108 @@ def test_render_refuses_an_unknown_policy_in_one_line(capsys: pytest.CaptureFixt
     assert main(["render", "scenario1", "--policy", "no_such_policy", "--out", "x.gif"]) == 2
     err = capsys.readouterr().err
     assert "--policy no_such_policy: unknown policy" in err and "Traceback" not in err
+
+
+def test_aggregate_estimators_match_their_definitions() -> None:
+    from baselines.aggregate import iqm, performance_profile, probability_of_improvement, stratified_bootstrap_ci
+
+    x = np.array([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 100.0])
+    assert iqm(x) == pytest.approx(np.mean([2.0, 3.0, 4.0, 5.0]))  # 2 of 8 trimmed from each end
+    assert iqm([0.3, 0.5, 0.9]) == pytest.approx(np.mean([0.3, 0.5, 0.9]))  # 3 runs: nothing trimmed
+    s = np.array([[0.1, 0.5], [0.2, 0.6], [0.3, 0.7]])
+    lo, hi = stratified_bootstrap_ci(s, reps=500)
+    assert 0.1 <= lo <= iqm(s) <= hi <= 0.7
+    assert stratified_bootstrap_ci(s, reps=500) == (lo, hi)  # seeded
+    assert stratified_bootstrap_ci(np.full((3, 2), 0.4), reps=50) == (pytest.approx(0.4), pytest.approx(0.4))
+    np.testing.assert_allclose(performance_profile(s, [0.0, 0.25, 0.65]), [1.0, 4 / 6, 1 / 6])
+    assert probability_of_improvement(s + 1, s) == 1.0 and probability_of_improvement(s, s + 1) == 0.0
+    assert probability_of_improvement(s, s) == pytest.approx(0.5)
+
+
+def test_benchmark_aggregates_a_configuration_of_seeds(tmp_path: Path) -> None:
+    """NAME=P1,P2 and NAME=GLOB: each checkpoint benchmarked as NAME[k], the configuration's
+    per-run success, mean, range and IQM in the JSON and the Markdown."""
+    import shutil
+
+    from baselines.benchmark import markdown_table, run_benchmark
+
+    src = ROOT / "baselines/checkpoints"
+    for k, stem in enumerate(["sac_residual_wrapped_random1", "sac_residual_guided_random1"]):
+        d = tmp_path / f"seed{k}"
+        d.mkdir()
+        shutil.copy(src / f"{stem}.zip", d / "best_model.zip")
+        shutil.copy(src / f"{stem}.json", d / "best_model.json")
+    res = run_benchmark(
+        [
+            "lyapunov",
+            f"sac={tmp_path}/seed*/best_model.zip",
+            f"pair={tmp_path}/seed1/best_model.zip,{src}/ppo_residual_random1.zip",
+        ],
+        episodes=6,
+        out=None,
+        suites=["random1"],
+        progress=False,
+    )
+    assert res["configurations"] == {"sac": ["sac[0]", "sac[1]"], "pair": ["pair[0]", "pair[1]"]}
+    pols = res["suites"]["random1"]["policies"]
+    assert set(pols) == {"lyapunov", "sac[0]", "sac[1]", "pair[0]", "pair[1]"}
+    assert pols["sac[1]"] == pols["pair[0]"]  # the same checkpoint
+    agg = res["aggregates"]["sac"]["suites"]["random1"]
+    runs = [pols["sac[0]"]["success_rate"], pols["sac[1]"]["success_rate"]]
+    assert agg["success_per_run"] == runs and agg["mean"] == pytest.approx(np.mean(runs))
+    assert (agg["min"], agg["max"]) == (min(runs), max(runs))
+    assert agg["iqm_ci"][0] <= agg["iqm"] <= agg["iqm_ci"][1]
+    poi = res["aggregates"]["sac"]["probability_of_improvement"]["pair"]
+    assert 0.0 <= poi <= 1.0
+    assert "| sac | random1 | 2 |" in markdown_table(res)
+    with pytest.raises(ValueError, match="matches no file"):
+        run_benchmark([f"x={tmp_path}/nothing*/m.zip"], episodes=1, out=None, suites=["random1"], progress=False)
+
+
+def _fake_benchmark(d: Path, seed: int, rate: float) -> Path:
+    d.mkdir(parents=True)
+    m = {"episodes": 10, "n_robots": 2, "success_rate": rate, "success_ci": [max(0, rate - 0.2), min(1, rate + 0.2)]}
+    m.update(robots_parked=rate, violation_rate=0.0, control_effort=0.01)
+    data = {"seed": seed, "episodes": 10, "policies": ["lyapunov", "x"], "suites": {
+        "random2": {"episodes": 10, "policies": {"lyapunov": m, "x": {**m, "success_rate": rate / 2}}},
+        "random1": {"episodes": 10, "policies": {"x": {"skipped": "ValueError: too short"}}},
+    }}  # fmt: skip
+    (d / "benchmark.json").write_text(json.dumps(data))
+    return d
+
+
+def test_results_merges_runs_into_one_leaderboard(tmp_path: Path) -> None:
+    from mm_envs.cli import main
+
+    a = _fake_benchmark(tmp_path / "run_a", 0, 0.6)
+    b = _fake_benchmark(tmp_path / "run_b", 0, 0.2)
+    doc = tmp_path / "results.md"
+    doc.write_text("# Results\n\nintro\n\n<!-- results:begin -->\nold table\n<!-- results:end -->\n\nafter\n")
+    out = tmp_path / "lb"
+    assert main(["results", str(a), str(b / "benchmark.json"), "--out", str(out), "--into", str(doc)]) == 0
+    md = (out / "leaderboard.md").read_text()
+    rows = [line for line in md.splitlines() if line.startswith("| random2 |")]
+    # sorted by success; the second run's names told apart by its directory
+    assert [r.split(" | ")[1] for r in rows] == ["lyapunov", "x", "lyapunov (run_b)", "x (run_b)"]
+    assert "| random1 | x | skipped: ValueError: too short |" in md
+    assert (out / "leaderboard.png").is_file()
+    text = doc.read_text()
+    assert "old table" not in text and md in text and text.startswith("# Results\n\nintro") and text.endswith("after\n")
+    (tmp_path / "bad").mkdir()
+    assert main(["results", str(tmp_path / "bad")]) == 2
+    doc.write_text("no markers")
+    assert main(["results", str(a), "--out", str(out), "--into", str(doc)]) == 2
+
+
+def test_plot_training_draws_several_runs(tmp_path: Path) -> None:
+    from mm_envs.cli import main
+
+    for seed in (0, 1):
+        d = tmp_path / f"cfg_s{seed}"
+        d.mkdir()
+        evs = [{"timesteps": t, "success_rate": 0.1 * k, "robots_parked": 0.2 * k} for k, t in enumerate((1000, 2000))]
+        (d / "evaluations.json").write_text(json.dumps({"evaluations": evs}))
+    out = tmp_path / "curves.png"
+    assert main(["plot-training", str(tmp_path / "cfg_s0"), str(tmp_path / "cfg_s1"), "--out", str(out)]) == 0
+    assert out.stat().st_size > 1000
+    assert main(["plot-training", str(tmp_path), "--out", str(out)]) == 2  # no evaluations.json there
