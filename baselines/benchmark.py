@@ -62,6 +62,7 @@ import math
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -77,7 +78,18 @@ from mm_envs.core.parking import END_MODES, Tolerances, end_modes
 from mm_envs.envs.config import DEFAULT_ACTION_SCALE, EnvConfig
 from mm_envs.envs.task import ParkingTask
 
-__all__ = ["FIXED_SUITES", "RANDOM_SUITES", "evaluate", "main", "run_benchmark", "select_best", "wilson_interval"]
+__all__ = [
+    "FIXED_SUITES",
+    "RANDOM_SUITES",
+    "Episodes",
+    "episode_end_modes",
+    "run_episodes",
+    "evaluate",
+    "main",
+    "run_benchmark",
+    "select_best",
+    "wilson_interval",
+]
 
 FIXED_SUITES = ("scenario1", "scenario2")
 RANDOM_SUITES = ("random1", "random2", "random4")
@@ -132,25 +144,49 @@ def suite_starts(scenario: str, episodes: int, seed: int) -> np.ndarray:
     return mm_envs.sample_starts(sc, episodes, seed)
 
 
-def evaluate(
+@dataclass
+class Episodes:
+    """The raw outcome of :func:`run_episodes`: every episode's end, per robot.
+
+    :ivar config: the env options the episodes ran with.
+    :ivar scenario: the loaded scenario.
+    :ivar state: final states (E, n, 9).
+    :ivar is_success: (E, n) parked.
+    :ivar violation: (E, n) violation codes (-1: none; :data:`~mm_envs.core.layout.VIOLATIONS`).
+    :ivar park_step: (E, n) the control interval at which each robot parked (-1: never).
+    :ivar min_clearance: (E,) smallest normalised geometric avoidance value seen.
+    :ivar effort: (E,) each episode's mean over live robot-steps of |clip(u / unit)|^2 / 4.
+    :ivar paths: end-effector paths (T, n, 2) of the first ``record`` episodes.
+    """
+
+    config: EnvConfig
+    scenario: Any
+    state: np.ndarray
+    is_success: np.ndarray
+    violation: np.ndarray
+    park_step: np.ndarray
+    min_clearance: np.ndarray
+    effort: np.ndarray
+    paths: list[np.ndarray]
+
+
+def run_episodes(
     policy: Policy,
     scenario: str,
     starts: np.ndarray,
     record: int = 1,
     progress: Any = None,
-    failure_modes: bool = False,
     **env_kwargs: Any,
-) -> tuple[dict[str, Any], list[np.ndarray]]:
-    """Run ``policy`` from every start (all episodes stepped together) and score it.
+) -> Episodes:
+    """Run ``policy`` from every start, all episodes stepped together on the batched task
+    API, until every robot's episode has ended.
 
     :param policy: the policy (its ``action_mode`` and ``env_kwargs`` set the env).
     :param scenario: bundled scenario name.
     :param starts: start states (E, n, 9).
-    :param record: number of episodes whose end-effector paths are returned.
+    :param record: number of episodes whose end-effector paths are kept.
     :param progress: optional tqdm bar, advanced by one per control interval.
-    :param failure_modes: add ``end_modes``, the count of each robot's end mode.
     :param env_kwargs: other env options (:class:`mm_envs.envs.config.EnvConfig`).
-    :return: (metrics dict, list of (T, n, 2) end-effector paths).
     """
     cfg = EnvConfig(
         scenario=scenario,
@@ -198,37 +234,80 @@ def evaluate(
             paths[k].append(task.state[k, :, :2].copy())
         if progress is not None:
             progress.update(1)
-    state = task.state
-    pos_err, dang = mm_envs.posture_errors(task.scenario, state)
+    return Episodes(
+        config=cfg,
+        scenario=task.scenario,
+        state=task.state.copy(),
+        is_success=task.is_success.copy(),
+        violation=task.violation.copy(),
+        park_step=park_step,
+        min_clearance=min_clear,
+        effort=effort_sum / np.maximum(effort_cnt, 1.0),
+        paths=[np.stack(p) for p in paths],
+    )
+
+
+def episode_end_modes(ep: Episodes) -> list[list[str]]:
+    """How each robot's episode ended (:func:`mm_envs.core.parking.end_modes`), per episode.
+
+    :param ep: the output of :func:`run_episodes`.
+    """
+    cfg = ep.config
+    tol = Tolerances(cfg.position_tolerance, cfg.angle_tolerance, cfg.speed_tolerance)
+    return end_modes(ep.scenario, ep.state, ep.is_success, ep.violation, tol)
+
+
+def evaluate(
+    policy: Policy,
+    scenario: str,
+    starts: np.ndarray,
+    record: int = 1,
+    progress: Any = None,
+    failure_modes: bool = False,
+    **env_kwargs: Any,
+) -> tuple[dict[str, Any], list[np.ndarray]]:
+    """Run ``policy`` from every start (:func:`run_episodes`) and score it.
+
+    :param policy: the policy (its ``action_mode`` and ``env_kwargs`` set the env).
+    :param scenario: bundled scenario name.
+    :param starts: start states (E, n, 9).
+    :param record: number of episodes whose end-effector paths are returned.
+    :param progress: optional tqdm bar, advanced by one per control interval.
+    :param failure_modes: add ``end_modes``, the count of each robot's end mode.
+    :param env_kwargs: other env options (:class:`mm_envs.envs.config.EnvConfig`).
+    :return: (metrics dict, list of (T, n, 2) end-effector paths).
+    """
+    ep = run_episodes(policy, scenario, starts, record, progress, **env_kwargs)
+    E, n = starts.shape[0], starts.shape[1]
+    pos_err, dang = mm_envs.posture_errors(ep.scenario, ep.state)
     ang_err = np.abs(dang).max(axis=2)
-    success = task.is_success.all(axis=1)
-    viol = task.violation
+    success = ep.is_success.all(axis=1)
+    viol = ep.violation
     s = int(success.sum())
     lo, hi = wilson_interval(s, E)
-    t_park = park_step.max(axis=1)[success] * cfg.dt
+    t_park = ep.park_step.max(axis=1)[success] * ep.config.dt
     metrics = {
         "episodes": E,
         "n_robots": n,
         "successes": s,
         "success_rate": s / E,
         "success_ci": [lo, hi],
-        "robots_parked": float(task.is_success.mean()),
+        "robots_parked": float(ep.is_success.mean()),
         "violation_rate": float((viol >= 0).any(axis=1).mean()),
         "violations": {f: float((viol == c).any(axis=1).mean()) for c, f in enumerate(VIOLATIONS)},
         "time_to_park": float(t_park.mean()) if t_park.size else None,
         "position_error": float(pos_err.mean()),
         "angle_error": float(ang_err.mean()),
-        "min_clearance": float(min_clear.mean()),
+        "min_clearance": float(ep.min_clearance.mean()),
         # the median over episodes of each episode's mean over robot-steps (see the module docstring)
-        "control_effort": float(np.median(effort_sum / np.maximum(effort_cnt, 1.0))),
-        "action_mode": cfg.action_mode,
+        "control_effort": float(np.median(ep.effort)),
+        "action_mode": ep.config.action_mode,
     }
     if failure_modes:
-        tol = Tolerances(cfg.position_tolerance, cfg.angle_tolerance, cfg.speed_tolerance)
-        modes = [m for ep in end_modes(task.scenario, state, task.is_success, viol, tol) for m in ep]
+        modes = [m for e in episode_end_modes(ep) for m in e]
         keys = [*END_MODES, *sorted({m for m in modes if m not in END_MODES})]
         metrics["end_modes"] = {k: modes.count(k) for k in keys}
-    return metrics, [np.stack(p) for p in paths]
+    return metrics, ep.paths
 
 
 def run_benchmark(

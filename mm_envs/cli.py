@@ -10,6 +10,8 @@ Commands:
   policy in the environment and write an animation.
 * ``mm-envs results DIR... [--into FILE]``: merge benchmark runs into one leaderboard;
   ``mm-envs plot-training RUN...``: learning curves (:mod:`baselines.results`).
+* ``mm-envs roa SCENARIO [--robot R] [--policy P] [--vs B] [--grid N] [--headings K]``:
+  region-of-attraction maps (:mod:`baselines.roa`).
 * ``mm-envs train [--algo ppo|sac] [--env ID] [--residual/--no-residual] ...``: train an
   SB3 policy (:mod:`baselines.train`; needs the ``rl`` extra); ``--backend benchmarl
   --algo masac|mappo --scenario S``: a centralised-critic MARL policy
@@ -331,6 +333,16 @@ def _add_plot_training(sub: argparse._SubParsersAction) -> None:
     )
 
 
+def _add_roa(sub: argparse._SubParsersAction) -> None:
+    _add_baselines_command(
+        sub,
+        "roa",
+        help="region-of-attraction map of a policy: which starts on a grid of positions and headings park",
+        description="Map from which starts a policy parks: a grid of one robot's platform positions x headings, the "
+        "others at the scenario's start; writes roa.npz, roa.json and PNG maps (--vs B: the difference map).",
+    )
+
+
 # --------------------------------------------------------------------------- parser and entry point
 
 #: Functions that each add one subcommand to the parser; extend to add commands.
@@ -342,6 +354,7 @@ COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
     _add_benchmark,
     _add_results,
     _add_plot_training,
+    _add_roa,
 ]
 
 

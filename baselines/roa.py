@@ -1,0 +1,377 @@
+"""Region-of-attraction maps: from which starts does a policy park (``mm-envs roa``)?
+
+    mm-envs roa random1 --grid 64 --headings 8 --out runs/roa_random1
+    mm-envs roa scenario1 --robot mm2 --policy lyapunov --out runs/roa_s1_mm2
+    mm-envs roa random1 --policy baselines/checkpoints/sac_residual_wrapped_random1.zip --vs lyapunov
+
+The paper leaves the region of attraction of its controller as future work; this maps
+it on a grid. For each cell of an N x N grid over the workspace (the cell's centre is
+the chosen robot's platform centre) and each of K headings th1 = -pi + 2 pi k / K, the
+chosen robot starts at rest with its arm at the scenario's start angles (th2, th3); the
+other robots start at the scenario's start. Starts outside D(L) (a body inside a wall,
+an obstacle, a bay line, ...) are marked ``infeasible`` and not run. Every other start
+runs as one episode of the benchmark's batched rollout (:func:`baselines.benchmark.run_episodes`,
+the env's own episode ends, default options: 60 s, parked robots frozen, a violation ends
+the episode), and the chosen robot's ending is classified (:data:`OUTCOMES`):
+
+* ``parked`` (with its time to park), then the failure modes of
+  :func:`mm_envs.core.parking.end_modes`: ``behind a bay wall``, ``at target, posture
+  off``, ``heading wound``, ``blocked by another robot``, ``timeout`` (its "elsewhere":
+  stopped or still moving at the time limit), ``violation:<family>``;
+* ``ended by another robot``: another robot's violation ended the episode first.
+
+Writes ``OUT/roa.npz`` (``outcome`` (K, N, N) codes into :data:`OUTCOMES`, -1 infeasible;
+``park_time`` (K, N, N) [s], NaN where not parked; ``x``, ``y``, ``headings``), ``OUT/roa.json``
+(settings, counts per outcome, the share of feasible starts parked, wall time) and
+``OUT/roa.png`` (one panel per heading and the fraction of headings parked per cell).
+``--vs B`` also runs policy B on the same starts and draws ``OUT/roa_vs.png``: per cell
+the fraction of headings parked by the policy minus that of B, and counts the starts gained
+and lost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import mm_envs
+from baselines.benchmark import episode_end_modes, run_episodes
+from baselines.policies import Policy, make_policy
+from mm_envs.core._extras import require
+from mm_envs.core.layout import VIOLATIONS
+from mm_envs.scenario import platform_center_to_end_effector
+from mm_envs.viz.plotting import draw_workspace
+
+__all__ = ["OUTCOMES", "RoaMap", "roa_map", "roa_starts"]
+
+OUTCOMES: tuple[str, ...] = (
+    "parked",
+    "behind a bay wall",
+    "at target, posture off",
+    "heading wound",
+    "blocked by another robot",
+    "timeout",
+    "ended by another robot",
+    *(f"violation:{f}" for f in VIOLATIONS),
+)
+_CODE = {name: k for k, name in enumerate(OUTCOMES)}
+_CODE["elsewhere"] = _CODE["timeout"]
+INFEASIBLE = -1
+
+
+def roa_starts(
+    scenario: Any, robot: int, grid: int, headings: int
+) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """The grid of starts: (K, N, N, n, 9) states, a (K, N, N) mask of those inside D(L), and the axes.
+
+    :param scenario: the loaded scenario.
+    :param robot: the index of the robot whose start varies.
+    :param grid: N, cells per side.
+    :param headings: K, headings per cell.
+    """
+    sc = scenario
+    W, H = sc.workspace.width, sc.workspace.height
+    xs = (np.arange(grid) + 0.5) * W / grid
+    ys = (np.arange(grid) + 0.5) * H / grid
+    th = -math.pi + 2.0 * math.pi * np.arange(headings) / headings
+    base = sc.initial_state()
+    states = np.broadcast_to(base, (headings, grid, grid, *base.shape)).copy()
+    K, Y, X = np.meshgrid(th, ys, xs, indexing="ij")  # (K, N, N): row = y, column = x
+    angles = np.stack([K, np.full_like(K, base[robot, 3]), np.full_like(K, base[robot, 4])], axis=-1)
+    centers = np.stack([X, Y], axis=-1)
+    ee = platform_center_to_end_effector(centers, angles, sc.robot)
+    states[..., robot, 0:2] = ee
+    states[..., robot, 2:5] = angles
+    states[..., robot, 5:9] = 0.0  # at rest
+    flat = states.reshape(-1, *base.shape)
+    feasible = np.ones(flat.shape[0], dtype=np.bool_)
+    for values in mm_envs.avoidance(sc, flat).values():
+        feasible &= (values.reshape(flat.shape[0], -1) > 0.0).all(axis=1)
+    return states, feasible.reshape(headings, grid, grid), {"x": xs, "y": ys, "headings": th}
+
+
+class RoaMap:
+    """One policy's map: outcome codes and park times on the grid (see the module docstring).
+
+    :ivar outcome: (K, N, N) codes into :data:`OUTCOMES` (-1: infeasible start).
+    :ivar park_time: (K, N, N) [s], NaN where the robot did not park.
+    :ivar axes: ``x``, ``y`` (cell centres [m]) and ``headings`` [rad].
+    :ivar wall_time_s: time of the rollouts.
+    """
+
+    def __init__(self, outcome: np.ndarray, park_time: np.ndarray, axes: dict[str, np.ndarray], wall: float) -> None:
+        self.outcome = outcome
+        self.park_time = park_time
+        self.axes = axes
+        self.wall_time_s = wall
+
+    @property
+    def feasible(self) -> np.ndarray:
+        return self.outcome != INFEASIBLE
+
+    def parked_fraction(self) -> np.ndarray:
+        """(N, N): the fraction of a cell's feasible headings parked (NaN: none feasible)."""
+        feas = self.feasible.sum(axis=0)
+        parked = (self.outcome == _CODE["parked"]).sum(axis=0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(feas > 0, parked / np.maximum(feas, 1), np.nan)
+
+    def counts(self) -> dict[str, int]:
+        """Starts per outcome (and ``infeasible``)."""
+        out = {name: int((self.outcome == k).sum()) for k, name in enumerate(OUTCOMES)}
+        out["infeasible"] = int((self.outcome == INFEASIBLE).sum())
+        return out
+
+
+def roa_map(
+    scenario: str,
+    policy: Policy,
+    robot: int = 0,
+    grid: int = 64,
+    headings: int = 8,
+    batch: int = 8192,
+    progress: bool = False,
+    **env_kwargs: Any,
+) -> RoaMap:
+    """The region-of-attraction map of ``policy`` (see the module docstring).
+
+    :param scenario: bundled scenario name.
+    :param policy: the policy.
+    :param robot: index of the robot whose start varies.
+    :param grid: N, cells per side.
+    :param headings: K, headings per cell.
+    :param batch: episodes stepped together.
+    :param progress: print a line per batch.
+    :param env_kwargs: env options (default: the env's).
+    """
+    sc = mm_envs.load_scenario(scenario)
+    if not 0 <= robot < sc.n_robots:
+        raise ValueError(f"robot must be in [0, {sc.n_robots - 1}] for {scenario}, got {robot}")
+    for name, v in (("grid", grid), ("headings", headings), ("batch", batch)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    states, feasible, axes = roa_starts(sc, robot, grid, headings)
+    flat = states.reshape(-1, sc.n_robots, 9)
+    todo = np.flatnonzero(feasible.ravel())
+    outcome = np.full(flat.shape[0], INFEASIBLE, dtype=np.int16)
+    park_time = np.full(flat.shape[0], np.nan)
+    t0 = time.time()
+    for b0 in range(0, todo.size, batch):
+        idx = todo[b0 : b0 + batch]
+        ep = run_episodes(policy, scenario, flat[idx], record=0, **env_kwargs)
+        modes = episode_end_modes(ep)
+        others = np.delete(ep.violation, robot, axis=1)
+        for j, k in enumerate(idx):
+            mode = modes[j][robot]
+            if mode.startswith("violation:"):
+                outcome[k] = _CODE[mode]
+            elif mode != "parked" and (others[j] >= 0).any():
+                outcome[k] = _CODE["ended by another robot"]
+            else:
+                outcome[k] = _CODE[mode]
+        parked = ep.is_success[:, robot]
+        park_time[idx[parked]] = ep.park_step[parked, robot] * ep.config.dt
+        if progress:
+            print(
+                f"roa {policy.name}: {min(b0 + batch, todo.size)}/{todo.size} starts, {time.time() - t0:.1f} s",
+                flush=True,
+            )
+    shape = (headings, grid, grid)
+    return RoaMap(outcome.reshape(shape), park_time.reshape(shape), axes, time.time() - t0)
+
+
+def _summary(m: RoaMap, policy: Policy) -> dict[str, Any]:
+    counts = m.counts()
+    feasible = int(m.feasible.sum())
+    pt = m.park_time[np.isfinite(m.park_time)]
+    return {
+        "policy": policy.name,
+        "counts": counts,
+        "feasible_starts": feasible,
+        "parked_share": counts["parked"] / max(feasible, 1),
+        "median_time_to_park_s": float(np.median(pt)) if pt.size else None,
+        "wall_time_s": round(m.wall_time_s, 2),
+        "episodes_per_s": round(feasible / max(m.wall_time_s, 1e-9), 1),
+    }
+
+
+def _colors() -> dict[str, Any]:
+    plt = require("matplotlib.pyplot", "plot", "ROA maps")
+    tab = plt.get_cmap("tab20").colors
+    base = {
+        "parked": (0.17, 0.63, 0.17),
+        "behind a bay wall": (0.84, 0.15, 0.16),
+        "at target, posture off": (1.0, 0.73, 0.47),
+        "heading wound": (0.58, 0.4, 0.74),
+        "blocked by another robot": (0.55, 0.34, 0.29),
+        "timeout": (0.5, 0.5, 0.5),
+        "ended by another robot": (0.74, 0.74, 0.13),
+    }
+    for k, f in enumerate(VIOLATIONS):
+        base[f"violation:{f}"] = tab[(2 * k + 1) % len(tab)]
+    return base
+
+
+def plot_map(m: RoaMap, scenario: str, robot: int, title: str, path: Path) -> Path:
+    """One panel per heading (outcome colours) and the fraction of headings parked per cell."""
+    matplotlib = require("matplotlib", "plot", "ROA maps")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    sc = mm_envs.load_scenario(scenario)
+    colors = _colors()
+    cmap = ListedColormap([(1.0, 1.0, 1.0), *(colors[o] for o in OUTCOMES)])
+    K = m.outcome.shape[0]
+    cols = min(5, K + 1)
+    rows = math.ceil((K + 1) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(2.9 * cols, 2.9 * rows + 0.8), dpi=100, squeeze=False)
+    ext = (0, sc.workspace.width, 0, sc.workspace.height)
+    for k, ax in enumerate(axes.ravel()):
+        if k > K:
+            ax.set_axis_off()
+            continue
+        if k < K:
+            ax.imshow(m.outcome[k] + 1, origin="lower", extent=ext, cmap=cmap, vmin=-0.5, vmax=len(OUTCOMES) + 0.5,
+                      interpolation="nearest")  # fmt: skip
+            ax.set_title(f"th1 = {math.degrees(m.axes['headings'][k]):.0f} deg", fontsize=8)
+        else:
+            im = ax.imshow(m.parked_fraction(), origin="lower", extent=ext, cmap="Greens", vmin=0, vmax=1)
+            fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04).ax.tick_params(labelsize=6)
+            ax.set_title("fraction of headings parked", fontsize=8)
+        draw_workspace(ax, sc)
+        ax.tick_params(labelsize=6)
+        ax.set_xlabel("")
+        ax.set_ylabel("")
+    present = [o for o in OUTCOMES if (m.outcome == _CODE[o]).any()]
+    handles = [Patch(color=colors[o], label=o) for o in present] + [
+        Patch(facecolor="white", edgecolor="0.5", label="infeasible")
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=min(5, len(handles)), fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout(rect=(0, 0.06, 1, 1))
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def plot_difference(a: RoaMap, b: RoaMap, scenario: str, names: tuple[str, str], path: Path) -> Path:
+    """Per cell: fraction of headings parked by ``a`` minus that of ``b``."""
+    matplotlib = require("matplotlib", "plot", "ROA maps")
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sc = mm_envs.load_scenario(scenario)
+    fig, ax = plt.subplots(figsize=(5.2, 4.4), dpi=110)
+    d = a.parked_fraction() - b.parked_fraction()
+    im = ax.imshow(d, origin="lower", extent=(0, sc.workspace.width, 0, sc.workspace.height), cmap="RdBu",
+                   vmin=-1, vmax=1, interpolation="nearest")  # fmt: skip
+    draw_workspace(ax, sc)
+    fig.colorbar(im, ax=ax, label=f"parked share: {names[0]} - {names[1]}")
+    pa = a.outcome == _CODE["parked"]
+    pb = b.outcome == _CODE["parked"]
+    ax.set_title(
+        f"{names[0]} vs {names[1]}: gains {int((pa & ~pb).sum())}, losses {int((pb & ~pa).sum())} starts", fontsize=8
+    )
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _robot_index(scenario: str, robot: str | None) -> int:
+    sc = mm_envs.load_scenario(scenario)
+    if robot is None:
+        return 0
+    names = [r.name for r in sc.robots]
+    if robot in names:
+        return names.index(robot)
+    if robot.isdigit() and int(robot) < len(names):
+        return int(robot)
+    raise ValueError(f"--robot {robot}: {scenario} has the robots {names} (or an index 0-{len(names) - 1})")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags of ``mm-envs roa``.
+
+    :param p: the parser to add them to.
+    """
+    p.add_argument("scenario", help="bundled scenario name (its start sets the other robots and the arm)")
+    p.add_argument("--robot", default=None, help="the robot whose start varies: a name or an index (default the first)")
+    p.add_argument("--policy", default="lyapunov", help="any policy the benchmark takes (default lyapunov)")
+    p.add_argument("--vs", default=None, metavar="POLICY", help="also map this policy and draw the difference")
+    p.add_argument("--grid", type=int, default=64, help="cells per side, N (default 64)")
+    p.add_argument("--headings", type=int, default=8, help="headings per cell, K (default 8)")
+    p.add_argument("--batch", type=int, default=8192, help="episodes stepped together (default 8192)")
+    p.add_argument("--out", default="runs/roa", help="output directory (default runs/roa)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG maps")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``mm-envs roa`` from parsed flags.
+
+    :param args: the parsed flags.
+    """
+    robot = _robot_index(args.scenario, args.robot)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    pols = [make_policy(args.policy)] + ([make_policy(args.vs)] if args.vs else [])
+    if len(pols) == 2 and pols[0].name == pols[1].name:
+        raise ValueError(f"--policy and --vs are the same policy {pols[0].name!r}; label one NAME=SPEC")
+    maps = [roa_map(args.scenario, p, robot, args.grid, args.headings, args.batch, progress=True) for p in pols]
+    m = maps[0]
+    arrays = {"outcome": m.outcome, "park_time": m.park_time, **m.axes}
+    if args.vs:
+        arrays.update(vs_outcome=maps[1].outcome, vs_park_time=maps[1].park_time)
+    np.savez_compressed(out / "roa.npz", outcomes=np.array(OUTCOMES), **arrays)
+    sc = mm_envs.load_scenario(args.scenario)
+    info: dict[str, Any] = {
+        "scenario": args.scenario,
+        "robot": sc.robots[robot].name,
+        "grid": args.grid,
+        "headings": args.headings,
+        "outcomes": list(OUTCOMES),
+        **_summary(m, pols[0]),
+    }
+    if args.vs:
+        b = maps[1]
+        pa, pb = m.outcome == _CODE["parked"], b.outcome == _CODE["parked"]
+        info["vs"] = {**_summary(b, pols[1]), "gained": int((pa & ~pb).sum()), "lost": int((pb & ~pa).sum())}
+    (out / "roa.json").write_text(json.dumps(info, indent=2) + "\n")
+    if not args.no_plots:
+        title = f"{args.scenario}, robot {sc.robots[robot].name}, {pols[0].name}: parked {info['parked_share']:.0%} of feasible starts"
+        plot_map(m, args.scenario, robot, title, out / "roa.png")
+        if args.vs:
+            plot_map(
+                maps[1],
+                args.scenario,
+                robot,
+                title.replace(pols[0].name, pols[1].name).split(":")[0],
+                out / "roa_vs_policy.png",
+            )
+            plot_difference(m, maps[1], args.scenario, (pols[0].name, pols[1].name), out / "roa_vs.png")
+    print(json.dumps({k: v for k, v in info.items() if k != "outcomes"}, indent=2))
+    print(f"wrote {out}/roa.npz, roa.json" + ("" if args.no_plots else " and the maps"))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``python -m baselines.roa``.
+
+    :param argv: the arguments (default ``sys.argv[1:]``).
+    """
+    p = argparse.ArgumentParser(prog="python -m baselines.roa", description=__doc__.split("\n\n")[0])
+    add_arguments(p)
+    return run(p.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
