@@ -118,10 +118,13 @@ class WrappedLyapunovPolicy(LyapunovPolicy):
 
 
 class ReferencePolicy(Policy):
-    """The LbCS from the observation in acceleration mode: the reference action
-    ``clip(u_LbCS / scale, -1, 1)`` (the observation's ``"reference_action"`` entries,
-    ``observe_reference``), held over the control interval (an approximation of
-    :class:`LyapunovPolicy`).
+    """The LbCS from the observation in acceleration mode (``lyapunov-held``): the
+    reference action ``clip(u_LbCS / scale, -1, 1)`` (the observation's
+    ``"reference_action"`` entries, ``observe_reference``), sampled at the start of each
+    control interval and held over it, clipped to the acceleration limits: the LbCS
+    through a pure policy's interface, the like-for-like baseline of pure policies. It is
+    not :class:`LyapunovPolicy` (continuous time, unbounded): it fails both paper
+    scenarios (docs/results.md).
 
     :param name: label.
     """

@@ -27,7 +27,12 @@ random2: &default
     off_policy_train_batch_size: 256
     off_policy_memory_size: 500000
     off_policy_init_random_frames: 0
-  algorithm: {}
+  algorithm:
+    # start near the LbCS: BenchMARL's defaults (initial std 1, entropy weight 1) drove
+    # the residual to random exploration at 30 rad/s^2 on w1, and the first run's
+    # deterministic policy parked no robot from 400k frames on (docs/results.md)
+    scale_mapping: biased_softplus_0.1
+    alpha_init: 0.01
   model:
     num_cells: [128, 128]
     activation_class: torch.nn.ReLU
