@@ -9,7 +9,7 @@
 ``OUT/leaderboard.md`` (per suite, every policy of every run sorted by success, with the
 run it came from, its seed and episodes, and the seed aggregates of the runs that have
 them) and ``OUT/leaderboard.png`` (:func:`baselines.plots.success_figure`). A policy name
-that two runs share on one suite is told apart by its run's directory name. With
+that several runs use is labelled with its run's directory name wherever it appears. With
 ``--into FILE`` the Markdown replaces the text between the lines
 ``<!-- results:begin -->`` and ``<!-- results:end -->`` of FILE.
 
@@ -63,14 +63,18 @@ def leaderboard(runs: list[tuple[str, dict[str, Any]]]) -> tuple[str, dict[str, 
     :param runs: the output of :func:`load_runs`.
     """
     table: dict[str, dict[str, dict[str, Any]]] = {}
-    source: dict[tuple[str, str], str] = {}
+    owners: dict[str, set[str]] = {}
+    for label, data in runs:
+        for sres in data["suites"].values():
+            for name in sres["policies"]:
+                owners.setdefault(name, set()).add(label)
     for label, data in runs:
         for suite, sres in data["suites"].items():
             rows = table.setdefault(suite, {})
             for name, m in sres["policies"].items():
-                key = name if name not in rows else f"{name} ({label})"
+                # a name that several runs use is labelled with its run everywhere
+                key = name if len(owners[name]) == 1 else f"{name} ({label})"
                 rows[key] = {**m, "_run": label, "_seed": data.get("seed"), "_episodes": sres.get("episodes")}
-                source[(suite, key)] = label
     lines = ["| suite | policy | success [95% CI] | robots parked | violations | effort | run (suite seed, episodes) |"]
     lines.append("| --- | --- | --- | --- | --- | --- | --- |")
     for suite, rows in table.items():

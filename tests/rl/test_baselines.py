@@ -770,9 +770,9 @@ def test_results_merges_runs_into_one_leaderboard(tmp_path: Path) -> None:
     assert main(["results", str(a), str(b / "benchmark.json"), "--out", str(out), "--into", str(doc)]) == 0
     md = (out / "leaderboard.md").read_text()
     rows = [line for line in md.splitlines() if line.startswith("| random2 |")]
-    # sorted by success; the second run's names told apart by its directory
-    assert [r.split(" | ")[1] for r in rows] == ["lyapunov", "x", "lyapunov (run_b)", "x (run_b)"]
-    assert "| random1 | x | skipped: ValueError: too short |" in md
+    # sorted by success; names that both runs use labelled with their run
+    assert [r.split(" | ")[1] for r in rows] == ["lyapunov (run_a)", "x (run_a)", "lyapunov (run_b)", "x (run_b)"]
+    assert "| random1 | x (run_a) | skipped: ValueError: too short |" in md
     assert (out / "leaderboard.png").is_file()
     text = doc.read_text()
     assert "old table" not in text and md in text and text.startswith("# Results\n\nintro") and text.endswith("after\n")
