@@ -41,6 +41,7 @@ __all__ = [
 ]
 
 _GLOB = set("*?[")
+TAUS = np.linspace(0.0, 1.0, 21)  # thresholds of the performance profiles (success rates)
 
 
 def iqm(scores: np.ndarray) -> float:
@@ -153,7 +154,9 @@ def aggregate_configurations(
 ) -> dict[str, Any]:
     """Per configuration: its runs' success rates per suite (held-out success per seed),
     mean, range, IQM over runs with a stratified-bootstrap 95% interval, per suite and over
-    all suites; and the probability of improvement of each configuration over each other.
+    all suites; the performance profile over all suites (the fraction of (run, suite)
+    success rates above each tau of :data:`TAUS`); and the probability of improvement of
+    each configuration over each other.
 
     Suites on which some member was skipped are left out of that configuration's figures.
 
@@ -186,6 +189,7 @@ def aggregate_configurations(
         if ok:
             mat = np.array([[results["suites"][s]["policies"][m]["success_rate"] for s in ok] for m in members])
             entry["all_suites"] = {"iqm": iqm(mat), "iqm_ci": list(stratified_bootstrap_ci(mat, reps=reps))}
+            entry["performance_profile"] = {"tau": TAUS.tolist(), "fraction": performance_profile(mat, TAUS).tolist()}
             matrices[cname] = (ok, mat)
         agg[cname] = entry
     for a, (sa, ma) in matrices.items():

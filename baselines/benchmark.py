@@ -46,7 +46,8 @@ Several checkpoints of one configuration (one per training seed: ``NAME=PATH1,PA
 or ``NAME=GLOB``) are benchmarked as ``NAME[0]``, ``NAME[1]``, ... and aggregated
 (:mod:`baselines.aggregate`): success per run, mean, range, the interquartile mean over
 runs with a stratified-bootstrap 95% interval, and the probability of improvement of each
-configuration over the others (``aggregates`` in the JSON, a third table).
+configuration over the others (``aggregates`` in the JSON, a third table), and its
+performance profile (``OUT/performance_profiles.png``).
 
 Writes ``OUT/benchmark.json``, ``OUT/benchmark.md`` (Markdown table; with
 ``--failure-modes`` a second table of the end modes),
@@ -70,7 +71,7 @@ import numpy as np
 
 import mm_envs
 from baselines.aggregate import aggregate_configurations, aggregate_table, expand_configurations
-from baselines.plots import success_figure, trajectory_grid
+from baselines.plots import performance_profiles, success_figure, trajectory_grid
 from baselines.policies import Policy, make_policy
 from mm_envs.core._extras import require
 from mm_envs.core.layout import N_GEOMETRIC, OBS_AVOIDANCE, VIOLATIONS
@@ -442,6 +443,8 @@ def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.nda
     table = {s: r["policies"] for s, r in results["suites"].items()}
     title = f"suite seed {results['seed']}, {results['episodes']} random starts per random suite"
     written = [success_figure(table, out / "success_rates.png", title)]
+    if results.get("aggregates"):
+        written.append(performance_profiles(results["aggregates"], out / "performance_profiles.png"))
     for suite, by_policy in paths.items():
         rates = {n: ("skipped" if "skipped" in m else f"{m['success_rate']:.0%}") for n, m in table[suite].items()}
         written.append(trajectory_grid(suite, by_policy, rates, out / f"trajectories_{suite}.png"))

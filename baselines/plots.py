@@ -24,7 +24,7 @@ import mm_envs
 from mm_envs.core._extras import require
 from mm_envs.viz.plotting import draw_workspace, robot_color
 
-__all__ = ["learning_curves", "policy_colors", "success_figure", "trajectory_grid"]
+__all__ = ["learning_curves", "performance_profiles", "policy_colors", "success_figure", "trajectory_grid"]
 
 
 def _pyplot() -> Any:
@@ -164,5 +164,33 @@ def learning_curves(runs: dict[str, list[dict[str, Any]]], path: str | Path, key
     fig.tight_layout()
     p = Path(path)
     fig.savefig(p, bbox_inches="tight")
+    plt.close(fig)
+    return p
+
+
+def performance_profiles(aggregates: dict[str, Any], path: str | Path) -> Path:
+    """The performance profile of each configuration (:mod:`baselines.aggregate`): the
+    fraction of its (run, suite) success rates above each threshold tau.
+
+    :param aggregates: the ``aggregates`` of a benchmark result.
+    :param path: the PNG to write.
+    """
+    plt = _pyplot()
+    colors = policy_colors(list(aggregates))
+    fig, ax = plt.subplots(figsize=(4.6, 3.2), dpi=110)
+    for name, e in aggregates.items():
+        prof = e.get("performance_profile")
+        if prof:
+            ax.step(prof["tau"], prof["fraction"], where="post", color=colors[name], label=f"{name} ({e['runs']} runs)")
+    ax.set_xlabel("success rate tau", fontsize=8)
+    ax.set_ylabel("fraction of (run, suite) with success > tau", fontsize=8)
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.02)
+    ax.grid(lw=0.3)
+    ax.tick_params(labelsize=7)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    p = Path(path)
+    fig.savefig(p)
     plt.close(fig)
     return p

@@ -740,6 +740,9 @@ def test_benchmark_aggregates_a_configuration_of_seeds(tmp_path: Path) -> None:
     assert agg["success_per_run"] == runs and agg["mean"] == pytest.approx(np.mean(runs))
     assert (agg["min"], agg["max"]) == (min(runs), max(runs))
     assert agg["iqm_ci"][0] <= agg["iqm"] <= agg["iqm_ci"][1]
+    prof = res["aggregates"]["sac"]["performance_profile"]
+    assert prof["tau"][0] == 0.0 and prof["tau"][-1] == 1.0
+    assert prof["fraction"][0] == np.mean([r > 0 for r in runs]) and prof["fraction"][-1] == 0.0
     poi = res["aggregates"]["sac"]["probability_of_improvement"]["pair"]
     assert 0.0 <= poi <= 1.0
     assert "| sac | random1 | 2 |" in markdown_table(res)
