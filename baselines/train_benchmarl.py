@@ -271,6 +271,7 @@ class ValidationCallback(_callback.Callback):
         self.t_start, self.time_limit_s, self.verbose = float(t_start), float(time_limit_s), int(verbose)
         self.evaluations: list[dict[str, Any]] = []
         self.next_at = self.eval_every
+        self._last: float | None = None  # time of the previous batch
         if self.eval_every > 0:
             self.starts = suite_starts(scenario, self.eval_episodes, self.eval_seed)
             self.reference = evaluate(LyapunovPolicy(), scenario, self.starts)[0]
@@ -284,7 +285,11 @@ class ValidationCallback(_callback.Callback):
         if self.eval_every > 0 and frames >= self.next_at:
             self.next_at += self.eval_every
             self._validate(frames)
-        if self.time_limit_s > 0 and time.time() - self.t_start >= self.time_limit_s:
+        now = time.time()
+        # stop before an iteration that would end past the limit (the last one's duration ahead)
+        ahead = now - self._last if self._last is not None else 0.0
+        self._last = now
+        if self.time_limit_s > 0 and now + ahead - self.t_start >= self.time_limit_s:
             self.info["stopped_by"] = f"time limit {self.time_limit_s:g} s"
             raise _TimeUp
 
