@@ -279,7 +279,8 @@ def plot_difference(a: RoaMap, b: RoaMap, scenario: str, names: tuple[str, str],
     pa = a.outcome == _CODE["parked"]
     pb = b.outcome == _CODE["parked"]
     ax.set_title(
-        f"{names[0]} vs {names[1]}: gains {int((pa & ~pb).sum())}, losses {int((pb & ~pa).sum())} starts", fontsize=8
+        f"{names[0]}\nvs {names[1]}: parks {int((pa & ~pb).sum())} more starts, {int((pb & ~pa).sum())} fewer",
+        fontsize=8,
     )
     fig.tight_layout()
     fig.savefig(path)

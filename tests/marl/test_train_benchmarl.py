@@ -118,3 +118,14 @@ def test_train_backend_misuse_is_one_message(args: tuple[str, ...], message: str
     res = _cli(*args, timeout=300)
     assert res.returncode == 2, res.stderr[-2000:]
     assert message in res.stderr and "Traceback" not in res.stderr
+
+
+def test_shipped_masac_policy_loads_and_runs() -> None:
+    path = ROOT / "baselines/checkpoints/masac_random2.pt"
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["command"].startswith("python -m baselines.train --backend benchmarl --algo masac --scenario random2")
+    assert meta["seed"] == 2 and meta["validation"]["best"]["frames"] == 200000
+    pol = TorchRLPolicy(path)
+    assert pol.n_agents == 2 and pol.env_kwargs["neighbour_slots"] == 3
+    m, _ = evaluate(pol, "random4", suite_starts("random4", 2, 0), time_limit=2.0)
+    assert m["n_robots"] == 4

@@ -797,3 +797,22 @@ def test_plot_training_draws_several_runs(tmp_path: Path) -> None:
     assert main(["plot-training", str(tmp_path / "cfg_s0"), str(tmp_path / "cfg_s1"), "--out", str(out)]) == 0
     assert out.stat().st_size > 1000
     assert main(["plot-training", str(tmp_path), "--out", str(out)]) == 2  # no evaluations.json there
+
+
+def test_shipped_shared_policy_runs_on_every_robot_count() -> None:
+    """sac_shared_mix.zip: one network (27 own + 3 x 14 neighbour entries) for 1, 2 and 4
+    robots, with the settings and the command of its run (seed 2, kept by validation)."""
+    from baselines.benchmark import evaluate, suite_starts
+    from baselines.policies import SB3Policy
+
+    path = CHECKPOINT.parent / "sac_shared_mix.zip"
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["command"].startswith("python -m baselines.train --algo sac --env mm_parking_v0 --residual --seed 2")
+    assert meta["env_kwargs"]["scenario"] == ["random1", "random2", "random4"] and meta["slots"] == 28
+    assert meta["validation"]["best"]["timesteps"] == 4000024 and meta["stopped_by"] == "time limit 3600 s"
+    pol = SB3Policy(path)
+    assert pol.obs_dim == 27 + 3 * 14 and pol.env_kwargs["neighbour_slots"] == 3
+    assert pol.env_kwargs["wrap_heading"] == "always" and pol.action_mode == "residual"
+    for suite, n in (("random1", 1), ("random2", 2), ("random4", 4)):
+        m, _ = evaluate(pol, suite, suite_starts(suite, 2, 0), time_limit=2.0)
+        assert m["n_robots"] == n and m["episodes"] == 2
