@@ -127,7 +127,12 @@ def trajectory_grid(
     return p
 
 
-def learning_curves(runs: dict[str, list[dict[str, Any]]], path: str | Path, key: str = "success_rate") -> Path:
+def learning_curves(
+    runs: dict[str, list[dict[str, Any]]],
+    path: str | Path,
+    key: str = "success_rate",
+    training: dict[str, tuple[np.ndarray, np.ndarray]] | None = None,
+) -> Path:
     """Validation figures against agent steps of several runs, one line per run; runs whose
     labels share the part before ``[`` (``NAME[k]``: seeds of one configuration) share a colour.
 
@@ -135,6 +140,8 @@ def learning_curves(runs: dict[str, list[dict[str, Any]]], path: str | Path, key
         ``per_scenario`` -> scenario -> figures, drawn as extra panels).
     :param path: the PNG to write.
     :param key: the figure plotted (``success_rate`` or ``robots_parked``).
+    :param training: run label -> (agent steps, share of robots parked in the training
+        episodes), drawn as a last panel.
     """
     plt = _pyplot()
     groups = list(dict.fromkeys(label.split("[")[0] for label in runs))
@@ -144,8 +151,19 @@ def learning_curves(runs: dict[str, list[dict[str, Any]]], path: str | Path, key
         for e in evs:
             scenarios += [s for s in e.get("per_scenario", {}) if s not in scenarios]
     panels = ["all", *scenarios] if scenarios else ["all"]
+    if training:
+        panels.append("training")
     fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 3.0), dpi=110, squeeze=False)
     for ax, panel in zip(axes[0], panels, strict=True):
+        if panel == "training":
+            for label, (steps, vals) in (training or {}).items():
+                ax.plot(steps / 1e6, vals, lw=0.8, color=colors[label.split("[")[0]], label=label)
+            ax.set_title("training episodes: robots parked (sampled actions)", fontsize=9)
+            ax.set_xlabel("agent steps [M]", fontsize=8)
+            ax.set_ylim(-0.02, 1.02)
+            ax.grid(lw=0.3)
+            ax.tick_params(labelsize=7)
+            continue
         for label, evs in runs.items():
             steps = [e["timesteps"] for e in evs]
             if panel == "all":

@@ -15,7 +15,9 @@ that several runs use is labelled with its run's directory name wherever it appe
 
 ``plot-training`` reads each run's ``evaluations.json`` (written by ``mm-envs train``
 with validation, either backend) and draws validation success against agent steps, one
-line per run, per scenario for a mix (:func:`baselines.plots.learning_curves`).
+line per run, per scenario for a mix (:func:`baselines.plots.learning_curves`), and, from
+the run's own training logs (SB3's TensorBoard events, BenchMARL's CSV), the share of
+robots parked in the training episodes (:func:`training_curve`).
 """
 
 from __future__ import annotations
@@ -26,10 +28,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from baselines.aggregate import aggregate_table
 from baselines.plots import learning_curves, success_figure
+from mm_envs.core._extras import require
 
-__all__ = ["BEGIN", "END", "leaderboard", "load_runs", "main", "plot_training"]
+__all__ = ["BEGIN", "END", "leaderboard", "load_runs", "main", "plot_training", "training_curve"]
 
 BEGIN = "<!-- results:begin -->"
 END = "<!-- results:end -->"
@@ -107,6 +112,35 @@ def write_into(path: Path, text: str) -> None:
     path.write_text(f"{head}{BEGIN}\n{note}{text}{END}{tail}")
 
 
+def training_curve(run: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """The share of robots parked in the training episodes (sampled actions) against agent
+    steps, from a run's own logs: SB3's ``rollout/success_rate`` in ``OUT/tb`` (one slot is
+    one robot), or BenchMARL's ``mm_parking/robots_parked`` CSV; ``None`` if neither is there.
+
+    :param run: the run directory.
+    """
+    events = sorted(run.glob("tb/*/events.out.tfevents.*"))
+    if events:
+        accumulator = require(
+            "tensorboard.backend.event_processing.event_accumulator", "rl", "reading training logs"
+        ).EventAccumulator
+        ea = accumulator(str(events[-1]), size_guidance={"scalars": 0})
+        ea.Reload()
+        if "rollout/success_rate" in ea.Tags()["scalars"]:
+            ev = ea.Scalars("rollout/success_rate")
+            return np.array([e.step for e in ev], dtype=float), np.array([e.value for e in ev])
+    csvs = sorted(run.glob("benchmarl/**/scalars/mm_parking_robots_parked.csv"))
+    frames = sorted(run.glob("benchmarl/**/scalars/counters_total_frames.csv"))
+    if csvs and frames:
+        info = json.loads((run / "train_info.json").read_text()) if (run / "train_info.json").is_file() else {}
+        per_frame = info.get("total_timesteps", 1) / max(info.get("total_frames", 1), 1)  # agents per env
+        vals = {int(float(a)): float(b) for a, b in (line.split(",")[:2] for line in csvs[-1].read_text().split())}
+        total = {int(float(a)): float(b) for a, b in (line.split(",")[:2] for line in frames[-1].read_text().split())}
+        its = sorted(k for k in vals if k in total)
+        return np.array([total[k] * per_frame for k in its]), np.array([vals[k] for k in its])
+    return None
+
+
 def plot_training(runs: list[str | Path], out: str | Path, key: str = "success_rate") -> Path:
     """Learning curves of runs (directories with ``evaluations.json``), see :func:`baselines.plots.learning_curves`.
 
@@ -115,6 +149,7 @@ def plot_training(runs: list[str | Path], out: str | Path, key: str = "success_r
     :param key: ``success_rate`` or ``robots_parked``.
     """
     curves = {}
+    training = {}
     for r in runs:
         f = Path(r) / "evaluations.json" if Path(r).is_dir() else Path(r)
         if not f.is_file():
@@ -124,10 +159,14 @@ def plot_training(runs: list[str | Path], out: str | Path, key: str = "success_r
             raise ValueError(f"{f}: no evaluations yet")
         name = f.parent.name
         stem, _, seed = name.rpartition("_s")
-        curves[f"{stem}[{seed}]" if stem and seed.isdigit() else name] = evs
+        label = f"{stem}[{seed}]" if stem and seed.isdigit() else name
+        curves[label] = evs
+        logged = training_curve(f.parent)
+        if logged is not None:
+            training[label] = logged
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    return learning_curves(curves, out, key)
+    return learning_curves(curves, out, key, training)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
