@@ -61,6 +61,15 @@ MEANING_KWARGS = (
 )
 
 
+def _trained_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
+    """The :data:`MEANING_KWARGS` of a checkpoint's training metadata (``action_scale`` a tuple)."""
+    trained = meta.get("env_kwargs") or {}
+    out = {k: trained[k] for k in MEANING_KWARGS if k in trained}
+    if "action_scale" in out:
+        out["action_scale"] = tuple(out["action_scale"])
+    return out
+
+
 class Policy:
     """Batched per-agent policy: ``policy(obs (B, D)) -> actions (B, 4)``.
 
@@ -272,10 +281,7 @@ class SB3Policy(Policy):
             self.obs_dim //= self.joint  # one robot's block
         residual = meta.get("residual")
         self.action_mode = action_mode or ("acceleration" if residual is False else "residual")
-        trained = meta.get("env_kwargs") or {}
-        self.env_kwargs = {k: trained[k] for k in MEANING_KWARGS if k in trained}
-        if "action_scale" in self.env_kwargs:
-            self.env_kwargs["action_scale"] = tuple(self.env_kwargs["action_scale"])
+        self.env_kwargs = _trained_kwargs(meta)
         self.name = name
         self.deterministic = bool(deterministic)
         self.seed = int(seed)
@@ -379,10 +385,7 @@ class TorchRLPolicy(Policy):
         self.n_agents = int(blob["n_agents"])
         meta = blob["meta"]
         self.action_mode = "residual" if meta.get("residual", True) else "acceleration"
-        trained = meta.get("env_kwargs") or {}
-        self.env_kwargs = {k: trained[k] for k in MEANING_KWARGS if k in trained}
-        if "action_scale" in self.env_kwargs:
-            self.env_kwargs["action_scale"] = tuple(self.env_kwargs["action_scale"])
+        self.env_kwargs = _trained_kwargs(meta)
         self.name = name or self.path.stem
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:

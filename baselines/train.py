@@ -50,8 +50,10 @@ __all__ = [
     "add_arguments",
     "load_hyperparams",
     "main",
+    "meaning_kwargs",
     "reproduce_command",
     "resolve_hyperparams",
+    "run_limits",
     "select_best",
     "train",
 ]
@@ -307,14 +309,7 @@ def train(
         env_kwargs["safety_filter"] = True
     env_kwargs.update(env_overrides or {})
     algo_kwargs = {k: v for k, v in hp.items() if k not in _ENV_SETTINGS}
-    eval_every = int(hp.get("eval_every", 0) if eval_every is None else eval_every)
-    eval_episodes = int(hp.get("eval_episodes", 100) if eval_episodes is None else eval_episodes)
-    time_limit_s = float(hp.get("time_limit_s", 0) if time_limit_s is None else time_limit_s)
-    if eval_every < 0 or eval_episodes < 1 or time_limit_s < 0:
-        raise ValueError(
-            f"need eval_every >= 0, eval_episodes >= 1, time_limit_s >= 0; got eval_every={eval_every}, "
-            f"eval_episodes={eval_episodes}, time_limit_s={time_limit_s}"
-        )
+    eval_every, eval_episodes, time_limit_s = run_limits(hp, eval_every, eval_episodes, time_limit_s)
     scenario = env_kwargs.get("scenario")
     if isinstance(scenario, str) and "," in scenario:  # --scenario a,b,c: a mix (mm_parking_v0)
         scenario = env_kwargs["scenario"] = [x.strip() for x in scenario.split(",")]
@@ -476,6 +471,40 @@ def reproduce_command(
 _CONFIG_FIELDS = {f.name for f in dataclasses.fields(EnvConfig)}
 
 
+def run_limits(
+    hp: dict[str, Any], eval_every: int | None, eval_episodes: int | None, time_limit_s: float | None
+) -> tuple[int, int, float]:
+    """``(eval_every, eval_episodes, time_limit_s)`` of a run (either backend): the flags,
+    else the YAML entry's keys (else 0, 100 and 0), validated.
+
+    :param hp: the run's hyperparameters.
+    :param eval_every: ``--eval-every`` (None: the YAML's).
+    :param eval_episodes: ``--eval-episodes`` (None: the YAML's).
+    :param time_limit_s: ``--time-limit`` (None: the YAML's).
+    """
+    eval_every = int(hp.get("eval_every", 0) if eval_every is None else eval_every)
+    eval_episodes = int(hp.get("eval_episodes", 100) if eval_episodes is None else eval_episodes)
+    time_limit_s = float(hp.get("time_limit_s", 0) if time_limit_s is None else time_limit_s)
+    if eval_every < 0 or eval_episodes < 1 or time_limit_s < 0:
+        raise ValueError(
+            f"need eval_every >= 0, eval_episodes >= 1, time_limit_s >= 0; got eval_every={eval_every}, "
+            f"eval_episodes={eval_episodes}, time_limit_s={time_limit_s}"
+        )
+    return eval_every, eval_episodes, time_limit_s
+
+
+def meaning_kwargs(config: EnvConfig) -> dict[str, Any]:
+    """The options of ``config`` that change what an action means
+    (:data:`baselines.policies.MEANING_KWARGS`), each spelled out as resolved (so that a
+    later default cannot change it), ``action_scale`` as a list (JSON).
+
+    :param config: the run's env configuration.
+    """
+    resolved = {k: getattr(config, k) for k in MEANING_KWARGS}
+    resolved["action_scale"] = list(resolved["action_scale"])
+    return resolved
+
+
 def checkpoint_metadata(info: dict[str, Any]) -> dict[str, Any]:
     """The part of a run's ``train_info.json`` that a checkpoint carries inside its zip (as
     the model attribute ``mm_envs_meta``): the algorithm, residual or not, and the env
@@ -484,11 +513,9 @@ def checkpoint_metadata(info: dict[str, Any]) -> dict[str, Any]:
     :param info: the run's ``train_info.json`` contents.
     """
     env_kwargs = info.get("env_kwargs") or {}
-    # every option spelled out as resolved (so that a later default cannot change it)
     # (the scenario does not change what an action means, and a mix is a list)
     cfg = EnvConfig(**{k: v for k, v in env_kwargs.items() if k in _CONFIG_FIELDS and k != "scenario"})
-    resolved = {k: getattr(cfg, k) for k in MEANING_KWARGS}
-    resolved["action_scale"] = list(resolved["action_scale"])
+    resolved = meaning_kwargs(cfg)
     return {
         "algo": info.get("algo"),
         "env_id": info.get("env_id"),

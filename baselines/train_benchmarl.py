@@ -37,8 +37,8 @@ from pathlib import Path
 from typing import Any
 
 from baselines.benchmark import evaluate, select_best, suite_starts
-from baselines.policies import MEANING_KWARGS, LyapunovPolicy, TorchRLPolicy, save_torchrl_policy
-from baselines.train import BENCHMARL_ALGOS, HYPERPARAMS_DIR
+from baselines.policies import LyapunovPolicy, TorchRLPolicy, save_torchrl_policy
+from baselines.train import BENCHMARL_ALGOS, HYPERPARAMS_DIR, meaning_kwargs, run_limits
 from mm_envs.core._extras import require
 from mm_envs.envs.config import EnvConfig
 from mm_envs.scenario import read_scenario
@@ -132,14 +132,7 @@ def train_benchmarl(
         raise ValueError(f"algo (--algo) must be one of {ALGOS} with --backend benchmarl, got {algo!r}")
     torch.set_num_threads(int(torch_threads))
     hp = load_hyperparams(algo, scenario)
-    time_limit_s = float(hp.get("time_limit_s", 0) if time_limit_s is None else time_limit_s)
-    eval_every = int(hp.get("eval_every", 0) if eval_every is None else eval_every)
-    eval_episodes = int(hp.get("eval_episodes", 100) if eval_episodes is None else eval_episodes)
-    if eval_every < 0 or eval_episodes < 1 or time_limit_s < 0:
-        raise ValueError(
-            f"need eval_every >= 0, eval_episodes >= 1, time_limit_s >= 0; got eval_every={eval_every}, "
-            f"eval_episodes={eval_episodes}, time_limit_s={time_limit_s}"
-        )
+    eval_every, eval_episodes, time_limit_s = run_limits(hp, eval_every, eval_episodes, time_limit_s)
     task_kwargs = dict(hp.get("task") or {})
     task_kwargs["scenario"] = scenario
     try:
@@ -178,7 +171,7 @@ def train_benchmarl(
         "backend": "benchmarl",
         "env_id": "mm_parking_v0",
         "residual": config.action_mode == "residual",
-        "env_kwargs": _meaning(config),
+        "env_kwargs": meaning_kwargs(config),
     }
     info: dict[str, Any] = {
         "command": reproduce_command(algo, scenario, seed, out, time_limit_s, max_frames),
@@ -336,10 +329,3 @@ class _Experiment(_experiment.Experiment):
             super().run()
         except _TimeUp:
             pass  # Experiment.run has closed the collector and the loggers
-
-
-def _meaning(config: EnvConfig) -> dict[str, Any]:
-    """The options that change what an action means, resolved (as SB3 checkpoints carry them)."""
-    out = {k: getattr(config, k) for k in MEANING_KWARGS}
-    out["action_scale"] = list(out["action_scale"])
-    return out

@@ -407,6 +407,7 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
     n = x.shape[0]
     target = P[P_TARGET]
     observe_ref = cfg[CFG_OBSERVE_REFERENCE] > 0.5
+    blocks = int(cfg[CFG_NEIGHBOUR_SLOTS])  # neighbour blocks: the nearest others, then empty ones
     diag = norm[NORM_DIAGONAL]
     W = norm[NORM_WIDTH]
     Hh = norm[NORM_HEIGHT]
@@ -468,7 +469,6 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
                 q -= 1
             dist[q + 1] = dj
             order[q + 1] = oj
-        blocks = int(cfg[CFG_NEIGHBOUR_SLOTS])  # the nearest `blocks`, then empty blocks
         shown = min(m, blocks)
         for a in range(shown):
             j = order[a]
