@@ -107,6 +107,7 @@ class MMParkingVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
+        self._renderer: Any = None  # first: close() runs from __del__ even when a check below raises
         self.num_envs = check_num_envs(num_envs)
         if not isinstance(parallel, (bool, np.bool_)):
             raise TypeError(f"parallel must be True or False, got {parallel!r}")
@@ -131,7 +132,6 @@ class MMParkingVectorEnv(VectorEnv):
         self._started = False
         self._true = np.ones(self.num_envs, dtype=np.bool_)
         self._false = np.zeros(self.num_envs, dtype=np.bool_)
-        self._renderer: Any = None
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None

@@ -183,10 +183,12 @@ def test_seeds_env_i_with_seed_plus_i_on_the_next_full_reset() -> None:
 
 
 def test_one_batched_env_not_a_serial_or_parallel_env_of_single_ones() -> None:
-    env = MMParkingTorchRLEnv(4, scenario="random1")
+    env = MMParkingTorchRLEnv(4, scenario="random1", seed=0)
     assert isinstance(env, EnvBase) and not isinstance(env, (SerialEnv, ParallelEnv))
     assert env.batch_size == (4,) and env.num_envs == 4
-    assert env.rollout(3).batch_size == (4, 3)
+    # random actions may drive a robot over a bay line within 3 steps (a true violation,
+    # about 1 rollout in 400): keep going through it, as the shape is what is tested here
+    assert env.rollout(3, break_when_any_done=False).batch_size == (4, 3)
 
 
 def test_render_passthrough() -> None:
