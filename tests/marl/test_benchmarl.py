@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 pytest.importorskip("benchmarl")
+import torch  # noqa: E402
 from benchmarl.algorithms import IppoConfig, MappoConfig  # noqa: E402
 from benchmarl.experiment import Experiment, ExperimentConfig  # noqa: E402
 from benchmarl.models.mlp import MlpConfig  # noqa: E402
@@ -75,6 +76,7 @@ def test_every_bundled_scenario_is_a_task(task) -> None:
     n = len(mm_envs.load_scenario(task.name.lower()).robots)
     assert t.group_map(env) == {GROUP: [f"mm_{i}" for i in range(n)]}
     assert t.max_steps(env) == 1200
+    torch.manual_seed(0)  # the random actions too: an unseeded draw may end an episode in 3 steps
     td = env.rollout(3)
     assert td.get(("next", GROUP, "observation")).shape[:3] == (2, 3, n)
     assert not t.log_info(td)  # no episode ended
