@@ -29,16 +29,20 @@ __all__ = [
     "LyapunovPolicy",
     "WrappedLyapunovPolicy",
     "Policy",
+    "RLlibPolicy",
     "RandomPolicy",
     "SB3Policy",
     "TorchRLPolicy",
     "ZeroPolicy",
     "make_policy",
+    "rllib_module_dir",
     "save_torchrl_policy",
 ]
 
 # the format tag of a TorchRL actor file (save_torchrl_policy)
 TORCHRL_FORMAT = "mm_envs.torchrl_policy/1"
+# the training metadata file in an RLlib checkpoint or module directory (baselines.train_rllib)
+RLLIB_META = "mm_envs_meta.json"
 
 
 # the reference action's entries of an observation (observe_reference, the default)
@@ -404,6 +408,102 @@ class TorchRLPolicy(Policy):
         return np.clip(act.reshape(groups * n, -1)[:m].numpy().astype(np.float32), -1.0, 1.0)
 
 
+def rllib_module_dir(path: str | Path, module_id: str = "shared") -> Path:
+    """The RLModule directory of an RLlib checkpoint: ``path`` itself if it is one module
+    (``module_state.pkl``), else the module ``module_id`` (or the only module) of an
+    algorithm checkpoint (``learner_group/learner/rl_module/<id>``).
+
+    :param path: an algorithm checkpoint or a module directory.
+    :param module_id: the module of an algorithm checkpoint with several.
+    """
+    path = Path(path)
+    if (path / "module_state.pkl").is_file() and (path / "class_and_ctor_args.pkl").is_file():
+        return path
+    base = path / "learner_group" / "learner" / "rl_module"
+    if (path / "rllib_checkpoint.json").is_file() and base.is_dir():
+        ids = sorted(p.name for p in base.iterdir() if (p / "module_state.pkl").is_file())
+        if module_id in ids:
+            return base / module_id
+        if len(ids) == 1:
+            return base / ids[0]
+        raise ValueError(f"{path}: an RLlib checkpoint of modules {ids}, none named {module_id!r}")
+    raise ValueError(f"{path}: not an RLlib checkpoint (no rllib_checkpoint.json) nor an RLModule directory")
+
+
+class RLlibPolicy(Policy):
+    """An RLlib module (``mm-envs train --backend rllib``), run deterministically: an
+    algorithm checkpoint directory (its shared module) or a module directory
+    (``best_policy/``, ``policy/``, ``checkpoints/step_<N>/``). Loading needs the ``ray``
+    extra, not a running Ray.
+
+    What its actions mean comes from ``mm_envs_meta.json`` in the directory (or the
+    algorithm checkpoint above a module), else ``train_info.json`` beside it; a module
+    with none is refused. The module acts on each agent's own observation (parameter
+    sharing); longer observations (more neighbour blocks) are cut to its size, as
+    :class:`SB3Policy` does.
+
+    :param path: the directory.
+    :param name: label (default: the run directory's name and the directory's).
+    """
+
+    def __init__(self, path: str | Path, name: str | None = None) -> None:
+        torch = require("torch", "ray", "loading an RLlib policy")
+        rl_module = require("ray.rllib.core.rl_module.rl_module", "ray", "loading an RLlib policy")
+        self._torch = torch
+        torch.set_num_threads(1)
+        self.path = Path(path)
+        if not self.path.is_dir():
+            raise FileNotFoundError(f"no RLlib checkpoint directory {self.path}")
+        module_dir = rllib_module_dir(self.path)
+        meta = self.metadata(self.path, module_dir)
+        if not meta:
+            raise ValueError(
+                f"{self.path}: no {RLLIB_META} or train_info.json, so what its actions mean (action mode, "
+                "action_scale, dt, filters) is unknown"
+            )
+        try:
+            self.module = rl_module.RLModule.from_checkpoint(str(module_dir.resolve()))
+        except Exception as exc:  # noqa: BLE001 - any unreadable directory
+            raise ValueError(f"{module_dir}: not a loadable RLModule ({type(exc).__name__}: {exc})") from None
+        self.module.eval()
+        self._dist = self.module.get_inference_action_dist_cls()
+        self.obs_dim = int(self.module.observation_space.shape[0])
+        if tuple(self.module.action_space.shape) != (4,):
+            raise ValueError(f"{module_dir}: action space {self.module.action_space.shape}, not one robot's (4,)")
+        self.action_mode = "residual" if meta.get("residual", True) else "acceleration"
+        self.env_kwargs = _trained_kwargs(meta)
+        self.name = name or (self.path.parent.name + "/" + self.path.name)
+
+    @staticmethod
+    def metadata(path: Path, module_dir: Path) -> dict[str, Any]:
+        """Training metadata (``{}`` if none): ``mm_envs_meta.json`` in ``path``, ``module_dir``
+        or the algorithm checkpoint holding it, else ``train_info.json`` beside ``path``.
+
+        :param path: the directory given.
+        :param module_dir: its module directory (:func:`rllib_module_dir`).
+        """
+        for cand in (
+            path / RLLIB_META,
+            module_dir / RLLIB_META,
+            *(p / RLLIB_META for p in module_dir.parents[:4]),
+            path.parent / "train_info.json",
+        ):
+            if cand.is_file():
+                return json.loads(cand.read_text())
+        return {}
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        torch = self._torch
+        obs = np.asarray(obs, dtype=np.float32)
+        if obs.shape[-1] < self.obs_dim:
+            raise ValueError(f"observations of size {obs.shape[-1]} are shorter than the policy's {self.obs_dim}")
+        batch = {"obs": torch.from_numpy(np.ascontiguousarray(obs[:, : self.obs_dim]))}
+        with torch.no_grad():
+            logits = self.module.forward_inference(batch)["action_dist_inputs"]
+            act = self._dist.from_logits(logits).to_deterministic().sample()
+        return np.clip(act.numpy().astype(np.float32).reshape(obs.shape[0], 4), -1.0, 1.0)
+
+
 class CallablePolicy(Policy):
     """Any Python callable as a policy: ``fn(obs (B, D) float32) -> actions (B, 4)``.
 
@@ -464,7 +564,7 @@ def make_policy(spec: str | Policy, seed: int = 0) -> Policy:
     """A policy from a name (``lyapunov``, ``lyapunov-wrapped``, ``lyapunov-held``, ``zero``, ``random``,
     ``random-residual``), a checkpoint path (an SB3 ``.zip``: single-robot, shared multi-robot
     or centralised ``MMParking-v0``; a TorchRL ``.pt`` of ``mm-envs train --backend
-    benchmarl``) or a callable ``module:attr`` (:class:`CallablePolicy`); ``NAME=SPEC``
+    benchmarl``; an RLlib checkpoint or module directory of ``--backend rllib``) or a callable ``module:attr`` (:class:`CallablePolicy`); ``NAME=SPEC``
     sets the label.
 
     :param spec: the name, path, or a :class:`Policy` (returned as is).
@@ -491,9 +591,11 @@ def make_policy(spec: str | Policy, seed: int = 0) -> Policy:
         return _load_callable(spec, name)
     if spec.endswith(".pt"):
         return TorchRLPolicy(spec, name=name)
+    if Path(spec).is_dir():
+        return RLlibPolicy(spec, name=name)
     if spec.endswith(".zip") or Path(spec).is_file():
         return SB3Policy(spec, name=name)
     raise ValueError(
         f"unknown policy {spec!r}: use lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual, "
-        "an SB3 checkpoint .zip, a TorchRL policy .pt or a callable module:attr"
+        "an SB3 checkpoint .zip, a TorchRL policy .pt, an RLlib checkpoint directory or a callable module:attr"
     )

@@ -51,6 +51,8 @@ __all__ = [
     "load_hyperparams",
     "main",
     "meaning_kwargs",
+    "merge_hyperparams",
+    "parse_hyperparams",
     "reproduce_command",
     "resolve_hyperparams",
     "run_limits",
@@ -61,6 +63,8 @@ __all__ = [
 HYPERPARAMS_DIR = Path(__file__).resolve().parent / "hyperparams"
 ALGOS = ("ppo", "sac")
 BENCHMARL_ALGOS = ("masac", "mappo")  # --backend benchmarl (baselines/train_benchmarl.py)
+RLLIB_ALGOS = ("ppo", "appo", "sac")  # --backend rllib (baselines/train_rllib.py)
+_BACKEND_ALGOS = {"sb3": ALGOS, "benchmarl": BENCHMARL_ALGOS, "rllib": RLLIB_ALGOS}
 _ENV_SETTINGS = (
     "n_envs",
     "n_timesteps",
@@ -114,6 +118,67 @@ def resolve_hyperparams(algo: str, env_id: str, residual: bool) -> dict[str, Any
         env_kwargs.update(residual_env)
     hp["env_kwargs"] = env_kwargs
     return hp
+
+
+def parse_hyperparams(items: list[str] | None) -> dict[str, Any]:
+    """``--hyperparams KEY=VALUE ...`` as a nested dict: each VALUE read as YAML (``3e-4``,
+    ``[64, 64]``, ``true``), a dotted KEY sets a nested entry (``training.lr=1e-4``).
+
+    :param items: the ``KEY=VALUE`` strings.
+    """
+    yaml = require("yaml", "rl", "training")
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        if not sep or not key or any(not part for part in key.split(".")):
+            raise ValueError(f"--hyperparams: {item!r} is not KEY=VALUE (e.g. learning_rate=1e-4 or training.lr=1e-4)")
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            raise ValueError(f"--hyperparams {key}: {text!r} is not a YAML value ({exc})") from None
+        node = out
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ValueError(f"--hyperparams: {key!r} sets inside a value already set")
+        node[leaf] = value
+    return out
+
+
+def hyperparams_flags(overrides: dict[str, Any] | None, prefix: str = "") -> list[str]:
+    """The ``--hyperparams`` arguments of ``overrides`` (the inverse of :func:`parse_hyperparams`):
+    dotted keys, values in JSON (a subset of YAML).
+
+    :param overrides: nested overrides.
+    :param prefix: the dotted key of ``overrides`` itself.
+    """
+    flags: list[str] = []
+    for key, value in (overrides or {}).items():
+        if isinstance(value, dict) and value:
+            flags += hyperparams_flags(value, f"{prefix}{key}.")
+        else:
+            flags.append(f"{prefix}{key}={json.dumps(value)}")
+    return flags
+
+
+def merge_hyperparams(hp: dict[str, Any], overrides: dict[str, Any] | None, where: str) -> dict[str, Any]:
+    """``hp`` with ``overrides`` merged in (nested dicts merged key by key, other values
+    replaced); a nested override of a key that holds no mapping is refused.
+
+    :param hp: the YAML entry.
+    :param overrides: the overrides (:func:`parse_hyperparams`, or a sweep's grid point).
+    :param where: the YAML entry's name, for messages.
+    """
+    out = dict(hp)
+    for key, value in (overrides or {}).items():
+        if isinstance(value, dict) and key in out:
+            if not isinstance(out[key], dict):
+                raise ValueError(f"hyperparams {key}: {where} holds {out[key]!r} there, not a mapping")
+            out[key] = merge_hyperparams(out[key], value, f"{where} {key}")
+        else:
+            out[key] = value
+    return out
 
 
 def _pooled(metrics: dict[str, dict[str, Any]]) -> dict[str, Any]:
@@ -249,6 +314,7 @@ def train(
     eval_episodes: int | None = None,
     eval_seed: int = 1,
     time_limit_s: float | None = None,
+    hyperparams: dict[str, Any] | None = None,
 ) -> Path:
     """Train and save a model; returns the path of ``OUT/model.zip``.
 
@@ -274,6 +340,8 @@ def train(
     :param eval_seed: suite seed of the validation starts (the benchmark's is 0).
     :param time_limit_s: stop after this many seconds of wall time (0: no limit);
         default from the YAML file (``time_limit_s``, else 0).
+    :param hyperparams: overrides of the resolved YAML entry (``--hyperparams``, a
+        sweep's grid point), merged by :func:`merge_hyperparams`.
     """
     t_start = time.time()  # the time limit counts from here: setup and validation included
     if algo not in ALGOS:
@@ -298,7 +366,7 @@ def train(
     from mm_envs.rl.sb3 import make_vec_env
 
     torch.set_num_threads(int(torch_threads))
-    hp = resolve_hyperparams(algo, env_id, residual)
+    hp = merge_hyperparams(resolve_hyperparams(algo, env_id, residual), hyperparams, f"{algo}.yml {env_id}")
     n_envs = int(hp.get("n_envs", 8) if n_envs is None else n_envs)
     total = int(hp.get("n_timesteps", 100_000) if total_timesteps is None else total_timesteps)
     env_kwargs = dict(hp.get("env_kwargs") or {})
@@ -377,6 +445,7 @@ def train(
             eval_episodes,
             eval_seed,
             time_limit_s,
+            hyperparams,
         ),
         "argv": sys.argv,
         "algo": algo,
@@ -388,6 +457,7 @@ def train(
         "slots": venv.num_envs,
         "env_kwargs": env_kwargs,
         "hyperparams": {k: v for k, v in hp.items() if k != "env_kwargs"},
+        "hyperparam_overrides": hyperparams or {},
         "torch_threads": torch_threads,
         "eval_every": eval_every,
         "time_limit_s": time_limit_s,
@@ -442,6 +512,7 @@ def reproduce_command(
     eval_episodes: int = 100,
     eval_seed: int = 1,
     time_limit_s: float = 0.0,
+    hyperparams: dict[str, Any] | None = None,
 ) -> str:
     """The ``python -m baselines.train`` command line (same flags as ``mm-envs train``) that
     repeats a :func:`train` call; every resolved default is spelled out, so the line does
@@ -464,6 +535,8 @@ def reproduce_command(
         parts += ["--scenario", ",".join(map(str, sc)) if isinstance(sc, (list, tuple)) else str(sc)]
     if resume is not None:
         parts += ["--resume", str(resume)]
+    if hyperparams:
+        parts += ["--hyperparams", *hyperparams_flags(hyperparams)]
     line = " ".join(shlex.quote(a) for a in parts)
     return line + (f"  # plus env overrides without a flag: {extra}" if extra else "")
 
@@ -531,21 +604,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """
     p.add_argument(
         "--backend",
-        choices=("sb3", "benchmarl"),
+        choices=tuple(_BACKEND_ALGOS),
         default="sb3",
-        help="sb3 (default: PPO or SAC, one shared policy for the multi-agent env) or benchmarl "
-        "(MASAC or MAPPO with a centralised critic, baselines/train_benchmarl.py)",
+        help="sb3 (default: PPO or SAC, one shared policy for the multi-agent env), benchmarl "
+        "(MASAC or MAPPO with a centralised critic, baselines/train_benchmarl.py) or rllib (PPO, APPO or SAC, "
+        "one shared module, on Ray: baselines/train_rllib.py)",
     )
     p.add_argument(
         "--algo",
-        choices=ALGOS + BENCHMARL_ALGOS,
+        choices=tuple(dict.fromkeys(ALGOS + BENCHMARL_ALGOS + RLLIB_ALGOS)),
         default=None,
-        help="ppo or sac (sb3; default ppo), masac or mappo (benchmarl; default masac)",
+        help="ppo or sac (sb3; default ppo), masac or mappo (benchmarl; default masac), ppo, appo or sac "
+        "(rllib; default ppo)",
     )
     p.add_argument(
         "--env",
-        default="MMParkingRandom-v0",
-        help="MMParkingRandom-v0 (default), MMParking-v0, or mm_parking_v0 (multi-agent, shared policy)",
+        default=None,
+        help="MMParkingRandom-v0 (default of sb3), MMParking-v0, or mm_parking_v0 (multi-agent, shared policy; "
+        "the only env of benchmarl and rllib)",
     )
     p.add_argument(
         "--residual",
@@ -558,7 +634,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--total-timesteps", type=int, default=None, help="env steps (default: the YAML's n_timesteps)")
     p.add_argument("--n-envs", type=int, default=None, help="env copies (default: the YAML's n_envs)")
     p.add_argument("--out", default="runs/train", help="output directory (default runs/train)")
-    p.add_argument("--resume", default=None, metavar="CHECKPOINT", help="continue from a checkpoint .zip")
+    p.add_argument(
+        "--resume",
+        default=None,
+        metavar="CHECKPOINT",
+        help="continue from a checkpoint (sb3: a .zip; rllib: an algorithm checkpoint directory, OUT/checkpoint)",
+    )
     p.add_argument("--checkpoint-every", type=int, default=100_000, help="env steps between checkpoints (0: none)")
     p.add_argument(
         "--scenario",
@@ -584,7 +665,27 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="SECONDS",
         help="stop after this much wall time (0: none; default: the YAML's time_limit_s, else 0)",
     )
+    p.add_argument(
+        "--hyperparams",
+        nargs="+",
+        default=None,
+        metavar="KEY=VALUE",
+        help="override entries of the YAML file: a YAML value each, dotted keys for nested ones "
+        "(sb3: learning_rate=1e-4; rllib: training.lr=1e-4 model.fcnet_hiddens=[64,64])",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ray = p.add_argument_group("rllib backend (Ray)")
+    ray.add_argument(
+        "--num-env-runners",
+        type=int,
+        default=None,
+        help="RLlib env runners, one CPU each (0: sample in this process; default: the YAML's)",
+    )
+    ray.add_argument(
+        "--address",
+        default=None,
+        help="a running Ray cluster: auto, HOST:PORT or ray://HOST:PORT (default: start a local Ray instance)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -592,14 +693,26 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed flags.
     """
+    algo = args.algo or {"sb3": "ppo", "benchmarl": "masac", "rllib": "ppo"}[args.backend]
+    if algo not in _BACKEND_ALGOS[args.backend]:
+        others = [b for b, algos in _BACKEND_ALGOS.items() if algo in algos]
+        raise ValueError(
+            f"--algo {algo} needs --backend {' or '.join(others)} (the {args.backend} backend runs "
+            f"{', '.join(_BACKEND_ALGOS[args.backend])})"
+        )
+    if args.backend != "rllib":
+        given = [
+            f for f, v in (("--num-env-runners", args.num_env_runners), ("--address", args.address)) if v is not None
+        ]
+        if given:
+            raise ValueError(f"{', '.join(given)}: taken by --backend rllib only")
     if args.backend == "benchmarl":
-        return _run_benchmarl(args)
-    algo = args.algo or "ppo"
-    if algo not in ALGOS:
-        raise ValueError(f"--algo {algo} needs --backend benchmarl (the sb3 backend runs {' or '.join(ALGOS)})")
+        return _run_benchmarl(args, algo)
+    if args.backend == "rllib":
+        return _run_rllib(args, algo)
     path = train(
         algo=algo,
-        env_id=args.env,
+        env_id=args.env or "MMParkingRandom-v0",
         residual=args.residual,
         safety_filter=args.safety_filter,
         seed=args.seed,
@@ -615,19 +728,15 @@ def run(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes,
         eval_seed=args.eval_seed,
         time_limit_s=args.time_limit,
+        hyperparams=parse_hyperparams(args.hyperparams),
     )
     print(f"saved {path}")
     return 0
 
 
-def _run_benchmarl(args: argparse.Namespace) -> int:
+def _run_benchmarl(args: argparse.Namespace, algo: str) -> int:
     """:func:`baselines.train_benchmarl.train_benchmarl` from parsed arguments; the flags it
     has no use for are refused rather than ignored."""
-    algo = args.algo or "masac"
-    if algo not in BENCHMARL_ALGOS:
-        raise ValueError(
-            f"--algo {algo} needs --backend sb3 (the benchmarl backend runs {' or '.join(BENCHMARL_ALGOS)})"
-        )
     unused = [
         flag
         for flag, value, default in (
@@ -635,7 +744,8 @@ def _run_benchmarl(args: argparse.Namespace) -> int:
             ("--safety-filter", args.safety_filter, False),
             ("--n-envs", args.n_envs, None),
             ("--resume", args.resume, None),
-            ("--env", args.env, "MMParkingRandom-v0"),
+            ("--hyperparams", args.hyperparams, None),
+            ("--env", args.env in (None, "mm_parking_v0"), True),
         )
         if value != default
     ]
@@ -656,6 +766,46 @@ def _run_benchmarl(args: argparse.Namespace) -> int:
         eval_episodes=args.eval_episodes,
         eval_seed=args.eval_seed,
         torch_threads=args.torch_threads,
+    )
+    print(f"saved {path}")
+    return 0
+
+
+def _run_rllib(args: argparse.Namespace, algo: str) -> int:
+    """:func:`baselines.train_rllib.train_rllib` from parsed arguments; the flags it has no
+    use for are refused rather than ignored."""
+    unused = [
+        flag
+        for flag, value, default in (
+            ("--no-residual", args.residual, True),
+            ("--safety-filter", args.safety_filter, False),
+            ("--torch-threads", args.torch_threads, 1),
+            ("--env " + str(args.env), args.env in (None, "mm_parking_v0"), True),
+        )
+        if value != default
+    ]
+    if unused:
+        raise ValueError(
+            f"{', '.join(unused)}: not taken by --backend rllib (it trains mm_parking_v0; residual mode and the "
+            f"env options come from baselines/hyperparams/rllib_{algo}.yml)"
+        )
+    # imported here: the rllib backend needs the ray extra, the sb3 one does not
+    path = importlib.import_module("baselines.train_rllib").train_rllib(
+        algo=algo,
+        scenario=args.scenario,
+        seed=args.seed,
+        out=args.out,
+        address=args.address,
+        num_env_runners=args.num_env_runners,
+        n_envs=args.n_envs,
+        total_timesteps=args.total_timesteps,
+        time_limit_s=args.time_limit,
+        resume=args.resume,
+        checkpoint_every=args.checkpoint_every,
+        eval_every=args.eval_every,
+        eval_episodes=args.eval_episodes,
+        eval_seed=args.eval_seed,
+        hyperparams=parse_hyperparams(args.hyperparams),
     )
     print(f"saved {path}")
     return 0

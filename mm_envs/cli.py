@@ -189,7 +189,8 @@ def _add_render(sub: argparse._SubParsersAction) -> None:
         "--policy",
         default="lyapunov",
         help="lyapunov (default), zero, random, or any policy the benchmark takes: lyapunov-wrapped, "
-        "lyapunov-held, an SB3 checkpoint .zip, a TorchRL policy .pt, a callable module:attr (rl / marl extras)",
+        "lyapunov-held, an SB3 checkpoint .zip, a TorchRL policy .pt, an RLlib checkpoint directory, a callable "
+        "module:attr (rl / marl / ray extras)",
     )
     p.add_argument(
         "--compare",
