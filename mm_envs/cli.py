@@ -294,10 +294,13 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
     _add_baselines_command(
         sub,
         "train",
-        help="train an SB3 PPO/SAC or a BenchMARL MASAC/MAPPO policy (residual on the Lyapunov controller by default)",
+        help="train an SB3 PPO/SAC, a BenchMARL MASAC/MAPPO or an RLlib PPO/APPO/SAC policy (residual on the "
+        "Lyapunov controller by default)",
         description="Train a stable-baselines3 PPO or SAC policy on MMParkingRandom-v0, MMParking-v0 or the multi-agent "
-        "mm_parking_v0 (one shared policy; 'rl' extra), or with --backend benchmarl a MASAC or MAPPO policy with a "
-        "centralised critic on a BenchMARL task ('marl' extra); hyperparameters from baselines/hyperparams/<algo>.yml.",
+        "mm_parking_v0 (one shared policy; 'rl' extra), with --backend benchmarl a MASAC or MAPPO policy with a "
+        "centralised critic on a BenchMARL task ('marl' extra), or with --backend rllib an RLlib PPO, APPO or SAC "
+        "module shared by every robot, on a local Ray instance or a cluster ('ray' extra); hyperparameters from "
+        "baselines/hyperparams/<algo>.yml (rllib_<algo>.yml).",
     )
 
 
@@ -344,6 +347,17 @@ def _add_roa(sub: argparse._SubParsersAction) -> None:
     )
 
 
+def _add_sweep(sub: argparse._SubParsersAction) -> None:
+    _add_baselines_command(
+        sub,
+        "sweep",
+        help="a grid of seeds x hyperparameters, each trial a training run on Ray Tune, then a seed-aggregated benchmark",
+        description="Run a sweep file (baselines/sweeps/): every seed x grid point is one Ray Tune trial of the "
+        "package's training function (sb3 or rllib backend, with its time limit); then every trial's best model is "
+        "benchmarked and the seeds aggregated ('ray' extra). --address joins a running Ray cluster.",
+    )
+
+
 # --------------------------------------------------------------------------- parser and entry point
 
 #: Functions that each add one subcommand to the parser; extend to add commands.
@@ -356,6 +370,7 @@ COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
     _add_results,
     _add_plot_training,
     _add_roa,
+    _add_sweep,
 ]
 
 

@@ -1,0 +1,145 @@
+"""mm-envs sweep: seeds x grid points as Ray Tune trials of the package's training function."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("ray.tune")
+import ray  # noqa: E402
+import torch  # noqa: E402
+from stable_baselines3 import SAC  # noqa: E402
+
+from baselines.sweep import (  # noqa: E402
+    _trial_resources,
+    configuration_name,
+    grid_points,
+    load_sweep,
+    trial_name,
+)
+from baselines.train import train  # noqa: E402
+from mm_envs.cli import main  # noqa: E402
+
+SWEEP = """\
+name: smoke
+backend: sb3
+algo: sac
+env: MMParkingRandom-v0
+seeds: [0, 1]
+total_timesteps: 2000
+eval_every: 1000
+eval_episodes: 4
+time_limit_s: 300
+grid:
+  learning_starts: [500]
+benchmark: {episodes: 4, suites: [random1], baselines: [lyapunov], chunk: 2}
+"""
+
+
+@pytest.fixture(autouse=True)
+def _no_ray_left():
+    yield
+    ray.shutdown()
+
+
+def _write(tmp_path: Path, text: str, name: str = "sweep.yml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_two_trial_sweep_is_two_training_runs_then_a_seed_aggregated_benchmark(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "out"
+    path = _write(tmp_path, SWEEP + f"out: {out}\n")
+    assert main(["sweep", str(path), "--num-cpus", "2", "--no-progress"]) == 0
+    assert not ray.is_initialized()
+    printed = capsys.readouterr().out
+    assert "smoke[learning_starts:500]" in printed and "all suites" in printed  # the seed-aggregated table
+    record = json.loads((out / "sweep.json").read_text())
+    trials = record["trials"]
+    assert [(t["seed"], t["status"]) for t in trials] == [(0, "done"), (1, "done")]
+    for t in trials:
+        assert t["point"] == {"learning_starts": 500} and t["stopped_by"] == "total timesteps"
+        assert Path(t["policy"]).name == "best_model.zip" and Path(t["policy"]).is_file()
+        assert isinstance(t["validation_success"], float)
+        assert "--hyperparams learning_starts=500" in t["command"]
+    bench = json.loads((out / "benchmark" / "benchmark.json").read_text())
+    assert bench["configurations"] == {
+        "smoke[learning_starts:500]": ["smoke[learning_starts:500][0]", "smoke[learning_starts:500][1]"]
+    }
+    assert bench["chunk"] == 2 and set(bench["suites"]["random1"]["policies"]) == {
+        "lyapunov",
+        "smoke[learning_starts:500][0]",
+        "smoke[learning_starts:500][1]",
+    }
+
+    # a trial is the training function itself: the same call outside Tune gives the same run
+    direct = tmp_path / "direct"
+    train(
+        algo="sac",
+        env_id="MMParkingRandom-v0",
+        seed=1,
+        total_timesteps=2000,
+        out=direct,
+        progress_bar=False,
+        verbose=0,
+        time_limit_s=300,
+        eval_every=1000,
+        eval_episodes=4,
+        hyperparams={"learning_starts": 500},
+    )
+    trial = Path(trials[1]["run"])
+    ev_direct = json.loads((direct / "evaluations.json").read_text())["evaluations"]
+    ev_trial = json.loads((trial / "evaluations.json").read_text())["evaluations"]
+    strip = lambda evs: [{k: v for k, v in e.items() if k != "wall_time_s"} for e in evs]  # noqa: E731
+    assert strip(ev_trial) == strip(ev_direct)
+    a = SAC.load(trial / "model.zip", device="cpu").policy.state_dict()
+    b = SAC.load(direct / "model.zip", device="cpu").policy.state_dict()
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_a_sweep_file_reports_every_problem_with_its_key_path(tmp_path: Path) -> None:
+    bad = _write(
+        tmp_path,
+        "name: a b\nbackend: sb3\nalgo: masac\nseeds: [0, 0, -1]\ngrid: {learning_rate: 3}\nbogus: 1\n"
+        "trial_cpus: 0\nbenchmark: {episodes: 0, colour: red}\n",
+    )
+    with pytest.raises(ValueError) as err:
+        load_sweep(bad)
+    msg = str(err.value)
+    for part in (
+        "bogus: unknown key",
+        "algo: 'masac' is not one of ['ppo', 'sac'] (backend sb3)",
+        "name: 'a b' must be",
+        "seeds[2]: -1 is not an integer >= 0",
+        "seeds: [0, 0, -1] repeats a seed",
+        "grid.learning_rate: 3 is not a non-empty list",
+        "trial_cpus: 0 is below 1",
+        "benchmark.colour: unknown key",
+        "benchmark.episodes: 0 is below 1",
+    ):
+        assert part in msg, part
+    assert main(["sweep", str(bad)]) == 2
+    assert main(["sweep", str(tmp_path / "missing.yml")]) == 2
+    assert main(["sweep", str(_write(tmp_path, "- a list\n", "list.yml"))]) == 2
+    ok = _write(tmp_path, SWEEP, "ok.yml")
+    assert main(["sweep", str(ok), "--num-cpus", "0"]) == 2
+    assert main(["sweep", str(ok), "--num-cpus", "2", "--address", "auto"]) == 2
+    assert not ray.is_initialized()
+
+
+def test_grid_points_names_and_trial_resources() -> None:
+    points = grid_points({"training.lr": [1e-4, 3e-4], "model.fcnet_hiddens": [[64, 64]]})
+    assert points == [
+        {"training": {"lr": 1e-4}, "model": {"fcnet_hiddens": [64, 64]}},
+        {"training": {"lr": 3e-4}, "model": {"fcnet_hiddens": [64, 64]}},
+    ]
+    assert grid_points({}) == [{}]
+    name = configuration_name("ppo", points[0])
+    assert name == "ppo[lr:0.0001][fcnet_hiddens:[64;64]]" and "=" not in name and "," not in name
+    assert trial_name("ppo", points[0], 3) == "ppo_lr_0.0001_fcnet_hiddens_64_64_s3"
+    spec = {"backend": "rllib", "trial_cpus": 1, "num_env_runners": 2}
+    assert _trial_resources(spec).bundles == [{"CPU": 1}, {"CPU": 1}, {"CPU": 1}]
+    assert _trial_resources({"backend": "sb3", "trial_cpus": 2}).bundles == [{"CPU": 2}]
