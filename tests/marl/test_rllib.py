@@ -54,6 +54,8 @@ def test_rllib_checks_and_samples_episodes_through_the_adapter() -> None:
         .environment(MMParkingMultiAgentEnv, env_config=env_config)
         .multi_agent(policies={"shared"}, policy_mapping_fn=lambda agent_id, *args, **kwargs: "shared")
         .env_runners(num_env_runners=0, num_envs_per_env_runner=1)
+        # seeded: the module's random residuals may end an episode early by a violation
+        .debugging(seed=0)
     )
     runner = MultiAgentEnvRunner(config=config)
     # RLlib's sampler steps past the end of an episode only if "__all__" is missed
