@@ -49,10 +49,48 @@ runs with a stratified-bootstrap 95% interval, and the probability of improvemen
 configuration over the others (``aggregates`` in the JSON, a third table), and its
 performance profile (``OUT/performance_profiles.png``).
 
+Chunks and Ray (``--chunk N``, ``--ray``, ``--address ADDR``):
+
+    mm-envs benchmark lyapunov zero random --chunk 25 --ray                   # a local Ray instance
+    mm-envs benchmark lyapunov zero random --chunk 25 --ray --address auto    # the cluster of this machine
+
+``--chunk N`` splits each suite's starts, in order, into chunks of N episodes (the last
+one shorter); each chunk runs as one batch (:func:`run_episodes`), the chunks' episodes
+are concatenated in order (:func:`concat_episodes`, the paths from the first chunk) and
+scored together (:func:`score`). The chunk size is part of the benchmark's definition: the
+random policies are re-seeded at every batch, so their draws depend on how the starts are
+cut; a network may round differently on batches of another size; and the final posture
+of an episode that ended early (a violation) is read when its batch ends, the rows of
+ended episodes being stepped on, their actions ignored, until the batch's last episode
+ends (so the position and angle errors and end modes of such episodes depend on the
+other episodes of their batch, for every policy). ``chunk`` is
+therefore recorded in ``benchmark.json`` (``null``: each suite in one batch, the default
+and the shipped results'), and runs of different chunks are different benchmarks.
+
+``--ray`` runs every (policy, suite, chunk) as one Ray task of one CPU (the ``ray`` extra,
+:func:`baselines.distributed.ray_session`: a local instance of this machine's CPUs, or
+the running cluster at ``--address``, which needs ``--ray``), a tqdm bar advancing per
+finished task, and merges the tasks' episodes exactly as the serial run merges its
+chunks: ``benchmark.json`` of ``--ray`` is byte for byte the serial run's with the same
+policies, seed, suites, episodes, env options and chunk (on nodes with the same CPU type
+and package versions: numba compiles for the host CPU). A policy given by name or path is
+rebuilt in each task from its spec (:func:`~baselines.policies.make_policy`; a checkpoint
+path must exist on every node: the workers of a local instance share the driver's working
+directory, a cluster's need paths valid on their node), a
+:class:`~baselines.policies.Policy` object passed to :func:`run_benchmark`
+is sent pickled; either way a policy must hold no state that its ``reset()`` does not
+restore (every policy of :mod:`baselines.policies` does). A policy that cannot run a suite
+is skipped there with the reason of its first failing chunk, on either path.
+
 Writes ``OUT/benchmark.json``, ``OUT/benchmark.md`` (Markdown table; with
 ``--failure-modes`` a second table of the end modes),
 ``OUT/success_rates.png`` and ``OUT/trajectories_<suite>.png`` (end-effector paths of
-the first episode of each suite for each policy).
+the first episode of each suite for each policy), and ``OUT/run_info.json``: how the run
+executed, which differs between runs of one benchmark and so stays out of
+``benchmark.json`` (``execution``: serial or ray; ``address``; ``chunk``; ``tasks``: the
+(policy, suite, chunk) units; ``cluster_cpus``, ``nodes`` (the Ray node ids that ran
+tasks) and ``ray_start_s`` with ``--ray``; ``wall_time_s``: the whole run, policies loaded
+and Ray started and stopped included, the writing of the outputs not).
 """
 
 from __future__ import annotations
@@ -62,7 +100,7 @@ import json
 import math
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -71,6 +109,7 @@ import numpy as np
 
 import mm_envs
 from baselines.aggregate import aggregate_configurations, aggregate_table, expand_configurations
+from baselines.distributed import ray_module, ray_session
 from baselines.plots import performance_profiles, success_figure, trajectory_grid
 from baselines.policies import Policy, make_policy
 from mm_envs.core._extras import require
@@ -83,12 +122,21 @@ __all__ = [
     "FIXED_SUITES",
     "RANDOM_SUITES",
     "Episodes",
+    "TaskSetupError",
+    "check_ray_flags",
+    "chunk_episodes",
+    "chunk_starts",
+    "concat_episodes",
     "episode_end_modes",
-    "run_episodes",
     "evaluate",
+    "execute_benchmark",
     "main",
     "run_benchmark",
+    "run_episodes",
+    "run_tasks",
+    "score",
     "select_best",
+    "task_policy",
     "wilson_interval",
 ]
 
@@ -258,28 +306,54 @@ def episode_end_modes(ep: Episodes) -> list[list[str]]:
     return end_modes(ep.scenario, ep.state, ep.is_success, ep.violation, tol)
 
 
-def evaluate(
-    policy: Policy,
-    scenario: str,
-    starts: np.ndarray,
-    record: int = 1,
-    progress: Any = None,
-    failure_modes: bool = False,
-    **env_kwargs: Any,
-) -> tuple[dict[str, Any], list[np.ndarray]]:
-    """Run ``policy`` from every start (:func:`run_episodes`) and score it.
+def chunk_starts(starts: np.ndarray, chunk: int | None) -> list[np.ndarray]:
+    """A suite's starts cut, in order, into chunks of ``chunk`` episodes (the last one
+    shorter), or left whole (``None``).
 
-    :param policy: the policy (its ``action_mode`` and ``env_kwargs`` set the env).
-    :param scenario: bundled scenario name.
     :param starts: start states (E, n, 9).
-    :param record: number of episodes whose end-effector paths are returned.
-    :param progress: optional tqdm bar, advanced by one per control interval.
-    :param failure_modes: add ``end_modes``, the count of each robot's end mode.
-    :param env_kwargs: other env options (:class:`mm_envs.envs.config.EnvConfig`).
-    :return: (metrics dict, list of (T, n, 2) end-effector paths).
+    :param chunk: episodes per chunk, or ``None`` for one chunk of every start.
     """
-    ep = run_episodes(policy, scenario, starts, record, progress, **env_kwargs)
-    E, n = starts.shape[0], starts.shape[1]
+    if chunk is None:
+        return [starts]
+    return [starts[k : k + chunk] for k in range(0, starts.shape[0], chunk)]
+
+
+def concat_episodes(chunks: Sequence[Episodes]) -> Episodes:
+    """The episodes of several chunks of one suite as one :class:`Episodes`, in the chunks'
+    order (the paths are those the chunks recorded, in practice the first chunk's).
+
+    :param chunks: the :func:`run_episodes` outputs of consecutive chunks, same env options.
+    """
+    if not chunks:
+        raise ValueError("no chunk of episodes to concatenate")
+    first = chunks[0]
+    for c in chunks[1:]:
+        if c.config != first.config:
+            raise ValueError(f"chunks of different env options: {first.config} and {c.config}")
+
+    def cat(name: str) -> np.ndarray:
+        return np.concatenate([getattr(c, name) for c in chunks], axis=0)
+
+    return Episodes(
+        config=first.config,
+        scenario=first.scenario,
+        state=cat("state"),
+        is_success=cat("is_success"),
+        violation=cat("violation"),
+        park_step=cat("park_step"),
+        min_clearance=cat("min_clearance"),
+        effort=cat("effort"),
+        paths=[p for c in chunks for p in c.paths],
+    )
+
+
+def score(ep: Episodes, failure_modes: bool = False) -> dict[str, Any]:
+    """The metrics of a suite's episodes (see the module docstring).
+
+    :param ep: the episodes (:func:`run_episodes`, or chunks merged by :func:`concat_episodes`).
+    :param failure_modes: add ``end_modes``, the count of each robot's end mode.
+    """
+    E, n = ep.state.shape[0], ep.state.shape[1]
     pos_err, dang = mm_envs.posture_errors(ep.scenario, ep.state)
     ang_err = np.abs(dang).max(axis=2)
     success = ep.is_success.all(axis=1)
@@ -308,7 +382,290 @@ def evaluate(
         modes = [m for e in episode_end_modes(ep) for m in e]
         keys = [*END_MODES, *sorted({m for m in modes if m not in END_MODES})]
         metrics["end_modes"] = {k: modes.count(k) for k in keys}
-    return metrics, ep.paths
+    return metrics
+
+
+def evaluate(
+    policy: Policy,
+    scenario: str,
+    starts: np.ndarray,
+    record: int = 1,
+    progress: Any = None,
+    failure_modes: bool = False,
+    chunk: int | None = None,
+    **env_kwargs: Any,
+) -> tuple[dict[str, Any], list[np.ndarray]]:
+    """Run ``policy`` from every start (:func:`run_episodes`, chunk by chunk) and score it (:func:`score`).
+
+    :param policy: the policy (its ``action_mode`` and ``env_kwargs`` set the env).
+    :param scenario: bundled scenario name.
+    :param starts: start states (E, n, 9).
+    :param record: number of episodes whose end-effector paths are returned (of the first chunk).
+    :param progress: optional tqdm bar, advanced by one per control interval.
+    :param failure_modes: add ``end_modes``, the count of each robot's end mode.
+    :param chunk: episodes per batch (:func:`chunk_starts`; default every start in one batch).
+    :param env_kwargs: other env options (:class:`mm_envs.envs.config.EnvConfig`).
+    :return: (metrics dict, list of (T, n, 2) end-effector paths).
+    """
+    parts = [
+        run_episodes(policy, scenario, c, record if k == 0 else 0, progress, **env_kwargs)
+        for k, c in enumerate(chunk_starts(starts, chunk))
+    ]
+    ep = concat_episodes(parts)
+    return score(ep, failure_modes), ep.paths
+
+
+class TaskSetupError(ValueError):
+    """A Ray task could not set itself up on its node (e.g. a checkpoint missing there)."""
+
+
+def task_policy(policy: str | Policy, seed: int) -> Policy:
+    """The policy a task runs: a :class:`Policy` as it is (sent pickled to a Ray worker), a
+    spec rebuilt with :func:`make_policy` (in every task: a checkpoint loads in some 0.03 s
+    once torch is imported, and nothing carries over from another task).
+
+    :param policy: the policy or its spec.
+    :param seed: seed of the random policies.
+    """
+    if isinstance(policy, Policy):
+        return policy
+    try:
+        return make_policy(policy, seed=seed)
+    except Exception as exc:  # noqa: BLE001 - it was built on the driver: this node lacks something
+        raise TaskSetupError(
+            f"policy {policy!r} cannot be built on a Ray worker ({type(exc).__name__}: {exc}); "
+            "a checkpoint or module must be reachable from every node"
+        ) from None
+
+
+def chunk_episodes(
+    policy: str | Policy,
+    seed: int,
+    suite: str,
+    starts: np.ndarray,
+    record: int,
+    env_kwargs: dict[str, Any],
+    progress: Any = None,
+) -> Episodes | str:
+    """One unit of the benchmark, serial or a Ray task: ``policy`` on one chunk of a suite's starts.
+
+    :param policy: the policy or its spec (:func:`task_policy`).
+    :param seed: seed of the random policies.
+    :param suite: bundled scenario name.
+    :param starts: the chunk's start states (E, n, 9).
+    :param record: number of episodes whose end-effector paths are kept.
+    :param env_kwargs: env options.
+    :param progress: optional tqdm bar, advanced by one per control interval.
+    :return: the episodes, or why the policy cannot run them (``"ErrorType: message"``).
+    """
+    pol = task_policy(policy, seed)
+    try:
+        return run_episodes(pol, suite, starts, record, progress, **env_kwargs)
+    except Exception as exc:  # noqa: BLE001 - a policy that cannot run this suite: skipped, with the reason
+        return f"{type(exc).__name__}: {exc}"
+
+
+def _call_on_node(fn: Callable[..., Any], *args: Any) -> tuple[Any, str]:
+    """Body of every Ray task: ``fn(*args)`` in one torch thread, and the id of the node that ran it."""
+    torch = sys.modules.get("torch")  # loaded by a pickled policy; never imported for a policy without it
+    if torch is not None:
+        torch.set_num_threads(1)
+    return fn(*args), ray_module().get_runtime_context().get_node_id()
+
+
+def run_tasks(
+    fn: Callable[..., Any],
+    calls: Sequence[tuple[Any, ...]],
+    address: str | None = None,
+    on_done: Callable[[int], None] | None = None,
+    cost: Sequence[float] | None = None,
+) -> tuple[list[Any], dict[str, Any]]:
+    """``fn(*args)`` for every ``args`` of ``calls``, each a Ray task of one CPU, returned in
+    the order of ``calls`` whatever the order they run and finish in.
+
+    Every argument object (a pickled policy, the env options) is sent once however many
+    tasks share it. A :class:`TaskSetupError` of a task is raised as it is; the tasks
+    still pending are cancelled when one fails.
+
+    :param fn: a module-level function (Ray pickles it by reference).
+    :param calls: the arguments of each task.
+    :param address: the Ray cluster (:func:`baselines.distributed.ray_session`; ``None``: this
+        process's instance, else a local one).
+    :param on_done: called with the number of finished tasks after each one finishes.
+    :param cost: an estimate of each task's cost: the dearest are submitted first, so
+        that no long task starts last (default: in order).
+    :return: (the results, ``tasks``, ``cluster_cpus``, ``nodes`` (ids of the nodes that
+        ran tasks) and ``ray_start_s``).
+    """
+    t0 = time.time()
+    with ray_session(address) as ray:
+        started = time.time() - t0
+        remote = ray.remote(num_cpus=1)(_call_on_node)
+        sent: dict[int, Any] = {}
+
+        def ref(arg: Any) -> Any:
+            if arg is None or isinstance(arg, (str, int, float, bool)):
+                return arg
+            if id(arg) not in sent:
+                sent[id(arg)] = ray.put(arg)
+            return sent[id(arg)]
+
+        order = range(len(calls)) if cost is None else sorted(range(len(calls)), key=lambda k: -cost[k])
+        index = {remote.remote(fn, *(ref(a) for a in calls[k])): k for k in order}
+        refs = list(index)
+        results: list[Any] = [None] * len(refs)
+        nodes: set[str] = set()
+        pending = list(refs)
+        try:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1)
+                for r in done:
+                    try:
+                        value, node = ray.get(r)
+                    except ray.exceptions.RayTaskError as exc:
+                        if isinstance(exc.cause, TaskSetupError):
+                            raise TaskSetupError(str(exc.cause)) from None
+                        raise
+                    results[index[r]] = value
+                    nodes.add(node)
+                    if on_done is not None:
+                        on_done(len(refs) - len(pending))
+        finally:
+            for r in pending:
+                ray.cancel(r)
+        cpus = ray.cluster_resources().get("CPU", 0.0)
+    info = {
+        "tasks": len(refs),
+        "cluster_cpus": int(cpus) if float(cpus).is_integer() else cpus,
+        "nodes": sorted(nodes),
+        "ray_start_s": round(started, 2),
+    }
+    return results, info
+
+
+def check_ray_flags(ray: bool, address: str | None) -> None:
+    """Refuse ``--address`` without ``--ray``.
+
+    :param ray: ``--ray`` given.
+    :param address: ``--address``.
+    """
+    if address is not None and not ray:
+        raise ValueError(f"--address {address} needs --ray: it names the Ray cluster to run the tasks on")
+
+
+def _merge(parts: list[Episodes | str], failure_modes: bool) -> tuple[dict[str, Any], list[np.ndarray]]:
+    """The metrics and paths of a (policy, suite) from its chunks, in order: skipped with the
+    reason of the first chunk that failed (or of the scoring)."""
+    for part in parts:
+        if isinstance(part, str):
+            return {"skipped": part}, []
+    try:
+        ep = concat_episodes(parts)  # type: ignore[arg-type]
+        return score(ep, failure_modes), ep.paths
+    except Exception as exc:  # noqa: BLE001 - as a failing chunk
+        return {"skipped": f"{type(exc).__name__}: {exc}"}, []
+
+
+def execute_benchmark(
+    policies: Sequence[str | Policy],
+    episodes: int = 100,
+    seed: int = 0,
+    out: str | Path | None = "runs/benchmark",
+    suites: Sequence[str] = (*FIXED_SUITES, *RANDOM_SUITES),
+    plots: bool = True,
+    progress: bool = True,
+    failure_modes: bool = False,
+    chunk: int | None = None,
+    ray: bool = False,
+    address: str | None = None,
+    **env_kwargs: Any,
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """:func:`run_benchmark`, also returning how the run executed (``OUT/run_info.json``).
+
+    :param policies: policy names / checkpoint paths (see :func:`make_policy`) or policies.
+    :param episodes: random starts per random suite.
+    :param seed: suite seed (and the random policy's seed).
+    :param out: output directory, or None to write nothing.
+    :param suites: the scenarios of the suite.
+    :param plots: write the PNG figures.
+    :param progress: show a progress bar (tqdm).
+    :param failure_modes: count how each robot's episode ended (``end_modes``).
+    :param chunk: episodes per batch (``None``: a suite in one batch); part of the result.
+    :param ray: run each (policy, suite, chunk) as a Ray task.
+    :param address: the Ray cluster (with ``ray``; default a local instance).
+    :param env_kwargs: env options for every episode (default: the env defaults).
+    :return: (the results, the run info).
+    """
+    t0 = time.time()
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
+        raise ValueError(f"--chunk must be a positive integer (episodes per batch), got {chunk!r}")
+    check_ray_flags(ray, address)
+    tqdm = require("tqdm.auto", "rl", "the benchmark's progress bar").tqdm
+    if ray:
+        ray_module()  # the extra's error before any policy loads
+
+    specs, configs = expand_configurations([p for p in policies if isinstance(p, str)])
+    objects = [p for p in policies if not isinstance(p, str)]
+    pols = [make_policy(p, seed=seed) for p in specs] + objects
+    names = [p.name for p in pols]
+    if len(set(names)) != len(names):
+        raise ValueError(f"policy names must be unique, got {names}; label checkpoints as NAME=PATH")
+    chunks = {s: chunk_starts(suite_starts(s, episodes, seed), chunk) for s in suites}
+    # the units, suite by suite, policy by policy, chunk by chunk; a chunk but the first records no path
+    units = [(s, k, c) for s in suites for k in range(len(pols)) for c in range(len(chunks[s]))]
+    parts: dict[tuple[str, int], list[Episodes | str]] = {(s, k): [] for s in suites for k in range(len(pols))}
+    info: dict[str, Any] = {"execution": "ray" if ray else "serial", "address": address, "chunk": chunk}
+    if ray:
+        bar = tqdm(total=len(units), disable=not progress, unit="task", desc="benchmark")
+        sent = [*specs, *objects]  # specs rebuilt in the workers, objects pickled
+        calls = [(sent[k], seed, s, chunks[s][c], int(c == 0), env_kwargs) for s, k, c in units]
+        cost = [chunks[s][c].shape[0] * chunks[s][c].shape[1] for s, _, c in units]  # robot-episodes
+        done, ray_info = run_tasks(chunk_episodes, calls, address, on_done=lambda _: bar.update(1), cost=cost)
+        for (s, k, _), got in zip(units, done, strict=True):
+            parts[s, k].append(got)
+        info.update(ray_info)
+    else:
+        limit = EnvConfig(**{k: v for k, v in env_kwargs.items() if k in ("time_limit", "dt")}).step_limit
+        bar = tqdm(total=len(units) * limit, disable=not progress, unit="step", desc="benchmark")
+        for s, k, c in units:
+            bar.set_postfix_str(f"{s} / {names[k]}")
+            before = bar.n
+            if not parts[s, k] or not isinstance(parts[s, k][-1], str):  # none after a failed chunk
+                parts[s, k].append(chunk_episodes(pols[k], seed, s, chunks[s][c], int(c == 0), env_kwargs, bar))
+            bar.update(max(0, limit - (bar.n - before)))
+        info.update(tasks=len(units), cluster_cpus=None, nodes=None, ray_start_s=None)
+    bar.close()
+    results: dict[str, Any] = {
+        "seed": seed,
+        "episodes": episodes,
+        "chunk": chunk,
+        "env_kwargs": env_kwargs,
+        "policies": names,
+        "suites": {},
+    }
+    paths: dict[str, dict[str, list[np.ndarray]]] = {}
+    for s in suites:
+        results["suites"][s] = {"episodes": int(sum(c.shape[0] for c in chunks[s])), "policies": {}}
+        paths[s] = {}
+        for k, name in enumerate(names):
+            m, p = _merge(parts[s, k], failure_modes)
+            if "skipped" in m:
+                tqdm.write(f"{name} skipped on {s}: {m['skipped']}")
+            results["suites"][s]["policies"][name] = m
+            paths[s][name] = p
+    if configs:
+        results["configurations"] = configs
+        results["aggregates"] = aggregate_configurations(results, configs)
+    info["wall_time_s"] = round(time.time() - t0, 1)
+    if out is not None:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "benchmark.json").write_text(json.dumps(results, indent=2) + "\n")
+        (out / "benchmark.md").write_text(markdown_table(results))
+        (out / "run_info.json").write_text(json.dumps(info, indent=2) + "\n")
+        if plots:
+            plot_results(results, paths, out)
+    return results, info
 
 
 def run_benchmark(
@@ -320,9 +677,13 @@ def run_benchmark(
     plots: bool = True,
     progress: bool = True,
     failure_modes: bool = False,
+    chunk: int | None = None,
+    ray: bool = False,
+    address: str | None = None,
     **env_kwargs: Any,
 ) -> dict[str, Any]:
-    """Evaluate every policy on every suite; write JSON, Markdown and plots to ``out``.
+    """Evaluate every policy on every suite; write JSON, Markdown and plots to ``out``
+    (and ``run_info.json``, see the module docstring).
 
     :param policies: policy names / checkpoint paths (see :func:`make_policy`) or policies.
     :param episodes: random starts per random suite.
@@ -332,55 +693,15 @@ def run_benchmark(
     :param plots: write the PNG figures.
     :param progress: show a progress bar (tqdm).
     :param failure_modes: count how each robot's episode ended (``end_modes``).
+    :param chunk: episodes per batch (``None``: a suite in one batch); part of the result.
+    :param ray: run each (policy, suite, chunk) as a Ray task; the same result as serial.
+    :param address: the Ray cluster (with ``ray``; default a local instance).
     :param env_kwargs: env options for every episode (default: the env defaults).
     :return: the results (also ``benchmark.json``).
     """
-    tqdm = require("tqdm.auto", "rl", "the benchmark's progress bar").tqdm
-
-    specs, configs = expand_configurations([p for p in policies if isinstance(p, str)])
-    pols = [make_policy(p, seed=seed) for p in specs] + [p for p in policies if not isinstance(p, str)]
-    names = [p.name for p in pols]
-    if len(set(names)) != len(names):
-        raise ValueError(f"policy names must be unique, got {names}; label checkpoints as NAME=PATH")
-    starts = {s: suite_starts(s, episodes, seed) for s in suites}
-    limit = EnvConfig(**{k: v for k, v in env_kwargs.items() if k in ("time_limit", "dt")}).step_limit
-    bar = tqdm(total=len(pols) * len(suites) * limit, disable=not progress, unit="step", desc="benchmark")
-    results: dict[str, Any] = {
-        "seed": seed,
-        "episodes": episodes,
-        "env_kwargs": env_kwargs,
-        "policies": names,
-        "suites": {},
-    }
-    paths: dict[str, dict[str, list[np.ndarray]]] = {}
-    t0 = time.time()
-    for suite in suites:
-        results["suites"][suite] = {"episodes": int(starts[suite].shape[0]), "policies": {}}
-        paths[suite] = {}
-        for pol in pols:
-            bar.set_postfix_str(f"{suite} / {pol.name}")
-            before = bar.n
-            try:
-                m, p = evaluate(pol, suite, starts[suite], progress=bar, failure_modes=failure_modes, **env_kwargs)
-            except Exception as exc:  # noqa: BLE001 - a policy that cannot run this suite: skip it, say why
-                m, p = {"skipped": f"{type(exc).__name__}: {exc}"}, []
-                bar.write(f"{pol.name} skipped on {suite}: {m['skipped']}")
-            bar.update(max(0, limit - (bar.n - before)))
-            results["suites"][suite]["policies"][pol.name] = m
-            paths[suite][pol.name] = p
-    bar.close()
-    if configs:
-        results["configurations"] = configs
-        results["aggregates"] = aggregate_configurations(results, configs)
-    results["wall_time_s"] = round(time.time() - t0, 1)
-    if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "benchmark.json").write_text(json.dumps(results, indent=2) + "\n")
-        (out / "benchmark.md").write_text(markdown_table(results))
-        if plots:
-            plot_results(results, paths, out)
-    return results
+    return execute_benchmark(
+        policies, episodes, seed, out, suites, plots, progress, failure_modes, chunk, ray, address, **env_kwargs
+    )[0]
 
 
 def _fmt(v: float | None, digits: int = 2) -> str:
@@ -393,7 +714,8 @@ def markdown_table(results: dict[str, Any]) -> str:
     :param results: the output of :func:`run_benchmark`.
     """
     lines = [
-        f"Benchmark: seed {results['seed']}, {results['episodes']} random starts per random suite.",
+        f"Benchmark: seed {results['seed']}, {results['episodes']} random starts per random suite"
+        + (f", in chunks of {results['chunk']}." if results.get("chunk") else "."),
         "",
         "| suite | policy | success [95% CI] | robots parked | violations (by family) | time to park [s] "
         "| pos. error [m] | angle error [rad] | min clearance | effort |",
@@ -485,6 +807,27 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "behind a bay wall, elsewhere)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--chunk",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run each suite's starts in chunks of N episodes, in order, scored together; part of the benchmark's "
+        "definition (recorded in benchmark.json: the random policies draw per chunk), so compare runs of one chunk "
+        "size only (default: each suite in one batch)",
+    )
+    p.add_argument(
+        "--ray",
+        action="store_true",
+        help="run each (policy, suite, chunk) as a Ray task of one CPU ('ray' extra; a local instance unless "
+        "--address): benchmark.json is identical to the serial run's with the same flags",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="with --ray: the running Ray cluster to use (auto, host:port of its head, or ray://host:10001)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -495,7 +838,7 @@ def run(args: argparse.Namespace) -> int:
     if args.episodes < 1:
         raise ValueError(f"--episodes must be positive, got {args.episodes}")
     kw = {} if args.time_limit is None else {"time_limit": args.time_limit}
-    res = run_benchmark(
+    res, info = execute_benchmark(
         args.policies,
         episodes=args.episodes,
         seed=args.seed,
@@ -504,10 +847,15 @@ def run(args: argparse.Namespace) -> int:
         plots=not args.no_plots,
         progress=not args.no_progress,
         failure_modes=args.failure_modes,
+        chunk=args.chunk,
+        ray=args.ray,
+        address=args.address,
         **kw,
     )
     print(markdown_table(res), end="")
-    print(f"wrote {args.out}/benchmark.json, benchmark.md" + ("" if args.no_plots else " and plots"))
+    where = f"ray, {info['cluster_cpus']} CPUs" if args.ray else "serial"
+    print(f"wall time {info['wall_time_s']:.1f} s ({where}, {info['tasks']} tasks)")
+    print(f"wrote {args.out}/benchmark.json, benchmark.md, run_info.json" + ("" if args.no_plots else " and plots"))
     return 0
 
 
@@ -522,4 +870,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # run the importable module, not this __main__ copy: Ray pickles the task functions by reference
+    from baselines import benchmark
+
+    sys.exit(benchmark.main())

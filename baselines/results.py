@@ -7,8 +7,8 @@
 
 ``results`` reads ``benchmark.json`` from each directory (or file) given, and writes
 ``OUT/leaderboard.md`` (per suite, every policy of every run sorted by success, with the
-run it came from, its seed and episodes, and the seed aggregates of the runs that have
-them) and ``OUT/leaderboard.png`` (:func:`baselines.plots.success_figure`). A policy name
+run it came from, its seed and episodes (and its ``--chunk``, if not the default), and the
+seed aggregates of the runs that have them) and ``OUT/leaderboard.png`` (:func:`baselines.plots.success_figure`). A policy name
 that several runs use is labelled with its run's directory name wherever it appears. With
 ``--into FILE`` the Markdown replaces the text between the lines
 ``<!-- results:begin -->`` and ``<!-- results:end -->`` of FILE.
@@ -79,13 +79,21 @@ def leaderboard(runs: list[tuple[str, dict[str, Any]]]) -> tuple[str, dict[str, 
             for name, m in sres["policies"].items():
                 # a name that several runs use is labelled with its run everywhere
                 key = name if len(owners[name]) == 1 else f"{name} ({label})"
-                rows[key] = {**m, "_run": label, "_seed": data.get("seed"), "_episodes": sres.get("episodes")}
+                rows[key] = {
+                    **m,
+                    "_run": label,
+                    "_seed": data.get("seed"),
+                    "_episodes": sres.get("episodes"),
+                    "_chunk": data.get("chunk"),
+                }
     lines = ["| suite | policy | success [95% CI] | robots parked | violations | effort | run (suite seed, episodes) |"]
     lines.append("| --- | --- | --- | --- | --- | --- | --- |")
     for suite, rows in table.items():
         ranked = sorted(rows.items(), key=lambda kv: -kv[1].get("success_rate", -1.0))
         for name, m in ranked:
-            where = f"{m['_run']} ({m['_seed']}, {m['_episodes']})"
+            # a chunk size is part of a run's definition (baselines.benchmark): shown unless the default
+            chunk = "" if m["_chunk"] is None else f", chunk {m['_chunk']}"
+            where = f"{m['_run']} ({m['_seed']}, {m['_episodes']}{chunk})"
             if "skipped" in m:
                 lines.append(f"| {suite} | {name} | skipped: {m['skipped']} | | | | {where} |")
                 continue

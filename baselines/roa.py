@@ -20,10 +20,25 @@ the episode), and the chosen robot's ending is classified (:data:`OUTCOMES`):
   stopped or still moving at the time limit), ``violation:<family>``;
 * ``ended by another robot``: another robot's violation ended the episode first.
 
+The feasible starts run in batches of ``--batch`` episodes (in grid order), each batch one
+call of :func:`~baselines.benchmark.run_episodes`. With ``--ray`` (the ``ray`` extra) every
+batch is one Ray task of one CPU, on a local instance or on the running cluster at
+``--address ADDR`` (which needs ``--ray``), through
+:func:`baselines.benchmark.run_tasks`; each task classifies its batch as the serial loop
+does (:func:`roa_batch`), so the maps are identical to the serial run's with the same
+flags, the batch included (``--batch`` keeps its default of 8192 with ``--ray``: the batch
+is part of a map's definition, as the benchmark's chunk is, since a random policy is
+re-seeded per batch and a network may round differently on another batch size). A
+policy given by name or path is rebuilt in each task, so a checkpoint path must exist on
+every node (as for the benchmark, :mod:`baselines.benchmark`).
+
 Writes ``OUT/roa.npz`` (``outcome`` (K, N, N) codes into :data:`OUTCOMES`, -1 infeasible;
 ``park_time`` (K, N, N) [s], NaN where not parked; ``x``, ``y``, ``headings``), ``OUT/roa.json``
-(settings, counts per outcome, the share of feasible starts parked, wall time) and
-``OUT/roa.png`` (one panel per heading and the fraction of headings parked per cell).
+(settings, counts per outcome, the share of feasible starts parked: identical between
+serial and ``--ray`` runs), ``OUT/run_info.json`` (how the run executed, as the
+benchmark's: ``execution``, ``address``, ``batch``, ``tasks``, ``cluster_cpus``, ``nodes``,
+``ray_start_s``, ``wall_time_s``, and per policy its map's ``wall_time_s``, ``episodes_per_s`` and ``tasks``)
+and ``OUT/roa.png`` (one panel per heading and the fraction of headings parked per cell).
 ``--vs B`` also runs policy B on the same starts and draws ``OUT/roa_vs.png``: per cell
 the fraction of headings parked by the policy minus that of B, and counts the starts gained
 and lost.
@@ -32,6 +47,7 @@ and lost.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -42,14 +58,15 @@ from typing import Any
 import numpy as np
 
 import mm_envs
-from baselines.benchmark import episode_end_modes, run_episodes
+from baselines.benchmark import check_ray_flags, episode_end_modes, run_episodes, run_tasks, task_policy
+from baselines.distributed import ray_session
 from baselines.policies import Policy, make_policy
 from mm_envs.core._extras import require
 from mm_envs.core.layout import VIOLATIONS
 from mm_envs.scenario import platform_center_to_end_effector
 from mm_envs.viz.plotting import draw_workspace
 
-__all__ = ["OUTCOMES", "RoaMap", "roa_map", "roa_starts"]
+__all__ = ["OUTCOMES", "RoaMap", "roa_batch", "roa_map", "roa_starts"]
 
 OUTCOMES: tuple[str, ...] = (
     "parked",
@@ -104,13 +121,24 @@ class RoaMap:
     :ivar park_time: (K, N, N) [s], NaN where the robot did not park.
     :ivar axes: ``x``, ``y`` (cell centres [m]) and ``headings`` [rad].
     :ivar wall_time_s: time of the rollouts.
+    :ivar execution: how the map ran: ``execution`` (serial or ray), ``batch``, ``tasks``,
+        and with Ray ``cluster_cpus``, ``nodes`` and ``ray_start_s``
+        (:func:`baselines.benchmark.run_tasks`).
     """
 
-    def __init__(self, outcome: np.ndarray, park_time: np.ndarray, axes: dict[str, np.ndarray], wall: float) -> None:
+    def __init__(
+        self,
+        outcome: np.ndarray,
+        park_time: np.ndarray,
+        axes: dict[str, np.ndarray],
+        wall: float,
+        execution: dict[str, Any] | None = None,
+    ) -> None:
         self.outcome = outcome
         self.park_time = park_time
         self.axes = axes
         self.wall_time_s = wall
+        self.execution = execution or {}
 
     @property
     def feasible(self) -> np.ndarray:
@@ -130,61 +158,98 @@ class RoaMap:
         return out
 
 
+def roa_batch(
+    policy: str | Policy, seed: int, scenario: str, starts: np.ndarray, robot: int, env_kwargs: dict[str, Any]
+) -> tuple[np.ndarray, np.ndarray]:
+    """One batch of a map, serial or a Ray task: the chosen robot's outcome code
+    (:data:`OUTCOMES`) and park time [s] (NaN: not parked) from each start.
+
+    :param policy: the policy or its spec (:func:`baselines.benchmark.task_policy`).
+    :param seed: seed of the random policies.
+    :param scenario: bundled scenario name.
+    :param starts: the batch's start states (B, n, 9).
+    :param robot: index of the robot whose start varies.
+    :param env_kwargs: env options.
+    """
+    ep = run_episodes(task_policy(policy, seed), scenario, starts, record=0, **env_kwargs)
+    modes = episode_end_modes(ep)
+    others = np.delete(ep.violation, robot, axis=1)
+    outcome = np.empty(starts.shape[0], dtype=np.int16)
+    for j in range(starts.shape[0]):
+        mode = modes[j][robot]
+        if mode.startswith("violation:"):
+            outcome[j] = _CODE[mode]
+        elif mode != "parked" and (others[j] >= 0).any():
+            outcome[j] = _CODE["ended by another robot"]
+        else:
+            outcome[j] = _CODE[mode]
+    parked = ep.is_success[:, robot]
+    park_time = np.where(parked, ep.park_step[:, robot] * ep.config.dt, np.nan)
+    return outcome, park_time
+
+
 def roa_map(
     scenario: str,
-    policy: Policy,
+    policy: str | Policy,
     robot: int = 0,
     grid: int = 64,
     headings: int = 8,
     batch: int = 8192,
     progress: bool = False,
+    ray: bool = False,
+    address: str | None = None,
     **env_kwargs: Any,
 ) -> RoaMap:
     """The region-of-attraction map of ``policy`` (see the module docstring).
 
     :param scenario: bundled scenario name.
-    :param policy: the policy.
+    :param policy: the policy, or its spec (:func:`~baselines.policies.make_policy`, seed 0).
     :param robot: index of the robot whose start varies.
     :param grid: N, cells per side.
     :param headings: K, headings per cell.
-    :param batch: episodes stepped together.
+    :param batch: episodes stepped together (one Ray task with ``ray``); part of the map's definition.
     :param progress: print a line per batch.
+    :param ray: run each batch as a Ray task (the same map as serial).
+    :param address: the Ray cluster (with ``ray``; default this process's instance, else a local one).
     :param env_kwargs: env options (default: the env's).
     """
+    check_ray_flags(ray, address)
     sc = mm_envs.load_scenario(scenario)
     if not 0 <= robot < sc.n_robots:
         raise ValueError(f"robot must be in [0, {sc.n_robots - 1}] for {scenario}, got {robot}")
     for name, v in (("grid", grid), ("headings", headings), ("batch", batch)):
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    pol = make_policy(policy)  # a spec is checked (and named) here, rebuilt in each task
     states, feasible, axes = roa_starts(sc, robot, grid, headings)
     flat = states.reshape(-1, sc.n_robots, 9)
     todo = np.flatnonzero(feasible.ravel())
     outcome = np.full(flat.shape[0], INFEASIBLE, dtype=np.int16)
     park_time = np.full(flat.shape[0], np.nan)
+    batches = [todo[b0 : b0 + batch] for b0 in range(0, todo.size, batch)]
     t0 = time.time()
-    for b0 in range(0, todo.size, batch):
-        idx = todo[b0 : b0 + batch]
-        ep = run_episodes(policy, scenario, flat[idx], record=0, **env_kwargs)
-        modes = episode_end_modes(ep)
-        others = np.delete(ep.violation, robot, axis=1)
-        for j, k in enumerate(idx):
-            mode = modes[j][robot]
-            if mode.startswith("violation:"):
-                outcome[k] = _CODE[mode]
-            elif mode != "parked" and (others[j] >= 0).any():
-                outcome[k] = _CODE["ended by another robot"]
-            else:
-                outcome[k] = _CODE[mode]
-        parked = ep.is_success[:, robot]
-        park_time[idx[parked]] = ep.park_step[parked, robot] * ep.config.dt
+
+    def report(done: int) -> None:
         if progress:
-            print(
-                f"roa {policy.name}: {min(b0 + batch, todo.size)}/{todo.size} starts, {time.time() - t0:.1f} s",
-                flush=True,
-            )
+            starts = min(done * batch, todo.size)  # with Ray, the batches finished
+            print(f"roa {pol.name}: {starts}/{todo.size} starts, {time.time() - t0:.1f} s", flush=True)
+
+    execution: dict[str, Any] = {"execution": "ray" if ray else "serial", "batch": batch}
+    if ray:
+        calls = [(policy, 0, scenario, flat[idx], robot, env_kwargs) for idx in batches]
+        results, info = run_tasks(roa_batch, calls, address, on_done=report)
+        execution.update(info)
+    else:
+        results = []
+        for k, idx in enumerate(batches):
+            results.append(roa_batch(pol, 0, scenario, flat[idx], robot, env_kwargs))
+            report(k + 1)
+        execution["tasks"] = len(batches)
+    for idx, (codes, times) in zip(batches, results, strict=True):
+        outcome[idx] = codes
+        park_time[idx] = times
     shape = (headings, grid, grid)
-    return RoaMap(outcome.reshape(shape), park_time.reshape(shape), axes, time.time() - t0)
+    return RoaMap(outcome.reshape(shape), park_time.reshape(shape), axes, time.time() - t0, execution)
 
 
 def _summary(m: RoaMap, policy: Policy) -> dict[str, Any]:
@@ -197,8 +262,16 @@ def _summary(m: RoaMap, policy: Policy) -> dict[str, Any]:
         "feasible_starts": feasible,
         "parked_share": counts["parked"] / max(feasible, 1),
         "median_time_to_park_s": float(np.median(pt)) if pt.size else None,
+    }
+
+
+def _timing(m: RoaMap) -> dict[str, Any]:
+    """A map's entry of ``run_info.json``: its wall time, episodes per second and tasks."""
+    feasible = int(m.feasible.sum())
+    return {
         "wall_time_s": round(m.wall_time_s, 2),
         "episodes_per_s": round(feasible / max(m.wall_time_s, 1e-9), 1),
+        "tasks": m.execution.get("tasks"),
     }
 
 
@@ -311,9 +384,27 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vs", default=None, metavar="POLICY", help="also map this policy and draw the difference")
     p.add_argument("--grid", type=int, default=64, help="cells per side, N (default 64)")
     p.add_argument("--headings", type=int, default=8, help="headings per cell, K (default 8)")
-    p.add_argument("--batch", type=int, default=8192, help="episodes stepped together (default 8192)")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=8192,
+        help="episodes stepped together, one Ray task each with --ray; part of the map's definition "
+        "(a random policy draws per batch), the same with or without --ray (default 8192)",
+    )
     p.add_argument("--out", default="runs/roa", help="output directory (default runs/roa)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG maps")
+    p.add_argument(
+        "--ray",
+        action="store_true",
+        help="run each batch as a Ray task of one CPU ('ray' extra; a local instance unless --address): "
+        "roa.npz and roa.json are identical to the serial run's with the same flags",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="with --ray: the running Ray cluster to use (auto, host:port of its head, or ray://host:10001)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -321,13 +412,35 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed flags.
     """
+    t0 = time.time()
+    check_ray_flags(args.ray, args.address)
     robot = _robot_index(args.scenario, args.robot)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    pols = [make_policy(args.policy)] + ([make_policy(args.vs)] if args.vs else [])
+    specs = [args.policy] + ([args.vs] if args.vs else [])
+    pols = [make_policy(s) for s in specs]
     if len(pols) == 2 and pols[0].name == pols[1].name:
         raise ValueError(f"--policy and --vs are the same policy {pols[0].name!r}; label one NAME=SPEC")
-    maps = [roa_map(args.scenario, p, robot, args.grid, args.headings, args.batch, progress=True) for p in pols]
+    ray_start = 0.0
+    with contextlib.ExitStack() as stack:
+        if args.ray:  # one Ray session for every map
+            t_ray = time.time()
+            stack.enter_context(ray_session(args.address))
+            ray_start = time.time() - t_ray
+        maps = [
+            roa_map(
+                args.scenario,
+                s if args.ray else p,  # with Ray the spec, rebuilt in each task
+                robot,
+                args.grid,
+                args.headings,
+                args.batch,
+                progress=True,
+                ray=args.ray,
+                address=args.address,
+            )
+            for s, p in zip(specs, pols, strict=True)
+        ]
     m = maps[0]
     arrays = {"outcome": m.outcome, "park_time": m.park_time, **m.axes}
     if args.vs:
@@ -347,6 +460,18 @@ def run(args: argparse.Namespace) -> int:
         pa, pb = m.outcome == _CODE["parked"], b.outcome == _CODE["parked"]
         info["vs"] = {**_summary(b, pols[1]), "gained": int((pa & ~pb).sum()), "lost": int((pb & ~pa).sum())}
     (out / "roa.json").write_text(json.dumps(info, indent=2) + "\n")
+    run_info: dict[str, Any] = {
+        "execution": "ray" if args.ray else "serial",
+        "address": args.address,
+        "batch": args.batch,
+        "tasks": sum(mp.execution["tasks"] for mp in maps),
+        "cluster_cpus": m.execution.get("cluster_cpus"),
+        "nodes": sorted({n for mp in maps for n in mp.execution.get("nodes", [])}) if args.ray else None,
+        "ray_start_s": round(ray_start, 2) if args.ray else None,
+        "wall_time_s": round(time.time() - t0, 1),
+        "policies": {p.name: _timing(mp) for p, mp in zip(pols, maps, strict=True)},
+    }
+    (out / "run_info.json").write_text(json.dumps(run_info, indent=2) + "\n")
     if not args.no_plots:
         title = f"{args.scenario}, robot {sc.robots[robot].name}, {pols[0].name}: parked {info['parked_share']:.0%} of feasible starts"
         plot_map(m, args.scenario, robot, title, out / "roa.png")
@@ -360,7 +485,14 @@ def run(args: argparse.Namespace) -> int:
             )
             plot_difference(m, maps[1], args.scenario, (pols[0].name, pols[1].name), out / "roa_vs.png")
     print(json.dumps({k: v for k, v in info.items() if k != "outcomes"}, indent=2))
-    print(f"wrote {out}/roa.npz, roa.json" + ("" if args.no_plots else " and the maps"))
+    for p, mp in zip(pols, maps, strict=True):
+        t = _timing(mp)
+        print(
+            f"{p.name}: {t['wall_time_s']:.1f} s of rollouts, {t['episodes_per_s']:.0f} episodes/s, {t['tasks']} batches"
+        )
+    where = f"ray, {run_info['cluster_cpus']} CPUs" if args.ray else "serial"
+    print(f"wall time {run_info['wall_time_s']:.1f} s ({where})")
+    print(f"wrote {out}/roa.npz, roa.json, run_info.json" + ("" if args.no_plots else " and the maps"))
     return 0
 
 
@@ -375,4 +507,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # run the importable module, not this __main__ copy: Ray pickles the task functions by reference
+    from baselines import roa
+
+    sys.exit(roa.main())

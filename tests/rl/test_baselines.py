@@ -785,6 +785,19 @@ def test_results_merges_runs_into_one_leaderboard(tmp_path: Path) -> None:
     assert main(["results", str(a), "--out", str(out), "--into", str(doc)]) == 2
 
 
+def test_results_tells_runs_of_another_chunk_size_apart(tmp_path: Path) -> None:
+    """The chunk size is part of a benchmark's definition: the leaderboard names it."""
+    from baselines.results import leaderboard, load_runs
+
+    whole = _fake_benchmark(tmp_path / "whole", 0, 0.6)
+    chunked = _fake_benchmark(tmp_path / "chunked", 0, 0.6)
+    data = json.loads((chunked / "benchmark.json").read_text())
+    (chunked / "benchmark.json").write_text(json.dumps({**data, "chunk": 25}))
+    md, _ = leaderboard(load_runs([whole, chunked]))
+    assert "| lyapunov (whole) | 60% [40%, 80%] | 60% | 0% | 0.010 | whole (0, 10) |" in md
+    assert "| lyapunov (chunked) | 60% [40%, 80%] | 60% | 0% | 0.010 | chunked (0, 10, chunk 25) |" in md
+
+
 def test_plot_training_draws_several_runs(tmp_path: Path) -> None:
     from mm_envs.cli import main
 
