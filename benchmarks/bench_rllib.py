@@ -10,8 +10,9 @@ algorithm, warms up (one training iteration: kernel loading, torch), then times
 (``EnvRunnerGroup.foreach_env_runner``, the runners in parallel, the learner idle) and
 prints the env steps and agent steps per second of the round (best and median), the
 scaling efficiency against one runner (throughput / (runners x one runner's)), and one
-PPO training iteration's learner time per env step (``timers/learner_update_timer``), the
-figure that bounds a cluster with many runners and one learner.
+PPO training iteration's learner time per env step (``timers/learner_update_timer`` of the
+second, warm, iteration: 10 epochs over the batch), the figure that bounds a cluster with
+many runners and one learner.
 """
 
 from __future__ import annotations
@@ -38,7 +39,10 @@ def measure(runners: int, envs: int, steps: int, repeats: int) -> dict[str, floa
     )
     algo = config.build_algo()
     try:
-        result = algo.train()  # warm-up: every runner steps its envs, the learner updates once
+        algo.train()  # warm-up: every runner steps its envs, the learner updates once
+        t0 = time.perf_counter()
+        result = algo.train()  # a warm iteration: its learner update is timed
+        iteration_s = time.perf_counter() - t0
         learner_s = float(result["timers"]["learner_update_timer"])
         batch = int(hp["training"]["train_batch_size_per_learner"])
         group = algo.env_runner_group
@@ -50,6 +54,7 @@ def measure(runners: int, envs: int, steps: int, repeats: int) -> dict[str, floa
             sampled = sum(sum(e.env_steps() for e in eps) for eps in episodes)
             rates.append(sampled / dt)
         return {
+            "iteration_s": iteration_s,
             "best": max(rates),
             "median": statistics.median(rates),
             "learner_s_per_env_step": learner_s / batch,
@@ -71,13 +76,17 @@ def main() -> None:
     finally:
         ray.shutdown()
     one = res[args.runners[0]]["best"] / args.runners[0]
-    print(f"RLlib PPO sampling, random2 (2 robots), {args.envs_per_runner} envs per runner, {args.steps} env steps each:")
+    batch = load_hyperparams("ppo")["training"]["train_batch_size_per_learner"]
+    print(
+        f"RLlib PPO sampling, random2 (2 robots), {args.envs_per_runner} envs per runner, {args.steps} env steps each:"
+    )
     for n, r in res.items():
         print(
             f"  {n} env runner(s): {r['best']:.0f} env steps/s best, {r['median']:.0f} median "
             f"({2 * r['best']:.0f} agent steps/s); scaling efficiency {r['best'] / (n * one):.2f}; "
             f"learner {1e6 * r['learner_s_per_env_step']:.0f} us per env step "
-            f"({1 / r['learner_s_per_env_step']:.0f} env steps/s)"
+            f"({1 / r['learner_s_per_env_step']:.0f} env steps/s); a training iteration "
+            f"({batch} env steps) {r['iteration_s']:.1f} s"
         )
     learner = min(r["learner_s_per_env_step"] for r in res.values())
     for cores in (64,):
