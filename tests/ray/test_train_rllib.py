@@ -85,6 +85,11 @@ def test_one_ppo_iteration_on_random2_then_restore_and_benchmark(tmp_path: Path)
         o, _ = env.reset(seed=0)
         assert pol(np.stack([o[a] for a in env.agents])).shape == (len(env.agents), 4)
 
+    # mm-envs render takes it too
+    gif = tmp_path / "ppo.gif"
+    assert main(["render", "random2", "--policy", str(out / "best_policy"), "--duration", "1", "--out", str(gif)]) == 0
+    assert gif.stat().st_size > 0
+
     # --resume continues the counters and the validation record
     _train(out, resume=out / "checkpoint", total_timesteps=400)
     info = json.loads((out / "train_info.json").read_text())
