@@ -59,11 +59,8 @@ one shorter); each chunk runs as one batch (:func:`run_episodes`), the chunks' e
 are concatenated in order (:func:`concat_episodes`, the paths from the first chunk) and
 scored together (:func:`score`). The chunk size is part of the benchmark's definition: the
 random policies are re-seeded at every batch, so their draws depend on how the starts are
-cut; a network may round differently on batches of another size; and the final posture
-of an episode that ended early (a violation) is read when its batch ends, the rows of
-ended episodes being stepped on, their actions ignored, until the batch's last episode
-ends (so the position and angle errors and end modes of such episodes depend on the
-other episodes of their batch, for every policy). ``chunk`` is
+cut, and a network may round differently on batches of another size (an ended episode is
+not stepped on while the rest of its batch runs, so its final state is its own). ``chunk`` is
 therefore recorded in ``benchmark.json`` (``null``: each suite in one batch, the default
 and the shipped results'), and runs of different chunks are different benchmarks.
 
@@ -273,7 +270,8 @@ def run_episodes(
         u = np.clip(u / unit, -1.0, 1.0)  # clipped: the LbCS's start spikes (1518 m/s^2) count as 1
         effort_sum += ((u**2).sum(axis=2) / 4.0 * act).sum(axis=1)
         effort_cnt += act.sum(axis=1)
-        out = task.step(actions)
+        # only the envs with a robot still running: an ended episode's final state stays as it ended
+        out = task.step(actions, advance=act.any(axis=1))
         step += 1
         newly = out.is_success & (park_step < 0)
         park_step[newly] = step

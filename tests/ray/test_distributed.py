@@ -31,8 +31,8 @@ from mm_envs.cli import main  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 SUITES = ("scenario1", "random1", "random2")
-# small and quick, but the random policy's draws and the final states of early-ended
-# episodes depend on the chunks (asserted below), so a wrong cut or merge shows
+# small and quick, but the random policy's draws depend on the chunks (asserted below),
+# so a wrong cut or merge shows
 KW: dict[str, Any] = dict(episodes=6, chunk=4, seed=0, suites=SUITES, progress=False, plots=False, time_limit=4.0)
 FIELDS = ("state", "is_success", "violation", "park_step", "min_clearance", "effort")
 
@@ -101,7 +101,9 @@ def test_benchmark_on_ray_is_the_serial_benchmark(tmp_path: Path, local_ray: Any
     assert whole["chunk"] is None
     for suite in ("random1", "random2"):
         assert whole["suites"][suite]["policies"]["random"] != serial["suites"][suite]["policies"]["random"]
-    assert whole["suites"]["random2"]["policies"]["zero"] != serial["suites"]["random2"]["policies"]["zero"]
+    # a deterministic per-row policy's results are the chunks' whatever the cut: an ended
+    # episode is not stepped on while the rest of its batch runs
+    assert whole["suites"]["random2"]["policies"]["zero"] == serial["suites"]["random2"]["policies"]["zero"]
     assert whole["suites"]["scenario1"] == data["suites"]["scenario1"] | {
         "policies": {k: v for k, v in data["suites"]["scenario1"]["policies"].items() if k in pols[:3]}
     }

@@ -640,6 +640,23 @@ def test_benchmark_takes_a_python_callable(tmp_path: Path) -> None:
     assert bad.returncode == 2 and "has no attribute 'missing'" in bad.stderr and "Traceback" not in bad.stderr
 
 
+def test_an_ended_episode_keeps_its_final_state_while_its_batch_runs() -> None:
+    """Episodes run together end as each would alone: an episode ended by a violation is
+    not stepped on (its robots drifting) while the rest of the batch runs, so the final
+    states, and the posture errors and end modes read from them, are its own."""
+    from baselines.benchmark import run_episodes, suite_starts
+    from baselines.policies import ZeroPolicy
+
+    starts = suite_starts("random2", 8, 0)
+    together = run_episodes(ZeroPolicy(), "random2", starts, record=0, time_limit=6.0)
+    ended_early = (together.violation >= 0).any(axis=1)
+    assert ended_early.any() and not ended_early.all()  # some end before the others
+    for k in range(starts.shape[0]):
+        alone = run_episodes(ZeroPolicy(), "random2", starts[k : k + 1], record=0, time_limit=6.0)
+        np.testing.assert_array_equal(together.state[k], alone.state[0])
+        np.testing.assert_array_equal(together.violation[k], alone.violation[0])
+
+
 def test_control_effort_is_stable_in_the_number_of_episodes() -> None:
     """The effort metric (median over episodes of the clipped normalised |u|^2) barely moves
     as episodes are added, and stays in [0, 1] under the LbCS's start spikes (the former
