@@ -48,6 +48,9 @@ __all__ = [
     "HYPERPARAMS_DIR",
     "checkpoint_metadata",
     "add_arguments",
+    "check_settings",
+    "load_entry",
+    "refuse_unused",
     "load_hyperparams",
     "main",
     "meaning_kwargs",
@@ -95,6 +98,48 @@ def load_hyperparams(algo: str, env_id: str) -> dict[str, Any]:
     if env_id not in table:
         raise KeyError(f"{path.name} has no entry for {env_id!r}; known: {sorted(table)}")
     return dict(table[env_id])
+
+
+def check_settings(hp: dict[str, Any], settings: tuple[str, ...], where: str) -> None:
+    """Refuse keys of a YAML entry (or of its overrides) that are not ``settings``.
+
+    :param hp: the entry.
+    :param settings: the keys it may hold.
+    :param where: the entry's name, for the message.
+    """
+    unknown = sorted(set(hp) - set(settings))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {unknown}; known: {list(settings)}")
+
+
+def load_entry(filename: str, key: str, settings: tuple[str, ...], flag: str) -> dict[str, Any]:
+    """The entry ``key`` of ``hyperparams/<filename>``, its keys checked against ``settings``
+    (the BenchMARL and RLlib backends' files).
+
+    :param filename: the YAML file's name.
+    :param key: the entry (a scenario or an env id).
+    :param settings: the keys an entry may hold.
+    :param flag: the flag that chose ``key``, for the message (``scenario (--scenario)``).
+    """
+    yaml = require("yaml", "rl", "training")
+    table = yaml.safe_load((HYPERPARAMS_DIR / filename).read_text())
+    if key not in table:
+        raise ValueError(f"{flag}: {filename} has no entry for {key!r}; known: {sorted(table)}")
+    hp = dict(table[key])
+    check_settings(hp, settings, f"{filename} {key}")
+    return hp
+
+
+def refuse_unused(backend: str, checks: tuple[tuple[str, Any, Any], ...], why: str) -> None:
+    """Refuse the flags a backend has no use for, rather than ignore them.
+
+    :param backend: the backend, for the message.
+    :param checks: ``(flag, value, default)`` of each flag; a value other than its default is refused.
+    :param why: where the backend takes those settings from instead.
+    """
+    unused = [flag for flag, value, default in checks if value != default]
+    if unused:
+        raise ValueError(f"{', '.join(unused)}: not taken by --backend {backend} ({why})")
 
 
 def resolve_hyperparams(algo: str, env_id: str, residual: bool) -> dict[str, Any]:
@@ -737,23 +782,18 @@ def run(args: argparse.Namespace) -> int:
 def _run_benchmarl(args: argparse.Namespace, algo: str) -> int:
     """:func:`baselines.train_benchmarl.train_benchmarl` from parsed arguments; the flags it
     has no use for are refused rather than ignored."""
-    unused = [
-        flag
-        for flag, value, default in (
+    refuse_unused(
+        "benchmarl",
+        (
             ("--no-residual", args.residual, True),
             ("--safety-filter", args.safety_filter, False),
             ("--n-envs", args.n_envs, None),
             ("--resume", args.resume, None),
             ("--hyperparams", args.hyperparams, None),
             ("--env", args.env in (None, "mm_parking_v0"), True),
-        )
-        if value != default
-    ]
-    if unused:
-        raise ValueError(
-            f"{', '.join(unused)}: not taken by --backend benchmarl (its task, envs and residual mode come from "
-            f"baselines/hyperparams/{algo}.yml)"
-        )
+        ),
+        f"its task, envs and residual mode come from baselines/hyperparams/{algo}.yml",
+    )
     # imported here: the benchmarl backend needs the marl extra, the sb3 one does not
     path = importlib.import_module("baselines.train_benchmarl").train_benchmarl(
         algo=algo,
@@ -774,21 +814,16 @@ def _run_benchmarl(args: argparse.Namespace, algo: str) -> int:
 def _run_rllib(args: argparse.Namespace, algo: str) -> int:
     """:func:`baselines.train_rllib.train_rllib` from parsed arguments; the flags it has no
     use for are refused rather than ignored."""
-    unused = [
-        flag
-        for flag, value, default in (
+    refuse_unused(
+        "rllib",
+        (
             ("--no-residual", args.residual, True),
             ("--safety-filter", args.safety_filter, False),
             ("--torch-threads", args.torch_threads, 1),
             ("--env " + str(args.env), args.env in (None, "mm_parking_v0"), True),
-        )
-        if value != default
-    ]
-    if unused:
-        raise ValueError(
-            f"{', '.join(unused)}: not taken by --backend rllib (it trains mm_parking_v0; residual mode and the "
-            f"env options come from baselines/hyperparams/rllib_{algo}.yml)"
-        )
+        ),
+        f"it trains mm_parking_v0; residual mode and the env options come from baselines/hyperparams/rllib_{algo}.yml",
+    )
     # imported here: the rllib backend needs the ray extra, the sb3 one does not
     path = importlib.import_module("baselines.train_rllib").train_rllib(
         algo=algo,

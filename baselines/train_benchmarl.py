@@ -38,7 +38,7 @@ from typing import Any
 
 from baselines.benchmark import evaluate, select_best, suite_starts
 from baselines.policies import LyapunovPolicy, TorchRLPolicy, save_torchrl_policy
-from baselines.train import BENCHMARL_ALGOS, HYPERPARAMS_DIR, meaning_kwargs, run_limits
+from baselines.train import BENCHMARL_ALGOS, load_entry, meaning_kwargs, run_limits
 from mm_envs.core._extras import require
 from mm_envs.envs.config import EnvConfig
 from mm_envs.scenario import read_scenario
@@ -66,16 +66,7 @@ def load_hyperparams(algo: str, scenario: str) -> dict[str, Any]:
     :param algo: ``"masac"`` or ``"mappo"``.
     :param scenario: a key of the YAML file (a bundled scenario name).
     """
-    yaml = require("yaml", "rl", "training")
-    path = HYPERPARAMS_DIR / f"{algo}.yml"
-    table = yaml.safe_load(path.read_text())
-    if scenario not in table:
-        raise ValueError(f"scenario (--scenario): {path.name} has no entry for {scenario!r}; known: {sorted(table)}")
-    hp = dict(table[scenario])
-    unknown = sorted(set(hp) - set(_SETTINGS))
-    if unknown:
-        raise ValueError(f"{path.name} {scenario}: unknown key(s) {unknown}; known: {list(_SETTINGS)}")
-    return hp
+    return load_entry(f"{algo}.yml", scenario, _SETTINGS, "scenario (--scenario)")
 
 
 def reproduce_command(

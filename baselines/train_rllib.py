@@ -61,9 +61,10 @@ from baselines.benchmark import evaluate, select_best, suite_starts
 from baselines.distributed import ray_session
 from baselines.policies import RLLIB_META, LyapunovPolicy, RLlibPolicy, rllib_module_dir
 from baselines.train import (
-    HYPERPARAMS_DIR,
     RLLIB_ALGOS,
+    check_settings,
     hyperparams_flags,
+    load_entry,
     meaning_kwargs,
     merge_hyperparams,
     run_limits,
@@ -78,7 +79,6 @@ _sac = require("ray.rllib.algorithms.sac", "ray", "training with RLlib")
 _rl_module = require("ray.rllib.core.rl_module.rl_module", "ray", "training with RLlib")
 _multi_rl_module = require("ray.rllib.core.rl_module.multi_rl_module", "ray", "training with RLlib")
 _adapter = require("mm_envs.rl.rllib", "ray", "training with RLlib")
-yaml = require("yaml", "rl", "training")
 
 __all__ = ["ALGOS", "MODULE_ID", "build_config", "load_hyperparams", "reproduce_command", "train_rllib"]
 
@@ -111,15 +111,7 @@ def load_hyperparams(algo: str, env_id: str = ENV_ID) -> dict[str, Any]:
     :param algo: ``"ppo"``, ``"appo"`` or ``"sac"``.
     :param env_id: a key of the YAML file (``mm_parking_v0``).
     """
-    path = HYPERPARAMS_DIR / f"rllib_{algo}.yml"
-    table = yaml.safe_load(path.read_text())
-    if env_id not in table:
-        raise ValueError(f"env (--env): {path.name} has no entry for {env_id!r}; known: {sorted(table)}")
-    hp = dict(table[env_id])
-    unknown = sorted(set(hp) - set(_SETTINGS))
-    if unknown:
-        raise ValueError(f"{path.name} {env_id}: unknown key(s) {unknown}; known: {list(_SETTINGS)}")
-    return hp
+    return load_entry(f"rllib_{algo}.yml", env_id, _SETTINGS, "env (--env)")
 
 
 def build_config(
@@ -260,9 +252,7 @@ def train_rllib(
     if resume is not None and not (Path(resume) / "rllib_checkpoint.json").is_file():
         raise ValueError(f"resume (--resume): {str(resume)!r} is not an RLlib algorithm checkpoint directory")
     hp = merge_hyperparams(load_hyperparams(algo), hyperparams, f"rllib_{algo}.yml {ENV_ID}")
-    unknown = sorted(set(hp) - set(_SETTINGS))
-    if unknown:
-        raise ValueError(f"hyperparams: unknown key(s) {unknown} of rllib_{algo}.yml; known: {list(_SETTINGS)}")
+    check_settings(hp, _SETTINGS, f"hyperparams of rllib_{algo}.yml")
     eval_every, eval_episodes, time_limit_s = run_limits(hp, eval_every, eval_episodes, time_limit_s)
     scenario = str(scenario or hp.get("scenario") or "random2")
     read_scenario(scenario)  # an unknown scenario fails here, with the bundled names
