@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -34,7 +33,7 @@ from baselines.aggregate import aggregate_table
 from baselines.plots import learning_curves, success_figure
 from mm_envs.core._extras import require
 
-__all__ = ["BEGIN", "END", "leaderboard", "load_runs", "main", "plot_training", "training_curve"]
+__all__ = ["BEGIN", "END", "leaderboard", "load_runs", "plot_training", "run", "run_plot", "training_curve"]
 
 BEGIN = "<!-- results:begin -->"
 END = "<!-- results:end -->"
@@ -177,17 +176,6 @@ def plot_training(runs: list[str | Path], out: str | Path, key: str = "success_r
     return learning_curves(curves, out, key, training)
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The flags of ``mm-envs results``.
-
-    :param p: the parser to add them to.
-    """
-    p.add_argument("runs", nargs="+", help="benchmark output directories (or benchmark.json files)")
-    p.add_argument("--out", default="runs/leaderboard", help="output directory (default runs/leaderboard)")
-    p.add_argument("--into", default=None, metavar="FILE", help="also rewrite the generated section of FILE")
-    p.add_argument("--no-plots", action="store_true", help="skip leaderboard.png")
-
-
 def run(args: argparse.Namespace) -> int:
     """``mm-envs results`` from parsed flags.
 
@@ -208,16 +196,6 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_plot_arguments(p: argparse.ArgumentParser) -> None:
-    """The flags of ``mm-envs plot-training``.
-
-    :param p: the parser to add them to.
-    """
-    p.add_argument("runs", nargs="+", help="training run directories (with evaluations.json)")
-    p.add_argument("--out", default="runs/learning_curves.png", help="output PNG (default runs/learning_curves.png)")
-    p.add_argument("--key", choices=("success_rate", "robots_parked"), default="success_rate", help="figure plotted")
-
-
 def run_plot(args: argparse.Namespace) -> int:
     """``mm-envs plot-training`` from parsed flags.
 
@@ -225,17 +203,3 @@ def run_plot(args: argparse.Namespace) -> int:
     """
     print(f"wrote {plot_training(args.runs, args.out, args.key)}")
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``python -m baselines.results``.
-
-    :param argv: the arguments (default ``sys.argv[1:]``).
-    """
-    p = argparse.ArgumentParser(prog="python -m baselines.results", description=__doc__.split("\n\n")[0])
-    add_arguments(p)
-    return run(p.parse_args(argv))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -50,7 +50,6 @@ import argparse
 import contextlib
 import json
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -373,40 +372,6 @@ def _robot_index(scenario: str, robot: str | None) -> int:
     raise ValueError(f"--robot {robot}: {scenario} has the robots {names} (or an index 0-{len(names) - 1})")
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The flags of ``mm-envs roa``.
-
-    :param p: the parser to add them to.
-    """
-    p.add_argument("scenario", help="bundled scenario name (its start sets the other robots and the arm)")
-    p.add_argument("--robot", default=None, help="the robot whose start varies: a name or an index (default the first)")
-    p.add_argument("--policy", default="lyapunov", help="any policy the benchmark takes (default lyapunov)")
-    p.add_argument("--vs", default=None, metavar="POLICY", help="also map this policy and draw the difference")
-    p.add_argument("--grid", type=int, default=64, help="cells per side, N (default 64)")
-    p.add_argument("--headings", type=int, default=8, help="headings per cell, K (default 8)")
-    p.add_argument(
-        "--batch",
-        type=int,
-        default=8192,
-        help="episodes stepped together, one Ray task each with --ray; part of the map's definition "
-        "(a random policy draws per batch), the same with or without --ray (default 8192)",
-    )
-    p.add_argument("--out", default="runs/roa", help="output directory (default runs/roa)")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG maps")
-    p.add_argument(
-        "--ray",
-        action="store_true",
-        help="run each batch as a Ray task of one CPU ('ray' extra; a local instance unless --address): "
-        "roa.npz and roa.json are identical to the serial run's with the same flags",
-    )
-    p.add_argument(
-        "--address",
-        default=None,
-        metavar="ADDR",
-        help="with --ray: the running Ray cluster to use (auto, host:port of its head, or ray://host:10001)",
-    )
-
-
 def run(args: argparse.Namespace) -> int:
     """``mm-envs roa`` from parsed flags.
 
@@ -494,20 +459,3 @@ def run(args: argparse.Namespace) -> int:
     print(f"wall time {run_info['wall_time_s']:.1f} s ({where})")
     print(f"wrote {out}/roa.npz, roa.json, run_info.json" + ("" if args.no_plots else " and the maps"))
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``python -m baselines.roa``.
-
-    :param argv: the arguments (default ``sys.argv[1:]``).
-    """
-    p = argparse.ArgumentParser(prog="python -m baselines.roa", description=__doc__.split("\n\n")[0])
-    add_arguments(p)
-    return run(p.parse_args(argv))
-
-
-if __name__ == "__main__":
-    # run the importable module, not this __main__ copy: Ray pickles the task functions by reference
-    from baselines import roa
-
-    sys.exit(roa.main())

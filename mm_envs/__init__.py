@@ -5,70 +5,55 @@ Re-exports only. Layers (docs/architecture.md): :mod:`mm_envs.scenario` (data) -
 :mod:`mm_envs.envs` (Gymnasium and PettingZoo faces) -> :mod:`mm_envs.rl`.
 """
 
-from .core import (
-    FAMILIES,
-    VIOLATIONS,
-    IntegrationError,
-    IntegratorOptions,
-    LyapunovController,
-    ObservationLayout,
-    Tolerances,
-    Trajectory,
-    avoidance,
-    avoidance_minima,
-    load_scenario,
-    loads_scenario,
-    observation_slices,
-    parked_mask,
-    posture_errors,
-    sample_start,
-    sample_starts,
-    simulate,
-    with_start,
-)
-from .envs import register_envs as _register_envs
-from .scenario import Scenario, ScenarioError, bundled_scenarios
+import importlib
+
+from . import envs  # noqa: F401  (cheap: registers MMParking-v0 and MMParkingRandom-v0 (string entry points))
 
 __version__ = "0.1.0"
 
-_register_envs()  # MMParking-v0, MMParkingRandom-v0: string entry points, no compilation
-_LAZY_ENVS = ("parallel_env", "env", "raw_env", "batched_parallel_env")
+# every public name, with the module that defines it: loaded on first use (PEP 562), so that
+# ``import mm_envs`` and the command line's start need neither numba nor the kernels
+_LAZY = {
+    **dict.fromkeys(
+        (
+            "FAMILIES",
+            "VIOLATIONS",
+            "IntegrationError",
+            "IntegratorOptions",
+            "LyapunovController",
+            "ObservationLayout",
+            "Tolerances",
+            "Trajectory",
+            "avoidance",
+            "avoidance_minima",
+            "load_scenario",
+            "loads_scenario",
+            "observation_slices",
+            "parked_mask",
+            "posture_errors",
+            "sample_start",
+            "sample_starts",
+            "simulate",
+            "with_start",
+        ),
+        "mm_envs.core",
+    ),
+    **dict.fromkeys(("Scenario", "ScenarioError", "bundled_scenarios"), "mm_envs.scenario"),
+    **dict.fromkeys(("parallel_env", "env", "raw_env", "batched_parallel_env"), "mm_envs.envs"),
+}
 
 
 def __getattr__(name: str):
-    # the PettingZoo factories load pettingzoo and the env modules on first use
-    if name in _LAZY_ENVS:
-        from . import envs
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'mm_envs' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
 
-        return getattr(envs, name)
-    raise AttributeError(f"module 'mm_envs' has no attribute {name!r}")
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
 
 
-__all__ = [
-    "FAMILIES",
-    "VIOLATIONS",
-    "IntegrationError",
-    "IntegratorOptions",
-    "LyapunovController",
-    "ObservationLayout",
-    "Scenario",
-    "ScenarioError",
-    "Tolerances",
-    "Trajectory",
-    "avoidance",
-    "avoidance_minima",
-    "batched_parallel_env",
-    "bundled_scenarios",
-    "env",
-    "load_scenario",
-    "loads_scenario",
-    "observation_slices",
-    "parallel_env",
-    "parked_mask",
-    "posture_errors",
-    "raw_env",
-    "sample_start",
-    "sample_starts",
-    "simulate",
-    "with_start",
-]
+__all__ = sorted(_LAZY)

@@ -1,399 +1,180 @@
 """Command-line interface: ``mm-envs <command> ...`` (also ``python -m mm_envs``).
 
-Commands:
+Commands (:data:`COMMANDS`; ``mm-envs COMMAND --help`` for the flags of each):
 
-* ``mm-envs simulate SCENARIO [--duration S] [--dt S] [--out DIR] [--no-plot]``: run the
-  closed-loop LbCS, print the per-robot table, and with ``--out`` write
-  ``trajectory.npz``, ``summary.json`` and four PNG figures.
-* ``mm-envs scenarios``: list the bundled scenarios.
-* ``mm-envs render SCENARIO [--policy P] [--compare P2 ...] [--out run.gif]``: roll out a
-  policy in the environment and write an animation.
-* ``mm-envs results DIR... [--into FILE]``: merge benchmark runs into one leaderboard;
-  ``mm-envs plot-training RUN...``: learning curves (:mod:`baselines.results`).
-* ``mm-envs roa SCENARIO [--robot R] [--policy P] [--vs B] [--grid N] [--headings K]``:
-  region-of-attraction maps (:mod:`baselines.roa`).
-* ``mm-envs train [--algo ppo|sac] [--env ID] [--residual/--no-residual] ...``: train an
-  SB3 policy (:mod:`baselines.train`; needs the ``rl`` extra); ``--backend benchmarl
-  --algo masac|mappo --scenario S``: a centralised-critic MARL policy
-  (:mod:`baselines.train_benchmarl`; needs the ``marl`` extra).
-* ``mm-envs benchmark [POLICY ...] [--episodes N] [--seed S] [--out DIR]``: evaluate
-  policies against the Lyapunov controller (:mod:`baselines.benchmark`).
+* ``simulate``, ``scenarios``: the closed-loop LbCS on a scenario, the bundled scenarios
+  (:mod:`mm_envs.commands`; core install, nothing of ``baselines``);
+* ``render``, ``train``, ``benchmark``, ``results``, ``plot-training``, ``roa``, ``sweep``:
+  the lab (:mod:`baselines.commands`; training needs the ``rl``, ``marl`` or ``ray`` extra).
+
+Each command is a module with ``add_arguments(parser)`` and ``run(args) -> int``. Only the
+module of the command being parsed is imported (rl-baselines3-zoo's way), and it imports
+numba, the kernels or torch only when it runs, so ``mm-envs --help`` and ``mm-envs
+COMMAND --help`` start at once. Adding a command: write such a module and append a
+:class:`Command` to :data:`COMMANDS`.
 
 Exit codes: 0 success, 1 a simulation that ran but left some robot unparked (only with
-``simulate --strict``), 2 a usage or input error (bad scenario, failed integration,
-unwritable output), reported as one message on stderr without a traceback.
-
-Adding a command: write ``_add_<name>(subparsers)`` that creates its subparser and sets
-``func`` (a callable ``(args) -> int``) with ``set_defaults``, then append it to
-:data:`COMMANDS`. ``func`` may raise :class:`CommandError` (or any of the errors in
-:func:`_user_errors`) to fail with exit code 2. Only ``argparse`` is imported at module
-level so that ``--help`` stays fast; import the package inside ``func``.
+``simulate --strict``), 2 a usage or input error (bad flag, bad scenario, failed
+integration, unwritable output), reported as one message on stderr without a traceback,
+130 interrupted, 141 stdout closed early.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import os
 import sys
-from collections.abc import Callable, Sequence
-from typing import Any
+from collections.abc import Sequence
+from dataclasses import dataclass
 
-__all__ = ["COMMANDS", "CommandError", "build_parser", "main"]
+from .commands import EXIT_OK, EXIT_USAGE, CommandError
 
-EXIT_OK = 0
-EXIT_FAILED = 1
-EXIT_USAGE = 2
+__all__ = ["COMMANDS", "Command", "CommandError", "build_parser", "main"]
 
 
-class CommandError(Exception):
-    """An error to report as one line on stderr with exit code 2."""
+@dataclass(frozen=True)
+class Command:
+    """One subcommand of ``mm-envs``.
+
+    :param name: the subcommand.
+    :param module: the module that defines ``add_arguments(parser)`` and ``run(args) -> int``.
+    :param help: one line for ``mm-envs --help``.
+    :param description: the text of ``mm-envs NAME --help``.
+    :param user_errors: exceptions of ``run`` that are the user's mistakes (exit code 2,
+        one line) besides the ones every command has (:func:`_is_user_error`).
+    """
+
+    name: str
+    module: str
+    help: str
+    description: str
+    user_errors: tuple[type[BaseException], ...] = ()
 
 
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
-    if not (v > 0 and v < float("inf")):
-        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
-    return v
+# the lab's commands report a bad value of a file or flag as ValueError / KeyError
+_LAB_ERRORS = (ValueError, KeyError)
 
-
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}")
-    return v
-
-
-# --------------------------------------------------------------------------- simulate
-
-
-def _add_simulate(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
+#: Every subcommand, in the order of ``mm-envs --help``.
+COMMANDS: list[Command] = [
+    Command(
         "simulate",
-        help="run the closed-loop Lyapunov controller on a scenario",
-        description="Run the closed-loop LbCS (2.1) + (3.11) on a scenario and print the per-robot summary.",
-    )
-    p.add_argument(
-        "scenario", metavar="SCENARIO", help="bundled scenario name (see 'mm-envs scenarios') or path to a .toml file"
-    )
-    p.add_argument(
-        "--duration", type=_positive_float, default=60.0, metavar="S", help="simulated time [s] (default: 60)"
-    )
-    p.add_argument(
-        "--dt",
-        type=_positive_float,
-        default=0.05,
-        metavar="S",
-        help="sampling interval of the record [s] (default: 0.05)",
-    )
-    p.add_argument(
-        "--out", metavar="DIR", default=None, help="write trajectory.npz, summary.json and the figures into DIR"
-    )
-    p.add_argument("--no-plot", action="store_true", help="with --out, skip the PNG figures")
-    p.add_argument("--strict", action="store_true", help="exit with code 1 unless every robot parks")
-    p.set_defaults(func=_cmd_simulate)
-
-
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    import mm_envs
-
-    from .core.simulate import MAX_SAMPLES
-
-    if args.dt > args.duration:
-        raise CommandError(f"--dt ({args.dt:g} s) must not exceed --duration ({args.duration:g} s)")
-    if args.duration / args.dt > MAX_SAMPLES + 0.5:
-        raise CommandError(
-            f"--duration / --dt = {args.duration:g} / {args.dt:g} gives {args.duration / args.dt:.3g} samples; "
-            f"at most {MAX_SAMPLES:,} (raise --dt or shorten --duration)"
-        )
-    scenario = mm_envs.load_scenario(args.scenario)
-    traj = mm_envs.simulate(scenario, duration=args.duration, dt=args.dt)
-    report = (
-        f"{scenario.name}: {scenario.n_robots} robots, {args.duration:g} s simulated, "
-        f"sampled every {args.dt:g} s (from {scenario.source})\n{traj.table()}"
-    )
-    # write the files before printing, so that a closed stdout (| head) cannot lose them
-    written = []
-    try:
-        if args.out is not None:
-            written += traj.save(args.out)
-            if not args.no_plot:
-                try:
-                    from .viz import plotting
-
-                    written += plotting.save_all(traj, args.out)
-                except ImportError as exc:
-                    raise CommandError(
-                        f"cannot draw the figures ({exc}); install the plot extra: "
-                        "pip install 'mm-envs[plot]', or pass --no-plot"
-                    ) from None
-    except OSError as exc:
-        print(report)
-        raise CommandError(f"cannot write the results into {args.out!r}: {exc}") from None
-    except CommandError:
-        print(report)
-        for p in written:
-            print(f"wrote {p}")
-        raise
-    print(report)
-    for p in written:
-        print(f"wrote {p}")
-    if args.strict and not bool(traj.parked.all()):
-        names = [r.name for r, ok in zip(scenario.robots, traj.parked, strict=True) if not ok]
-        print(f"mm-envs: not parked: {', '.join(names)}", file=sys.stderr)
-        return EXIT_FAILED
-    return EXIT_OK
-
-
-# --------------------------------------------------------------------------- scenarios
-
-
-def _add_scenarios(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "scenarios", help="list the bundled scenarios", description="List the scenarios bundled with the package."
-    )
-    p.add_argument("-v", "--verbose", action="store_true", help="also print each scenario's robots and description")
-    p.set_defaults(func=_cmd_scenarios)
-
-
-def _cmd_scenarios(args: argparse.Namespace) -> int:
-    import mm_envs
-
-    for name in mm_envs.bundled_scenarios():
-        if args.verbose:
-            sc = mm_envs.load_scenario(name)
-            print(
-                f"{name}: {sc.n_robots} robots ({', '.join(sc.robot_names)}), {len(sc.obstacles)} obstacles; {sc.description}"
-            )
-        else:
-            print(name)
-    return EXIT_OK
-
-
-# --------------------------------------------------------------------------- render
-
-
-def _add_render(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
+        "mm_envs.commands.simulate",
+        "run the closed-loop Lyapunov controller on a scenario",
+        "Run the closed-loop LbCS (2.1) + (3.11) on a scenario and print the per-robot summary.",
+    ),
+    Command(
+        "scenarios",
+        "mm_envs.commands.scenarios",
+        "list the bundled scenarios",
+        "List the scenarios bundled with the package.",
+    ),
+    Command(
         "render",
-        help="roll out a policy in the environment and write an animation",
-        description="Roll out a policy in the PettingZoo environment (mm_envs.parallel_env) and write an animation "
+        "baselines.commands.render",
+        "roll out a policy in the environment and write an animation",
+        "Roll out a policy in the PettingZoo environment (mm_envs.parallel_env) and write an animation "
         "(GIF, or MP4 with imageio-ffmpeg). Policy 'lyapunov' is the LbCS itself (residual mode, zero action).",
-    )
-    p.add_argument("scenario", help="bundled scenario name or path to a TOML file")
-    p.add_argument(
-        "--policy",
-        default="lyapunov",
-        help="lyapunov (default), zero, random, or any policy the benchmark takes: lyapunov-wrapped, "
-        "lyapunov-held, an SB3 checkpoint .zip, a TorchRL policy .pt, an RLlib checkpoint directory, a callable "
-        "module:attr (rl / marl / ray extras)",
-    )
-    p.add_argument(
-        "--compare",
-        nargs="+",
-        default=(),
-        metavar="POLICY",
-        help="more policies from the same start, drawn side by side with --policy in one animation",
-    )
-    p.add_argument("--out", default="run.gif", help="output file (default: run.gif)")
-    p.add_argument("--duration", type=_positive_float, default=60.0, help="episode time limit [s] (default: 60)")
-    p.add_argument("--every", type=int, default=2, help="keep every k-th frame (default: 2)")
-    p.add_argument("--fps", type=_positive_float, default=None, help="animation frame rate (default: real time)")
-    p.add_argument("--seed", type=_seed, default=None, help="reset seed >= 0 (random starts, random policy)")
-    p.add_argument("--action-mode", choices=("acceleration", "residual"), default=None, help="environment action mode")
-    p.set_defaults(func=_cmd_render)
-
-
-def _cmd_render(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from .envs.rollout import VIDEO_SUFFIXES, render_rollout
-
-    if args.every < 1:
-        raise CommandError(f"--every must be a positive integer, got {args.every}")
-    if Path(args.out).suffix.lower() not in VIDEO_SUFFIXES:
-        raise CommandError(f"--out must end in one of {', '.join(VIDEO_SUFFIXES)} (the format), got {args.out!r}")
-    try:
-        policy = _render_policy(args.policy)
-        compare = [_render_policy(p) for p in args.compare]
-        res = render_rollout(
-            args.scenario,
-            args.out,
-            policy=policy,
-            compare=compare,
-            duration=args.duration,
-            fps=args.fps,
-            every=args.every,
-            seed=args.seed,
-            action_mode=args.action_mode,
-        )
-    except ValueError as exc:
-        raise CommandError(str(exc)) from None
-    for r in res.get("panels", [res]):
-        failed = ", ".join(f"{a} ({f})" for a, f in r["failed"].items()) or "none"
-        label = f"{r['name']}: " if "panels" in res else ""
-        print(
-            f"{label}{r['steps']} steps ({r['time']:.2f} s); parked: {', '.join(r['parked']) or 'none'}; failed: {failed}"
-        )
-    print(f"wrote {res['out']}: {res['frames']} frames")
-    return EXIT_OK
-
-
-def _render_policy(spec: str) -> Any:
-    """A policy of ``mm-envs render``: the three names the env layer knows as they are,
-    anything else through the benchmark's :func:`baselines.policies.make_policy`."""
-    if spec in ("lyapunov", "zero", "random"):
-        return spec
-    import importlib
-
-    try:  # the baselines package needs the rl extra for checkpoints, nothing for names
-        policies = importlib.import_module("baselines.policies")
-    except ImportError as exc:
-        raise CommandError(f"--policy {spec}: {exc}") from None
-    try:
-        return policies.make_policy(spec)
-    except (FileNotFoundError, ValueError) as exc:
-        raise CommandError(f"--policy {spec}: {exc}") from None
-
-
-# --------------------------------------------------------------------------- train / benchmark
-
-
-def _add_baselines_command(
-    sub: argparse._SubParsersAction,
-    name: str,
-    help: str,
-    description: str,
-    module_name: str | None = None,
-    add: str = "add_arguments",
-    run: str = "run",
-) -> None:
-    """Subcommand ``name`` backed by ``baselines.<module_name or name>``: its ``add`` and
-    ``run`` functions (imported when the command runs, so the core CLI never needs the
-    ``rl`` extra)."""
-    import importlib
-
-    module = importlib.import_module(f"baselines.{module_name or name}")
-    p = sub.add_parser(name, help=help, description=description)
-    getattr(module, add)(p)
-
-    def cmd(args: argparse.Namespace) -> int:
-        try:
-            return getattr(module, run)(args)
-        except (KeyError, ValueError) as exc:
-            raise CommandError(str(exc)) from None
-
-    p.set_defaults(func=cmd)
-
-
-def _add_train(sub: argparse._SubParsersAction) -> None:
-    _add_baselines_command(
-        sub,
+        _LAB_ERRORS,
+    ),
+    Command(
         "train",
-        help="train an SB3 PPO/SAC, a BenchMARL MASAC/MAPPO or an RLlib PPO/APPO/SAC policy (residual on the "
+        "baselines.commands.train",
+        "train an SB3 PPO/SAC, a BenchMARL MASAC/MAPPO or an RLlib PPO/APPO/SAC policy (residual on the "
         "Lyapunov controller by default)",
-        description="Train a stable-baselines3 PPO or SAC policy on MMParkingRandom-v0, MMParking-v0 or the multi-agent "
+        "Train a stable-baselines3 PPO or SAC policy on MMParkingRandom-v0, MMParking-v0 or the multi-agent "
         "mm_parking_v0 (one shared policy; 'rl' extra), with --backend benchmarl a MASAC or MAPPO policy with a "
         "centralised critic on a BenchMARL task ('marl' extra), or with --backend rllib an RLlib PPO, APPO or SAC "
         "module shared by every robot, on a local Ray instance or a cluster ('ray' extra); hyperparameters from "
         "baselines/hyperparams/<algo>.yml (rllib_<algo>.yml).",
-    )
-
-
-def _add_benchmark(sub: argparse._SubParsersAction) -> None:
-    _add_baselines_command(
-        sub,
+        _LAB_ERRORS,
+    ),
+    Command(
         "benchmark",
-        help="evaluate policies against the Lyapunov controller on a fixed seeded suite",
-        description="Evaluate policies (lyapunov, zero, random, checkpoints) on scenario1, scenario2 and random starts "
+        "baselines.commands.benchmark",
+        "evaluate policies against the Lyapunov controller on a fixed seeded suite",
+        "Evaluate policies (lyapunov, zero, random, checkpoints) on scenario1, scenario2 and random starts "
         "of 1, 2 and 4 robots; writes benchmark.json, benchmark.md and plots.",
-    )
-
-
-def _add_results(sub: argparse._SubParsersAction) -> None:
-    _add_baselines_command(
-        sub,
+        _LAB_ERRORS,
+    ),
+    Command(
         "results",
-        help="merge benchmark runs into one leaderboard (Markdown and a figure)",
-        description="Merge the benchmark.json of several runs into one leaderboard: OUT/leaderboard.md and "
+        "baselines.commands.results",
+        "merge benchmark runs into one leaderboard (Markdown and a figure)",
+        "Merge the benchmark.json of several runs into one leaderboard: OUT/leaderboard.md and "
         "OUT/leaderboard.png; --into FILE rewrites the generated section of FILE (docs/results.md).",
-    )
-
-
-def _add_plot_training(sub: argparse._SubParsersAction) -> None:
-    _add_baselines_command(
-        sub,
+        _LAB_ERRORS,
+    ),
+    Command(
         "plot-training",
-        help="learning curves of training runs (validation success against agent steps)",
-        description="Draw the validation success of training runs (their evaluations.json) against agent steps, "
+        "baselines.commands.plot_training",
+        "learning curves of training runs (validation success against agent steps)",
+        "Draw the validation success of training runs (their evaluations.json) against agent steps, "
         "one line per run, seeds of one configuration (NAME_s0, NAME_s1, ...) in one colour.",
-        module_name="results",
-        add="add_plot_arguments",
-        run="run_plot",
-    )
-
-
-def _add_roa(sub: argparse._SubParsersAction) -> None:
-    _add_baselines_command(
-        sub,
+        _LAB_ERRORS,
+    ),
+    Command(
         "roa",
-        help="region-of-attraction map of a policy: which starts on a grid of positions and headings park",
-        description="Map from which starts a policy parks: a grid of one robot's platform positions x headings, the "
+        "baselines.commands.roa",
+        "region-of-attraction map of a policy: which starts on a grid of positions and headings park",
+        "Map from which starts a policy parks: a grid of one robot's platform positions x headings, the "
         "others at the scenario's start; writes roa.npz, roa.json and PNG maps (--vs B: the difference map).",
-    )
-
-
-def _add_sweep(sub: argparse._SubParsersAction) -> None:
-    _add_baselines_command(
-        sub,
+        _LAB_ERRORS,
+    ),
+    Command(
         "sweep",
-        help="a grid of seeds x hyperparameters, each trial a training run on Ray Tune, then a seed-aggregated benchmark",
-        description="Run a sweep file (baselines/sweeps/): every seed x grid point is one Ray Tune trial of the "
-        "package's training function (sb3 or rllib backend, with its time limit); then every trial's best model is "
+        "baselines.commands.sweep",
+        "a grid of seeds x hyperparameters, each trial a training run on Ray Tune, then a seed-aggregated benchmark",
+        "Run a sweep file (baselines/sweeps/): every seed x grid point is one Ray Tune trial of the "
+        "package's training function (any backend, with its time limit); then every trial's best model is "
         "benchmarked and the seeds aggregated ('ray' extra). --address joins a running Ray cluster.",
-    )
-
-
-# --------------------------------------------------------------------------- parser and entry point
-
-#: Functions that each add one subcommand to the parser; extend to add commands.
-COMMANDS: list[Callable[[argparse._SubParsersAction], None]] = [
-    _add_simulate,
-    _add_scenarios,
-    _add_render,
-    _add_train,
-    _add_benchmark,
-    _add_results,
-    _add_plot_training,
-    _add_roa,
-    _add_sweep,
+        _LAB_ERRORS,
+    ),
 ]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every subcommand of :data:`COMMANDS`."""
+def _chosen(argv: Sequence[str]) -> str | None:
+    """The subcommand named in ``argv``: its first argument that is not an option (the
+    top-level parser has no option that takes a value)."""
+    return next((a for a in argv if not a.startswith("-")), None)
+
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser: every subcommand with its help line, and the flags of ``command``
+    (imported from its module; every command's with ``"*"``).
+
+    :param command: the subcommand whose flags to add, ``"*"`` for all, ``None`` for none.
+    """
     parser = argparse.ArgumentParser(
         prog="mm-envs",
         description="Multiple 2-link mobile manipulators parking under a Lyapunov-based controller.",
     )
     parser.add_argument("--version", action="store_true", help="print the package version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for add in COMMANDS:
-        add(sub)
+    for cmd in COMMANDS:
+        p = sub.add_parser(cmd.name, help=cmd.help, description=cmd.description)
+        if command in (cmd.name, "*"):
+            module = importlib.import_module(cmd.module)
+            module.add_arguments(p)
+            p.set_defaults(_command=cmd, _run=module.run)
     return parser
 
 
-def _user_errors() -> tuple[type[BaseException], ...]:
-    """Exceptions that are the user's input problem: one message, exit code 2."""
-    from .core._extras import MissingExtraError
-    from .core.integrator import IntegrationError
-    from .scenario import ScenarioError
-
-    return (CommandError, ScenarioError, IntegrationError, MissingExtraError, OSError)
+def _is_user_error(exc: BaseException, cmd: Command) -> bool:
+    """Whether ``exc`` is the user's input problem (one message, exit code 2) rather than a bug."""
+    if isinstance(exc, (CommandError, OSError, *cmd.user_errors)):
+        return True
+    # the package's own error types, looked up only if their modules were loaded (so an
+    # error path never imports numba): a bad scenario, a failed integration, a missing extra
+    kinds = [
+        getattr(sys.modules.get(m), n, None)
+        for m, n in (
+            ("mm_envs.scenario", "ScenarioError"),
+            ("mm_envs.core.integrator", "IntegrationError"),
+            ("mm_envs.core._extras", "MissingExtraError"),
+        )
+    ]
+    return isinstance(exc, tuple(k for k in kinds if k is not None))
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -401,7 +182,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     :param argv: arguments without the program name; default ``sys.argv[1:]``.
     """
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(_chosen(argv))
     args = parser.parse_args(argv)
     if args.version:
         from importlib.metadata import PackageNotFoundError, version
@@ -411,23 +193,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         except PackageNotFoundError:
             print("mm-envs (not installed)")
         return EXIT_OK
-    if getattr(args, "func", None) is None:
+    cmd = getattr(args, "_command", None)
+    if cmd is None:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     try:
-        return int(args.func(args))
+        return int(args._run(args))
     except BrokenPipeError:
         # stdout closed early (e.g. "| head"): stop quietly, as Unix tools do
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 141
     except KeyboardInterrupt:
         print("mm-envs: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:
-        if isinstance(exc, _user_errors()):
-            print(f"mm-envs {args.command}: error: {exc}", file=sys.stderr)
+        if _is_user_error(exc, cmd):
+            print(f"mm-envs {cmd.name}: error: {exc}", file=sys.stderr)
             return EXIT_USAGE
         raise
 

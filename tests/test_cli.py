@@ -154,15 +154,54 @@ def test_help_is_light() -> None:
     assert subprocess.run([sys.executable, "-c", code], timeout=TIMEOUT).returncode == 0
 
 
-def test_subcommands_are_extensible(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    def add_hello(sub) -> None:
-        p = sub.add_parser("hello")
-        p.add_argument("--who", default="world")
-        p.set_defaults(func=lambda args: print(f"hello {args.who}") or 0)
-
-    monkeypatch.setattr(cli, "COMMANDS", [*cli.COMMANDS, add_hello])
+def test_subcommands_are_extensible(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "hello_command.py").write_text(
+        "def add_arguments(p):\n    p.add_argument('--who', default='world')\n\n"
+        "def run(args):\n    print(f'hello {args.who}')\n    return 0\n"
+    )
+    monkeypatch.syspath_prepend(str(tmp_path))
+    hello = cli.Command("hello", "hello_command", "say hello", "Say hello.")
+    monkeypatch.setattr(cli, "COMMANDS", [*cli.COMMANDS, hello])
     assert cli.main(["hello", "--who", "2MM"]) == 0
     assert capsys.readouterr().out.strip() == "hello 2MM"
+
+
+def _modules_after(code: str, cwd: Path | None = None) -> set[str]:
+    """The modules a fresh interpreter has loaded after running ``code`` (SystemExit caught)."""
+    probe = (
+        "import sys\ntry:\n" + "".join(f"    {line}\n" for line in code.splitlines()) + "except SystemExit:\n    pass\n"
+        "print(' '.join(sorted(sys.modules)))"
+    )
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=TIMEOUT, cwd=cwd)
+    assert proc.returncode == 0, proc.stderr
+    return set(proc.stdout.split())
+
+
+HEAVY = ("numba", "torch", "stable_baselines3", "matplotlib", "ray", "benchmarl")
+
+
+@pytest.mark.parametrize("argv", [["--help"], [], ["--version"], *([c.name, "--help"] for c in cli.COMMANDS)])
+def test_help_imports_no_kernels_nor_torch(argv: list[str]) -> None:
+    loaded = _modules_after(f"from mm_envs.cli import main\nmain({argv!r})")
+    assert not [m for m in loaded if m.split(".")[0] in HEAVY], argv
+    if argv[:1] not in (["--help"], [], ["--version"]):
+        others = {c.module for c in cli.COMMANDS if c.name != argv[0]}
+        assert not others & loaded, "only the chosen command's module is imported"
+
+
+def test_core_commands_never_import_baselines(tmp_path: Path) -> None:
+    # a project folder named baselines/ (OpenAI Baselines has the name) must not break them
+    (tmp_path / "baselines").mkdir()
+    (tmp_path / "baselines" / "__init__.py").write_text("raise ImportError('a foreign baselines package')\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "mm_envs", "scenarios"], capture_output=True, text=True, timeout=TIMEOUT, cwd=tmp_path
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == mm_envs.bundled_scenarios()
+    loaded = _modules_after("from mm_envs.cli import main\nmain(['simulate', 'scenario1', '--duration', '0.5'])")
+    assert "mm_envs.core" in loaded and not [m for m in loaded if m.split(".")[0] == "baselines"]
 
 
 def test_unwritable_out_exit_code_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -1,0 +1,74 @@
+"""``mm-envs benchmark [POLICY ...]``: evaluate policies on the seeded suite (:mod:`baselines.benchmark`)."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command-line flags of the benchmark (shared with ``mm-envs benchmark``).
+
+    :param p: the parser to add them to.
+    """
+    p.add_argument(
+        "policies",
+        nargs="*",
+        default=["lyapunov", "zero", "random"],
+        help=(
+            "lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual, an SB3 checkpoint .zip, "
+            "a TorchRL policy .pt, or a callable module:attr mapping (B, D) observations to (B, 4) actions "
+            "(NAME=SPEC to label it); NAME=PATH1,PATH2,... or NAME=GLOB: one configuration of several seeds, "
+            "aggregated (IQM, bootstrap CIs); a policy that cannot run a suite is skipped there, with the reason"
+        ),
+    )
+    p.add_argument("--episodes", type=int, default=100, help="random starts per random suite (default 100)")
+    p.add_argument("--seed", type=int, default=0, help="suite seed (default 0)")
+    p.add_argument("--out", default="runs/benchmark", help="output directory (default runs/benchmark)")
+    p.add_argument(
+        "--suites",
+        nargs="+",
+        default=None,
+        help="scenarios of the suite (default: the standard suite, scenario1 scenario2 random1 random2 random4)",
+    )
+    p.add_argument("--time-limit", type=float, default=None, help="episode time limit [s] (default: the env's 60)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--failure-modes",
+        action="store_true",
+        help="also count how each robot's episode ended (parked, violation, posture off, heading wound, "
+        "behind a bay wall, elsewhere)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--chunk",
+        type=int,
+        default=None,
+        metavar="N",
+        help="run each suite's starts in chunks of N episodes, in order, scored together; part of the benchmark's "
+        "definition (recorded in benchmark.json: the random policies draw per chunk), so compare runs of one chunk "
+        "size only (default: each suite in one batch)",
+    )
+    p.add_argument(
+        "--ray",
+        action="store_true",
+        help="run each (policy, suite, chunk) as a Ray task of one CPU ('ray' extra; a local instance unless "
+        "--address): benchmark.json is identical to the serial run's with the same flags",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="with --ray: the running Ray cluster to use (auto, host:port of its head, or ray://host:10001)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command (its module imports the kernels, so it is imported here, when the command runs).
+
+    :param args: the parsed flags.
+    """
+    from baselines import benchmark
+
+    return benchmark.run(args)

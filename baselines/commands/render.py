@@ -1,0 +1,88 @@
+"""``mm-envs render SCENARIO``: roll out a policy in the environment and write an animation
+(:func:`mm_envs.envs.rollout.render_rollout`); ``--compare`` draws more policies from the same start."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from mm_envs.commands import EXIT_OK, CommandError
+from mm_envs.commands.argtypes import positive_float, seed
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags of ``mm-envs render``.
+
+    :param p: the parser to add them to.
+    """
+    p.add_argument("scenario", help="bundled scenario name or path to a TOML file")
+    p.add_argument(
+        "--policy",
+        default="lyapunov",
+        help="lyapunov (default), zero, random, or any policy the benchmark takes: lyapunov-wrapped, "
+        "lyapunov-held, an SB3 checkpoint .zip, a TorchRL policy .pt, an RLlib checkpoint directory, a callable "
+        "module:attr (rl / marl / ray extras)",
+    )
+    p.add_argument(
+        "--compare",
+        nargs="+",
+        default=(),
+        metavar="POLICY",
+        help="more policies from the same start, drawn side by side with --policy in one animation",
+    )
+    p.add_argument("--out", default="run.gif", help="output file (default: run.gif)")
+    p.add_argument("--duration", type=positive_float, default=60.0, help="episode time limit [s] (default: 60)")
+    p.add_argument("--every", type=int, default=2, help="keep every k-th frame (default: 2)")
+    p.add_argument("--fps", type=positive_float, default=None, help="animation frame rate (default: real time)")
+    p.add_argument("--seed", type=seed, default=None, help="reset seed >= 0 (random starts, random policy)")
+    p.add_argument("--action-mode", choices=("acceleration", "residual"), default=None, help="environment action mode")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from mm_envs.envs.rollout import VIDEO_SUFFIXES, render_rollout
+
+    if args.every < 1:
+        raise CommandError(f"--every must be a positive integer, got {args.every}")
+    if Path(args.out).suffix.lower() not in VIDEO_SUFFIXES:
+        raise CommandError(f"--out must end in one of {', '.join(VIDEO_SUFFIXES)} (the format), got {args.out!r}")
+    try:
+        policy = _render_policy(args.policy)
+        compare = [_render_policy(p) for p in args.compare]
+        res = render_rollout(
+            args.scenario,
+            args.out,
+            policy=policy,
+            compare=compare,
+            duration=args.duration,
+            fps=args.fps,
+            every=args.every,
+            seed=args.seed,
+            action_mode=args.action_mode,
+        )
+    except ValueError as exc:
+        raise CommandError(str(exc)) from None
+    for r in res.get("panels", [res]):
+        failed = ", ".join(f"{a} ({f})" for a, f in r["failed"].items()) or "none"
+        label = f"{r['name']}: " if "panels" in res else ""
+        print(
+            f"{label}{r['steps']} steps ({r['time']:.2f} s); parked: {', '.join(r['parked']) or 'none'}; failed: {failed}"
+        )
+    print(f"wrote {res['out']}: {res['frames']} frames")
+    return EXIT_OK
+
+
+def _render_policy(spec: str) -> Any:
+    """A policy of ``mm-envs render``: the three names the env layer knows as they are,
+    anything else through the benchmark's :func:`baselines.policies.make_policy`."""
+    if spec in ("lyapunov", "zero", "random"):
+        return spec
+    from baselines import policies
+
+    try:
+        return policies.make_policy(spec)
+    except (FileNotFoundError, ValueError) as exc:
+        raise CommandError(f"--policy {spec}: {exc}") from None

@@ -1,0 +1,51 @@
+"""``mm-envs roa SCENARIO``: region-of-attraction maps (:mod:`baselines.roa`)."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags of ``mm-envs roa``.
+
+    :param p: the parser to add them to.
+    """
+    p.add_argument("scenario", help="bundled scenario name (its start sets the other robots and the arm)")
+    p.add_argument("--robot", default=None, help="the robot whose start varies: a name or an index (default the first)")
+    p.add_argument("--policy", default="lyapunov", help="any policy the benchmark takes (default lyapunov)")
+    p.add_argument("--vs", default=None, metavar="POLICY", help="also map this policy and draw the difference")
+    p.add_argument("--grid", type=int, default=64, help="cells per side, N (default 64)")
+    p.add_argument("--headings", type=int, default=8, help="headings per cell, K (default 8)")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=8192,
+        help="episodes stepped together, one Ray task each with --ray; part of the map's definition "
+        "(a random policy draws per batch), the same with or without --ray (default 8192)",
+    )
+    p.add_argument("--out", default="runs/roa", help="output directory (default runs/roa)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG maps")
+    p.add_argument(
+        "--ray",
+        action="store_true",
+        help="run each batch as a Ray task of one CPU ('ray' extra; a local instance unless --address): "
+        "roa.npz and roa.json are identical to the serial run's with the same flags",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="with --ray: the running Ray cluster to use (auto, host:port of its head, or ray://host:10001)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command (its module imports the kernels, so it is imported here, when the command runs).
+
+    :param args: the parsed flags.
+    """
+    from baselines import roa
+
+    return roa.run(args)
