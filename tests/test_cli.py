@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -195,8 +196,14 @@ def test_core_commands_never_import_baselines(tmp_path: Path) -> None:
     # a project folder named baselines/ (OpenAI Baselines has the name) must not break them
     (tmp_path / "baselines").mkdir()
     (tmp_path / "baselines" / "__init__.py").write_text("raise ImportError('a foreign baselines package')\n")
+    env = {**os.environ, "PYTHONPATH": str(Path(mm_envs.__file__).parents[1])}  # this checkout's mm_envs
     proc = subprocess.run(
-        [sys.executable, "-m", "mm_envs", "scenarios"], capture_output=True, text=True, timeout=TIMEOUT, cwd=tmp_path
+        [sys.executable, "-m", "mm_envs", "scenarios"],
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+        cwd=tmp_path,
+        env=env,
     )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == mm_envs.bundled_scenarios()
