@@ -31,7 +31,6 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 
@@ -234,7 +233,6 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sections - {"env", "sb3", "benchmarl"}
     if unknown or args.seconds <= 0 or args.rounds < 1 or args.sb3_timesteps < 1 or args.benchmarl_iterations < 1:
         p.error(f"bad arguments: unknown sections {sorted(unknown)}" if unknown else "values must be positive")
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # baselines/, when run from a checkout
     for r in range(1, args.rounds + 1):
         print(f"round {r}")
         if "env" in sections:

@@ -12,9 +12,9 @@
 
 :data:`JIT_NOALLOC` adds ``_nrt=False`` for the kernels that never allocate (everything
 on the closed loop's hot path): numba's runtime (NRT) otherwise increfs every array
-argument on entry and decrefs it on exit, which for the parameter and workspace tuples
-(20 arrays) came to about 150 refcount calls per right-hand-side evaluation and half of
-its time. Such a kernel cannot create arrays, nor call a function that does.
+argument on entry and decrefs it on exit, a large share of a right-hand-side evaluation
+over the parameter and workspace tuples (docs/performance.md). Such a kernel cannot
+create arrays, nor call a function that does.
 """
 
 from __future__ import annotations

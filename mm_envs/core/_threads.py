@@ -4,13 +4,12 @@
   those variables: on small shared machines a pool that spin-waits collapses whenever
   another process keeps a core busy. Set by :func:`prepare_threads`, before numba starts
   its thread pool, and only then: the variables reach every OpenMP runtime loaded later
-  in the process (torch's too, which ran VMAS at half speed under them), so importing
-  the package or using its serial kernels leaves them alone.
+  in the process (torch's too), so importing the package or using its serial kernels
+  leaves them alone.
 * numba's ``omp`` layer where an OpenMP runtime loads, else ``workqueue`` (which never
-  spins), unless the user chose one (``NUMBA_THREADING_LAYER``). With the passive wait,
-  ``omp`` measured 1.30 M robot-steps/s idle and 0.84 M with the other core busy
-  (``make_vec`` B = 1024, ``parallel=True``), ``workqueue`` 1.09 M / 0.94 M, and ``omp``
-  spinning (its default) 1.51 M / 0.50 M.
+  spins), unless the user chose one (``NUMBA_THREADING_LAYER``): with the passive wait it
+  is the fastest idle and holds up with the other core busy (figures in
+  docs/performance.md).
 * ``workqueue`` is not thread-safe: a second Python thread that launches a parallel kernel
   while another one runs makes numba abort the process. Every parallel launch of the
   package therefore holds :data:`PARALLEL_LOCK`; threads then take turns, and never abort
