@@ -67,8 +67,8 @@ def test_cli_without_an_extra_exits_2_naming_it(
 @pytest.mark.parametrize(
     ("blocked", "module", "extra"),
     [
-        (("benchmarl",), "mm_envs.benchmarl", "marl"),
-        (("torchrl",), "mm_envs.benchmarl", "marl"),
+        (("benchmarl",), "mm_envs.rl.benchmarl", "marl"),
+        (("torchrl",), "mm_envs.rl.benchmarl", "marl"),
         (("ray",), "mm_envs.rl.rllib", "ray"),
     ],
 )

@@ -13,7 +13,7 @@ from torchrl.envs import SerialEnv  # noqa: E402
 from torchrl.envs.libs.pettingzoo import PettingZooWrapper  # noqa: E402
 
 import mm_envs  # noqa: E402
-from mm_envs.benchmarl import (  # noqa: E402
+from mm_envs.rl.benchmarl import (  # noqa: E402
     DEFAULT_CONFIG,
     GROUP,
     MMParkingPettingZooTaskClass,
@@ -115,3 +115,25 @@ def test_a_bad_task_keyword_fails_when_the_task_is_made() -> None:
         MMParkingTask.RANDOM1.get_task({"frameskip": 2})
     with pytest.raises(ValueError, match="continuous actions only"):
         MMParkingTask.RANDOM1.get_task().get_env_fun(1, False, 0, "cpu")
+
+
+def test_a_task_runs_what_its_name_says() -> None:
+    # another scenario of as many robots is the task's to run; one of another count is refused
+    assert MMParkingTask.RANDOM2.get_task({"scenario": "scenario1"}).config["scenario"] == "scenario1"
+    with pytest.raises(
+        ValueError, match=r"MMParkingTask.RANDOM2: scenario 'random4' has 4 robots, the task RANDOM2 has 2"
+    ):
+        MMParkingTask.RANDOM2.get_task({"scenario": "random4"})
+
+
+@pytest.mark.parametrize(
+    ("config", "needle"),
+    [
+        ({"scenario": "no_such_scenario"}, "no_such_scenario"),
+        ({"scenario": "scenario1", "random_start": True}, "random_start=True"),
+    ],
+)
+def test_a_config_that_fails_in_the_env_fails_at_get_task(config: dict, needle: str) -> None:
+    # both passed get_task before and failed only when BenchMARL built the envs
+    with pytest.raises((ValueError, OSError, mm_envs.ScenarioError), match=needle):
+        MMParkingTask.SCENARIO1.get_task(config)

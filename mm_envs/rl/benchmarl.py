@@ -5,7 +5,7 @@ Usage, with nothing else to write::
     from benchmarl.algorithms import MappoConfig
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models.mlp import MlpConfig
-    from mm_envs.benchmarl import MMParkingTask
+    from mm_envs.rl.benchmarl import MMParkingTask
 
     Experiment(
         task=MMParkingTask.RANDOM2.get_task(),  # or get_task({"action_mode": "acceleration"})
@@ -46,14 +46,16 @@ from collections.abc import Callable
 from typing import Any
 
 from mm_envs.core._extras import require
+from mm_envs.core.domain import load_scenario
 from mm_envs.envs.config import EnvConfig
 from mm_envs.envs.mm_parking_v0 import parallel_env
+from mm_envs.envs.task import ParkingTask
 from mm_envs.rl.torchrl import MMParkingTorchRLEnv
 
-_common = require("benchmarl.environments.common", "marl", "mm_envs.benchmarl")
-_pettingzoo = require("torchrl.envs.libs.pettingzoo", "marl", "mm_envs.benchmarl")
-_specs = require("torchrl.data", "marl", "mm_envs.benchmarl")
-_plot = require("matplotlib", "plot", "mm_envs.benchmarl (evaluation videos)")
+_common = require("benchmarl.environments.common", "marl", "mm_envs.rl.benchmarl")
+_pettingzoo = require("torchrl.envs.libs.pettingzoo", "marl", "mm_envs.rl.benchmarl")
+_specs = require("torchrl.data", "marl", "mm_envs.rl.benchmarl")
+_plot = require("matplotlib", "plot", "mm_envs.rl.benchmarl (evaluation videos)")
 
 __all__ = [
     "DEFAULT_CONFIG",
@@ -76,14 +78,23 @@ class MMParkingTaskClass(_common.TaskClass):
 
     :param name: the task's name, the scenario's in capitals (``"RANDOM2"``).
     :param config: :class:`~mm_envs.envs.config.EnvConfig` keywords; ``scenario`` may
-        name another scenario (a bundled name or a TOML path) with as many robots.
+        name another scenario (a bundled name or a TOML path) with as many robots (one
+        with another count is refused: the task's name would not say what runs).
     """
 
     def __init__(self, name: str, config: dict[str, Any] | None) -> None:
         config = dict(DEFAULT_CONFIG if config is None else config)
         config.setdefault("scenario", name.lower())
-        # validated here, so that a bad key fails when the task is made, not in a worker
-        EnvConfig.from_kwargs(f"MMParkingTask.{name}", **config)
+        # validated here, against the scenario too (a task of one env is built), so that a
+        # bad config fails when the task is made, not when BenchMARL builds its envs
+        where = f"MMParkingTask.{name}"
+        task = ParkingTask(EnvConfig.from_kwargs(where, **config), 1)
+        named = load_scenario(name.lower()).n_robots
+        if task.n != named:
+            raise ValueError(
+                f"{where}: scenario {config['scenario']!r} has {task.n} robots, the task {name} has {named} "
+                f"(scenario {name.lower()!r}); use the task of {task.n} robots"
+            )
         super().__init__(name, config)
 
     def _env_kwargs(self) -> dict[str, Any]:
