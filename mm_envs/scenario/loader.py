@@ -604,14 +604,19 @@ def bundled_scenarios() -> list[str]:
 def read_scenario_text(scenario: str | Path) -> tuple[str, str]:
     """The TOML text of a bundled scenario (by name) or a file (by path), and its source label.
 
-    A string that names an existing file, or ends in ``.toml``, is a path; any other
-    string must be a bundled name (:func:`bundled_scenarios`). Raises
+    A string that is a bundled name (:func:`bundled_scenarios`) is that scenario, whatever
+    the working directory holds (a folder left by ``simulate scenario1 --out scenario1``
+    must not shadow it; a local file of that name is read as ``./scenario1`` or a
+    :class:`~pathlib.Path`). Any other string that names an existing file, or ends in
+    ``.toml``, is a path, and a :class:`~pathlib.Path` always is. Raises
     ``FileNotFoundError`` for an unknown name or path.
     """
     if not isinstance(scenario, (str, Path)):
         raise TypeError(f"scenario must be a bundled name, a path or a Scenario, got {scenario!r}")
     path = Path(scenario)
-    if isinstance(scenario, str) and not scenario.endswith(".toml") and not path.exists():
+    if isinstance(scenario, str) and (
+        scenario in bundled_scenarios() or not (scenario.endswith(".toml") or path.exists())
+    ):
         names = bundled_scenarios()
         if scenario not in names:
             raise FileNotFoundError(

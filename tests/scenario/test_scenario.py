@@ -166,6 +166,18 @@ def test_bundled_loads_by_name_and_by_path(name):
     assert mm_envs.load_scenario(by_name) is by_name
 
 
+def test_a_bundled_name_wins_over_the_working_directory(tmp_path, monkeypatch):
+    # a folder or a file named like a bundled scenario in the working directory shadows nothing
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "scenario1").mkdir()  # as left by `mm-envs simulate scenario1 --out scenario1`
+    (tmp_path / "random1").write_text((PACKAGE_DIR / "random2.toml").read_text(encoding="utf-8"), encoding="utf-8")
+    assert mm_envs.load_scenario("scenario1").name == "scenario1"
+    assert mm_envs.load_scenario("random1").n_robots == 1
+    # the local file is read when asked for as a path
+    assert mm_envs.load_scenario(Path("random1")).n_robots == 2
+    assert mm_envs.load_scenario("./random1").n_robots == 2
+
+
 def test_each_bundled_scenario_is_kept_once():
     # the bundled files live in the package only; the top-level scenarios/ holds no copy
     bundled = {p.read_text(encoding="utf-8") for p in PACKAGE_DIR.glob("*.toml")}
