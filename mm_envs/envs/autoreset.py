@@ -11,6 +11,7 @@ itself (the last observation and infos go to ``final_obs`` / ``final_info``), an
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -20,6 +21,10 @@ from gymnasium.vector import AutoresetMode
 from .task import ParkingTask
 
 __all__ = ["BatchStarts", "autoreset_mode", "final_infos", "same_step_infos"]
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 def autoreset_mode(value: Any) -> AutoresetMode:
@@ -66,15 +71,26 @@ class BatchStarts:
         B = self.num_envs
         if seed is None:
             return
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        if _is_int(seed):
             seeds: list[int | None] = [int(seed) + i for i in range(B)]
-        else:
+        elif isinstance(seed, (list, tuple)) and all(s is None or _is_int(s) for s in seed):
             seeds = list(seed)
             if len(seeds) != B:
                 raise ValueError(f"seed: a list of seeds must have num_envs = {B} entries, got {len(seeds)}")
+        else:
+            raise TypeError(f"seed must be None, an int or a list of num_envs = {B} ints (or None), got {seed!r}")
         for i, s in enumerate(seeds):
             if s is not None and mask[i]:
                 self._rngs[i] = seeding.np_random(s)[0]
+
+    @staticmethod
+    def options(options: Any) -> dict[str, Any]:
+        """A fresh copy of a reset's ``options`` (a mapping or None), refused otherwise."""
+        if options is None:
+            return {}
+        if not isinstance(options, Mapping):
+            raise TypeError(f"options must be a dict or None, got {options!r}")
+        return dict(options)
 
     def reset_mask(self, options: dict[str, Any]) -> np.ndarray:
         """Pop ``options["reset_mask"]`` (bool (B,), at least one True); every env if absent."""

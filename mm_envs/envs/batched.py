@@ -153,7 +153,7 @@ class BatchedParallelEnv(EpisodeState):
             ``{"reset_mask": (B,) bool}`` (the other envs keep their state).
         :return: ``obs`` (B, n, D) and the infos of every env (reset envs: their first).
         """
-        options = dict(options) if options else {}
+        options = self._starts.options(options)
         mask = self._starts.reset_mask(options)
         self._starts.seed(seed, mask)
         states = self._starts.reset_states(options, mask)

@@ -48,6 +48,10 @@ MAX_NEIGHBOUR_SLOTS = 64  # neighbour_slots: far above any bundled scenario, a g
 DEFAULT_AVOIDANCE_SCALES = (2.0, 5.0, 2.0, 2.0, 5.0, 0.5, 0.25)
 
 
+# the longest episode a configuration may ask for, in control intervals (time_limit / dt)
+MAX_STEP_LIMIT = 1_000_000
+
+
 @dataclass(frozen=True)
 class RewardWeights:
     """Weights of the per-agent reward (the formula: docs/environments.md, Rewards).
@@ -196,6 +200,13 @@ class EnvConfig:
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
         if self.time_limit < self.dt:
             raise ValueError(f"time_limit ({self.time_limit} s) must be at least one control interval dt ({self.dt} s)")
+        steps = self.time_limit / self.dt
+        if self.max_episode_steps is None and steps > MAX_STEP_LIMIT:
+            # bounded as simulate() bounds its samples: an episode of 6e10 steps is a typo, not a run
+            raise ValueError(
+                f"time_limit / dt = {self.time_limit:g} / {self.dt:g} gives {steps:.3g} control intervals per episode; "
+                f"at most {MAX_STEP_LIMIT:,} (raise dt, shorten time_limit or set max_episode_steps)"
+            )
         if self.max_episode_steps is not None:
             m = self.max_episode_steps
             if not _is_integer(m) or m < 1:
@@ -282,8 +293,10 @@ class EnvConfig:
     @property
     def step_limit(self) -> int:
         """Number of control intervals after which an episode is truncated."""
-        steps = max(1, int(math.floor(self.time_limit / self.dt + 1e-9)))
-        return steps if self.max_episode_steps is None else min(steps, self.max_episode_steps)
+        steps = self.time_limit / self.dt + 1e-9
+        if self.max_episode_steps is not None and steps >= self.max_episode_steps:
+            return self.max_episode_steps  # (time_limit / dt may be too large for an int)
+        return max(1, int(math.floor(steps)))
 
     def observation_layout(self, n_robots: int) -> ObservationLayout:
         """Where each feature sits in an agent's observation, for ``n_robots`` robots."""

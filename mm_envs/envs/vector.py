@@ -143,7 +143,7 @@ class MMParkingVectorEnv(VectorEnv):
             ``{"reset_mask": (B,) bool}``.
         """
         B = self.num_envs
-        options = dict(options) if options else {}
+        options = self._starts.options(options)
         mask = self._starts.reset_mask(options)
         self._starts.seed(seed, mask)
         states = self._starts.reset_states(options, mask)
