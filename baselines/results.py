@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -39,30 +40,65 @@ BEGIN = "<!-- results:begin -->"
 END = "<!-- results:end -->"
 
 
+# the metrics of a policy's row that the leaderboard reads (or "skipped")
+_ROW_KEYS = ("success_rate", "success_ci", "robots_parked", "violation_rate", "control_effort")
+
+
+def _labels(files: list[Path]) -> list[str]:
+    """A label per run: the shortest trailing part of its directory's path that no other run
+    shares (``exp1/bench`` and ``exp2/bench``, not ``bench`` twice)."""
+    parts = [f.parent.resolve().parts for f in files]
+    for depth in range(1, max(len(p) for p in parts) + 1):
+        labels = ["/".join(p[-depth:]) for p in parts]
+        if len(set(labels)) == len(labels):
+            return labels
+    raise AssertionError("distinct resolved paths have distinct suffixes")
+
+
+def _check_run(f: Path, data: Any) -> None:
+    """Refuse a ``benchmark.json`` without the fields the leaderboard reads, naming the key."""
+    if not isinstance(data, dict) or not isinstance(data.get("suites"), dict):
+        raise ValueError(f"{f}: not a benchmark result (no mapping 'suites')")
+    for suite, sres in data["suites"].items():
+        if not isinstance(sres, dict) or not isinstance(sres.get("policies"), dict):
+            raise ValueError(f"{f}: suites.{suite}: no mapping 'policies'")
+        for name, m in sres["policies"].items():
+            missing = [] if isinstance(m, dict) and "skipped" in m else [k for k in _ROW_KEYS if k not in (m or {})]
+            if not isinstance(m, dict) or missing:
+                raise ValueError(f"{f}: suites.{suite}.policies.{name}: missing {missing or 'a mapping'}")
+
+
 def load_runs(paths: list[str | Path]) -> list[tuple[str, dict[str, Any]]]:
-    """``(label, results)`` of each ``benchmark.json`` (a directory holding one, or the file).
+    """``(label, results)`` of each ``benchmark.json`` (a directory holding one, or the file),
+    labelled by :func:`_labels`; a run given twice is refused.
 
     :param paths: directories or files.
     """
-    runs = []
+    files = []
     for p in paths:
         f = Path(p)
         if f.is_dir():
             f = f / "benchmark.json"
         if not f.is_file():
             raise ValueError(f"no benchmark.json at {str(p)!r}")
+        if any(f.resolve() == g.resolve() for g in files):
+            raise ValueError(f"{str(p)!r}: the run {f} is given twice")
+        files.append(f)
+    runs = []
+    for f, label in zip(files, _labels(files), strict=True):
         try:
-            data = json.loads(f.read_text())
-        except json.JSONDecodeError as exc:
+            data = json.loads(f.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise ValueError(f"{f}: not a benchmark result ({exc})") from None
-        if not isinstance(data, dict) or "suites" not in data:
-            raise ValueError(f"{f}: not a benchmark result (no 'suites')")
-        runs.append((f.parent.name, data))
+        _check_run(f, data)
+        runs.append((label, data))
     return runs
 
 
 def leaderboard(runs: list[tuple[str, dict[str, Any]]]) -> tuple[str, dict[str, dict[str, dict[str, Any]]]]:
-    """The merged Markdown and the table (suite -> policy -> metrics) of the figure.
+    """The merged Markdown and the table (suite -> policy -> metrics) of the figure. A suite
+    whose rows come from runs of other suite seeds, episode counts or chunks is flagged:
+    their rates are not measured on the same starts.
 
     :param runs: the output of :func:`load_runs`.
     """
@@ -87,14 +123,18 @@ def leaderboard(runs: list[tuple[str, dict[str, Any]]]) -> tuple[str, dict[str, 
                 }
     lines = ["| suite | policy | success [95% CI] | robots parked | violations | effort | run (suite seed, episodes) |"]
     lines.append("| --- | --- | --- | --- | --- | --- | --- |")
+    mixed = []
     for suite, rows in table.items():
+        if len({(m["_seed"], m["_episodes"], m["_chunk"]) for m in rows.values()}) > 1:
+            mixed.append(suite)
         ranked = sorted(rows.items(), key=lambda kv: -kv[1].get("success_rate", -1.0))
         for name, m in ranked:
             # a chunk size is part of a run's definition (baselines.benchmark): shown unless the default
             chunk = "" if m["_chunk"] is None else f", chunk {m['_chunk']}"
             where = f"{m['_run']} ({m['_seed']}, {m['_episodes']}{chunk})"
             if "skipped" in m:
-                lines.append(f"| {suite} | {name} | skipped: {m['skipped']} | | | | {where} |")
+                reason = " ".join(str(m["skipped"]).split()).replace("|", "/")  # one table cell
+                lines.append(f"| {suite} | {name} | skipped: {reason} | | | | {where} |")
                 continue
             lo, hi = m["success_ci"]
             lines.append(
@@ -102,6 +142,11 @@ def leaderboard(runs: list[tuple[str, dict[str, Any]]]) -> tuple[str, dict[str, 
                 f"| {m['violation_rate']:.0%} | {m['control_effort']:.3f} | {where} |"
             )
     text = "\n".join(lines) + "\n"
+    if mixed:
+        text += (
+            f"\n**Not comparable:** the rows of {', '.join(mixed)} come from runs of different suite seeds, episode "
+            "counts or chunks, so they were not measured on the same starts.\n"
+        )
     for label, data in runs:
         if data.get("aggregates"):
             text += f"\nSeed aggregates of {label}:\n\n" + aggregate_table(data["aggregates"])
@@ -110,13 +155,13 @@ def leaderboard(runs: list[tuple[str, dict[str, Any]]]) -> tuple[str, dict[str, 
 
 def write_into(path: Path, text: str) -> None:
     """Replace the generated section of ``path`` (between :data:`BEGIN` and :data:`END`)."""
-    doc = path.read_text()
+    doc = path.read_text(encoding="utf-8")
     if BEGIN not in doc or END not in doc or doc.index(BEGIN) > doc.index(END):
         raise ValueError(f"--into {path}: the file needs the lines {BEGIN} and {END} around the generated section")
     head, rest = doc.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
     note = "<!-- generated by `mm-envs results`; edit the runs, not this table -->\n"
-    path.write_text(f"{head}{BEGIN}\n{note}{text}{END}{tail}")
+    path.write_text(f"{head}{BEGIN}\n{note}{text}{END}{tail}", encoding="utf-8")
 
 
 def training_curve(run: Path) -> tuple[np.ndarray, np.ndarray] | None:
@@ -139,10 +184,20 @@ def training_curve(run: Path) -> tuple[np.ndarray, np.ndarray] | None:
     csvs = sorted(run.glob("benchmarl/**/scalars/mm_parking_robots_parked.csv"))
     frames = sorted(run.glob("benchmarl/**/scalars/counters_total_frames.csv"))
     if csvs and frames:
-        info = json.loads((run / "train_info.json").read_text()) if (run / "train_info.json").is_file() else {}
+        info = (
+            json.loads((run / "train_info.json").read_text(encoding="utf-8"))
+            if (run / "train_info.json").is_file()
+            else {}
+        )
         per_frame = info.get("total_timesteps", 1) / max(info.get("total_frames", 1), 1)  # agents per env
-        vals = {int(float(a)): float(b) for a, b in (line.split(",")[:2] for line in csvs[-1].read_text().split())}
-        total = {int(float(a)): float(b) for a, b in (line.split(",")[:2] for line in frames[-1].read_text().split())}
+        vals = {
+            int(float(a)): float(b)
+            for a, b in (line.split(",")[:2] for line in csvs[-1].read_text(encoding="utf-8").split())
+        }
+        total = {
+            int(float(a)): float(b)
+            for a, b in (line.split(",")[:2] for line in frames[-1].read_text(encoding="utf-8").split())
+        }
         its = sorted(k for k in vals if k in total)
         return np.array([total[k] * per_frame for k in its]), np.array([vals[k] for k in its])
     return None
@@ -161,7 +216,13 @@ def plot_training(runs: list[str | Path], out: str | Path, key: str = "success_r
         f = Path(r) / "evaluations.json" if Path(r).is_dir() else Path(r)
         if not f.is_file():
             raise ValueError(f"no evaluations.json at {str(r)!r} (train with --eval-every N)")
-        evs = json.loads(f.read_text()).get("evaluations") or []
+        try:
+            record = json.loads(f.read_text(encoding="utf-8"))
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ValueError(f"{f}: not an evaluations record ({exc})") from None
+        evs = record.get("evaluations") if isinstance(record, dict) else None
+        if not isinstance(evs, list) or not all(isinstance(e, dict) and key in e and "timesteps" in e for e in evs):
+            raise ValueError(f"{f}: 'evaluations' must be a list of records with 'timesteps' and {key!r}")
         if not evs:
             raise ValueError(f"{f}: no evaluations yet")
         name = f.parent.name
@@ -184,7 +245,7 @@ def run(args: argparse.Namespace) -> int:
     text, table = leaderboard(load_runs(args.runs))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "leaderboard.md").write_text(text)
+    (out / "leaderboard.md").write_text(text, encoding="utf-8")
     written = [out / "leaderboard.md"]
     if not args.no_plots:
         written.append(success_figure(table, out / "leaderboard.png", "merged benchmark runs"))
@@ -193,6 +254,9 @@ def run(args: argparse.Namespace) -> int:
         written.append(Path(args.into))
     print(text, end="")
     print("wrote " + ", ".join(str(w) for w in written))
+    for line in text.splitlines():
+        if line.startswith("**Not comparable:**"):
+            print("mm-envs results: warning: " + line.removeprefix("**Not comparable:**").strip(), file=sys.stderr)
     return 0
 
 

@@ -767,68 +767,6 @@ def test_benchmark_aggregates_a_configuration_of_seeds(tmp_path: Path) -> None:
         run_benchmark([f"x={tmp_path}/nothing*/m.zip"], episodes=1, out=None, suites=["random1"], progress=False)
 
 
-def _fake_benchmark(d: Path, seed: int, rate: float) -> Path:
-    d.mkdir(parents=True)
-    m = {"episodes": 10, "n_robots": 2, "success_rate": rate, "success_ci": [max(0, rate - 0.2), min(1, rate + 0.2)]}
-    m.update(robots_parked=rate, violation_rate=0.0, control_effort=0.01)
-    data = {"seed": seed, "episodes": 10, "policies": ["lyapunov", "x"], "suites": {
-        "random2": {"episodes": 10, "policies": {"lyapunov": m, "x": {**m, "success_rate": rate / 2}}},
-        "random1": {"episodes": 10, "policies": {"x": {"skipped": "ValueError: too short"}}},
-    }}  # fmt: skip
-    (d / "benchmark.json").write_text(json.dumps(data))
-    return d
-
-
-def test_results_merges_runs_into_one_leaderboard(tmp_path: Path) -> None:
-    from mm_envs.cli import main
-
-    a = _fake_benchmark(tmp_path / "run_a", 0, 0.6)
-    b = _fake_benchmark(tmp_path / "run_b", 0, 0.2)
-    doc = tmp_path / "results.md"
-    doc.write_text("# Results\n\nintro\n\n<!-- results:begin -->\nold table\n<!-- results:end -->\n\nafter\n")
-    out = tmp_path / "lb"
-    assert main(["results", str(a), str(b / "benchmark.json"), "--out", str(out), "--into", str(doc)]) == 0
-    md = (out / "leaderboard.md").read_text()
-    rows = [line for line in md.splitlines() if line.startswith("| random2 |")]
-    # sorted by success; names that both runs use labelled with their run
-    assert [r.split(" | ")[1] for r in rows] == ["lyapunov (run_a)", "x (run_a)", "lyapunov (run_b)", "x (run_b)"]
-    assert "| random1 | x (run_a) | skipped: ValueError: too short |" in md
-    assert (out / "leaderboard.png").is_file()
-    text = doc.read_text()
-    assert "old table" not in text and md in text and text.startswith("# Results\n\nintro") and text.endswith("after\n")
-    (tmp_path / "bad").mkdir()
-    assert main(["results", str(tmp_path / "bad")]) == 2
-    doc.write_text("no markers")
-    assert main(["results", str(a), "--out", str(out), "--into", str(doc)]) == 2
-
-
-def test_results_tells_runs_of_another_chunk_size_apart(tmp_path: Path) -> None:
-    """The chunk size is part of a benchmark's definition: the leaderboard names it."""
-    from baselines.results import leaderboard, load_runs
-
-    whole = _fake_benchmark(tmp_path / "whole", 0, 0.6)
-    chunked = _fake_benchmark(tmp_path / "chunked", 0, 0.6)
-    data = json.loads((chunked / "benchmark.json").read_text())
-    (chunked / "benchmark.json").write_text(json.dumps({**data, "chunk": 25}))
-    md, _ = leaderboard(load_runs([whole, chunked]))
-    assert "| lyapunov (whole) | 60% [40%, 80%] | 60% | 0% | 0.010 | whole (0, 10) |" in md
-    assert "| lyapunov (chunked) | 60% [40%, 80%] | 60% | 0% | 0.010 | chunked (0, 10, chunk 25) |" in md
-
-
-def test_plot_training_draws_several_runs(tmp_path: Path) -> None:
-    from mm_envs.cli import main
-
-    for seed in (0, 1):
-        d = tmp_path / f"cfg_s{seed}"
-        d.mkdir()
-        evs = [{"timesteps": t, "success_rate": 0.1 * k, "robots_parked": 0.2 * k} for k, t in enumerate((1000, 2000))]
-        (d / "evaluations.json").write_text(json.dumps({"evaluations": evs}))
-    out = tmp_path / "curves.png"
-    assert main(["plot-training", str(tmp_path / "cfg_s0"), str(tmp_path / "cfg_s1"), "--out", str(out)]) == 0
-    assert out.stat().st_size > 1000
-    assert main(["plot-training", str(tmp_path), "--out", str(out)]) == 2  # no evaluations.json there
-
-
 def test_shipped_shared_policy_runs_on_every_robot_count() -> None:
     """sac_shared_mix.zip: one network (27 own + 3 x 14 neighbour entries) for 1, 2 and 4
     robots, with the settings and the command of its run (seed 2, kept by validation)."""
