@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -191,3 +192,13 @@ def test_without_ray_installed(tmp_path: Path) -> None:
     assert json.loads((tmp_path / "run_info.json").read_text())["execution"] == "serial"
     bad = subprocess.run([sys.executable, "-c", block, *args, "--ray"], capture_output=True, text=True, env=env)
     assert bad.returncode == 2 and "ray" in bad.stderr and "Traceback" not in bad.stderr, bad.stderr[-2000:]
+
+
+def test_an_address_where_nothing_listens_fails_at_once(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    t0 = time.perf_counter()
+    argv = ["benchmark", "lyapunov", "--ray", "--address", "127.0.0.1:1", "--no-progress", "--out", str(tmp_path)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert time.perf_counter() - t0 < 15.0
+    assert "nothing accepts connections at 127.0.0.1:1" in err and err.count("\n") == 0, err
+    assert not ray.is_initialized()
