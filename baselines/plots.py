@@ -22,6 +22,7 @@ import numpy as np
 
 import mm_envs
 from mm_envs.core._extras import require
+from mm_envs.core._io import atomic_path
 from mm_envs.viz.plotting import draw_workspace, robot_color
 
 __all__ = ["learning_curves", "performance_profiles", "policy_colors", "success_figure", "trajectory_grid"]
@@ -85,7 +86,8 @@ def success_figure(table: dict[str, dict[str, dict[str, Any]]], path: str | Path
         fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     p = Path(path)
-    fig.savefig(p)
+    with atomic_path(p) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
     return p
 
@@ -122,7 +124,8 @@ def trajectory_grid(
     fig.suptitle(f"{suite}: first episode of each policy", fontsize=9)
     fig.tight_layout()
     p = Path(path)
-    fig.savefig(p)
+    with atomic_path(p) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
     return p
 
@@ -181,7 +184,8 @@ def learning_curves(
     fig.legend(handles, labels, loc="upper center", ncol=min(6, len(labels)), fontsize=7, bbox_to_anchor=(0.5, 0.0))
     fig.tight_layout()
     p = Path(path)
-    fig.savefig(p, bbox_inches="tight")
+    with atomic_path(p) as tmp:
+        fig.savefig(tmp, bbox_inches="tight")
     plt.close(fig)
     return p
 
@@ -209,6 +213,7 @@ def performance_profiles(aggregates: dict[str, Any], path: str | Path) -> Path:
     ax.legend(fontsize=7)
     fig.tight_layout()
     p = Path(path)
-    fig.savefig(p)
+    with atomic_path(p) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
     return p

@@ -61,6 +61,7 @@ from baselines.benchmark import check_ray_flags, episode_end_modes, run_episodes
 from baselines.distributed import ray_session
 from baselines.policies import Policy, make_policy
 from mm_envs.core._extras import require
+from mm_envs.core._io import atomic_path, write_text
 from mm_envs.core.layout import VIOLATIONS
 from mm_envs.scenario import platform_center_to_end_effector
 from mm_envs.viz.plotting import draw_workspace
@@ -330,7 +331,8 @@ def plot_map(m: RoaMap, scenario: str, robot: int, title: str, path: Path) -> Pa
     fig.legend(handles=handles, loc="lower center", ncol=min(5, len(handles)), fontsize=7)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
-    fig.savefig(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
     return path
 
@@ -355,7 +357,8 @@ def plot_difference(a: RoaMap, b: RoaMap, scenario: str, names: tuple[str, str],
         fontsize=8,
     )
     fig.tight_layout()
-    fig.savefig(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
     return path
 
@@ -410,7 +413,8 @@ def run(args: argparse.Namespace) -> int:
     arrays = {"outcome": m.outcome, "park_time": m.park_time, **m.axes}
     if args.vs:
         arrays.update(vs_outcome=maps[1].outcome, vs_park_time=maps[1].park_time)
-    np.savez_compressed(out / "roa.npz", outcomes=np.array(OUTCOMES), **arrays)
+    with atomic_path(out / "roa.npz") as tmp:
+        np.savez_compressed(tmp, outcomes=np.array(OUTCOMES), **arrays)
     sc = mm_envs.load_scenario(args.scenario)
     info: dict[str, Any] = {
         "scenario": args.scenario,
@@ -424,7 +428,7 @@ def run(args: argparse.Namespace) -> int:
         b = maps[1]
         pa, pb = m.outcome == _CODE["parked"], b.outcome == _CODE["parked"]
         info["vs"] = {**_summary(b, pols[1]), "gained": int((pa & ~pb).sum()), "lost": int((pb & ~pa).sum())}
-    (out / "roa.json").write_text(json.dumps(info, indent=2) + "\n")
+    write_text(out / "roa.json", json.dumps(info, indent=2) + "\n")
     run_info: dict[str, Any] = {
         "execution": "ray" if args.ray else "serial",
         "address": args.address,
@@ -436,7 +440,7 @@ def run(args: argparse.Namespace) -> int:
         "wall_time_s": round(time.time() - t0, 1),
         "policies": {p.name: _timing(mp) for p, mp in zip(pols, maps, strict=True)},
     }
-    (out / "run_info.json").write_text(json.dumps(run_info, indent=2) + "\n")
+    write_text(out / "run_info.json", json.dumps(run_info, indent=2) + "\n")
     if not args.no_plots:
         title = f"{args.scenario}, robot {sc.robots[robot].name}, {pols[0].name}: parked {info['parked_share']:.0%} of feasible starts"
         plot_map(m, args.scenario, robot, title, out / "roa.png")

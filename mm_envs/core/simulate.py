@@ -12,6 +12,7 @@ import numpy as np
 
 from mm_envs.scenario import Scenario
 
+from ._io import atomic_path, write_text
 from .domain import load_scenario, with_start
 from .integrator import IntegrationError, IntegratorOptions, integrate_grid
 from .layout import FAMILIES, MODE_LBCS, scenario_params
@@ -120,22 +121,23 @@ class Trajectory:
         d = Path(directory)
         d.mkdir(parents=True, exist_ok=True)
         npz = d / "trajectory.npz"
-        np.savez_compressed(
-            npz,
-            times=self.times,
-            states=self.states,
-            controls=self.controls,
-            lyapunov=self.lyapunov,
-            lyapunov_rate=self.lyapunov_rate,
-            lyapunov_terms=self.lyapunov_terms,
-            avoidance_minima=self.avoidance_minima,
-            families=np.array(FAMILIES),
-            parked=self.parked,
-            parking_times=self.parking_times,
-            robot_names=np.array(self.scenario.robot_names),
-        )
+        with atomic_path(npz) as tmp:  # no half-written record if interrupted
+            np.savez_compressed(
+                tmp,
+                times=self.times,
+                states=self.states,
+                controls=self.controls,
+                lyapunov=self.lyapunov,
+                lyapunov_rate=self.lyapunov_rate,
+                lyapunov_terms=self.lyapunov_terms,
+                avoidance_minima=self.avoidance_minima,
+                families=np.array(FAMILIES),
+                parked=self.parked,
+                parking_times=self.parking_times,
+                robot_names=np.array(self.scenario.robot_names),
+            )
         js = d / "summary.json"
-        js.write_text(json.dumps(self.summary(), indent=2) + "\n", encoding="utf-8")
+        write_text(js, json.dumps(self.summary(), indent=2) + "\n")
         return npz, js
 
 

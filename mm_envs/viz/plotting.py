@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from mm_envs.core._io import atomic_path
 from mm_envs.core.kinematics import body_centers
 from mm_envs.scenario import Scenario
 
@@ -319,7 +320,8 @@ def _new_figure(figsize: tuple[float, float], dpi: int = _DPI) -> Figure:
 def _save(fig: Figure, path: str | Path) -> Path:
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(p, dpi=fig.dpi)
+    with atomic_path(p) as tmp:
+        fig.savefig(tmp, dpi=fig.dpi)
     return p
 
 

@@ -1,0 +1,57 @@
+"""Atomic writes of the package's artefacts: a reader, or a run interrupted while it writes,
+never sees half a file (an interrupted in-place save once left a 22-byte checkpoint that no
+longer loaded).
+
+Every artefact is written to a temporary file beside its target (same directory, so the
+same file system; same suffix, so writers that infer a format or append one, such as
+``numpy.savez`` and matplotlib's ``savefig``, behave as for the target) and renamed over
+the target once complete (:func:`os.replace` is atomic on POSIX and Windows).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+__all__ = ["atomic_path", "write_bytes", "write_text"]
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary path to write ``path``'s content to; renamed to ``path`` when the block
+    ends without an error, removed otherwise.
+
+    :param path: the artefact's final path (its directory must exist).
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.partial-{os.getpid()}{path.suffix}")
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically.
+
+    :param path: the file.
+    :param text: its content.
+    """
+    with atomic_path(path) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return Path(path)
+
+
+def write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically.
+
+    :param path: the file.
+    :param data: its content.
+    """
+    with atomic_path(path) as tmp:
+        tmp.write_bytes(data)
+    return Path(path)
