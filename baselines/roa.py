@@ -60,6 +60,7 @@ import mm_envs
 from baselines.benchmark import check_ray_flags, episode_end_modes, run_episodes, run_tasks, task_policy
 from baselines.distributed import ray_session
 from baselines.policies import Policy, make_policy
+from baselines.rundir import prepare_out
 from mm_envs.core._extras import require
 from mm_envs.core._io import atomic_path, write_text
 from mm_envs.core.layout import VIOLATIONS
@@ -81,6 +82,10 @@ OUTCOMES: tuple[str, ...] = (
 _CODE = {name: k for k, name in enumerate(OUTCOMES)}
 _CODE["elsewhere"] = _CODE["timeout"]
 INFEASIBLE = -1
+# the most starts one map may hold (grid x grid x headings): larger maps are refused before any work
+MAX_STARTS = 1 << 20
+# what a run writes into --out (roa.npz marks a run)
+ARTEFACTS = ("roa.npz", "roa.json", "run_info.json", "roa.png", "roa_vs.png", "roa_vs_policy.png")
 
 
 def roa_starts(
@@ -382,9 +387,14 @@ def run(args: argparse.Namespace) -> int:
     """
     t0 = time.time()
     check_ray_flags(args.ray, args.address)
+    starts = args.grid * args.grid * args.headings
+    if starts > MAX_STARTS:
+        raise ValueError(
+            f"--grid {args.grid} --headings {args.headings}: {starts:,} starts; at most {MAX_STARTS:,} "
+            f"(at some 180 episodes/s on one core, {MAX_STARTS / 180 / 3600:.1f} hours)"
+        )
     robot = _robot_index(args.scenario, args.robot)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_out(args.out, ARTEFACTS, args.overwrite, "a region-of-attraction map")
     specs = [args.policy] + ([args.vs] if args.vs else [])
     pols = [make_policy(s) for s in specs]
     if len(pols) == 2 and pols[0].name == pols[1].name:

@@ -184,7 +184,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser(_chosen(argv))
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0), or a usage error that argparse has printed (2)
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     if args.version:
         from importlib.metadata import PackageNotFoundError, version
 

@@ -173,11 +173,11 @@ def _modules_after(code: str, cwd: Path | None = None) -> set[str]:
     """The modules a fresh interpreter has loaded after running ``code`` (SystemExit caught)."""
     probe = (
         "import sys\ntry:\n" + "".join(f"    {line}\n" for line in code.splitlines()) + "except SystemExit:\n    pass\n"
-        "print(' '.join(sorted(sys.modules)))"
+        "print('MODULES ' + ' '.join(sorted(sys.modules)))"
     )
     proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=TIMEOUT, cwd=cwd)
     assert proc.returncode == 0, proc.stderr
-    return set(proc.stdout.split())
+    return set(proc.stdout.rsplit("MODULES ", 1)[1].split())  # (after a --help text)
 
 
 HEAVY = ("numba", "torch", "stable_baselines3", "matplotlib", "ray", "benchmarl")

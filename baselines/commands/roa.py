@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from mm_envs.commands.argtypes import positive_int
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -16,16 +18,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default=None, help="the robot whose start varies: a name or an index (default the first)")
     p.add_argument("--policy", default="lyapunov", help="any policy the benchmark takes (default lyapunov)")
     p.add_argument("--vs", default=None, metavar="POLICY", help="also map this policy and draw the difference")
-    p.add_argument("--grid", type=int, default=64, help="cells per side, N (default 64)")
-    p.add_argument("--headings", type=int, default=8, help="headings per cell, K (default 8)")
+    p.add_argument("--grid", type=positive_int, default=64, help="cells per side, N (default 64)")
+    p.add_argument("--headings", type=positive_int, default=8, help="headings per cell, K (default 8)")
     p.add_argument(
         "--batch",
-        type=int,
+        type=positive_int,
         default=8192,
         help="episodes stepped together, one Ray task each with --ray; part of the map's definition "
         "(a random policy draws per batch), the same with or without --ray (default 8192)",
     )
     p.add_argument("--out", default="runs/roa", help="output directory (default runs/roa)")
+    p.add_argument("--overwrite", action="store_true", help="replace the map an --out directory holds already")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG maps")
     p.add_argument(
         "--ray",

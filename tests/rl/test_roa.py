@@ -101,3 +101,31 @@ def test_roa_cli_writes_maps_and_the_difference(tmp_path: Path) -> None:
         assert (out / png).stat().st_size > 1000
     assert main(["roa", "random1", "--robot", "mm7", "--out", str(out)]) == 2
     assert main(["roa", "random1", "--grid", "0", "--out", str(out)]) == 2
+
+
+def test_roa_refuses_bad_flags_and_a_used_out_before_any_work(tmp_path: Path, capsys) -> None:
+    from mm_envs.cli import main
+
+    out = tmp_path / "roa"
+    for argv, needle in (
+        (["--grid", "100000"], "80,000,000,000 starts; at most 1,048,576"),
+        (["--grid", "3000"], "at most 1,048,576"),
+        (["--headings", "nan"], "--headings"),
+        (["--grid", "-2"], "--grid"),
+    ):
+        assert main(["roa", "random1", *argv, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert needle in err and "Traceback" not in err, err
+        assert not out.exists(), "--out is created only once the flags are good"
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["roa", "random1", "--grid", "2", "--headings", "1", "--out", str(blocker)]) == 2
+    assert "not a directory" in capsys.readouterr().err
+    assert main(["roa", "random1", "--grid", "2", "--headings", "1", "--no-plots", "--out", str(out)]) == 0
+    (out / "roa.png").write_bytes(b"a map of the old run")
+    assert main(["roa", "random1", "--grid", "2", "--headings", "1", "--no-plots", "--out", str(out)]) == 2
+    assert "holds a region-of-attraction map already" in capsys.readouterr().err
+    argv = ["roa", "random1", "--grid", "2", "--headings", "1", "--no-plots", "--out", str(out), "--overwrite"]
+    assert main(argv) == 0
+    assert not (out / "roa.png").exists(), "no file of the old run is left beside the new one"
+    assert sorted(p.name for p in out.iterdir()) == ["roa.json", "roa.npz", "run_info.json"]
