@@ -58,6 +58,7 @@ class BatchStarts:
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self.all = np.ones(self.num_envs, dtype=np.bool_)
         self.none = np.zeros(self.num_envs, dtype=np.bool_)
+        self.started = np.zeros(self.num_envs, dtype=np.bool_)  # envs that have had a first episode
 
     def rng(self, i: int) -> np.random.Generator:
         """Env i's generator (unseeded until a seed is given)."""
@@ -103,6 +104,19 @@ class BatchStarts:
             raise ValueError(
                 f"options['reset_mask'] must be a bool array of shape ({B},) with at least one True, got {mask!r}"
             )
+        if not mask.all():
+            # the envs outside the mask keep their episodes: they must have one, of this layout
+            fresh = np.flatnonzero(~mask & ~self.started)
+            if fresh.size:
+                raise ValueError(
+                    f"options['reset_mask'] leaves out env(s) {fresh.tolist()}, which have no episode yet: the first "
+                    "reset starts every env (reset without a mask first)"
+                )
+            if "scenario" in options:
+                raise ValueError(
+                    "options['scenario'] changes the layout of every env, so it needs a reset of every env: "
+                    "leave out options['reset_mask'] (or give one that is all True)"
+                )
         return mask
 
     def starts(self, rows: np.ndarray) -> np.ndarray:
@@ -117,6 +131,7 @@ class BatchStarts:
         """The start states of the envs of ``mask``: ``options["state"]`` ((n, 9) for
         all, or (B, n, 9)), else each env's own draw; ``options["scenario"]`` applied."""
         states = self.task.apply_options(options, batch=True)
+        self.started |= mask
         k = int(mask.sum())
         if states is None:
             return self.starts(mask)

@@ -186,7 +186,11 @@ class BatchedParallelEnv(EpisodeState):
                     f"env(s) {np.flatnonzero(resets).tolist()} ended at the last step: with autoreset_mode=DISABLED "
                     "reset them first, with reset(options={'reset_mask': mask})"
                 )
-            # NEXT_STEP: this step starts their next episode; their actions are ignored
+            # NEXT_STEP: this step starts their next episode; their actions are ignored (zeroed,
+            # not even checked), and the others' are checked first: a refused step changes nothing
+            self.task.check_actions(a, ~resets)
+            a = a.copy()
+            a[resets] = 0.0
             self.task.load(resets, self._starts.starts(resets))
             out = self.task.step(a, advance=~resets, observe=resets)
         else:

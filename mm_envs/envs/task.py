@@ -412,8 +412,21 @@ class ParkingTask:
             self._bad_action(actions)
         return out
 
-    def _bad_action(self, actions: np.ndarray) -> None:
-        bad = np.argwhere(~np.isfinite(actions) & self.active[:, :, None])[0]
+    def check_actions(self, actions: np.ndarray, rows: np.ndarray) -> None:
+        """Raise the error :meth:`step` would raise for a non-finite action of an active robot
+        in the rows ``rows``, before anything changes (the faces call it before they load the
+        next episodes of an autoreset step, whose rows' actions are ignored).
+
+        :param actions: (B, n, 4) actions.
+        :param rows: (B,) bool, the rows whose active robots' actions count.
+        """
+        live = self.active & rows[:, None]
+        if not np.isfinite(actions[live]).all():
+            self._bad_action(actions, live)
+
+    def _bad_action(self, actions: np.ndarray, live: np.ndarray | None = None) -> None:
+        live = self.active if live is None else live
+        bad = np.argwhere(~np.isfinite(actions) & live[:, :, None])[0]
         raise ValueError(
             f"action contains NaN or inf (first at batch {bad[0]}, robot {bad[1]}, channel {bad[2]}): "
             f"{actions[tuple(bad[:2])]}"

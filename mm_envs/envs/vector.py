@@ -172,7 +172,8 @@ class MMParkingVectorEnv(VectorEnv):
                 f"sub-env(s) {np.flatnonzero(resets).tolist()} ended at the last step: with autoreset_mode=DISABLED "
                 "reset them first, with reset(options={'reset_mask': mask})"
             )
-        if resets.any():  # NEXT_STEP: this step resets them
+        if resets.any():  # NEXT_STEP: this step resets them; a refused step changes nothing
+            self.task.check_actions(a, ~resets)
             a = a.copy()
             a[resets] = 0.0  # ignored, as a SyncVectorEnv ignores them
             self.task.load(resets, self._starts.starts(resets))
