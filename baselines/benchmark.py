@@ -775,8 +775,6 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed flags.
     """
-    if args.episodes < 1:
-        raise ValueError(f"--episodes must be positive, got {args.episodes}")
     kw = {} if args.time_limit is None else {"time_limit": args.time_limit}
     res, info = execute_benchmark(
         args.policies,

@@ -4,7 +4,20 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["add_arguments", "run"]
+from mm_envs.commands.argtypes import positive_float, positive_int, seed
+
+__all__ = ["MAX_EPISODES", "add_arguments", "run"]
+
+# the most random starts per suite: more is hours of work, refused before any of it
+MAX_EPISODES = 100_000
+
+
+def episodes(text: str) -> int:
+    """``--episodes``: a positive integer, at most :data:`MAX_EPISODES`."""
+    n = positive_int(text)
+    if n > MAX_EPISODES:
+        raise argparse.ArgumentTypeError(f"at most {MAX_EPISODES:,} random starts per suite, got {n:,}")
+    return n
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -23,8 +36,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
             "aggregated (IQM, bootstrap CIs); a policy that cannot run a suite is skipped there, with the reason"
         ),
     )
-    p.add_argument("--episodes", type=int, default=100, help="random starts per random suite (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="suite seed (default 0)")
+    p.add_argument(
+        "--episodes",
+        type=episodes,
+        default=100,
+        help=f"random starts per random suite (default 100, at most {MAX_EPISODES:,})",
+    )
+    p.add_argument("--seed", type=seed, default=0, help="suite seed (default 0)")
     p.add_argument("--out", default="runs/benchmark", help="output directory (default runs/benchmark)")
     p.add_argument(
         "--suites",
@@ -32,7 +50,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         default=None,
         help="scenarios of the suite (default: the standard suite, scenario1 scenario2 random1 random2 random4)",
     )
-    p.add_argument("--time-limit", type=float, default=None, help="episode time limit [s] (default: the env's 60)")
+    p.add_argument(
+        "--time-limit", type=positive_float, default=None, help="episode time limit [s] (default: the env's 60)"
+    )
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument(
         "--failure-modes",
@@ -43,7 +63,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
         "--chunk",
-        type=int,
+        type=positive_int,
         default=None,
         metavar="N",
         help="run each suite's starts in chunks of N episodes, in order, scored together; part of the benchmark's "

@@ -7,7 +7,7 @@ import argparse
 from typing import Any
 
 from mm_envs.commands import EXIT_OK, CommandError
-from mm_envs.commands.argtypes import positive_float, seed
+from mm_envs.commands.argtypes import positive_float, positive_int, seed
 
 __all__ = ["add_arguments", "run"]
 
@@ -34,7 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--out", default="run.gif", help="output file (default: run.gif)")
     p.add_argument("--duration", type=positive_float, default=60.0, help="episode time limit [s] (default: 60)")
-    p.add_argument("--every", type=int, default=2, help="keep every k-th frame (default: 2)")
+    p.add_argument("--every", type=positive_int, default=2, help="keep every k-th frame (default: 2)")
     p.add_argument("--fps", type=positive_float, default=None, help="animation frame rate (default: real time)")
     p.add_argument("--seed", type=seed, default=None, help="reset seed >= 0 (random starts, random policy)")
     p.add_argument("--action-mode", choices=("acceleration", "residual"), default=None, help="environment action mode")
@@ -45,8 +45,6 @@ def run(args: argparse.Namespace) -> int:
 
     from mm_envs.envs.rollout import VIDEO_SUFFIXES, render_rollout
 
-    if args.every < 1:
-        raise CommandError(f"--every must be a positive integer, got {args.every}")
     if Path(args.out).suffix.lower() not in VIDEO_SUFFIXES:
         raise CommandError(f"--out must end in one of {', '.join(VIDEO_SUFFIXES)} (the format), got {args.out!r}")
     try:
