@@ -27,6 +27,7 @@ import os
 import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NoReturn
 
 from .commands import EXIT_OK, EXIT_USAGE, CommandError
 
@@ -133,6 +134,13 @@ COMMANDS: list[Command] = [
 ]
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line usage error: ``mm-envs CMD: error: argument --flag: ...``."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
 def _chosen(argv: Sequence[str]) -> str | None:
     """The subcommand named in ``argv``: its first argument that is not an option (the
     top-level parser has no option that takes a value)."""
@@ -145,7 +153,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
     :param command: the subcommand whose flags to add, ``"*"`` for all, ``None`` for none.
     """
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="mm-envs",
         description="Multiple 2-link mobile manipulators parking under a Lyapunov-based controller.",
     )
