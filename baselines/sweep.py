@@ -3,14 +3,14 @@
     mm-envs sweep baselines/sweeps/sac_residual_wrapped_random1.yml
     mm-envs sweep SWEEP.yml --address auto
 
-A sweep file names one training configuration of :mod:`baselines.train` (the ``sb3`` or
-``rllib`` backend, an algorithm, an env, residual or not), a list of ``seeds`` and a
-``grid`` of hyperparameter values (dotted keys of the backend's YAML entry, each with a
-list of values: ``learning_rate: [1e-4, 3e-4]``, ``training.lr: [...]``). Every point of
-the grid times every seed is one Ray Tune trial, and each trial is the package's own
-training function (:func:`baselines.train.train` or
-:func:`baselines.train_rllib.train_rllib`) with its time limit, validation and best-model
-keeping, writing its run to ``OUT/trials/<trial>/`` as ``mm-envs train`` would. Tune
+A sweep file names one training configuration of :mod:`baselines.train` (a backend of its
+registry: ``sb3``, ``benchmarl`` or ``rllib``, an algorithm, an env, residual or not), a list
+of ``seeds`` and a ``grid`` of hyperparameter values (dotted keys of the backend's YAML entry,
+each with a list of values: ``learning_rate: [1e-4, 3e-4]``, ``training.lr: [...]``). Every
+point of the grid times every seed is one Ray Tune trial, and each trial is a
+:class:`~baselines.train.spec.RunSpec` (:func:`trial_spec`) run by the package's own
+:func:`baselines.train.train`, with its time limit, validation and best-model keeping,
+writing its run to ``OUT/trials/<trial>/`` as ``mm-envs train`` would. Tune
 schedules the trials over the CPUs of the cluster (``trial_cpus`` each; an RLlib trial
 also reserves one CPU per env runner) and reports each one's validation.
 
@@ -26,8 +26,8 @@ seed, grid point, command, validation, best model, status) and ``OUT/benchmark/`
 Keys of a sweep file (unknown keys and wrong types are refused, every problem with its
 key path, in one message):
 
-* ``name`` (str), ``backend`` (``sb3`` | ``rllib``), ``algo``, ``env`` (default: the
-  backend's), ``residual`` (bool, sb3; default true), ``scenario`` (optional);
+* ``name`` (str), ``backend`` (``sb3`` | ``benchmarl`` | ``rllib``), ``algo``, ``env``
+  (default: the backend's), ``residual`` (bool, sb3; default true), ``scenario`` (optional);
 * ``seeds``: non-empty list of distinct integers; ``grid``: mapping of dotted keys to
   non-empty lists (default: none, a seed sweep);
 * ``time_limit_s``, ``total_timesteps``, ``eval_every``, ``eval_episodes`` (optional:
@@ -42,7 +42,6 @@ key path, in one message):
 from __future__ import annotations
 
 import argparse
-import importlib
 import itertools
 import json
 import re
@@ -53,18 +52,31 @@ from typing import Any
 
 from baselines.benchmark import FIXED_SUITES, RANDOM_SUITES, markdown_table, run_benchmark
 from baselines.distributed import ray_session
-from baselines.train import ALGOS, RLLIB_ALGOS, train
+from baselines.train import BACKENDS, get_backend, train
+from baselines.train.spec import ALGOS, DEFAULT_ENV, EvalSpec, RunSpec, flag_of
 from mm_envs.core._extras import require
 
-__all__ = ["SweepError", "grid_points", "load_sweep", "main", "run_sweep", "run_trial", "trial_name"]
+__all__ = ["SweepError", "grid_points", "load_sweep", "main", "run_sweep", "run_trial", "trial_name", "trial_spec"]
 
 
 class SweepError(RuntimeError):
     """Some trials of a sweep failed (their errors are in ``sweep.json``)."""
 
 
-_BACKENDS = {"sb3": ALGOS, "rllib": RLLIB_ALGOS}
-_DEFAULT_ENV = {"sb3": "MMParkingRandom-v0", "rllib": "mm_parking_v0"}
+_BACKENDS = {name: ALGOS[name] for name in BACKENDS}
+#: the keys of a sweep file that are RunSpec fields of its trials (``eval.*``: the EvalSpec's)
+_SPEC_FIELDS = {
+    "backend": "backend",
+    "algo": "algo",
+    "env": "env",
+    "residual": "residual",
+    "scenario": "scenario",
+    "total_timesteps": "total_steps",
+    "time_limit_s": "time_limit_s",
+    "eval_every": "eval.every",
+    "eval_episodes": "eval.episodes",
+    "num_env_runners": "num_env_runners",
+}
 _KEYS = {
     "name": str,
     "backend": str,
@@ -154,10 +166,14 @@ def load_sweep(path: str | Path, overrides: dict[str, Any] | None = None) -> dic
     ):
         if _type_ok(spec.get(key), _KEYS[key]) and spec[key] < low:
             problems.append(f"{key}: {spec[key]!r} is below {low}")
-    if "residual" in spec and backend == "rllib":
-        problems.append("residual: the rllib backend's residual mode comes from its YAML's env_config")
-    if "num_env_runners" in spec and backend == "sb3":
-        problems.append("num_env_runners: taken by the rllib backend only")
+    if not problems:  # the trials' spec: its own checks, and the keys its backend does not take
+        try:
+            unused = trial_spec({**spec, "out": "."}, {}, spec["seeds"][0]).unused_flags()
+        except ValueError as exc:
+            problems.append(str(exc))
+        else:
+            flags = {k: flag_of(f) for k, f in _SPEC_FIELDS.items()}
+            problems += [f"{k}: not taken by the {backend} backend" for k in spec if flags.get(k) in unused]
     bench = spec.get("benchmark") or {}
     if isinstance(bench, dict):
         for key in sorted(set(bench) - set(_BENCHMARK_KEYS)):
@@ -170,14 +186,14 @@ def load_sweep(path: str | Path, overrides: dict[str, Any] | None = None) -> dic
     if problems:
         raise ValueError(f"{path}: " + "; ".join(problems))
     out = dict(spec)
-    out.setdefault("env", _DEFAULT_ENV[backend])
+    out.setdefault("env", DEFAULT_ENV[backend])
     out.setdefault("grid", {})
     out.setdefault("trial_cpus", 1)
     out.setdefault("out", f"runs/sweeps/{name}")
     if backend == "sb3":
         out.setdefault("residual", True)
-    else:
-        out.setdefault("num_env_runners", 0)
+    elif backend == "rllib":
+        out.setdefault("num_env_runners", 0)  # sampling inside the trial
     out["benchmark"] = {
         "episodes": 100,
         "seed": 0,
@@ -242,50 +258,35 @@ def trial_name(name: str, point: dict[str, Any], seed: int) -> str:
     return f"{label}_s{seed}"
 
 
-def _best_model(run: Path, backend: str) -> Path:
-    """The policy a trial keeps: its best validated one, else its last."""
-    best, last = {"sb3": ("best_model.zip", "model.zip"), "rllib": ("best_policy", "policy")}[backend]
-    return run / best if (run / best).exists() else run / last
+def trial_spec(sweep: dict[str, Any], point: dict[str, Any], seed: int) -> RunSpec:
+    """The run of one trial: the sweep's keys of :data:`_SPEC_FIELDS`, the seed, the grid point
+    as hyperparameter overrides, the run in ``OUT/trials/<trial>/``, quiet.
+
+    :param sweep: the sweep (:func:`load_sweep`).
+    :param point: the grid point (:func:`grid_points`).
+    :param seed: the trial's seed.
+    """
+    fields: dict[str, Any] = {}
+    for key, name in _SPEC_FIELDS.items():
+        if sweep.get(key) is not None:
+            if name.startswith("eval."):
+                fields.setdefault("eval", {})[name[5:]] = sweep[key]
+            else:
+                fields[name] = sweep[key]
+    run = Path(sweep["out"]) / "trials" / trial_name(sweep["name"], point, seed)
+    fields["eval"] = EvalSpec(**fields.get("eval", {}))
+    return RunSpec(**fields, seed=seed, out=str(run), hyperparams=point, progress=False, verbose=0)
 
 
 def run_trial(config: dict[str, Any]) -> dict[str, Any]:
-    """One trial (the Ray Tune function trainable): the package's training function for
-    one seed and grid point, its run in ``OUT/trials/<trial>/``; reports the validation.
+    """One trial (the Ray Tune function trainable): :func:`baselines.train.train` of
+    :func:`trial_spec`; reports the validation.
 
     :param config: ``spec`` (the sweep, :func:`load_sweep`), ``point`` and ``seed``.
     """
-    spec, point, seed = config["spec"], config["point"], int(config["seed"])
-    run = Path(spec["out"]) / "trials" / trial_name(spec["name"], point, seed)
-    limits = {k: spec.get(k) for k in ("eval_every", "eval_episodes")}
-    if spec["backend"] == "sb3":
-        train(
-            algo=spec["algo"],
-            env_id=spec["env"],
-            residual=spec["residual"],
-            seed=seed,
-            total_timesteps=spec.get("total_timesteps"),
-            out=run,
-            progress_bar=False,
-            verbose=0,
-            time_limit_s=spec.get("time_limit_s"),
-            env_overrides={"scenario": spec["scenario"]} if spec.get("scenario") else None,
-            hyperparams=point,
-            **limits,
-        )
-    else:
-        # imported by name, as mm-envs train does: only this backend needs RLlib
-        importlib.import_module("baselines.train_rllib").train_rllib(
-            algo=spec["algo"],
-            scenario=spec.get("scenario"),
-            seed=seed,
-            out=run,
-            num_env_runners=spec["num_env_runners"],
-            total_timesteps=spec.get("total_timesteps"),
-            time_limit_s=spec.get("time_limit_s"),
-            hyperparams=point,
-            verbose=0,
-            **limits,
-        )
+    spec = trial_spec(config["spec"], config["point"], int(config["seed"]))
+    train(spec)
+    run = Path(spec.out)
     info = json.loads((run / "train_info.json").read_text())
     best = (info.get("validation") or {}).get("best") or {}
     report = {
@@ -360,7 +361,7 @@ def run_sweep(
                 info = json.loads((run / "train_info.json").read_text())
                 entry.update(
                     command=info.get("command"),
-                    policy=str(_best_model(run, spec["backend"])),
+                    policy=str(get_backend(spec["backend"]).kept_policy(run)),
                     **{
                         k: v
                         for k, v in (res.metrics or {}).items()

@@ -146,7 +146,8 @@ def bench_sb3(adapter: str, mode: str, timesteps: int) -> float:
     import torch
     from stable_baselines3 import PPO
 
-    from baselines.train import parse_policy_kwargs, resolve_hyperparams
+    from baselines.train.common import parse_policy_kwargs
+    from baselines.train.sb3 import resolve_hyperparams
 
     torch.set_num_threads(1)
     hp = resolve_hyperparams("ppo", "mm_parking_v0", residual=mode == "residual")
@@ -154,7 +155,7 @@ def bench_sb3(adapter: str, mode: str, timesteps: int) -> float:
     hp.pop("n_timesteps")
     kw = dict(hp.pop("env_kwargs"))
     kw.update(scenario="random2", action_mode=mode)
-    policy_kwargs = parse_policy_kwargs(hp.pop("policy_kwargs"))
+    policy_kwargs = parse_policy_kwargs(hp.pop("policy_kwargs"), torch.nn)
     venv = _sb3_venv("batched" if adapter == "free" else adapter, n_envs, kw)
     if adapter == "free":
         venv = _free_vec_env(venv)

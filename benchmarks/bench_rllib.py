@@ -23,7 +23,7 @@ import time
 
 import ray
 
-from baselines.train_rllib import build_config, load_hyperparams
+from baselines.train.rllib import build_config, load_hyperparams
 
 
 def measure(runners: int, envs: int, steps: int, repeats: int) -> dict[str, float]:

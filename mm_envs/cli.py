@@ -14,8 +14,8 @@ Commands:
   region-of-attraction maps (:mod:`baselines.roa`).
 * ``mm-envs train [--algo ppo|sac] [--env ID] [--residual/--no-residual] ...``: train an
   SB3 policy (:mod:`baselines.train`; needs the ``rl`` extra); ``--backend benchmarl
-  --algo masac|mappo --scenario S``: a centralised-critic MARL policy
-  (:mod:`baselines.train_benchmarl`; needs the ``marl`` extra).
+  --algo masac|mappo --scenario S``: a centralised-critic MARL policy (the ``marl`` extra);
+  ``--backend rllib``: RLlib on Ray (the ``ray`` extra); ``--from RUN_DIR``: repeat a run.
 * ``mm-envs benchmark [POLICY ...] [--episodes N] [--seed S] [--out DIR]``: evaluate
   policies against the Lyapunov controller (:mod:`baselines.benchmark`).
 
@@ -300,7 +300,8 @@ def _add_train(sub: argparse._SubParsersAction) -> None:
         "mm_parking_v0 (one shared policy; 'rl' extra), with --backend benchmarl a MASAC or MAPPO policy with a "
         "centralised critic on a BenchMARL task ('marl' extra), or with --backend rllib an RLlib PPO, APPO or SAC "
         "module shared by every robot, on a local Ray instance or a cluster ('ray' extra); hyperparameters from "
-        "baselines/hyperparams/<algo>.yml (rllib_<algo>.yml).",
+        "baselines/hyperparams/<algo>.yml (rllib_<algo>.yml). --from RUN_DIR repeats a run from its run_spec.json.",
+        module_name="train.cli",
     )
 
 

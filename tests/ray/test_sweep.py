@@ -18,8 +18,9 @@ from baselines.sweep import (  # noqa: E402
     grid_points,
     load_sweep,
     trial_name,
+    trial_spec,
 )
-from baselines.train import train  # noqa: E402
+from baselines.train import EvalSpec, RunSpec, get_backend, train  # noqa: E402
 from mm_envs.cli import main  # noqa: E402
 
 SWEEP = """\
@@ -77,19 +78,19 @@ def test_two_trial_sweep_is_two_training_runs_then_a_seed_aggregated_benchmark(t
 
     # a trial is the training function itself: the same call outside Tune gives the same run
     direct = tmp_path / "direct"
-    train(
+    spec = RunSpec(
         algo="sac",
-        env_id="MMParkingRandom-v0",
+        env="MMParkingRandom-v0",
         seed=1,
-        total_timesteps=2000,
-        out=direct,
-        progress_bar=False,
+        total_steps=2000,
+        out=str(direct),
+        progress=False,
         verbose=0,
         time_limit_s=300,
-        eval_every=1000,
-        eval_episodes=4,
+        eval=EvalSpec(every=1000, episodes=4),
         hyperparams={"learning_starts": 500},
     )
+    train(spec)
     trial = Path(trials[1]["run"])
     ev_direct = json.loads((direct / "evaluations.json").read_text())["evaluations"]
     ev_trial = json.loads((trial / "evaluations.json").read_text())["evaluations"]
@@ -143,3 +144,41 @@ def test_grid_points_names_and_trial_resources() -> None:
     spec = {"backend": "rllib", "trial_cpus": 1, "num_env_runners": 2}
     assert _trial_resources(spec).bundles == [{"CPU": 1}, {"CPU": 1}, {"CPU": 1}]
     assert _trial_resources({"backend": "sb3", "trial_cpus": 2}).bundles == [{"CPU": 2}]
+
+
+def test_a_trial_is_a_run_spec_of_the_sweeps_keys(tmp_path: Path) -> None:
+    """The sweep file's keys become the trial's RunSpec (one mapping); every backend of the
+    registry sweeps, and a key its backend does not take is refused."""
+    pytest.importorskip("benchmarl")
+    sweep = load_sweep(
+        _write(
+            tmp_path,
+            "name: m\nbackend: benchmarl\nalgo: mappo\nscenario: random2\nseeds: [3]\ntotal_timesteps: 8000\n"
+            "eval_every: 0\ntime_limit_s: 60\ngrid: {experiment.lr: [1.0e-4]}\n",
+        )
+    )
+    point = grid_points(sweep["grid"])[0]
+    spec = trial_spec(sweep, point, 3)
+    assert spec == RunSpec(
+        backend="benchmarl",
+        algo="mappo",
+        env="mm_parking_v0",
+        scenario="random2",
+        seed=3,
+        total_steps=8000,
+        time_limit_s=60.0,
+        eval=EvalSpec(every=0),
+        out=str(Path(sweep["out"]) / "trials" / trial_name("m", point, 3)),
+        hyperparams={"experiment": {"lr": 1e-4}},
+        progress=False,
+        verbose=0,
+    )
+    get_backend("benchmarl").accepts(spec)
+    with pytest.raises(ValueError, match="residual: not taken by the rllib backend"):
+        load_sweep(_write(tmp_path, "name: r\nbackend: rllib\nalgo: ppo\nresidual: false\nseeds: [0]\n", "r.yml"))
+    with pytest.raises(ValueError, match="num_env_runners: not taken by the benchmarl backend"):
+        load_sweep(
+            _write(tmp_path, "name: b\nbackend: benchmarl\nalgo: masac\nnum_env_runners: 2\nseeds: [0]\n", "b.yml")
+        )
+    with pytest.raises(ValueError, match=r"time_limit_s \(--time-limit\) must be a finite number"):
+        load_sweep(_write(tmp_path, "name: t\nbackend: sb3\nalgo: sac\ntime_limit_s: .nan\nseeds: [0]\n", "t.yml"))

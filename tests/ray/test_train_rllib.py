@@ -16,7 +16,8 @@ from ray.rllib.algorithms.algorithm import Algorithm  # noqa: E402
 import mm_envs  # noqa: E402
 from baselines.benchmark import run_benchmark  # noqa: E402
 from baselines.policies import RLlibPolicy, make_policy  # noqa: E402
-from baselines.train_rllib import MODULE_ID, train_rllib  # noqa: E402
+from baselines.train import EvalSpec, RunSpec, train  # noqa: E402
+from baselines.train.rllib import MODULE_ID  # noqa: E402
 from mm_envs.cli import main  # noqa: E402
 
 # a tiny PPO: iterations of 200 env steps, so that one takes a few seconds on 2 cores
@@ -36,19 +37,18 @@ def _train(out: Path, **kw) -> Path:
     args = dict(
         algo="ppo",
         scenario="random2",
-        out=out,
+        out=str(out),
         num_env_runners=1,
         n_envs=1,
-        total_timesteps=1,
-        eval_every=1,
-        eval_episodes=2,
+        total_steps=1,
+        eval=EvalSpec(every=1, episodes=2),
         time_limit_s=0,
         num_cpus=2,
         hyperparams=SMALL,
         verbose=0,
     )
     args.update(kw)
-    return train_rllib(**args)
+    return train(RunSpec(backend="rllib", **args))
 
 
 def test_one_ppo_iteration_on_random2_then_restore_and_benchmark(tmp_path: Path) -> None:
@@ -91,7 +91,7 @@ def test_one_ppo_iteration_on_random2_then_restore_and_benchmark(tmp_path: Path)
     assert gif.stat().st_size > 0
 
     # --resume continues the counters and the validation record
-    _train(out, resume=out / "checkpoint", total_timesteps=400)
+    _train(out, resume=str(out / "checkpoint"), total_steps=400)
     info = json.loads((out / "train_info.json").read_text())
     assert info["env_steps"] == 400 and info["resumed_from"] == str(out / "checkpoint")
     evals = json.loads((out / "evaluations.json").read_text())
@@ -118,7 +118,7 @@ def test_appo_and_sac_train_and_save_a_policy(tmp_path: Path, algo: str) -> None
         tmp_path / algo,
         algo=algo,
         scenario="random1",
-        eval_every=0,
+        eval=EvalSpec(every=0, episodes=2),
         hyperparams={"training": training[algo], "model": {"fcnet_hiddens": [16, 16]}},
     )
     info = json.loads((tmp_path / algo / "train_info.json").read_text())
@@ -129,7 +129,7 @@ def test_appo_and_sac_train_and_save_a_policy(tmp_path: Path, algo: str) -> None
 
 def test_time_limit_stops_before_an_iteration_past_it(tmp_path: Path) -> None:
     out = tmp_path / "timed"
-    _train(out, total_timesteps=10**9, eval_every=0, time_limit_s=30)
+    _train(out, total_steps=10**9, eval=EvalSpec(every=0, episodes=2), time_limit_s=30)
     info = json.loads((out / "train_info.json").read_text())
     assert info["stopped_by"] == "time limit 30 s"
     # stopped before an iteration (about 1 s) that would pass the limit; the final

@@ -1,0 +1,244 @@
+"""The ``sb3`` backend: a stable-baselines3 PPO or SAC policy on a parking env (the ``rl`` extra).
+
+    mm-envs train --algo sac --env MMParkingRandom-v0 --residual --seed 0 --out runs/sac
+
+Hyperparameters come from ``baselines/hyperparams/{ppo,sac}.yml``, keyed by env id
+(``MMParking-v0``, ``MMParkingRandom-v0``, or ``mm_parking_v0`` for the multi-agent
+``ParallelEnv`` with one shared policy, through :class:`mm_envs.rl.sb3.ParallelEnvAdapter`).
+An entry may carry ``eval_every``, ``eval_episodes`` and ``time_limit_s`` (defaults of those
+flags), ``env_kwargs`` (any :class:`~mm_envs.envs.config.EnvConfig` field), and with
+``--residual`` only ``residual_env_kwargs`` (merged into ``env_kwargs``) and
+``residual_overrides`` (keys that replace the entry's own, e.g. a longer ``n_timesteps``).
+
+Writes ``OUT/model.zip``, periodic checkpoints ``OUT/checkpoints/``, TensorBoard logs
+``OUT/tb/`` (when tensorboard is installed), and with validation ``OUT/best_model.zip``
+(:class:`~baselines.train.common.Validator`; the validation scenario is the env id's own, or
+each scenario of a ``--scenario a,b`` mix); every zip carries what its action means
+(``mm_envs_meta``).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from pathlib import Path
+from typing import Any
+
+from baselines.policies import SB3Policy
+from baselines.train.common import (
+    Backend,
+    RunInfo,
+    TimeBudget,
+    Validator,
+    checkpoint_metadata,
+    load_entry,
+    merge_hyperparams,
+    parse_policy_kwargs,
+    resolve_limits,
+)
+from baselines.train.spec import DEFAULT_ENV, RunSpec
+from mm_envs.core._extras import require
+
+torch = require("torch", "rl", "training with stable-baselines3")
+_sb3 = require("stable_baselines3", "rl", "training with stable-baselines3")
+_callbacks = require("stable_baselines3.common.callbacks", "rl", "training with stable-baselines3")
+_adapters = require("mm_envs.rl.sb3", "rl", "training with stable-baselines3")
+
+__all__ = ["Sb3Backend", "load_hyperparams", "resolve_hyperparams"]
+
+# keys of an entry that are not keywords of the SB3 algorithm
+_ENV_SETTINGS = (
+    "n_envs",
+    "n_timesteps",
+    "policy",
+    "env_kwargs",
+    "residual_env_kwargs",
+    "residual_overrides",
+    "policy_kwargs",
+    "eval_every",
+    "eval_episodes",
+    "time_limit_s",
+)
+# scenario of an env id's validation episodes (the id's own; mm_parking_v0 takes env_kwargs')
+_EVAL_SCENARIO = {"MMParkingRandom-v0": "random1", "MMParking-v0": "scenario1", "mm_parking_v0": "scenario1"}
+
+
+def load_hyperparams(algo: str, env_id: str) -> dict[str, Any]:
+    """The entry of ``env_id`` in ``hyperparams/<algo>.yml`` (``policy_kwargs`` still a string).
+
+    :param algo: ``"ppo"`` or ``"sac"``.
+    :param env_id: a key of the YAML file.
+    """
+    return load_entry(f"{algo}.yml", env_id, "env (--env)")
+
+
+def resolve_hyperparams(algo: str, env_id: str, residual: bool) -> dict[str, Any]:
+    """The hyperparameters of a run: :func:`load_hyperparams`, with ``residual_overrides``
+    applied for a residual run and ``residual_env_kwargs`` merged into ``env_kwargs``
+    (``residual_*`` keys removed).
+
+    :param algo: ``"ppo"`` or ``"sac"``.
+    :param env_id: a key of the YAML file.
+    :param residual: a residual run (``--residual``).
+    """
+    hp = load_hyperparams(algo, env_id)
+    overrides = hp.pop("residual_overrides", None) or {}
+    residual_env = hp.pop("residual_env_kwargs", None) or {}
+    env_kwargs = dict(hp.get("env_kwargs") or {})
+    if residual:
+        unknown = sorted(set(overrides) & {"env_kwargs", "residual_env_kwargs", "residual_overrides"})
+        if unknown:
+            raise ValueError(f"{algo}.yml {env_id}: residual_overrides may not set {unknown}")
+        hp.update(overrides)
+        env_kwargs.update(residual_env)
+    hp["env_kwargs"] = env_kwargs
+    return hp
+
+
+class _Validation(_callbacks.BaseCallback):
+    """Every ``eval.every`` agent steps: validate the live model, keep ``best_model.zip``."""
+
+    def __init__(self, validator: Validator, meta: dict[str, Any]) -> None:
+        super().__init__(0)
+        self.validator, self.meta = validator, meta
+
+    def _on_training_start(self) -> None:
+        self.validator.start_at(self.num_timesteps)  # at multiples of eval.every, also when resumed
+
+    def _on_step(self) -> bool:
+        if self.validator.due(self.num_timesteps):
+            n = int(self.num_timesteps)
+            pol = SB3Policy.from_model(self.model, self.meta, name=f"{n}_steps")
+            ev = self.validator.validate(
+                pol, n, {"timesteps": n}, lambda: self.model.save(str(self.validator.out / "best_model.zip"))
+            )
+            self.logger.record("eval/success_rate", ev["success_rate"])
+            self.logger.record("eval/violation_rate", ev["violation_rate"])
+        return True
+
+
+class _TimeLimit(_callbacks.BaseCallback):
+    """Stop ``learn`` before a step that would end past the wall-time limit."""
+
+    def __init__(self, budget: TimeBudget) -> None:
+        super().__init__(0)
+        self.budget = budget
+
+    def _on_step(self) -> bool:
+        return not self.budget.stop_before_next()
+
+
+class Sb3Backend(Backend):
+    """PPO or SAC of stable-baselines3 (``--backend sb3``, the default)."""
+
+    name = "sb3"
+    artifacts = ("best_model.zip", "model.zip")
+    settings_from = "see mm-envs train --help"
+
+    def train(self, spec: RunSpec) -> Path:
+        """Train and save a model; returns ``OUT/model.zip``.
+
+        :param spec: the run.
+        """
+        t_start = time.time()  # the time limit counts from here: setup and validation included
+        self.accepts(spec)
+        algo, env_id = spec.resolved_algo(), spec.env or DEFAULT_ENV[self.name]
+        if spec.resume is not None and not Path(spec.resume).is_file():
+            raise ValueError(f"resume (--resume): no such checkpoint file {spec.resume!r}")
+        torch.set_num_threads(spec.torch_threads)
+        hp = merge_hyperparams(
+            resolve_hyperparams(algo, env_id, spec.residual), spec.hyperparams, f"{algo}.yml {env_id}"
+        )
+        spec = resolve_limits(spec, hp).replace(
+            algo=algo,
+            env=env_id,
+            n_envs=spec.n_envs or int(hp.get("n_envs", 8)),
+            total_steps=spec.total_steps or int(hp.get("n_timesteps", 100_000)),
+        )
+        env_kwargs, scenarios = _env_kwargs(spec, hp)
+        out = Path(spec.out)
+        out.mkdir(parents=True, exist_ok=True)
+        venv = _adapters.make_vec_env(env_id, n_envs=spec.n_envs, seed=spec.seed, **env_kwargs)
+        model = _model(spec, hp, venv, out)
+        info = RunInfo(
+            spec,
+            env_id=env_id,
+            residual=spec.residual,
+            safety_filter=spec.safety_filter,
+            n_envs=spec.n_envs,
+            slots=venv.num_envs,
+            env_kwargs=env_kwargs,
+            hyperparams={k: v for k, v in hp.items() if k != "env_kwargs"},
+            hyperparam_overrides=spec.hyperparams,
+            torch_threads=spec.torch_threads,
+        )
+        # inside every saved zip (checkpoints, best_model, model): what its actions mean
+        model.mm_envs_meta = meta = checkpoint_metadata(self.name, algo, env_id, env_kwargs)
+        validator, budget = Validator(spec, scenarios, t_start), TimeBudget(spec.time_limit_s, t_start)
+        callbacks = [_Validation(validator, meta), _TimeLimit(budget)]
+        if spec.checkpoint_every > 0:
+            save_freq = max(1, spec.checkpoint_every // venv.num_envs)
+            callbacks.append(_callbacks.CheckpointCallback(save_freq, str(out / "checkpoints"), name_prefix=algo))
+        t0, steps0 = time.time(), model.num_timesteps
+        model.learn(
+            total_timesteps=spec.total_steps,
+            callback=callbacks,
+            progress_bar=spec.progress,
+            reset_num_timesteps=spec.resume is None,
+            tb_log_name=algo,
+        )
+        wall = time.time() - t0
+        path = out / self.artifacts[1]
+        model.save(str(path))
+        info.finish(
+            validator,
+            budget,
+            "total timesteps",
+            total_timesteps=model.num_timesteps,
+            wall_time_s=round(wall, 1),
+            env_steps_per_s=round((model.num_timesteps - steps0) / max(wall, 1e-9), 1),
+        )
+        venv.close()
+        return path
+
+
+def _env_kwargs(spec: RunSpec, hp: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:
+    """The env keywords of a resolved run (the YAML's, the action mode, the safety filter,
+    ``--scenario``) and its validation scenarios."""
+    env_kwargs = dict(hp.get("env_kwargs") or {})
+    env_kwargs["action_mode"] = "residual" if spec.residual else "acceleration"
+    if spec.safety_filter:
+        env_kwargs["safety_filter"] = True
+    if spec.scenario is not None:
+        names = [x.strip() for x in spec.scenario.split(",")]
+        env_kwargs["scenario"] = names if len(names) > 1 else names[0]  # a,b,c: a mix (mm_parking_v0)
+    scenario = env_kwargs.get("scenario")
+    if isinstance(scenario, (list, tuple)):
+        if spec.env != "mm_parking_v0":
+            raise ValueError(f"scenario: a list of scenarios ({list(scenario)}) needs --env mm_parking_v0")
+        return env_kwargs, [str(x) for x in scenario]
+    return env_kwargs, [str(scenario or _EVAL_SCENARIO.get(spec.env, "random1"))]
+
+
+def _model(spec: RunSpec, hp: dict[str, Any], venv: Any, out: Path) -> Any:
+    """A new PPO or SAC model of the run's hyperparameters, or the one of ``--resume``."""
+    tb = str(out / "tb") if importlib.util.find_spec("tensorboard") else None  # optional: logs only
+    cls = {"ppo": _sb3.PPO, "sac": _sb3.SAC}[spec.algo]
+    if spec.resume is not None:
+        try:
+            return cls.load(spec.resume, env=venv, tensorboard_log=tb, device="cpu")
+        except Exception as exc:  # a zip of another algorithm or no SB3 checkpoint at all
+            raise ValueError(
+                f"resume (--resume): {spec.resume!r} is not a {spec.algo.upper()} checkpoint for this env "
+                f"({type(exc).__name__}: {exc})"
+            ) from None
+    return cls(
+        hp.get("policy", "MlpPolicy"),
+        venv,
+        seed=spec.seed,
+        verbose=spec.verbose,
+        tensorboard_log=tb,
+        device="cpu",
+        policy_kwargs=parse_policy_kwargs(hp.get("policy_kwargs"), torch.nn),
+        **{k: v for k, v in hp.items() if k not in _ENV_SETTINGS},
+    )
