@@ -258,12 +258,18 @@ class Validator:
                 self.evaluations = json.loads(path.read_text()).get("evaluations", [])
 
     def start_at(self, steps: int) -> None:
-        """Validate next at the first multiple of ``every`` past ``steps`` (a resumed run's count)."""
+        """Validate next at the first multiple of ``every`` past ``steps``.
+
+        :param steps: the run's step counter now (a resumed run's is not 0).
+        """
         if self.every > 0:
             self.next_at = (steps // self.every + 1) * self.every
 
     def due(self, steps: int) -> bool:
-        """Whether a validation is due at ``steps``."""
+        """Whether a validation is due.
+
+        :param steps: the run's step counter now.
+        """
         return self.every > 0 and steps >= self.next_at
 
     def validate(self, policy: Any, steps: int, counts: dict[str, int], keep_best: Callable[[], Any]) -> dict:

@@ -154,7 +154,10 @@ class _Checkpoints:
         return self.path
 
     def module(self, dest: Path) -> Path:
-        """Copy the last saved checkpoint's shared module to ``dest`` (replaced)."""
+        """Copy the last saved checkpoint's shared module to ``dest`` (replaced).
+
+        :param dest: the module directory to write.
+        """
         tmp = dest.with_name(dest.name + ".tmp")
         shutil.rmtree(tmp, ignore_errors=True)
         shutil.copytree(rllib_module_dir(self.path), tmp)
