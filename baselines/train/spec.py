@@ -453,13 +453,30 @@ def _check_overrides(overrides: dict[str, Any], where: str, prefix: str = "") ->
 _BARE_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]*")
 
 
+def _finite(value: Any) -> bool:
+    if isinstance(value, float):
+        return math.isfinite(value)
+    if isinstance(value, list):
+        return all(_finite(v) for v in value)
+    if isinstance(value, dict):
+        return all(_finite(v) for v in value.values())
+    return True
+
+
 def _value(key: str, text: str) -> Any:
     """A ``--hyperparams`` VALUE: JSON (numbers, ``true``, ``null``, lists, quoted strings), else a
-    bare word as a string (``auto``, ``tanh``); anything else is refused rather than guessed."""
+    bare word as a string (``auto``, ``tanh``); anything else, and a non-finite number, is refused
+    rather than guessed."""
+    if text.strip().lstrip("+-") in ("NaN", "Infinity", "nan", "inf", "Inf"):
+        raise ValueError(f"--hyperparams {key}: {text!r} is not a finite number")
     try:
-        return json.loads(text)
+        value = json.loads(text)
     except ValueError:
         pass
+    else:
+        if not _finite(value):
+            raise ValueError(f"--hyperparams {key}: {text!r} holds a number that is not finite")
+        return value
     if _BARE_WORD.fullmatch(text):
         return text
     raise ValueError(

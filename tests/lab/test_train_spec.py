@@ -125,6 +125,9 @@ def test_to_file_and_from_file(tmp_path: Path) -> None:
         (("--no-residual", "--safety-filter"), "--safety-filter needs --residual"),
         (("--hyperparams", "lr"), "--hyperparams: 'lr' is not KEY=VALUE"),
         (("--hyperparams", "lr={a: 1}"), "--hyperparams lr: '{a: 1}' is not a JSON value or a bare word"),
+        (("--hyperparams", "lr=NaN"), "--hyperparams lr: 'NaN' is not a finite number"),
+        (("--hyperparams", "lr=-inf"), "--hyperparams lr: '-inf' is not a finite number"),
+        (("--hyperparams", "net=[1, 1e999]"), "--hyperparams net: '[1, 1e999]' holds a number that is not finite"),
         (("--backend", "rllib", "--num-cpus", "2", "--address", "auto"), "--num-cpus is for a local Ray instance"),
     ],
 )
