@@ -240,13 +240,9 @@ class Validator:
     """
 
     def __init__(self, spec: RunSpec, scenarios: Sequence[str], t_start: float, unit: str = "steps") -> None:
-        self.out, self.every, self.episodes, self.seed = (
-            Path(spec.out),
-            spec.eval.every,
-            spec.eval.episodes,
-            spec.eval.seed,
-        )
-        self.scenarios, self.t_start, self.unit, self.verbose = [str(s) for s in scenarios], t_start, unit, spec.verbose
+        self.out, self.verbose = Path(spec.out), spec.verbose
+        self.every, self.episodes, self.seed = spec.eval.every, spec.eval.episodes, spec.eval.seed
+        self.scenarios, self.t_start, self.unit = [str(s) for s in scenarios], t_start, unit
         self.evaluations: list[dict[str, Any]] = []
         self.record: dict[str, Any] | None = None  # evaluations.json without its evaluations
         self.next_at = self.every
