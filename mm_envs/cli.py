@@ -354,7 +354,7 @@ def _add_sweep(sub: argparse._SubParsersAction) -> None:
         "sweep",
         help="a grid of seeds x hyperparameters, each trial a training run on Ray Tune, then a seed-aggregated benchmark",
         description="Run a sweep file (baselines/sweeps/): every seed x grid point is one Ray Tune trial of the "
-        "package's training function (sb3 or rllib backend, with its time limit); then every trial's best model is "
+        "package's training function (sb3, benchmarl or rllib backend, with its time limit); then every trial's best model is "
         "benchmarked and the seeds aggregated ('ray' extra). --address joins a running Ray cluster.",
     )
 
