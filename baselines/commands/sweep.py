@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from mm_envs.commands.argtypes import positive_int, seed
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -12,13 +14,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     :param p: the parser to add them to.
     """
-    from baselines import sweep
-
-    sweep.add_arguments(p)
+    p.add_argument("sweep", help="the sweep file (YAML; see baselines/sweeps/)")
+    p.add_argument(
+        "--address",
+        default=None,
+        help="a running Ray cluster: auto, HOST:PORT or ray://HOST:PORT (default: start a local Ray instance)",
+    )
+    p.add_argument("--num-cpus", type=positive_int, default=None, help="CPUs of the local Ray instance (default: all)")
+    p.add_argument("--seeds", type=seed, nargs="+", default=None, help="run these seeds instead of the file's")
+    p.add_argument("--out", default=None, help="output directory instead of the file's out")
+    p.add_argument("--no-progress", action="store_true", help="no progress output")
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the command.
+    """Run the command (its module imports the benchmark and Ray Tune, so it is imported here).
 
     :param args: the parsed flags.
     """
