@@ -52,10 +52,6 @@ def test_registered_ids_also_reachable_by_module_prefix() -> None:
     assert gym.make("MMParkingRandom-v0").unwrapped.scenario.name == "random1"
 
 
-@pytest.mark.skipif(
-    "register_envs" not in open(mm_envs.__file__, encoding="utf-8").read(),
-    reason="mm_envs/__init__.py does not register the envs yet",
-)
 def test_import_mm_envs_registers_ids_in_a_fresh_interpreter() -> None:
     code = "import gymnasium as gym, mm_envs; print(gym.make('MMParking-v0').unwrapped.scenario.name); print(mm_envs.parallel_env)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True).stdout
