@@ -24,13 +24,19 @@ __all__ = [
     "ACTION_MODES",
     "DEFAULT_ACTION_SCALE",
     "DEFAULT_AVOIDANCE_SCALES",
+    "POLICY",
+    "POLICY_OPTIONS",
     "EnvConfig",
     "RewardWeights",
     "physics_records",
+    "same_option",
     "task_record",
 ]
 
 ACTION_MODES = ("acceleration", "residual")
+# the metadata key of every EnvConfig field: True for a policy option, one that changes what
+# an action means or what a robot observes (a policy runs in the env of its training values)
+POLICY = "policy"
 
 # Per-channel acceleration limits: action a in [-1, 1]^4 -> u = scale * a
 # (dv/dt [m/s^2], dw1/dt [rad/s^2], dw2/dt [rad/s^2], dw3/dt [rad/s^2]). They cover
@@ -88,6 +94,13 @@ class EnvConfig:
     The options that need more than a line (``action_deadband``, ``wrap_heading``,
     ``safety_filter``, ``speed_guard``), the observation, the rewards and the episode
     ends are specified in docs/environments.md.
+
+    Every field is marked in its metadata (``POLICY``): a *policy option* changes what an
+    action means or what a robot observes (action mode, scale, dead band, ``dt``,
+    ``substeps``, the filters, the observation's optional features, ``neighbour_slots``,
+    ``avoidance_scales``, ``wrap_heading``); a policy is evaluated with the values it was
+    trained with (:meth:`policy_contract`). The others (scenario, time limit, tolerances,
+    rewards, episode rules, rendering) are the task's.
 
     :param scenario: bundled scenario name, path to a TOML file, or a ``Scenario``.
     :param action_mode: ``"acceleration"`` (u = scale * a, held over the control
@@ -155,34 +168,34 @@ class EnvConfig:
         none) beside the numeric ``info["violation"]`` code.
     """
 
-    scenario: Any = "scenario1"
-    action_mode: str = "acceleration"
-    action_scale: tuple[float, float, float, float] = DEFAULT_ACTION_SCALE
-    action_deadband: float = 0.0
-    dt: float = 0.05
-    time_limit: float = 60.0
-    max_episode_steps: int | None = None
-    position_tolerance: float = 0.1
-    angle_tolerance: float = 0.1
-    speed_tolerance: float = 0.1
-    freeze_parked: bool = True
-    end_on_failure: bool = True
-    random_start: bool | None = None
-    observe_reference: bool = True
-    observe_guide: bool = False
-    wrap_heading: str = "off"
-    neighbour_slots: int | None = None
-    safety_margin: float = 0.1
-    avoidance_scales: tuple[float, ...] = DEFAULT_AVOIDANCE_SCALES
-    substeps: int = 1
-    reward_weights: RewardWeights = field(default_factory=RewardWeights)
-    render_mode: str | None = None
-    safety_filter: bool = False
-    safety_kappa: float = DEFAULT_SAFETY_KAPPA
-    safety_epsilon: float = 1.0
-    speed_guard: float | None = None
-    finished_agents: str = "stay"
-    violation_names: bool = False
+    scenario: Any = field(default="scenario1", metadata={POLICY: False})
+    action_mode: str = field(default="acceleration", metadata={POLICY: True})
+    action_scale: tuple[float, float, float, float] = field(default=DEFAULT_ACTION_SCALE, metadata={POLICY: True})
+    action_deadband: float = field(default=0.0, metadata={POLICY: True})
+    dt: float = field(default=0.05, metadata={POLICY: True})
+    time_limit: float = field(default=60.0, metadata={POLICY: False})
+    max_episode_steps: int | None = field(default=None, metadata={POLICY: False})
+    position_tolerance: float = field(default=0.1, metadata={POLICY: False})
+    angle_tolerance: float = field(default=0.1, metadata={POLICY: False})
+    speed_tolerance: float = field(default=0.1, metadata={POLICY: False})
+    freeze_parked: bool = field(default=True, metadata={POLICY: False})
+    end_on_failure: bool = field(default=True, metadata={POLICY: False})
+    random_start: bool | None = field(default=None, metadata={POLICY: False})
+    observe_reference: bool = field(default=True, metadata={POLICY: True})
+    observe_guide: bool = field(default=False, metadata={POLICY: True})
+    wrap_heading: str = field(default="off", metadata={POLICY: True})
+    neighbour_slots: int | None = field(default=None, metadata={POLICY: True})
+    safety_margin: float = field(default=0.1, metadata={POLICY: False})
+    avoidance_scales: tuple[float, ...] = field(default=DEFAULT_AVOIDANCE_SCALES, metadata={POLICY: True})
+    substeps: int = field(default=1, metadata={POLICY: True})
+    reward_weights: RewardWeights = field(default_factory=RewardWeights, metadata={POLICY: False})
+    render_mode: str | None = field(default=None, metadata={POLICY: False})
+    safety_filter: bool = field(default=False, metadata={POLICY: True})
+    safety_kappa: float = field(default=DEFAULT_SAFETY_KAPPA, metadata={POLICY: True})
+    safety_epsilon: float = field(default=1.0, metadata={POLICY: True})
+    speed_guard: float | None = field(default=None, metadata={POLICY: True})
+    finished_agents: str = field(default="stay", metadata={POLICY: False})
+    violation_names: bool = field(default=False, metadata={POLICY: False})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -279,6 +292,16 @@ class EnvConfig:
         if self.render_mode not in (None, "rgb_array", "human"):
             raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {self.render_mode!r}")
 
+    def policy_contract(self) -> dict[str, Any]:
+        """The policy options (:data:`POLICY_OPTIONS`) as resolved here, JSON-ready (tuples
+        as lists): what a checkpoint records so that it is evaluated in the env it was
+        trained in."""
+        contract = {}
+        for k in POLICY_OPTIONS:
+            v = getattr(self, k)
+            contract[k] = list(v) if isinstance(v, tuple) else v
+        return contract
+
     @property
     def step_limit(self) -> int:
         """Number of control intervals after which an episode is truncated."""
@@ -302,6 +325,22 @@ class EnvConfig:
                 + f"; known: {sorted(known)}"
             )
         return cls(**kwargs)
+
+
+# the fields marked as policy options, in field order
+POLICY_OPTIONS = tuple(f.name for f in fields(EnvConfig) if f.metadata[POLICY])
+
+
+def same_option(a: Any, b: Any) -> bool:
+    """Two values of an option are the same (a tuple and a list of equal entries are: JSON
+    reads tuples back as lists).
+
+    :param a: one value.
+    :param b: the other.
+    """
+    if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
+        return len(a) == len(b) and all(same_option(x, y) for x, y in zip(a, b, strict=True))
+    return a == b
 
 
 def _is_integer(v: Any) -> bool:
