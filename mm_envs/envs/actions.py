@@ -3,7 +3,9 @@
 Each channel of an action a is clipped to [-1, 1], passed through the dead band and
 scaled by ``action_scale`` into (dv/dt, dw1/dt, dw2/dt, dw3/dt): the accelerations
 (acceleration mode) or the residual added to u_LbCS (residual mode). NaN or inf is
-refused (the caller raises ``ValueError``).
+refused (the caller raises ``ValueError``). :func:`applied_controls` reads back what the
+physics then applied at the start of an interval: in residual mode u_LbCS plus the residual
+after the safety filter and the speed guard.
 """
 
 from __future__ import annotations
@@ -14,9 +16,22 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from mm_envs.core._jit import JIT_NOALLOC
+from mm_envs.core._jit import JIT, JIT_NOALLOC
+from mm_envs.core.integrator import _rhs, make_integrator_scratch
+from mm_envs.core.layout import (
+    CFG_MODE,
+    MODE_LBCS,
+    MODE_LBCS_FILTERED,
+    PHYSICS_ACCELERATION,
+    PHYSICS_RESIDUAL,
+    WR_CFG,
+    WR_CONTROLS,
+    WR_OPTS,
+    WR_PARAMS,
+    unpack_params,
+)
 
-__all__ = ["action_array", "prepare_controls"]
+__all__ = ["action_array", "applied_controls", "prepare_controls"]
 
 
 def action_array(value: Any, shape: tuple[int, ...], what: str, layout: str) -> np.ndarray:
@@ -69,3 +84,38 @@ def prepare_controls(actions, active, scale, deadband, clipped, controls):
                 clipped[b, i, k] = a
                 controls[b, i, k] = a * scale[k]
     return True
+
+
+@njit(**JIT)
+def applied_controls(world, states, rows, out):
+    """The accelerations u (B, n, 4) that the physics applies at the start of a control
+    interval from ``states`` with the world's controls (after clip, dead band and scale):
+    the controls themselves in acceleration mode; in residual mode u_LbCS(x) plus the
+    residual as the integrator's right-hand side sees it (the safety filter, then the
+    speed guard, :mod:`mm_envs.core.integrator`). Rows not in ``rows`` (bool (B,)) get 0.
+
+    ``world`` is the world record (:mod:`mm_envs.envs.physics`); ``states`` (B, n, 9) the
+    states the interval started from (the world's own are those at its end).
+    """
+    U, cfg, opts = world[WR_CONTROLS], world[WR_CFG], world[WR_OPTS]
+    B, n = states.shape[0], states.shape[1]
+    physics = int(cfg[CFG_MODE])
+    for b in range(B):
+        for i in range(n):
+            for k in range(4):
+                out[b, i, k] = U[b, i, k] if rows[b] else 0.0
+    if physics == PHYSICS_ACCELERATION:
+        return
+    mode = MODE_LBCS if physics == PHYSICS_RESIDUAL else MODE_LBCS_FILTERED
+    P = unpack_params(world[WR_PARAMS])
+    ws, _, _, _, rbuf = make_integrator_scratch(n)
+    xdot = np.empty((n, 9))
+    u = np.empty((n, 4))
+    moving = np.zeros(n, dtype=np.bool_)  # the robots still running at the start were not frozen
+    for b in range(B):
+        if rows[b]:
+            # opts rows 0 and 1 differ in event location only, not in the filter or the guard
+            _rhs(states[b], P, mode, U[b], moving, ws, xdot, u, opts[0], rbuf)
+            for i in range(n):
+                for k in range(4):
+                    out[b, i, k] = u[i, k]

@@ -20,6 +20,7 @@ from mm_envs.core.layout import EVENT_NONE, PHYS_SIZE, pack_params, scenario_par
 from mm_envs.scenario import Scenario
 
 from . import physics
+from .actions import applied_controls
 from .config import EnvConfig, physics_records
 
 __all__ = ["World"]
@@ -129,3 +130,15 @@ class World:
                 physics.step_batch_parallel(self.record, advance, observe, self._chunks)
         else:
             physics.step_batch(self.record, advance, observe)
+
+    def applied_controls(self, states: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """The accelerations (B, n, 4) that the last step applied at the start of its
+        interval (:func:`mm_envs.envs.actions.applied_controls`): the controls buffer, in
+        residual mode added to u_LbCS after the safety filter and the speed guard.
+
+        :param states: the states (B, n, 9) that interval started from.
+        :param rows: bool (B,): the rows it advanced (the others read 0).
+        """
+        out = np.empty((self.num_envs, self.n, 4))
+        applied_controls(self.record, np.ascontiguousarray(states, dtype=np.float64), rows, out)
+        return out
