@@ -1,40 +1,41 @@
-"""Policies with one batched interface, for the benchmark and for rollouts.
+"""Checkpoint policies (SB3, TorchRL, RLlib: the ``rl``, ``marl`` and ``ray`` extras) and
+the :func:`make_policy` of the benchmark, which knows them.
 
-A :class:`Policy` maps per-agent observations (B, obs_dim) float32 to actions (B, 4) in
-[-1, 1] (B = every live agent of every env being evaluated), and says in which
-``action_mode`` its actions are meant (``"residual"``: added to the Lyapunov controller,
-``"acceleration"``: raw accelerations). Observations follow the per-agent layout of
-``docs/environments.md``: the first 27 entries (own features; 30 with ``observe_guide``)
-are the same for every number of robots, the neighbour blocks follow, so a policy trained
-on one robot (obs_dim 27 or 30) is applied to a multi-robot agent's observation by truncating it to its
-first ``obs_dim`` entries (parameter sharing, no view of the neighbours).
+The policy interface, the reference policies and the names and callables of
+:func:`make_policy` are :mod:`mm_envs.eval.policy` (torch-free); this module adds the
+loaders of checkpoints. What a checkpoint's actions mean (its action mode and the policy
+options of :meth:`mm_envs.envs.config.EnvConfig.policy_contract`) is read by one function,
+:func:`read_checkpoint_meta`, for the three kinds, and an explicit option that contradicts
+it is refused (:func:`checkpoint_options`).
 """
 
 from __future__ import annotations
 
-import importlib
 import json
 import zipfile
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mm_envs.core._extras import require
-from mm_envs.core.layout import OBS_OPTIONAL, OBS_REFERENCE_SIZE
+from mm_envs.envs.config import ACTION_MODES, POLICY_OPTIONS, EnvConfig, same_option
+from mm_envs.eval import policy as eval_policy
+from mm_envs.eval.policy import Policy, PolicyLoader
 
 __all__ = [
-    "MEANING_KWARGS",
-    "CallablePolicy",
-    "LyapunovPolicy",
-    "WrappedLyapunovPolicy",
-    "Policy",
+    "CHECKPOINT_LOADERS",
+    "RLLIB_META",
+    "TORCHRL_FORMAT",
+    "CheckpointMeta",
     "RLlibPolicy",
-    "RandomPolicy",
     "SB3Policy",
     "TorchRLPolicy",
-    "ZeroPolicy",
+    "checkpoint_options",
     "make_policy",
+    "read_checkpoint_meta",
     "rllib_module_dir",
     "save_torchrl_policy",
 ]
@@ -43,164 +44,190 @@ __all__ = [
 TORCHRL_FORMAT = "mm_envs.torchrl_policy/1"
 # the training metadata file in an RLlib checkpoint or module directory (baselines.train_rllib)
 RLLIB_META = "mm_envs_meta.json"
+_FIELDS = {f for f in EnvConfig.__dataclass_fields__}
 
 
-# the reference action's entries of an observation (observe_reference, the default)
-_REFERENCE = slice(OBS_OPTIONAL, OBS_OPTIONAL + OBS_REFERENCE_SIZE)
+@dataclass(frozen=True)
+class CheckpointMeta:
+    """What a checkpoint's training metadata says about its actions.
 
-# the env options that change what a learned policy's action means: read from its training
-# metadata, so that it is evaluated in the env it was trained in
-MEANING_KWARGS = (
-    "action_scale",
-    "action_deadband",
-    "dt",
-    "safety_filter",
-    "safety_kappa",
-    "safety_epsilon",
-    "speed_guard",
-    "observe_reference",
-    "observe_guide",
-    "neighbour_slots",
-    "wrap_heading",
-)
-
-
-def _trained_kwargs(meta: dict[str, Any]) -> dict[str, Any]:
-    """The :data:`MEANING_KWARGS` of a checkpoint's training metadata (``action_scale`` a tuple)."""
-    trained = meta.get("env_kwargs") or {}
-    out = {k: trained[k] for k in MEANING_KWARGS if k in trained}
-    if "action_scale" in out:
-        out["action_scale"] = tuple(out["action_scale"])
-    return out
-
-
-class Policy:
-    """Batched per-agent policy: ``policy(obs (B, D)) -> actions (B, 4)``.
-
-    :ivar name: label in benchmark tables.
-    :ivar action_mode: the env ``action_mode`` the actions are meant for.
-    :ivar env_kwargs: extra env keyword arguments the policy needs (e.g. ``safety_filter``).
+    :ivar source: where it was read (a file, or the checkpoint itself for embedded metadata).
+    :ivar algo: the training algorithm (``ppo``, ``sac``, ...), if recorded.
+    :ivar action_mode: the env action mode its actions are meant for.
+    :ivar options: the policy options it was trained with (those recorded; vectors as tuples).
     """
 
-    name: str = "policy"
-    action_mode: str = "acceleration"
-    env_kwargs: dict[str, Any] = {}
-    #: robots of a centralised policy (one network for every robot at once, e.g. an SB3
-    #: checkpoint of ``MMParking-v0``): it is called on (B, n, D) with n = ``joint`` and
-    #: returns (B, n, 4); ``None`` for per-agent policies
-    joint: int | None = None
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        """Actions (B, 4) float32 in [-1, 1] for observations (B, D).
-
-        :param obs: per-agent observations, one row per agent.
-        """
-        raise NotImplementedError
-
-    def reset(self) -> None:
-        """Forget any internal state (called before each batch of episodes)."""
+    source: str
+    algo: str | None
+    action_mode: str
+    options: dict[str, Any]
 
 
-class LyapunovPolicy(Policy):
-    """The Lyapunov controller (LbCS) exactly: zero residual in residual mode.
+def _json_file(path: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(path.read_text())
+    except ValueError as exc:
+        raise ValueError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: the training metadata must be a JSON object, got {type(data).__name__}")
+    return data
 
-    :param name: label.
+
+def _sb3_embedded(path: Path) -> dict[str, Any] | None:
+    """The ``mm_envs_meta`` model attribute inside an SB3 zip (:mod:`baselines.train`)."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            embedded = json.loads(z.read("data")).get("mm_envs_meta")
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+    return embedded if isinstance(embedded, dict) else None
+
+
+def _find_meta(path: Path) -> tuple[str, dict[str, Any]] | None:
+    """(source, metadata) of a checkpoint, the first found in its kind's order."""
+    if path.is_dir():  # RLlib: the directory, its module, the algorithm checkpoint above, then the run
+        module_dir = rllib_module_dir(path)
+        candidates = [
+            path / RLLIB_META,
+            module_dir / RLLIB_META,
+            *(p / RLLIB_META for p in module_dir.parents[:4]),
+            path.parent / "train_info.json",
+        ]
+    else:  # SB3: inside the zip, else beside it
+        embedded = _sb3_embedded(path)
+        if embedded is not None:
+            return str(path), embedded
+        candidates = [
+            path.with_suffix(".json"),
+            path.parent / "train_info.json",
+            path.parent.parent / "train_info.json",
+        ]
+    for cand in candidates:
+        if cand.is_file():
+            return str(cand), _json_file(cand)
+    return None
+
+
+def read_checkpoint_meta(path: str | Path, embedded: dict[str, Any] | None = None) -> CheckpointMeta | None:
+    """The training metadata of a checkpoint, validated, or ``None`` if it has none.
+
+    Where it is looked for: an SB3 ``.zip``: the ``mm_envs_meta`` inside it (written by
+    :mod:`baselines.train`), else ``<checkpoint>.json``, else ``train_info.json`` in its
+    directory or the parent; an RLlib directory: ``mm_envs_meta.json`` in it, in its module
+    directory or the algorithm checkpoint holding that, else ``train_info.json`` beside it;
+    a TorchRL ``.pt``: its blob's ``meta``, passed as ``embedded`` by the loader (it is
+    inside the torch file).
+
+    The metadata is ``{"algo", "residual", "env_kwargs"}`` (``train_info.json`` has more
+    keys); every key of ``env_kwargs`` must be an :class:`~mm_envs.envs.config.EnvConfig`
+    option, and the policy options among them must be valid values; a problem is one
+    ``ValueError`` naming the file and the key.
+
+    :param path: the checkpoint.
+    :param embedded: metadata the loader found inside the checkpoint (TorchRL).
     """
-
-    action_mode = "residual"
-
-    def __init__(self, name: str = "lyapunov") -> None:
-        self.name = name
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return np.zeros((np.asarray(obs).shape[0], 4), dtype=np.float32)
+    path = Path(path)
+    found = (str(path), embedded) if embedded is not None else _find_meta(path)
+    if found is None:
+        return None
+    return _validate_meta(*found)
 
 
-class WrappedLyapunovPolicy(LyapunovPolicy):
-    """The Lyapunov controller with the platform heading kept within pi of its target
-    (env option ``wrap_heading="always"``): zero residual, the heading error taken
-    modulo 2 pi, so the LbCS turns the short way round.
+def _validate_meta(source: str, meta: Any) -> CheckpointMeta:
+    if not isinstance(meta, dict):
+        raise ValueError(f"{source}: the training metadata must be a dict, got {type(meta).__name__}")
+    residual = meta.get("residual")
+    if residual is not None and not isinstance(residual, bool):
+        raise ValueError(f"{source}: residual must be true, false or absent, got {residual!r}")
+    env_kwargs = meta.get("env_kwargs") or {}
+    if not isinstance(env_kwargs, dict):
+        raise ValueError(f"{source}: env_kwargs must be a dict of env options, got {env_kwargs!r}")
+    unknown = sorted(set(env_kwargs) - _FIELDS)
+    if unknown:
+        raise ValueError(f"{source}: env_kwargs: unknown option {unknown[0]!r} (not a field of EnvConfig)")
+    # ("residual" absent: a residual run, as the first checkpoints were written)
+    mode = "acceleration" if residual is False else "residual"
+    if "action_mode" in env_kwargs:
+        written = env_kwargs["action_mode"]
+        if written not in ACTION_MODES:
+            raise ValueError(f"{source}: env_kwargs: action_mode must be one of {ACTION_MODES}, got {written!r}")
+        if residual is not None and written != mode:
+            raise ValueError(f"{source}: env_kwargs: action_mode {written!r} contradicts residual={residual}")
+        mode = written
+    options = {
+        k: tuple(v) if isinstance(v, list) else v
+        for k, v in env_kwargs.items()
+        if k in POLICY_OPTIONS and k != "action_mode"
+    }
+    try:
+        EnvConfig(action_mode=mode, **options)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{source}: env_kwargs: {exc}") from None
+    algo = meta.get("algo")
+    return CheckpointMeta(source, None if algo is None else str(algo), mode, options)
 
-    :param name: label.
+
+def checkpoint_options(
+    meta: CheckpointMeta | None,
+    where: str | Path,
+    action_mode: str | None = None,
+    env_kwargs: dict[str, Any] | None = None,
+) -> tuple[str, dict[str, Any]]:
+    """The action mode and policy options a checkpoint runs with: its metadata's, with the
+    explicit ones of the caller added; an explicit value that contradicts the metadata is
+    refused with both values (a policy runs in the env it was trained in). A checkpoint
+    without metadata needs both ``action_mode`` and ``env_kwargs``.
+
+    :param meta: :func:`read_checkpoint_meta` of the checkpoint.
+    :param where: the checkpoint, for messages.
+    :param action_mode: an explicit action mode.
+    :param env_kwargs: explicit policy options (fields of
+        :meth:`~mm_envs.envs.config.EnvConfig.policy_contract` but ``action_mode``).
     """
-
-    env_kwargs = {"wrap_heading": "always"}  # noqa: RUF012 - read only
-
-    def __init__(self, name: str = "lyapunov-wrapped") -> None:
-        self.name = name
-
-
-class ReferencePolicy(Policy):
-    """The LbCS from the observation in acceleration mode (``lyapunov-held``): the
-    reference action ``clip(u_LbCS / scale, -1, 1)`` (the observation's
-    ``"reference_action"`` entries, ``observe_reference``), sampled at the start of each
-    control interval and held over it, clipped to the acceleration limits: the LbCS
-    through a pure policy's interface, the like-for-like baseline of pure policies. It is
-    not :class:`LyapunovPolicy` (continuous time, unbounded): it fails both paper
-    scenarios (docs/results.md).
-
-    :param name: label.
-    """
-
-    action_mode = "acceleration"
-
-    def __init__(self, name: str = "lyapunov-held") -> None:
-        self.name = name
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return np.asarray(obs, dtype=np.float32)[:, _REFERENCE].copy()
-
-
-class ZeroPolicy(Policy):
-    """Zero acceleration: every robot keeps its velocities (a floor).
-
-    :param name: label.
-    """
-
-    action_mode = "acceleration"
-
-    def __init__(self, name: str = "zero") -> None:
-        self.name = name
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return np.zeros((np.asarray(obs).shape[0], 4), dtype=np.float32)
-
-
-class RandomPolicy(Policy):
-    """Uniform random accelerations in [-1, 1]^4 (a floor); reproducible from ``seed``.
-
-    :param seed: seed of the generator (re-seeded by :meth:`reset`).
-    :param action_mode: ``"acceleration"`` (default) or ``"residual"`` (random residuals).
-    :param name: label.
-    """
-
-    def __init__(self, seed: int = 0, action_mode: str = "acceleration", name: str = "random") -> None:
-        self.seed = int(seed)
-        self.action_mode = action_mode
-        self.name = name
-        self.rng = np.random.default_rng(self.seed)
-
-    def reset(self) -> None:
-        self.rng = np.random.default_rng(self.seed)
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, (np.asarray(obs).shape[0], 4)).astype(np.float32)
+    explicit = dict(env_kwargs or {})
+    for k in explicit:
+        if k not in POLICY_OPTIONS or k == "action_mode":
+            raise ValueError(
+                f"{where}: env_kwargs: {k!r} is not a policy option (one of {[o for o in POLICY_OPTIONS if o != 'action_mode']}); "
+                "other env options are the benchmark's, not the checkpoint's"
+            )
+    if action_mode is not None and action_mode not in ACTION_MODES:
+        raise ValueError(f"{where}: action_mode must be one of {ACTION_MODES}, got {action_mode!r}")
+    if meta is None:
+        if action_mode is None or env_kwargs is None:
+            raise ValueError(
+                f"{where}: the checkpoint carries no training metadata, so what its actions mean (action mode, "
+                "action_scale, dt, filters) is unknown; pass action_mode and env_kwargs explicitly"
+            )
+        checked = _validate_meta(str(where), {"env_kwargs": {"action_mode": action_mode, **explicit}})
+        return action_mode, checked.options
+    if action_mode is not None and action_mode != meta.action_mode:
+        raise ValueError(
+            f"{where}: action_mode: the checkpoint was trained with {meta.action_mode!r}, the call asks for {action_mode!r}"
+        )
+    for k, v in explicit.items():
+        if k in meta.options and not same_option(meta.options[k], v):
+            raise ValueError(
+                f"{where}: {k}: the checkpoint was trained with {meta.options[k]!r}, the call asks for {v!r}"
+            )
+    merged = {**meta.options, **{k: tuple(v) if isinstance(v, list) else v for k, v in explicit.items()}}
+    return meta.action_mode, merged
 
 
 class SB3Policy(Policy):
     """A stable-baselines3 checkpoint (deterministic ``predict``).
 
-    Its action mode and the env options that change what an action means
-    (:data:`MEANING_KWARGS`: ``action_scale``, ``action_deadband``, ``dt``, the safety
-    filter, the speed guard, ...) are read from the zip itself (the model attribute
-    ``mm_envs_meta``, written by :mod:`baselines.train`), else from ``<checkpoint>.json`` or
-    ``train_info.json`` in the checkpoint's directory or its parent. A checkpoint with none
-    of them is refused (it would run silently in the wrong env) unless ``action_mode`` and
-    ``env_kwargs`` are given explicitly.
+    Its action mode and policy options (``action_scale``, ``action_deadband``, ``dt``, the
+    safety filter, the speed guard, ...) come from its training metadata
+    (:func:`read_checkpoint_meta`: inside the zip, else ``<checkpoint>.json`` or
+    ``train_info.json`` beside it). A checkpoint without metadata is refused (it would run
+    silently in the wrong env) unless ``action_mode`` and ``env_kwargs`` are given; with
+    metadata, an explicit value that contradicts it is refused (:func:`checkpoint_options`).
 
     :param path: the ``.zip`` checkpoint (PPO or SAC).
-    :param action_mode: override the action mode.
-    :param env_kwargs: the env options of a checkpoint without metadata (with ``action_mode``).
+    :param action_mode: the action mode (must agree with the metadata's).
+    :param env_kwargs: policy options (must agree with the metadata's; all of them for a
+        checkpoint without metadata, with ``action_mode``).
     :param name: label (default: the file name).
     :param deterministic: the policy's mean action (default); ``False`` samples (seeded by
         ``seed`` at every :meth:`reset`).
@@ -224,9 +251,9 @@ class SB3Policy(Policy):
         self.path = Path(path)
         if not self.path.is_file():
             raise FileNotFoundError(f"no checkpoint {self.path}")
-        meta = self.metadata(self.path)
-        algo = str(meta.get("algo", "")).lower()
-        cls = {"ppo": PPO, "sac": SAC}.get(algo)
+        meta = read_checkpoint_meta(self.path)
+        mode, options = checkpoint_options(meta, self.path, action_mode, env_kwargs)
+        cls = {"ppo": PPO, "sac": SAC}.get((meta.algo or "").lower() if meta else "")
         if cls is None:
             for cls in (PPO, SAC):
                 try:
@@ -238,15 +265,7 @@ class SB3Policy(Policy):
                 raise ValueError(f"{self.path} is neither a PPO nor a SAC checkpoint")
         else:
             self.model = cls.load(str(self.path), device="cpu")
-        if not meta:
-            if action_mode is None or env_kwargs is None:
-                raise ValueError(
-                    f"{self.path}: the checkpoint carries no training metadata (none inside the zip, no "
-                    f"{self.path.with_suffix('.json').name} or train_info.json beside it), so what its actions mean "
-                    "(action mode, action_scale, dt, filters) is unknown; pass action_mode and env_kwargs explicitly"
-                )
-            meta = {"residual": action_mode == "residual", "env_kwargs": dict(env_kwargs)}
-        self._configure(meta, action_mode, name or self.path.stem, deterministic, seed)
+        self._configure(mode, options, name or self.path.stem, deterministic, seed)
 
     @classmethod
     def from_model(
@@ -267,12 +286,11 @@ class SB3Policy(Policy):
         self = cls.__new__(cls)
         self.path = None
         self.model = model
-        self._configure(meta, None, name, deterministic, 0)
+        checked = _validate_meta(name, meta)
+        self._configure(checked.action_mode, checked.options, name, deterministic, 0)
         return self
 
-    def _configure(
-        self, meta: dict[str, Any], action_mode: str | None, name: str, deterministic: bool, seed: int
-    ) -> None:
+    def _configure(self, action_mode: str, options: dict[str, Any], name: str, deterministic: bool, seed: int) -> None:
         self.obs_dim = int(self.model.observation_space.shape[0])
         shape = self.model.action_space.shape
         if len(shape) != 1 or shape[0] % 4 or self.obs_dim % (shape[0] // 4):
@@ -283,9 +301,8 @@ class SB3Policy(Policy):
         self.joint = None if shape[0] == 4 else shape[0] // 4  # a centralised MMParking-v0 policy
         if self.joint is not None:
             self.obs_dim //= self.joint  # one robot's block
-        residual = meta.get("residual")
-        self.action_mode = action_mode or ("acceleration" if residual is False else "residual")
-        self.env_kwargs = _trained_kwargs(meta)
+        self.action_mode = action_mode
+        self.env_kwargs = options
         self.name = name
         self.deterministic = bool(deterministic)
         self.seed = int(seed)
@@ -295,30 +312,6 @@ class SB3Policy(Policy):
             import torch
 
             torch.manual_seed(self.seed)
-
-    @staticmethod
-    def metadata(path: Path) -> dict[str, Any]:
-        """Training metadata of a checkpoint (``{}`` if none is found): the ``mm_envs_meta``
-        inside the zip (written by :mod:`baselines.train`), else ``<checkpoint>.json`` or
-        ``train_info.json`` in its directory or its parent.
-
-        :param path: the checkpoint ``.zip``.
-        """
-        try:
-            with zipfile.ZipFile(path) as z:
-                embedded = json.loads(z.read("data")).get("mm_envs_meta")
-        except (OSError, KeyError, ValueError, zipfile.BadZipFile):
-            embedded = None
-        if isinstance(embedded, dict):
-            return embedded
-        for cand in (
-            path.with_suffix(".json"),
-            path.parent / "train_info.json",
-            path.parent.parent / "train_info.json",
-        ):
-            if cand.is_file():
-                return json.loads(cand.read_text())
-        return {}
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
@@ -345,8 +338,8 @@ def save_torchrl_policy(path: str | Path, policy: Any, n_agents: int, meta: dict
     :param policy: a ``TensorDictModule`` reading ``("agents", "observation")`` (B, n, D)
         and writing ``("agents", "action")`` (B, n, 4).
     :param n_agents: n, the agent count the actor was built for.
-    :param meta: ``residual`` and ``env_kwargs`` (the :data:`MEANING_KWARGS`), as SB3
-        checkpoints carry them.
+    :param meta: ``residual`` and ``env_kwargs`` (the run's
+        :meth:`~mm_envs.envs.config.EnvConfig.policy_contract`), as SB3 checkpoints carry them.
     """
     torch = require("torch", "marl", "saving a TorchRL policy")
     path = Path(path)
@@ -368,9 +361,10 @@ class TorchRLPolicy(Policy):
 
     :param path: the ``.pt`` file.
     :param name: label (default: the file name).
+    :param env_kwargs: policy options the call expects (must agree with the file's metadata).
     """
 
-    def __init__(self, path: str | Path, name: str | None = None) -> None:
+    def __init__(self, path: str | Path, name: str | None = None, env_kwargs: dict[str, Any] | None = None) -> None:
         torch = require("torch", "marl", "loading a TorchRL policy")
         self._tensordict = require("tensordict", "marl", "loading a TorchRL policy")
         self._envs_utils = require("torchrl.envs.utils", "marl", "loading a TorchRL policy")
@@ -387,9 +381,8 @@ class TorchRLPolicy(Policy):
             raise ValueError(f"{self.path}: not a TorchRL policy file of this package (format {TORCHRL_FORMAT})")
         self.module = blob["policy"]
         self.n_agents = int(blob["n_agents"])
-        meta = blob["meta"]
-        self.action_mode = "residual" if meta.get("residual", True) else "acceleration"
-        self.env_kwargs = _trained_kwargs(meta)
+        meta = read_checkpoint_meta(self.path, embedded=blob.get("meta") or {})
+        self.action_mode, self.env_kwargs = checkpoint_options(meta, self.path, env_kwargs=env_kwargs)
         self.name = name or self.path.stem
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
@@ -444,9 +437,10 @@ class RLlibPolicy(Policy):
 
     :param path: the directory.
     :param name: label (default: the run directory's name and the directory's).
+    :param env_kwargs: policy options the call expects (must agree with the metadata).
     """
 
-    def __init__(self, path: str | Path, name: str | None = None) -> None:
+    def __init__(self, path: str | Path, name: str | None = None, env_kwargs: dict[str, Any] | None = None) -> None:
         torch = require("torch", "ray", "loading an RLlib policy")
         rl_module = require("ray.rllib.core.rl_module.rl_module", "ray", "loading an RLlib policy")
         self._torch = torch
@@ -455,12 +449,13 @@ class RLlibPolicy(Policy):
         if not self.path.is_dir():
             raise FileNotFoundError(f"no RLlib checkpoint directory {self.path}")
         module_dir = rllib_module_dir(self.path)
-        meta = self.metadata(self.path, module_dir)
-        if not meta:
+        meta = read_checkpoint_meta(self.path)
+        if meta is None:
             raise ValueError(
                 f"{self.path}: no {RLLIB_META} or train_info.json, so what its actions mean (action mode, "
                 "action_scale, dt, filters) is unknown"
             )
+        self.action_mode, self.env_kwargs = checkpoint_options(meta, self.path, env_kwargs=env_kwargs)
         try:
             self.module = rl_module.RLModule.from_checkpoint(str(module_dir.resolve()))
         except Exception as exc:  # noqa: BLE001 - any unreadable directory
@@ -470,27 +465,7 @@ class RLlibPolicy(Policy):
         self.obs_dim = int(self.module.observation_space.shape[0])
         if tuple(self.module.action_space.shape) != (4,):
             raise ValueError(f"{module_dir}: action space {self.module.action_space.shape}, not one robot's (4,)")
-        self.action_mode = "residual" if meta.get("residual", True) else "acceleration"
-        self.env_kwargs = _trained_kwargs(meta)
         self.name = name or (self.path.parent.name + "/" + self.path.name)
-
-    @staticmethod
-    def metadata(path: Path, module_dir: Path) -> dict[str, Any]:
-        """Training metadata (``{}`` if none): ``mm_envs_meta.json`` in ``path``, ``module_dir``
-        or the algorithm checkpoint holding it, else ``train_info.json`` beside ``path``.
-
-        :param path: the directory given.
-        :param module_dir: its module directory (:func:`rllib_module_dir`).
-        """
-        for cand in (
-            path / RLLIB_META,
-            module_dir / RLLIB_META,
-            *(p / RLLIB_META for p in module_dir.parents[:4]),
-            path.parent / "train_info.json",
-        ):
-            if cand.is_file():
-                return json.loads(cand.read_text())
-        return {}
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         torch = self._torch
@@ -504,98 +479,33 @@ class RLlibPolicy(Policy):
         return np.clip(act.numpy().astype(np.float32).reshape(obs.shape[0], 4), -1.0, 1.0)
 
 
-class CallablePolicy(Policy):
-    """Any Python callable as a policy: ``fn(obs (B, D) float32) -> actions (B, 4)``.
-
-    The callable may carry ``action_mode`` (default ``"residual"``: its actions are added
-    to the LbCS, so a callable returning zeros is the LbCS) and ``env_kwargs`` (the env
-    options its actions need) as attributes, and a ``reset()`` method.
-
-    :param fn: the callable.
-    :param name: label.
-    """
-
-    def __init__(self, fn: Any, name: str) -> None:
-        if not callable(fn):
-            raise ValueError(f"{name}: {fn!r} is not callable")
-        self.fn = fn
-        self.name = name
-        self.action_mode = str(getattr(fn, "action_mode", "residual"))
-        if self.action_mode not in ("residual", "acceleration"):
-            raise ValueError(f"{name}: action_mode must be 'residual' or 'acceleration', got {self.action_mode!r}")
-        self.env_kwargs = dict(getattr(fn, "env_kwargs", {}) or {})
-
-    def reset(self) -> None:
-        if callable(getattr(self.fn, "reset", None)):
-            self.fn.reset()
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        obs = np.asarray(obs, dtype=np.float32)
-        act = np.asarray(self.fn(obs), dtype=np.float32)
-        if act.shape != (obs.shape[0], 4):
-            raise ValueError(f"{self.name} returned actions of shape {act.shape} for {obs.shape[0]} observations")
-        if not np.isfinite(act).all():
-            raise ValueError(f"{self.name} returned non-finite actions")
-        return np.clip(act, -1.0, 1.0)
-
-
-def _load_callable(spec: str, name: str | None) -> Policy:
-    """``module:attr`` (``attr`` may be dotted): a :class:`Policy` instance as it is, a
-    :class:`Policy` subclass instantiated, any other callable wrapped in :class:`CallablePolicy`."""
-    module_name, _, attr = spec.partition(":")
-    try:
-        obj: Any = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ValueError(f"policy {spec!r}: cannot import module {module_name!r} ({exc})") from None
-    for part in attr.split("."):
-        if not hasattr(obj, part):
-            raise ValueError(f"policy {spec!r}: module {module_name!r} has no attribute {attr!r}")
-        obj = getattr(obj, part)
-    if isinstance(obj, type) and issubclass(obj, Policy):
-        obj = obj()
-    if isinstance(obj, Policy):
-        if name:
-            obj.name = name
-        return obj
-    return CallablePolicy(obj, name or attr)
-
-
-def make_policy(spec: str | Policy, seed: int = 0) -> Policy:
-    """A policy from a name (``lyapunov``, ``lyapunov-wrapped``, ``lyapunov-held``, ``zero``, ``random``,
-    ``random-residual``), a checkpoint path (an SB3 ``.zip``: single-robot, shared multi-robot
-    or centralised ``MMParking-v0``; a TorchRL ``.pt`` of ``mm-envs train --backend
-    benchmarl``; an RLlib checkpoint or module directory of ``--backend rllib``) or a callable ``module:attr`` (:class:`CallablePolicy`); ``NAME=SPEC``
-    sets the label.
-
-    :param spec: the name, path, or a :class:`Policy` (returned as is).
-    :param seed: seed of the random policies.
-    """
-    if isinstance(spec, Policy):
-        return spec
-    simple = {
-        "lyapunov": LyapunovPolicy,
-        "lyapunov-wrapped": WrappedLyapunovPolicy,
-        "lyapunov-held": ReferencePolicy,
-        "zero": ZeroPolicy,
-    }
-    if spec in simple:
-        return simple[spec]()
-    if spec == "random":
-        return RandomPolicy(seed)
-    if spec == "random-residual":
-        return RandomPolicy(seed, action_mode="residual", name="random-residual")
-    name = None
-    if "=" in spec:
-        name, spec = spec.split("=", 1)
-    if ":" in spec and not Path(spec).exists() and not spec.endswith((".zip", ".pt")):
-        return _load_callable(spec, name)
-    if spec.endswith(".pt"):
-        return TorchRLPolicy(spec, name=name)
-    if Path(spec).is_dir():
-        return RLlibPolicy(spec, name=name)
-    if spec.endswith(".zip") or Path(spec).is_file():
+def _load_sb3(spec: str, name: str | None) -> Policy | None:
+    if spec.endswith(".zip") or (Path(spec).is_file() and not spec.endswith(".pt")):
         return SB3Policy(spec, name=name)
-    raise ValueError(
-        f"unknown policy {spec!r}: use lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual, "
-        "an SB3 checkpoint .zip, a TorchRL policy .pt, an RLlib checkpoint directory or a callable module:attr"
-    )
+    return None
+
+
+def _load_torchrl(spec: str, name: str | None) -> Policy | None:
+    return TorchRLPolicy(spec, name=name) if spec.endswith(".pt") else None
+
+
+def _load_rllib(spec: str, name: str | None) -> Policy | None:
+    return RLlibPolicy(spec, name=name) if Path(spec).is_dir() else None
+
+
+#: the checkpoint loaders of :func:`make_policy`, in the order they are tried
+CHECKPOINT_LOADERS: tuple[PolicyLoader, ...] = (_load_torchrl, _load_rllib, _load_sb3)
+
+
+def make_policy(spec: str | Policy, seed: int = 0, loaders: Sequence[PolicyLoader] = CHECKPOINT_LOADERS) -> Policy:
+    """:func:`mm_envs.eval.policy.make_policy` with the checkpoint loaders: a name, a
+    callable ``module:attr``, an SB3 ``.zip`` (single-robot, shared multi-robot or
+    centralised ``MMParking-v0``), a TorchRL ``.pt`` of ``mm-envs train --backend
+    benchmarl`` or an RLlib checkpoint or module directory of ``--backend rllib``;
+    ``NAME=SPEC`` sets the label.
+
+    :param spec: the name, path, or a :class:`~mm_envs.eval.policy.Policy` (returned as is).
+    :param seed: seed of the random policies.
+    :param loaders: the checkpoint loaders (default :data:`CHECKPOINT_LOADERS`).
+    """
+    return eval_policy.make_policy(spec, seed=seed, loaders=loaders)

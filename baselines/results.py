@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines.aggregate import aggregate_table
 from baselines.plots import learning_curves, success_figure
+from baselines.report import aggregate_table
 from mm_envs.core._extras import require
 
 __all__ = ["BEGIN", "END", "leaderboard", "load_runs", "main", "plot_training", "training_curve"]

@@ -10,7 +10,7 @@ the chosen robot's platform centre) and each of K headings th1 = -pi + 2 pi k / 
 chosen robot starts at rest with its arm at the scenario's start angles (th2, th3); the
 other robots start at the scenario's start. Starts outside D(L) (a body inside a wall,
 an obstacle, a bay line, ...) are marked ``infeasible`` and not run. Every other start
-runs as one episode of the benchmark's batched rollout (:func:`baselines.benchmark.run_episodes`,
+runs as one episode of the benchmark's batched rollout (:func:`mm_envs.eval.rollout.run_episodes`,
 the env's own episode ends, default options: 60 s, parked robots frozen, a violation ends
 the episode), and the chosen robot's ending is classified (:data:`OUTCOMES`):
 
@@ -21,10 +21,10 @@ the episode), and the chosen robot's ending is classified (:data:`OUTCOMES`):
 * ``ended by another robot``: another robot's violation ended the episode first.
 
 The feasible starts run in batches of ``--batch`` episodes (in grid order), each batch one
-call of :func:`~baselines.benchmark.run_episodes`. With ``--ray`` (the ``ray`` extra) every
+call of :func:`~mm_envs.eval.rollout.run_episodes`. With ``--ray`` (the ``ray`` extra) every
 batch is one Ray task of one CPU, on a local instance or on the running cluster at
 ``--address ADDR`` (which needs ``--ray``), through
-:func:`baselines.benchmark.run_tasks`; each task classifies its batch as the serial loop
+:func:`baselines.distributed.run_tasks`; each task classifies its batch as the serial loop
 does (:func:`roa_batch`), so the maps are identical to the serial run's with the same
 flags, the batch included (``--batch`` keeps its default of 8192 with ``--ray``: the batch
 is part of a map's definition, as the benchmark's chunk is, since a random policy is
@@ -58,11 +58,12 @@ from typing import Any
 import numpy as np
 
 import mm_envs
-from baselines.benchmark import check_ray_flags, episode_end_modes, run_episodes, run_tasks, task_policy
-from baselines.distributed import ray_session
-from baselines.policies import Policy, make_policy
+from baselines.distributed import check_ray_flags, ray_session, run_tasks, task_policy
+from baselines.policies import make_policy
 from mm_envs.core._extras import require
 from mm_envs.core.layout import VIOLATIONS
+from mm_envs.eval.policy import Policy
+from mm_envs.eval.rollout import episode_end_modes, run_episodes
 from mm_envs.scenario import platform_center_to_end_effector
 from mm_envs.viz.plotting import draw_workspace
 
@@ -123,7 +124,7 @@ class RoaMap:
     :ivar wall_time_s: time of the rollouts.
     :ivar execution: how the map ran: ``execution`` (serial or ray), ``batch``, ``tasks``,
         and with Ray ``cluster_cpus``, ``nodes`` and ``ray_start_s``
-        (:func:`baselines.benchmark.run_tasks`).
+        (:func:`baselines.distributed.run_tasks`).
     """
 
     def __init__(
@@ -164,7 +165,7 @@ def roa_batch(
     """One batch of a map, serial or a Ray task: the chosen robot's outcome code
     (:data:`OUTCOMES`) and park time [s] (NaN: not parked) from each start.
 
-    :param policy: the policy or its spec (:func:`baselines.benchmark.task_policy`).
+    :param policy: the policy or its spec (:func:`baselines.distributed.task_policy`).
     :param seed: seed of the random policies.
     :param scenario: bundled scenario name.
     :param starts: the batch's start states (B, n, 9).

@@ -26,8 +26,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from baselines.benchmark import FIXED_SUITES, RANDOM_SUITES, chunk_starts, execute_benchmark, suite_starts
+from baselines.benchmark import run_benchmark
 from baselines.distributed import ray_session
+from mm_envs.eval.suites import FIXED_SUITES, RANDOM_SUITES, chunk_starts, suite_starts
 
 ROOT = Path(__file__).resolve().parents[1]
 CHECKPOINT = ROOT / "baselines" / "checkpoints" / "sac_residual_wrapped_random1.zip"
@@ -36,7 +37,7 @@ CHECKPOINT = ROOT / "baselines" / "checkpoints" / "sac_residual_wrapped_random1.
 def _serial(policies: list[str], out: Path, kw: dict[str, Any]) -> float:
     """Wall time of the serial run."""
     t0 = time.perf_counter()
-    execute_benchmark(policies, out=out, **kw)
+    run_benchmark(policies, out=out, **kw)
     return time.perf_counter() - t0
 
 
@@ -45,7 +46,7 @@ def _on_ray(policies: list[str], out: Path, kw: dict[str, Any]) -> tuple[float, 
     t0 = time.perf_counter()
     with ray_session(num_cpus=2):
         t1 = time.perf_counter()
-        execute_benchmark(policies, out=out, ray=True, **kw)
+        run_benchmark(policies, out=out, ray=True, **kw)
         t2 = time.perf_counter()
     return time.perf_counter() - t0, t1 - t0, t2 - t1
 
@@ -73,7 +74,7 @@ def main() -> None:
     files: set[bytes] = set()
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(args.out or tmp)
-        execute_benchmark(policies, out=None, **{**kw, "episodes": 2, "time_limit": 1.0})  # compile, cache
+        run_benchmark(policies, out=None, **{**kw, "episodes": 2, "time_limit": 1.0})  # compile, cache
         for r in range(args.rounds):
             for which in ("serial", "ray") if r % 2 == 0 else ("ray", "serial"):
                 d = out / f"{which}{r}"

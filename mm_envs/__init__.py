@@ -2,7 +2,8 @@
 
 Re-exports only. Layers (docs/architecture.md): :mod:`mm_envs.scenario` (data) ->
 :mod:`mm_envs.core` (model, control, simulation) -> :mod:`mm_envs.viz` ->
-:mod:`mm_envs.envs` (Gymnasium and PettingZoo faces) -> :mod:`mm_envs.rl`.
+:mod:`mm_envs.envs` (Gymnasium and PettingZoo faces) -> :mod:`mm_envs.eval` (policies,
+benchmark rollouts and metrics, torch-free) -> :mod:`mm_envs.rl`.
 """
 
 from .core import (

@@ -211,7 +211,7 @@ def _add_render(sub: argparse._SubParsersAction) -> None:
 def _cmd_render(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .envs.rollout import VIDEO_SUFFIXES, render_rollout
+    from .eval.video import VIDEO_SUFFIXES, render_rollout
 
     if args.every < 1:
         raise CommandError(f"--every must be a positive integer, got {args.every}")
@@ -244,9 +244,12 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _render_policy(spec: str) -> Any:
-    """A policy of ``mm-envs render``: the three names the env layer knows as they are,
-    anything else through the benchmark's :func:`baselines.policies.make_policy`."""
-    if spec in ("lyapunov", "zero", "random"):
+    """A policy of ``mm-envs render``: the names of :mod:`mm_envs.eval.policy` as they are
+    (``render_rollout`` builds them), anything else through the benchmark's
+    :func:`baselines.policies.make_policy`."""
+    from .eval.policy import POLICY_NAMES
+
+    if spec in POLICY_NAMES:
         return spec
     import importlib
 

@@ -13,7 +13,10 @@ TESTS = Path(__file__).resolve().parent
 ABOVE = {
     "scenario": ("mm_envs.envs", "mm_envs.viz", "mm_envs.rl", "baselines"),
     "core": ("mm_envs.envs", "mm_envs.viz", "mm_envs.rl", "baselines"),
-    "envs": ("mm_envs.rl", "baselines"),
+    "envs": ("mm_envs.eval", "mm_envs.rl", "baselines"),
+    # the evaluation's tests run on the core install: the benchmark's orchestration
+    # (baselines.benchmark) with the reference policies, nothing of the extras
+    "eval": ("mm_envs.rl", "mm_envs.benchmarl", "torch", "stable_baselines3", "torchrl", "ray", "tqdm", "yaml"),
 }
 
 

@@ -11,6 +11,8 @@ pettingzoo) load on first use of a name below.
 * :func:`batched_parallel_env`, :class:`BatchedParallelEnv` - B multi-agent envs as
   arrays (B, n, ...) in one batched simulation (:mod:`mm_envs.envs.batched`).
 * :class:`EnvConfig`, :class:`RewardWeights` - every option, validated.
+* :class:`ParkingTask`, :class:`StepBatch` - the batched task API under every face
+  (:mod:`mm_envs.envs.task`).
 """
 
 from __future__ import annotations
@@ -26,7 +28,9 @@ __all__ = [
     "EnvConfig",
     "MMParkingEnv",
     "MMParkingVectorEnv",
+    "ParkingTask",
     "RewardWeights",
+    "StepBatch",
     "batched_parallel_env",
     "env",
     "parallel_env",
@@ -44,6 +48,8 @@ _LAZY = {
     "MMParkingVectorEnv": "vector",
     "EnvConfig": "config",
     "RewardWeights": "config",
+    "ParkingTask": "task",
+    "StepBatch": "task",
 }
 
 

@@ -1,4 +1,4 @@
-"""Rendering of the environments (frames of one env); rollout videos are :mod:`mm_envs.envs.rollout`.
+"""Rendering of the environments (frames of one env); rollout videos are :mod:`mm_envs.eval.video`.
 
 matplotlib is imported only when a frame is drawn, and always through its
 object-oriented API on an Agg canvas (:func:`mm_envs.viz.plotting.render_frame`), so

@@ -17,17 +17,12 @@ import pytest
 ray = pytest.importorskip("ray")
 pytest.importorskip("tqdm")
 
-from baselines.benchmark import (  # noqa: E402
-    chunk_episodes,
-    chunk_starts,
-    concat_episodes,
-    run_benchmark,
-    run_tasks,
-    suite_starts,
-)
-from baselines.distributed import ray_session  # noqa: E402
-from baselines.policies import RandomPolicy, ZeroPolicy  # noqa: E402
+from baselines.benchmark import chunk_episodes, run_benchmark  # noqa: E402
+from baselines.distributed import ray_session, run_tasks  # noqa: E402
 from mm_envs.cli import main  # noqa: E402
+from mm_envs.eval.policy import RandomPolicy, ZeroPolicy  # noqa: E402
+from mm_envs.eval.rollout import concat_episodes  # noqa: E402
+from mm_envs.eval.suites import chunk_starts, suite_starts  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 SUITES = ("scenario1", "random1", "random2")
@@ -73,8 +68,8 @@ def _central() -> ZeroPolicy:
 
 def test_benchmark_on_ray_is_the_serial_benchmark(tmp_path: Path, local_ray: Any) -> None:
     pols: list[Any] = ["lyapunov", "random", "zero", RandomPolicy(seed=5, name="random5"), _central()]
-    serial = run_benchmark(pols, out=tmp_path / "serial", **KW)
-    on_ray = run_benchmark(pols, out=tmp_path / "ray", ray=True, **KW)
+    serial, _ = run_benchmark(pols, out=tmp_path / "serial", **KW)
+    on_ray, _ = run_benchmark(pols, out=tmp_path / "ray", ray=True, **KW)
     text = (tmp_path / "serial" / "benchmark.json").read_text()
     assert (tmp_path / "ray" / "benchmark.json").read_text() == text
     assert (tmp_path / "ray" / "benchmark.md").read_text() == (tmp_path / "serial" / "benchmark.md").read_text()
@@ -97,7 +92,7 @@ def test_benchmark_on_ray_is_the_serial_benchmark(tmp_path: Path, local_ray: Any
     # so a Ray path that ran a suite whole, or cut it otherwise, would not match
     r2 = data["suites"]["random2"]["policies"]
     assert r2["random"] != r2["zero"] != r2["lyapunov"] and r2["random"] != r2["random5"]
-    whole = run_benchmark(pols[:3], out=None, **{**KW, "chunk": None})
+    whole, _ = run_benchmark(pols[:3], out=None, **{**KW, "chunk": None})
     assert whole["chunk"] is None
     for suite in ("random1", "random2"):
         assert whole["suites"][suite]["policies"]["random"] != serial["suites"][suite]["policies"]["random"]

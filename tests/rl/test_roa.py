@@ -12,9 +12,9 @@ import pytest
 pytest.importorskip("stable_baselines3")
 
 import mm_envs  # noqa: E402
-from baselines.policies import LyapunovPolicy  # noqa: E402
 from baselines.roa import INFEASIBLE, OUTCOMES, roa_map, roa_starts  # noqa: E402
 from mm_envs.core.parking import end_modes  # noqa: E402
+from mm_envs.eval.policy import LyapunovPolicy  # noqa: E402
 from mm_envs.scenario import end_effector_to_platform_center  # noqa: E402
 
 

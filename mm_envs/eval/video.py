@@ -10,10 +10,11 @@ import numpy as np
 
 from mm_envs.core._extras import require
 from mm_envs.core.layout import VIOLATIONS
+from mm_envs.envs.mm_parking_v0 import parallel_env
 from mm_envs.scenario import Scenario
 from mm_envs.viz import plotting
 
-from .mm_parking_v0 import parallel_env
+from .policy import Policy, PolicyLoader, RandomPolicy, ZeroPolicy, make_policy
 
 __all__ = ["VIDEO_SUFFIXES", "render_rollout"]
 
@@ -25,32 +26,32 @@ def render_rollout(
     scenario: str | Path | Scenario,
     out: str | Path,
     *,
-    policy: Any = "lyapunov",
+    policy: Policy | str = "lyapunov",
     duration: float = 60.0,
     fps: float | None = None,
     every: int = 1,
     seed: int | None = None,
     action_mode: str | None = None,
-    compare: Sequence[Any] = (),
+    compare: Sequence[Policy | str] = (),
+    loaders: Sequence[PolicyLoader] = (),
 ) -> dict[str, Any]:
     """Roll out a policy in the ParallelEnv and write an animation (GIF, MP4, ...).
 
     :param scenario: bundled name, TOML path or Scenario.
     :param out: output file; the format follows the suffix (imageio).
-    :param policy: ``"lyapunov"`` (the LbCS itself: residual mode, zero action),
-        ``"zero"`` (zero action in ``action_mode``), ``"random"``, or a policy object: a
-        callable mapping the live agents' observations (k, D) to actions (k, 4), with the
-        attributes ``action_mode`` and ``env_kwargs`` (the env options its actions need),
-        ``name``, and optionally ``reset()`` and ``joint`` (a centralised policy of n robots,
-        called on (1, n, D)); e.g. any :class:`baselines.policies.Policy`.
+    :param policy: a :class:`~mm_envs.eval.policy.Policy` (its ``joint`` policies are
+        called on (1, n, D)), or a spec of :func:`~mm_envs.eval.policy.make_policy` (a name
+        such as ``"lyapunov"``, ``"zero"``, ``"random"``, ``module:attr``, or a checkpoint
+        that one of ``loaders`` builds).
     :param duration: episode time limit [s].
     :param fps: frames per second of the animation; default real time / ``every``.
     :param every: keep every ``every``-th frame.
-    :param seed: reset seed (random starts, random policy).
-    :param action_mode: env action mode of a named policy; default ``"residual"`` for
-        the lyapunov policy, ``"acceleration"`` otherwise.
+    :param seed: reset seed (random starts; the random policy's seed, 0 if None).
+    :param action_mode: the action mode of ``"zero"`` and ``"random"`` (default
+        acceleration); any other policy's own mode must not be contradicted.
     :param compare: more policies run from the same start (the same ``seed``), drawn side
         by side with ``policy`` in one animation, each panel labelled with its name.
+    :param loaders: checkpoint loaders of :func:`~mm_envs.eval.policy.make_policy`.
     :returns: summary dict (frames, steps, parked and failed agents, output path); with
         ``compare``, ``"panels"`` holds one such summary per policy.
     """
@@ -60,7 +61,9 @@ def render_rollout(
         raise ValueError(f"every must be a positive integer, got {every!r}")
     if Path(out).suffix.lower() not in VIDEO_SUFFIXES:
         raise ValueError(f"out: the file name must end in one of {VIDEO_SUFFIXES} (the format), got {str(out)!r}")
-    runs = [_rollout(scenario, p, duration, every, seed, action_mode) for p in (policy, *compare)]
+    runs = [
+        _rollout(scenario, _policy(p, seed, action_mode, loaders), duration, every, seed) for p in (policy, *compare)
+    ]
     if compare:  # panels side by side, each under its label; shorter runs hold their last frame
         length = max(len(r["frames"]) for r in runs)
         width = runs[0]["frames"][0].shape[1]
@@ -95,52 +98,47 @@ def render_rollout(
     return result
 
 
+def _policy(spec: Policy | str, seed: int | None, action_mode: str | None, loaders: Sequence[PolicyLoader]) -> Policy:
+    """The policy of a panel (see :func:`render_rollout`)."""
+    if spec == "zero" and action_mode is not None:
+        return ZeroPolicy(action_mode=action_mode)
+    if spec == "random" and action_mode is not None:
+        return RandomPolicy(seed or 0, action_mode=action_mode)
+    pol = make_policy(spec, seed=seed or 0, loaders=loaders)
+    if action_mode is not None and action_mode != pol.action_mode:
+        raise ValueError(
+            f"policy {pol.name!r} acts in {pol.action_mode} mode; action_mode={action_mode!r} contradicts it"
+        )
+    return pol
+
+
 def _rollout(
     scenario: str | Path | Scenario,
-    policy: Any,
+    policy: Policy,
     duration: float,
     every: int,
     seed: int | None,
-    action_mode: str | None,
 ) -> dict[str, Any]:
     """One episode of ``policy`` (see :func:`render_rollout`): its frames and summary."""
-    if isinstance(policy, str):
-        if policy not in ("lyapunov", "zero", "random"):
-            raise ValueError(f"policy must be 'lyapunov', 'zero', 'random' or a policy object, got {policy!r}")
-        name, act_fn, env_kwargs = policy, None, {}
-        mode = action_mode or ("residual" if policy == "lyapunov" else "acceleration")
-        if policy == "lyapunov" and mode != "residual":
-            raise ValueError("policy 'lyapunov' is the LbCS itself: it needs action_mode='residual'")
-    else:
-        if not callable(policy):
-            raise ValueError(f"policy must be a name or a callable policy object, got {policy!r}")
-        name = str(getattr(policy, "name", type(policy).__name__))
-        act_fn, env_kwargs = policy, dict(getattr(policy, "env_kwargs", {}) or {})
-        mode = str(getattr(policy, "action_mode", "residual"))
-        if action_mode is not None and action_mode != mode:
-            raise ValueError(f"policy {name!r} acts in {mode} mode; action_mode={action_mode!r} contradicts it")
-        if callable(getattr(policy, "reset", None)):
-            policy.reset()
-    joint = getattr(act_fn, "joint", None)
-    env = parallel_env(scenario=scenario, action_mode=mode, time_limit=duration, render_mode="rgb_array", **env_kwargs)
+    policy.reset()
+    env = parallel_env(
+        scenario=scenario,
+        action_mode=policy.action_mode,
+        time_limit=duration,
+        render_mode="rgb_array",
+        **policy.env_kwargs,
+    )
     try:
         obs, infos = env.reset(seed=seed)
-        rng = np.random.default_rng(seed)
         frames = [env.render()]
         steps = 0
         parked: list[str] = []
         failed: dict[str, str] = {}
         while env.agents:
-            if act_fn is not None:
-                batch = np.stack([obs[a] for a in env.agents])
-                raw = act_fn(batch[None])[0] if joint else act_fn(batch)
-                acts = np.asarray(raw, dtype=np.float32).reshape(len(env.agents), 4)
-                actions = {a: acts[k] for k, a in enumerate(env.agents)}
-            elif policy == "random":
-                actions = {a: rng.uniform(-1.0, 1.0, 4).astype(np.float32) for a in env.agents}
-            else:
-                actions = {a: np.zeros(4, dtype=np.float32) for a in env.agents}
-            obs, rew, term, trunc, infos = env.step(actions)
+            batch = np.stack([obs[a] for a in env.agents])
+            raw = policy(batch[None])[0] if policy.joint else policy(batch)
+            acts = np.asarray(raw, dtype=np.float32).reshape(len(env.agents), 4)
+            obs, rew, term, trunc, infos = env.step({a: acts[k] for k, a in enumerate(env.agents)})
             steps += 1
             for a, info in infos.items():
                 if term[a] and info["is_success"] and a not in parked:
@@ -153,7 +151,7 @@ def _rollout(
     finally:
         env.close()
     return {
-        "name": name,
+        "name": policy.name,
         "frames": frames,
         "steps": steps,
         "time": steps * dt,
