@@ -194,3 +194,84 @@ def test_shipped_shared_policy_runs_on_every_robot_count() -> None:
     for suite, n in (("random1", 1), ("random2", 2), ("random4", 4)):
         m, _ = evaluate(pol, suite, suite_starts(suite, 2, 0), time_limit=2.0)
         assert m["n_robots"] == n and m["episodes"] == 2
+
+
+# ---------------------------------------------------------------- checkpoint metadata and the contract
+
+
+def test_a_checkpoint_refuses_an_option_it_was_not_trained_with() -> None:
+    with pytest.raises(ValueError, match=r"\.zip: dt: the checkpoint was trained with 0\.05, the call asks for 0\.1$"):
+        SB3Policy(CHECKPOINT, env_kwargs={"dt": 0.1})
+    with pytest.raises(ValueError, match="action_mode: the checkpoint was trained with 'residual'"):
+        SB3Policy(CHECKPOINT, action_mode="acceleration")
+    with pytest.raises(ValueError, match="'time_limit' is not a policy option"):
+        SB3Policy(CHECKPOINT, env_kwargs={"time_limit": 5.0})
+    agreed = SB3Policy(
+        CHECKPOINT, action_mode="residual", env_kwargs={"dt": 0.05, "action_scale": [1.0, 30.0, 0.6, 0.6]}
+    )
+    assert agreed.env_kwargs == SB3Policy(CHECKPOINT).env_kwargs
+
+
+def test_the_benchmark_refuses_an_env_option_that_contradicts_a_checkpoint() -> None:
+    with pytest.raises(ValueError, match="dt: the policy's actions are meant for 0.05, the call asks for 0.1"):
+        run_benchmark([str(CHECKPOINT)], episodes=1, out=None, suites=["random1"], progress=False, dt=0.1)
+
+
+def _sidecar(tmp_path: Path, env_kwargs: dict[str, object], residual: object = True) -> Path:
+    """A copy of the shipped checkpoint without its embedded metadata, with a sidecar JSON."""
+    from stable_baselines3 import SAC
+
+    model = SAC.load(str(CHECKPOINT), device="cpu")
+    del model.mm_envs_meta
+    path = tmp_path / "ckpt.zip"
+    model.save(str(path))
+    path.with_suffix(".json").write_text(json.dumps({"algo": "sac", "residual": residual, "env_kwargs": env_kwargs}))
+    return path
+
+
+def test_one_reader_of_checkpoint_metadata_names_the_file_and_the_key(tmp_path: Path) -> None:
+    from baselines.policies import read_checkpoint_meta
+
+    path = _sidecar(tmp_path, {"action_scale": [1, 2, 3, 4], "substeps": 3, "time_limit": 40.0})
+    meta = read_checkpoint_meta(path)
+    assert meta.source == str(path.with_suffix(".json")) and meta.action_mode == "residual"
+    assert meta.options == {"action_scale": (1, 2, 3, 4), "substeps": 3}  # time_limit is the task's
+    assert SB3Policy(path).env_kwargs == meta.options
+    bad = _sidecar(tmp_path, {"action_deadband": 1.5})
+    with pytest.raises(
+        ValueError, match=r"ckpt\.json: env_kwargs: action_deadband must be a number in \[0, 1\), got 1\.5"
+    ):
+        SB3Policy(bad)
+    unknown = _sidecar(tmp_path, {"action_sclae": [1, 2, 3, 4]})
+    with pytest.raises(ValueError, match=r"ckpt\.json: env_kwargs: unknown option 'action_sclae'"):
+        read_checkpoint_meta(unknown)
+    clash = _sidecar(tmp_path, {"action_mode": "acceleration"}, residual=True)
+    with pytest.raises(
+        ValueError, match=r"ckpt\.json: env_kwargs: action_mode 'acceleration' contradicts residual=True"
+    ):
+        read_checkpoint_meta(clash)
+
+
+def test_the_reader_serves_rllib_directories(tmp_path: Path) -> None:
+    from baselines.policies import RLLIB_META, read_checkpoint_meta
+
+    module = tmp_path / "run" / "best_policy"
+    module.mkdir(parents=True)
+    (module / "module_state.pkl").write_bytes(b"")
+    (module / "class_and_ctor_args.pkl").write_bytes(b"")
+    (module / RLLIB_META).write_text(
+        json.dumps({"algo": "ppo", "residual": False, "env_kwargs": {"neighbour_slots": 3}})
+    )
+    meta = read_checkpoint_meta(module)
+    assert (meta.algo, meta.action_mode, meta.options) == ("ppo", "acceleration", {"neighbour_slots": 3})
+
+
+def test_a_torchrl_policy_refuses_an_option_it_was_not_trained_with() -> None:
+    pytest.importorskip("torchrl")
+    from baselines.policies import TorchRLPolicy
+
+    path = ROOT / "baselines" / "checkpoints" / "masac_random2.pt"
+    pol = TorchRLPolicy(path)
+    assert pol.env_kwargs["action_deadband"] == 0.1
+    with pytest.raises(ValueError, match=r"masac_random2\.pt: action_deadband: the checkpoint was trained with 0\.1"):
+        TorchRLPolicy(path, env_kwargs={"action_deadband": 0.0})
