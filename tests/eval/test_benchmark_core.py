@@ -151,22 +151,24 @@ def test_the_benchmark_refuses_env_options_that_contradict_a_policy() -> None:
         )
 
 
-# the extras' modules that the evaluation and the reference benchmark must not load
+# the extras' modules that the evaluation and the reference benchmark must not need
 _EXTRAS = ("torch", "stable_baselines3", "torchrl", "tensordict", "ray", "tqdm", "yaml")
 
 
 def test_the_evaluation_imports_no_extra() -> None:
-    """Importing mm_envs.eval and evaluating a policy with it loads none of the extras."""
-    code = (
-        "import sys\n"
+    """Importing mm_envs.eval and evaluating a policy with it loads none of the extras, and
+    runs with every one of them unimportable (yaml is loaded when installed: numba reads
+    its configuration file with it, so it is only checked unimportable)."""
+    run = (
         "import mm_envs.eval as ev\n"
         "m, _ = ev.evaluate(ev.make_policy('lyapunov'), 'random1', ev.suite_starts('random1', 2, 0), time_limit=1.0)\n"
         "assert m['episodes'] == 2\n"
-        f"loaded = [k for k in {_EXTRAS!r} if k in sys.modules]\n"
-        "assert not loaded, loaded\n"
     )
-    res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
-    assert res.returncode == 0, res.stderr[-3000:]
+    loaded = f"import sys\n{run}bad = [k for k in {_EXTRAS[:-1]!r} if k in sys.modules]\nassert not bad, bad\n"
+    blocked = f"import sys\nfor k in {_EXTRAS!r}:\n    sys.modules[k] = None\n{run}"
+    for code in (loaded, blocked):
+        res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
+        assert res.returncode == 0, res.stderr[-3000:]
 
 
 def test_the_benchmark_of_the_reference_policies_runs_without_the_extras(tmp_path: Path) -> None:
