@@ -156,13 +156,13 @@ def chunk_episodes(
 ) -> Episodes | str:
     """One unit of the benchmark, serial or a Ray task: ``policy`` on one chunk of a suite's starts.
 
-    :param policy: the policy or its spec (:func:`task_policy`).
+    :param policy: the policy or its spec (:func:`baselines.distributed.task_policy`).
     :param seed: seed of the random policies.
     :param suite: bundled scenario name.
     :param starts: the chunk's start states (E, n, 9).
     :param record: number of episodes whose end-effector paths are kept.
     :param env_kwargs: env options.
-    :param progress: optional tqdm bar, advanced by one per control interval.
+    :param progress: optional progress bar, advanced by one per control interval.
     :return: the episodes, or why the policy cannot run them (``"ErrorType: message"``).
     """
     pol = task_policy(policy, seed)
@@ -202,7 +202,7 @@ def run_benchmark(
     """Evaluate every policy on every suite; write JSON, Markdown and plots to ``out``
     (and ``run_info.json``, see the module docstring).
 
-    :param policies: policy names / checkpoint paths (see :func:`make_policy`) or policies.
+    :param policies: policy names / checkpoint paths (see :func:`baselines.policies.make_policy`) or policies.
     :param episodes: random starts per random suite.
     :param seed: suite seed (and the random policy's seed).
     :param out: output directory, or None to write nothing.

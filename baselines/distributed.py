@@ -73,7 +73,7 @@ class TaskSetupError(ValueError):
 
 def task_policy(policy: str | Policy, seed: int) -> Policy:
     """The policy a task runs: a :class:`Policy` as it is (sent pickled to a Ray worker), a
-    spec rebuilt with :func:`make_policy` (in every task: a checkpoint loads in some 0.03 s
+    spec rebuilt with :func:`baselines.policies.make_policy` (in every task: a checkpoint loads in some 0.03 s
     once torch is imported, and nothing carries over from another task).
 
     :param policy: the policy or its spec.
