@@ -52,7 +52,6 @@ def test_render_without_the_plot_extra_names_it() -> None:
         (("matplotlib",), ["render", "scenario1", "--out", "OUT/x.gif"], "plot"),
         (("imageio",), ["render", "scenario1", "--out", "OUT/x.gif"], "plot"),
         (("torch",), ["train", "--out", "OUT/run", "--total-timesteps", "10"], "rl"),
-        (("tqdm",), ["benchmark", "zero", "--episodes", "1", "--suites", "random1", "--out", "OUT/b"], "rl"),
     ],
 )
 def test_cli_without_an_extra_exits_2_naming_it(
@@ -62,6 +61,14 @@ def test_cli_without_an_extra_exits_2_naming_it(
     res = _run(blocked, f"from mm_envs.cli import main\nsys.exit(main({argv!r}))\n")
     assert res.returncode == 2, res.stderr
     assert "Traceback" not in res.stderr and f'pip install "mm-envs[{extra}]"' in res.stderr, res.stderr
+
+
+def test_the_benchmark_of_the_reference_policies_needs_no_extra(tmp_path) -> None:
+    """Without tqdm (the rl extra) the benchmark runs without a progress bar."""
+    argv = ["benchmark", "zero", "--episodes", "1", "--suites", "random1", "--no-plots", "--out", str(tmp_path)]
+    res = _run(("tqdm", "torch", "stable_baselines3"), f"from mm_envs.cli import main\nsys.exit(main({argv!r}))\n")
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "benchmark.json").is_file()
 
 
 @pytest.mark.parametrize(
