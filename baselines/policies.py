@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import zipfile
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +44,7 @@ __all__ = [
 TORCHRL_FORMAT = "mm_envs.torchrl_policy/1"
 # the training metadata file in an RLlib checkpoint or module directory (baselines.train_rllib)
 RLLIB_META = "mm_envs_meta.json"
-_FIELDS = {f for f in EnvConfig.__dataclass_fields__}
+_FIELDS = {f.name for f in fields(EnvConfig)}
 
 
 @dataclass(frozen=True)
