@@ -3,18 +3,16 @@
     python -m baselines.benchmark lyapunov baselines/checkpoints/sac_residual_wrapped_random1.zip random zero \\
         --episodes 100 --seed 0 --out runs/benchmark
 
-The suite (:mod:`mm_envs.eval.suites`): the paper's ``scenario1`` and ``scenario2``
-(their fixed starts, one episode each) and ``--episodes`` random starts for each of 1, 2
-and 4 robots (bundled ``random1``, ``random2``, ``random4``, seeded by ``--seed``). Every
-policy sees the same starts. Episodes run
-on the batched task API, all episodes of a suite stepped together
-(:func:`mm_envs.eval.rollout.run_episodes`): each live agent's observation is one row of
-the policy's batch, so a policy trained on one robot runs on every suite (parameter
-sharing, :mod:`mm_envs.eval.policy`). Env options given to the benchmark are added to
-each policy's own (its action mode and policy options); one that contradicts a policy's
-is refused. Default env options (60 s limit, 0.1 m /
-0.1 rad / 0.1 parking tolerances, parked robots frozen, an avoidance violation ends the
-episode).
+The suite (:mod:`mm_envs.eval.suites`): the paper's ``scenario1`` and ``scenario2`` (their
+fixed starts, one episode each) and ``--episodes`` random starts for each of 1, 2 and 4
+robots (bundled ``random1``, ``random2``, ``random4``, seeded by ``--seed``). Every policy
+sees the same starts. Episodes run on the batched task API, all episodes of a suite
+stepped together (:func:`mm_envs.eval.rollout.run_episodes`): each live agent's
+observation is one row of the policy's batch, so a policy trained on one robot runs on
+every suite (parameter sharing, :mod:`mm_envs.eval.policy`). Env options given to the
+benchmark are added to each policy's own (its action mode and policy options); one that
+contradicts a policy's is refused. Default env options (60 s limit, 0.1 m / 0.1 rad / 0.1
+parking tolerances, parked robots frozen, an avoidance violation ends the episode).
 
 Metrics per policy and suite (an episode succeeds when every robot parks):
 ``success_rate`` with its 95% Wilson interval, ``violation_rate`` and ``violations`` per
@@ -25,9 +23,9 @@ family, ``robots_parked``, ``time_to_park``, ``position_error``, ``angle_error``
 Several checkpoints of one configuration (one per training seed: ``NAME=PATH1,PATH2,...``
 or ``NAME=GLOB``) are benchmarked as ``NAME[0]``, ``NAME[1]``, ... and aggregated
 (:mod:`baselines.aggregate`): success per run, mean, range, the interquartile mean over
-runs with a stratified-bootstrap 95% interval (:mod:`mm_envs.eval.stats`), and the probability of improvement of each
-configuration over the others (``aggregates`` in the JSON, a third table), and its
-performance profile (``OUT/performance_profiles.png``).
+runs with a stratified-bootstrap 95% interval (:mod:`mm_envs.eval.stats`), and the
+probability of improvement of each configuration over the others (``aggregates`` in the
+JSON, a third table), and its performance profile (``OUT/performance_profiles.png``).
 
 Chunks and Ray (``--chunk N``, ``--ray``, ``--address ADDR``):
 
@@ -35,29 +33,32 @@ Chunks and Ray (``--chunk N``, ``--ray``, ``--address ADDR``):
     mm-envs benchmark lyapunov zero random --chunk 25 --ray --address auto    # the cluster of this machine
 
 ``--chunk N`` splits each suite's starts, in order, into chunks of N episodes (the last
-one shorter); each chunk runs as one batch (:func:`~mm_envs.eval.rollout.run_episodes`), the chunks' episodes
-are concatenated in order (:func:`~mm_envs.eval.rollout.concat_episodes`, the paths from the first chunk) and
-scored together (:func:`~mm_envs.eval.metrics.score`). The chunk size is part of the benchmark's definition: the
-random policies are re-seeded at every batch, so their draws depend on how the starts are
-cut, and a network may round differently on batches of another size (an ended episode is
-not stepped on while the rest of its batch runs, so its final state is its own). ``chunk`` is
-therefore recorded in ``benchmark.json`` (``null``: each suite in one batch, the default
-and the shipped results'), and runs of different chunks are different benchmarks.
+one shorter); each chunk runs as one batch (:func:`~mm_envs.eval.rollout.run_episodes`),
+the chunks' episodes are concatenated in order
+(:func:`~mm_envs.eval.rollout.concat_episodes`, the paths from the first chunk) and scored
+together (:func:`~mm_envs.eval.metrics.score`). The chunk size is part of the benchmark's
+definition: the random policies are re-seeded at every batch, so their draws depend on how
+the starts are cut, and a network may round differently on batches of another size (an
+ended episode is not stepped on while the rest of its batch runs, so its final state is
+its own). ``chunk`` is therefore recorded in ``benchmark.json`` (``null``: each suite in
+one batch, the default and the shipped results'), and runs of different chunks are
+different benchmarks.
 
 ``--ray`` runs every (policy, suite, chunk) as one Ray task of one CPU (the ``ray`` extra,
-:func:`baselines.distributed.run_tasks`: a local instance of this machine's CPUs, or
-the running cluster at ``--address``, which needs ``--ray``), a tqdm bar advancing per
-finished task (without tqdm, the ``rl`` extra, no bar), and merges the tasks' episodes exactly as the serial run merges its
-chunks: ``benchmark.json`` of ``--ray`` is byte for byte the serial run's with the same
-policies, seed, suites, episodes, env options and chunk (on nodes with the same CPU type
-and package versions: numba compiles for the host CPU). A policy given by name or path is
-rebuilt in each task from its spec (:func:`~baselines.policies.make_policy`; a checkpoint
-path must exist on every node: the workers of a local instance share the driver's working
-directory, a cluster's need paths valid on their node), a
-:class:`~mm_envs.eval.policy.Policy` object passed to :func:`run_benchmark`
-is sent pickled; either way a policy must hold no state that its ``reset()`` does not
-restore (every policy of :mod:`mm_envs.eval.policy` and :mod:`baselines.policies` does). A policy that cannot run a suite
-is skipped there with the reason of its first failing chunk, on either path.
+:func:`baselines.distributed.run_tasks`: a local instance of this machine's CPUs, or the
+running cluster at ``--address``, which needs ``--ray``), a tqdm bar advancing per
+finished task (without tqdm, the ``rl`` extra, no bar), and merges the tasks' episodes
+exactly as the serial run merges its chunks: ``benchmark.json`` of ``--ray`` is byte for
+byte the serial run's with the same policies, seed, suites, episodes, env options and
+chunk (on nodes with the same CPU type and package versions: numba compiles for the host
+CPU). A policy given by name or path is rebuilt in each task from its spec
+(:func:`~baselines.policies.make_policy`; a checkpoint path must exist on every node: the
+workers of a local instance share the driver's working directory, a cluster's need paths
+valid on their node), a :class:`~mm_envs.eval.policy.Policy` object passed to
+:func:`run_benchmark` is sent pickled; either way a policy must hold no state that its
+``reset()`` does not restore (every policy of :mod:`mm_envs.eval.policy` and
+:mod:`baselines.policies` does). A policy that cannot run a suite is skipped there with
+the reason of its first failing chunk, on either path.
 
 The reference policies need no extra: ``mm-envs benchmark lyapunov lyapunov-held zero
 random`` runs on the core install (numpy, numba, gymnasium, pettingzoo; the figures need
@@ -65,15 +66,13 @@ the ``plot`` extra, ``--no-plots`` does not).
 
 Writes ``OUT/benchmark.json``, ``OUT/benchmark.md`` (Markdown table,
 :func:`baselines.report.markdown_table`; with ``--failure-modes`` a second table of the
-end modes),
-``OUT/success_rates.png`` and ``OUT/trajectories_<suite>.png`` (end-effector paths of
-the first episode of each suite for each policy), and ``OUT/run_info.json``: how the run
-executed, which differs between runs of one benchmark and so stays out of
+end modes), ``OUT/success_rates.png`` and ``OUT/trajectories_<suite>.png`` (end-effector
+paths of the first episode of each suite for each policy), and ``OUT/run_info.json``: how
+the run executed, which differs between runs of one benchmark and so stays out of
 ``benchmark.json`` (``execution``: serial or ray; ``address``; ``chunk``; ``tasks``: the
 (policy, suite, chunk) units; ``cluster_cpus``, ``nodes`` (the Ray node ids that ran
 tasks) and ``ray_start_s`` with ``--ray``; ``wall_time_s``: the whole run, policies loaded
-and Ray started and stopped included, the writing of the outputs not).
-"""
+and Ray started and stopped included, the writing of the outputs not)."""
 
 from __future__ import annotations
 
