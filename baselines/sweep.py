@@ -50,11 +50,13 @@ import time
 from pathlib import Path
 from typing import Any
 
-from baselines.benchmark import FIXED_SUITES, RANDOM_SUITES, markdown_table, run_benchmark
+from baselines.benchmark import run_benchmark
 from baselines.distributed import ray_session
+from baselines.report import markdown_table
 from baselines.train import BACKENDS, get_backend, train
 from baselines.train.spec import ALGOS, DEFAULT_ENV, EvalSpec, RunSpec, flag_of
 from mm_envs.core._extras import require
+from mm_envs.eval import FIXED_SUITES, RANDOM_SUITES
 
 __all__ = ["SweepError", "grid_points", "load_sweep", "main", "run_sweep", "run_trial", "trial_name", "trial_spec"]
 
@@ -398,7 +400,7 @@ def run_sweep(
             progress=progress,
             chunk=bench["chunk"],
             ray=True,
-        )
+        ).results
     record["benchmark"] = {"dir": str(out / "benchmark"), "aggregates": results.get("aggregates")}
     record["wall_time_s"] = round(time.time() - t0, 1)
     (out / "sweep.json").write_text(json.dumps(record, indent=2, default=str) + "\n")

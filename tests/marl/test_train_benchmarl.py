@@ -14,8 +14,8 @@ import pytest
 
 pytest.importorskip("benchmarl")
 
-from baselines.benchmark import evaluate, suite_starts  # noqa: E402
 from baselines.policies import TorchRLPolicy, make_policy  # noqa: E402
+from mm_envs.eval import evaluate, suite_starts  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -105,7 +105,7 @@ def test_one_ppo_iteration_on_random2_then_restore_and_benchmark(tmp_path: Path)
         out=None,
         plots=False,
         progress=False,
-    )
+    ).results
     for suite in ("scenario1", "random2"):
         m = res["suites"][suite]["policies"]["ppo"]
         assert "skipped" not in m and m["episodes"] == (1 if suite == "scenario1" else 2)
