@@ -44,6 +44,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=seed, default=0, help="suite seed (default 0)")
     p.add_argument("--out", default="runs/benchmark", help="output directory (default runs/benchmark)")
+    p.add_argument("--overwrite", action="store_true", help="replace the benchmark an --out directory holds already")
     p.add_argument(
         "--suites",
         nargs="+",

@@ -41,15 +41,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Roll out and write the animation (:func:`mm_envs.eval.video.render_rollout`).
+
+    :param args: the parsed flags.
+    """
     from pathlib import Path
 
-    from mm_envs.envs.rollout import VIDEO_SUFFIXES, render_rollout
+    from baselines.policies import CHECKPOINT_LOADERS
+    from mm_envs.eval.video import VIDEO_SUFFIXES, render_rollout
 
     if Path(args.out).suffix.lower() not in VIDEO_SUFFIXES:
         raise CommandError(f"--out must end in one of {', '.join(VIDEO_SUFFIXES)} (the format), got {args.out!r}")
+    policy = _policy("--policy", args.policy)
+    compare = [_policy("--compare", p) for p in args.compare]
     try:
-        policy = _render_policy(args.policy)
-        compare = [_render_policy(p) for p in args.compare]
         res = render_rollout(
             args.scenario,
             args.out,
@@ -60,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
             every=args.every,
             seed=args.seed,
             action_mode=args.action_mode,
+            loaders=CHECKPOINT_LOADERS,
         )
     except ValueError as exc:
         raise CommandError(str(exc)) from None
@@ -73,14 +79,16 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _render_policy(spec: str) -> Any:
-    """A policy of ``mm-envs render``: the three names the env layer knows as they are,
-    anything else through the benchmark's :func:`baselines.policies.make_policy`."""
-    if spec in ("lyapunov", "zero", "random"):
-        return spec
-    from baselines import policies
+def _policy(flag: str, spec: str) -> Any:
+    """The policy of a ``--policy`` or ``--compare`` spec: a name of :mod:`mm_envs.eval.policy`
+    as it is (``render_rollout`` builds it with the action mode), anything else through
+    :func:`baselines.policies.make_policy`; a bad spec names its flag."""
+    from baselines.policies import make_policy
+    from mm_envs.eval.policy import POLICY_NAMES
 
+    if spec in POLICY_NAMES:
+        return spec
     try:
-        return policies.make_policy(spec)
+        return make_policy(spec)
     except (FileNotFoundError, ValueError) as exc:
-        raise CommandError(f"--policy {spec}: {exc}") from None
+        raise CommandError(f"{flag} {spec}: {exc}") from None

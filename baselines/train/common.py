@@ -30,11 +30,10 @@ from typing import Any
 
 import numpy as np
 
-from baselines.benchmark import evaluate, suite_starts
-from baselines.policies import MEANING_KWARGS, LyapunovPolicy
 from baselines.train.spec import ALGOS, RunSpec
 from mm_envs.core._extras import require
 from mm_envs.envs.config import EnvConfig
+from mm_envs.eval import LyapunovPolicy, evaluate, suite_starts
 
 __all__ = [
     "ACTIVATIONS",
@@ -47,7 +46,6 @@ __all__ = [
     "check_settings",
     "checkpoint_metadata",
     "load_entry",
-    "meaning_kwargs",
     "merge_hyperparams",
     "parse_policy_kwargs",
     "resolve_limits",
@@ -379,22 +377,11 @@ class RunInfo:
         self.write()
 
 
-def meaning_kwargs(config: EnvConfig) -> dict[str, Any]:
-    """The options of ``config`` that change what an action means
-    (:data:`baselines.policies.MEANING_KWARGS`), each spelled out as resolved (so that a later
-    default cannot change it), ``action_scale`` as a list (JSON).
-
-    :param config: the run's env configuration.
-    """
-    resolved = {k: getattr(config, k) for k in MEANING_KWARGS}
-    resolved["action_scale"] = list(resolved["action_scale"])
-    return resolved
-
-
 def checkpoint_metadata(backend: str, algo: str, env_id: str, env_kwargs: dict[str, Any], **extra: Any) -> dict:
     """What a saved policy carries (an SB3 zip's ``mm_envs_meta``, a ``.pt``'s metadata, an RLlib
     directory's ``mm_envs_meta.json``): its algorithm, residual or not, and the env options that
-    change what an action means (:func:`meaning_kwargs`).
+    change what an action means or what a robot observes (:meth:`EnvConfig.policy_contract`,
+    every one spelled out as resolved, so that a later default cannot change it).
 
     :param backend: the backend.
     :param algo: the algorithm.
@@ -408,7 +395,7 @@ def checkpoint_metadata(backend: str, algo: str, env_id: str, env_kwargs: dict[s
         **{k: v for k, v in env_kwargs.items() if k != "scenario"},
     )
     meta = {"algo": algo, "backend": backend, "env_id": env_id, "residual": config.action_mode == "residual"}
-    return {**meta, "env_kwargs": meaning_kwargs(config), **extra}
+    return {**meta, "env_kwargs": config.policy_contract(), **extra}
 
 
 # ---------------------------------------------------------------------- backends

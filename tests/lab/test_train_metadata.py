@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from baselines.policies import MEANING_KWARGS
 from baselines.train.common import checkpoint_metadata
-from mm_envs.envs.config import EnvConfig
+from mm_envs.envs.config import POLICY_OPTIONS, EnvConfig
 
 
 def test_checkpoint_metadata_spells_out_every_meaning_option() -> None:
@@ -15,11 +14,11 @@ def test_checkpoint_metadata_spells_out_every_meaning_option() -> None:
     meta = checkpoint_metadata("sb3", "sac", "mm_parking_v0", env_kwargs)
     assert meta["algo"] == "sac" and meta["backend"] == "sb3" and meta["env_id"] == "mm_parking_v0"
     assert meta["residual"] is True
-    assert set(meta["env_kwargs"]) == set(MEANING_KWARGS)
+    assert set(meta["env_kwargs"]) == set(POLICY_OPTIONS)
     defaults = EnvConfig(action_mode="residual")
     for key, value in meta["env_kwargs"].items():
         expected = env_kwargs.get(key, getattr(defaults, key))
-        assert value == (list(expected) if key == "action_scale" else expected), key
+        assert value == (list(expected) if isinstance(expected, tuple) else expected), key
     assert checkpoint_metadata("rllib", "ppo", "mm_parking_v0", {}, module_id="shared")["module_id"] == "shared"
     assert checkpoint_metadata("sb3", "ppo", "MMParking-v0", {"action_mode": "acceleration"})["residual"] is False
 

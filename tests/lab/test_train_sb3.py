@@ -62,8 +62,8 @@ def _train(tmp_path: Path, *args: str, name: str = "run") -> Path:
 def test_train_smoke_and_checkpoint_roundtrip(tmp_path: Path, args: tuple[str, ...]) -> None:
     """A few hundred steps of training in a subprocess; the checkpoint loads, evaluates
     on a tiny suite, and resumes."""
-    from baselines.benchmark import evaluate, suite_starts
     from baselines.policies import SB3Policy
+    from mm_envs.eval import evaluate, suite_starts
 
     out = _train(tmp_path, *args)
     pol = SB3Policy(out / "model.zip")
@@ -188,8 +188,8 @@ def test_train_resume(tmp_path: Path) -> None:
 def test_train_shared_policy_on_a_scenario_mix(tmp_path: Path) -> None:
     """--scenario a,b: one shared SAC policy over a mix of robot counts (K = 3 neighbour
     slots), validated on each scenario; the checkpoint runs on any robot count."""
-    from baselines.benchmark import evaluate, suite_starts
     from baselines.policies import SB3Policy
+    from mm_envs.eval import evaluate, suite_starts
 
     out = _train(
         tmp_path, "--algo", "sac", "--env", "mm_parking_v0", "--scenario", "random1,random4",
