@@ -347,7 +347,13 @@ def run(args: argparse.Namespace) -> int:
         **kw,
     )
     print(markdown_table(res), end="")
+    ran = [m for sres in res["suites"].values() for m in sres["policies"].values() if "skipped" not in m]
     where = f"ray, {info['cluster_cpus']} CPUs" if args.ray else "serial"
     print(f"wall time {info['wall_time_s']:.1f} s ({where}, {info['tasks']} tasks)")
     print(f"wrote {args.out}/benchmark.json, benchmark.md, run_info.json" + ("" if args.no_plots else " and plots"))
+    if not ran:
+        print(
+            "mm-envs benchmark: every policy was skipped on every suite (the reasons are in the table)", file=sys.stderr
+        )
+        return 1
     return 0

@@ -19,6 +19,8 @@ are built by loaders that the caller passes (``baselines.policies``).
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -186,7 +188,10 @@ class CallablePolicy(Policy):
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
-        act = np.asarray(self.fn(obs), dtype=np.float32)
+        try:
+            act = np.asarray(self.fn(obs), dtype=np.float32)
+        except SystemExit as exc:  # the user's code must not end the benchmark silently, with rc 0
+            raise RuntimeError(f"{self.name} called sys.exit({exc.code!r})") from None
         if act.shape != (obs.shape[0], 4):
             raise ValueError(f"{self.name} returned actions of shape {act.shape} for {obs.shape[0]} observations")
         if not np.isfinite(act).all():
@@ -200,6 +205,20 @@ def _action_mode(name: str, mode: str) -> str:
     return mode
 
 
+def _import_user_module(name: str) -> Any:
+    """Import the user's module ``name`` (named at run time); one not found on the import
+    path is looked for in the working directory too, as ``python -m`` and ``python -c``
+    find it (the ``mm-envs`` console script does not put the working directory on the path)."""
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        cwd = os.getcwd()
+        if exc.name != name.split(".")[0] or any(p in ("", cwd) for p in sys.path):
+            raise
+    sys.path.insert(0, cwd)
+    return importlib.import_module(name)
+
+
 def load_callable(spec: str, name: str | None = None) -> Policy:
     """``module:attr`` (``attr`` may be dotted): a :class:`Policy` instance as it is, a
     :class:`Policy` subclass instantiated, any other callable wrapped in :class:`CallablePolicy`.
@@ -209,7 +228,7 @@ def load_callable(spec: str, name: str | None = None) -> Policy:
     """
     module_name, _, attr = spec.partition(":")
     try:
-        obj: Any = importlib.import_module(module_name)  # the user's module, named at run time
+        obj: Any = _import_user_module(module_name)
     except ImportError as exc:
         raise ValueError(f"policy {spec!r}: cannot import module {module_name!r} ({exc})") from None
     for part in attr.split("."):

@@ -226,3 +226,19 @@ def test_the_out_directory_is_checked_first_and_never_mixed(tmp_path: Path, caps
     assert main([*argv1, "--out", str(out), "--overwrite"]) == 0
     assert not (out / "trajectories_random2.png").exists(), "the old run's files are gone"
     assert set(json.loads((out / "benchmark.json").read_text())["suites"]) == {"random1"}
+
+
+def test_a_run_of_skipped_policies_fails_and_sys_exit_is_a_skip(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    (tmp_path / "quitter.py").write_text("import sys\n\ndef steer(obs):\n    sys.exit(0)\n")
+    code = (  # as the console script runs: the working directory is not on sys.path
+        "import os, sys\nsys.path[:] = [p for p in sys.path if p not in ('', os.getcwd())]\n"
+        "from mm_envs.cli import main\n"
+        "sys.exit(main(['benchmark', 'quitter:steer', '--episodes', '1', '--suites', 'random1', '--no-plots', "
+        "'--no-progress', '--out', 'bench']))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout's mm_envs; quitter is found in the cwd
+    res = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, env=env)
+    assert res.returncode == 1, res.stderr[-2000:]
+    assert "every policy was skipped on every suite" in res.stderr
+    reason = json.loads((tmp_path / "bench" / "benchmark.json").read_text())["suites"]["random1"]["policies"]["steer"]
+    assert reason == {"skipped": "RuntimeError: steer called sys.exit(0)"}
