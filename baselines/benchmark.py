@@ -100,7 +100,7 @@ from baselines.rundir import prepare_out
 from mm_envs.core._io import write_text
 from mm_envs.envs.config import EnvConfig
 from mm_envs.eval.metrics import score
-from mm_envs.eval.policy import Policy
+from mm_envs.eval.policy import Policy, PolicyError
 from mm_envs.eval.rollout import Episodes, check_policy_options, concat_episodes, policy_config, run_episodes
 from mm_envs.eval.suites import FIXED_SUITES, RANDOM_SUITES, chunk_starts, suite_starts
 
@@ -181,7 +181,8 @@ def chunk_episodes(
     try:
         return run_episodes(pol, suite, starts, record, progress, **env_kwargs)
     except Exception as exc:  # noqa: BLE001 - a policy that cannot run this suite: skipped, with the reason
-        return f"{type(exc).__name__}: {exc}"
+        cause = exc.__cause__ if isinstance(exc, PolicyError) and exc.__cause__ is not None else exc
+        return f"{type(cause).__name__}: {cause}"
 
 
 def _merge(parts: list[Episodes | str], failure_modes: bool) -> tuple[dict[str, Any], list[np.ndarray]]:

@@ -15,7 +15,7 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "write_bytes", "write_text"]
+__all__ = ["atomic_path", "writable_parent", "write_bytes", "write_text"]
 
 
 @contextlib.contextmanager
@@ -55,3 +55,23 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
     with atomic_path(path) as tmp:
         tmp.write_bytes(data)
     return Path(path)
+
+
+def writable_parent(path: str | Path, what: str) -> Path:
+    """Create the directory of the file ``path`` and check that a file can be written there,
+    before any work whose result it will hold; a ``ValueError`` naming ``what`` otherwise.
+
+    :param path: the file to be written later.
+    :param what: its name for the message (``"out"``, ``"--out"``).
+    """
+    parent = Path(path).parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        probe = parent / f".write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"{what} {str(path)!r}: cannot write there ({exc.strerror or exc})") from None
+    if Path(path).is_dir():
+        raise ValueError(f"{what} {str(path)!r}: a directory, not a file name")
+    return parent

@@ -31,15 +31,17 @@ from mm_envs.core.layout import OBS_OPTIONAL, OBS_REFERENCE_SIZE
 from mm_envs.envs.config import ACTION_MODES
 
 __all__ = [
-    "POLICY_NAMES",
     "CallablePolicy",
     "LyapunovPolicy",
+    "POLICY_NAMES",
     "Policy",
+    "PolicyError",
     "PolicyLoader",
     "RandomPolicy",
     "ReferencePolicy",
     "WrappedLyapunovPolicy",
     "ZeroPolicy",
+    "call_policy",
     "load_callable",
     "make_policy",
 ]
@@ -197,6 +199,25 @@ class CallablePolicy(Policy):
         if not np.isfinite(act).all():
             raise ValueError(f"{self.name} returned non-finite actions")
         return np.clip(act, -1.0, 1.0)
+
+
+class PolicyError(ValueError):
+    """A policy failed while it was being run (its own error, named with the policy)."""
+
+
+def call_policy(policy: Policy, obs: np.ndarray) -> np.ndarray:
+    """``policy(obs)``, with an error of the policy's own code raised as :class:`PolicyError`
+    naming the policy (one line for the command line, not a traceback of its internals).
+
+    :param policy: the policy.
+    :param obs: its batch of observations.
+    """
+    try:
+        return policy(obs)
+    except (KeyboardInterrupt, PolicyError):
+        raise
+    except Exception as exc:  # noqa: BLE001 - any error of the user's policy
+        raise PolicyError(f"policy {policy.name!r} failed: {type(exc).__name__}: {exc}") from exc
 
 
 def _action_mode(name: str, mode: str) -> str:

@@ -20,7 +20,7 @@ from mm_envs.core.parking import Tolerances, end_modes
 from mm_envs.envs.config import DEFAULT_ACTION_SCALE, POLICY_OPTIONS, EnvConfig, same_option
 from mm_envs.envs.task import ParkingTask
 
-from .policy import Policy
+from .policy import Policy, call_policy
 
 __all__ = ["Episodes", "check_policy_options", "concat_episodes", "episode_end_modes", "policy_config", "run_episodes"]
 
@@ -133,10 +133,10 @@ def run_episodes(
         actions[:] = 0.0
         if policy.joint is not None:  # centralised: every robot of each live env at once
             live = act.any(axis=1)
-            actions[live] = np.asarray(policy(out.obs[live]), dtype=np.float64)
+            actions[live] = np.asarray(call_policy(policy, out.obs[live]), dtype=np.float64)
             actions[~act] = 0.0  # finished robots' actions are ignored
         elif act.any():
-            actions[act] = np.asarray(policy(out.obs[act]), dtype=np.float64)
+            actions[act] = np.asarray(call_policy(policy, out.obs[act]), dtype=np.float64)
         start = task.state.copy()
         # only the envs with a robot still running: an ended episode's final state stays as it ended
         advance = act.any(axis=1)

@@ -9,17 +9,20 @@ from typing import Any
 import numpy as np
 
 from mm_envs.core._extras import require
+from mm_envs.core._io import atomic_path, writable_parent
 from mm_envs.core.layout import VIOLATIONS
 from mm_envs.envs.mm_parking_v0 import parallel_env
 from mm_envs.scenario import Scenario
 from mm_envs.viz import plotting
 
-from .policy import Policy, PolicyLoader, RandomPolicy, ZeroPolicy, make_policy
+from .policy import Policy, PolicyLoader, RandomPolicy, ZeroPolicy, call_policy, make_policy
 
 __all__ = ["VIDEO_SUFFIXES", "render_rollout"]
 
 # the animation formats imageio writes (MP4 and the other video formats need imageio-ffmpeg)
 VIDEO_SUFFIXES = (".gif", ".mp4", ".webm", ".avi", ".mkv", ".mov")
+# frame rates an animation may have: slower is a slide show, faster than GIF's 10 ms delays can hold
+MIN_FPS, MAX_FPS = 0.1, 100.0
 
 
 def render_rollout(
@@ -61,32 +64,43 @@ def render_rollout(
         raise ValueError(f"every must be a positive integer, got {every!r}")
     if Path(out).suffix.lower() not in VIDEO_SUFFIXES:
         raise ValueError(f"out: the file name must end in one of {VIDEO_SUFFIXES} (the format), got {str(out)!r}")
-    runs = [
-        _rollout(scenario, _policy(p, seed, action_mode, loaders), duration, every, seed) for p in (policy, *compare)
-    ]
+    if fps is not None and not (MIN_FPS <= fps <= MAX_FPS):
+        raise ValueError(f"fps: at least {MIN_FPS:g} and at most {MAX_FPS:g} frames per second, got {fps!r}")
+    out = Path(out)
+    writable_parent(out, "out")  # before the rollouts: an unusable path must not cost the whole run
+    pols = [_policy(p, seed, action_mode, loaders) for p in (policy, *compare)]
+    runs = [_rollout(scenario, pol, duration, every, seed) for pol in pols]
+    # the video's clock: the first panel's recorded interval; every panel shows, at each video
+    # time, its latest frame recorded at or before it (panels of other dt play at the same speed)
+    step = runs[0]["dt"] * every
+    end = max(r["times"][-1] for r in runs)
+    clock = np.arange(int(np.floor(end / step + 1e-9)) + 1) * step
     if compare:  # panels side by side, each under its label; shorter runs hold their last frame
-        length = max(len(r["frames"]) for r in runs)
         width = runs[0]["frames"][0].shape[1]
         banners = [plotting.text_banner(r["name"], width) for r in runs]
+        picks = [np.searchsorted(np.asarray(r["times"]), clock + 1e-9, side="right") - 1 for r in runs]
         frames = [
             np.concatenate(
-                [
-                    np.concatenate([b, r["frames"][min(k, len(r["frames"]) - 1)]])
-                    for b, r in zip(banners, runs, strict=True)
-                ],
+                [np.concatenate([b, r["frames"][pick[k]]]) for b, r, pick in zip(banners, runs, picks, strict=True)],
                 axis=1,
             )
-            for k in range(length)
+            for k in range(clock.size)
         ]
     else:
         frames = runs[0]["frames"]
-    rate = fps if fps is not None else 1.0 / (runs[0]["dt"] * every)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if out.suffix.lower() == ".gif":
-        imageio.mimsave(out, frames, duration=1000.0 / rate, loop=0)
-    else:
-        imageio.mimsave(out, frames, fps=rate)
+    rate = fps if fps is not None else 1.0 / step
+    if not (MIN_FPS <= rate <= MAX_FPS):
+        raise ValueError(
+            f"the real-time frame rate 1 / (dt x every) = {rate:g} is outside [{MIN_FPS:g}, {MAX_FPS:g}]; "
+            "set fps (--fps) or every (--every)"
+        )
+    with atomic_path(out) as tmp:
+        if out.suffix.lower() == ".gif":
+            imageio.mimsave(tmp, frames, duration=1000.0 / rate, loop=0)
+        else:
+            # WebM holds VP8/VP9 only: the writer's default codec (H.264) gives an unreadable file
+            codec = {"codec": "libvpx-vp9"} if out.suffix.lower() == ".webm" else {}
+            imageio.mimsave(tmp, frames, fps=rate, **codec)
     summaries = [{k: r[k] for k in ("name", "steps", "time", "parked", "failed")} for r in runs]
     result = {
         "out": str(out),
@@ -131,12 +145,13 @@ def _rollout(
     try:
         obs, infos = env.reset(seed=seed)
         frames = [env.render()]
+        times = [0.0]
         steps = 0
         parked: list[str] = []
         failed: dict[str, str] = {}
         while env.agents:
             batch = np.stack([obs[a] for a in env.agents])
-            raw = policy(batch[None])[0] if policy.joint else policy(batch)
+            raw = call_policy(policy, batch[None])[0] if policy.joint else call_policy(policy, batch)
             acts = np.asarray(raw, dtype=np.float32).reshape(len(env.agents), 4)
             obs, rew, term, trunc, infos = env.step({a: acts[k] for k, a in enumerate(env.agents)})
             steps += 1
@@ -147,12 +162,14 @@ def _rollout(
                     failed[a] = VIOLATIONS[info["violation"]]
             if steps % every == 0 or not env.agents:
                 frames.append(env.render())
+                times.append(steps * env.config.dt)
         dt = env.config.dt
     finally:
         env.close()
     return {
         "name": policy.name,
         "frames": frames,
+        "times": times,
         "steps": steps,
         "time": steps * dt,
         "dt": dt,
