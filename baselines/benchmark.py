@@ -97,7 +97,7 @@ from baselines.plots import performance_profiles, success_figure, trajectory_gri
 from baselines.policies import make_policy
 from baselines.report import markdown_table
 from baselines.rundir import prepare_out
-from mm_envs.core._io import write_text
+from mm_envs._io import write_text
 from mm_envs.envs.config import EnvConfig
 from mm_envs.eval.metrics import score
 from mm_envs.eval.policy import Policy, PolicyError

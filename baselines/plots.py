@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 import mm_envs
+from mm_envs._io import atomic_path
 from mm_envs.core._extras import require
-from mm_envs.core._io import atomic_path
 from mm_envs.viz.plotting import draw_workspace, robot_color
 
 __all__ = ["learning_curves", "performance_profiles", "policy_colors", "success_figure", "trajectory_grid"]

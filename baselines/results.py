@@ -32,8 +32,8 @@ import numpy as np
 
 from baselines.plots import learning_curves, success_figure
 from baselines.report import aggregate_table
+from mm_envs._io import write_text
 from mm_envs.core._extras import require
-from mm_envs.core._io import write_text
 
 __all__ = ["BEGIN", "END", "leaderboard", "load_runs", "plot_training", "run", "run_plot", "training_curve"]
 

@@ -60,8 +60,8 @@ import mm_envs
 from baselines.distributed import check_ray_flags, ray_session, run_tasks, task_policy
 from baselines.policies import make_policy
 from baselines.rundir import prepare_out
+from mm_envs._io import atomic_path, write_text
 from mm_envs.core._extras import require
-from mm_envs.core._io import atomic_path, write_text
 from mm_envs.core.layout import VIOLATIONS
 from mm_envs.eval.policy import Policy
 from mm_envs.eval.rollout import episode_end_modes, run_episodes

@@ -53,8 +53,10 @@ from typing import Any
 from baselines.benchmark import run_benchmark
 from baselines.distributed import ray_session
 from baselines.report import markdown_table
+from baselines.rundir import prepare_out
 from baselines.train import BACKENDS, get_backend, train
 from baselines.train.spec import ALGOS, DEFAULT_ENV, EvalSpec, RunSpec, flag_of
+from mm_envs._io import write_text
 from mm_envs.core._extras import require
 from mm_envs.eval import FIXED_SUITES, RANDOM_SUITES
 
@@ -316,6 +318,7 @@ def run_sweep(
     num_cpus: int | None = None,
     progress: bool = True,
     overrides: dict[str, Any] | None = None,
+    overwrite: bool = False,
 ) -> dict[str, Any]:
     """Run a sweep file's trials on Ray Tune, then benchmark every trial's best model;
     returns the contents of ``OUT/sweep.json``.
@@ -326,12 +329,12 @@ def run_sweep(
     :param num_cpus: CPUs of a local instance (default: all).
     :param progress: Tune's progress table and the benchmark's progress bar.
     :param overrides: top-level keys replacing the file's (:func:`load_sweep`).
+    :param overwrite: replace a sweep that ``out`` holds already (else refused, before any trial).
     """
     spec = load_sweep(path, overrides)
     tune = require("ray.tune", "ray", "a sweep")
     points = grid_points(spec["grid"])
-    out = Path(spec["out"])
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_out(spec["out"], ("sweep.json", "trials", "benchmark", "tune"), overwrite, "a sweep")
     t0 = time.time()
     with ray_session(address, num_cpus):
         tuner = tune.Tuner(
@@ -380,7 +383,7 @@ def run_sweep(
             "trials": trials,
             "train_wall_time_s": round(time.time() - t0, 1),
         }
-        (out / "sweep.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+        write_text(out / "sweep.json", json.dumps(record, indent=2, default=str) + "\n")
         if failed:
             raise SweepError(
                 f"{len(failed)} of {len(trials)} trials failed (see {out / 'sweep.json'}): "
@@ -403,7 +406,7 @@ def run_sweep(
         ).results
     record["benchmark"] = {"dir": str(out / "benchmark"), "aggregates": results.get("aggregates")}
     record["wall_time_s"] = round(time.time() - t0, 1)
-    (out / "sweep.json").write_text(json.dumps(record, indent=2, default=str) + "\n")
+    write_text(out / "sweep.json", json.dumps(record, indent=2, default=str) + "\n")
     record["table"] = markdown_table(results)
     return record
 
@@ -417,7 +420,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--num-cpus is for a local Ray instance; a cluster at --address has its own CPUs")
     try:
         overrides = {k: v for k, v in (("seeds", args.seeds), ("out", args.out)) if v is not None}
-        record = run_sweep(args.sweep, args.address, args.num_cpus, not args.no_progress, overrides)
+        record = run_sweep(args.sweep, args.address, args.num_cpus, not args.no_progress, overrides, args.overwrite)
     except SweepError as exc:
         print(f"mm-envs sweep: {exc}", file=sys.stderr)
         return 1

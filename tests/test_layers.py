@@ -16,7 +16,7 @@ ABOVE = {
     "envs": ("mm_envs.eval", "mm_envs.rl", "baselines"),
     # the evaluation's tests run on the core install: the benchmark's orchestration
     # (baselines.benchmark) with the reference policies, nothing of the extras
-    "eval": ("mm_envs.rl", "mm_envs.benchmarl", "torch", "stable_baselines3", "torchrl", "ray", "tqdm", "yaml"),
+    "eval": ("mm_envs.rl", "torch", "stable_baselines3", "torchrl", "ray", "tqdm", "yaml"),
 }
 
 

@@ -23,6 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--num-cpus", type=positive_int, default=None, help="CPUs of the local Ray instance (default: all)")
     p.add_argument("--seeds", type=seed, nargs="+", default=None, help="run these seeds instead of the file's")
     p.add_argument("--out", default=None, help="output directory instead of the file's out")
+    p.add_argument("--overwrite", action="store_true", help="replace the sweep that the output directory holds already")
     p.add_argument("--no-progress", action="store_true", help="no progress output")
 
 

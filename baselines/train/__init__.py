@@ -26,9 +26,10 @@ import importlib
 from pathlib import Path
 from typing import Any
 
-from baselines.train.spec import ALGOS, EvalSpec, RunSpec
+from baselines.rundir import prepare_out
+from baselines.train.spec import ALGOS, RUN_SPEC, EvalSpec, RunSpec
 
-__all__ = ["BACKENDS", "EvalSpec", "RunSpec", "get_backend", "train"]
+__all__ = ["BACKENDS", "RUN_ARTEFACTS", "EvalSpec", "RunSpec", "get_backend", "train"]
 
 #: backend name -> ``module:class``, imported when a run of that backend starts
 BACKENDS: dict[str, str] = {
@@ -51,9 +52,36 @@ def get_backend(name: str) -> Any:
     return getattr(importlib.import_module(module), cls)()
 
 
-def train(spec: RunSpec) -> Path:
+#: what a run of any backend writes into its directory (run_spec.json, train_info.json mark a run)
+RUN_ARTEFACTS = (
+    RUN_SPEC,
+    "train_info.json",
+    "evaluations.json",
+    "progress.csv",
+    "model.zip",
+    "best_model.zip",
+    "policy.pt",
+    "best_policy.pt",
+    "policy",
+    "best_policy",
+    "checkpoint",
+    "checkpoints",
+    "tb",
+    "benchmarl",
+)
+
+
+def train(spec: RunSpec, overwrite: bool = False) -> Path:
     """Run ``spec`` with its backend; returns the path of the last policy.
 
+    A directory that holds a run already is refused before anything is written, unless the
+    run continues it (``spec.resume``: its validation history, and so its best model, carry
+    on) or ``overwrite`` says to replace it (the old run's files are removed first).
+
     :param spec: the run.
+    :param overwrite: replace a run that ``spec.out`` holds already (``--overwrite``).
     """
+    out = Path(spec.out)
+    if spec.resume is None or overwrite:
+        prepare_out(out, RUN_ARTEFACTS, overwrite, "a training run")
     return get_backend(spec.backend).train(spec)

@@ -2,7 +2,7 @@
 
     mm-envs train --backend benchmarl --algo masac --scenario random2 --seed 0 --out runs/masac
 
-One BenchMARL experiment on the task :class:`mm_envs.benchmarl.MMParkingTask` of the scenario
+One BenchMARL experiment on the task :class:`mm_envs.rl.benchmarl.MMParkingTask` of the scenario
 (the native batched TorchRL env): one actor shared by every robot (parameter sharing) and a
 critic that sees the centralised ``state`` (every agent's observation): MASAC's Q(state, every
 action), MAPPO's V(state). Hyperparameters come from ``baselines/hyperparams/{masac,mappo}.yml``,
@@ -51,7 +51,8 @@ _algorithms = require("benchmarl.algorithms", "marl", "training with BenchMARL")
 _callback = require("benchmarl.experiment.callback", "marl", "training with BenchMARL")
 _experiment = require("benchmarl.experiment", "marl", "training with BenchMARL")
 _mlp = require("benchmarl.models.mlp", "marl", "training with BenchMARL")
-_tasks = require("mm_envs.benchmarl", "marl", "training with BenchMARL")
+_tasks = require("mm_envs.rl.benchmarl", "marl", "training with BenchMARL")
+_utils = require("benchmarl.utils", "marl", "training with BenchMARL")
 
 __all__ = ["BenchmarlBackend", "ValidationCallback"]
 
@@ -125,11 +126,18 @@ class BenchmarlBackend(Backend):
             callbacks=[ValidationCallback(validator, budget, meta, n_agents)],
         )
         t0 = time.time()
-        experiment.run()
+        interrupted = False
+        try:
+            experiment.run()
+        except KeyboardInterrupt:  # Ctrl-C: keep the last actor, record it, then stop
+            interrupted = True
         wall = time.time() - t0
         path = out / self.artifacts[1]
         save_torchrl_policy(path, experiment.policy, n_agents, meta)
         frames = int(experiment.total_frames)
+        if interrupted:
+            info.interrupted(validator, budget, total_frames=frames, total_timesteps=frames * n_agents)
+            raise KeyboardInterrupt
         info.finish(
             validator,
             budget,
@@ -226,7 +234,18 @@ class _Experiment(_experiment.Experiment):
     """BenchMARL's experiment, ended cleanly at the wall-time limit."""
 
     def run(self) -> None:
+        """:meth:`Experiment.run`, with the wall-time limit a normal end: the collector and the
+        loggers closed as at the last iteration, without BenchMARL's "Experiment failed" message
+        (its ``run`` treats every exception of the loop as a failure)."""
         try:
-            super().run()
+            _utils.seed_everything(self.seed)
+            self._collection_loop()
         except _TimeUp:
-            pass  # Experiment.run has closed the collector and the loggers
+            self.close()
+        except KeyboardInterrupt:
+            self.close()
+            raise
+        except Exception:
+            print("\n\nExperiment failed and is closing gracefully\n\n")
+            self.close()
+            raise

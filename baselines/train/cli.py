@@ -19,6 +19,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     :param p: the parser to add them to.
     """
     add_flags(p)
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the run an --out directory holds already (refused otherwise; --resume continues one in place)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -26,6 +31,6 @@ def run(args: argparse.Namespace) -> int:
 
     :param args: the parsed flags.
     """
-    path = train(RunSpec.from_args(args))
+    path = train(RunSpec.from_args(args), overwrite=args.overwrite)
     print(f"saved {path}")
     return 0

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from baselines.train.spec import ALGOS, RunSpec
+from mm_envs._io import write_text
 from mm_envs.core._extras import require
 from mm_envs.envs.config import EnvConfig
 from mm_envs.eval import LyapunovPolicy, evaluate, suite_starts
@@ -298,8 +299,8 @@ class Validator:
             "lyapunov": {k: self.reference[k] for k in _RATES},
             "best": best,
         }
-        (self.out / "evaluations.json").write_text(
-            json.dumps({**self.record, "evaluations": self.evaluations}, indent=2) + "\n"
+        write_text(
+            self.out / "evaluations.json", json.dumps({**self.record, "evaluations": self.evaluations}, indent=2) + "\n"
         )
         return ev
 
@@ -360,7 +361,7 @@ class RunInfo:
 
     def write(self) -> None:
         """Write the record as it stands."""
-        self.path.write_text(json.dumps(self.data, indent=2, default=str) + "\n")
+        write_text(self.path, json.dumps(self.data, indent=2, default=str) + "\n")
 
     def finish(self, validator: Validator, budget: TimeBudget, default_stop: str, **figures: Any) -> None:
         """Record the end of the run: why it stopped, its validation, its figures (status ``done``).
@@ -374,6 +375,17 @@ class RunInfo:
             self.data["validation"] = validator.record
         self.data["stopped_by"] = budget.reason if budget.stopped else default_stop
         self.data.update(status="done", **figures, total_wall_time_s=round(time.time() - budget.t_start, 1))
+        self.write()
+
+    def interrupted(self, validator: Validator, budget: TimeBudget, **figures: Any) -> None:
+        """Record a run stopped by Ctrl-C (status ``interrupted``), after its last model was saved.
+
+        :param validator: the run's validation.
+        :param budget: its time limit.
+        :param figures: counters (``total_timesteps``, ...).
+        """
+        self.finish(validator, budget, "interrupted (Ctrl-C)", **figures)
+        self.data["status"] = "interrupted"
         self.write()
 
 

@@ -66,6 +66,7 @@ from baselines.train.common import (
     resolve_limits,
 )
 from baselines.train.spec import DEFAULT_ENV, RunSpec
+from mm_envs._io import replace_dir, write_text
 from mm_envs.core._extras import require
 from mm_envs.scenario import read_scenario
 
@@ -145,13 +146,15 @@ class _Checkpoints:
         self.algorithm, self.path, self.meta = algorithm, out / "checkpoint", meta
 
     def _write_meta(self, directory: Path) -> None:
-        (directory / RLLIB_META).write_text(json.dumps(self.meta, indent=2) + "\n")
+        write_text(directory / RLLIB_META, json.dumps(self.meta, indent=2) + "\n")
 
     def save(self) -> Path:
-        """Save the algorithm to ``OUT/checkpoint``."""
-        self.algorithm.save_to_path(str(self.path.resolve()))
-        self._write_meta(self.path)
-        return self.path
+        """Save the algorithm to ``OUT/checkpoint`` (written beside it, then swapped in whole)."""
+        tmp = self.path.with_name(self.path.name + ".partial")
+        shutil.rmtree(tmp, ignore_errors=True)
+        self.algorithm.save_to_path(str(tmp.resolve()))
+        self._write_meta(tmp)
+        return replace_dir(tmp, self.path)
 
     def module(self, dest: Path) -> Path:
         """Copy the last saved checkpoint's shared module to ``dest`` (replaced).
@@ -162,9 +165,7 @@ class _Checkpoints:
         shutil.rmtree(tmp, ignore_errors=True)
         shutil.copytree(rllib_module_dir(self.path), tmp)
         self._write_meta(tmp)
-        shutil.rmtree(dest, ignore_errors=True)
-        tmp.replace(dest)  # a reader never sees half a module
-        return dest
+        return replace_dir(tmp, dest)  # a reader never sees half a module
 
 
 def _agent_steps(result: dict[str, Any]) -> int:
@@ -241,7 +242,13 @@ class RllibBackend(Backend):
                 if spec.resume is not None:
                     algorithm.restore_from_path(str(Path(spec.resume).resolve()))
                 checkpoints = _Checkpoints(algorithm, out, meta)
-                figures = _iterate(algorithm, spec, validator, budget, checkpoints)
+                try:
+                    figures = _iterate(algorithm, spec, validator, budget, checkpoints)
+                except KeyboardInterrupt:  # Ctrl-C: keep the last module, record it, then stop
+                    checkpoints.save()
+                    checkpoints.module(out / self.artifacts[1])
+                    info.interrupted(validator, budget)
+                    raise
                 path = checkpoints.module(out / self.artifacts[1])
             finally:
                 algorithm.stop()

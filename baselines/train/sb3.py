@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from baselines.policies import SB3Policy
+from baselines.policies import SB3Policy, read_checkpoint_meta
 from baselines.train.common import (
     Backend,
     RunInfo,
@@ -37,6 +37,7 @@ from baselines.train.common import (
     resolve_limits,
 )
 from baselines.train.spec import DEFAULT_ENV, RunSpec
+from mm_envs._io import atomic_path
 from mm_envs.core._extras import require
 
 torch = require("torch", "rl", "training with stable-baselines3")
@@ -110,11 +111,33 @@ class _Validation(_callbacks.BaseCallback):
             n = int(self.num_timesteps)
             pol = SB3Policy.from_model(self.model, self.meta, name=f"{n}_steps")
             ev = self.validator.validate(
-                pol, n, {"timesteps": n}, lambda: self.model.save(str(self.validator.out / "best_model.zip"))
+                pol, n, {"timesteps": n}, lambda: _save(self.model, self.validator.out / "best_model.zip")
             )
             self.logger.record("eval/success_rate", ev["success_rate"])
             self.logger.record("eval/violation_rate", ev["violation_rate"])
         return True
+
+
+class _Checkpoints(_callbacks.BaseCallback):
+    """Every ``every`` agent steps, ``OUT/checkpoints/<algo>_<steps>_steps.zip`` (SB3's names),
+    written atomically."""
+
+    def __init__(self, every: int, directory: Path, prefix: str) -> None:
+        super().__init__(0)
+        self.every, self.directory, self.prefix = every, directory, prefix
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.every == 0:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            _save(self.model, self.directory / f"{self.prefix}_{self.num_timesteps}_steps.zip")
+        return True
+
+
+def _save(model: Any, path: Path) -> Path:
+    """``model.save`` to a temporary file beside ``path``, then renamed: never half a zip."""
+    with atomic_path(path) as tmp:
+        model.save(str(tmp))
+    return path
 
 
 class _TimeLimit(_callbacks.BaseCallback):
@@ -156,6 +179,8 @@ class Sb3Backend(Backend):
             total_steps=spec.total_steps or int(hp.get("n_timesteps", 100_000)),
         )
         env_kwargs, scenarios = _env_kwargs(spec, hp)
+        if spec.resume is not None:  # the checkpoint's actions mean what they meant in its training env
+            env_kwargs = _resumed_env_kwargs(spec.resume, env_kwargs)
         out = Path(spec.out)
         out.mkdir(parents=True, exist_ok=True)
         venv = _adapters.make_vec_env(env_id, n_envs=spec.n_envs, seed=spec.seed, **env_kwargs)
@@ -177,29 +202,51 @@ class Sb3Backend(Backend):
         validator, budget = Validator(spec, scenarios, t_start), TimeBudget(spec.time_limit_s, t_start)
         callbacks = [_Validation(validator, meta), _TimeLimit(budget)]
         if spec.checkpoint_every > 0:
-            save_freq = max(1, spec.checkpoint_every // venv.num_envs)
-            callbacks.append(_callbacks.CheckpointCallback(save_freq, str(out / "checkpoints"), name_prefix=algo))
+            callbacks.append(_Checkpoints(max(1, spec.checkpoint_every // venv.num_envs), out / "checkpoints", algo))
         t0, steps0 = time.time(), model.num_timesteps
-        model.learn(
-            total_timesteps=spec.total_steps,
-            callback=callbacks,
-            progress_bar=spec.progress,
-            reset_num_timesteps=spec.resume is None,
-            tb_log_name=algo,
-        )
+        interrupted = False
+        try:
+            model.learn(
+                total_timesteps=spec.total_steps,
+                callback=callbacks,
+                progress_bar=spec.progress,
+                reset_num_timesteps=spec.resume is None,
+                tb_log_name=algo,
+            )
+        except KeyboardInterrupt:  # Ctrl-C: keep what was learnt, then stop as asked
+            interrupted = True
         wall = time.time() - t0
-        path = out / self.artifacts[1]
-        model.save(str(path))
-        info.finish(
-            validator,
-            budget,
-            "total timesteps",
-            total_timesteps=model.num_timesteps,
-            wall_time_s=round(wall, 1),
-            env_steps_per_s=round((model.num_timesteps - steps0) / max(wall, 1e-9), 1),
-        )
+        path = _save(model, out / self.artifacts[1])
+        figures = {
+            "total_timesteps": model.num_timesteps,
+            "wall_time_s": round(wall, 1),
+            "env_steps_per_s": round((model.num_timesteps - steps0) / max(wall, 1e-9), 1),
+        }
         venv.close()
+        if interrupted:
+            info.interrupted(validator, budget, **figures)
+            raise KeyboardInterrupt
+        info.finish(validator, budget, "total timesteps", **figures)
         return path
+
+
+def _resumed_env_kwargs(checkpoint: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The env options of a resumed run: the YAML's, with every policy option (what an action
+    means, what a robot observes) taken from the checkpoint's own metadata; a checkpoint
+    without metadata is refused (its options are unknown)."""
+    meta = read_checkpoint_meta(Path(checkpoint))
+    if meta is None:
+        raise ValueError(
+            f"resume (--resume): {checkpoint!r} carries no training metadata, so the env its actions are meant "
+            "for is unknown"
+        )
+    trained = {**meta.options, "action_mode": meta.action_mode}
+    if env_kwargs.get("action_mode") != trained["action_mode"]:
+        raise ValueError(
+            f"resume (--resume): {checkpoint!r} was trained in {trained['action_mode']} mode, this run asks for "
+            f"{env_kwargs.get('action_mode')} ({'--residual' if trained['action_mode'] == 'residual' else '--no-residual'})"
+        )
+    return {**env_kwargs, **trained}
 
 
 def _env_kwargs(spec: RunSpec, hp: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:

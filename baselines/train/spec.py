@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mm_envs._io import write_text
+
 __all__ = [
     "ALGOS",
     "DEFAULT_ENV",
@@ -313,8 +315,7 @@ class RunSpec:
         """
         path = Path(self.out if out is None else out) / RUN_SPEC
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
-        return path
+        return write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "run spec") -> RunSpec:

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
+from mm_envs._io import atomic_path, write_text
 from mm_envs.scenario import Scenario
 
-from ._io import atomic_path, write_text
 from .domain import load_scenario, with_start
 from .integrator import IntegrationError, IntegratorOptions, integrate_grid
 from .layout import FAMILIES, MODE_LBCS, scenario_params

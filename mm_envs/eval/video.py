@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from mm_envs._io import atomic_path, writable_parent
 from mm_envs.core._extras import require
-from mm_envs.core._io import atomic_path, writable_parent
 from mm_envs.core.layout import VIOLATIONS
 from mm_envs.envs.mm_parking_v0 import parallel_env
 from mm_envs.scenario import Scenario

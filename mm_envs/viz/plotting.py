@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from mm_envs.core._io import atomic_path
+from mm_envs._io import atomic_path
 from mm_envs.core.kinematics import body_centers
 from mm_envs.scenario import Scenario
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import mm_envs
-from mm_envs.core._io import atomic_path, write_text
+from mm_envs._io import atomic_path, write_text
 
 
 def test_an_interrupted_write_keeps_the_old_file(tmp_path: Path) -> None:

@@ -12,10 +12,11 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "writable_parent", "write_bytes", "write_text"]
+__all__ = ["atomic_path", "replace_dir", "writable_parent", "write_bytes", "write_text"]
 
 
 @contextlib.contextmanager
@@ -75,3 +76,20 @@ def writable_parent(path: str | Path, what: str) -> Path:
     if Path(path).is_dir():
         raise ValueError(f"{what} {str(path)!r}: a directory, not a file name")
     return parent
+
+
+def replace_dir(tmp: str | Path, dest: str | Path) -> Path:
+    """Put the complete directory ``tmp`` in the place of ``dest`` (an RLlib checkpoint, a
+    module copy): the old one is renamed away first and removed last, so ``dest`` is at every
+    moment either the old directory or the new one, never half of one.
+
+    :param tmp: the new directory, written completely beside ``dest``.
+    :param dest: the directory to replace (may not exist yet).
+    """
+    tmp, dest = Path(tmp), Path(dest)
+    old = dest.with_name(f".{dest.name}.old-{os.getpid()}")
+    if dest.exists():
+        os.replace(dest, old)
+    os.replace(tmp, dest)
+    shutil.rmtree(old, ignore_errors=True)
+    return dest
