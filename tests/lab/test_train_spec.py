@@ -16,7 +16,9 @@ from baselines.train import BACKENDS, RunSpec
 from baselines.train.spec import ALGOS, EvalSpec, add_flags
 
 ROOT = Path(__file__).resolve().parents[2]
-HEAVY = ("numpy", "numba", "yaml", "torch", "stable_baselines3", "benchmarl", "torchrl", "ray", "mm_envs")
+HEAVY = ("numba", "yaml", "torch", "stable_baselines3", "benchmarl", "torchrl", "ray", "mm_envs")
+# what `import mm_envs` itself loads (the env ids' registration) and the atomic writes: no kernels
+LIGHT = ("mm_envs", "mm_envs._io", "mm_envs.envs", "mm_envs.envs.registration")
 
 
 def _parse(*argv: str) -> RunSpec:
@@ -27,11 +29,12 @@ def _parse(*argv: str) -> RunSpec:
 
 def test_the_registry_spec_and_parser_import_nothing_heavy() -> None:
     """The command line builds its parser from baselines.train: no numba, torch, SB3,
-    BenchMARL, Ray, numpy or mm_envs core until a run starts."""
+    BenchMARL, Ray or mm_envs kernels until a run starts (numpy may load, with gymnasium's
+    registration of the env ids)."""
     code = (
         "import sys, argparse, baselines.train, baselines.train.spec, baselines.train.cli as c; "
         "c.add_arguments(argparse.ArgumentParser()); "
-        f"print(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r}))"
+        f"print(sorted(m for m in sys.modules if m.split('.')[0] in {HEAVY!r} and m not in {LIGHT!r}))"
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
     assert res.returncode == 0, res.stderr
