@@ -20,6 +20,7 @@ each scenario of a ``--scenario a,b`` mix); every zip carries what its action me
 from __future__ import annotations
 
 import importlib.util
+import inspect
 import time
 from pathlib import Path
 from typing import Any
@@ -279,13 +280,35 @@ def _model(spec: RunSpec, hp: dict[str, Any], venv: Any, out: Path) -> Any:
                 f"resume (--resume): {spec.resume!r} is not a {spec.algo.upper()} checkpoint for this env "
                 f"({type(exc).__name__}: {exc})"
             ) from None
-    return cls(
-        hp.get("policy", "MlpPolicy"),
-        venv,
-        seed=spec.seed,
-        verbose=spec.verbose,
-        tensorboard_log=tb,
-        device="cpu",
-        policy_kwargs=parse_policy_kwargs(hp.get("policy_kwargs"), torch.nn),
-        **{k: v for k, v in hp.items() if k not in _ENV_SETTINGS},
-    )
+    kwargs = {k: v for k, v in hp.items() if k not in _ENV_SETTINGS}
+    _check_keywords(cls, kwargs, f"{spec.algo}.yml {spec.env} (or --hyperparams)")
+    try:
+        return cls(
+            hp.get("policy", "MlpPolicy"),
+            venv,
+            seed=spec.seed,
+            verbose=spec.verbose,
+            tensorboard_log=tb,
+            device="cpu",
+            policy_kwargs=parse_policy_kwargs(hp.get("policy_kwargs"), torch.nn),
+            **kwargs,
+        )
+    except (TypeError, ValueError, AssertionError) as exc:  # a value SB3 itself refuses
+        raise ValueError(f"hyperparameters of {spec.algo.upper()} {kwargs}: {type(exc).__name__}: {exc}") from None
+
+
+def _check_keywords(cls: type, kwargs: dict[str, Any], where: str) -> None:
+    """Refuse a hyperparameter the SB3 algorithm does not take, or a value of another kind than
+    its default's (a word where SB3 wants a number), naming the key and the value."""
+    params = inspect.signature(cls.__init__).parameters
+    unknown = sorted(set(kwargs) - set(params))
+    if unknown:
+        known = sorted(k for k in params if k not in ("self", "policy", "env", "kwargs", "_init_setup_model"))
+        raise ValueError(f"{where}: {', '.join(unknown)}: not a hyperparameter of SB3 {cls.__name__} (known: {known})")
+    for key, value in kwargs.items():
+        default = params[key].default
+        if isinstance(default, bool) and not isinstance(value, bool):
+            raise ValueError(f"{where}: {key}={value!r}: a boolean (true or false)")
+        if isinstance(default, (int, float)) and not isinstance(default, bool):
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"{where}: {key}={value!r}: a number, like its default {default!r}")

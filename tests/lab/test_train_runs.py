@@ -85,3 +85,19 @@ def test_resume_continues_in_the_checkpoint_s_env(tmp_path: Path) -> None:
     assert json.loads((first / "train_info.json").read_text())["env_kwargs"]["action_deadband"] == 0.3
     with pytest.raises(ValueError, match="was trained in residual mode, this run asks for acceleration"):
         train(_spec(tmp_path / "x", resume=str(first / "model.zip"), residual=False))
+
+
+@pytest.mark.parametrize(
+    ("item", "needle"),
+    [
+        ("n_steps=abc", "n_steps='abc': a number, like its default 2048"),
+        ("nosuchkey=1", "nosuchkey: not a hyperparameter of SB3 PPO"),
+        ("n_steps=-5", "hyperparameters of PPO"),
+    ],
+)
+def test_a_bad_hyperparameter_is_one_line_naming_it(tmp_path: Path, capsys, item: str, needle: str) -> None:
+    argv = ["train", "--algo", "ppo", "--total-timesteps", "64", "--no-progress", "--hyperparams", item]
+    assert main([*argv, "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err and err.count("\n") == 1, err
+    assert not (tmp_path / "run" / "run_spec.json").exists()
