@@ -374,6 +374,9 @@ class TorchRLPolicy(Policy):
         if not self.path.is_file():
             raise FileNotFoundError(f"no policy file {self.path}")
         try:
+            # not weights_only: the file holds the pickled actor module itself (BenchMARL's model
+            # classes), which torch's weights-only loader cannot rebuild; so it can run code stored
+            # in it, as SB3 zips and RLlib checkpoints can: load only trusted files (README)
             blob = torch.load(self.path, map_location="cpu", weights_only=False)
         except Exception as exc:  # noqa: BLE001 - any unreadable file
             raise ValueError(f"{self.path}: not a TorchRL policy file ({type(exc).__name__}: {exc})") from None

@@ -33,7 +33,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
             "lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual, an SB3 checkpoint .zip, "
             "a TorchRL policy .pt, or a callable module:attr mapping (B, D) observations to (B, 4) actions "
             "(NAME=SPEC to label it); NAME=PATH1,PATH2,... or NAME=GLOB: one configuration of several seeds, "
-            "aggregated (IQM, bootstrap CIs); a policy that cannot run a suite is skipped there, with the reason"
+            "aggregated (IQM, bootstrap CIs); a policy that cannot run a suite is skipped there, with the reason. "
+            "Loading a checkpoint (.zip, .pt, RLlib directory) unpickles it, which can run code stored in the file: "
+            "load only files you trust"
         ),
     )
     p.add_argument(

@@ -16,7 +16,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """
     p.add_argument("scenario", help="bundled scenario name (its start sets the other robots and the arm)")
     p.add_argument("--robot", default=None, help="the robot whose start varies: a name or an index (default the first)")
-    p.add_argument("--policy", default="lyapunov", help="any policy the benchmark takes (default lyapunov)")
+    p.add_argument(
+        "--policy",
+        default="lyapunov",
+        help="any policy the benchmark takes (default lyapunov); a checkpoint is unpickled, which can run code stored "
+        "in it: load only files you trust",
+    )
     p.add_argument("--vs", default=None, metavar="POLICY", help="also map this policy and draw the difference")
     p.add_argument("--grid", type=positive_int, default=64, help="cells per side, N (default 64)")
     p.add_argument("--headings", type=positive_int, default=8, help="headings per cell, K (default 8)")
