@@ -382,8 +382,14 @@ class TorchRLPolicy(Policy):
             raise ValueError(f"{self.path}: not a TorchRL policy file ({type(exc).__name__}: {exc})") from None
         if not isinstance(blob, dict) or blob.get("format") != TORCHRL_FORMAT:
             raise ValueError(f"{self.path}: not a TorchRL policy file of this package (format {TORCHRL_FORMAT})")
-        self.module = blob["policy"]
-        self.n_agents = int(blob["n_agents"])
+        missing = [k for k in ("policy", "n_agents") if k not in blob]
+        n_agents = blob.get("n_agents")
+        if missing or isinstance(n_agents, bool) or not isinstance(n_agents, int) or n_agents < 1:
+            raise ValueError(
+                f"{self.path}: a TorchRL policy file needs 'policy' and a positive integer 'n_agents'; "
+                + (f"missing {missing}" if missing else f"n_agents is {n_agents!r}")
+            )
+        self.module, self.n_agents = blob["policy"], n_agents
         meta = read_checkpoint_meta(self.path, embedded=blob.get("meta") or {})
         self.action_mode, self.env_kwargs = checkpoint_options(meta, self.path, env_kwargs=env_kwargs)
         self.name = name or self.path.stem

@@ -275,3 +275,13 @@ def test_a_torchrl_policy_refuses_an_option_it_was_not_trained_with() -> None:
     assert pol.env_kwargs["action_deadband"] == 0.1
     with pytest.raises(ValueError, match=r"masac_random2\.pt: action_deadband: the checkpoint was trained with 0\.1"):
         TorchRLPolicy(path, env_kwargs={"action_deadband": 0.0})
+
+
+def test_a_torchrl_file_without_its_agent_count_is_named(tmp_path: Path) -> None:
+    torch = pytest.importorskip("torch")
+    from baselines.policies import TORCHRL_FORMAT, TorchRLPolicy
+
+    bad = tmp_path / "bad.pt"
+    torch.save({"format": TORCHRL_FORMAT, "policy": None, "meta": {}}, bad)
+    with pytest.raises(ValueError, match=r"bad\.pt: a TorchRL policy file needs 'policy' and a positive integer "):
+        TorchRLPolicy(bad)
