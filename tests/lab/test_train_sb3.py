@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
+pytestmark = pytest.mark.slow  # training runs in subprocesses
 
 ROOT = Path(__file__).resolve().parents[2]
 
