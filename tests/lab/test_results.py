@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("matplotlib")
@@ -134,3 +135,30 @@ def test_malformed_evaluations_name_the_file(tmp_path: Path, capsys: pytest.Capt
     assert main(["plot-training", str(d), "--out", str(tmp_path / "c.png")]) == 2
     err = capsys.readouterr().err
     assert "'evaluations' must be a list of records with 'timesteps' and 'success_rate'" in err and str(d) in err
+
+
+def test_training_curves_come_from_each_backends_logs(tmp_path: Path) -> None:
+    """plot-training's last panel: SB3's TensorBoard rollout/success_rate, or BenchMARL's
+    robots-parked CSV with frames turned into agent steps."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    from baselines.results import training_curve
+
+    sb3 = tmp_path / "sb3_s0"
+    w = SummaryWriter(str(sb3 / "tb" / "sac_1"))
+    for step, v in ((100, 0.1), (200, 0.4)):
+        w.add_scalar("rollout/success_rate", v, step)
+    w.close()
+    steps, vals = training_curve(sb3)
+    np.testing.assert_array_equal(steps, [100, 200])
+    np.testing.assert_allclose(vals, [0.1, 0.4], atol=1e-6)
+    bm = tmp_path / "masac_s0"
+    scalars = bm / "benchmarl" / "exp" / "exp" / "scalars"
+    scalars.mkdir(parents=True)
+    (scalars / "mm_parking_robots_parked.csv").write_text("0,0.25\n2,0.5\n")
+    (scalars / "counters_total_frames.csv").write_text("0,4000\n1,8000\n2,12000\n")
+    (bm / "train_info.json").write_text(json.dumps({"total_frames": 12000, "total_timesteps": 24000}))
+    steps, vals = training_curve(bm)
+    np.testing.assert_array_equal(steps, [8000, 24000])  # 2 agents per frame
+    np.testing.assert_array_equal(vals, [0.25, 0.5])
+    assert training_curve(tmp_path) is None
