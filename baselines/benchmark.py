@@ -110,9 +110,10 @@ from baselines.distributed import ray_module, ray_session
 from baselines.plots import performance_profiles, success_figure, trajectory_grid
 from baselines.policies import Policy, make_policy
 from mm_envs.core._extras import require
-from mm_envs.core.layout import N_GEOMETRIC, OBS_AVOIDANCE, VIOLATIONS
+from mm_envs.core.layout import N_GEOMETRIC, VIOLATIONS
 from mm_envs.core.parking import END_MODES, Tolerances, end_modes
 from mm_envs.envs.config import DEFAULT_ACTION_SCALE, EnvConfig
+from mm_envs.envs.records import OBS_AVOIDANCE
 from mm_envs.envs.task import ParkingTask
 
 __all__ = [

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from mm_envs.core._extras import require
-from mm_envs.core.layout import OBS_OPTIONAL, OBS_REFERENCE_SIZE
+from mm_envs.envs.records import OBS_OPTIONAL, OBS_REFERENCE_SIZE
 
 __all__ = [
     "MEANING_KWARGS",

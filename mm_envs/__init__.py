@@ -11,14 +11,12 @@ from .core import (
     IntegrationError,
     IntegratorOptions,
     LyapunovController,
-    ObservationLayout,
     Tolerances,
     Trajectory,
     avoidance,
     avoidance_minima,
     load_scenario,
     loads_scenario,
-    observation_slices,
     parked_mask,
     posture_errors,
     sample_start,
@@ -26,6 +24,7 @@ from .core import (
     simulate,
     with_start,
 )
+from .envs import ObservationLayout, observation_slices
 from .envs import register_envs as _register_envs
 from .scenario import Scenario, ScenarioError, bundled_scenarios
 

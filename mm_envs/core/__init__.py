@@ -12,7 +12,7 @@ from . import (
 from .avoidance import avoidance
 from .domain import check_scenario, load_scenario, loads_scenario, sample_start, sample_starts, with_start
 from .integrator import IntegrationError, IntegratorOptions
-from .layout import FAMILIES, VIOLATIONS, ObservationLayout, observation_slices
+from .layout import FAMILIES, VIOLATIONS
 from .lyapunov import LyapunovController, avoidance_minima
 from .parking import Tolerances, parked_mask, posture_errors
 from .simulate import Trajectory, simulate
@@ -23,7 +23,6 @@ __all__ = [
     "IntegrationError",
     "IntegratorOptions",
     "LyapunovController",
-    "ObservationLayout",
     "Tolerances",
     "Trajectory",
     "avoidance",
@@ -31,7 +30,6 @@ __all__ = [
     "check_scenario",
     "load_scenario",
     "loads_scenario",
-    "observation_slices",
     "parked_mask",
     "posture_errors",
     "sample_start",

@@ -58,6 +58,10 @@ from .layout import (
     OPT_SIZE,
     OPT_SPEED_GUARD,
     P_GEOM,
+    ST_ACCEPTED,
+    ST_EVALS,
+    ST_K1_VALID,
+    ST_REJECTED,
     WS_TRIG,
 )
 from .lyapunov import closed_loop_rhs, lyapunov_core, make_workspace
@@ -267,9 +271,10 @@ def integrate_interval(x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats):
     (``MODE_OPEN_LOOP``); robots with ``frozen[i]`` (n,) bool do not move (parked robots
     that stay in place as static obstacles). ``opts`` is :meth:`IntegratorOptions.as_array`.
 
-    ``k1`` holds f(x(t0)) on entry if ``stats[3] == 1`` (FSAL carry-over) and f(x(t1)) on
-    return. ``h`` is the trial step; returns ``(status, h_next)``. ``stats`` accumulates
-    (rhs evaluations, accepted steps, rejected steps, k1-valid flag).
+    ``k1`` holds f(x(t0)) on entry if ``stats[ST_K1_VALID] == 1`` (FSAL carry-over) and
+    f(x(t1)) on return. ``h`` is the trial step; returns ``(status, h_next)``. ``stats``
+    (``ST_SIZE``,) accumulates the ``ST_*`` record of :mod:`mm_envs.core.layout` (rhs
+    evaluations, accepted steps, rejected steps, k1-valid flag).
     """
     return integrate_interval_into(
         x, t0, t1, h, P, mode, offset, frozen, opts, k1, stats, make_integrator_scratch(x.shape[0])
@@ -301,12 +306,12 @@ def integrate_interval_into(x, t0, t1, h, P, mode, offset, frozen, opts, k1, sta
         if steps >= max_steps:
             return STATUS_MAX_STEPS, h
         steps += 1
-        if stats[3] == 0.0:
+        if stats[ST_K1_VALID] == 0.0:
             mn = _rhs(x, P, mode, offset, frozen, ws, k1, u, opts, rbuf)
-            stats[0] += 1
+            stats[ST_EVALS] += 1
             if not (mn > 0.0) or not all_finite(k1) or not _same_side(x, side):
                 return STATUS_LEFT_DOMAIN, h
-            stats[3] = 1.0
+            stats[ST_K1_VALID] = 1.0
         last = False
         hs = h
         if t + hs >= t1 or t1 - (t + hs) < 1e-12 * max(1.0, abs(t1)):
@@ -357,12 +362,12 @@ def integrate_interval_into(x, t0, t1, h, P, mode, offset, frozen, opts, k1, sta
                 and all_finite(k7)
                 and all_finite(yn)
             )
-        stats[0] += 6
+        stats[ST_EVALS] += 6
         if not ok:
             if mode == MODE_OPEN_LOOP:
                 # open loop: no controller keeps the state inside; report, do not hide
                 return STATUS_LEFT_DOMAIN, h
-            stats[2] += 1
+            stats[ST_REJECTED] += 1
             h = 0.25 * hs
             if h < h_min:
                 return STATUS_STEP_TOO_SMALL, h
@@ -388,13 +393,13 @@ def integrate_interval_into(x, t0, t1, h, P, mode, offset, frozen, opts, k1, sta
             for idx in range(x.size):
                 x.flat[idx] = yn.flat[idx]
                 k1.flat[idx] = k7.flat[idx]
-            stats[1] += 1
+            stats[ST_ACCEPTED] += 1
             fac = 5.0 if err == 0.0 else min(5.0, 0.9 * err**-0.2)
             hn = hs * fac
             # a step cut short to land on t1 must not shrink the next one
             h = min(h_max, max(hn, h) if last else hn)
         else:
-            stats[2] += 1
+            stats[ST_REJECTED] += 1
             h = hs * max(0.2, 0.9 * err**-0.2)
             if h < h_min:
                 return STATUS_STEP_TOO_SMALL, h
@@ -428,7 +433,7 @@ def integrate_batch(X, t0, t1, H, P, mode, offsets, frozen, opts, K1, stats, sta
     """:func:`integrate_interval` for a batch of independent states X (B, n, 9), in place.
 
     ``H`` (B,) trial steps (updated), ``offsets`` (B, n, 4), ``frozen`` (B, n) bool,
-    ``K1`` (B, n, 9) FSAL buffers, ``stats`` (B, 4) counters (``stats[b, 3]`` marks K1[b]
+    ``K1`` (B, n, 9) FSAL buffers, ``stats`` (B, ST_SIZE) counters (``stats[b, ST_K1_VALID]`` marks K1[b]
     valid; clear it whenever X[b] or offsets[b] is changed from outside), ``status`` (B,)
     int64 out. A failing element does not stop the others.
     """

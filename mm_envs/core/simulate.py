@@ -14,7 +14,7 @@ from mm_envs.scenario import Scenario
 
 from .domain import load_scenario, with_start
 from .integrator import IntegrationError, IntegratorOptions, integrate_grid
-from .layout import FAMILIES, MODE_LBCS, scenario_params
+from .layout import FAMILIES, MODE_LBCS, ST_ACCEPTED, ST_EVALS, ST_REJECTED, ST_SIZE, scenario_params
 from .lyapunov import LyapunovController, lyapunov_terms
 from .parking import DEFAULT_TOLERANCES, Tolerances, parked_mask, posture_errors
 
@@ -177,7 +177,7 @@ def simulate(
     times = np.linspace(0.0, steps * dt, steps + 1)
     n = sc.n_robots
     states = np.full((times.size, n, 9), np.nan)
-    counters = np.zeros(4)
+    counters = np.zeros(ST_SIZE)
     t_wall = time.perf_counter()
     status, last = integrate_grid(
         sc.initial_state(),
@@ -202,9 +202,9 @@ def simulate(
     parked = stays[-1]
     parking_times = np.where(parked, times[first], np.nan)
     stats = {
-        "rhs_evaluations": int(counters[0]),
-        "accepted": int(counters[1]),
-        "rejected": int(counters[2]),
+        "rhs_evaluations": int(counters[ST_EVALS]),
+        "accepted": int(counters[ST_ACCEPTED]),
+        "rejected": int(counters[ST_REJECTED]),
         "wall_time": wall,
         "rtol": opts.rtol,
         "atol": opts.atol,

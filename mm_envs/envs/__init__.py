@@ -11,6 +11,8 @@ pettingzoo) load on first use of a name below.
 * :func:`batched_parallel_env`, :class:`BatchedParallelEnv` - B multi-agent envs as
   arrays (B, n, ...) in one batched simulation (:mod:`mm_envs.envs.batched`).
 * :class:`EnvConfig`, :class:`RewardWeights` - every option, validated.
+* :class:`ObservationLayout`, :func:`observation_slices` - where each feature sits in an
+  agent's observation (:mod:`mm_envs.envs.records`).
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from .records import ObservationLayout, observation_slices
 from .registration import ENV_IDS, register_envs
 
 __all__ = [
@@ -26,9 +29,11 @@ __all__ = [
     "EnvConfig",
     "MMParkingEnv",
     "MMParkingVectorEnv",
+    "ObservationLayout",
     "RewardWeights",
     "batched_parallel_env",
     "env",
+    "observation_slices",
     "parallel_env",
     "raw_env",
     "register_envs",

@@ -16,9 +16,11 @@ from typing import Any
 
 import numpy as np
 
-from mm_envs.core import layout as LY
-from mm_envs.core.layout import WRAP_HEADING_MODES, ObservationLayout
+from mm_envs.core.layout import N_FAMILIES
 from mm_envs.scenario import Scenario
+
+from . import records as R
+from .records import WRAP_HEADING_MODES, ObservationLayout
 
 __all__ = [
     "ACTION_MODES",
@@ -326,57 +328,57 @@ def _positive_vector(name: str, v: Any, size: int) -> tuple[float, ...]:
 
 
 def physics_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """The ``cfg`` and ``norm`` records (:mod:`mm_envs.core.layout`) of the env kernels."""
-    cfg = np.empty(LY.CFG_SIZE)
-    cfg[LY.CFG_DT] = config.dt
-    cfg[LY.CFG_SUBSTEPS] = config.substeps
+    """The ``cfg`` and ``norm`` records (:mod:`mm_envs.envs.records`) of the env kernels."""
+    cfg = np.empty(R.CFG_SIZE)
+    cfg[R.CFG_DT] = config.dt
+    cfg[R.CFG_SUBSTEPS] = config.substeps
     if config.action_mode == "acceleration":
-        cfg[LY.CFG_MODE] = LY.PHYSICS_ACCELERATION
+        cfg[R.CFG_MODE] = R.PHYSICS_ACCELERATION
     else:
-        cfg[LY.CFG_MODE] = LY.PHYSICS_FILTERED if config.safety_filter else LY.PHYSICS_RESIDUAL
-    cfg[LY.CFG_POSITION_TOL] = config.position_tolerance
-    cfg[LY.CFG_ANGLE_TOL] = config.angle_tolerance
-    cfg[LY.CFG_SPEED_TOL] = config.speed_tolerance
-    cfg[LY.CFG_FREEZE_PARKED] = 1.0 if config.freeze_parked else 0.0
-    cfg[LY.CFG_OBSERVE_REFERENCE] = 1.0 if config.observe_reference else 0.0
-    cfg[LY.CFG_TASK_SLOTS] = float(LY.OBS_GUIDE_SIZE if config.observe_guide else 0)
-    cfg[LY.CFG_WRAP_HEADING] = float(WRAP_HEADING_MODES.index(config.wrap_heading))
-    cfg[LY.CFG_NEIGHBOUR_SLOTS] = float(config.observation_layout(scenario.n_robots).neighbour_blocks)
+        cfg[R.CFG_MODE] = R.PHYSICS_FILTERED if config.safety_filter else R.PHYSICS_RESIDUAL
+    cfg[R.CFG_POSITION_TOL] = config.position_tolerance
+    cfg[R.CFG_ANGLE_TOL] = config.angle_tolerance
+    cfg[R.CFG_SPEED_TOL] = config.speed_tolerance
+    cfg[R.CFG_FREEZE_PARKED] = 1.0 if config.freeze_parked else 0.0
+    cfg[R.CFG_OBSERVE_REFERENCE] = 1.0 if config.observe_reference else 0.0
+    cfg[R.CFG_TASK_SLOTS] = float(R.OBS_GUIDE_SIZE if config.observe_guide else 0)
+    cfg[R.CFG_WRAP_HEADING] = float(WRAP_HEADING_MODES.index(config.wrap_heading))
+    cfg[R.CFG_NEIGHBOUR_SLOTS] = float(config.observation_layout(scenario.n_robots).neighbour_blocks)
     n = scenario.n_robots
     W, H = scenario.workspace.width, scenario.workspace.height
-    norm = np.empty(LY.NORM_TARGET_TRIG + LY.NORM_PER_ROBOT * n)
-    norm[LY.NORM_ACTION_SCALE : LY.NORM_ACTION_SCALE + 4] = config.action_scale
-    norm[LY.NORM_AVOIDANCE_SCALES : LY.NORM_AVOIDANCE_SCALES + LY.N_FAMILIES] = config.avoidance_scales
-    norm[LY.NORM_DIAGONAL] = float(np.hypot(W, H))
-    norm[LY.NORM_WIDTH] = W
-    norm[LY.NORM_HEIGHT] = H
-    norm[LY.NORM_SPEED_BOUNDS : LY.NORM_SPEED_BOUNDS + 4] = scenario.robot.speed_bounds
+    norm = np.empty(R.NORM_TARGET_TRIG + R.NORM_PER_ROBOT * n)
+    norm[R.NORM_ACTION_SCALE : R.NORM_ACTION_SCALE + 4] = config.action_scale
+    norm[R.NORM_AVOIDANCE_SCALES : R.NORM_AVOIDANCE_SCALES + N_FAMILIES] = config.avoidance_scales
+    norm[R.NORM_DIAGONAL] = float(np.hypot(W, H))
+    norm[R.NORM_WIDTH] = W
+    norm[R.NORM_HEIGHT] = H
+    norm[R.NORM_SPEED_BOUNDS : R.NORM_SPEED_BOUNDS + 4] = scenario.robot.speed_bounds
     tgt = scenario.target_state()[:, 2:5]
     # cos p3, sin p3, cos p4, sin p4, cos p5, sin p5 of each robot
-    norm[LY.NORM_TARGET_TRIG :] = np.stack([np.cos(tgt), np.sin(tgt)], axis=-1).reshape(n * LY.NORM_PER_ROBOT)
+    norm[R.NORM_TARGET_TRIG :] = np.stack([np.cos(tgt), np.sin(tgt)], axis=-1).reshape(n * R.NORM_PER_ROBOT)
     return cfg, norm
 
 
 def task_record(config: EnvConfig, n_robots: int) -> np.ndarray:
-    """The ``tconst`` record (:mod:`mm_envs.core.layout`) of the task kernel."""
+    """The ``tconst`` record (:mod:`mm_envs.envs.records`) of the task kernel."""
     rw = config.reward_weights
-    t = np.empty(LY.TC_SIZE)
-    t[LY.TC_ACTION_SCALE : LY.TC_ACTION_SCALE + 4] = config.action_scale
-    w = t[LY.TC_WEIGHTS : LY.TC_WEIGHTS + 6]
-    w[LY.W_PROGRESS] = rw.progress
-    w[LY.W_PARKING] = rw.parking
-    w[LY.W_VIOLATION] = rw.violation
-    w[LY.W_EFFORT] = rw.effort
-    w[LY.W_GUIDE] = rw.guide
-    w[LY.W_PROGRESS_OFFSET] = rw.progress_offset
+    t = np.empty(R.TC_SIZE)
+    t[R.TC_ACTION_SCALE : R.TC_ACTION_SCALE + 4] = config.action_scale
+    w = t[R.TC_WEIGHTS : R.TC_WEIGHTS + 6]
+    w[R.W_PROGRESS] = rw.progress
+    w[R.W_PARKING] = rw.parking
+    w[R.W_VIOLATION] = rw.violation
+    w[R.W_EFFORT] = rw.effort
+    w[R.W_GUIDE] = rw.guide
+    w[R.W_PROGRESS_OFFSET] = rw.progress_offset
     # raw family values m_f below which tanh(m_f / s_f) < safety_margin
-    t[LY.TC_COST_THRESHOLD : LY.TC_COST_THRESHOLD + LY.N_FAMILIES] = np.asarray(
+    t[R.TC_COST_THRESHOLD : R.TC_COST_THRESHOLD + N_FAMILIES] = np.asarray(
         config.avoidance_scales, dtype=np.float64
     ) * math.atanh(config.safety_margin)
-    t[LY.TC_STEP_LIMIT] = config.step_limit
-    t[LY.TC_END_ON_FAILURE] = float(config.end_on_failure)
-    t[LY.TC_RESIDUAL] = float(config.action_mode == "residual")
-    t[LY.TC_DEADBAND] = config.action_deadband
-    t[LY.TC_OBSERVE_GUIDE] = float(config.observe_guide)
-    t[LY.TC_GUIDE_OFFSET] = float(config.observation_layout(n_robots).guide)
+    t[R.TC_STEP_LIMIT] = config.step_limit
+    t[R.TC_END_ON_FAILURE] = float(config.end_on_failure)
+    t[R.TC_RESIDUAL] = float(config.action_mode == "residual")
+    t[R.TC_DEADBAND] = config.action_deadband
+    t[R.TC_OBSERVE_GUIDE] = float(config.observe_guide)
+    t[R.TC_GUIDE_OFFSET] = float(config.observation_layout(n_robots).guide)
     return t

@@ -36,7 +36,8 @@ import numpy as np
 from numba import njit
 
 from mm_envs.core._jit import JIT, JIT_NOALLOC
-from mm_envs.core.layout import NORM_DIAGONAL, NORM_PER_ROBOT, NORM_TARGET_TRIG
+
+from .records import NORM_DIAGONAL, NORM_PER_ROBOT, NORM_TARGET_TRIG
 
 __all__ = ["GuideField", "guide_distance", "guide_observation"]
 

@@ -9,10 +9,9 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 
-from mm_envs.core.layout import PHYS_L, PHYS_MINIMA
-
 from .actions import action_array
 from .config import EnvConfig
+from .records import PHYS_L, PHYS_MINIMA
 from .rendering import render_task
 from .task import EpisodeState, ParkingTask, StepBatch
 

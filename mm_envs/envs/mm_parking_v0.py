@@ -15,11 +15,10 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from mm_envs.core.layout import PHYS_L, PHYS_MINIMA
-
 from .actions import action_array
 from .config import EnvConfig
 from .lifecycle import fixed_agent_set, new_ended
+from .records import PHYS_L, PHYS_MINIMA
 from .rendering import render_task
 from .task import VIOLATIONS, EpisodeState, ParkingTask, StepBatch
 

@@ -20,14 +20,14 @@ them per control interval:
 
 Then parking detection (:func:`mm_envs.core.parking.robot_parked`), freezing, the
 per-robot L_i, family minima, the reference u_LbCS and the observation of every robot
-(:class:`mm_envs.core.layout.ObservationLayout`). No rewards are computed here.
+(:class:`mm_envs.envs.records.ObservationLayout`). No rewards are computed here.
 
 The world record (built by :class:`mm_envs.envs.world.World`, stepped by :func:`step_world`)
 is the tuple ``(state, controls, frozen, params, cfg, norm, opts, H, K1, stats, phys,
 event, obs)``: ``params`` packed by :func:`mm_envs.core.layout.pack_params`; ``opts`` (2,
 OPT_SIZE) two integrator-option records (row 0 without, row 1 with event location); ``cfg``,
 ``norm`` and ``phys`` the ``CFG_*``, ``NORM_*`` and ``PHYS_*`` records
-of :mod:`mm_envs.core.layout`; ``event`` (B, n) int64 the ``EVENT_*`` codes (a family
+of :mod:`mm_envs.envs.records`; ``event`` (B, n) int64 the ``EVENT_*`` codes (a family
 index 0..6 for a region entered; only for advanced rows).
 """
 
@@ -48,17 +48,6 @@ from mm_envs.core.integrator import (
 )
 from mm_envs.core.kinematics import body_center_velocity, body_trig, end_effector_velocity
 from mm_envs.core.layout import (
-    CFG_ANGLE_TOL,
-    CFG_DT,
-    CFG_FREEZE_PARKED,
-    CFG_MODE,
-    CFG_NEIGHBOUR_SLOTS,
-    CFG_OBSERVE_REFERENCE,
-    CFG_POSITION_TOL,
-    CFG_SPEED_TOL,
-    CFG_SUBSTEPS,
-    CFG_TASK_SLOTS,
-    CFG_WRAP_HEADING,
     EVENT_INTEGRATION,
     EVENT_NONE,
     EVENT_PARKED,
@@ -70,6 +59,33 @@ from mm_envs.core.layout import (
     MODE_LBCS,
     MODE_LBCS_FILTERED,
     N_FAMILIES,
+    P_COEF,
+    P_GEOM,
+    P_TARGET,
+    T_P1,
+    T_P2,
+    T_P3,
+    WS_CENTERS,
+    WS_FAMILY_MIN,
+    WS_TERMS,
+    WS_TRIG,
+    unpack_params,
+)
+from mm_envs.core.lyapunov import controls_from_gradient, lyapunov_core, make_workspace
+from mm_envs.core.parking import robot_parked
+
+from .records import (
+    CFG_ANGLE_TOL,
+    CFG_DT,
+    CFG_FREEZE_PARKED,
+    CFG_MODE,
+    CFG_NEIGHBOUR_SLOTS,
+    CFG_OBSERVE_REFERENCE,
+    CFG_POSITION_TOL,
+    CFG_SPEED_TOL,
+    CFG_SUBSTEPS,
+    CFG_TASK_SLOTS,
+    CFG_WRAP_HEADING,
     NB_POSITIONS,
     NB_PRESENT,
     NB_STOPPED,
@@ -90,29 +106,16 @@ from mm_envs.core.layout import (
     OBS_RATES,
     OBS_REFERENCE_SIZE,
     OBS_TARGET_OFFSET,
-    P_COEF,
-    P_GEOM,
-    P_TARGET,
     PHYS_FAMILY_MIN,
     PHYS_L,
     PHYS_U_LBCS,
     PHYSICS_ACCELERATION,
     PHYSICS_RESIDUAL,
-    T_P1,
-    T_P2,
-    T_P3,
     WR_PARAMS,
     WR_STATE,
     WRAP_ALWAYS,
     WRAP_OFF,
-    WS_CENTERS,
-    WS_FAMILY_MIN,
-    WS_TERMS,
-    WS_TRIG,
-    unpack_params,
 )
-from mm_envs.core.lyapunov import controls_from_gradient, lyapunov_core, make_workspace
-from mm_envs.core.parking import robot_parked
 
 __all__ = ["make_scratch", "step_batch", "step_batch_parallel", "step_world"]
 

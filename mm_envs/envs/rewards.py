@@ -15,16 +15,9 @@ import math
 from numba import njit
 
 from mm_envs.core._jit import JIT_NOALLOC
-from mm_envs.core.layout import (
-    N_FAMILIES,
-    PHYS_FAMILY_MIN,
-    W_EFFORT,
-    W_GUIDE,
-    W_PARKING,
-    W_PROGRESS,
-    W_PROGRESS_OFFSET,
-    W_VIOLATION,
-)
+from mm_envs.core.layout import N_FAMILIES
+
+from .records import PHYS_FAMILY_MIN, W_EFFORT, W_GUIDE, W_PARKING, W_PROGRESS, W_PROGRESS_OFFSET, W_VIOLATION
 
 __all__ = ["agent_cost", "agent_reward", "progress_term"]
 

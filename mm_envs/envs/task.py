@@ -15,7 +15,14 @@ from numba import njit
 
 from mm_envs.core._jit import JIT, JIT_NOALLOC
 from mm_envs.core.domain import load_scenario, sample_start, with_start
-from mm_envs.core.layout import (
+from mm_envs.core.layout import VIOLATIONS, unpack_params
+from mm_envs.scenario import Scenario, ScenarioError
+
+from . import physics
+from .actions import prepare_controls
+from .config import EnvConfig, task_record
+from .guide import GuideField, guide_distance, guide_observation
+from .records import (
     PHYS_CONTROLS,
     PHYS_L,
     PHYS_MINIMA,
@@ -30,7 +37,6 @@ from mm_envs.core.layout import (
     TC_RESIDUAL,
     TC_STEP_LIMIT,
     TC_WEIGHTS,
-    VIOLATIONS,
     W_GUIDE,
     WR_CONTROLS,
     WR_EVENT,
@@ -39,14 +45,7 @@ from mm_envs.core.layout import (
     WR_PARAMS,
     WR_PHYS,
     WR_STATE,
-    unpack_params,
 )
-from mm_envs.scenario import Scenario, ScenarioError
-
-from . import physics
-from .actions import prepare_controls
-from .config import EnvConfig, task_record
-from .guide import GuideField, guide_distance, guide_observation
 from .rewards import agent_cost, agent_reward
 from .termination import agent_failed, agent_parked, env_failed, episode_end
 from .world import World

@@ -21,12 +21,12 @@ from gymnasium.vector.utils import batch_space
 from numba import njit
 
 from mm_envs.core._jit import JIT_NOALLOC
-from mm_envs.core.layout import PHYS_L
 
 from .actions import action_array
 from .autoreset import BatchStarts, check_num_envs, same_step_infos
 from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
+from .records import PHYS_L
 from .rendering import Renderer
 from .task import ParkingTask, StepBatch
 

@@ -16,11 +16,12 @@ import numpy as np
 
 from mm_envs.core._threads import PARALLEL_LOCK, prepare_threads
 from mm_envs.core.integrator import IntegratorOptions
-from mm_envs.core.layout import EVENT_NONE, PHYS_SIZE, pack_params, scenario_params
+from mm_envs.core.layout import EVENT_NONE, pack_params, scenario_params
 from mm_envs.scenario import Scenario
 
 from . import physics
 from .config import EnvConfig, physics_records
+from .records import PHYS_SIZE
 
 __all__ = ["World"]
 
@@ -82,7 +83,7 @@ class World:
         self.controls = np.zeros((B, n, 4))
         self._none = np.zeros(B, dtype=np.bool_)
         self.parallel = bool(parallel)
-        # the world record (mm_envs.core.layout.WR_*): every array is updated in place,
+        # the world record (mm_envs.envs.records.WR_*): every array is updated in place,
         # never rebound
         self.record = (
             self.state,

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import mm_envs
-from mm_envs.core.layout import FAMILIES, OBS_PER_NEIGHBOUR
+from mm_envs.core.layout import FAMILIES
+from mm_envs.envs.records import OBS_PER_NEIGHBOUR
 
 
 @pytest.mark.parametrize("observe_reference", [True, False])

@@ -1,0 +1,198 @@
+"""The named records of the environment kernels, declared once.
+
+The environment kernels (:mod:`mm_envs.envs.physics`, :mod:`mm_envs.envs.task` and the
+faces' helpers) take plain float64/int64 arrays and tuples of them; this module says what
+each position means (the core's own records, state slots, parameters, workspace and
+integrator options, are in :mod:`mm_envs.core.layout`). numba freezes module-level
+integers as compile-time constants, so a name costs nothing over a literal.
+
+Records:
+
+* built from :class:`mm_envs.envs.config.EnvConfig`: ``cfg`` (physics switches, ``CFG_*``),
+  ``norm`` (normalisation, ``NORM_*``) and ``tconst`` (task constants, ``TC_*``, with the
+  reward weights ``W_*``);
+* the world record ``WR_*`` (:class:`mm_envs.envs.world.World`) and ``phys`` (physical
+  outputs per robot, ``PHYS_*``);
+* the per-agent observation: :class:`ObservationLayout` (published to users as
+  ``observation_structure`` and by :func:`observation_slices`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from mm_envs.core.layout import N_FAMILIES
+
+# cfg (float64): the physics switches of an env, built by mm_envs.envs.config.physics_records
+(
+    CFG_DT,
+    CFG_SUBSTEPS,  # Simpson panels per interval (acceleration mode)
+    CFG_MODE,  # one of PHYSICS_*
+    CFG_POSITION_TOL,
+    CFG_ANGLE_TOL,
+    CFG_SPEED_TOL,
+    CFG_FREEZE_PARKED,  # 0/1
+    CFG_OBSERVE_REFERENCE,  # 0/1
+    CFG_TASK_SLOTS,  # own observation slots the task fills before the neighbour blocks
+    CFG_WRAP_HEADING,  # one of WRAP_*
+    CFG_NEIGHBOUR_SLOTS,  # neighbour blocks per observation (K, or n - 1)
+) = range(11)
+CFG_SIZE = 11
+PHYSICS_ACCELERATION, PHYSICS_RESIDUAL, PHYSICS_FILTERED = range(3)
+WRAP_HEADING_MODES = ("off", "start", "always")
+WRAP_OFF, WRAP_START, WRAP_ALWAYS = range(3)
+
+# the world record: the tuple of a World's arrays that the env kernels take
+# (mm_envs.envs.physics.step_world), in this order
+(
+    WR_STATE,
+    WR_CONTROLS,
+    WR_FROZEN,
+    WR_PARAMS,
+    WR_CFG,
+    WR_NORM,
+    WR_OPTS,
+    WR_H,
+    WR_K1,
+    WR_STATS,
+    WR_PHYS,
+    WR_EVENT,
+    WR_OBS,
+) = range(13)
+
+# norm (float64): normalisation of the observation
+NORM_ACTION_SCALE = 0  # (4,)
+NORM_AVOIDANCE_SCALES = 4  # (7,) s_f of tanh(m_f / s_f)
+NORM_DIAGONAL = 11
+NORM_WIDTH = 12
+NORM_HEIGHT = 13
+NORM_SPEED_BOUNDS = 14  # (4,)
+NORM_TARGET_TRIG = 18  # per robot i at NORM_TARGET_TRIG + 6 i: cos p3, sin p3, cos p4, sin p4, cos p5, sin p5
+NORM_PER_ROBOT = 6
+
+# phys (B, n, PHYS_SIZE) float64: the physical outputs of a robot after a step
+PHYS_L = 0  # L_i = H_i + F_i R_i
+PHYS_FAMILY_MIN = 1  # (7,) minimum of each family, FAMILIES order
+PHYS_U_LBCS = 8  # (4,) u_LbCS (0 for a frozen robot)
+PHYS_SIZE = 12
+PHYS_MINIMA = slice(PHYS_FAMILY_MIN, PHYS_FAMILY_MIN + N_FAMILIES)  # for numpy readers
+PHYS_CONTROLS = slice(PHYS_U_LBCS, PHYS_U_LBCS + 4)
+
+# tconst (float64): the task's constants, built by mm_envs.envs.config.task_record
+TC_ACTION_SCALE = 0  # (4,)
+TC_WEIGHTS = 4  # (6,) reward weights, W_* order
+TC_COST_THRESHOLD = 10  # (7,) raw family values below which the cost is 1
+TC_STEP_LIMIT = 17
+TC_END_ON_FAILURE = 18
+TC_RESIDUAL = 19
+TC_DEADBAND = 20
+TC_OBSERVE_GUIDE = 21
+TC_GUIDE_OFFSET = 22  # observation index of the guide features
+TC_SIZE = 23
+W_PROGRESS, W_PARKING, W_VIOLATION, W_EFFORT, W_GUIDE, W_PROGRESS_OFFSET = range(6)
+
+# --------------------------------------------------------------------------- observation
+
+# own features of an agent, in order; the fixed part first
+OBS_TARGET_OFFSET = 0  # (2,) end effector minus target, target frame, / diagonal
+OBS_ANGLE_ERRORS = 2  # (6,) sin, cos of th1 - p3, th2 - p4, th3 - p5
+OBS_RATES = 8  # (4,) v / v_max, w1 / w1max, w2 / w2max, w3 / w3max
+OBS_AVOIDANCE = 12  # (7,) tanh(m_f / s_f), FAMILIES order; 1 for a family without terms
+OBS_OPTIONAL = 19  # the reference action (if observed), then the pose
+OBS_REFERENCE_SIZE = 4  # clip(u_LbCS / scale, -1, 1)
+OBS_POSE_SIZE = 4  # 2x / width - 1, 2y / height - 1, cos th1, sin th1
+OBS_GUIDE_SIZE = 3  # tanh(G / diagonal), unit direction of -grad G in the target frame
+# a neighbour block: the k-th nearest other robot by platform centre
+NB_PRESENT = 0
+NB_STOPPED = 1
+NB_POSITIONS = 2  # (6,) its 3 body centres relative to this agent's platform centre / diagonal
+NB_VELOCITIES = 8  # (6,) their velocities relative to it / (2 v_max)
+OBS_PER_NEIGHBOUR = 14
+
+
+@dataclass(frozen=True)
+class ObservationLayout:
+    """Where each feature sits in one agent's observation vector.
+
+    :param n_robots: robots of the scenario.
+    :param observe_reference: the reference action is observed.
+    :param observe_guide: the guide features are observed.
+    :param neighbour_slots: K neighbour blocks (the K nearest other robots, then empty
+        blocks); ``None``: n - 1.
+    """
+
+    n_robots: int
+    observe_reference: bool = True
+    observe_guide: bool = False
+    neighbour_slots: int | None = None
+
+    @property
+    def neighbour_blocks(self) -> int:
+        """Number of neighbour blocks: ``neighbour_slots``, or n - 1."""
+        return self.n_robots - 1 if self.neighbour_slots is None else self.neighbour_slots
+
+    @property
+    def pose(self) -> int:
+        """Index of the pose features."""
+        return OBS_OPTIONAL + (OBS_REFERENCE_SIZE if self.observe_reference else 0)
+
+    @property
+    def guide(self) -> int:
+        """Index of the guide features (meaningful with ``observe_guide``)."""
+        return self.pose + OBS_POSE_SIZE
+
+    @property
+    def own_size(self) -> int:
+        """Length of the agent's own features (before the neighbour blocks)."""
+        return self.guide + (OBS_GUIDE_SIZE if self.observe_guide else 0)
+
+    @property
+    def size(self) -> int:
+        """Length of one agent's observation."""
+        return self.own_size + OBS_PER_NEIGHBOUR * self.neighbour_blocks
+
+    def slices(self) -> dict[str, slice]:
+        """Feature name -> slice of the observation, in order (absent features omitted)."""
+        out = {
+            "target_offset": slice(OBS_TARGET_OFFSET, OBS_TARGET_OFFSET + 2),
+            "angle_errors": slice(OBS_ANGLE_ERRORS, OBS_ANGLE_ERRORS + 6),
+            "rates": slice(OBS_RATES, OBS_RATES + 4),
+            "avoidance": slice(OBS_AVOIDANCE, OBS_AVOIDANCE + N_FAMILIES),
+        }
+        if self.observe_reference:
+            out["reference_action"] = slice(OBS_OPTIONAL, OBS_OPTIONAL + OBS_REFERENCE_SIZE)
+        out["pose"] = slice(self.pose, self.pose + OBS_POSE_SIZE)
+        if self.observe_guide:
+            out["guide"] = slice(self.guide, self.guide + OBS_GUIDE_SIZE)
+        out["neighbours"] = slice(self.own_size, self.size)
+        return out
+
+    def structure(self) -> dict[str, int]:
+        """Feature name -> number of entries (Gymnasium's ``observation_structure``)."""
+        return {k: s.stop - s.start for k, s in self.slices().items()}
+
+
+def observation_slices(
+    n_robots: int, observe_reference: bool = True, observe_guide: bool = False, neighbour_slots: int | None = None
+) -> dict[str, slice]:
+    """Feature name -> slice of one agent's observation (see :class:`ObservationLayout`).
+
+    ``"avoidance"`` holds one entry per family in :data:`~mm_envs.core.layout.FAMILIES` order; the first
+    :data:`~mm_envs.core.layout.N_GEOMETRIC` of them are the geometric families. ``"neighbours"`` holds
+    ``neighbour_slots`` (default ``n_robots - 1``) blocks of :data:`OBS_PER_NEIGHBOUR` entries.
+    """
+    return ObservationLayout(n_robots, observe_reference, observe_guide, neighbour_slots).slices()
+
+
+def _check() -> None:
+    # the records are consecutive and complete (a cheap guard against an edited offset)
+    assert NORM_SPEED_BOUNDS + 4 == NORM_TARGET_TRIG
+    assert NORM_AVOIDANCE_SCALES + N_FAMILIES == NORM_DIAGONAL
+    assert PHYS_FAMILY_MIN + N_FAMILIES == PHYS_U_LBCS and PHYS_U_LBCS + 4 == PHYS_SIZE
+    assert TC_WEIGHTS + 6 == TC_COST_THRESHOLD and TC_COST_THRESHOLD + N_FAMILIES == TC_STEP_LIMIT
+    assert OBS_AVOIDANCE + N_FAMILIES == OBS_OPTIONAL
+    assert NB_VELOCITIES + 6 == OBS_PER_NEIGHBOUR
+    assert len(WRAP_HEADING_MODES) == 3
+
+
+_check()
