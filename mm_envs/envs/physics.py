@@ -62,6 +62,7 @@ from mm_envs.core.layout import (
     P_COEF,
     P_GEOM,
     P_TARGET,
+    ST_K1_VALID,
     T_P1,
     T_P2,
     T_P3,
@@ -115,6 +116,7 @@ from .records import (
     WR_STATE,
     WRAP_ALWAYS,
     WRAP_OFF,
+    PhysicsScratch,
 )
 
 __all__ = ["make_scratch", "step_batch", "step_batch_parallel", "step_world"]
@@ -122,19 +124,19 @@ __all__ = ["make_scratch", "step_batch", "step_batch_parallel", "step_world"]
 
 @njit(**JIT)
 def make_scratch(n):
-    """Scratch arrays of one env step (allocated once per batch call; each allocation
-    costs ~40 ns, which matters at batch size 1)."""
-    ws = make_workspace(n)
-    return (
-        ws,
-        np.empty((n, 9)),  # x at the start of a residual interval
-        np.empty((n, 9)),  # xn: end of an open-loop interval
-        np.empty((n, 3, 2)),  # body centre velocities
-        np.empty(n),  # neighbour distances
-        np.empty(n, dtype=np.int64),  # neighbour order
-        np.empty(n, dtype=np.bool_),  # th3 sign flipped
-        np.empty((n, 4)),  # u_LbCS
-        make_integrator_scratch(n),  # residual mode
+    """The :class:`~mm_envs.envs.records.PhysicsScratch` of one env step for n robots
+    (allocated once per batch call; each allocation costs ~40 ns, which matters at batch
+    size 1)."""
+    return PhysicsScratch(
+        make_workspace(n),
+        np.empty((n, 9)),
+        np.empty((n, 9)),
+        np.empty((n, 3, 2)),
+        np.empty(n),
+        np.empty(n, dtype=np.int64),
+        np.empty(n, dtype=np.bool_),
+        np.empty((n, 4)),
+        make_integrator_scratch(n),
     )
 
 
@@ -251,8 +253,8 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
     the half-width of the thinnest region) in it, also at evenly spaced times between, so
     that no region is crossed within one interval (:func:`_checks_needed`).
     """
-    ws, xn = scr[0], scr[2]
-    flipped = scr[6]
+    ws, xn = scr.ws, scr.x_end
+    flipped = scr.flipped
     geom = P[P_GEOM]
     l0, l1, l2 = geom[G_L0], geom[G_L1], geom[G_L2]
     n = x.shape[0]
@@ -284,7 +286,7 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
     checks = _checks_needed(x, u, frozen, geom, dt)
     mn = math.inf
     if checks > 1:
-        xs = scr[1]  # unused in acceleration mode
+        xs = scr.x_start  # free in acceleration mode (the start state of residual mode)
         for j in range(1, checks):
             _state_at(x, u, frozen, dt * j / checks, panels, l0, l1, l2, xs)
             mn = lyapunov_core(xs, P, False, ws)
@@ -316,13 +318,13 @@ def _advance_open_loop(x, u, frozen, P, dt, panels, scr, event):
 @njit(**JIT_NOALLOC)
 def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode):
     """DP5(4) over one interval with u = u_LbCS + offset; False if the interval failed."""
-    ws = scr[0]
-    x0 = scr[1]
-    flipped = scr[6]
+    ws = scr.ws
+    x0 = scr.x_start
+    flipped = scr.flipped
     n = x.shape[0]
     for idx in range(x.size):
         x0.flat[idx] = x.flat[idx]
-    stats[3] = 0.0  # the offset changes every step: f(x) of the last call is stale
+    stats[ST_K1_VALID] = 0.0  # the offset changes every step: f(x) of the last call is stale
     # Event location (opts row 1) only where a residual can drive the state out of D(L):
     # a nonzero residual without the safety filter. Under zero residual the closed loop is
     # the LbCS, and under the filter L never increases: neither can leave D(L), so a step
@@ -334,7 +336,9 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode)
             if not frozen[i]:
                 for k in range(4):
                     pushed = pushed or u[i, k] != 0.0
-    st, h = integrate_interval_into(x, 0.0, dt, H[0], P, mode, u, frozen, opts[1 if pushed else 0], k1, stats, scr[8])
+    st, h = integrate_interval_into(
+        x, 0.0, dt, H[0], P, mode, u, frozen, opts[1 if pushed else 0], k1, stats, scr.integrator
+    )
     H[0] = h
     any_flip = False
     for i in range(n):
@@ -402,11 +406,11 @@ def _angle_errors(T, norm, i):
 @njit(**JIT_NOALLOC)
 def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
     """phys and obs rows of one env from the workspace filled by lyapunov_core(x, grad=True)."""
-    ws = scr[0]
+    ws = scr.ws
     C, terms, fam_min, T = ws[WS_CENTERS], ws[WS_TERMS], ws[WS_FAMILY_MIN], ws[WS_TRIG]
-    V = scr[3]
-    dist = scr[4]
-    order = scr[5]
+    V = scr.velocities
+    dist = scr.neighbour_dist
+    order = scr.neighbour_order
     n = x.shape[0]
     target = P[P_TARGET]
     observe_ref = cfg[CFG_OBSERVE_REFERENCE] > 0.5
@@ -414,7 +418,7 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
     diag = norm[NORM_DIAGONAL]
     W = norm[NORM_WIDTH]
     Hh = norm[NORM_HEIGHT]
-    u = scr[7]
+    u = scr.u_lbcs
     controls_from_gradient(x, P, ws, u)
     geom, coef = P[P_GEOM], P[P_COEF]
     for i in range(n):
@@ -502,7 +506,7 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
 @njit(**JIT_NOALLOC)
 def _step_env(x, u, frozen, advance, P, cfg, norm, opts, H, k1, stats, scr, phys, event, obs):
     n = x.shape[0]
-    ws = scr[0]
+    ws = scr.ws
     for i in range(n):
         event[i] = EVENT_NONE
     fresh = False  # the workspace holds lyapunov_core(x, grad=True) of the current x

@@ -13,6 +13,8 @@ Records:
   reward weights ``W_*``);
 * the world record ``WR_*`` (:class:`mm_envs.envs.world.World`) and ``phys`` (physical
   outputs per robot, ``PHYS_*``);
+* the named tuples of the kernels: :class:`PhysicsScratch`, :class:`TaskRec`,
+  :class:`OutRec`; the vector env's centralised view ``VIEW_*``;
 * the per-agent observation: :class:`ObservationLayout` (published to users as
   ``observation_structure`` and by :func:`observation_slices`).
 """
@@ -20,6 +22,9 @@ Records:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
 
 from mm_envs.core.layout import N_FAMILIES
 
@@ -90,6 +95,65 @@ TC_OBSERVE_GUIDE = 21
 TC_GUIDE_OFFSET = 22  # observation index of the guide features
 TC_SIZE = 23
 W_PROGRESS, W_PARKING, W_VIOLATION, W_EFFORT, W_GUIDE, W_PROGRESS_OFFSET = range(6)
+
+# --------------------------------------------------------------------------- kernel tuples
+
+# A tuple of arrays crosses from Python into numba as a plain tuple (a NamedTuple argument
+# costs microseconds per call to unbox) and is named on entry inside the kernel, e.g.
+# ``t = TaskRec(*task)`` then ``t.active``: numba builds the named tuple at no cost.
+
+
+class PhysicsScratch(NamedTuple):
+    """The scratch arrays of one env step (:func:`mm_envs.envs.physics.make_scratch`),
+    built inside the kernels, for n robots."""
+
+    ws: tuple  # the Lyapunov workspace (mm_envs.core.lyapunov.make_workspace, WS_*)
+    x_start: np.ndarray  # (n, 9) x at the start of a residual interval; open loop: the states between checks
+    x_end: np.ndarray  # (n, 9) the end of an open-loop interval
+    velocities: np.ndarray  # (n, 3, 2) body centre velocities
+    neighbour_dist: np.ndarray  # (n,) squared platform-centre distances to the other robots
+    neighbour_order: np.ndarray  # (n,) int64 the other robots, nearest first
+    flipped: np.ndarray  # (n,) bool: a singularity level (th3 = 0, |th3| = pi, |th2| = pi/2) crossed in the interval
+    u_lbcs: np.ndarray  # (n, 4) u_LbCS at the observed state
+    integrator: tuple  # mm_envs.core.integrator.make_integrator_scratch (residual mode)
+
+
+class TaskRec(NamedTuple):
+    """The task record of the task kernel (built by :class:`mm_envs.envs.task.ParkingTask`;
+    every array is the task's own, updated in place)."""
+
+    active: np.ndarray  # (B, n) bool: the agent's episode goes on
+    clipped: np.ndarray  # (B, n, 4) the actions as applied (clipped, dead band)
+    L_prev: np.ndarray  # (B, n) L_i after the previous step
+    G_prev: np.ndarray  # (B, n) guide distance after the previous step
+    steps: np.ndarray  # (B,) int64 control intervals of the episode
+    is_success: np.ndarray  # (B, n) bool: parked during this episode
+    violation: np.ndarray  # (B, n) int64 violation code, -1 none
+    tconst: np.ndarray  # the TC_* record
+
+
+class OutRec(NamedTuple):
+    """The out record of the task kernel: the fresh arrays of one
+    :class:`mm_envs.envs.task.StepBatch`, same names."""
+
+    obs: np.ndarray  # (B, n, D) float32
+    phys: np.ndarray  # (B, n, PHYS_SIZE)
+    rewards: np.ndarray  # (B, n)
+    terminated: np.ndarray  # (B, n) bool
+    truncated: np.ndarray  # (B, n) bool
+    cost: np.ndarray  # (B, n)
+    reference: np.ndarray  # (B, n, 4) float32
+    is_success: np.ndarray  # (B, n) bool
+    violation: np.ndarray  # (B, n) int64
+
+
+# the centralised view of the vector env (B, VIEW_SIZE) float64, per env
+# (mm_envs.envs.vector._centralised_view)
+VIEW_ALL_PARKED = 0  # 1.0 when every robot has parked, else 0.0
+VIEW_VIOLATION = 1  # the first failing robot's violation code, -1 none
+VIEW_COST = 2  # max cost over robots
+VIEW_LYAPUNOV = 3  # L = sum of the L_i
+VIEW_SIZE = 4
 
 # --------------------------------------------------------------------------- observation
 

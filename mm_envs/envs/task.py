@@ -45,6 +45,8 @@ from .records import (
     WR_PARAMS,
     WR_PHYS,
     WR_STATE,
+    OutRec,
+    TaskRec,
 )
 from .rewards import agent_cost, agent_reward
 from .termination import agent_failed, agent_parked, env_failed, episode_end
@@ -103,6 +105,21 @@ class StepBatch:
         """(B, n, 4) u_LbCS at the state after the step, 0 for a stopped robot (a view of ``phys``)."""
         return self.phys[:, :, PHYS_CONTROLS]
 
+    def record(self) -> tuple[np.ndarray, ...]:
+        """The arrays as the task kernel's out record: a plain tuple in the field order of
+        :class:`~mm_envs.envs.records.OutRec` (whose field names are these attributes)."""
+        return (
+            self.obs,
+            self.phys,
+            self.rewards,
+            self.terminated,
+            self.truncated,
+            self.cost,
+            self.reference,
+            self.is_success,
+            self.violation,
+        )
+
     def __init__(self, B: int, n: int, D: int) -> None:
         self.obs = np.empty((B, n, D), dtype=np.float32)
         self.rewards = np.zeros((B, n))
@@ -121,10 +138,13 @@ def _bookkeeping(advance, task, world, guide, out):
     (in place on the task record's (B, n) arrays; writes the out record's rewards,
     terminated, truncated, cost and reference). Rows not advanced (just reset) get
     reward 0 and start their progress and guide potentials."""
-    active, clipped, L_prev, G_prev, steps, is_success, violation, tconst = task
+    t = TaskRec(*task)
+    o = OutRec(*out)
+    active, clipped, L_prev, G_prev, steps = t.active, t.clipped, t.L_prev, t.G_prev, t.steps
+    is_success, violation, tconst = t.is_success, t.violation, t.tconst
     X, phys, event = world[WR_STATE], world[WR_PHYS], world[WR_EVENT]
     values, gh = guide
-    rewards, terminated, truncated, cost, reference = out[2], out[3], out[4], out[5], out[6]
+    rewards, terminated, truncated, cost, reference = o.rewards, o.terminated, o.truncated, o.cost, o.reference
     weights = tconst[TC_WEIGHTS : TC_WEIGHTS + 6]
     threshold = tconst[TC_COST_THRESHOLD : TC_COST_THRESHOLD + 7]
     residual = tconst[TC_RESIDUAL] > 0.5
@@ -187,19 +207,20 @@ def _step_kernel(physics_here, actions, advance, observe, task, guide, world, ou
     (:func:`~mm_envs.envs.actions.prepare_controls`), the world's physics
     (:func:`mm_envs.envs.physics.step_world`), the bookkeeping (rewards, costs, episode
     ends), the guide features, then copies of the results into the fresh out record
-    ``(obs, phys, rewards, terminated, truncated, cost, reference, is_success,
-    violation)``. ``task`` is ``(active, clipped, L_prev, G_prev, steps, is_success,
-    violation, tconst)`` (``tconst`` the ``TC_*`` record), ``guide`` ``(values, h)``,
-    ``world`` the world record. ``actions`` None: no new actions (a reset).
+    ``out``. ``task`` and ``out`` are plain tuples in the field order of
+    :class:`~mm_envs.envs.records.TaskRec` and :class:`~mm_envs.envs.records.OutRec`
+    (named on entry), ``guide`` is ``(values, h)``, ``world`` the world record. ``actions`` None: no new actions (a reset).
     ``physics_here`` False: the controls and the physics are already done (by the
     threaded physics kernel); only the bookkeeping runs. Returns False, with nothing
     changed, if an action is not finite.
     """
-    active, clipped, tconst = task[0], task[1], task[7]
+    t = TaskRec(*task)
+    o = OutRec(*out)
+    tconst = t.tconst
     if physics_here:
         if actions is not None:
             scale = tconst[TC_ACTION_SCALE : TC_ACTION_SCALE + 4]
-            if not prepare_controls(actions, active, scale, tconst[TC_DEADBAND], clipped, world[WR_CONTROLS]):
+            if not prepare_controls(actions, t.active, scale, tconst[TC_DEADBAND], t.clipped, world[WR_CONTROLS]):
                 return False
         X = world[WR_STATE]
         physics.step_world(
@@ -208,11 +229,12 @@ def _step_kernel(physics_here, actions, advance, observe, task, guide, world, ou
     _bookkeeping(advance, task, world, guide, out)
     obs = world[WR_OBS]
     if tconst[TC_OBSERVE_GUIDE] > 0.5:
-        guide_observation(guide[0], guide[1], world[WR_STATE], world[WR_NORM], obs, int(tconst[TC_GUIDE_OFFSET]))
-    out[0][...] = obs
-    out[1][...] = world[WR_PHYS]
-    out[7][...] = task[5]
-    out[8][...] = task[6]
+        values, gh = guide
+        guide_observation(values, gh, world[WR_STATE], world[WR_NORM], obs, int(tconst[TC_GUIDE_OFFSET]))
+    o.obs[...] = obs
+    o.phys[...] = world[WR_PHYS]
+    o.is_success[...] = t.is_success
+    o.violation[...] = t.violation
     return True
 
 
@@ -276,7 +298,8 @@ class ParkingTask:
         self._none = np.zeros(B, dtype=np.bool_)
         self._initial = scenario.initial_state()
         self._initial.setflags(write=False)
-        # the records of the task kernel: every array is updated in place, never rebound
+        # the task record (a plain tuple in TaskRec order, mm_envs.envs.records): every
+        # array is updated in place, never rebound
         self._task_record = (
             self.active,
             self._clipped,
@@ -395,17 +418,7 @@ class ParkingTask:
             self._task_record,
             self._guide_record,
             w.record,
-            (
-                out.obs,
-                out.phys,
-                out.rewards,
-                out.terminated,
-                out.truncated,
-                out.cost,
-                out.reference,
-                out.is_success,
-                out.violation,
-            ),
+            out.record(),
         )
         if not ok:
             self._bad_action(actions)

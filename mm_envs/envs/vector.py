@@ -26,7 +26,7 @@ from .actions import action_array
 from .autoreset import BatchStarts, check_num_envs, same_step_infos
 from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
-from .records import PHYS_L
+from .records import PHYS_L, VIEW_ALL_PARKED, VIEW_COST, VIEW_LYAPUNOV, VIEW_SIZE, VIEW_VIOLATION
 from .rendering import Renderer
 from .task import ParkingTask, StepBatch
 
@@ -41,8 +41,9 @@ def _centralised_view(
     (each numpy reduction over (B, n) costs ~20 us at B = 1024, and the view needs ten).
 
     Writes ``reward`` (B,) the sum over robots, ``terminated`` (B,) (any robot failed or
-    all parked, not for rows just reset), ``truncated_env`` (B,) and ``out`` (B, 4):
-    all parked (0/1), first violation code (-1 none), max cost, L = sum of L_i.
+    all parked, not for rows just reset), ``truncated_env`` (B,) and ``out`` (B,
+    VIEW_SIZE), the ``VIEW_*`` record of :mod:`mm_envs.envs.records`: all parked (0/1),
+    first violation code (-1 none), max cost, L = sum of L_i.
     """
     B, n = violation.shape
     for b in range(B):
@@ -70,10 +71,10 @@ def _centralised_view(
         reward[b] = r
         truncated_env[b] = (not term) and trunc_any and not live
         terminated[b] = term and not resets[b]
-        out[b, 0] = 1.0 if parked else 0.0
-        out[b, 1] = first
-        out[b, 2] = c
-        out[b, 3] = L
+        out[b, VIEW_ALL_PARKED] = 1.0 if parked else 0.0
+        out[b, VIEW_VIOLATION] = first
+        out[b, VIEW_COST] = c
+        out[b, VIEW_LYAPUNOV] = L
 
 
 class MMParkingVectorEnv(VectorEnv):
@@ -210,7 +211,7 @@ class MMParkingVectorEnv(VectorEnv):
         reward = np.empty(B)
         terminated = np.empty(B, dtype=np.bool_)
         truncated = np.empty(B, dtype=np.bool_)
-        view = np.empty((B, 4))
+        view = np.empty((B, VIEW_SIZE))
         _centralised_view(
             out.violation,
             out.is_success,
@@ -228,15 +229,15 @@ class MMParkingVectorEnv(VectorEnv):
         return reward, terminated, truncated, view
 
     def _infos(self, out: StepBatch, view: np.ndarray | None = None) -> dict[str, Any]:
-        B = self.num_envs
         if view is None:
             view = self._view(out, self._true)[3]
+        B = self.num_envs
         info = {
-            "is_success": view[:, 0] > 0.5,
-            "violation": view[:, 1].astype(np.int64),
+            "is_success": view[:, VIEW_ALL_PARKED] > 0.5,
+            "violation": view[:, VIEW_VIOLATION].astype(np.int64),
             "parked": out.is_success,
-            "cost": view[:, 2].copy(),
-            "lyapunov": view[:, 3].copy(),
+            "cost": view[:, VIEW_COST].copy(),
+            "lyapunov": view[:, VIEW_LYAPUNOV].copy(),
             "lyapunov_terms": out.lyapunov,
             "avoidance_minima": out.avoidance_minima,
             "reference_action": out.reference.reshape(B, -1),

@@ -16,7 +16,7 @@ import numpy as np
 
 from mm_envs.core._threads import PARALLEL_LOCK, prepare_threads
 from mm_envs.core.integrator import IntegratorOptions
-from mm_envs.core.layout import EVENT_NONE, pack_params, scenario_params
+from mm_envs.core.layout import EVENT_NONE, ST_SIZE, pack_params, scenario_params
 from mm_envs.scenario import Scenario
 
 from . import physics
@@ -76,7 +76,7 @@ class World:
         self.frozen = np.zeros((B, n), dtype=np.bool_)
         self.H = np.full(B, self.h_init)
         self.K1 = np.zeros((B, n, 9))
-        self.stats = np.zeros((B, 4))
+        self.stats = np.zeros((B, ST_SIZE))
         self.phys = np.zeros((B, n, PHYS_SIZE))
         self.event = np.full((B, n), EVENT_NONE, dtype=np.int64)
         self.obs = np.zeros((B, n, self.obs_dim), dtype=np.float32)
