@@ -15,12 +15,11 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
-from mm_envs.core.layout import VIOLATIONS
-
 from .actions import action_array
 from .autoreset import BatchStarts, check_num_envs, same_step_infos
 from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
+from .info import agent_arrays, violation_name_array
 from .lifecycle import ENDED_LIVE, fixed_agent_set, new_ended
 from .rendering import Renderer
 from .task import EpisodeState, ParkingTask, StepBatch
@@ -218,18 +217,11 @@ class BatchedParallelEnv(EpisodeState):
         return out.obs.copy(), same_step_infos(infos, self._infos(fresh), ended, final_obs)
 
     def _infos(self, out: StepBatch) -> dict[str, Any]:
-        info = {
-            "is_success": out.is_success,
-            "violation": out.violation,
-            "avoidance_minima": out.avoidance_minima,
-            "cost": out.cost,
-            "lyapunov": out.lyapunov,
-            "reference_action": out.reference,
-            "agent_mask": self.agent_mask,
-        }
+        # BATCHED_INFO (mm_envs/envs/info.py)
+        info = agent_arrays(out)
+        info["agent_mask"] = self.agent_mask
         if self.config.violation_names:
-            names = np.array([*VIOLATIONS, ""], dtype=object)
-            info["violation_name"] = names[out.violation]  # -1: the last entry, ""
+            info["violation_name"] = violation_name_array(out.violation)
         return info
 
     def state(self) -> np.ndarray:

@@ -11,7 +11,7 @@ from gymnasium.utils import EzPickle
 
 from .actions import action_array
 from .config import EnvConfig
-from .records import PHYS_L, PHYS_MINIMA
+from .info import central_info
 from .rendering import render_task
 from .task import EpisodeState, ParkingTask, StepBatch
 
@@ -126,7 +126,7 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
         return out.obs[0].reshape(-1), self._info(out)
 
     def _info(self, out: StepBatch) -> dict[str, Any]:
-        return episode_info(out, 0)
+        return central_info(out, 0)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Advance every robot by one control interval ``dt``."""
@@ -174,20 +174,3 @@ def episode_end(out: StepBatch, b: int, active: np.ndarray) -> tuple[bool, bool]
     if bool(out.truncated[b].any()) and not active.any():
         return False, True
     return False, False
-
-
-def episode_info(out: StepBatch, b: int) -> dict[str, Any]:
-    """The info dict of env ``b`` of the centralised view (fresh arrays)."""
-    viol = out.violation[b]
-    phys = out.phys[b]
-    failed = np.flatnonzero(viol >= 0)
-    return {
-        "is_success": bool(out.is_success[b].all()),
-        "violation": int(viol[failed[0]]) if failed.size else -1,
-        "parked": out.is_success[b],
-        "cost": float(out.cost[b].max()),
-        "lyapunov": float(phys[:, PHYS_L].sum()),
-        "lyapunov_terms": phys[:, PHYS_L],
-        "avoidance_minima": phys[:, PHYS_MINIMA],
-        "reference_action": out.reference[b].reshape(-1),
-    }

@@ -17,10 +17,10 @@ from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
 from .actions import action_array
 from .config import EnvConfig
+from .info import agent_infos
 from .lifecycle import fixed_agent_set, new_ended
-from .records import PHYS_L, PHYS_MINIMA
 from .rendering import render_task
-from .task import VIOLATIONS, EpisodeState, ParkingTask, StepBatch
+from .task import EpisodeState, ParkingTask, StepBatch
 
 __all__ = ["env", "parallel_env", "raw_env"]
 
@@ -196,31 +196,7 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         return obs, infos
 
     def _infos(self, out: StepBatch, agents: list[str]) -> dict[str, dict[str, Any]]:
-        # one tolist() per field instead of a numpy scalar per agent and field
-        succ = out.is_success[0].tolist()
-        viol = out.violation[0].tolist()
-        cost = out.cost[0].tolist()
-        phys = out.phys[0]
-        lyap = phys[:, PHYS_L].tolist()
-        minima = phys[:, PHYS_MINIMA]
-        ref = out.reference[0]
-        index = self._index
-        infos = {}
-        names = self.config.violation_names
-        for a in agents:
-            i = index[a]
-            info = {
-                "is_success": succ[i],
-                "violation": viol[i],
-                "avoidance_minima": minima[i],
-                "cost": cost[i],
-                "lyapunov": lyap[i],
-                "reference_action": ref[i],
-            }
-            if names:
-                info["violation_name"] = VIOLATIONS[viol[i]] if viol[i] >= 0 else ""
-            infos[a] = info
-        return infos
+        return agent_infos(out, agents, self._index, self.config.violation_names)
 
     def _gather_actions(self, actions: dict[str, Any]) -> None:
         """Validate ``actions`` and write the live agents' rows of the action buffer."""

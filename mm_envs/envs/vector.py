@@ -26,6 +26,7 @@ from .actions import action_array
 from .autoreset import BatchStarts, check_num_envs, same_step_infos
 from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
+from .info import central_arrays
 from .records import PHYS_L, VIEW_ALL_PARKED, VIEW_COST, VIEW_LYAPUNOV, VIEW_SIZE, VIEW_VIOLATION
 from .rendering import Renderer
 from .task import ParkingTask, StepBatch
@@ -231,17 +232,7 @@ class MMParkingVectorEnv(VectorEnv):
     def _infos(self, out: StepBatch, view: np.ndarray | None = None) -> dict[str, Any]:
         if view is None:
             view = self._view(out, self._true)[3]
-        B = self.num_envs
-        info = {
-            "is_success": view[:, VIEW_ALL_PARKED] > 0.5,
-            "violation": view[:, VIEW_VIOLATION].astype(np.int64),
-            "parked": out.is_success,
-            "cost": view[:, VIEW_COST].copy(),
-            "lyapunov": view[:, VIEW_LYAPUNOV].copy(),
-            "lyapunov_terms": out.lyapunov,
-            "avoidance_minima": out.avoidance_minima,
-            "reference_action": out.reference.reshape(B, -1),
-        }
+        info = central_arrays(out, view)  # CENTRAL_INFO (mm_envs/envs/info.py)
         for key in list(info):
             info["_" + key] = self._true.copy()
         return info

@@ -45,11 +45,12 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from mm_envs.envs import ENV_IDS, BatchedParallelEnv, batched_parallel_env
+from mm_envs.envs.info import AGENT_INFO
 
 __all__ = ["BatchedParallelAdapter", "ParallelEnvAdapter", "ScenarioMixAdapter", "VectorEnvAdapter", "make_vec_env"]
 
 # the per-agent info keys a slot reports (the ParallelEnv's infos[agent])
-_AGENT_INFO_KEYS = ("is_success", "violation", "avoidance_minima", "cost", "lyapunov", "reference_action")
+_AGENT_INFO_KEYS = tuple(AGENT_INFO)
 
 
 class _EpisodeStats:

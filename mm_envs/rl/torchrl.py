@@ -39,9 +39,9 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 from mm_envs.core._extras import require
-from mm_envs.core.layout import FAMILIES, VIOLATIONS
 from mm_envs.envs import BatchedParallelEnv, batched_parallel_env
 from mm_envs.envs.autoreset import autoreset_mode as autoreset_mode_of
+from mm_envs.envs.info import BATCHED_INFO
 
 torch = require("torch", "marl", "the TorchRL env")
 _tensordict = require("tensordict", "marl", "the TorchRL env")
@@ -50,15 +50,9 @@ _envs = require("torchrl.envs", "marl", "the TorchRL env")
 
 __all__ = ["INFO_KEYS", "MMParkingTorchRLEnv"]
 
-# the numeric infos of BatchedParallelEnv: key -> (torch dtype, shape after (B, n))
+# the numeric infos of BatchedParallelEnv (BATCHED_INFO): key -> (torch dtype, shape after (B, n))
 INFO_KEYS: dict[str, tuple[Any, tuple[int, ...]]] = {
-    "is_success": (torch.bool, ()),
-    "violation": (torch.int64, ()),
-    "avoidance_minima": (torch.float64, (len(FAMILIES),)),
-    "cost": (torch.float64, ()),
-    "lyapunov": (torch.float64, ()),
-    "reference_action": (torch.float32, (4,)),
-    "agent_mask": (torch.bool, ()),
+    key: (torch.from_numpy(np.zeros(0, dtype=field.dtype)).dtype, field.shape) for key, field in BATCHED_INFO.items()
 }
 
 # root entries a group of that name would clash with
@@ -137,12 +131,11 @@ class MMParkingTorchRLEnv(_envs.EnvBase):
         info = {}
         for key, (dtype, tail) in INFO_KEYS.items():
             shape = bn + tail
+            bounds = BATCHED_INFO[key].bounds
             if dtype == torch.bool:
                 info[key] = flag(shape)
-            elif key == "violation":
-                info[key] = bounded(-1, len(VIOLATIONS) - 1, shape, dtype)
-            elif key == "reference_action":
-                info[key] = bounded(-1.0, 1.0, shape, dtype)
+            elif bounds is not None:
+                info[key] = bounded(*bounds, shape, dtype)
             else:
                 info[key] = _specs.Unbounded(shape=shape, dtype=dtype, device=dev)
         group_obs = _specs.Composite(
