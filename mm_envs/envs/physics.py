@@ -25,7 +25,8 @@ per-robot L_i, family minima, the reference u_LbCS and the observation of every 
 The world record (built by :class:`mm_envs.envs.world.World`, stepped by :func:`step_world`)
 is the tuple ``(state, controls, frozen, params, cfg, norm, opts, H, K1, stats, phys,
 event, obs)``: ``params`` packed by :func:`mm_envs.core.layout.pack_params`; ``opts`` (2,
-OPT_SIZE) two integrator-option records (row 0 without, row 1 with event location); ``cfg``,
+OPT_SIZE) two integrator-option records (rows ``OPTS_EXACT`` without, ``OPTS_EVENTS`` with
+event location); ``cfg``,
 ``norm`` and ``phys`` the ``CFG_*``, ``NORM_*`` and ``PHYS_*`` records
 of :mod:`mm_envs.envs.records`; ``event`` (B, n) int64 the ``EVENT_*`` codes (a family
 index 0..6 for a region entered; only for advanced rows).
@@ -107,6 +108,8 @@ from .records import (
     OBS_RATES,
     OBS_REFERENCE_SIZE,
     OBS_TARGET_OFFSET,
+    OPTS_EVENTS,
+    OPTS_EXACT,
     PHYS_FAMILY_MIN,
     PHYS_L,
     PHYS_U_LBCS,
@@ -325,11 +328,11 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode)
     for idx in range(x.size):
         x0.flat[idx] = x.flat[idx]
     stats[ST_K1_VALID] = 0.0  # the offset changes every step: f(x) of the last call is stale
-    # Event location (opts row 1) only where a residual can drive the state out of D(L):
+    # Event location (OPTS_EVENTS) only where a residual can drive the state out of D(L):
     # a nonzero residual without the safety filter. Under zero residual the closed loop is
     # the LbCS, and under the filter L never increases: neither can leave D(L), so a step
     # that shrinks is stiffness, not a crossing, and the interval runs as simulate runs it
-    # (row 0, no event location), never reported as a violation.
+    # (OPTS_EXACT, no event location), never reported as a violation.
     pushed = False
     if mode == MODE_LBCS:
         for i in range(n):
@@ -337,7 +340,7 @@ def _advance_residual(x, u, frozen, P, dt, opts, H, k1, stats, scr, event, mode)
                 for k in range(4):
                     pushed = pushed or u[i, k] != 0.0
     st, h = integrate_interval_into(
-        x, 0.0, dt, H[0], P, mode, u, frozen, opts[1 if pushed else 0], k1, stats, scr.integrator
+        x, 0.0, dt, H[0], P, mode, u, frozen, opts[OPTS_EVENTS if pushed else OPTS_EXACT], k1, stats, scr.integrator
     )
     H[0] = h
     any_flip = False

@@ -65,6 +65,10 @@ WRAP_OFF, WRAP_START, WRAP_ALWAYS = range(3)
     WR_OBS,
 ) = range(13)
 
+# the world's integrator options (2, OPT_SIZE): one OPT_* record per row
+OPTS_EXACT = 0  # as simulate runs: no event location
+OPTS_EVENTS = 1  # a step leaving D(L) ends the interval once it shrinks below h_event
+
 # norm (float64): normalisation of the observation
 NORM_ACTION_SCALE = 0  # (4,)
 NORM_AVOIDANCE_SCALES = 4  # (7,) s_f of tanh(m_f / s_f)

@@ -16,12 +16,12 @@ import numpy as np
 
 from mm_envs.core._threads import PARALLEL_LOCK, prepare_threads
 from mm_envs.core.integrator import IntegratorOptions
-from mm_envs.core.layout import EVENT_NONE, ST_SIZE, pack_params, scenario_params
+from mm_envs.core.layout import EVENT_NONE, OPT_SIZE, ST_SIZE, pack_params, scenario_params
 from mm_envs.scenario import Scenario
 
 from . import physics
 from .config import EnvConfig, physics_records
-from .records import PHYS_SIZE
+from .records import OPTS_EVENTS, OPTS_EXACT, PHYS_SIZE
 
 __all__ = ["World"]
 
@@ -68,9 +68,11 @@ class World:
             "safety_epsilon": config.safety_epsilon,
             "speed_guard": config.speed_guard,
         }
-        # row 0: as simulate (no event location); row 1: events located within _H_EVENT
+        # OPTS_EXACT: as simulate (no event location); OPTS_EVENTS: events located within _H_EVENT
         exact = IntegratorOptions(**kw)
-        self.opts = np.stack([exact.as_array(), IntegratorOptions(h_event=_H_EVENT, **kw).as_array()])
+        self.opts = np.empty((2, OPT_SIZE))
+        self.opts[OPTS_EXACT] = exact.as_array()
+        self.opts[OPTS_EVENTS] = IntegratorOptions(h_event=_H_EVENT, **kw).as_array()
         self.h_init = exact.h_init
         self.state = np.zeros((B, n, 9))
         self.frozen = np.zeros((B, n), dtype=np.bool_)

@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mm_envs.core.layout import WS_TRIG
+from mm_envs.core.layout import OPT_H_EVENT, OPT_SIZE, WS_TRIG
 from mm_envs.envs import physics
 from mm_envs.envs.config import EnvConfig
 from mm_envs.envs.records import (
+    OPTS_EVENTS,
+    OPTS_EXACT,
     PHYS_L,
     PHYS_SIZE,
     VIEW_ALL_PARKED,
@@ -95,3 +97,10 @@ def test_vector_view_slots() -> None:
     np.testing.assert_array_equal(view[:, VIEW_LYAPUNOV], [6.0, 15.0])
     np.testing.assert_array_equal(reward, [3.0, 3.0])
     assert terminated.all() and not truncated.any()
+
+
+def test_world_option_rows(task: ParkingTask) -> None:
+    opts = task.world.opts
+    assert opts.shape == (2, OPT_SIZE)
+    assert opts[OPTS_EXACT, OPT_H_EVENT] == 0.0 and opts[OPTS_EVENTS, OPT_H_EVENT] > 0.0
+    np.testing.assert_array_equal(np.delete(opts[OPTS_EXACT], OPT_H_EVENT), np.delete(opts[OPTS_EVENTS], OPT_H_EVENT))
