@@ -209,10 +209,10 @@ def _step_kernel(physics_here, actions, advance, observe, task, guide, world, ou
     ends), the guide features, then copies of the results into the fresh out record
     ``out``. ``task`` and ``out`` are plain tuples in the field order of
     :class:`~mm_envs.envs.records.TaskRec` and :class:`~mm_envs.envs.records.OutRec`
-    (named on entry), ``guide`` is ``(values, h)``, ``world`` the world record. ``actions`` None: no new actions (a reset).
-    ``physics_here`` False: the controls and the physics are already done (by the
-    threaded physics kernel); only the bookkeeping runs. Returns False, with nothing
-    changed, if an action is not finite.
+    (named on entry), ``guide`` is ``(values, h)``, ``world`` the world record.
+    ``actions`` None: no new actions (a reset). ``physics_here`` False: the controls and
+    the physics are already done (by the threaded physics kernel); only the bookkeeping
+    runs. Returns False, with nothing changed, if an action is not finite.
     """
     t = TaskRec(*task)
     o = OutRec(*out)
