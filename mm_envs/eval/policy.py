@@ -25,8 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from mm_envs.core.layout import OBS_OPTIONAL, OBS_REFERENCE_SIZE
 from mm_envs.envs.config import ACTION_MODES
+from mm_envs.envs.records import OBS_OPTIONAL, OBS_REFERENCE_SIZE
 
 __all__ = [
     "POLICY_NAMES",

@@ -15,9 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from mm_envs.core.layout import N_GEOMETRIC, OBS_AVOIDANCE
+from mm_envs.core.layout import N_GEOMETRIC
 from mm_envs.core.parking import Tolerances, end_modes
 from mm_envs.envs.config import DEFAULT_ACTION_SCALE, EnvConfig, same_option
+from mm_envs.envs.records import OBS_AVOIDANCE
 from mm_envs.envs.task import ParkingTask
 
 from .policy import Policy
