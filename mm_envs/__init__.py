@@ -22,14 +22,12 @@ _LAZY = {
             "IntegrationError",
             "IntegratorOptions",
             "LyapunovController",
-            "ObservationLayout",
             "Tolerances",
             "Trajectory",
             "avoidance",
             "avoidance_minima",
             "load_scenario",
             "loads_scenario",
-            "observation_slices",
             "parked_mask",
             "posture_errors",
             "sample_start",
@@ -40,7 +38,10 @@ _LAZY = {
         "mm_envs.core",
     ),
     **dict.fromkeys(("Scenario", "ScenarioError", "bundled_scenarios"), "mm_envs.scenario"),
-    **dict.fromkeys(("parallel_env", "env", "raw_env", "batched_parallel_env"), "mm_envs.envs"),
+    **dict.fromkeys(
+        ("parallel_env", "env", "raw_env", "batched_parallel_env", "ObservationLayout", "observation_slices"),
+        "mm_envs.envs",
+    ),
 }
 
 

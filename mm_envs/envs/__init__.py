@@ -13,6 +13,8 @@ pettingzoo) load on first use of a name below.
 * :class:`EnvConfig`, :class:`RewardWeights` - every option, validated.
 * :class:`ParkingTask`, :class:`StepBatch` - the batched task API under every face
   (:mod:`mm_envs.envs.task`).
+* :class:`ObservationLayout`, :func:`observation_slices` - where each feature sits in an
+  agent's observation (:mod:`mm_envs.envs.records`).
 """
 
 from __future__ import annotations
@@ -28,11 +30,13 @@ __all__ = [
     "EnvConfig",
     "MMParkingEnv",
     "MMParkingVectorEnv",
+    "ObservationLayout",
     "ParkingTask",
     "RewardWeights",
     "StepBatch",
     "batched_parallel_env",
     "env",
+    "observation_slices",
     "parallel_env",
     "raw_env",
     "register_envs",
@@ -48,6 +52,8 @@ _LAZY = {
     "MMParkingVectorEnv": "vector",
     "EnvConfig": "config",
     "RewardWeights": "config",
+    "ObservationLayout": "records",
+    "observation_slices": "records",
     "ParkingTask": "task",
     "StepBatch": "task",
 }

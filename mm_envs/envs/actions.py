@@ -19,16 +19,20 @@ from numba import njit
 from mm_envs.core._jit import JIT, JIT_NOALLOC
 from mm_envs.core.integrator import _rhs, make_integrator_scratch
 from mm_envs.core.layout import (
-    CFG_MODE,
     MODE_LBCS,
     MODE_LBCS_FILTERED,
+    unpack_params,
+)
+
+from .records import (
+    CFG_MODE,
+    OPTS_EXACT,
     PHYSICS_ACCELERATION,
     PHYSICS_RESIDUAL,
     WR_CFG,
     WR_CONTROLS,
     WR_OPTS,
     WR_PARAMS,
-    unpack_params,
 )
 
 __all__ = ["action_array", "applied_controls", "prepare_controls"]
@@ -115,7 +119,7 @@ def applied_controls(world, states, rows, out):
     for b in range(B):
         if rows[b]:
             # opts rows 0 and 1 differ in event location only, not in the filter or the guard
-            _rhs(states[b], P, mode, U[b], moving, ws, xdot, u, opts[0], rbuf)
+            _rhs(states[b], P, mode, U[b], moving, ws, xdot, u, opts[OPTS_EXACT], rbuf)
             for i in range(n):
                 for k in range(4):
                     out[b, i, k] = u[i, k]
