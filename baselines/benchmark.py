@@ -1,6 +1,6 @@
 """Benchmark policies against the Lyapunov controller on one fixed, seeded suite.
 
-    python -m baselines.benchmark lyapunov baselines/checkpoints/sac_residual_wrapped_random1.zip random zero \\
+    mm-envs benchmark lyapunov baselines/checkpoints/sac_residual_wrapped_random1.zip random zero \\
         --episodes 100 --seed 0 --out runs/benchmark
 
 The suite (:mod:`mm_envs.eval.suites`): the paper's ``scenario1`` and ``scenario2`` (their
@@ -96,13 +96,26 @@ from baselines.distributed import check_ray_flags, ray_module, run_tasks, task_p
 from baselines.plots import performance_profiles, success_figure, trajectory_grid
 from baselines.policies import make_policy
 from baselines.report import markdown_table
+from baselines.rundir import prepare_out
+from mm_envs._io import write_text
 from mm_envs.envs.config import EnvConfig
 from mm_envs.eval.metrics import score
-from mm_envs.eval.policy import Policy
-from mm_envs.eval.rollout import Episodes, check_policy_options, concat_episodes, run_episodes
+from mm_envs.eval.policy import Policy, PolicyError
+from mm_envs.eval.rollout import Episodes, check_policy_options, concat_episodes, policy_config, run_episodes
 from mm_envs.eval.suites import FIXED_SUITES, RANDOM_SUITES, chunk_starts, suite_starts
 
-__all__ = ["BenchmarkRun", "add_arguments", "chunk_episodes", "main", "plot_results", "run", "run_benchmark"]
+__all__ = ["ARTEFACTS", "BenchmarkRun", "chunk_episodes", "plot_results", "run", "run_benchmark"]
+
+
+# what a run writes into --out (benchmark.json marks a run)
+ARTEFACTS = (
+    "benchmark.json",
+    "benchmark.md",
+    "run_info.json",
+    "success_rates.png",
+    "performance_profiles.png",
+    "trajectories_*.png",
+)
 
 
 class _NoBar:
@@ -168,7 +181,8 @@ def chunk_episodes(
     try:
         return run_episodes(pol, suite, starts, record, progress, **env_kwargs)
     except Exception as exc:  # noqa: BLE001 - a policy that cannot run this suite: skipped, with the reason
-        return f"{type(exc).__name__}: {exc}"
+        cause = exc.__cause__ if isinstance(exc, PolicyError) and exc.__cause__ is not None else exc
+        return f"{type(cause).__name__}: {cause}"
 
 
 def _merge(parts: list[Episodes | str], failure_modes: bool) -> tuple[dict[str, Any], list[np.ndarray]]:
@@ -196,6 +210,7 @@ def run_benchmark(
     chunk: int | None = None,
     ray: bool = False,
     address: str | None = None,
+    overwrite: bool = False,
     **env_kwargs: Any,
 ) -> BenchmarkRun:
     """Evaluate every policy on every suite; write JSON, Markdown and plots to ``out``
@@ -212,6 +227,7 @@ def run_benchmark(
     :param chunk: episodes per batch (``None``: a suite in one batch); part of the result.
     :param ray: run each (policy, suite, chunk) as a Ray task.
     :param address: the Ray cluster (with ``ray``; default a local instance).
+    :param overwrite: replace a benchmark that ``out`` holds already (else refused, before any work).
     :param env_kwargs: env options for every episode, added to each policy's own (one that
         contradicts a policy's is refused; default: the env defaults).
     :return: the results (also ``benchmark.json``) and how the run executed.
@@ -222,6 +238,8 @@ def run_benchmark(
     check_ray_flags(ray, address)
     if ray:
         ray_module()  # the extra's error before any policy loads
+    if out is not None:  # an unusable or used --out fails now, not after the whole run
+        out = prepare_out(out, ARTEFACTS, overwrite, "a benchmark")
 
     specs, configs = expand_configurations([p for p in policies if isinstance(p, str)])
     objects = [p for p in policies if not isinstance(p, str)]
@@ -263,6 +281,8 @@ def run_benchmark(
         "env_kwargs": env_kwargs,
         "policies": names,
         "suites": {},
+        # what each policy's actions and observations meant (its options, resolved), for the record
+        "policy_options": {p.name: policy_config(p, suites[0], **env_kwargs).policy_contract() for p in pols},
     }
     paths: dict[str, dict[str, list[np.ndarray]]] = {}
     for s in suites:
@@ -279,11 +299,9 @@ def run_benchmark(
         results["aggregates"] = aggregate_configurations(results, configs)
     info["wall_time_s"] = round(time.time() - t0, 1)
     if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "benchmark.json").write_text(json.dumps(results, indent=2) + "\n")
-        (out / "benchmark.md").write_text(markdown_table(results))
-        (out / "run_info.json").write_text(json.dumps(info, indent=2) + "\n")
+        write_text(out / "benchmark.json", json.dumps(results, indent=2) + "\n")
+        write_text(out / "benchmark.md", markdown_table(results))
+        write_text(out / "run_info.json", json.dumps(info, indent=2) + "\n")
         if plots:
             plot_results(results, paths, out)
     return BenchmarkRun(results, info)
@@ -308,104 +326,35 @@ def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.nda
     return written
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The command-line flags of the benchmark (shared with ``mm-envs benchmark``).
-
-    :param p: the parser to add them to.
-    """
-    p.add_argument(
-        "policies",
-        nargs="*",
-        default=["lyapunov", "zero", "random"],
-        help=(
-            "lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual, an SB3 checkpoint .zip, "
-            "a TorchRL policy .pt, or a callable module:attr mapping (B, D) observations to (B, 4) actions "
-            "(NAME=SPEC to label it); NAME=PATH1,PATH2,... or NAME=GLOB: one configuration of several seeds, "
-            "aggregated (IQM, bootstrap CIs); a policy that cannot run a suite is skipped there, with the reason"
-        ),
-    )
-    p.add_argument("--episodes", type=int, default=100, help="random starts per random suite (default 100)")
-    p.add_argument("--seed", type=int, default=0, help="suite seed (default 0)")
-    p.add_argument("--out", default="runs/benchmark", help="output directory (default runs/benchmark)")
-    p.add_argument(
-        "--suites",
-        nargs="+",
-        default=[*FIXED_SUITES, *RANDOM_SUITES],
-        help="scenarios of the suite (default scenario1 scenario2 random1 random2 random4)",
-    )
-    p.add_argument("--time-limit", type=float, default=None, help="episode time limit [s] (default: the env's 60)")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-    p.add_argument(
-        "--failure-modes",
-        action="store_true",
-        help="also count how each robot's episode ended (parked, violation, posture off, heading wound, "
-        "behind a bay wall, elsewhere)",
-    )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument(
-        "--chunk",
-        type=int,
-        default=None,
-        metavar="N",
-        help="run each suite's starts in chunks of N episodes, in order, scored together; part of the benchmark's "
-        "definition (recorded in benchmark.json: the random policies draw per chunk), so compare runs of one chunk "
-        "size only (default: each suite in one batch)",
-    )
-    p.add_argument(
-        "--ray",
-        action="store_true",
-        help="run each (policy, suite, chunk) as a Ray task of one CPU ('ray' extra; a local instance unless "
-        "--address): benchmark.json is identical to the serial run's with the same flags",
-    )
-    p.add_argument(
-        "--address",
-        default=None,
-        metavar="ADDR",
-        help="with --ray: the running Ray cluster to use (auto, host:port of its head, or ray://host:10001)",
-    )
-
-
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark from parsed arguments and print the Markdown table.
 
     :param args: the parsed flags.
     """
-    if args.episodes < 1:
-        raise ValueError(f"--episodes must be positive, got {args.episodes}")
     kw = {} if args.time_limit is None else {"time_limit": args.time_limit}
     res, info = run_benchmark(
         args.policies,
         episodes=args.episodes,
         seed=args.seed,
         out=args.out,
-        suites=args.suites,
+        suites=args.suites or (*FIXED_SUITES, *RANDOM_SUITES),
         plots=not args.no_plots,
         progress=not args.no_progress,
         failure_modes=args.failure_modes,
         chunk=args.chunk,
         ray=args.ray,
         address=args.address,
+        overwrite=args.overwrite,
         **kw,
     )
     print(markdown_table(res), end="")
+    ran = [m for sres in res["suites"].values() for m in sres["policies"].values() if "skipped" not in m]
     where = f"ray, {info['cluster_cpus']} CPUs" if args.ray else "serial"
     print(f"wall time {info['wall_time_s']:.1f} s ({where}, {info['tasks']} tasks)")
     print(f"wrote {args.out}/benchmark.json, benchmark.md, run_info.json" + ("" if args.no_plots else " and plots"))
+    if not ran:
+        print(
+            "mm-envs benchmark: every policy was skipped on every suite (the reasons are in the table)", file=sys.stderr
+        )
+        return 1
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``python -m baselines.benchmark``.
-
-    :param argv: the arguments (default ``sys.argv[1:]``).
-    """
-    p = argparse.ArgumentParser(prog="python -m baselines.benchmark", description=__doc__.split("\n\n")[0])
-    add_arguments(p)
-    return run(p.parse_args(argv))
-
-
-if __name__ == "__main__":
-    # run the importable module, not this __main__ copy: Ray pickles the task functions by reference
-    from baselines import benchmark
-
-    sys.exit(benchmark.main())

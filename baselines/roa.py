@@ -50,7 +50,6 @@ import argparse
 import contextlib
 import json
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -60,6 +59,8 @@ import numpy as np
 import mm_envs
 from baselines.distributed import check_ray_flags, ray_session, run_tasks, task_policy
 from baselines.policies import make_policy
+from baselines.rundir import prepare_out
+from mm_envs._io import atomic_path, write_text
 from mm_envs.core._extras import require
 from mm_envs.core.layout import VIOLATIONS
 from mm_envs.eval.policy import Policy
@@ -82,6 +83,10 @@ OUTCOMES: tuple[str, ...] = (
 _CODE = {name: k for k, name in enumerate(OUTCOMES)}
 _CODE["elsewhere"] = _CODE["timeout"]
 INFEASIBLE = -1
+# the most starts one map may hold (grid x grid x headings): larger maps are refused before any work
+MAX_STARTS = 1 << 20
+# what a run writes into --out (roa.npz marks a run)
+ARTEFACTS = ("roa.npz", "roa.json", "run_info.json", "roa.png", "roa_vs.png", "roa_vs_policy.png")
 
 
 def roa_starts(
@@ -332,7 +337,8 @@ def plot_map(m: RoaMap, scenario: str, robot: int, title: str, path: Path) -> Pa
     fig.legend(handles=handles, loc="lower center", ncol=min(5, len(handles)), fontsize=7)
     fig.suptitle(title, fontsize=9)
     fig.tight_layout(rect=(0, 0.06, 1, 1))
-    fig.savefig(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
     return path
 
@@ -357,7 +363,8 @@ def plot_difference(a: RoaMap, b: RoaMap, scenario: str, names: tuple[str, str],
         fontsize=8,
     )
     fig.tight_layout()
-    fig.savefig(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
     return path
 
@@ -374,40 +381,6 @@ def _robot_index(scenario: str, robot: str | None) -> int:
     raise ValueError(f"--robot {robot}: {scenario} has the robots {names} (or an index 0-{len(names) - 1})")
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The flags of ``mm-envs roa``.
-
-    :param p: the parser to add them to.
-    """
-    p.add_argument("scenario", help="bundled scenario name (its start sets the other robots and the arm)")
-    p.add_argument("--robot", default=None, help="the robot whose start varies: a name or an index (default the first)")
-    p.add_argument("--policy", default="lyapunov", help="any policy the benchmark takes (default lyapunov)")
-    p.add_argument("--vs", default=None, metavar="POLICY", help="also map this policy and draw the difference")
-    p.add_argument("--grid", type=int, default=64, help="cells per side, N (default 64)")
-    p.add_argument("--headings", type=int, default=8, help="headings per cell, K (default 8)")
-    p.add_argument(
-        "--batch",
-        type=int,
-        default=8192,
-        help="episodes stepped together, one Ray task each with --ray; part of the map's definition "
-        "(a random policy draws per batch), the same with or without --ray (default 8192)",
-    )
-    p.add_argument("--out", default="runs/roa", help="output directory (default runs/roa)")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG maps")
-    p.add_argument(
-        "--ray",
-        action="store_true",
-        help="run each batch as a Ray task of one CPU ('ray' extra; a local instance unless --address): "
-        "roa.npz and roa.json are identical to the serial run's with the same flags",
-    )
-    p.add_argument(
-        "--address",
-        default=None,
-        metavar="ADDR",
-        help="with --ray: the running Ray cluster to use (auto, host:port of its head, or ray://host:10001)",
-    )
-
-
 def run(args: argparse.Namespace) -> int:
     """``mm-envs roa`` from parsed flags.
 
@@ -415,9 +388,14 @@ def run(args: argparse.Namespace) -> int:
     """
     t0 = time.time()
     check_ray_flags(args.ray, args.address)
+    starts = args.grid * args.grid * args.headings
+    if starts > MAX_STARTS:
+        raise ValueError(
+            f"--grid {args.grid} --headings {args.headings}: {starts:,} starts; at most {MAX_STARTS:,} "
+            f"(at some 180 episodes/s on one core, {MAX_STARTS / 180 / 3600:.1f} hours)"
+        )
     robot = _robot_index(args.scenario, args.robot)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = prepare_out(args.out, ARTEFACTS, args.overwrite, "a region-of-attraction map")
     specs = [args.policy] + ([args.vs] if args.vs else [])
     pols = [make_policy(s) for s in specs]
     if len(pols) == 2 and pols[0].name == pols[1].name:
@@ -446,7 +424,8 @@ def run(args: argparse.Namespace) -> int:
     arrays = {"outcome": m.outcome, "park_time": m.park_time, **m.axes}
     if args.vs:
         arrays.update(vs_outcome=maps[1].outcome, vs_park_time=maps[1].park_time)
-    np.savez_compressed(out / "roa.npz", outcomes=np.array(OUTCOMES), **arrays)
+    with atomic_path(out / "roa.npz") as tmp:
+        np.savez_compressed(tmp, outcomes=np.array(OUTCOMES), **arrays)
     sc = mm_envs.load_scenario(args.scenario)
     info: dict[str, Any] = {
         "scenario": args.scenario,
@@ -460,7 +439,7 @@ def run(args: argparse.Namespace) -> int:
         b = maps[1]
         pa, pb = m.outcome == _CODE["parked"], b.outcome == _CODE["parked"]
         info["vs"] = {**_summary(b, pols[1]), "gained": int((pa & ~pb).sum()), "lost": int((pb & ~pa).sum())}
-    (out / "roa.json").write_text(json.dumps(info, indent=2) + "\n")
+    write_text(out / "roa.json", json.dumps(info, indent=2) + "\n")
     run_info: dict[str, Any] = {
         "execution": "ray" if args.ray else "serial",
         "address": args.address,
@@ -472,7 +451,7 @@ def run(args: argparse.Namespace) -> int:
         "wall_time_s": round(time.time() - t0, 1),
         "policies": {p.name: _timing(mp) for p, mp in zip(pols, maps, strict=True)},
     }
-    (out / "run_info.json").write_text(json.dumps(run_info, indent=2) + "\n")
+    write_text(out / "run_info.json", json.dumps(run_info, indent=2) + "\n")
     if not args.no_plots:
         title = f"{args.scenario}, robot {sc.robots[robot].name}, {pols[0].name}: parked {info['parked_share']:.0%} of feasible starts"
         plot_map(m, args.scenario, robot, title, out / "roa.png")
@@ -495,20 +474,3 @@ def run(args: argparse.Namespace) -> int:
     print(f"wall time {run_info['wall_time_s']:.1f} s ({where})")
     print(f"wrote {out}/roa.npz, roa.json, run_info.json" + ("" if args.no_plots else " and the maps"))
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``python -m baselines.roa``.
-
-    :param argv: the arguments (default ``sys.argv[1:]``).
-    """
-    p = argparse.ArgumentParser(prog="python -m baselines.roa", description=__doc__.split("\n\n")[0])
-    add_arguments(p)
-    return run(p.parse_args(argv))
-
-
-if __name__ == "__main__":
-    # run the importable module, not this __main__ copy: Ray pickles the task functions by reference
-    from baselines import roa
-
-    sys.exit(roa.main())

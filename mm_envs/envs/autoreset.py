@@ -11,6 +11,7 @@ itself (the last observation and infos go to ``final_obs`` / ``final_info``), an
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -20,6 +21,10 @@ from gymnasium.vector import AutoresetMode
 from .task import ParkingTask
 
 __all__ = ["BatchStarts", "autoreset_mode", "final_infos", "same_step_infos"]
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 def autoreset_mode(value: Any) -> AutoresetMode:
@@ -53,6 +58,7 @@ class BatchStarts:
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self.all = np.ones(self.num_envs, dtype=np.bool_)
         self.none = np.zeros(self.num_envs, dtype=np.bool_)
+        self.started = np.zeros(self.num_envs, dtype=np.bool_)  # envs that have had a first episode
 
     def rng(self, i: int) -> np.random.Generator:
         """Env i's generator (unseeded until a seed is given)."""
@@ -66,15 +72,26 @@ class BatchStarts:
         B = self.num_envs
         if seed is None:
             return
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        if _is_int(seed):
             seeds: list[int | None] = [int(seed) + i for i in range(B)]
-        else:
+        elif isinstance(seed, (list, tuple)) and all(s is None or _is_int(s) for s in seed):
             seeds = list(seed)
             if len(seeds) != B:
                 raise ValueError(f"seed: a list of seeds must have num_envs = {B} entries, got {len(seeds)}")
+        else:
+            raise TypeError(f"seed must be None, an int or a list of num_envs = {B} ints (or None), got {seed!r}")
         for i, s in enumerate(seeds):
             if s is not None and mask[i]:
                 self._rngs[i] = seeding.np_random(s)[0]
+
+    @staticmethod
+    def options(options: Any) -> dict[str, Any]:
+        """A fresh copy of a reset's ``options`` (a mapping or None), refused otherwise."""
+        if options is None:
+            return {}
+        if not isinstance(options, Mapping):
+            raise TypeError(f"options must be a dict or None, got {options!r}")
+        return dict(options)
 
     def reset_mask(self, options: dict[str, Any]) -> np.ndarray:
         """Pop ``options["reset_mask"]`` (bool (B,), at least one True); every env if absent."""
@@ -87,6 +104,19 @@ class BatchStarts:
             raise ValueError(
                 f"options['reset_mask'] must be a bool array of shape ({B},) with at least one True, got {mask!r}"
             )
+        if not mask.all():
+            # the envs outside the mask keep their episodes: they must have one, of this layout
+            fresh = np.flatnonzero(~mask & ~self.started)
+            if fresh.size:
+                raise ValueError(
+                    f"options['reset_mask'] leaves out env(s) {fresh.tolist()}, which have no episode yet: the first "
+                    "reset starts every env (reset without a mask first)"
+                )
+            if "scenario" in options:
+                raise ValueError(
+                    "options['scenario'] changes the layout of every env, so it needs a reset of every env: "
+                    "leave out options['reset_mask'] (or give one that is all True)"
+                )
         return mask
 
     def starts(self, rows: np.ndarray) -> np.ndarray:
@@ -101,6 +131,7 @@ class BatchStarts:
         """The start states of the envs of ``mask``: ``options["state"]`` ((n, 9) for
         all, or (B, n, 9)), else each env's own draw; ``options["scenario"]`` applied."""
         states = self.task.apply_options(options, batch=True)
+        self.started |= mask
         k = int(mask.sum())
         if states is None:
             return self.starts(mask)

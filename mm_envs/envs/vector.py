@@ -145,7 +145,7 @@ class MMParkingVectorEnv(VectorEnv):
             ``{"reset_mask": (B,) bool}``.
         """
         B = self.num_envs
-        options = dict(options) if options else {}
+        options = self._starts.options(options)
         mask = self._starts.reset_mask(options)
         self._starts.seed(seed, mask)
         states = self._starts.reset_states(options, mask)
@@ -174,7 +174,8 @@ class MMParkingVectorEnv(VectorEnv):
                 f"sub-env(s) {np.flatnonzero(resets).tolist()} ended at the last step: with autoreset_mode=DISABLED "
                 "reset them first, with reset(options={'reset_mask': mask})"
             )
-        if resets.any():  # NEXT_STEP: this step resets them
+        if resets.any():  # NEXT_STEP: this step resets them; a refused step changes nothing
+            self.task.check_actions(a, ~resets)
             a = a.copy()
             a[resets] = 0.0  # ignored, as a SyncVectorEnv ignores them
             self.task.load(resets, self._starts.starts(resets))

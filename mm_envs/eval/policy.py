@@ -19,6 +19,8 @@ are built by loaders that the caller passes (``baselines.policies``).
 from __future__ import annotations
 
 import importlib
+import os
+import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -29,15 +31,17 @@ from mm_envs.envs.config import ACTION_MODES
 from mm_envs.envs.records import OBS_OPTIONAL, OBS_REFERENCE_SIZE
 
 __all__ = [
-    "POLICY_NAMES",
     "CallablePolicy",
     "LyapunovPolicy",
+    "POLICY_NAMES",
     "Policy",
+    "PolicyError",
     "PolicyLoader",
     "RandomPolicy",
     "ReferencePolicy",
     "WrappedLyapunovPolicy",
     "ZeroPolicy",
+    "call_policy",
     "load_callable",
     "make_policy",
 ]
@@ -186,7 +190,10 @@ class CallablePolicy(Policy):
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
-        act = np.asarray(self.fn(obs), dtype=np.float32)
+        try:
+            act = np.asarray(self.fn(obs), dtype=np.float32)
+        except SystemExit as exc:  # the user's code must not end the benchmark silently, with rc 0
+            raise RuntimeError(f"{self.name} called sys.exit({exc.code!r})") from None
         if act.shape != (obs.shape[0], 4):
             raise ValueError(f"{self.name} returned actions of shape {act.shape} for {obs.shape[0]} observations")
         if not np.isfinite(act).all():
@@ -194,10 +201,43 @@ class CallablePolicy(Policy):
         return np.clip(act, -1.0, 1.0)
 
 
+class PolicyError(ValueError):
+    """A policy failed while it was being run (its own error, named with the policy)."""
+
+
+def call_policy(policy: Policy, obs: np.ndarray) -> np.ndarray:
+    """``policy(obs)``, with an error of the policy's own code raised as :class:`PolicyError`
+    naming the policy (one line for the command line, not a traceback of its internals).
+
+    :param policy: the policy.
+    :param obs: its batch of observations.
+    """
+    try:
+        return policy(obs)
+    except (KeyboardInterrupt, PolicyError):
+        raise
+    except Exception as exc:  # noqa: BLE001 - any error of the user's policy
+        raise PolicyError(f"policy {policy.name!r} failed: {type(exc).__name__}: {exc}") from exc
+
+
 def _action_mode(name: str, mode: str) -> str:
     if mode not in ACTION_MODES:
         raise ValueError(f"{name}: action_mode must be one of {ACTION_MODES}, got {mode!r}")
     return mode
+
+
+def _import_user_module(name: str) -> Any:
+    """Import the user's module ``name`` (named at run time); one not found on the import
+    path is looked for in the working directory too, as ``python -m`` and ``python -c``
+    find it (the ``mm-envs`` console script does not put the working directory on the path)."""
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        cwd = os.getcwd()
+        if exc.name != name.split(".")[0] or any(p in ("", cwd) for p in sys.path):
+            raise
+    sys.path.insert(0, cwd)
+    return importlib.import_module(name)
 
 
 def load_callable(spec: str, name: str | None = None) -> Policy:
@@ -209,7 +249,7 @@ def load_callable(spec: str, name: str | None = None) -> Policy:
     """
     module_name, _, attr = spec.partition(":")
     try:
-        obj: Any = importlib.import_module(module_name)  # the user's module, named at run time
+        obj: Any = _import_user_module(module_name)
     except ImportError as exc:
         raise ValueError(f"policy {spec!r}: cannot import module {module_name!r} ({exc})") from None
     for part in attr.split("."):

@@ -17,11 +17,11 @@ import numpy as np
 
 from mm_envs.core.layout import N_GEOMETRIC
 from mm_envs.core.parking import Tolerances, end_modes
-from mm_envs.envs.config import DEFAULT_ACTION_SCALE, EnvConfig, same_option
+from mm_envs.envs.config import DEFAULT_ACTION_SCALE, POLICY_OPTIONS, EnvConfig, same_option
 from mm_envs.envs.records import OBS_AVOIDANCE
 from mm_envs.envs.task import ParkingTask
 
-from .policy import Policy
+from .policy import Policy, call_policy
 
 __all__ = ["Episodes", "check_policy_options", "concat_episodes", "episode_end_modes", "policy_config", "run_episodes"]
 
@@ -57,12 +57,22 @@ class Episodes:
 
 
 def check_policy_options(policy: Policy, env_kwargs: dict[str, Any]) -> None:
-    """Refuse env options that contradict the policy's own (its action mode and policy
-    options): a policy runs in the env its actions are meant for.
+    """Refuse a policy whose ``env_kwargs`` set anything but policy options (the tolerances,
+    the time limit or the rewards would change the test it is scored on), and env options
+    that contradict the policy's own (its action mode and policy options): a policy runs in
+    the env its actions are meant for.
 
     :param policy: the policy.
     :param env_kwargs: env options asked for besides the policy's.
     """
+    task_options = sorted(set(policy.env_kwargs) - set(POLICY_OPTIONS))
+    if task_options:
+        # a policy states what its actions and observations mean, never the test it is scored on
+        raise ValueError(
+            f"policy {policy.name!r}: env_kwargs sets {', '.join(task_options)}, which define(s) the task, not what "
+            f"the policy's actions or observations mean; a policy may set only its policy options "
+            f"({', '.join(o for o in POLICY_OPTIONS if o != 'action_mode')})"
+        )
     own = {"action_mode": policy.action_mode, **policy.env_kwargs}
     for key, value in env_kwargs.items():
         if key in own and not same_option(own[key], value):
@@ -124,10 +134,10 @@ def run_episodes(
         actions[:] = 0.0
         if policy.joint is not None:  # centralised: every robot of each live env at once
             live = act.any(axis=1)
-            actions[live] = np.asarray(policy(out.obs[live]), dtype=np.float64)
+            actions[live] = np.asarray(call_policy(policy, out.obs[live]), dtype=np.float64)
             actions[~act] = 0.0  # finished robots' actions are ignored
         elif act.any():
-            actions[act] = np.asarray(policy(out.obs[act]), dtype=np.float64)
+            actions[act] = np.asarray(call_policy(policy, out.obs[act]), dtype=np.float64)
         start = task.state.copy()
         # only the envs with a robot still running: an ended episode's final state stays as it ended
         advance = act.any(axis=1)

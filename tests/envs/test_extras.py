@@ -74,8 +74,8 @@ def test_the_benchmark_of_the_reference_policies_needs_no_extra(tmp_path) -> Non
 @pytest.mark.parametrize(
     ("blocked", "module", "extra"),
     [
-        (("benchmarl",), "mm_envs.benchmarl", "marl"),
-        (("torchrl",), "mm_envs.benchmarl", "marl"),
+        (("benchmarl",), "mm_envs.rl.benchmarl", "marl"),
+        (("torchrl",), "mm_envs.rl.benchmarl", "marl"),
         (("ray",), "mm_envs.rl.rllib", "ray"),
     ],
 )
@@ -91,3 +91,12 @@ def test_stack_adapters_without_their_extra_name_it(blocked: tuple[str, ...], mo
         """,
     )
     assert f'pip install "mm-envs[{extra}]"' in res.stdout, res.stdout + res.stderr
+
+
+def test_import_mm_envs_does_not_import_torch() -> None:
+    code = (
+        "import sys, gymnasium as gym, mm_envs, mm_envs.cli; mm_envs.cli.build_parser(); "
+        "gym.make('MMParkingRandom-v0').reset(seed=0); mm_envs.envs.parallel_env().reset(); "
+        "sys.exit(int('torch' in sys.modules or 'stable_baselines3' in sys.modules))"
+    )
+    assert subprocess.run([sys.executable, "-c", code], timeout=300).returncode == 0

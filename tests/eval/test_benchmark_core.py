@@ -178,11 +178,67 @@ def test_the_benchmark_of_the_reference_policies_runs_without_the_extras(tmp_pat
         "import sys\n"
         f"for k in {_EXTRAS!r}:\n"
         "    sys.modules[k] = None  # import k raises ImportError\n"
-        "from baselines.benchmark import main\n"
-        "sys.exit(main(['lyapunov', 'lyapunov-held', 'zero', 'random', '--episodes', '1', '--suites', 'random1',\n"
+        "from mm_envs.cli import main\n"
+        "sys.exit(main(['benchmark', 'lyapunov', 'lyapunov-held', 'zero', 'random', '--episodes', '1', '--suites', 'random1',\n"
         f"    '--time-limit', '1', '--no-plots', '--out', {str(tmp_path)!r}]))\n"
     )
     res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stderr[-3000:]
     data = json.loads((tmp_path / "benchmark.json").read_text())
     assert set(data["suites"]["random1"]["policies"]) == {"lyapunov", "lyapunov-held", "zero", "random"}
+
+
+def _loose_tolerance(obs):
+    return obs[:, :4] * 0.0
+
+
+_loose_tolerance.env_kwargs = {"position_tolerance": 5.0}  # would park every robot that comes near
+
+
+def test_a_policy_cannot_change_the_test_it_is_scored_on() -> None:
+    with pytest.raises(ValueError, match=r"env_kwargs sets position_tolerance, which define\(s\) the task"):
+        run_benchmark([f"{__name__}:_loose_tolerance"], episodes=1, suites=["random1"], out=None, progress=False)
+
+
+def test_each_policy_s_options_are_recorded(tmp_path: Path) -> None:
+    kw = dict(episodes=1, suites=("random1",), progress=False, plots=False, time_limit=1.0)
+    res = run_benchmark(["lyapunov", "lyapunov-wrapped", "zero"], out=tmp_path, **kw).results
+    opts = json.loads((tmp_path / "benchmark.json").read_text())["policy_options"]
+    assert opts == res["policy_options"] and set(opts) == {"lyapunov", "lyapunov-wrapped", "zero"}
+    assert opts["lyapunov-wrapped"]["wrap_heading"] == "always" and opts["lyapunov"]["wrap_heading"] == "off"
+    assert opts["zero"]["action_mode"] == "acceleration" and opts["lyapunov"]["action_mode"] == "residual"
+    assert opts["lyapunov"]["speed_guard"] == mm_envs.envs.EnvConfig(action_mode="residual").speed_guard
+
+
+def test_the_out_directory_is_checked_first_and_never_mixed(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    argv = ["benchmark", "lyapunov", "--episodes", "1", "--suites", "random1", "random2", "--time-limit", "1"]
+    argv += ["--no-progress"]
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    assert main([*argv, "--out", str(blocker)]) == 2  # at once, before any episode
+    assert "--out" in capsys.readouterr().err
+    out = tmp_path / "bench"
+    assert main([*argv, "--out", str(out)]) == 0
+    assert (out / "trajectories_random2.png").is_file()
+    assert main([*argv, "--out", str(out)]) == 2
+    assert "holds a benchmark already" in capsys.readouterr().err
+    argv1 = ["benchmark", "lyapunov", "--episodes", "1", "--suites", "random1", "--time-limit", "1", "--no-progress"]
+    assert main([*argv1, "--out", str(out), "--overwrite"]) == 0
+    assert not (out / "trajectories_random2.png").exists(), "the old run's files are gone"
+    assert set(json.loads((out / "benchmark.json").read_text())["suites"]) == {"random1"}
+
+
+def test_a_run_of_skipped_policies_fails_and_sys_exit_is_a_skip(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    (tmp_path / "quitter.py").write_text("import sys\n\ndef steer(obs):\n    sys.exit(0)\n")
+    code = (  # as the console script runs: the working directory is not on sys.path
+        "import os, sys\nsys.path[:] = [p for p in sys.path if p not in ('', os.getcwd())]\n"
+        "from mm_envs.cli import main\n"
+        "sys.exit(main(['benchmark', 'quitter:steer', '--episodes', '1', '--suites', 'random1', '--no-plots', "
+        "'--no-progress', '--out', 'bench']))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout's mm_envs; quitter is found in the cwd
+    res = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, env=env)
+    assert res.returncode == 1, res.stderr[-2000:]
+    assert "every policy was skipped on every suite" in res.stderr
+    reason = json.loads((tmp_path / "bench" / "benchmark.json").read_text())["suites"]["random1"]["policies"]["steer"]
+    assert reason == {"skipped": "RuntimeError: steer called sys.exit(0)"}

@@ -1,0 +1,97 @@
+"""``mm-envs benchmark [POLICY ...]``: evaluate policies on the seeded suite (:mod:`baselines.benchmark`)."""
+
+from __future__ import annotations
+
+import argparse
+
+from mm_envs.commands.argtypes import positive_float, positive_int, seed
+
+__all__ = ["MAX_EPISODES", "add_arguments", "run"]
+
+# the most random starts per suite: more is hours of work, refused before any of it
+MAX_EPISODES = 100_000
+
+
+def episodes(text: str) -> int:
+    """``--episodes``: a positive integer, at most :data:`MAX_EPISODES`."""
+    n = positive_int(text)
+    if n > MAX_EPISODES:
+        raise argparse.ArgumentTypeError(f"at most {MAX_EPISODES:,} random starts per suite, got {n:,}")
+    return n
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The command-line flags of the benchmark (shared with ``mm-envs benchmark``).
+
+    :param p: the parser to add them to.
+    """
+    p.add_argument(
+        "policies",
+        nargs="*",
+        default=["lyapunov", "zero", "random"],
+        help=(
+            "lyapunov, lyapunov-wrapped, lyapunov-held, zero, random, random-residual, an SB3 checkpoint .zip, "
+            "a TorchRL policy .pt, or a callable module:attr mapping (B, D) observations to (B, 4) actions "
+            "(NAME=SPEC to label it); NAME=PATH1,PATH2,... or NAME=GLOB: one configuration of several seeds, "
+            "aggregated (IQM, bootstrap CIs); a policy that cannot run a suite is skipped there, with the reason. "
+            "Loading a checkpoint (.zip, .pt, RLlib directory) unpickles it, which can run code stored in the file: "
+            "load only files you trust"
+        ),
+    )
+    p.add_argument(
+        "--episodes",
+        type=episodes,
+        default=100,
+        help=f"random starts per random suite (default 100, at most {MAX_EPISODES:,})",
+    )
+    p.add_argument("--seed", type=seed, default=0, help="suite seed (default 0)")
+    p.add_argument("--out", default="runs/benchmark", help="output directory (default runs/benchmark)")
+    p.add_argument("--overwrite", action="store_true", help="replace the benchmark an --out directory holds already")
+    p.add_argument(
+        "--suites",
+        nargs="+",
+        default=None,
+        help="scenarios of the suite (default: the standard suite, scenario1 scenario2 random1 random2 random4)",
+    )
+    p.add_argument(
+        "--time-limit", type=positive_float, default=None, help="episode time limit [s] (default: the env's 60)"
+    )
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument(
+        "--failure-modes",
+        action="store_true",
+        help="also count how each robot's episode ended (parked, violation, posture off, heading wound, "
+        "behind a bay wall, elsewhere)",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--chunk",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="run each suite's starts in chunks of N episodes, in order, scored together; part of the benchmark's "
+        "definition (recorded in benchmark.json: the random policies draw per chunk), so compare runs of one chunk "
+        "size only (default: each suite in one batch)",
+    )
+    p.add_argument(
+        "--ray",
+        action="store_true",
+        help="run each (policy, suite, chunk) as a Ray task of one CPU ('ray' extra; a local instance unless "
+        "--address): benchmark.json is identical to the serial run's with the same flags",
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="with --ray: the running Ray cluster to use (auto, host:port of its head, or ray://host:10001)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command (its module imports the kernels, so it is imported here, when the command runs).
+
+    :param args: the parsed flags.
+    """
+    from baselines import benchmark
+
+    return benchmark.run(args)
