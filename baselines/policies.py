@@ -296,9 +296,9 @@ class SB3Policy(Policy):
         if len(shape) != 1 or shape[0] % 4 or self.obs_dim % (shape[0] // 4):
             raise ValueError(
                 f"{self.path or name}: action space {shape} and observation size {self.obs_dim} are not those of "
-                "one robot (4,) nor of a centralised MMParking-v0 policy (4n,)"
+                "one robot (4,) nor of a centralised MMParking-v1 policy (4n,)"
             )
-        self.joint = None if shape[0] == 4 else shape[0] // 4  # a centralised MMParking-v0 policy
+        self.joint = None if shape[0] == 4 else shape[0] // 4  # a centralised MMParking-v1 policy
         if self.joint is not None:
             self.obs_dim //= self.joint  # one robot's block
         self.action_mode = action_mode
@@ -509,7 +509,7 @@ CHECKPOINT_LOADERS: tuple[PolicyLoader, ...] = (_load_torchrl, _load_rllib, _loa
 def make_policy(spec: str | Policy, seed: int = 0, loaders: Sequence[PolicyLoader] = CHECKPOINT_LOADERS) -> Policy:
     """:func:`mm_envs.eval.policy.make_policy` with the checkpoint loaders: a name, a
     callable ``module:attr``, an SB3 ``.zip`` (single-robot, shared multi-robot or
-    centralised ``MMParking-v0``), a TorchRL ``.pt`` of ``mm-envs train --backend
+    centralised ``MMParking-v1``), a TorchRL ``.pt`` of ``mm-envs train --backend
     benchmarl`` or an RLlib checkpoint or module directory of ``--backend rllib``;
     ``NAME=SPEC`` sets the label.
 

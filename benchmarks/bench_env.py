@@ -8,7 +8,7 @@ Prints, after a warm-up that compiles the numba kernels:
   under its defaults (speed guard on), with the safety filter, without the speed guard
   (then every episode of random residuals fails inside its first control interval, at a
   speed bound) and with zero actions (the LbCS alone);
-* Gymnasium ``MMParking-v0`` (scenario1, 2 robots) through ``gym.make``;
+* Gymnasium ``MMParking-v1`` (scenario1, 2 robots) through ``gym.make``;
 * ``gym.make_vec(..., vectorization_mode="vector_entry_point")`` at B = 64 and 1024,
   in robot-steps per second (B x n robots per batch step), acceleration mode;
 * the same at B = 1024 with one thread and with the opt-in threaded batch
@@ -134,16 +134,16 @@ def main() -> None:
     sps, eps = bench_parallel("scenario2", "residual", s, amplitude=0.0)
     print(f"ParallelEnv scenario2 (4 robots) residual, zero actions (LbCS): {sps:10,.0f} steps/s  ({eps} episodes)")
     for mode in ("acceleration", "residual"):
-        sps, eps = bench_gym("MMParking-v0", s, action_mode=mode)
-        print(f"gym.make MMParking-v0 (scenario1, 2 robots) {mode:<12}: {sps:10,.0f} steps/s  ({eps} episodes)")
+        sps, eps = bench_gym("MMParking-v1", s, action_mode=mode)
+        print(f"gym.make MMParking-v1 (scenario1, 2 robots) {mode:<12}: {sps:10,.0f} steps/s  ({eps} episodes)")
     for B in (64, 1024):
-        rsps, esps, ends = bench_vec("MMParking-v0", B, s)
+        rsps, esps, ends = bench_vec("MMParking-v1", B, s)
         goal = "; goal >= 1,000,000" if B == 1024 else ""
         print(
-            f"make_vec MMParking-v0 B={B:<5} acceleration: {rsps:12,.0f} robot-steps/s = {esps:10,.0f} env-steps/s  ({ends} episode ends{goal})"
+            f"make_vec MMParking-v1 B={B:<5} acceleration: {rsps:12,.0f} robot-steps/s = {esps:10,.0f} env-steps/s  ({ends} episode ends{goal})"
         )
     for B in (64, 1024):
-        rsps, esps, ends = bench_vec("MMParking-v0", B, s, scenario="scenario2")
+        rsps, esps, ends = bench_vec("MMParking-v1", B, s, scenario="scenario2")
         print(
             f"make_vec scenario2 (4 robots) B={B:<5} acceleration: {rsps:12,.0f} robot-steps/s = {esps:10,.0f} env-steps/s  ({ends} episode ends)"
         )
@@ -157,14 +157,14 @@ def main() -> None:
         for p in procs:
             p.start()
         try:
-            one, _, _ = bench_vec("MMParking-v0", 1024, s)
-            two, _, _ = bench_vec("MMParking-v0", 1024, s, parallel=True)
+            one, _, _ = bench_vec("MMParking-v1", 1024, s)
+            two, _, _ = bench_vec("MMParking-v1", 1024, s, parallel=True)
         finally:
             stop.set()
             for p in procs:
                 p.join()
         print(
-            f"make_vec MMParking-v0 B=1024 acceleration, {load:<15}: 1 thread {one:12,.0f}, "
+            f"make_vec MMParking-v1 B=1024 acceleration, {load:<15}: 1 thread {one:12,.0f}, "
             f"{numba.get_num_threads()} threads (parallel=True) {two:12,.0f} robot-steps/s"
         )
 

@@ -10,10 +10,10 @@ VM's speed drifts, so peers are measured alternately within each round):
   fresh process; skipped with a note if it is not installed) and ``batched_parallel_env`` on scenario2 (4 robots) in acceleration
   mode with one thread and with ``parallel=True`` (two threads, as torch uses both
   cores for VMAS), and in residual mode under the default options;
-* ``sb3``: SB3 PPO on random2 with the ``mm_parking_v0`` hyperparameters of
+* ``sb3``: SB3 PPO on random2 with the ``mm_parking_v1`` hyperparameters of
   ``baselines/hyperparams/ppo.yml`` (residual mode, as ``mm-envs train`` runs it, and
   acceleration mode), env-steps/s of ``learn`` through the batched adapter
-  (``make_vec_env("mm_parking_v0")``) and through ``ParallelEnvAdapter`` over the same
+  (``make_vec_env("mm_parking_v1")``) and through ``ParallelEnvAdapter`` over the same
   number of ``ParallelEnv`` copies;
 * ``benchmarl``: BenchMARL MAPPO collection frames/s on random2 through the native
   TorchRL env and through TorchRL's ``PettingZooWrapper`` (the ``marl`` extra).
@@ -130,14 +130,14 @@ def _sb3_venv(adapter: str, n_envs: int, kw: dict):
     from mm_envs.rl.sb3 import ParallelEnvAdapter, make_vec_env
 
     if adapter == "batched":
-        return make_vec_env("mm_parking_v0", n_envs=n_envs, seed=0, **kw)
+        return make_vec_env("mm_parking_v1", n_envs=n_envs, seed=0, **kw)
     return ParallelEnvAdapter(
         [lambda: mm_envs.parallel_env(finished_agents="leave", **kw) for _ in range(n_envs)], seed=0
     )
 
 
 def bench_sb3(adapter: str, mode: str, timesteps: int) -> float:
-    """SB3 PPO learn() on random2 with the mm_parking_v0 hyperparameters: env-steps/s.
+    """SB3 PPO learn() on random2 with the mm_parking_v1 hyperparameters: env-steps/s.
 
     ``adapter``: ``"batched"`` (make_vec_env), ``"copies"`` (ParallelEnvAdapter) or
     ``"free"`` (an env that costs nothing: PPO's own speed, the bound).
@@ -149,7 +149,7 @@ def bench_sb3(adapter: str, mode: str, timesteps: int) -> float:
     from baselines.train.sb3 import resolve_hyperparams
 
     torch.set_num_threads(1)
-    hp = resolve_hyperparams("ppo", "mm_parking_v0", residual=mode == "residual")
+    hp = resolve_hyperparams("ppo", "mm_parking_v1", residual=mode == "residual")
     n_envs = int(hp.pop("n_envs"))
     hp.pop("n_timesteps")
     kw = dict(hp.pop("env_kwargs"))

@@ -80,8 +80,8 @@ def soak_parallel(scenario: str, kw: dict[str, Any], budget: int, seed: int, sta
                 info = infos[a]
                 if info["is_success"]:
                     stats["ends"]["parked"] += 1
-                elif info["violation"] >= 0:
-                    stats["ends"][f"violation:{mm_envs.VIOLATIONS[info['violation']]}"] += 1
+                elif info["violation"]:
+                    stats["ends"][f"violation:{mm_envs.VIOLATIONS[info['violation_family']]}"] += 1
                 elif trunc[a]:
                     stats["ends"]["truncated"] += 1
                 else:
@@ -93,7 +93,7 @@ def soak_parallel(scenario: str, kw: dict[str, Any], budget: int, seed: int, sta
 def soak_vector(scenario: str, kw: dict[str, Any], budget: int, seed: int, stats: dict[str, Any]) -> int:
     """Random actions in the vector env (16 envs) until ``budget`` agent-steps."""
     B = 16
-    env = gym.make_vec("MMParking-v0", num_envs=B, vectorization_mode="vector_entry_point", scenario=scenario, **kw)
+    env = gym.make_vec("MMParking-v1", num_envs=B, vectorization_mode="vector_entry_point", scenario=scenario, **kw)
     n = env.task.n
     rng = np.random.default_rng(seed)
     obs, infos = env.reset(seed=seed)
@@ -109,7 +109,7 @@ def soak_vector(scenario: str, kw: dict[str, Any], budget: int, seed: int, stats
         ended = (term | trunc) & live
         for b in np.flatnonzero(ended):
             parked = infos["parked"][b]
-            viol = infos["violation"][b]
+            viol = infos["violation_family"][b]
             for i in range(n):
                 if parked[i]:
                     stats["ends"]["parked"] += 1
@@ -140,8 +140,8 @@ def soak_batched(scenario: str, kw: dict[str, Any], budget: int, seed: int, stat
         for b, i in zip(*np.nonzero(ended), strict=True):
             if infos["is_success"][b, i]:
                 stats["ends"]["parked"] += 1
-            elif infos["violation"][b, i] >= 0:
-                stats["ends"][f"violation:{mm_envs.VIOLATIONS[infos['violation'][b, i]]}"] += 1
+            elif infos["violation"][b, i]:
+                stats["ends"][f"violation:{mm_envs.VIOLATIONS[infos['violation_family'][b, i]]}"] += 1
             elif trunc[b, i]:
                 stats["ends"]["truncated"] += 1
             else:

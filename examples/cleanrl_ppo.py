@@ -4,7 +4,7 @@ The package's vector env is used as Gymnasium makes it; nothing here is specific
 mm-envs beyond the env id. ``SAME_STEP`` autoreset gives CleanRL's classic loop: the
 observation after a done is already the next episode's first one.
 
-    python examples/cleanrl_ppo.py --env-id MMParkingRandom-v0 --total-timesteps 200000
+    python examples/cleanrl_ppo.py --env-id MMParkingRandom-v1 --total-timesteps 200000
 
 Needs the ``rl`` extra (torch).
 """
@@ -25,7 +25,7 @@ import mm_envs  # noqa: F401  (registers the env ids)
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--env-id", default="MMParkingRandom-v0")
+    p.add_argument("--env-id", default="MMParkingRandom-v1")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--total-timesteps", type=int, default=200_000)
     p.add_argument("--learning-rate", type=float, default=3e-4)

@@ -8,7 +8,7 @@ benchmark rollouts and metrics, torch-free) -> :mod:`mm_envs.rl`.
 
 import importlib
 
-from . import envs  # noqa: F401  (cheap: registers MMParking-v0 and MMParkingRandom-v0 (string entry points))
+from . import envs  # noqa: F401  (cheap: registers MMParking-v1 and MMParkingRandom-v1 (string entry points))
 
 __version__ = "0.1.0"
 

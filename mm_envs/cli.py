@@ -83,8 +83,8 @@ COMMANDS: list[Command] = [
         "baselines.train.cli",
         "train an SB3 PPO/SAC, a BenchMARL MASAC/MAPPO or an RLlib PPO/APPO/SAC policy (residual on the "
         "Lyapunov controller by default)",
-        "Train a stable-baselines3 PPO or SAC policy on MMParkingRandom-v0, MMParking-v0 or the multi-agent "
-        "mm_parking_v0 (one shared policy; 'rl' extra), with --backend benchmarl a MASAC or MAPPO policy with a "
+        "Train a stable-baselines3 PPO or SAC policy on MMParkingRandom-v1, MMParking-v1 or the multi-agent "
+        "mm_parking_v1 (one shared policy; 'rl' extra), with --backend benchmarl a MASAC or MAPPO policy with a "
         "centralised critic on a BenchMARL task ('marl' extra), or with --backend rllib an RLlib PPO, APPO or SAC "
         "module shared by every robot, on a local Ray instance or a cluster ('ray' extra); hyperparameters from "
         "baselines/hyperparams/<algo>.yml (rllib_<algo>.yml). --from RUN_DIR repeats a run from its run_spec.json.",

@@ -1,7 +1,7 @@
 # BenchMARL MAPPO per scenario (mm-envs train --backend benchmarl --algo mappo --scenario S):
 # one actor shared by every robot, a centralised critic V(state).
 # `task`: EnvConfig keywords of the BenchMARL task (the residual settings of the SB3
-# shared SAC, baselines/hyperparams/sac.yml mm_parking_v0); `experiment`, `algorithm`,
+# shared SAC, baselines/hyperparams/sac.yml mm_parking_v1); `experiment`, `algorithm`,
 # `model`: fields of BenchMARL's ExperimentConfig, MappoConfig and MlpConfig over their
 # YAML defaults. Frames are steps of one env (n agent steps each).
 random2: &default

@@ -1,7 +1,7 @@
 # BenchMARL MASAC per scenario (mm-envs train --backend benchmarl --algo masac --scenario S):
 # one actor shared by every robot, a centralised critic Q(state, every action).
 # `task`: EnvConfig keywords of the BenchMARL task (the residual settings of the SB3
-# shared SAC, baselines/hyperparams/sac.yml mm_parking_v0); `experiment`, `algorithm`,
+# shared SAC, baselines/hyperparams/sac.yml mm_parking_v1); `experiment`, `algorithm`,
 # `model`: fields of BenchMARL's ExperimentConfig, MasacConfig and MlpConfig over their
 # YAML defaults. Frames are steps of one env (n agent steps each).
 random2: &default

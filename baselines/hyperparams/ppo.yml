@@ -1,7 +1,7 @@
 # PPO hyperparameters per env id (rl-baselines3-zoo style). `env_kwargs` go to the env
 # (any field of mm_envs.envs.config.EnvConfig), `residual_env_kwargs` too but only with
 # --residual; `policy_kwargs` is a Python expression.
-MMParkingRandom-v0:
+MMParkingRandom-v1:
   n_envs: 16
   n_timesteps: 2500000
   policy: MlpPolicy
@@ -24,7 +24,7 @@ MMParkingRandom-v0:
   residual_env_kwargs:
     action_scale: [1.5, 3.0, 0.6, 0.6]
 
-MMParking-v0:
+MMParking-v1:
   n_envs: 8
   n_timesteps: 2000000
   policy: MlpPolicy
@@ -45,7 +45,7 @@ MMParking-v0:
 
 
 # the multi-agent ParallelEnv (one slot per agent, one shared policy); pass --scenario
-mm_parking_v0:
+mm_parking_v1:
   n_envs: 4
   n_timesteps: 2000000
   policy: MlpPolicy

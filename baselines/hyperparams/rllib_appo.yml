@@ -1,6 +1,6 @@
 # RLlib APPO (mm-envs train --backend rllib --algo appo): asynchronous PPO with V-trace,
 # env runners sampling while the learner updates; keys as in rllib_ppo.yml.
-mm_parking_v0:
+mm_parking_v1:
   scenario: random2
   total_timesteps: 20000000
   time_limit_s: 3600

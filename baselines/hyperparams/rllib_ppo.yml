@@ -1,10 +1,10 @@
 # RLlib PPO (mm-envs train --backend rllib --algo ppo), keyed by env id: one module
-# "shared" for every robot of mm_parking_v0 (parameter sharing), new API stack.
+# "shared" for every robot of mm_parking_v1 (parameter sharing), new API stack.
 # `env_config`: EnvConfig keywords (the residual settings of the SB3 shared SAC,
-# baselines/hyperparams/sac.yml mm_parking_v0); `env_runners`: AlgorithmConfig.env_runners
+# baselines/hyperparams/sac.yml mm_parking_v1); `env_runners`: AlgorithmConfig.env_runners
 # keywords; `training`: PPOConfig.training keywords; `model`: the RLModuleSpec model_config.
 # Steps are env steps (one step of every robot of one env), RLlib's count.
-mm_parking_v0:
+mm_parking_v1:
   scenario: random2  # --scenario: any bundled scenario
   total_timesteps: 20000000  # the time limit ends the run
   time_limit_s: 3600  # [s], setup and validation included

@@ -1,6 +1,6 @@
 # RLlib SAC (mm-envs train --backend rllib --algo sac): off-policy, a multi-agent episode
 # replay buffer shared by every robot; keys as in rllib_ppo.yml.
-mm_parking_v0:
+mm_parking_v1:
   scenario: random2
   total_timesteps: 5000000
   time_limit_s: 3600

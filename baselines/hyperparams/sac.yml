@@ -1,6 +1,6 @@
 # SAC hyperparameters per env id (rl-baselines3-zoo style). `env_kwargs` go to the env
 # (any field of mm_envs.envs.config.EnvConfig); `policy_kwargs` is a Python expression.
-MMParkingRandom-v0:
+MMParkingRandom-v1:
   n_envs: 8
   n_timesteps: 300000
   policy: MlpPolicy
@@ -33,7 +33,7 @@ MMParkingRandom-v0:
     eval_every: 100000  # env steps; 100 validation starts (suite seed 1), about 4 s each time
 
 
-MMParking-v0:
+MMParking-v1:
   n_envs: 8
   n_timesteps: 300000
   policy: MlpPolicy
@@ -57,7 +57,7 @@ MMParking-v0:
 # envs of each of random1, random2 and random4 (28 slots), every agent seeing K = 3
 # neighbour blocks (empty ones where there are fewer robots), so one network serves
 # 1 to 4 robots (and more, seeing the 3 nearest).
-mm_parking_v0:
+mm_parking_v1:
   n_envs: 4
   n_timesteps: 300000
   policy: MlpPolicy
@@ -73,7 +73,7 @@ mm_parking_v0:
     scenario: random2
     time_limit: 40.0
     reward_weights: {progress: 1.0, parking: 20.0, violation: 20.0, effort: 0.01}
-  residual_env_kwargs:  # with --residual: the single-robot residual settings of MMParkingRandom-v0
+  residual_env_kwargs:  # with --residual: the single-robot residual settings of MMParkingRandom-v1
     scenario: [random1, random2, random4]
     neighbour_slots: 3
     reward_weights: {progress: 0.5, progress_offset: 0.01, guide: 1.0, parking: 20.0, violation: 20.0, effort: 0.05}

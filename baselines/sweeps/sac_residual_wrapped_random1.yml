@@ -1,6 +1,6 @@
 # The seed sweep behind the shipped single-robot policy
 # (baselines/checkpoints/sac_residual_wrapped_random1.zip, docs/results.md "Shipped policy"):
-# residual SAC on MMParkingRandom-v0 with baselines/hyperparams/sac.yml as it is (at most
+# residual SAC on MMParkingRandom-v1 with baselines/hyperparams/sac.yml as it is (at most
 # 4M env steps and 30 min per trial, validation every 100k steps on 100 random1 starts of
 # suite seed 1), seeds 0-5, one CPU per trial. Then the six best models are benchmarked on
 # the held-out suite (seed 0, 100 episodes) as one configuration, aggregated over seeds,
@@ -14,7 +14,7 @@
 name: sac_residual_wrapped_random1
 backend: sb3
 algo: sac
-env: MMParkingRandom-v0
+env: MMParkingRandom-v1
 residual: true
 seeds: [0, 1, 2, 3, 4, 5]
 trial_cpus: 1

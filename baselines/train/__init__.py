@@ -1,6 +1,6 @@
 """Training: one :class:`~baselines.train.spec.RunSpec`, three backends (also ``mm-envs train``).
 
-    python -m baselines.train --algo sac --env MMParkingRandom-v0 --residual --seed 0 --out runs/sac
+    python -m baselines.train --algo sac --env MMParkingRandom-v1 --residual --seed 0 --out runs/sac
     python -m baselines.train --backend benchmarl --algo masac --scenario random2 --out runs/masac
     python -m baselines.train --backend rllib --algo ppo --num-env-runners 2 --out runs/rllib_ppo
     python -m baselines.train --from runs/sac --out runs/sac_again   # repeat a run from its run_spec.json

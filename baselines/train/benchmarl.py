@@ -75,7 +75,7 @@ class BenchmarlBackend(Backend):
         """See :meth:`Backend.accepts`; the env is the multi-agent one only."""
         super().accepts(spec)
         if spec.env not in (None, DEFAULT_ENV[self.name]):
-            raise ValueError(f"--env {spec.env}: not taken by --backend benchmarl (its task is mm_parking_v0)")
+            raise ValueError(f"--env {spec.env}: not taken by --backend benchmarl (its task is mm_parking_v1)")
 
     def train(self, spec: RunSpec) -> Path:
         """Train with BenchMARL and keep the best validated actor; returns ``OUT/policy.pt``.

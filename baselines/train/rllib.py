@@ -1,10 +1,10 @@
 """The ``rllib`` backend: one shared RLlib policy for every robot (the ``ray`` extra).
 
-    mm-envs train --backend rllib --algo ppo --env mm_parking_v0 --scenario random2 --seed 0 --out runs/rllib_ppo
+    mm-envs train --backend rllib --algo ppo --env mm_parking_v1 --scenario random2 --seed 0 --out runs/rllib_ppo
     mm-envs train --backend rllib --algo ppo --num-env-runners 8 --address auto --out /shared/runs/ppo
 
 RLlib (the ``ray`` extra, new API stack) trains PPO, APPO or SAC on the multi-agent
-``mm_parking_v0`` of any bundled scenario through :class:`mm_envs.rl.rllib.MMParkingMultiAgentEnv`,
+``mm_parking_v1`` of any bundled scenario through :class:`mm_envs.rl.rllib.MMParkingMultiAgentEnv`,
 every agent mapped to one module ``"shared"`` (parameter sharing: one network for every
 robot, each acting on its own observation; its critic sees the same observation). RLlib's
 multi-agent env runner vectorises copies of the adapter only (no path onto the batched
@@ -106,7 +106,7 @@ def load_hyperparams(algo: str, env_id: str = ENV_ID) -> dict[str, Any]:
     """The entry of ``env_id`` in ``hyperparams/rllib_<algo>.yml``.
 
     :param algo: ``"ppo"``, ``"appo"`` or ``"sac"``.
-    :param env_id: a key of the YAML file (``mm_parking_v0``).
+    :param env_id: a key of the YAML file (``mm_parking_v1``).
     """
     return load_entry(f"rllib_{algo}.yml", env_id, "env (--env)", _SETTINGS)
 
@@ -179,7 +179,7 @@ class RllibBackend(Backend):
     name = "rllib"
     artifacts = ("best_policy", "policy")
     settings_from = (
-        "it trains mm_parking_v0; residual mode and the env options come from baselines/hyperparams/rllib_<algo>.yml"
+        "it trains mm_parking_v1; residual mode and the env options come from baselines/hyperparams/rllib_<algo>.yml"
     )
 
     def accepts(self, spec: RunSpec) -> None:

@@ -1,9 +1,9 @@
 """The ``sb3`` backend: a stable-baselines3 PPO or SAC policy on a parking env (the ``rl`` extra).
 
-    mm-envs train --algo sac --env MMParkingRandom-v0 --residual --seed 0 --out runs/sac
+    mm-envs train --algo sac --env MMParkingRandom-v1 --residual --seed 0 --out runs/sac
 
 Hyperparameters come from ``baselines/hyperparams/{ppo,sac}.yml``, keyed by env id
-(``MMParking-v0``, ``MMParkingRandom-v0``, or ``mm_parking_v0`` for the multi-agent
+(``MMParking-v1``, ``MMParkingRandom-v1``, or ``mm_parking_v1`` for the multi-agent
 ``ParallelEnv`` with one shared policy, through :class:`mm_envs.rl.sb3.ParallelEnvAdapter`).
 An entry may carry ``eval_every``, ``eval_episodes`` and ``time_limit_s`` (defaults of those
 flags), ``env_kwargs`` (any :class:`~mm_envs.envs.config.EnvConfig` field), and with
@@ -61,8 +61,8 @@ _ENV_SETTINGS = (
     "eval_episodes",
     "time_limit_s",
 )
-# scenario of an env id's validation episodes (the id's own; mm_parking_v0 takes env_kwargs')
-_EVAL_SCENARIO = {"MMParkingRandom-v0": "random1", "MMParking-v0": "scenario1", "mm_parking_v0": "scenario1"}
+# scenario of an env id's validation episodes (the id's own; mm_parking_v1 takes env_kwargs')
+_EVAL_SCENARIO = {"MMParkingRandom-v1": "random1", "MMParking-v1": "scenario1", "mm_parking_v1": "scenario1"}
 
 
 def load_hyperparams(algo: str, env_id: str) -> dict[str, Any]:
@@ -259,11 +259,11 @@ def _env_kwargs(spec: RunSpec, hp: dict[str, Any]) -> tuple[dict[str, Any], list
         env_kwargs["safety_filter"] = True
     if spec.scenario is not None:
         names = [x.strip() for x in spec.scenario.split(",")]
-        env_kwargs["scenario"] = names if len(names) > 1 else names[0]  # a,b,c: a mix (mm_parking_v0)
+        env_kwargs["scenario"] = names if len(names) > 1 else names[0]  # a,b,c: a mix (mm_parking_v1)
     scenario = env_kwargs.get("scenario")
     if isinstance(scenario, (list, tuple)):
-        if spec.env != "mm_parking_v0":
-            raise ValueError(f"scenario: a list of scenarios ({list(scenario)}) needs --env mm_parking_v0")
+        if spec.env != "mm_parking_v1":
+            raise ValueError(f"scenario: a list of scenarios ({list(scenario)}) needs --env mm_parking_v1")
         return env_kwargs, [str(x) for x in scenario]
     return env_kwargs, [str(scenario or _EVAL_SCENARIO.get(spec.env, "random1"))]
 

@@ -43,7 +43,7 @@ ALGOS: dict[str, tuple[str, ...]] = {
     "rllib": ("ppo", "appo", "sac"),
 }
 #: the env of each backend when --env is not given (benchmarl's task is always the multi-agent env)
-DEFAULT_ENV = {"sb3": "MMParkingRandom-v0", "benchmarl": "mm_parking_v0", "rllib": "mm_parking_v0"}
+DEFAULT_ENV = {"sb3": "MMParkingRandom-v1", "benchmarl": "mm_parking_v1", "rllib": "mm_parking_v1"}
 #: the file a run writes its resolved spec to, in its output directory
 RUN_SPEC = "run_spec.json"
 _RLLIB_GROUP = "rllib backend (Ray)"
@@ -104,9 +104,9 @@ class RunSpec:
 
     :param backend: ``sb3``, ``benchmarl`` or ``rllib`` (the registry of :mod:`baselines.train`).
     :param algo: an algorithm of the backend (:data:`ALGOS`); ``None``: its first.
-    :param env: the env id (sb3: ``MMParkingRandom-v0``, ``MMParking-v0``, ``mm_parking_v0``;
-        rllib: ``mm_parking_v0``); ``None``: :data:`DEFAULT_ENV`.
-    :param scenario: the env's scenario (a comma-separated list: a mix, sb3's ``mm_parking_v0``).
+    :param env: the env id (sb3: ``MMParkingRandom-v1``, ``MMParking-v1``, ``mm_parking_v1``;
+        rllib: ``mm_parking_v1``); ``None``: :data:`DEFAULT_ENV`.
+    :param scenario: the env's scenario (a comma-separated list: a mix, sb3's ``mm_parking_v1``).
     :param residual: residual on the LbCS (sb3; the other backends' YAML says).
     :param safety_filter: the Lyapunov safety filter on the residual (sb3).
     :param seed: the run's seed.
@@ -138,14 +138,14 @@ class RunSpec:
     env: str | None = _f(
         None,
         "--env",
-        "MMParkingRandom-v0 (default of sb3), MMParking-v0, or mm_parking_v0 (multi-agent, shared policy; "
+        "MMParkingRandom-v1 (default of sb3), MMParking-v1, or mm_parking_v1 (multi-agent, shared policy; "
         "the only env of benchmarl and rllib)",
         spell=True,
     )
     scenario: str | None = _f(
         None,
         "--scenario",
-        "override the env's scenario (e.g. random2 for mm_parking_v0; a comma-separated list trains one "
+        "override the env's scenario (e.g. random2 for mm_parking_v1; a comma-separated list trains one "
         "shared policy on a mix: random1,random2,random4)",
         spell=True,
     )

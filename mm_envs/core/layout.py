@@ -48,7 +48,7 @@ N_GEOMETRIC = 5  # walls .. moving: the families of positions (not of angles and
 EVENT_NONE = -1
 EVENT_INTEGRATION = 7  # the integrator could not continue inside D(L)
 EVENT_PARKED = 8
-# names of the violation codes 0..7 (info["violation"]): the families, then a numerical failure
+# names of the violation codes 0..7 (info["violation_family"]): the families, then a numerical failure
 VIOLATIONS: tuple[str, ...] = (*FAMILIES, "integration")
 
 # --------------------------------------------------------------------------- scenario parameters

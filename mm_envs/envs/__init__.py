@@ -1,12 +1,12 @@
-"""Environments: PettingZoo ``ParallelEnv`` (one agent per 2MM) and Gymnasium ``MMParking-v0``.
+"""Environments: PettingZoo ``ParallelEnv`` (one agent per 2MM) and Gymnasium ``MMParking-v1``.
 
 Importing this package is cheap; the environment modules (numba kernels, gymnasium,
 pettingzoo) load on first use of a name below.
 
 * :func:`parallel_env`, :func:`env`, :class:`raw_env` - PettingZoo factories
-  (module :mod:`mm_envs.envs.mm_parking_v0`).
-* :class:`MMParkingEnv` - Gymnasium env, registered as ``MMParking-v0`` and
-  ``MMParkingRandom-v0`` (:mod:`mm_envs.envs.registration`).
+  (module :mod:`mm_envs.envs.mm_parking_v1`).
+* :class:`MMParkingEnv` - Gymnasium env, registered as ``MMParking-v1`` and
+  ``MMParkingRandom-v1`` (:mod:`mm_envs.envs.registration`).
 * :class:`MMParkingVectorEnv` - its batched vector version (``gym.make_vec``).
 * :func:`batched_parallel_env`, :class:`BatchedParallelEnv` - B multi-agent envs as
   arrays (B, n, ...) in one batched simulation (:mod:`mm_envs.envs.batched`).
@@ -45,9 +45,9 @@ __all__ = [
 _LAZY = {
     "batched_parallel_env": "batched",
     "BatchedParallelEnv": "batched",
-    "env": "mm_parking_v0",
-    "parallel_env": "mm_parking_v0",
-    "raw_env": "mm_parking_v0",
+    "env": "mm_parking_v1",
+    "parallel_env": "mm_parking_v1",
+    "raw_env": "mm_parking_v1",
     "MMParkingEnv": "gym_env",
     "MMParkingVectorEnv": "vector",
     "EnvConfig": "config",

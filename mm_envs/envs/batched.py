@@ -1,7 +1,7 @@
 """The batched multi-agent face: B environments x n agents in one compiled call per step.
 
 Made by :func:`batched_parallel_env` (also ``mm_envs.batched_parallel_env``). Its results
-equal those of B separate :func:`~mm_envs.envs.mm_parking_v0.parallel_env` envs with
+equal those of B separate :func:`~mm_envs.envs.mm_parking_v1.parallel_env` envs with
 the fixed agent set, seeded ``seed + i``, each reset when its episode ends (as the
 autoreset mode says). Spaces, rewards, episode ends and info keys are the
 ``ParallelEnv``'s (docs/environments.md), as arrays with an env axis and an agent axis.
@@ -83,9 +83,11 @@ class BatchedParallelEnv(EpisodeState):
     ## Version History
 
     * v0: initial version.
+    * v1, 0.6: ``infos["violation"]`` is a bool array, the family codes are
+      ``infos["violation_family"]`` (-1 none), as in :func:`mm_envs.parallel_env` v1.
     """
 
-    metadata = {"name": "mm_parking_v0_batched", "render_modes": ["rgb_array"], "render_fps": 20}
+    metadata = {"name": "mm_parking_v1_batched", "render_modes": ["rgb_array"], "render_fps": 20}
 
     def __init__(
         self,

@@ -1,6 +1,6 @@
 """Configuration of the parking environments: one frozen dataclass, validated once.
 
-Every environment face (the PettingZoo ``ParallelEnv``, Gymnasium's ``MMParking-v0``
+Every environment face (the PettingZoo ``ParallelEnv``, Gymnasium's ``MMParking-v1``
 and its vector version) takes the same keyword arguments; they are gathered here into
 an :class:`EnvConfig`. Unknown keywords and bad values raise errors that name the
 argument and the offending value.
@@ -171,7 +171,7 @@ class EnvConfig:
         BenchMARL and RLlib expect). ``"leave"``: it leaves ``env.agents`` on the step it
         finishes. See docs/environments.md.
     :param violation_names: add ``info["violation_name"]`` (the family name, ``""`` for
-        none) beside the numeric ``info["violation"]`` code.
+        none) beside the numeric ``info["violation_family"]`` code.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})

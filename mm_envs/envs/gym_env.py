@@ -1,4 +1,4 @@
-"""Gymnasium ``MMParking-v0``: the centralised single-agent view of the parking task."""
+"""Gymnasium ``MMParking-v1``: the centralised single-agent view of the parking task."""
 
 from __future__ import annotations
 
@@ -21,7 +21,7 @@ __all__ = ["MMParkingEnv"]
 class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
     r"""Park every 2-link mobile manipulator (2MM) of a scenario, one controller for all.
 
-    The centralised view of the PettingZoo env :class:`mm_envs.envs.mm_parking_v0.raw_env`
+    The centralised view of the PettingZoo env :class:`mm_envs.envs.mm_parking_v1.raw_env`
     (the same simulation and per-robot quantities); this docstring says how it differs.
     The specification (observation layout, reward formula, info keys, episode ends,
     options) is docs/environments.md.
@@ -31,8 +31,8 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
     One agent controls all n robots: car-like platforms with 2-link arms that must bring
     their end-effectors to their targets, with prescribed final orientations, inside
     their bays, without entering any avoidance region of the Lyapunov-based control
-    scheme (LbCS). ``MMParking-v0`` runs the paper's Scenario 1 (two robots);
-    ``MMParkingRandom-v0`` parks one robot from random starts (``random1``).
+    scheme (LbCS). ``MMParking-v1`` runs the paper's Scenario 1 (two robots);
+    ``MMParkingRandom-v1`` parks one robot from random starts (``random1``).
 
     ## Action Space
 
@@ -61,7 +61,7 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
     ## Episode End
 
     Terminated when every robot has parked (``info["is_success"] = True``) or as soon as
-    any robot fails (``info["violation"]``); truncated after ``time_limit`` or
+    any robot fails (``info["violation"]`` is True, ``info["violation_family"]`` says which); truncated after ``time_limit`` or
     ``max_episode_steps``. ``info`` holds the per-robot quantities reduced over robots
     (``lyapunov`` the sum, ``cost`` the max) plus ``parked`` and ``lyapunov_terms``:
     docs/environments.md, Episode ends and Info.
@@ -71,7 +71,7 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
     ``scenario`` (default ``"scenario1"``) and every field of
     :class:`mm_envs.envs.config.EnvConfig`::
 
-        gym.make("MMParking-v0", scenario="scenario2", action_mode="residual")
+        gym.make("MMParking-v1", scenario="scenario2", action_mode="residual")
 
     ## Version History
 
@@ -83,6 +83,9 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
       default limit. Rollouts and rewards are unchanged.
     * v0, 0.4: option ``neighbour_slots`` (off by default): a fixed number of neighbour
       blocks per robot, empty ones padded.
+    * v1, 0.6: ``info["violation"]`` is a bool (``if info["violation"]:`` reads it right;
+      the -1 of v0 was truthy), the family's code moved to ``info["violation_family"]``
+      (-1 none). Rollouts, observations and rewards are unchanged.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}

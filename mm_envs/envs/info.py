@@ -5,7 +5,7 @@
   the SB3 adapters per slot and the TorchRL env under ``(group, "info")``.
 * :data:`BATCHED_INFO`: :data:`AGENT_INFO` and ``agent_mask``, the batched face's numeric infos.
 * :data:`VIOLATION_NAME`: ``violation_name``, added with ``violation_names=True``.
-* :data:`CENTRAL_INFO`: the centralised view (``MMParking-v0``, its vector env with an env
+* :data:`CENTRAL_INFO`: the centralised view (``MMParking-v1``, its vector env with an env
   axis B): the per-agent quantities reduced over the robots, or per robot.
 
 The functions below fill them from a :class:`~mm_envs.envs.task.StepBatch`; the table of
@@ -74,7 +74,8 @@ class InfoField(NamedTuple):
 
 AGENT_INFO: dict[str, InfoField] = {
     "is_success": InfoField(np.bool_, (), "the agent has parked in this episode"),
-    "violation": InfoField(
+    "violation": InfoField(np.bool_, (), "a violation ended the agent's episode (`if info['violation']:` reads it)"),
+    "violation_family": InfoField(
         np.int64,
         (),
         "-1 none, else the index in mm_envs.VIOLATIONS of the family entered (or 'integration')",
@@ -104,7 +105,8 @@ VIOLATION_NAME: dict[str, InfoField] = {
 
 CENTRAL_INFO: dict[str, InfoField] = {
     "is_success": InfoField(np.bool_, (), "every robot has parked"),
-    "violation": InfoField(
+    "violation": InfoField(np.bool_, (), "a violation of some robot ended the episode"),
+    "violation_family": InfoField(
         np.int64, (), "the first failing robot's violation code, or -1", bounds=(-1, len(VIOLATIONS) - 1)
     ),
     "parked": InfoField(np.bool_, (), "each robot has parked in this episode", robots=STACKED),
@@ -125,7 +127,8 @@ def agent_arrays(out: StepBatch) -> dict[str, np.ndarray]:
     """
     return {
         "is_success": out.is_success,
-        "violation": out.violation,
+        "violation": out.violation >= 0,
+        "violation_family": out.violation,
         "avoidance_minima": out.avoidance_minima,
         "cost": out.cost,
         "lyapunov": out.lyapunov,
@@ -157,7 +160,8 @@ def agent_infos(
         i = index[a]
         info = {
             "is_success": succ[i],
-            "violation": viol[i],
+            "violation": viol[i] >= 0,
+            "violation_family": viol[i],
             "avoidance_minima": minima[i],
             "cost": cost[i],
             "lyapunov": lyap[i],
@@ -179,7 +183,7 @@ def violation_name_array(violation: np.ndarray) -> np.ndarray:
 
 
 def central_info(out: StepBatch, b: int) -> dict[str, Any]:
-    """The :data:`CENTRAL_INFO` of env ``b`` (``MMParking-v0``'s ``info``; fresh arrays,
+    """The :data:`CENTRAL_INFO` of env ``b`` (``MMParking-v1``'s ``info``; fresh arrays,
     scalars as Python numbers).
 
     :param out: the results of one step.
@@ -190,7 +194,8 @@ def central_info(out: StepBatch, b: int) -> dict[str, Any]:
     failed = np.flatnonzero(viol >= 0)
     return {
         "is_success": bool(out.is_success[b].all()),
-        "violation": int(viol[failed[0]]) if failed.size else -1,
+        "violation": bool(failed.size),
+        "violation_family": int(viol[failed[0]]) if failed.size else -1,
         "parked": out.is_success[b],
         "cost": float(out.cost[b].max()),
         "lyapunov": float(phys[:, PHYS_L].sum()),
@@ -210,7 +215,8 @@ def central_arrays(out: StepBatch, view: np.ndarray) -> dict[str, np.ndarray]:
     B = view.shape[0]
     return {
         "is_success": view[:, VIEW_ALL_PARKED] > 0.5,
-        "violation": view[:, VIEW_VIOLATION].astype(np.int64),
+        "violation": view[:, VIEW_VIOLATION] >= 0,
+        "violation_family": view[:, VIEW_VIOLATION].astype(np.int64),
         "parked": out.is_success,
         "cost": view[:, VIEW_COST].copy(),
         "lyapunov": view[:, VIEW_LYAPUNOV].copy(),

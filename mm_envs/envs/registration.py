@@ -2,7 +2,7 @@
 
 Called on ``import mm_envs``; the entry points are strings, so ``gym.make`` imports the
 environment modules only when an environment is made (also in subprocess vector envs,
-which find the ids as ``"mm_envs:MMParking-v0"``).
+which find the ids as ``"mm_envs:MMParking-v1"``).
 
 Every id registers ``max_episode_steps=1200``, the env's own default limit (``time_limit``
 60 s over ``dt`` 0.05 s), so that tools reading the horizon from the spec find it.
@@ -23,9 +23,9 @@ MAX_EPISODE_STEPS = 1200
 
 ENV_IDS: dict[str, dict[str, object]] = {
     # centralised view of the paper's Scenario 1 (two 2MMs)
-    "MMParking-v0": {"scenario": "scenario1"},
+    "MMParking-v1": {"scenario": "scenario1"},
     # one 2MM from random starts: the training task
-    "MMParkingRandom-v0": {"scenario": "random1"},
+    "MMParkingRandom-v1": {"scenario": "random1"},
 }
 
 

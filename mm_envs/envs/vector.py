@@ -1,12 +1,12 @@
-"""Vectorised ``MMParking-v0``: B environments stepped by one batched call of the world.
+"""Vectorised ``MMParking-v1``: B environments stepped by one batched call of the world.
 
-Made by ``gym.make_vec("MMParking-v0", num_envs=B, vectorization_mode="vector_entry_point")``.
-Its results equal those of B separate ``MMParking-v0`` environments in a
+Made by ``gym.make_vec("MMParking-v1", num_envs=B, vectorization_mode="vector_entry_point")``.
+Its results equal those of B separate ``MMParking-v1`` environments in a
 ``SyncVectorEnv`` with the same seeds (``reset(seed=s)`` seeds sub-env i with s + i),
 including autoresets (``AutoresetMode.NEXT_STEP``: the step after an episode ends
 resets that sub-env, returning its first observation with reward 0) and the info
 dicts (gymnasium's vector format: one array per key plus a ``_key`` mask). Spaces,
-rewards, episode ends and info keys are those of ``MMParking-v0``, specified in
+rewards, episode ends and info keys are those of ``MMParking-v1``, specified in
 docs/environments.md.
 """
 

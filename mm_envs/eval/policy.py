@@ -63,7 +63,7 @@ class Policy:
     action_mode: str = "acceleration"
     env_kwargs: dict[str, Any] = {}  # noqa: RUF012 - read only; instances set their own
     #: robots of a centralised policy (one network for every robot at once, e.g. an SB3
-    #: checkpoint of ``MMParking-v0``): it is called on (B, n, D) with n = ``joint`` and
+    #: checkpoint of ``MMParking-v1``): it is called on (B, n, D) with n = ``joint`` and
     #: returns (B, n, 4); ``None`` for per-agent policies
     joint: int | None = None
 

@@ -11,7 +11,7 @@ import numpy as np
 from mm_envs._io import atomic_path, writable_parent
 from mm_envs.core._extras import require
 from mm_envs.core.layout import VIOLATIONS
-from mm_envs.envs.mm_parking_v0 import parallel_env
+from mm_envs.envs.mm_parking_v1 import parallel_env
 from mm_envs.scenario import Scenario
 from mm_envs.viz import plotting
 
@@ -158,8 +158,8 @@ def _rollout(
             for a, info in infos.items():
                 if term[a] and info["is_success"] and a not in parked:
                     parked.append(a)
-                if info["violation"] >= 0:
-                    failed[a] = VIOLATIONS[info["violation"]]
+                if info["violation"]:
+                    failed[a] = VIOLATIONS[info["violation_family"]]
             if steps % every == 0 or not env.agents:
                 frames.append(env.render())
                 times.append(steps * env.config.dt)

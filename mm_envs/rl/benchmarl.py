@@ -48,7 +48,7 @@ from typing import Any
 from mm_envs.core._extras import require
 from mm_envs.core.domain import load_scenario
 from mm_envs.envs.config import EnvConfig
-from mm_envs.envs.mm_parking_v0 import parallel_env
+from mm_envs.envs.mm_parking_v1 import parallel_env
 from mm_envs.envs.task import ParkingTask
 from mm_envs.rl.torchrl import MMParkingTorchRLEnv
 

@@ -38,7 +38,7 @@ from typing import Any
 import gymnasium as gym
 
 from mm_envs.core._extras import require
-from mm_envs.envs.mm_parking_v0 import raw_env
+from mm_envs.envs.mm_parking_v1 import raw_env
 
 _multi_agent_env = require("ray.rllib.env.multi_agent_env", "ray", "the RLlib adapter")
 

@@ -8,11 +8,11 @@ Needs the ``rl`` extra (stable-baselines3); ``import mm_envs`` never imports thi
 * :class:`BatchedParallelAdapter`: the batched multi-agent env
   (:func:`mm_envs.batched_parallel_env`, B envs x n agents in one compiled call per
   step) as one SB3 ``VecEnv`` with one slot per agent (B n slots), for training one
-  shared policy (parameter sharing). ``make_vec_env("mm_parking_v0", ...)`` makes it.
+  shared policy (parameter sharing). ``make_vec_env("mm_parking_v1", ...)`` makes it.
 * :class:`ScenarioMixAdapter`: several batched adapters (one per scenario, e.g. random1,
   random2 and random4) as one ``VecEnv`` whose slots are theirs in order, for one shared
   policy trained across robot counts and bays (``neighbour_slots`` gives every scenario
-  the same observation size). ``make_vec_env("mm_parking_v0", scenario=[...])`` makes it.
+  the same observation size). ``make_vec_env("mm_parking_v1", scenario=[...])`` makes it.
 * :class:`ParallelEnvAdapter`: the same over C separate PettingZoo ``ParallelEnv``
   copies (:func:`mm_envs.envs.parallel_env`), stepped one after the other in Python: for
   envs that only exist as a ``ParallelEnv``. Both give equal results.
@@ -185,7 +185,8 @@ class VectorEnvAdapter(_BaseAdapter):
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for k in range(self.num_envs):
             infos[k]["is_success"] = bool(info["is_success"][k])
-            infos[k]["violation"] = info["violation"][k]
+            infos[k]["violation"] = bool(info["violation"][k])
+            infos[k]["violation_family"] = int(info["violation_family"][k])
             infos[k]["lyapunov"] = float(info["lyapunov"][k])
         if done.any():
             for k in np.flatnonzero(done):
@@ -488,18 +489,18 @@ def make_vec_env(
 ) -> VecEnv:
     """An SB3 ``VecEnv`` for a package env id or the multi-agent ``ParallelEnv``.
 
-    :param env_id: ``"MMParking-v0"``, ``"MMParkingRandom-v0"`` (batched vector env) or
-        ``"mm_parking_v0"`` (the batched multi-agent env, one slot per agent; pass
+    :param env_id: ``"MMParking-v1"``, ``"MMParkingRandom-v1"`` (batched vector env) or
+        ``"mm_parking_v1"`` (the batched multi-agent env, one slot per agent; pass
         ``scenario``, or a list of scenarios for a :class:`ScenarioMixAdapter` with
         ``n_envs`` envs of each, env seeds consecutive across the list).
-    :param n_envs: number of envs (each of n agents for ``"mm_parking_v0"``; per scenario
+    :param n_envs: number of envs (each of n agents for ``"mm_parking_v1"``; per scenario
         for a list).
     :param seed: seed of the first reset.
     :param multi_agent: use the ``ParallelEnv`` (one slot per agent) for a Gymnasium id's
         scenario instead of the centralised view.
     :param env_kwargs: keyword arguments of the env (:class:`mm_envs.envs.config.EnvConfig`).
     """
-    if env_id == "mm_parking_v0" or multi_agent:
+    if env_id == "mm_parking_v1" or multi_agent:
         kw = dict(env_kwargs)
         if env_id in ENV_IDS:
             kw.setdefault("scenario", ENV_IDS[env_id]["scenario"])

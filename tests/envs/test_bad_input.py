@@ -15,7 +15,7 @@ def _batched(scenario: str = "scenario1") -> object:
 
 
 def _vector(scenario: str = "scenario1") -> object:
-    return gym.make_vec("MMParking-v0", num_envs=2, vectorization_mode="vector_entry_point", scenario=scenario)
+    return gym.make_vec("MMParking-v1", num_envs=2, vectorization_mode="vector_entry_point", scenario=scenario)
 
 
 @pytest.mark.parametrize("make", [_batched, _vector], ids=["batched", "vector"])

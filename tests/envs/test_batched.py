@@ -66,7 +66,7 @@ def _run(mode: AutoresetMode, steps: int, scale: float, seed: int = 5, B: int = 
             over = not env.agents
             if over:
                 events["parked"] += int(single["is_success"].sum())
-                events["violation"] += int((single["violation"] >= 0).sum())
+                events["violation_family"] += int((single["violation_family"] >= 0).sum())
                 events["truncated"] += int(single["trunc"].sum())
                 pending[b] = mode == AutoresetMode.NEXT_STEP
             if mode == AutoresetMode.SAME_STEP and over:
@@ -100,7 +100,7 @@ def test_residual_mode_equals_separate_envs_through_parking_and_time_limits(mode
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP], ids=["next_step", "same_step"])
 def test_acceleration_mode_equals_separate_envs_through_violations(mode) -> None:
     ev = _run(mode, 150, 1.0, scenario="scenario2", action_mode="acceleration")
-    assert ev["violation"] > 0 and ev["resets"] >= 3, ev
+    assert ev["violation_family"] > 0 and ev["resets"] >= 3, ev
 
 
 def test_a_parked_agent_is_masked_frozen_and_unrewarded_until_its_env_ends() -> None:

@@ -46,14 +46,14 @@ def test_gymnasium_check_env(env_id: str, mode: str) -> None:
 
 
 def test_registered_ids_also_reachable_by_module_prefix() -> None:
-    env = gym.make("mm_envs:MMParking-v0")
+    env = gym.make("mm_envs:MMParking-v1")
     assert isinstance(env.unwrapped, MMParkingEnv)
     assert env.unwrapped.scenario.name == "scenario1"
-    assert gym.make("MMParkingRandom-v0").unwrapped.scenario.name == "random1"
+    assert gym.make("MMParkingRandom-v1").unwrapped.scenario.name == "random1"
 
 
 def test_import_mm_envs_registers_ids_in_a_fresh_interpreter() -> None:
-    code = "import gymnasium as gym, mm_envs; print(gym.make('MMParking-v0').unwrapped.scenario.name); print(mm_envs.parallel_env)"
+    code = "import gymnasium as gym, mm_envs; print(gym.make('MMParking-v1').unwrapped.scenario.name); print(mm_envs.parallel_env)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True).stdout
     assert out.splitlines()[0] == "scenario1"
 
@@ -130,7 +130,7 @@ def test_pickle_parallel_and_gym_envs() -> None:
     env2 = pickle.loads(pickle.dumps(env))
     assert env2.config == env.config
     assert data_equivalence(_rollout_parallel(env, 3, 10), _rollout_parallel(env2, 3, 10))
-    g = gym.make("MMParkingRandom-v0").unwrapped
+    g = gym.make("MMParkingRandom-v1").unwrapped
     g2 = pickle.loads(pickle.dumps(g))
     assert data_equivalence(g.reset(seed=5), g2.reset(seed=5))
 
@@ -150,7 +150,7 @@ def test_zero_residual_reproduces_simulate(scenario: str) -> None:
         _, rew, term, trunc, infos = env.step({a: zero for a in env.agents})
         k += 1
         worst = max(worst, float(np.abs(env.task.world.state[0] - traj.states[k]).max()))
-        assert all(v < 0 for v in (i["violation"] for i in infos.values()))
+        assert all(v < 0 for v in (i["violation_family"] for i in infos.values()))
     assert worst < 1e-6, worst
     assert all(env.task.is_success[0]), "the LbCS parks every robot within 60 s"
     assert 100 < k < traj.times.size
@@ -175,7 +175,7 @@ def test_parked_robot_is_frozen_and_success_reported() -> None:
         _, rew, term, _, infos = env.step({a: zero for a in env.agents})
         for a in term:
             if term[a]:
-                assert infos[a]["is_success"] and infos[a]["violation"] == -1
+                assert infos[a]["is_success"] and infos[a]["violation_family"] == -1
                 assert rew[a] > 5.0  # the parking bonus
                 parked[a] = env.physical_state[int(a[3:])]
         for a, x in parked.items():
@@ -194,9 +194,9 @@ def test_failure_ends_the_episode_and_names_the_family() -> None:
         if not env.agents:
             break
     assert not env.agents and all(term.values())
-    codes = {i["violation"] for i in infos.values()} - {-1}
+    codes = {i["violation_family"] for i in infos.values()} - {-1}
     assert codes and codes <= set(range(len(VIOLATIONS)))
-    failed = [a for a, i in infos.items() if i["violation"] >= 0]
+    failed = [a for a, i in infos.items() if i["violation_family"] >= 0]
     assert all(rew[a] < -5.0 for a in failed)
     assert not any(i["is_success"] for i in infos.values())
     # the state stays inside D(L): the failing interval ends at the last state inside
@@ -212,7 +212,7 @@ def test_without_end_on_failure_only_the_failing_agent_stops() -> None:
         _, _, term, _, infos = env.step({a: zero for a in env.agents})
         done = [a for a in term if term[a]]
         if done:
-            assert all(infos[a]["violation"] >= 0 for a in done)
+            assert all(infos[a]["violation_family"] >= 0 for a in done)
             assert len(env.agents) == 4 - len(done) or len(env.agents) < 4
             break
 
@@ -346,8 +346,8 @@ def _step_both(vec, sync, rng: np.random.Generator) -> tuple[tuple, np.ndarray]:
 )
 def test_vector_env_equals_separate_envs(kwargs: dict) -> None:
     B = 4
-    vec = gym.make_vec("MMParking-v0", num_envs=B, vectorization_mode="vector_entry_point", **kwargs)
-    sync = gym.make_vec("MMParking-v0", num_envs=B, vectorization_mode="sync", **kwargs)
+    vec = gym.make_vec("MMParking-v1", num_envs=B, vectorization_mode="vector_entry_point", **kwargs)
+    sync = gym.make_vec("MMParking-v1", num_envs=B, vectorization_mode="sync", **kwargs)
     assert vec.metadata["autoreset_mode"] == gym.vector.AutoresetMode.NEXT_STEP
     assert data_equivalence(vec.reset(seed=11), sync.reset(seed=11))
     rng = np.random.default_rng(0)
@@ -385,13 +385,13 @@ def test_bad_actions_raise_clear_errors() -> None:
         env.step({"mm_0": np.zeros(4)})
     with pytest.raises(KeyError, match="unknown agent 'robot7'"):
         env.step({"robot7": np.zeros(4)})
-    g = gym.make("MMParking-v0").unwrapped
+    g = gym.make("MMParking-v1").unwrapped
     g.reset()
     with pytest.raises(ValueError, match=r"shape \(8,\)"):
         g.step(np.zeros(4))
     with pytest.raises(ValueError, match="NaN or inf"):
         g.step(np.full(8, np.inf))
-    v = gym.make_vec("MMParking-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    v = gym.make_vec("MMParking-v1", num_envs=2, vectorization_mode="vector_entry_point")
     v.reset()
     with pytest.raises(ValueError, match=r"shape \(2, 8\)"):
         v.step(np.zeros(8))
@@ -401,7 +401,7 @@ def test_bad_construction_raises_clear_errors() -> None:
     with pytest.raises(FileNotFoundError, match="unknown scenario 'nope'"):
         parallel_env("nope")
     with pytest.raises(TypeError, match=r"got an unexpected keyword argument 'colour'; known: \[.*'time_limit'"):
-        gym.make("MMParking-v0", colour="red")
+        gym.make("MMParking-v1", colour="red")
     with pytest.raises(TypeError, match="got an unexpected keyword argument 'time_limt'"):
         parallel_env("scenario1", time_limt=3.0)
     with pytest.raises(ValueError, match="action_mode must be one of"):
@@ -444,7 +444,7 @@ def test_speed_guard_option() -> None:
         violated = False
         while env.agents:
             _, _, _, _, infos = env.step({a: rng.uniform(-1, 1, 4).astype(np.float32) for a in env.agents})
-            violated |= any(i["violation"] >= 0 for i in infos.values())
+            violated |= any(i["violation_family"] >= 0 for i in infos.values())
         assert violated == expect_violation
 
 
@@ -480,7 +480,7 @@ def test_start_outside_domain_is_rejected_with_the_family() -> None:
         env.reset(options={"state": x})
     with pytest.raises(ValueError, match=r"shape \(2, 9\)"):
         env.reset(options={"state": x[0]})
-    g = gym.make("MMParking-v0").unwrapped
+    g = gym.make("MMParking-v1").unwrapped
     with pytest.raises(mm_envs.ScenarioError, match="outside D\\(L\\)"):
         g.reset(options={"state": x})
     with pytest.raises(ValueError, match="has 4 robots but this environment was built for 2"):
@@ -513,12 +513,12 @@ def test_render_rgb_array_and_record_video(tmp_path) -> None:
     env.reset()
     frame = env.render()
     assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
-    g = gym.make("MMParking-v0", render_mode="rgb_array")
+    g = gym.make("MMParking-v1", render_mode="rgb_array")
     g.reset()
     assert g.render().shape == frame.shape
     pytest.importorskip("moviepy")
     rec = gym.wrappers.RecordVideo(
-        gym.make("MMParking-v0", render_mode="rgb_array", time_limit=0.5), str(tmp_path), episode_trigger=lambda e: True
+        gym.make("MMParking-v1", render_mode="rgb_array", time_limit=0.5), str(tmp_path), episode_trigger=lambda e: True
     )
     rec.reset(seed=0)
     done = False
@@ -547,7 +547,9 @@ def test_zero_residual_never_reports_a_violation_from_random_starts(scenario):
         env.reset(seed=seed)
         while env.agents:
             _, _, _, _, infos = env.step({a: np.zeros(4, np.float32) for a in env.agents})
-            violations += [VIOLATIONS[inf["violation"]] for inf in infos.values() if inf["violation"] >= 0]
+            violations += [
+                VIOLATIONS[inf["violation_family"]] for inf in infos.values() if inf["violation_family"] >= 0
+            ]
     assert violations == []
 
 
@@ -556,9 +558,9 @@ def test_vector_env_equals_sync_vector_env_in_every_autoreset_mode(mode: str) ->
     B = 4
     am = gym.vector.AutoresetMode[mode]
     kw = {"scenario": "random2", "time_limit": 1.0}
-    vec = gym.make_vec("MMParking-v0", num_envs=B, vectorization_mode="vector_entry_point", autoreset_mode=am, **kw)
+    vec = gym.make_vec("MMParking-v1", num_envs=B, vectorization_mode="vector_entry_point", autoreset_mode=am, **kw)
     sync = gym.make_vec(
-        "MMParking-v0", num_envs=B, vectorization_mode="sync", vector_kwargs={"autoreset_mode": am}, **kw
+        "MMParking-v1", num_envs=B, vectorization_mode="sync", vector_kwargs={"autoreset_mode": am}, **kw
     )
     assert vec.autoreset_mode == am and vec.metadata["autoreset_mode"] == am
     assert data_equivalence(vec.reset(seed=5), sync.reset(seed=5))

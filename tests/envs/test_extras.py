@@ -96,7 +96,7 @@ def test_stack_adapters_without_their_extra_name_it(blocked: tuple[str, ...], mo
 def test_import_mm_envs_does_not_import_torch() -> None:
     code = (
         "import sys, gymnasium as gym, mm_envs, mm_envs.cli; mm_envs.cli.build_parser(); "
-        "gym.make('MMParkingRandom-v0').reset(seed=0); mm_envs.envs.parallel_env().reset(); "
+        "gym.make('MMParkingRandom-v1').reset(seed=0); mm_envs.envs.parallel_env().reset(); "
         "sys.exit(int('torch' in sys.modules or 'stable_baselines3' in sys.modules))"
     )
     assert subprocess.run([sys.executable, "-c", code], timeout=300).returncode == 0

@@ -161,7 +161,7 @@ def test_guide_observation_env_passes_gymnasium_check_env() -> None:
     import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
 
-    env = gym.make("MMParkingRandom-v0", observe_guide=True, action_mode="residual", time_limit=3.0)
+    env = gym.make("MMParkingRandom-v1", observe_guide=True, action_mode="residual", time_limit=3.0)
     assert env.observation_space.shape == (30,)
     check_env(env.unwrapped, skip_render_check=True)
     with pytest.raises(TypeError, match="observe_guide"):

@@ -62,7 +62,7 @@ def test_batched_env_infos(names: bool) -> None:
 
 
 def test_centralised_infos() -> None:
-    env = gym.make("MMParking-v0")
+    env = gym.make("MMParking-v1")
     n = env.unwrapped.task.n
     _, info = env.reset(seed=0)
     for _ in range(2):
@@ -74,7 +74,7 @@ def test_centralised_infos() -> None:
 
 def test_vector_env_infos() -> None:
     B = 3
-    env = gym.make_vec("MMParking-v0", num_envs=B, vectorization_mode="vector_entry_point")
+    env = gym.make_vec("MMParking-v1", num_envs=B, vectorization_mode="vector_entry_point")
     n = env.unwrapped.task.n
     _, infos = env.reset(seed=0)
     for _ in range(2):
@@ -125,3 +125,43 @@ def test_the_documented_info_table_is_the_schema() -> None:
     # the batched face's row names its keys
     batched = _doc_table("Batched multi-agent env")["infos"][0]
     assert set(re.findall(r"`(\w+)`", batched)) == set(BATCHED_INFO)
+
+
+def test_if_violation_reads_right_in_every_face() -> None:
+    # the v0 code -1 for "none" was truthy: `if info["violation"]:` read every step as a violation
+    env = mm_envs.parallel_env(scenario="scenario2")
+    zero = {a: np.zeros(4, np.float32) for a in env.possible_agents}
+    _, infos = env.reset(seed=0)
+    assert not any(i["violation"] for i in infos.values()) and all(i["violation_family"] == -1 for i in infos.values())
+    seen = False
+    for _ in range(200):
+        _, _, _, _, infos = env.step(zero)
+        for i in infos.values():
+            assert bool(i["violation"]) == (i["violation_family"] >= 0)  # the bool says what the code says
+            seen |= i["violation"]
+        if not env.agents:
+            break
+    assert seen, "zero acceleration coasts into a region in Scenario 2"
+    genv = gym.make("MMParking-v1", scenario="scenario2")
+    _, info = genv.reset(seed=0)
+    assert info["violation"] is False
+    for _ in range(200):
+        _, _, term, trunc, info = genv.step(np.zeros(genv.action_space.shape, np.float32))
+        assert info["violation"] == (info["violation_family"] >= 0)
+        if term or trunc:
+            break
+    assert info["violation"] is True
+    benv = mm_envs.batched_parallel_env(num_envs=2, scenario="scenario2")
+    _, binfo = benv.reset(seed=0)
+    assert binfo["violation"].dtype == np.bool_ and not binfo["violation"].any()
+    for _ in range(200):
+        _, _, _, _, binfo = benv.step(np.zeros((2, 4, 4)))
+        np.testing.assert_array_equal(binfo["violation"], binfo["violation_family"] >= 0)
+        if binfo["violation"].any():
+            break
+    assert binfo["violation"].any()
+
+
+def test_the_v0_ids_name_their_successor() -> None:
+    with pytest.raises(gym.error.DeprecatedEnv, match="MMParking-v1"):
+        gym.make("MMParking-v0")

@@ -42,7 +42,7 @@ def test_observation_structure_matches_what_the_env_writes(observe_reference: bo
 def test_centralised_observation_structure_is_the_agents_blocks_in_order() -> None:
     import gymnasium as gym
 
-    env = gym.make("MMParking-v0").unwrapped
+    env = gym.make("MMParking-v1").unwrapped
     per_agent = mm_envs.observation_slices(2)
     assert sum(env.observation_structure.values()) == env.observation_space.shape[0]
     assert list(env.observation_structure)[: len(per_agent)] == [f"mm_0/{k}" for k in per_agent]
@@ -82,14 +82,14 @@ def test_neighbour_slots_rejects_bad_values(bad: object) -> None:
 
 
 def test_neighbour_slots_in_every_face() -> None:
-    """The batched env, the vector env and MMParking-v0 take the option too."""
+    """The batched env, the vector env and MMParking-v1 take the option too."""
     import gymnasium as gym
 
     b = mm_envs.batched_parallel_env(3, scenario="random4", neighbour_slots=1)
     obs, _ = b.reset(seed=0)
     assert obs.shape == (3, 4, 27 + 14)
-    env = gym.make("MMParking-v0", scenario="scenario2", neighbour_slots=5)
+    env = gym.make("MMParking-v1", scenario="scenario2", neighbour_slots=5)
     assert env.observation_space.shape == (4 * (27 + 5 * 14),)
-    v = gym.make_vec("MMParkingRandom-v0", num_envs=2, vectorization_mode="vector_entry_point", neighbour_slots=2)
+    v = gym.make_vec("MMParkingRandom-v1", num_envs=2, vectorization_mode="vector_entry_point", neighbour_slots=2)
     assert v.single_observation_space.shape == (27 + 28,)
     assert mm_envs.observation_slices(1, neighbour_slots=2)["neighbours"] == slice(27, 55)

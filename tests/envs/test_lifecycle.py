@@ -65,20 +65,20 @@ def test_infos_are_numbers_and_arrays_only() -> None:
     for info in infos.values():
         for k, v in info.items():
             assert isinstance(v, (bool, int, float, np.ndarray)), (k, v)
-    codes = [i["violation"] for i in infos.values()]
+    codes = [i["violation_family"] for i in infos.values()]
     assert any(c >= 0 for c in codes)  # zero acceleration coasts into a region in Scenario 2
     named = mm_envs.parallel_env(scenario="scenario2", violation_names=True)
     named.reset(seed=0)
     while named.agents:
         _, _, _, _, ninfos = named.step({a: np.zeros(4, np.float32) for a in named.possible_agents})
     for i in ninfos.values():
-        assert i["violation_name"] == (mm_envs.VIOLATIONS[i["violation"]] if i["violation"] >= 0 else "")
-    genv = gym.make("MMParking-v0")
+        assert i["violation_name"] == (mm_envs.VIOLATIONS[i["violation_family"]] if i["violation_family"] >= 0 else "")
+    genv = gym.make("MMParking-v1")
     _, info = genv.reset(seed=0)
-    assert isinstance(info["violation"], int) and info["violation"] == -1
-    venv = gym.make_vec("MMParking-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    assert isinstance(info["violation_family"], int) and info["violation_family"] == -1
+    venv = gym.make_vec("MMParking-v1", num_envs=3, vectorization_mode="vector_entry_point")
     _, vinfo = venv.reset(seed=0)
-    assert vinfo["violation"].dtype == np.int64 and (vinfo["violation"] == -1).all()
+    assert vinfo["violation_family"].dtype == np.int64 and (vinfo["violation_family"] == -1).all()
     assert all(v.dtype != object for k, v in vinfo.items())
 
 
@@ -86,7 +86,7 @@ def test_pettingzoo_max_cycles_test_and_the_alias() -> None:
     import pytest
     from pettingzoo.test import max_cycles_test
 
-    import mm_envs.envs.mm_parking_v0 as module
+    import mm_envs.envs.mm_parking_v1 as module
 
     max_cycles_test(module)
     assert mm_envs.parallel_env(max_cycles=7).config.max_episode_steps == 7
@@ -148,14 +148,14 @@ def test_registration_sets_the_env_own_step_limit_and_gymnasium_applies_it() -> 
 
     # a robot that never parks: zero acceleration from a start with zero speeds
     still = {"action_mode": "acceleration"}
-    assert length(gym.make("MMParkingRandom-v0", **still)) == 1200
+    assert length(gym.make("MMParkingRandom-v1", **still)) == 1200
     # a longer horizon is cut by the registered TimeLimit unless the caller lifts it
-    assert length(gym.make("MMParkingRandom-v0", time_limit=70.0, **still)) == 1200
-    assert length(gym.make("MMParkingRandom-v0", time_limit=70.0, max_episode_steps=-1, **still)) == 1400
-    venv = gym.make_vec("MMParkingRandom-v0", num_envs=2, vectorization_mode="vector_entry_point", time_limit=70.0)
+    assert length(gym.make("MMParkingRandom-v1", time_limit=70.0, **still)) == 1200
+    assert length(gym.make("MMParkingRandom-v1", time_limit=70.0, max_episode_steps=-1, **still)) == 1400
+    venv = gym.make_vec("MMParkingRandom-v1", num_envs=2, vectorization_mode="vector_entry_point", time_limit=70.0)
     assert venv.unwrapped.config.step_limit == 1200
     venv = gym.make_vec(
-        "MMParkingRandom-v0",
+        "MMParkingRandom-v1",
         num_envs=2,
         vectorization_mode="vector_entry_point",
         time_limit=70.0,

@@ -43,7 +43,7 @@ def test_parallel_vector_envs_stepped_from_two_threads_do_not_abort() -> None:
         errors = []
         def work(seed):
             try:
-                env = gym.make_vec("MMParking-v0", num_envs=16, vectorization_mode="vector_entry_point",
+                env = gym.make_vec("MMParking-v1", num_envs=16, vectorization_mode="vector_entry_point",
                                    scenario="random4", action_mode="residual", parallel=True)
                 env.reset(seed=seed)
                 rng = np.random.default_rng(seed)
@@ -76,7 +76,7 @@ def test_the_passive_wait_is_set_only_when_a_parallel_kernel_is_used() -> None:
         env.reset(seed=0)
         env.step(np.zeros((4, 2, 4)))
         before = os.environ.get("OMP_WAIT_POLICY", "unset")
-        gym.make_vec("MMParking-v0", num_envs=4, vectorization_mode="vector_entry_point", parallel=True)
+        gym.make_vec("MMParking-v1", num_envs=4, vectorization_mode="vector_entry_point", parallel=True)
         print(before, os.environ.get("OMP_WAIT_POLICY", "unset"))
         """
     )
@@ -100,10 +100,10 @@ def _first_step_matches_simulate(sc: mm_envs.Scenario, x0: np.ndarray, **kw: obj
         ref = mm_envs.simulate(sc, 0.05, dt=0.05, x0=x0).states[-1]
     except mm_envs.IntegrationError:
         assert any(term.values())
-        assert {i["violation"] for i in infos.values()} <= {-1, INTEGRATION}, infos
+        assert {i["violation_family"] for i in infos.values()} <= {-1, INTEGRATION}, infos
         return
     assert not any(term.values()), infos
-    assert all(i["violation"] == -1 for i in infos.values()), infos
+    assert all(i["violation_family"] == -1 for i in infos.values()), infos
     np.testing.assert_allclose(env.physical_state, ref, rtol=0, atol=1e-7)
 
 
@@ -152,7 +152,7 @@ def test_near_boundary_starts_end_as_in_simulate() -> None:
         env.reset(options={"state": x0})
         while env.agents:
             _, _, _, _, infos = env.step({a: np.zeros(4, np.float32) for a in env.agents})
-            assert all(i["violation"] == -1 for i in infos.values()), infos
+            assert all(i["violation_family"] == -1 for i in infos.values()), infos
         traj = mm_envs.simulate(sc, 3.0, x0=x0)
         assert traj.avoidance_minima.min() > 0.0
         np.testing.assert_allclose(env.physical_state, traj.states[-1], rtol=0, atol=1e-6)
@@ -172,7 +172,7 @@ def test_safety_filter_never_reports_a_family_from_near_boundary_starts() -> Non
         env.reset(options={"state": x0})
         while env.agents:
             _, _, _, _, infos = env.step({a: rng.uniform(-1, 1, 4).astype(np.float32) for a in env.agents})
-            assert all(i["violation"] in (-1, INTEGRATION) for i in infos.values()), infos
+            assert all(i["violation_family"] in (-1, INTEGRATION) for i in infos.values()), infos
 
 
 # ------------------------------------------------------------------ 3. tunnelling
@@ -191,7 +191,7 @@ def test_acceleration_mode_does_not_tunnel_through_an_obstacle() -> None:
     env = mm_envs.parallel_env(scenario=sc, dt=1.5, time_limit=30.0)
     env.reset(options={"state": x0})
     _, _, term, _, infos = env.step({a: np.zeros(4, np.float32) for a in env.agents})
-    assert infos["mm_0"]["violation"] == mm_envs.VIOLATIONS.index("obstacles"), infos
+    assert infos["mm_0"]["violation_family"] == mm_envs.VIOLATIONS.index("obstacles"), infos
 
 
 def test_intervals_at_the_default_dt_are_checked_at_their_end_only() -> None:
@@ -239,7 +239,7 @@ def test_copies_continue_the_episode_step_for_step(how: str) -> None:
                     np.testing.assert_array_equal(x[k], y[k])
         if not penv.agents:
             break
-    genv = gym.make("MMParking-v0", action_mode="residual")
+    genv = gym.make("MMParking-v1", action_mode="residual")
     genv.reset(seed=0)
     for _ in range(5):
         genv.step(np.full(genv.action_space.shape, 0.02, np.float32))
@@ -263,7 +263,7 @@ def test_non_utf8_scenario_file_is_a_scenario_error(tmp_path: Path) -> None:
 
 
 def test_parked_robots_action_is_ignored_even_if_nan() -> None:
-    env = gym.make("MMParking-v0", action_mode="residual")
+    env = gym.make("MMParking-v1", action_mode="residual")
     env.reset(seed=0)
     task = env.unwrapped.task
     while task.active[0].all():
@@ -292,7 +292,7 @@ def test_complex_and_string_actions_are_refused(bad: object) -> None:
     env.reset(seed=0)
     with pytest.raises(TypeError, match="must be real numbers"):
         env.step({a: bad for a in env.agents})
-    genv = gym.make("MMParking-v0").unwrapped
+    genv = gym.make("MMParking-v1").unwrapped
     genv.reset(seed=0)
     with pytest.raises(TypeError, match="must be real numbers"):
         genv.step(np.concatenate([np.asarray(bad)] * 2))
@@ -314,7 +314,7 @@ def test_numpy_scalars_are_accepted_as_options() -> None:
 
 def test_vector_env_parallel_flag_is_validated() -> None:
     with pytest.raises(TypeError, match="parallel must be True or False, got 'yes'"):
-        gym.make_vec("MMParking-v0", num_envs=2, vectorization_mode="vector_entry_point", parallel="yes")
+        gym.make_vec("MMParking-v1", num_envs=2, vectorization_mode="vector_entry_point", parallel="yes")
 
 
 def test_safety_kappa_without_the_safety_filter_is_an_error() -> None:

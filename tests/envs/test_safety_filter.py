@@ -11,7 +11,7 @@ from mm_envs.envs import parallel_env
 
 
 def _lyapunov_along(safety_filter: bool, seed: int, steps: int = 200) -> np.ndarray:
-    env = gym.make("MMParkingRandom-v0", action_mode="residual", safety_filter=safety_filter, max_episode_steps=steps)
+    env = gym.make("MMParkingRandom-v1", action_mode="residual", safety_filter=safety_filter, max_episode_steps=steps)
     rng = np.random.default_rng(seed)
     _, info = env.reset(seed=seed)
     L = [info["lyapunov"]]
@@ -52,15 +52,15 @@ def test_safety_filter_multi_robot_parallel_env() -> None:
 
 def test_safety_filter_option_validation() -> None:
     with pytest.raises(ValueError, match="safety_filter"):
-        gym.make("MMParkingRandom-v0", safety_filter=True)  # acceleration mode
+        gym.make("MMParkingRandom-v1", safety_filter=True)  # acceleration mode
     with pytest.raises(ValueError, match="safety_kappa"):
-        gym.make("MMParkingRandom-v0", action_mode="residual", safety_filter=True, safety_kappa=1.0)
+        gym.make("MMParkingRandom-v1", action_mode="residual", safety_filter=True, safety_kappa=1.0)
 
 
 def test_safety_filter_off_is_unchanged() -> None:
     """safety_filter=False (default) is bit-identical to not passing it."""
-    a = gym.make("MMParkingRandom-v0", action_mode="residual")
-    b = gym.make("MMParkingRandom-v0", action_mode="residual", safety_filter=False)
+    a = gym.make("MMParkingRandom-v1", action_mode="residual")
+    b = gym.make("MMParkingRandom-v1", action_mode="residual", safety_filter=False)
     oa, _ = a.reset(seed=3)
     ob, _ = b.reset(seed=3)
     rng = np.random.default_rng(0)

@@ -86,15 +86,15 @@ def test_benchmark_checkpoints_load_in_their_action_mode(name: str, algo: str, r
 
 
 def test_benchmark_takes_a_centralised_checkpoint_and_skips_suites_it_cannot_run(tmp_path: Path) -> None:
-    """An SB3 checkpoint of MMParking-v0 (one network for both robots of scenario1) runs on
+    """An SB3 checkpoint of MMParking-v1 (one network for both robots of scenario1) runs on
     the two-robot suites; on the one-robot suite it is skipped, with the reason, and the run
     goes on (table, JSON and plots)."""
 
-    model = PPO("MlpPolicy", make_vec_env("MMParking-v0", n_envs=2, action_mode="residual"), n_steps=8, batch_size=16)
+    model = PPO("MlpPolicy", make_vec_env("MMParking-v1", n_envs=2, action_mode="residual"), n_steps=8, batch_size=16)
     with torch.no_grad():  # a zero residual: the LbCS, through the centralised network
         model.policy.action_net.weight.zero_()
         model.policy.action_net.bias.zero_()
-    model.mm_envs_meta = {"algo": "ppo", "env_id": "MMParking-v0", "residual": True, "env_kwargs": {}}
+    model.mm_envs_meta = {"algo": "ppo", "env_id": "MMParking-v1", "residual": True, "env_kwargs": {}}
     model.save(str(tmp_path / "central.zip"))
     res, _ = run_benchmark(
         ["lyapunov", f"central={tmp_path / 'central.zip'}"],
@@ -185,7 +185,7 @@ def test_shipped_shared_policy_runs_on_every_robot_count() -> None:
     robots, with the settings and the command of its run (seed 2, kept by validation)."""
     path = CHECKPOINT.parent / "sac_shared_mix.zip"
     meta = json.loads(path.with_suffix(".json").read_text())
-    assert meta["command"].startswith("python -m baselines.train --algo sac --env mm_parking_v0 --residual --seed 2")
+    assert meta["command"].startswith("python -m baselines.train --algo sac --env mm_parking_v1 --residual --seed 2")
     assert meta["env_kwargs"]["scenario"] == ["random1", "random2", "random4"] and meta["slots"] == 28
     assert meta["validation"]["best"]["timesteps"] == 4000024 and meta["stopped_by"] == "time limit 3600 s"
     pol = SB3Policy(path)

@@ -61,7 +61,7 @@ def test_roa_verdicts_equal_the_envs_own_episode_endings(scenario: str, robot: i
         verdict = OUTCOMES[m.outcome[idx]]
         seen.add(verdict)
         parked = np.array([[infos[a]["is_success"] for a in env.possible_agents]])
-        viol = np.array([[infos[a]["violation"] for a in env.possible_agents]])
+        viol = np.array([[infos[a]["violation_family"] for a in env.possible_agents]])
         mode = end_modes(sc, env.physical_state[None], parked, viol)[0][robot]
         want = {"elsewhere": "timeout"}.get(mode, mode)
         assert verdict == want, (idx, verdict, mode)

@@ -15,9 +15,9 @@ torch = pytest.importorskip("torch")
 def test_residual_overrides_apply_to_residual_runs_only() -> None:
     from baselines.train.sb3 import load_hyperparams, resolve_hyperparams
 
-    raw = load_hyperparams("sac", "MMParkingRandom-v0")
-    res = resolve_hyperparams("sac", "MMParkingRandom-v0", residual=True)
-    pure = resolve_hyperparams("sac", "MMParkingRandom-v0", residual=False)
+    raw = load_hyperparams("sac", "MMParkingRandom-v1")
+    res = resolve_hyperparams("sac", "MMParkingRandom-v1", residual=True)
+    pure = resolve_hyperparams("sac", "MMParkingRandom-v1", residual=False)
     for key, value in raw["residual_overrides"].items():
         assert res[key] == value
         assert pure.get(key) == raw.get(key)

@@ -65,6 +65,6 @@ def test_train_refuses_bad_flags(
 def test_train_resume_of_another_algorithm_exits_2(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     ppo = ROOT / "baselines" / "checkpoints" / "ppo_residual_random1.zip"
     err = _train_error(
-        capsys, "--algo", "sac", "--env", "MMParkingRandom-v0", "--resume", str(ppo), "--out", str(tmp_path / "r")
+        capsys, "--algo", "sac", "--env", "MMParkingRandom-v1", "--resume", str(ppo), "--out", str(tmp_path / "r")
     )
     assert "is not a SAC checkpoint" in err

@@ -19,7 +19,7 @@ TINY += ["--hyperparams", "n_steps=64", "batch_size=64"]
 
 
 def _spec(out: Path, **kw) -> RunSpec:
-    base = dict(algo="ppo", env="MMParkingRandom-v0", total_steps=128, n_envs=2, out=str(out), checkpoint_every=0)
+    base = dict(algo="ppo", env="MMParkingRandom-v1", total_steps=128, n_envs=2, out=str(out), checkpoint_every=0)
     base.update(progress=False, verbose=0, eval=EvalSpec(every=0), time_limit_s=0.0)
     base["hyperparams"] = {"n_steps": 64, "batch_size": 64}
     return RunSpec(**{**base, **kw})

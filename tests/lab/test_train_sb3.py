@@ -53,10 +53,10 @@ def _train(tmp_path: Path, *args: str, name: str = "run") -> Path:
 @pytest.mark.parametrize(
     "args",
     [
-        ("--algo", "ppo", "--env", "MMParkingRandom-v0", "--eval-every", "128", "--eval-episodes", "2"),
-        ("--algo", "sac", "--env", "MMParkingRandom-v0", "--no-residual"),
-        ("--algo", "ppo", "--env", "mm_parking_v0", "--scenario", "random2", "--safety-filter"),
-        ("--algo", "sac", "--env", "mm_parking_v0", "--scenario", "random2"),
+        ("--algo", "ppo", "--env", "MMParkingRandom-v1", "--eval-every", "128", "--eval-episodes", "2"),
+        ("--algo", "sac", "--env", "MMParkingRandom-v1", "--no-residual"),
+        ("--algo", "ppo", "--env", "mm_parking_v1", "--scenario", "random2", "--safety-filter"),
+        ("--algo", "sac", "--env", "mm_parking_v1", "--scenario", "random2"),
     ],
     ids=["ppo-single", "sac-single-accel", "ppo-multi-filter", "sac-multi"],
 )
@@ -103,11 +103,11 @@ def test_from_a_run_dir_repeats_its_spec(tmp_path: Path) -> None:
     except its --out, and --out is required (the repeat would write over the run)."""
     first = _train(tmp_path, "--algo", "sac", "--hyperparams", "learning_starts=100", "gamma=0.98")
     spec = json.loads((first / "run_spec.json").read_text())
-    assert spec["total_steps"] == 256 and spec["n_envs"] == 2 and spec["env"] == "MMParkingRandom-v0"
+    assert spec["total_steps"] == 256 and spec["n_envs"] == 2 and spec["env"] == "MMParkingRandom-v1"
     # the YAML's defaults, spelled out
     from baselines.train.sb3 import resolve_hyperparams
 
-    hp = resolve_hyperparams("sac", "MMParkingRandom-v0", residual=True)
+    hp = resolve_hyperparams("sac", "MMParkingRandom-v1", residual=True)
     assert spec["time_limit_s"] == hp["time_limit_s"] and spec["eval"] == {
         "every": hp["eval_every"],
         "episodes": 100,
@@ -152,7 +152,7 @@ def test_train_stops_at_its_wall_time_limit(tmp_path: Path) -> None:
 
     spec = RunSpec(
         algo="ppo",
-        env="MMParkingRandom-v0",
+        env="MMParkingRandom-v1",
         total_steps=100_000,
         n_envs=2,
         out=str(tmp_path / "run"),
@@ -193,7 +193,7 @@ def test_train_shared_policy_on_a_scenario_mix(tmp_path: Path) -> None:
     from mm_envs.eval import evaluate, suite_starts
 
     out = _train(
-        tmp_path, "--algo", "sac", "--env", "mm_parking_v0", "--scenario", "random1,random4",
+        tmp_path, "--algo", "sac", "--env", "mm_parking_v1", "--scenario", "random1,random4",
         "--eval-every", "128", "--eval-episodes", "2",
     )  # fmt: skip
     info = json.loads((out / "train_info.json").read_text())
@@ -216,6 +216,6 @@ def test_train_shared_policy_on_a_scenario_mix(tmp_path: Path) -> None:
 def test_a_scenario_list_needs_the_multi_agent_env(tmp_path: Path) -> None:
     from baselines.train import RunSpec, train
 
-    spec = RunSpec(algo="sac", env="MMParkingRandom-v0", scenario="random1,random2", total_steps=10, out=str(tmp_path))
-    with pytest.raises(ValueError, match="needs --env mm_parking_v0"):
+    spec = RunSpec(algo="sac", env="MMParkingRandom-v1", scenario="random1,random2", total_steps=10, out=str(tmp_path))
+    with pytest.raises(ValueError, match="needs --env mm_parking_v1"):
         train(spec)

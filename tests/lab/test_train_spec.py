@@ -83,7 +83,7 @@ def test_flags_keep_their_names_and_defaults() -> None:
 def test_to_argv_parses_back_to_the_same_spec() -> None:
     for spec in (
         RunSpec(
-            algo="sac", env="mm_parking_v0", scenario="random1,random4", total_steps=9, n_envs=2, time_limit_s=0.25
+            algo="sac", env="mm_parking_v1", scenario="random1,random4", total_steps=9, n_envs=2, time_limit_s=0.25
         ),
         RunSpec(
             residual=False, seed=4, eval=EvalSpec(100, 7, 2), hyperparams={"learning_rate": 3e-4, "ent_coef": "auto"}

@@ -48,12 +48,12 @@ def test_infos_reach_torchrl_as_numeric_tensors() -> None:
     info = td.get(("next", "mm", "info"))
     assert set(info.keys()) >= {"is_success", "violation", "cost", "lyapunov", "avoidance_minima"}
     assert info.get("avoidance_minima").shape[-2:] == (4, 7)
-    assert (info.get("violation") == -1).all()
+    assert (info.get("violation_family") == -1).all() and not info.get("violation").any()
 
 
 @pytest.mark.parametrize("mode", [gym.vector.AutoresetMode.SAME_STEP, gym.vector.AutoresetMode.DISABLED])
 def test_gym_wrapper_over_the_fast_vector_env(mode) -> None:
-    venv = gym.make_vec("MMParkingRandom-v0", num_envs=3, vectorization_mode="vector_entry_point", autoreset_mode=mode)
+    venv = gym.make_vec("MMParkingRandom-v1", num_envs=3, vectorization_mode="vector_entry_point", autoreset_mode=mode)
     env = GymWrapper(venv)
     assert env.batch_size == torch.Size([3])
     check_env_specs(env)
@@ -64,12 +64,12 @@ def test_gym_wrapper_over_the_fast_vector_env(mode) -> None:
 
 def test_gym_wrapper_refuses_next_step_with_torchrls_own_message() -> None:
     # Gymnasium's default; TorchRL asks for SAME_STEP or DISABLED (documented in the README)
-    venv = gym.make_vec("MMParkingRandom-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec("MMParkingRandom-v1", num_envs=2, vectorization_mode="vector_entry_point")
     with pytest.raises(RuntimeError, match="SAME_STEP or DISABLED"):
         GymWrapper(venv)
 
 
-@pytest.mark.parametrize("env_id", ["MMParkingRandom-v0", "MMParking-v0"])
+@pytest.mark.parametrize("env_id", ["MMParkingRandom-v1", "MMParking-v1"])
 def test_gym_env_by_id(env_id: str) -> None:
     env = GymEnv(env_id)
     check_env_specs(env)

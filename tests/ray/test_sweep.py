@@ -27,7 +27,7 @@ SWEEP = """\
 name: smoke
 backend: sb3
 algo: sac
-env: MMParkingRandom-v0
+env: MMParkingRandom-v1
 seeds: [0, 1]
 total_timesteps: 2000
 eval_every: 1000
@@ -80,7 +80,7 @@ def test_two_trial_sweep_is_two_training_runs_then_a_seed_aggregated_benchmark(t
     direct = tmp_path / "direct"
     spec = RunSpec(
         algo="sac",
-        env="MMParkingRandom-v0",
+        env="MMParkingRandom-v1",
         seed=1,
         total_steps=2000,
         out=str(direct),
@@ -162,7 +162,7 @@ def test_a_trial_is_a_run_spec_of_the_sweeps_keys(tmp_path: Path) -> None:
     assert spec == RunSpec(
         backend="benchmarl",
         algo="mappo",
-        env="mm_parking_v0",
+        env="mm_parking_v1",
         scenario="random2",
         seed=3,
         total_steps=8000,

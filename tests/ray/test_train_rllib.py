@@ -143,7 +143,7 @@ def test_time_limit_stops_before_an_iteration_past_it(tmp_path: Path) -> None:
     [
         (["--backend", "rllib", "--algo", "masac"], "--algo masac needs --backend benchmarl"),
         (["--backend", "rllib", "--safety-filter"], "--safety-filter: not taken by --backend rllib"),
-        (["--backend", "rllib", "--env", "MMParking-v0"], "--env MMParking-v0"),
+        (["--backend", "rllib", "--env", "MMParking-v1"], "--env MMParking-v1"),
         (["--num-env-runners", "2"], "--num-env-runners: taken by --backend rllib only"),
         (["--backend", "benchmarl", "--address", "auto"], "--address: taken by --backend rllib only"),
         (["--backend", "rllib", "--resume", "nowhere"], "is not an RLlib algorithm checkpoint directory"),

@@ -17,7 +17,7 @@ def test_sb3_slots_report_the_per_agent_keys() -> None:
     pytest.importorskip("stable_baselines3")
     from mm_envs.rl.sb3 import make_vec_env
 
-    venv = make_vec_env("mm_parking_v0", n_envs=2, seed=0, scenario="scenario2", action_mode="acceleration")
+    venv = make_vec_env("mm_parking_v1", n_envs=2, seed=0, scenario="scenario2", action_mode="acceleration")
     venv.reset()
     rng = np.random.default_rng(0)
     ended = 0

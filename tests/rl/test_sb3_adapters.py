@@ -15,8 +15,8 @@ def test_vector_adapter_matches_separate_envs() -> None:
     from mm_envs.rl.sb3 import make_vec_env
 
     B, steps = 3, 25
-    venv = make_vec_env("MMParkingRandom-v0", n_envs=B, seed=10, action_mode="residual", max_episode_steps=steps)
-    envs = [gym.make("MMParkingRandom-v0", action_mode="residual", max_episode_steps=steps) for _ in range(B)]
+    venv = make_vec_env("MMParkingRandom-v1", n_envs=B, seed=10, action_mode="residual", max_episode_steps=steps)
+    envs = [gym.make("MMParkingRandom-v1", action_mode="residual", max_episode_steps=steps) for _ in range(B)]
     obs = venv.reset()
     ref = [e.reset(seed=10 + i)[0] for i, e in enumerate(envs)]
     np.testing.assert_array_equal(obs, np.stack(ref))

@@ -13,7 +13,7 @@ from mm_envs.rl.sb3 import BatchedParallelAdapter, ParallelEnvAdapter, make_vec_
 
 
 def _pair(B: int, seed: int, **kw):
-    batched = make_vec_env("mm_parking_v0", n_envs=B, seed=seed, **kw)
+    batched = make_vec_env("mm_parking_v1", n_envs=B, seed=seed, **kw)
     copies = ParallelEnvAdapter(
         [lambda: mm_envs.parallel_env(finished_agents="leave", **kw) for _ in range(B)], seed=seed
     )
@@ -66,22 +66,22 @@ def test_batched_adapter_needs_same_step_autoreset() -> None:
 
 
 def test_ppo_learns_on_the_batched_adapter() -> None:
-    venv = make_vec_env("mm_parking_v0", n_envs=2, seed=0, scenario="random2", action_mode="residual")
+    venv = make_vec_env("mm_parking_v1", n_envs=2, seed=0, scenario="random2", action_mode="residual")
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, verbose=0)
     model.learn(256)
     assert model.num_timesteps == 256
 
 
 def test_scenario_mix_is_its_parts_side_by_side() -> None:
-    """make_vec_env("mm_parking_v0", scenario=[...]): the slots of one batched adapter per
+    """make_vec_env("mm_parking_v1", scenario=[...]): the slots of one batched adapter per
     scenario, in order, each seeded as if made alone (env seeds consecutive over the list)."""
     from mm_envs.rl.sb3 import ScenarioMixAdapter
 
     kw = {"action_mode": "residual", "neighbour_slots": 3, "time_limit": 3.0}
-    mix = make_vec_env("mm_parking_v0", n_envs=2, seed=5, scenario=["random1", "random2", "random4"], **kw)
+    mix = make_vec_env("mm_parking_v1", n_envs=2, seed=5, scenario=["random1", "random2", "random4"], **kw)
     assert isinstance(mix, ScenarioMixAdapter) and mix.num_envs == 2 * (1 + 2 + 4)
     parts = [
-        make_vec_env("mm_parking_v0", n_envs=2, seed=5 + 2 * j, scenario=sc, **kw)
+        make_vec_env("mm_parking_v1", n_envs=2, seed=5 + 2 * j, scenario=sc, **kw)
         for j, sc in enumerate(["random1", "random2", "random4"])
     ]
     np.testing.assert_array_equal(mix.reset(), np.concatenate([p.reset() for p in parts]))
@@ -105,6 +105,6 @@ def test_scenario_mix_is_its_parts_side_by_side() -> None:
 
 def test_scenario_mix_needs_equal_spaces() -> None:
     with pytest.raises(ValueError, match="neighbour_slots"):
-        make_vec_env("mm_parking_v0", n_envs=1, scenario=["random1", "random2"])
+        make_vec_env("mm_parking_v1", n_envs=1, scenario=["random1", "random2"])
     with pytest.raises(ValueError, match="empty list"):
-        make_vec_env("mm_parking_v0", n_envs=1, scenario=[])
+        make_vec_env("mm_parking_v1", n_envs=1, scenario=[])

@@ -17,7 +17,7 @@ from mm_envs.rl.sb3 import make_vec_env  # noqa: E402
 
 @pytest.mark.parametrize(
     ("env_id", "kw", "slots"),
-    [("MMParkingRandom-v0", {}, 2), ("mm_parking_v0", {"scenario": "scenario1"}, 4)],
+    [("MMParkingRandom-v1", {}, 2), ("mm_parking_v1", {"scenario": "scenario1"}, 4)],
 )
 def test_vec_video_recorder_records_the_adapters(tmp_path: Path, env_id: str, kw: dict, slots: int) -> None:
     venv = make_vec_env(env_id, n_envs=2, seed=0, render_mode="rgb_array", time_limit=2.0, **kw)
@@ -35,5 +35,5 @@ def test_vec_video_recorder_records_the_adapters(tmp_path: Path, env_id: str, kw
 
 
 def test_adapters_without_a_render_mode_report_none() -> None:
-    venv = make_vec_env("MMParkingRandom-v0", n_envs=2, seed=0)
+    venv = make_vec_env("MMParkingRandom-v1", n_envs=2, seed=0)
     assert venv.render_mode is None and venv.get_images() == [None, None]

@@ -100,10 +100,14 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
       (``mm_envs/envs/lifecycle.py``) shared with :func:`mm_envs.batched_parallel_env`.
     * v0, 0.4: option ``neighbour_slots`` (off by default): a fixed number K of neighbour
       blocks, empty ones padded, so that one policy runs on any robot count.
+    * v1, 0.6: ``infos[agent]["violation"]`` is a bool (``if info["violation"]:`` reads it
+      right; the -1 of v0 was truthy), the family's code moved to ``"violation_family"``
+      (-1 none); the module and ``metadata["name"]`` are ``mm_parking_v1``. Rollouts,
+      observations and rewards are unchanged.
     """
 
     metadata = {
-        "name": "mm_parking_v0",
+        "name": "mm_parking_v1",
         "render_modes": ["human", "rgb_array"],
         "render_fps": 20,
         "is_parallelizable": True,
@@ -116,9 +120,9 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         EzPickle.__init__(self, scenario, **kwargs)
         if "max_cycles" in kwargs:  # PettingZoo's name of the step limit
             if "max_episode_steps" in kwargs:
-                raise TypeError("mm_parking_v0: pass max_cycles or max_episode_steps, not both (they are one limit)")
+                raise TypeError("mm_parking_v1: pass max_cycles or max_episode_steps, not both (they are one limit)")
             kwargs["max_episode_steps"] = kwargs.pop("max_cycles")
-        self.config = EnvConfig.from_kwargs("mm_parking_v0", scenario=scenario, **kwargs)
+        self.config = EnvConfig.from_kwargs("mm_parking_v1", scenario=scenario, **kwargs)
         self.task = ParkingTask(self.config, 1)
         self.render_mode = self.config.render_mode
         self.metadata = {**type(self).metadata, "render_fps": 1.0 / self.config.dt}
@@ -306,7 +310,7 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
             self._renderer = None
 
     def __repr__(self) -> str:
-        return f"mm_parking_v0(scenario={self.task.scenario.name!r}, action_mode={self.config.action_mode!r}, agents={len(self.possible_agents)})"
+        return f"mm_parking_v1(scenario={self.task.scenario.name!r}, action_mode={self.config.action_mode!r}, agents={len(self.possible_agents)})"
 
 
 def parallel_env(scenario: Any = "scenario2", **kwargs: Any) -> raw_env:
