@@ -208,7 +208,12 @@ class MMParkingTorchRLEnv(_envs.EnvBase):
         return reset.reshape(self._env.num_envs, -1).any(-1).cpu().numpy()
 
     def _step(self, tensordict: Any) -> Any:
-        action = tensordict.get((self._group, "action"))
+        action = tensordict.get((self._group, "action"), None)
+        if action is None:  # TorchRL's own message would be an AttributeError of None
+            raise KeyError(
+                f"step: the tensordict has no action at ({self._group!r}, 'action'); set one of shape "
+                f"{tuple(self.full_action_spec[self._group, 'action'].shape)} (e.g. env.rand_action(td))"
+            )
         actions = action.detach().to(device="cpu", dtype=torch.float32).numpy()
         obs, rewards, terminated, truncated, infos = self._env.step(actions)
         self._obs, self._infos = obs, infos

@@ -210,6 +210,9 @@ def test_bad_input_is_refused_with_a_clear_message() -> None:
     with pytest.raises(ValueError, match="num_envs"):
         MMParkingTorchRLEnv(0)
     MMParkingTorchRLEnv(1, autoreset_mode="disabled")  # the one mode it runs, accepted by name
+    env = MMParkingTorchRLEnv(2, scenario="scenario1")
+    with pytest.raises(KeyError, match=r"no action at \('agents', 'action'\); set one of shape \(2, 2, 4\)"):
+        env.step(env.reset())  # a step without an action (it was an AttributeError)
 
 
 @pytest.mark.parametrize("blocked", ["torchrl", "tensordict", "torch"])
