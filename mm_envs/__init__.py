@@ -10,7 +10,7 @@ import importlib
 
 from . import envs  # noqa: F401  (cheap: registers MMParking-v1 and MMParkingRandom-v1 (string entry points))
 
-__version__ = "0.1.0"
+__version__ = "0.6.0"
 
 # every public name, with the module that defines it: loaded on first use (PEP 562), so that
 # ``import mm_envs`` and the command line's start need neither numba nor the kernels
