@@ -11,7 +11,7 @@ from gymnasium.vector import AutoresetMode
 
 import mm_envs
 
-INFO_KEYS = ("is_success", "violation", "avoidance_minima", "cost", "lyapunov", "reference_action")
+INFO_KEYS = ("is_success", "violation", "violation_family", "avoidance_minima", "cost", "lyapunov", "reference_action")
 
 
 def _separate(B: int, seed: int, **kw):
@@ -46,7 +46,7 @@ def _run(mode: AutoresetMode, steps: int, scale: float, seed: int = 5, B: int = 
     for b, (o, inf) in enumerate(firsts):
         _compare({"obs": obs, **infos}, b, _as_arrays(envs[b], o, infos=inf), "reset")
     rng = np.random.default_rng(seed)
-    events = {"parked": 0, "violation": 0, "truncated": 0, "resets": 0}
+    events = {"parked": 0, "violation_family": 0, "truncated": 0, "resets": 0}
     pending = np.zeros(B, dtype=bool)  # NEXT_STEP: ended at the last step
     for t in range(steps):
         actions = (scale * rng.uniform(-1, 1, (B, benv.n, 4))).astype(np.float32)

@@ -89,7 +89,15 @@ def test_spaces_identical_for_all_agents_and_observations_inside(scenario: str) 
     assert env.possible_agents == [f"mm_{i}" for i in range(env.task.n)]
     for a, o in obs.items():
         assert env.observation_space(a).contains(o)
-        assert set(infos[a]) == {"is_success", "violation", "avoidance_minima", "cost", "lyapunov", "reference_action"}
+        assert set(infos[a]) == {
+            "is_success",
+            "violation",
+            "violation_family",
+            "avoidance_minima",
+            "cost",
+            "lyapunov",
+            "reference_action",
+        }
     assert env.state().shape == env.state_space.shape
     assert env.state_space.contains(env.state())
 

@@ -185,7 +185,9 @@ def test_shipped_shared_policy_runs_on_every_robot_count() -> None:
     robots, with the settings and the command of its run (seed 2, kept by validation)."""
     path = CHECKPOINT.parent / "sac_shared_mix.zip"
     meta = json.loads(path.with_suffix(".json").read_text())
-    assert meta["command"].startswith("python -m baselines.train --algo sac --env mm_parking_v1 --residual --seed 2")
+    assert meta["command"].startswith(
+        "python -m baselines.train --algo sac --env mm_parking_v0 --residual --seed 2"
+    )  # as trained (v0)
     assert meta["env_kwargs"]["scenario"] == ["random1", "random2", "random4"] and meta["slots"] == 28
     assert meta["validation"]["best"]["timesteps"] == 4000024 and meta["stopped_by"] == "time limit 3600 s"
     pol = SB3Policy(path)

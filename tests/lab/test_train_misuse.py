@@ -50,7 +50,7 @@ def _train_error(capsys: pytest.CaptureFixture[str], *argv: str) -> str:
 @pytest.mark.parametrize(
     ("argv", "needle"),
     [
-        (("--total-timesteps", "-5"), "total_timesteps (--total-timesteps) must be an integer >= 1, got -5"),
+        (("--total-timesteps", "-5"), "total_steps (--total-timesteps) must be an integer >= 1, got -5"),
         (("--n-envs", "0"), "n_envs (--n-envs) must be an integer >= 1, got 0"),
         (("--torch-threads", "0"), "torch_threads (--torch-threads) must be an integer >= 1, got 0"),
         (("--resume", "/nonexistent.zip"), "no such checkpoint file '/nonexistent.zip'"),
