@@ -9,11 +9,19 @@ from typing import Any
 
 from mm_envs.core.parking import END_MODES
 
-__all__ = ["aggregate_table", "markdown_table"]
+__all__ = ["aggregate_table", "markdown_table", "table_cell"]
 
 
 def _fmt(v: float | None, digits: int = 2) -> str:
     return "-" if v is None else f"{v:.{digits}f}"
+
+
+def table_cell(text: object) -> str:
+    """``text`` as one Markdown table cell: on one line, without the column separator.
+
+    :param text: a message (a skip reason may span lines and hold a ``|``).
+    """
+    return " ".join(str(text).split()).replace("|", "/")
 
 
 def markdown_table(results: dict[str, Any]) -> str:
@@ -32,7 +40,7 @@ def markdown_table(results: dict[str, Any]) -> str:
     for suite, sres in results["suites"].items():
         for name, m in sres["policies"].items():
             if "skipped" in m:
-                lines.append(f"| {suite} | {name} | skipped: {m['skipped']} |" + " |" * 7)
+                lines.append(f"| {suite} | {name} | skipped: {table_cell(m['skipped'])} |" + " |" * 7)
                 continue
             fam = ", ".join(f"{f} {v:.0%}" for f, v in m["violations"].items() if v > 0)
             viol = f"{m['violation_rate']:.0%}" + (f" ({fam})" if fam else "")

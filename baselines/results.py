@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from baselines.plots import learning_curves, success_figure
-from baselines.report import aggregate_table
+from baselines.report import aggregate_table, table_cell
 from mm_envs._io import write_text
 from mm_envs.core._extras import require
 
@@ -134,8 +134,7 @@ def leaderboard(runs: list[tuple[str, dict[str, Any]]]) -> tuple[str, dict[str, 
             chunk = "" if m["_chunk"] is None else f", chunk {m['_chunk']}"
             where = f"{m['_run']} ({m['_seed']}, {m['_episodes']}{chunk})"
             if "skipped" in m:
-                reason = " ".join(str(m["skipped"]).split()).replace("|", "/")  # one table cell
-                lines.append(f"| {suite} | {name} | skipped: {reason} | | | | {where} |")
+                lines.append(f"| {suite} | {name} | skipped: {table_cell(m['skipped'])} | | | | {where} |")
                 continue
             lo, hi = m["success_ci"]
             lines.append(

@@ -242,3 +242,30 @@ def test_a_run_of_skipped_policies_fails_and_sys_exit_is_a_skip(tmp_path: Path, 
     assert "every policy was skipped on every suite" in res.stderr
     reason = json.loads((tmp_path / "bench" / "benchmark.json").read_text())["suites"]["random1"]["policies"]["steer"]
     assert reason == {"skipped": "RuntimeError: steer called sys.exit(0)"}
+
+
+def test_a_skip_reason_of_several_lines_stays_in_its_table_cell() -> None:
+    from baselines.report import markdown_table
+
+    res = {
+        "seed": 0,
+        "episodes": 1,
+        "chunk": None,
+        "suites": {"random1": {"policies": {"x": {"skipped": "E: a\nb | c"}}}},
+    }
+    row = [line for line in markdown_table(res).splitlines() if line.startswith("| random1 | x |")]
+    assert row == ["| random1 | x | skipped: E: a b / c |" + " |" * 7]
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--episodes", "100000000"], "at most 100,000 random starts"),
+        (["--time-limit", "1e9"], "at most 1,000,000"),
+        (["--time-limit", "nan"], "--time-limit"),
+    ],
+)
+def test_work_is_bounded_before_it_starts(tmp_path: Path, capsys, argv: list[str], needle: str) -> None:
+    assert main(["benchmark", "lyapunov", *argv, "--no-progress", "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err, err
