@@ -53,7 +53,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.distributed import ray_session
-from baselines.policies import RLLIB_META, RLlibPolicy, rllib_module_dir
+from baselines.policies import RLLIB_META, RLlibPolicy, read_checkpoint_meta, rllib_module_dir
 from baselines.train.common import (
     Backend,
     RunInfo,
@@ -215,6 +215,11 @@ class RllibBackend(Backend):
         )
         read_scenario(spec.scenario)  # an unknown scenario fails here, with the bundled names
         env_config = {**(hp.get("env_config") or {}), "scenario": spec.scenario}
+        if spec.resume is not None:  # the checkpoint's actions mean what they meant in its training env
+            meta = read_checkpoint_meta(Path(spec.resume))
+            if meta is None:
+                raise ValueError(f"resume (--resume): {spec.resume!r} has no {RLLIB_META}, so its env is unknown")
+            env_config = {**env_config, **meta.options, "action_mode": meta.action_mode}
         meta = checkpoint_metadata(self.name, algo, ENV_ID, env_config, module_id=MODULE_ID)
         training, model = dict(hp.get("training") or {}), dict(hp.get("model") or {})
         out = Path(spec.out)

@@ -94,6 +94,10 @@ def test_one_ppo_iteration_on_random2_then_restore_and_benchmark(tmp_path: Path)
     _train(out, resume=str(out / "checkpoint"), total_steps=400)
     info = json.loads((out / "train_info.json").read_text())
     assert info["env_steps"] == 400 and info["resumed_from"] == str(out / "checkpoint")
+    # in the checkpoint's own env: every option its actions or observations depend on
+    trained = json.loads((out / "checkpoint" / "mm_envs_meta.json").read_text())["env_kwargs"]
+    for key, value in trained.items():
+        assert info["env_config"][key] in (value, tuple(value) if isinstance(value, list) else value), key
     evals = json.loads((out / "evaluations.json").read_text())
     assert [e["env_steps"] for e in evals["evaluations"]] == [200, 400]
 
