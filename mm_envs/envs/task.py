@@ -432,6 +432,8 @@ class ParkingTask:
         :param actions: (B, n, 4) actions.
         :param rows: (B,) bool, the rows whose active robots' actions count.
         """
+        if np.isfinite(np.sum(actions)):  # every entry finite: the step's usual case, one pass
+            return
         live = self.active & rows[:, None]
         if not np.isfinite(actions[live]).all():
             self._bad_action(actions, live)
