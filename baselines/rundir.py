@@ -10,10 +10,11 @@ run's files are removed first, so that no file of the old run is left beside the
 from __future__ import annotations
 
 import contextlib
-import os
 import shutil
 from collections.abc import Sequence
 from pathlib import Path
+
+from mm_envs._io import writable_dir
 
 __all__ = ["prepare_out"]
 
@@ -41,13 +42,7 @@ def prepare_out(out: str | Path, artefacts: Sequence[str], overwrite: bool, what
             f"--out {out} holds {what} already ({', '.join(p.name for p in old[:3])}{', ...' if len(old) > 3 else ''}); "
             "pass --overwrite to replace it, or choose another --out"
         )
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / f".write-test-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise ValueError(f"--out {out}: cannot write there ({exc.strerror or exc})") from None
+    writable_dir(out, f"--out {out}")
     for p in old:
         with contextlib.suppress(FileNotFoundError):
             shutil.rmtree(p) if p.is_dir() else p.unlink()

@@ -16,7 +16,7 @@ import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "replace_dir", "writable_parent", "write_bytes", "write_text"]
+__all__ = ["atomic_path", "replace_dir", "writable_dir", "writable_parent", "write_bytes", "write_text"]
 
 
 @contextlib.contextmanager
@@ -58,21 +58,31 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
     return Path(path)
 
 
+def writable_dir(directory: str | Path, what: str) -> Path:
+    """Create ``directory`` and check that a file can be written in it, before any work
+    whose result it will hold; a ``ValueError`` naming ``what`` otherwise.
+
+    :param directory: the directory.
+    :param what: the path's name for the message (``"--out runs/x"``).
+    """
+    directory = Path(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        probe = directory / f".write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"{what}: cannot write there ({exc.strerror or exc})") from None
+    return directory
+
+
 def writable_parent(path: str | Path, what: str) -> Path:
-    """Create the directory of the file ``path`` and check that a file can be written there,
-    before any work whose result it will hold; a ``ValueError`` naming ``what`` otherwise.
+    """:func:`writable_dir` of the directory of the file ``path`` (which must not be a directory).
 
     :param path: the file to be written later.
     :param what: its name for the message (``"out"``, ``"--out"``).
     """
-    parent = Path(path).parent
-    try:
-        parent.mkdir(parents=True, exist_ok=True)
-        probe = parent / f".write-test-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-    except OSError as exc:
-        raise ValueError(f"{what} {str(path)!r}: cannot write there ({exc.strerror or exc})") from None
+    parent = writable_dir(Path(path).parent, f"{what} {str(path)!r}")
     if Path(path).is_dir():
         raise ValueError(f"{what} {str(path)!r}: a directory, not a file name")
     return parent

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from baselines.commands import add_ray_arguments
 from mm_envs.commands.argtypes import positive_float, positive_int, seed
 
 __all__ = ["MAX_EPISODES", "add_arguments", "run"]
@@ -73,18 +74,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "definition (recorded in benchmark.json: the random policies draw per chunk), so compare runs of one chunk "
         "size only (default: each suite in one batch)",
     )
-    p.add_argument(
-        "--ray",
-        action="store_true",
-        help="run each (policy, suite, chunk) as a Ray task of one CPU ('ray' extra; a local instance unless "
-        "--address): benchmark.json is identical to the serial run's with the same flags",
-    )
-    p.add_argument(
-        "--address",
-        default=None,
-        metavar="ADDR",
-        help="with --ray: the running Ray cluster to use (auto, host:port of its head, or ray://host:10001)",
-    )
+    add_ray_arguments(p, "each (policy, suite, chunk)", "benchmark.json is")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from baselines.commands import add_ray_arguments
 from mm_envs.commands.argtypes import positive_int
 
 __all__ = ["add_arguments", "run"]
@@ -35,18 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="runs/roa", help="output directory (default runs/roa)")
     p.add_argument("--overwrite", action="store_true", help="replace the map an --out directory holds already")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG maps")
-    p.add_argument(
-        "--ray",
-        action="store_true",
-        help="run each batch as a Ray task of one CPU ('ray' extra; a local instance unless --address): "
-        "roa.npz and roa.json are identical to the serial run's with the same flags",
-    )
-    p.add_argument(
-        "--address",
-        default=None,
-        metavar="ADDR",
-        help="with --ray: the running Ray cluster to use (auto, host:port of its head, or ray://host:10001)",
-    )
+    add_ray_arguments(p, "each batch", "roa.npz and roa.json are")
 
 
 def run(args: argparse.Namespace) -> int:
