@@ -265,3 +265,10 @@ def test_render_of_an_unsampleable_random_start_exits_2(tmp_path: Path, capsys: 
     p = tmp_path / "hopeless.toml"
     p.write_text(text, encoding="utf-8")
     assert "no random start" in _user_error(capsys, "render", str(p), "--out", str(tmp_path / "x.gif"))
+
+
+@pytest.mark.parametrize("command", ["benchmark", "render", "roa"])
+def test_the_help_of_checkpoint_loaders_says_they_run_code(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main([command, "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "can run code stored in" in text and "trust" in text
