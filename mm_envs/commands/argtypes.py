@@ -5,49 +5,35 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
+from typing import TypeVar
 
-__all__ = ["non_negative_float", "positive_float", "positive_int", "seed"]
+__all__ = ["positive_float", "positive_int", "seed"]
+
+T = TypeVar("T", int, float)
+
+
+def _parse(text: str, convert: Callable[[str], T], ok: Callable[[T], bool], need: str) -> T:
+    """``convert(text)`` if it converts and passes ``ok``; else the argparse error saying ``need``."""
+    try:
+        v = convert(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {need}, got {text!r}") from None
+    if not ok(v):
+        raise argparse.ArgumentTypeError(f"must be {need}, got {text!r}")
+    return v
 
 
 def positive_float(text: str) -> float:
     """A positive finite number (``nan`` and ``inf`` refused)."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text!r}")
-    return v
-
-
-def non_negative_float(text: str) -> float:
-    """A finite number >= 0 (``nan`` and ``inf`` refused)."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (v >= 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"must be a finite number >= 0, got {text!r}")
-    return v
+    return _parse(text, float, lambda v: v > 0 and math.isfinite(v), "a positive finite number")
 
 
 def positive_int(text: str) -> int:
     """An integer >= 1."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
-    return v
+    return _parse(text, int, lambda v: v >= 1, "a positive integer")
 
 
 def seed(text: str) -> int:
     """A seed: an integer >= 0."""
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}")
-    return v
+    return _parse(text, int, lambda v: v >= 0, "a non-negative integer")
