@@ -72,9 +72,12 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(str(exc)) from None
     for r in res.get("panels", [res]):
         failed = ", ".join(f"{a} ({f})" for a, f in r["failed"].items()) or "none"
+        # the others: where each stopped (or still drove) at the end, as the last frame shows
+        rest = [f"{a} ({m})" for a, m in r["end_modes"].items() if a not in r["parked"] and a not in r["failed"]]
         label = f"{r['name']}: " if "panels" in res else ""
         print(
-            f"{label}{r['steps']} steps ({r['time']:.2f} s); parked: {', '.join(r['parked']) or 'none'}; failed: {failed}"
+            f"{label}{r['steps']} steps ({r['time']:.2f} s); parked: {', '.join(r['parked']) or 'none'}; "
+            f"failed: {failed}" + (f"; not parked: {', '.join(rest)}" if rest else "")
         )
     print(f"wrote {res['out']}: {res['frames']} frames")
     return EXIT_OK

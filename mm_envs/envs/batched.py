@@ -21,7 +21,7 @@ from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
 from .info import agent_arrays, violation_name_array
 from .lifecycle import ENDED_LIVE, fixed_agent_set, new_ended
-from .rendering import Renderer
+from .rendering import Renderer, robot_labels
 from .task import EpisodeState, ParkingTask, StepBatch
 
 __all__ = ["BatchedParallelEnv", "batched_parallel_env"]
@@ -261,7 +261,9 @@ class BatchedParallelEnv(EpisodeState):
             return None
         if self._renderer is None:
             self._renderer = Renderer(self.task.scenario, "rgb_array", self.metadata["render_fps"])
-        return self._renderer.frame(self.task.state[env_index], float(self.task.time[env_index]))
+        return self._renderer.frame(
+            self.task.state[env_index], float(self.task.time[env_index]), robot_labels(self.task, env_index)
+        )
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -14,10 +14,11 @@ import gymnasium
 import numpy as np
 
 from mm_envs.core._extras import require
+from mm_envs.core.layout import VIOLATIONS
 from mm_envs.scenario import Scenario
 from mm_envs.viz import plotting
 
-__all__ = ["Renderer", "render_task"]
+__all__ = ["Renderer", "render_task", "robot_labels"]
 
 
 class Renderer:
@@ -35,18 +36,20 @@ class Renderer:
         self._fig: Any = None
         self._window: Any = None
 
-    def frame(self, state: np.ndarray, time: float | None = None) -> np.ndarray:
-        """An RGB frame (H, W, 3) uint8 of ``state`` (n, 9)."""
+    def frame(self, state: np.ndarray, time: float | None = None, labels: list[str] | None = None) -> np.ndarray:
+        """An RGB frame (H, W, 3) uint8 of ``state`` (n, 9), each robot under its label."""
         if self._fig is None:
             Figure = require("matplotlib.figure", "plot", "rendering").Figure
 
             self._fig = Figure(figsize=(5.0, 5.0), dpi=100)  # Agg canvas, no pyplot: headless
         # the same figure every call: render_frame keeps the static workspace as a bitmap
-        return plotting.render_frame(self.scenario, state, time=time, fig=self._fig)
+        return plotting.render_frame(self.scenario, state, time=time, labels=labels, fig=self._fig)
 
-    def render(self, state: np.ndarray, time: float | None = None) -> np.ndarray | None:
+    def render(
+        self, state: np.ndarray, time: float | None = None, labels: list[str] | None = None
+    ) -> np.ndarray | None:
         """Frame for ``"rgb_array"``; for ``"human"`` show it and return None."""
-        img = self.frame(state, time)
+        img = self.frame(state, time, labels)
         if self.render_mode == "rgb_array":
             return img
         import matplotlib.pyplot as plt
@@ -71,6 +74,25 @@ class Renderer:
         self._fig = None
 
 
+def robot_labels(task: Any, row: int) -> list[str]:
+    """What each robot of env ``row`` of a :class:`~mm_envs.envs.task.ParkingTask` has done
+    so far, as a frame shows it: ``"parked"``, ``"failed: <family>"`` (the avoidance family
+    it entered, or ``integration``), or ``""`` while it drives.
+
+    :param task: the task.
+    :param row: the env's row.
+    """
+    labels = []
+    for i in range(task.n):
+        if task.is_success[row, i]:
+            labels.append("parked")
+        elif task.violation[row, i] >= 0:
+            labels.append(f"failed: {VIOLATIONS[task.violation[row, i]]}")
+        else:
+            labels.append("")
+    return labels
+
+
 def render_task(
     renderer: Renderer | None, task: Any, render_mode: str | None, fps: float, time: float
 ) -> tuple[Renderer | None, np.ndarray | None]:
@@ -93,4 +115,4 @@ def render_task(
         renderer = None
     if renderer is None:
         renderer = Renderer(task.scenario, render_mode, fps)
-    return renderer, renderer.render(task.state[0], time)
+    return renderer, renderer.render(task.state[0], time, robot_labels(task, 0))

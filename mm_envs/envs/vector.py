@@ -28,7 +28,7 @@ from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
 from .info import central_arrays
 from .records import PHYS_L, VIEW_ALL_PARKED, VIEW_COST, VIEW_LYAPUNOV, VIEW_SIZE, VIEW_VIOLATION
-from .rendering import Renderer
+from .rendering import Renderer, robot_labels
 from .task import ParkingTask, StepBatch
 
 __all__ = ["MMParkingVectorEnv"]
@@ -250,7 +250,10 @@ class MMParkingVectorEnv(VectorEnv):
         if self._renderer is None:
             self._renderer = Renderer(self.task.scenario, "rgb_array", self.metadata["render_fps"])
         t = self.task.time
-        return tuple(self._renderer.frame(self.task.state[b], float(t[b])) for b in range(self.num_envs))
+        return tuple(
+            self._renderer.frame(self.task.state[b], float(t[b]), robot_labels(self.task, b))
+            for b in range(self.num_envs)
+        )
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._renderer is not None:

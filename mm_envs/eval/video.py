@@ -11,6 +11,7 @@ import numpy as np
 from mm_envs._io import atomic_path, writable_parent
 from mm_envs.core._extras import require
 from mm_envs.core.layout import VIOLATIONS
+from mm_envs.core.parking import Tolerances, end_modes
 from mm_envs.envs.mm_parking_v1 import parallel_env
 from mm_envs.scenario import Scenario
 from mm_envs.viz import plotting
@@ -55,7 +56,8 @@ def render_rollout(
     :param compare: more policies run from the same start (the same ``seed``), drawn side
         by side with ``policy`` in one animation, each panel labelled with its name.
     :param loaders: checkpoint loaders of :func:`~mm_envs.eval.policy.make_policy`.
-    :returns: summary dict (frames, steps, parked and failed agents, output path); with
+    :returns: summary dict (frames, steps, parked and failed agents, each agent's end mode
+        as the last frame labels it, output path); with
         ``compare``, ``"panels"`` holds one such summary per policy.
     """
     imageio = require("imageio.v2", "plot", "writing a rollout video")
@@ -101,11 +103,11 @@ def render_rollout(
             # WebM holds VP8/VP9 only: the writer's default codec (H.264) gives an unreadable file
             codec = {"codec": "libvpx-vp9"} if out.suffix.lower() == ".webm" else {}
             imageio.mimsave(tmp, frames, fps=rate, **codec)
-    summaries = [{k: r[k] for k in ("name", "steps", "time", "parked", "failed")} for r in runs]
+    summaries = [{k: r[k] for k in ("name", "steps", "time", "parked", "failed", "end_modes")} for r in runs]
     result = {
         "out": str(out),
         "frames": len(frames),
-        **{k: summaries[0][k] for k in ("steps", "time", "parked", "failed")},
+        **{k: summaries[0][k] for k in ("steps", "time", "parked", "failed", "end_modes")},
     }
     if compare:
         result["panels"] = summaries
@@ -164,6 +166,12 @@ def _rollout(
                 frames.append(env.render())
                 times.append(steps * env.config.dt)
         dt = env.config.dt
+        # the last frame says how each robot ended (parked, or where it stopped and why),
+        # the modes the benchmark reports (mm_envs.core.parking.end_modes)
+        task, cfg = env.task, env.config
+        tol = Tolerances(cfg.position_tolerance, cfg.angle_tolerance, cfg.speed_tolerance)
+        modes = end_modes(task.scenario, task.state[:1], task.is_success[:1], task.violation[:1], tol)[0]
+        frames[-1] = plotting.render_frame(task.scenario, task.state[0], time=steps * dt, labels=modes)
     finally:
         env.close()
     return {
@@ -175,4 +183,5 @@ def _rollout(
         "dt": dt,
         "parked": parked,
         "failed": failed,
+        "end_modes": dict(zip(env.possible_agents, modes, strict=True)),
     }

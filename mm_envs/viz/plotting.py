@@ -558,6 +558,7 @@ def render_frame(
     state: np.ndarray,
     *,
     time: float | None = None,
+    labels: Sequence[str] | None = None,
     fig: Figure | None = None,
     size: tuple[float, float] = (5.0, 5.0),
     dpi: int = 100,
@@ -571,6 +572,8 @@ def render_frame(
     :param scenario: the scenario being rendered.
     :param state: the joint state, shape (n, 9).
     :param time: simulated time shown above the axes on the right, if given [s].
+    :param labels: one text per robot drawn above its platform in its colour (e.g. its
+        status, ``"parked"``); an empty string draws none. None: no labels.
     :param fig: a Figure from a previous call (or any Figure, which is cleared) to reuse.
     :param size: figure size in inches of a newly created figure.
     :param dpi: resolution of a newly created figure.
@@ -615,10 +618,26 @@ def render_frame(
     if cache["scene"] is None:
         cache["scene"] = _SceneArtists(ax, scenario, alpha=1.0, protective=True, colors=None, fill=True, joints=True)
         cache["clock"] = ax.text(1.0, 1.01, "", transform=ax.transAxes, ha="right", va="bottom", fontsize=8, zorder=10)
+        cache["labels"] = [
+            ax.text(
+                0.0, 0.0, "", ha="center", va="bottom", fontsize=7, color=robot_color(i), fontweight="bold", zorder=10
+            )
+            for i in range(scenario.n_robots)
+        ]
     scene, clock = cache["scene"], cache["clock"]
-    scene.update(scene_geometry(scenario, state))
+    geo = scene_geometry(scenario, state)
+    scene.update(geo)
     clock.set_text("" if time is None else f"t = {time:.2f} s")
-    for art in sorted([*scene.artists, clock], key=lambda x: x.get_zorder()):
+    if labels is not None and len(labels) != scenario.n_robots:
+        raise ValueError(f"labels: one per robot ({scenario.n_robots}), got {len(labels)}")
+    texts = []
+    # above the highest protective circle, so that the label never hides the robot
+    top = geo["centers"][:, :, 1].max(axis=1) + max(scenario.robot.protective_radii) + 0.2
+    for i, art in enumerate(cache["labels"]):
+        art.set_text("" if labels is None else labels[i])
+        art.set_position((geo["platform_center"][i, 0], top[i]))
+        texts.append(art)
+    for art in sorted([*scene.artists, clock, *texts], key=lambda x: x.get_zorder()):
         ax.draw_artist(art)
     rgba = np.asarray(canvas.buffer_rgba())
     return np.ascontiguousarray(rgba[..., :3], dtype=np.uint8)

@@ -81,3 +81,27 @@ def test_a_policy_that_raises_is_one_line(tmp_path: Path, capsys, monkeypatch) -
     err = capsys.readouterr().err
     assert "policy '_broken' failed: ZeroDivisionError" in err and "Traceback" not in err
     assert json.dumps(err)  # one message
+
+
+def test_the_last_frame_and_the_summary_name_each_robots_end(tmp_path: Path) -> None:
+    import imageio.v2 as iio
+
+    from mm_envs.core.parking import Tolerances, end_modes
+    from mm_envs.envs import parallel_env
+    from mm_envs.viz import plotting
+
+    out = tmp_path / "end.gif"
+    res = render_rollout("random2", out, policy="lyapunov", duration=3.0, every=20, seed=3)
+    # the same episode stepped here: the LbCS is residual mode with zero actions
+    env = parallel_env(scenario="random2", action_mode="residual", time_limit=3.0)
+    env.reset(seed=3)
+    while env.agents:
+        env.step({a: np.zeros(4, dtype=np.float32) for a in env.agents})
+    t = env.task
+    modes = end_modes(t.scenario, t.state[:1], t.is_success[:1], t.violation[:1], Tolerances())[0]
+    assert res["end_modes"] == dict(zip(env.possible_agents, modes, strict=True))
+    last = iio.mimread(out)[-1][..., :3].astype(int)
+    labelled = plotting.render_frame(t.scenario, t.state[0], time=3.0, labels=modes).astype(int)
+    plain = plotting.render_frame(t.scenario, t.state[0], time=3.0).astype(int)
+    # the GIF's palette changes colours slightly; the labelled frame is still much the nearer
+    assert np.abs(last - labelled).sum() < 0.5 * np.abs(last - plain).sum()

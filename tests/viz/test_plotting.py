@@ -184,3 +184,30 @@ def test_render_frame_draws_robots_where_they_are() -> None:
     frame2 = plotting.render_frame(sc, moved, fig=fig)
     np.testing.assert_array_equal(_pixel(fig, inside, frame2), [255, 255, 255])
     np.testing.assert_allclose(_pixel(fig, inside + [8.0, 0.0], frame2), fill, atol=12)
+
+
+def test_render_frame_labels_are_drawn_above_their_robot_only() -> None:
+    from matplotlib.figure import Figure
+
+    sc = mm_envs.load_scenario("scenario1")
+    x = sc.initial_state()
+    fig = Figure(figsize=(6.0, 6.0), dpi=100)
+    plain = plotting.render_frame(sc, x, fig=fig).astype(int)
+    labelled = plotting.render_frame(sc, x, labels=["parked", ""], fig=fig).astype(int)
+    changed = np.argwhere(np.abs(labelled - plain).sum(axis=-1) > 0)
+    assert changed.size, "the label was not drawn"
+    # every changed pixel lies above robot 0's platform centre and far from robot 1's
+    geo = plotting.scene_geometry(sc, x)
+    ax = fig.axes[0]
+    px0 = ax.transData.transform(geo["platform_center"][0])
+    px1 = ax.transData.transform(geo["platform_center"][1])
+    rows = frame_rows = plain.shape[0]
+    ys = frame_rows - changed[:, 0]  # pixel rows counted from the bottom, as display coordinates
+    xs = changed[:, 1]
+    assert (ys > px0[1]).all() and np.abs(xs - px0[0]).max() < 60, (px0, xs.min(), xs.max())
+    assert np.hypot(xs - px1[0], ys - px1[1]).min() > 40 or np.abs(px0 - px1).max() < 40
+    # the next frame without labels is the plain frame again (the cached text is cleared)
+    np.testing.assert_array_equal(plotting.render_frame(sc, x, fig=fig), plain)
+    assert rows == labelled.shape[0]
+    with pytest.raises(ValueError, match="labels: one per robot"):
+        plotting.render_frame(sc, x, labels=["parked"], fig=fig)
