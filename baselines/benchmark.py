@@ -185,17 +185,25 @@ def chunk_episodes(
         return f"{type(cause).__name__}: {cause}"
 
 
-def _merge(parts: list[Episodes | str], failure_modes: bool) -> tuple[dict[str, Any], list[np.ndarray]]:
-    """The metrics and paths of a (policy, suite) from its chunks, in order: skipped with the
-    reason of the first chunk that failed (or of the scoring)."""
+def _merge(parts: list[Episodes | str], failure_modes: bool) -> tuple[dict[str, Any], list[np.ndarray], str]:
+    """The metrics and paths of a (policy, suite) from its chunks, in order, and the outcome of
+    its first episode (the one whose path is drawn): skipped with the reason of the first chunk
+    that failed (or of the scoring)."""
     for part in parts:
         if isinstance(part, str):
-            return {"skipped": part}, []
+            return {"skipped": part}, [], "skipped"
     try:
         ep = concat_episodes(parts)  # type: ignore[arg-type]
-        return score(ep, failure_modes), ep.paths
+        return score(ep, failure_modes), ep.paths, _first_episode(ep)
     except Exception as exc:  # noqa: BLE001 - as a failing chunk
-        return {"skipped": f"{type(exc).__name__}: {exc}"}, []
+        return {"skipped": f"{type(exc).__name__}: {exc}"}, [], "skipped"
+
+
+def _first_episode(ep: Episodes) -> str:
+    """The outcome of episode 0, as its trajectory panel is titled: robots parked, and failures."""
+    parked, n = int(ep.is_success[0].sum()), ep.is_success.shape[1]
+    failed = int((ep.violation[0] >= 0).sum())
+    return f"{parked}/{n} parked" + (f", {failed} failed" if failed else "")
 
 
 def run_benchmark(
@@ -285,11 +293,12 @@ def run_benchmark(
         "policy_options": {p.name: policy_config(p, suites[0], **env_kwargs).policy_contract() for p in pols},
     }
     paths: dict[str, dict[str, list[np.ndarray]]] = {}
+    outcomes: dict[str, dict[str, str]] = {}
     for s in suites:
         results["suites"][s] = {"episodes": int(sum(c.shape[0] for c in chunks[s])), "policies": {}}
-        paths[s] = {}
+        paths[s], outcomes[s] = {}, {}
         for k, name in enumerate(names):
-            m, p = _merge(parts[s, k], failure_modes)
+            m, p, outcomes[s][name] = _merge(parts[s, k], failure_modes)
             if "skipped" in m:
                 bar.write(f"{name} skipped on {s}: {m['skipped']}")
             results["suites"][s]["policies"][name] = m
@@ -303,17 +312,24 @@ def run_benchmark(
         write_text(out / "benchmark.md", markdown_table(results))
         write_text(out / "run_info.json", json.dumps(info, indent=2) + "\n")
         if plots:
-            plot_results(results, paths, out)
+            plot_results(results, paths, out, outcomes)
     return BenchmarkRun(results, info)
 
 
-def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.ndarray]]], out: Path) -> list[Path]:
+def plot_results(
+    results: dict[str, Any],
+    paths: dict[str, dict[str, list[np.ndarray]]],
+    out: Path,
+    outcomes: dict[str, dict[str, str]] | None = None,
+) -> list[Path]:
     """The success figure (:func:`baselines.plots.success_figure`) and one grid of example
     end-effector paths per suite (:func:`baselines.plots.trajectory_grid`).
 
     :param results: the output of :func:`run_benchmark`.
     :param paths: suite -> policy -> list of (T, n, 2) paths.
     :param out: output directory.
+    :param outcomes: suite -> policy -> the outcome of the drawn episode (its panel's title,
+        after the name); without it, the panel says the suite's success rate.
     """
     table = {s: r["policies"] for s, r in results["suites"].items()}
     title = f"suite seed {results['seed']}, {results['episodes']} random starts per random suite"
@@ -321,8 +337,13 @@ def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.nda
     if results.get("aggregates"):
         written.append(performance_profiles(results["aggregates"], out / "performance_profiles.png"))
     for suite, by_policy in paths.items():
-        rates = {n: ("skipped" if "skipped" in m else f"{m['success_rate']:.0%}") for n, m in table[suite].items()}
-        written.append(trajectory_grid(suite, by_policy, rates, out / f"trajectories_{suite}.png"))
+        if outcomes is not None:
+            labels = outcomes[suite]
+        else:
+            labels = {
+                n: ("skipped" if "skipped" in m else f"suite {m['success_rate']:.0%}") for n, m in table[suite].items()
+            }
+        written.append(trajectory_grid(suite, by_policy, labels, out / f"trajectories_{suite}.png"))
     return written
 
 

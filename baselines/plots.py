@@ -93,13 +93,13 @@ def success_figure(table: dict[str, dict[str, dict[str, Any]]], path: str | Path
 
 
 def trajectory_grid(
-    suite: str, paths: dict[str, list[np.ndarray]], rates: dict[str, str], path: str | Path, columns: int = 4
+    suite: str, paths: dict[str, list[np.ndarray]], labels: dict[str, str], path: str | Path, columns: int = 4
 ) -> Path:
     """The first recorded episode of each policy on one suite, in a grid.
 
     :param suite: the suite's scenario.
     :param paths: policy -> list of (T, n, 2) end-effector paths (empty: skipped).
-    :param rates: policy -> the label shown after its name (e.g. its success rate).
+    :param labels: policy -> the label shown after its name (the drawn episode's outcome).
     :param path: the PNG to write.
     :param columns: panels per row.
     """
@@ -119,7 +119,7 @@ def trajectory_grid(
             for i in range(traj.shape[1]):
                 ax.plot(traj[:, i, 0], traj[:, i, 1], color=robot_color(i), lw=1.2)
                 ax.plot(traj[0, i, 0], traj[0, i, 1], "o", color=robot_color(i), ms=3)
-        ax.set_title(f"{name} ({rates.get(name, '')})", fontsize=8)
+        ax.set_title(f"{name} ({labels.get(name, '')})", fontsize=8)
         ax.tick_params(labelsize=6)
     fig.suptitle(f"{suite}: first episode of each policy", fontsize=9)
     fig.tight_layout()

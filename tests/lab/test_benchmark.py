@@ -21,6 +21,7 @@ from baselines.policies import SB3Policy  # noqa: E402
 from baselines.report import markdown_table  # noqa: E402
 from mm_envs.cli import main  # noqa: E402
 from mm_envs.envs.config import DEFAULT_ACTION_SCALE, EnvConfig  # noqa: E402
+from mm_envs.eval import make_policy, run_episodes  # noqa: E402
 from mm_envs.eval.metrics import evaluate  # noqa: E402
 from mm_envs.eval.suites import suite_starts  # noqa: E402
 from mm_envs.rl.sb3 import make_vec_env  # noqa: E402
@@ -287,3 +288,19 @@ def test_a_torchrl_file_without_its_agent_count_is_named(tmp_path: Path) -> None
     torch.save({"format": TORCHRL_FORMAT, "policy": None, "meta": {}}, bad)
     with pytest.raises(ValueError, match=r"bad\.pt: a TorchRL policy file needs 'policy' and a positive integer "):
         TorchRLPolicy(bad)
+
+
+def test_a_trajectory_panel_is_titled_with_its_own_episode(monkeypatch, tmp_path: Path) -> None:
+    """The panel shows episode 0 of a suite: its title gives that episode's outcome, not the
+    suite's success rate (which the success figure shows)."""
+    import baselines.benchmark as bm
+
+    titles: dict[str, dict[str, str]] = {}
+    monkeypatch.setattr(bm, "trajectory_grid", lambda suite, paths, labels, path: titles.setdefault(suite, labels))
+    res, _ = run_benchmark(["lyapunov", "zero"], episodes=3, out=tmp_path / "b", suites=["random2"], progress=False)
+    ep = run_episodes(make_policy("lyapunov"), "random2", suite_starts("random2", 3, 0), 1)
+    parked = int(ep.is_success[0].sum())
+    assert titles["random2"]["lyapunov"] == f"{parked}/2 parked"
+    # the zero policy in acceleration mode: episode 0 ends with no robot parked
+    assert titles["random2"]["zero"].startswith("0/2 parked")
+    assert res["suites"]["random2"]["policies"]["lyapunov"]["episodes"] == 3
