@@ -50,6 +50,7 @@ import argparse
 import contextlib
 import json
 import math
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -68,7 +69,7 @@ from mm_envs.eval.rollout import episode_end_modes, run_episodes
 from mm_envs.scenario import platform_center_to_end_effector
 from mm_envs.viz.plotting import draw_workspace
 
-__all__ = ["OUTCOMES", "RoaMap", "roa_batch", "roa_map", "roa_starts"]
+__all__ = ["OUTCOMES", "RoaMap", "describe_outcomes", "roa_batch", "roa_map", "roa_starts"]
 
 OUTCOMES: tuple[str, ...] = (
     "parked",
@@ -238,7 +239,7 @@ def roa_map(
     def report(done: int) -> None:
         if progress:
             starts = min(done * batch, todo.size)  # with Ray, the batches finished
-            print(f"roa {pol.name}: {starts}/{todo.size} starts, {time.time() - t0:.1f} s", flush=True)
+            print(f"roa {pol.name}: {starts}/{todo.size} starts, {time.time() - t0:.1f} s", file=sys.stderr, flush=True)
 
     execution: dict[str, Any] = {"execution": "ray" if ray else "serial", "batch": batch}
     if ray:
@@ -269,6 +270,23 @@ def _summary(m: RoaMap, policy: Policy) -> dict[str, Any]:
         "parked_share": counts["parked"] / max(feasible, 1),
         "median_time_to_park_s": float(np.median(pt)) if pt.size else None,
     }
+
+
+def describe_outcomes(summary: dict[str, Any]) -> str:
+    """One line of a map's summary (``roa.json``'s ``counts``): the share of the feasible starts
+    that park, then every other outcome by its share, largest first.
+
+    :param summary: a policy's entry of ``roa.json`` (``counts``, ``feasible_starts``,
+        ``median_time_to_park_s``).
+    """
+    feasible = max(summary["feasible_starts"], 1)
+    counts = {k: v for k, v in summary["counts"].items() if k != "infeasible" and v}
+    parked = counts.pop("parked", 0)
+    median = summary["median_time_to_park_s"]
+    head = f"parks {parked / feasible:.0%} of {summary['feasible_starts']:,} starts inside D(L)"
+    head += f" (median {median:.1f} s)" if median is not None else ""
+    rest = ", ".join(f"{k} {v / feasible:.0%}" for k, v in sorted(counts.items(), key=lambda kv: -kv[1]))
+    return head + (f"; {rest}" if rest else "")
 
 
 def _timing(m: RoaMap) -> dict[str, Any]:
@@ -464,11 +482,16 @@ def run(args: argparse.Namespace) -> int:
                 out / "roa_vs_policy.png",
             )
             plot_difference(m, maps[1], args.scenario, (pols[0].name, pols[1].name), out / "roa_vs.png")
-    print(json.dumps({k: v for k, v in info.items() if k != "outcomes"}, indent=2))
-    for p, mp in zip(pols, maps, strict=True):
+    # the figures in words (roa.json holds them all)
+    print(f"{args.scenario}, robot {info['robot']}: {args.grid} x {args.grid} x {args.headings} starts")
+    summaries = [info, *([info["vs"]] if args.vs else [])]
+    for p, mp, s in zip(pols, maps, summaries, strict=True):
         t = _timing(mp)
+        print(f"{p.name}: {describe_outcomes(s)}")
+        print(f"  {t['wall_time_s']:.1f} s of rollouts, {t['episodes_per_s']:.0f} episodes/s, {t['tasks']} batches")
+    if args.vs:
         print(
-            f"{p.name}: {t['wall_time_s']:.1f} s of rollouts, {t['episodes_per_s']:.0f} episodes/s, {t['tasks']} batches"
+            f"{pols[0].name} parks {info['vs']['gained']:,} starts {pols[1].name} does not, and loses {info['vs']['lost']:,}"
         )
     where = f"ray, {run_info['cluster_cpus']} CPUs" if args.ray else "serial"
     print(f"wall time {run_info['wall_time_s']:.1f} s ({where})")

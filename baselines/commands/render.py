@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from typing import Any
 
 from mm_envs.commands import EXIT_OK, CommandError
@@ -67,6 +68,7 @@ def run(args: argparse.Namespace) -> int:
             seed=args.seed,
             action_mode=args.action_mode,
             loaders=CHECKPOINT_LOADERS,
+            progress=lambda line: print(line, file=sys.stderr, flush=True),
         )
     except ValueError as exc:
         raise CommandError(str(exc)) from None

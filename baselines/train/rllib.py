@@ -48,6 +48,7 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -94,6 +95,8 @@ _SETTINGS = (
     "eval_episodes",
 )
 _CONFIGS = {"ppo": _ppo.PPOConfig, "appo": _appo.APPOConfig, "sac": _sac.SACConfig}
+# seconds of wall time between two progress lines on stderr
+PROGRESS_EVERY_S = 10.0
 _PROGRESS = ["iteration", "env_steps", "agent_steps", "wall_time_s", "episode_return_mean", "episode_len_mean"]
 
 
@@ -261,13 +264,25 @@ class RllibBackend(Backend):
         return path
 
 
+def _progress_line(row: dict[str, Any], total_steps: int, budget: TimeBudget) -> str:
+    """One line of a run's progress: iteration, env steps of the target, wall time of the limit,
+    the mean episode return of the iteration's sampling."""
+    steps, wall = row["env_steps"], row["wall_time_s"]
+    limit = f" of {budget.limit_s:.0f}" if budget.limit_s > 0 else ""  # 0: no wall-time limit
+    ret = row["episode_return_mean"]
+    return (
+        f"iteration {row['iteration']}: {steps:,} / {total_steps:,} env steps ({min(steps / total_steps, 1.0):.0%}), "
+        f"{wall:.0f}{limit} s" + (f", episode return {ret:.2f}" if ret is not None else "")
+    )
+
+
 def _iterate(algorithm: Any, spec: RunSpec, validator: Validator, budget: TimeBudget, ckpt: _Checkpoints) -> dict:
     """RLlib's training iterations until the step count or the time limit, validating and
     checkpointing on the way, one line of ``OUT/progress.csv`` each; returns the run's figures."""
     out, every_ckpt = Path(spec.out), spec.checkpoint_every
     steps = agent_steps = steps0 = 0
     next_ckpt = every_ckpt
-    t0 = time.time()
+    t0 = next_line = time.time()
     with (out / "progress.csv").open("a" if spec.resume is not None else "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=_PROGRESS)
         if spec.resume is None:
@@ -290,6 +305,9 @@ def _iterate(algorithm: Any, spec: RunSpec, validator: Validator, budget: TimeBu
             fh.flush()
             if spec.verbose >= 2:
                 print(json.dumps(row), flush=True)
+            elif spec.progress and (time.time() >= next_line or steps >= spec.total_steps):
+                print(_progress_line(row, spec.total_steps, budget), file=sys.stderr, flush=True)
+                next_line = time.time() + PROGRESS_EVERY_S
             if validator.due(steps):
                 ckpt.save()
                 path = ckpt.module(out / "checkpoints" / f"step_{steps}")

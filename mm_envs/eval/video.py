@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,8 @@ __all__ = ["VIDEO_SUFFIXES", "render_rollout"]
 
 # the animation formats imageio writes (MP4 and the other video formats need imageio-ffmpeg)
 VIDEO_SUFFIXES = (".gif", ".mp4", ".webm", ".avi", ".mkv", ".mov")
+# seconds of wall time between two progress lines of a rollout
+REPORT_EVERY_S = 5.0
 # frame rates an animation may have: slower is a slide show, faster than GIF's 10 ms delays can hold
 MIN_FPS, MAX_FPS = 0.1, 100.0
 
@@ -38,6 +41,7 @@ def render_rollout(
     action_mode: str | None = None,
     compare: Sequence[Policy | str] = (),
     loaders: Sequence[PolicyLoader] = (),
+    progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Roll out a policy in the ParallelEnv and write an animation (GIF, MP4, ...).
 
@@ -56,6 +60,8 @@ def render_rollout(
     :param compare: more policies run from the same start (the same ``seed``), drawn side
         by side with ``policy`` in one animation, each panel labelled with its name.
     :param loaders: checkpoint loaders of :func:`~mm_envs.eval.policy.make_policy`.
+    :param progress: called with a line of progress (the simulated time of each rollout, every
+        few seconds of wall time, and the encoding); None: silent.
     :returns: summary dict (frames, steps, parked and failed agents, each agent's end mode
         as the last frame labels it, output path); with
         ``compare``, ``"panels"`` holds one such summary per policy.
@@ -71,7 +77,8 @@ def render_rollout(
     out = Path(out)
     writable_parent(out, "out")  # before the rollouts: an unusable path must not cost the whole run
     pols = [_policy(p, seed, action_mode, loaders) for p in (policy, *compare)]
-    runs = [_rollout(scenario, pol, duration, every, seed) for pol in pols]
+    say = progress if progress is not None else _silent
+    runs = [_rollout(scenario, pol, duration, every, seed, say) for pol in pols]
     # the video's clock: the first panel's recorded interval; every panel shows, at each video
     # time, its latest frame recorded at or before it (panels of other dt play at the same speed)
     step = runs[0]["dt"] * every
@@ -96,6 +103,7 @@ def render_rollout(
             f"the real-time frame rate 1 / (dt x every) = {rate:g} is outside [{MIN_FPS:g}, {MAX_FPS:g}]; "
             "set fps (--fps) or every (--every)"
         )
+    say(f"encoding {len(frames)} frames into {out}")
     with atomic_path(out) as tmp:
         if out.suffix.lower() == ".gif":
             imageio.mimsave(tmp, frames, duration=1000.0 / rate, loop=0)
@@ -112,6 +120,10 @@ def render_rollout(
     if compare:
         result["panels"] = summaries
     return result
+
+
+def _silent(line: str) -> None:
+    """No progress lines."""
 
 
 def _policy(spec: Policy | str, seed: int | None, action_mode: str | None, loaders: Sequence[PolicyLoader]) -> Policy:
@@ -134,6 +146,7 @@ def _rollout(
     duration: float,
     every: int,
     seed: int | None,
+    say: Callable[[str], None],
 ) -> dict[str, Any]:
     """One episode of ``policy`` (see :func:`render_rollout`): its frames and summary."""
     policy.reset()
@@ -149,6 +162,7 @@ def _rollout(
         frames = [env.render()]
         times = [0.0]
         steps = 0
+        next_report = time.monotonic() + REPORT_EVERY_S
         parked: list[str] = []
         failed: dict[str, str] = {}
         while env.agents:
@@ -165,6 +179,11 @@ def _rollout(
             if steps % every == 0 or not env.agents:
                 frames.append(env.render())
                 times.append(steps * env.config.dt)
+            if time.monotonic() >= next_report or not env.agents:
+                say(
+                    f"render {policy.name}: {steps * env.config.dt:.1f} / {duration:g} s simulated, {len(frames)} frames"
+                )
+                next_report = time.monotonic() + REPORT_EVERY_S
         dt = env.config.dt
         # the last frame says how each robot ended (parked, or where it stopped and why),
         # the modes the benchmark reports (mm_envs.core.parking.end_modes)

@@ -105,3 +105,11 @@ def test_the_last_frame_and_the_summary_name_each_robots_end(tmp_path: Path) -> 
     plain = plotting.render_frame(t.scenario, t.state[0], time=3.0).astype(int)
     # the GIF's palette changes colours slightly; the labelled frame is still much the nearer
     assert np.abs(last - labelled).sum() < 0.5 * np.abs(last - plain).sum()
+
+
+def test_progress_lines_report_each_rollout_and_the_encoding(tmp_path: Path) -> None:
+    lines: list[str] = []
+    res = render_rollout("scenario1", tmp_path / "p.gif", duration=1.0, every=5, progress=lines.append)
+    # at least the end of the rollout, with its simulated time and frames, then the encoding
+    assert lines[-2] == f"render lyapunov: 1.0 / 1 s simulated, {res['frames']} frames", lines
+    assert lines[-1] == f"encoding {res['frames']} frames into {tmp_path / 'p.gif'}"

@@ -72,7 +72,7 @@ def test_roa_verdicts_equal_the_envs_own_episode_endings(scenario: str, robot: i
     assert len(seen) >= 2, seen  # the sample covers more than one outcome
 
 
-def test_roa_cli_writes_maps_and_the_difference(tmp_path: Path) -> None:
+def test_roa_cli_writes_maps_and_the_difference(tmp_path: Path, capsys) -> None:
     from mm_envs.cli import main
 
     out = tmp_path / "roa"
@@ -99,6 +99,12 @@ def test_roa_cli_writes_maps_and_the_difference(tmp_path: Path) -> None:
     assert info["vs"]["gained"] == info["counts"]["parked"] > 0 and info["vs"]["lost"] == 0  # gains of --policy
     for png in ("roa.png", "roa_vs.png", "roa_vs_policy.png"):
         assert (out / png).stat().st_size > 1000
+    # stdout is a few lines in words, not the JSON record: the shares of roa.json's counts
+    printed = capsys.readouterr().out
+    assert "{" not in printed and len(printed.splitlines()) <= 8, printed
+    feasible = info["feasible_starts"]
+    assert f"lyapunov: parks {info['counts']['parked'] / feasible:.0%} of {feasible:,} starts inside D(L)" in printed
+    assert f"zero: parks 0% of {info['vs']['feasible_starts']:,} starts" in printed
     assert main(["roa", "random1", "--robot", "mm7", "--out", str(out)]) == 2
     assert main(["roa", "random1", "--grid", "0", "--out", str(out)]) == 2
 

@@ -51,9 +51,11 @@ def _train(out: Path, **kw) -> Path:
     return train(RunSpec(backend="rllib", **args))
 
 
-def test_one_ppo_iteration_on_random2_then_restore_and_benchmark(tmp_path: Path) -> None:
+def test_one_ppo_iteration_on_random2_then_restore_and_benchmark(tmp_path: Path, capsys) -> None:
     out = tmp_path / "run"
     path = _train(out)
+    # a progress line per iteration on stderr (at most every 10 s; the last one always)
+    assert "iteration 1: 200 / 1 env steps (100%), " in capsys.readouterr().err
     assert not ray.is_initialized()  # the local instance it started is shut down
     info = json.loads((out / "train_info.json").read_text())
     assert info["status"] == "done" and info["backend"] == "rllib" and info["stopped_by"] == "total timesteps"
