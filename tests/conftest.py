@@ -9,10 +9,23 @@ experiments, Ray instances, tutorials run end to end) and the training runs in s
 
 from __future__ import annotations
 
+import importlib.util
+
 import pytest
 
 # test directories whose every test is slow
 SLOW_DIRS = frozenset({"marl", "ray"})
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    # torch's default of one thread per core spins its workers against the tests' own work:
+    # on 2 shared cores a small MLP update took 110-280 ms with 2 threads against 12 ms with 1
+    # (the CLI defaults to 1 too, --torch-threads). Only where torch is installed: the core
+    # install's tests run without it
+    if importlib.util.find_spec("torch") is not None:
+        import torch
+
+        torch.set_num_threads(1)
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
