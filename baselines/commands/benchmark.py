@@ -5,12 +5,15 @@ from __future__ import annotations
 import argparse
 
 from baselines.commands import add_ray_arguments
+from mm_envs.commands import CommandError
 from mm_envs.commands.argtypes import positive_float, positive_int, seed
 
-__all__ = ["MAX_EPISODES", "add_arguments", "run"]
+__all__ = ["DEFAULT_EPISODES", "MAX_EPISODES", "QUICK_EPISODES", "add_arguments", "episode_count", "run"]
 
 # the most random starts per suite: more is hours of work, refused before any of it
 MAX_EPISODES = 100_000
+DEFAULT_EPISODES = 100  # the published tables'
+QUICK_EPISODES = 10  # --quick
 
 
 def episodes(text: str) -> int:
@@ -42,8 +45,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--episodes",
         type=episodes,
-        default=100,
-        help=f"random starts per random suite (default 100, at most {MAX_EPISODES:,})",
+        default=None,
+        help=f"random starts per random suite (default {DEFAULT_EPISODES}, at most {MAX_EPISODES:,})",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"a first look in seconds: {QUICK_EPISODES} random starts per random suite instead of "
+        f"{DEFAULT_EPISODES} (wide intervals; the published tables use {DEFAULT_EPISODES})",
     )
     p.add_argument("--seed", type=seed, default=0, help="suite seed (default 0)")
     p.add_argument("--out", default="runs/benchmark", help="output directory (default runs/benchmark)")
@@ -77,11 +86,27 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_ray_arguments(p, "each (policy, suite, chunk)", "benchmark.json is")
 
 
+def episode_count(args: argparse.Namespace) -> int:
+    """Random starts per random suite: ``--episodes``, ``--quick`` or the default.
+
+    :param args: the parsed flags.
+    :raises CommandError: both ``--quick`` and ``--episodes``.
+    """
+    if args.quick and args.episodes is not None:
+        raise CommandError(
+            f"--quick runs {QUICK_EPISODES} episodes per random suite; give --quick or --episodes, not both"
+        )
+    if args.quick:
+        return QUICK_EPISODES
+    return DEFAULT_EPISODES if args.episodes is None else args.episodes
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the command (its module imports the kernels, so it is imported here, when the command runs).
 
     :param args: the parsed flags.
     """
+    args.episodes = episode_count(args)  # before any import: a flag mistake costs nothing
     from baselines import benchmark
 
     return benchmark.run(args)

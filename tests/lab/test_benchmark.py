@@ -304,3 +304,16 @@ def test_a_trajectory_panel_is_titled_with_its_own_episode(monkeypatch, tmp_path
     # the zero policy in acceleration mode: episode 0 ends with no robot parked
     assert titles["random2"]["zero"].startswith("0/2 parked")
     assert res["suites"]["random2"]["policies"]["lyapunov"]["episodes"] == 3
+
+
+def test_quick_runs_ten_episodes_and_refuses_an_episode_count_beside_it(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "quick"
+    argv = ["benchmark", "lyapunov", "--quick", "--suites", "random1", "--no-plots", "--no-progress"]
+    assert main([*argv, "--out", str(out)]) == 0
+    saved = json.loads((out / "benchmark.json").read_text())
+    assert saved["episodes"] == 10 and saved["suites"]["random1"]["policies"]["lyapunov"]["episodes"] == 10
+    capsys.readouterr()
+    assert main([*argv, "--episodes", "5", "--out", str(tmp_path / "both")]) == 2
+    err = capsys.readouterr().err
+    assert "give --quick or --episodes, not both" in err and "Traceback" not in err
+    assert not (tmp_path / "both").exists()
