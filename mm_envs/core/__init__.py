@@ -6,6 +6,7 @@ sampling, the parking definition and :func:`simulate`. Imports the scenario laye
 """
 
 from . import (
+    _compile_notice,  # noqa: F401  (says once when the kernels compile: a first run is long)
     _kernel_cache,  # noqa: F401  (first: drops stale compiled kernels)
     _threads,  # noqa: F401  (before any kernel: the threading layer and wait policy)
 )
