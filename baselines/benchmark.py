@@ -356,7 +356,7 @@ def run(args: argparse.Namespace) -> int:
     res, info = run_benchmark(
         args.policies,
         episodes=args.episodes,
-        seed=args.seed,
+        seed=args.suite_seed,
         out=args.out,
         suites=args.suites or (*FIXED_SUITES, *RANDOM_SUITES),
         plots=not args.no_plots,

@@ -2,7 +2,7 @@
 
     mm-envs roa random1 --grid 64 --headings 8 --out runs/roa_random1
     mm-envs roa scenario1 --robot mm2 --policy lyapunov --out runs/roa_s1_mm2
-    mm-envs roa random1 --policy baselines/checkpoints/sac_residual_wrapped_random1.zip --vs lyapunov
+    mm-envs roa random1 --policy baselines/checkpoints/sac_residual_wrapped_random1.zip --compare lyapunov
 
 The paper leaves the region of attraction of its controller as future work; this maps
 it on a grid. For each cell of an N x N grid over the workspace (the cell's centre is
@@ -39,7 +39,7 @@ serial and ``--ray`` runs), ``OUT/run_info.json`` (how the run executed, as the
 benchmark's: ``execution``, ``address``, ``batch``, ``tasks``, ``cluster_cpus``, ``nodes``,
 ``ray_start_s``, ``wall_time_s``, and per policy its map's ``wall_time_s``, ``episodes_per_s`` and ``tasks``)
 and ``OUT/roa.png`` (one panel per heading and the fraction of headings parked per cell).
-``--vs B`` also runs policy B on the same starts and draws ``OUT/roa_vs.png``: per cell
+``--compare B`` also runs policy B on the same starts and draws ``OUT/roa_vs.png``: per cell
 the fraction of headings parked by the policy minus that of B, and counts the starts gained
 and lost.
 """
@@ -417,7 +417,7 @@ def run(args: argparse.Namespace) -> int:
     specs = [args.policy] + ([args.vs] if args.vs else [])
     pols = [make_policy(s) for s in specs]
     if len(pols) == 2 and pols[0].name == pols[1].name:
-        raise ValueError(f"--policy and --vs are the same policy {pols[0].name!r}; label one NAME=SPEC")
+        raise ValueError(f"--policy and --compare are the same policy {pols[0].name!r}; label one NAME=SPEC")
     ray_start = 0.0
     with contextlib.ExitStack() as stack:
         if args.ray:  # one Ray session for every map

@@ -119,7 +119,7 @@ COMMANDS: list[Command] = [
         "baselines.commands.roa",
         "region-of-attraction map of a policy: which starts on a grid of positions and headings park",
         "Map from which starts a policy parks: a grid of one robot's platform positions x headings, the "
-        "others at the scenario's start; writes roa.npz, roa.json and PNG maps (--vs B: the difference map).",
+        "others at the scenario's start; writes roa.npz, roa.json and PNG maps (--compare B: the difference map).",
         _LAB_ERRORS,
     ),
     Command(

@@ -106,7 +106,7 @@ def test_integration_error_exit_code_2(monkeypatch: pytest.MonkeyPatch, capsys: 
 
 def test_no_plot_and_options_in_process(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "np"
-    assert cli.main(["simulate", "scenario1", "--duration", "2", "--dt", "0.1", "--out", str(out), "--no-plot"]) == 0
+    assert cli.main(["simulate", "scenario1", "--duration", "2", "--dt", "0.1", "--out", str(out), "--no-plots"]) == 0
     stdout = capsys.readouterr().out
     assert (out / "trajectory.npz").is_file() and (out / "summary.json").is_file()
     assert not any((out / p).exists() for p in PNGS)
@@ -214,7 +214,7 @@ def test_core_commands_never_import_baselines(tmp_path: Path) -> None:
 def test_unwritable_out_exit_code_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     blocker = tmp_path / "a_file"
     blocker.write_text("not a directory")
-    assert cli.main(["simulate", "scenario1", "--duration", "1", "--out", str(blocker), "--no-plot"]) == 2
+    assert cli.main(["simulate", "scenario1", "--duration", "1", "--out", str(blocker), "--no-plots"]) == 2
     captured = capsys.readouterr()
     assert str(blocker) in captured.err
     assert "mm1" in captured.out  # the table is still printed
@@ -272,3 +272,29 @@ def test_the_help_of_checkpoint_loaders_says_they_run_code(command: str, capsys:
     assert cli.main([command, "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
     assert "can run code stored in" in text and "trust" in text
+
+
+@pytest.mark.parametrize(
+    ("command", "old", "new", "dest", "value"),
+    [
+        (["simulate", "scenario1"], ["--no-plot"], "--no-plots", "no_plots", True),
+        (["roa", "random1"], ["--vs", "zero"], "--compare", "vs", "zero"),
+        (["render", "random1"], ["--duration", "2.5"], "--time-limit", "time_limit", 2.5),
+        (["benchmark", "lyapunov"], ["--seed", "3"], "--suite-seed", "suite_seed", 3),
+    ],
+)
+def test_a_renamed_flags_old_spelling_still_works_and_says_which_replaces_it(
+    command: list[str], old: list[str], new: str, dest: str, value: object, capsys
+) -> None:
+    parser = cli.build_parser(command[0])
+    args = parser.parse_args([*command, *old])
+    err = capsys.readouterr().err
+    assert getattr(args, dest) == value
+    assert f"{old[0]} is deprecated and will be removed in 0.8; use {new}" in err
+    # the new spelling sets the same value, silently; the old one is not in --help
+    new_args = parser.parse_args([*command, new, *old[1:]])
+    assert getattr(new_args, dest) == value and capsys.readouterr().err == ""
+    with pytest.raises(SystemExit):
+        parser.parse_args([*command, "--help"])
+    shown = capsys.readouterr().out
+    assert new in shown and f"{old[0]} " not in shown.replace(new, "")

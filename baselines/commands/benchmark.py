@@ -6,7 +6,7 @@ import argparse
 
 from baselines.commands import add_ray_arguments
 from mm_envs.commands import CommandError
-from mm_envs.commands.argtypes import positive_float, positive_int, seed
+from mm_envs.commands.argtypes import add_deprecated, positive_float, positive_int, seed
 
 __all__ = ["DEFAULT_EPISODES", "MAX_EPISODES", "QUICK_EPISODES", "add_arguments", "episode_count", "run"]
 
@@ -54,7 +54,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help=f"a first look in seconds: {QUICK_EPISODES} random starts per random suite instead of "
         f"{DEFAULT_EPISODES} (wide intervals; the published tables use {DEFAULT_EPISODES})",
     )
-    p.add_argument("--seed", type=seed, default=0, help="suite seed (default 0)")
+    p.add_argument(
+        "--suite-seed",
+        type=seed,
+        default=0,
+        metavar="SEED",
+        help="suite seed: the seed that draws the random starts (default 0, the held-out starts; training "
+        "validates on 1)",
+    )
+    add_deprecated(p, "--seed", "--suite-seed", "suite_seed", type=seed)
     p.add_argument("--out", default="runs/benchmark", help="output directory (default runs/benchmark)")
     p.add_argument("--overwrite", action="store_true", help="replace the benchmark an --out directory holds already")
     p.add_argument(

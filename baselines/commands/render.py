@@ -8,7 +8,7 @@ import sys
 from typing import Any
 
 from mm_envs.commands import EXIT_OK, CommandError
-from mm_envs.commands.argtypes import positive_float, positive_int, seed
+from mm_envs.commands.argtypes import add_deprecated, positive_float, positive_int, seed
 
 __all__ = ["add_arguments", "run"]
 
@@ -35,7 +35,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="more policies from the same start, drawn side by side with --policy in one animation",
     )
     p.add_argument("--out", default="run.gif", help="output file (default: run.gif)")
-    p.add_argument("--duration", type=positive_float, default=60.0, help="episode time limit [s] (default: 60)")
+    p.add_argument(
+        "--time-limit", type=positive_float, default=60.0, metavar="S", help="episode time limit [s] (default: 60)"
+    )
+    add_deprecated(p, "--duration", "--time-limit", "time_limit", type=positive_float)
     p.add_argument("--every", type=positive_int, default=2, help="keep every k-th frame (default: 2)")
     p.add_argument("--fps", type=positive_float, default=None, help="animation frame rate (default: real time)")
     p.add_argument("--seed", type=seed, default=None, help="reset seed >= 0 (random starts, random policy)")
@@ -62,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
             args.out,
             policy=policy,
             compare=compare,
-            duration=args.duration,
+            duration=args.time_limit,
             fps=args.fps,
             every=args.every,
             seed=args.seed,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from baselines.commands import add_ray_arguments
-from mm_envs.commands.argtypes import positive_int
+from mm_envs.commands.argtypes import add_deprecated, positive_int
 
 __all__ = ["add_arguments", "run"]
 
@@ -23,7 +23,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="any policy the benchmark takes (default lyapunov); a checkpoint is unpickled, which can run code stored "
         "in it: load only files you trust",
     )
-    p.add_argument("--vs", default=None, metavar="POLICY", help="also map this policy and draw the difference")
+    p.add_argument(
+        "--compare",
+        dest="vs",
+        default=None,
+        metavar="POLICY",
+        help="also map this policy and draw the difference (roa_vs.png)",
+    )
+    add_deprecated(p, "--vs", "--compare", "vs")
     p.add_argument("--grid", type=positive_int, default=64, help="cells per side, N (default 64)")
     p.add_argument("--headings", type=positive_int, default=8, help="headings per cell, K (default 8)")
     p.add_argument(

@@ -7,7 +7,7 @@ import argparse
 import sys
 
 from . import EXIT_FAILED, EXIT_OK, CommandError
-from .argtypes import positive_float
+from .argtypes import add_deprecated, positive_float
 
 __all__ = ["add_arguments", "run"]
 
@@ -33,7 +33,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--out", metavar="DIR", default=None, help="write trajectory.npz, summary.json and the figures into DIR"
     )
-    p.add_argument("--no-plot", action="store_true", help="with --out, skip the PNG figures")
+    p.add_argument("--no-plots", action="store_true", help="with --out, skip the PNG figures")
+    add_deprecated(p, "--no-plot", "--no-plots", "no_plots", flag=True)
     p.add_argument("--strict", action="store_true", help="exit with code 1 unless every robot parks")
 
 
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         if args.out is not None:
             written += traj.save(args.out)
-            if not args.no_plot:
+            if not args.no_plots:
                 try:
                     from mm_envs.viz import plotting
 

@@ -542,7 +542,7 @@ def test_cli_render_writes_a_gif(tmp_path) -> None:
     from mm_envs.cli import main
 
     out = tmp_path / "run.gif"
-    assert main(["render", "random1", "--policy", "random", "--out", str(out), "--duration", "1", "--seed", "0"]) == 0
+    assert main(["render", "random1", "--policy", "random", "--out", str(out), "--time-limit", "1", "--seed", "0"]) == 0
     assert out.stat().st_size > 0
 
 

@@ -40,7 +40,7 @@ def test_compared_panels_are_lined_up_by_time_not_by_frame(tmp_path: Path) -> No
 
 @pytest.mark.parametrize("fps", ["1e-9", "1e9", "nan"])
 def test_a_frame_rate_out_of_range_is_refused_at_once(tmp_path: Path, capsys, fps: str) -> None:
-    assert main(["render", "scenario1", "--fps", fps, "--duration", "1", "--out", str(tmp_path / "x.gif")]) == 2
+    assert main(["render", "scenario1", "--fps", fps, "--time-limit", "1", "--out", str(tmp_path / "x.gif")]) == 2
     err = capsys.readouterr().err
     assert "--fps" in err or "fps" in err.split("error:")[1], err
     assert "Traceback" not in err and not (tmp_path / "x.gif").exists()
@@ -72,7 +72,7 @@ def _broken(obs):
 def test_a_policy_that_raises_is_one_line(tmp_path: Path, capsys, monkeypatch) -> None:
     monkeypatch.syspath_prepend(str(Path(__file__).parent))
     spec = f"{Path(__file__).stem}:_broken"
-    assert main(["render", "scenario1", "--policy", spec, "--duration", "1", "--out", str(tmp_path / "x.gif")]) == 2
+    assert main(["render", "scenario1", "--policy", spec, "--time-limit", "1", "--out", str(tmp_path / "x.gif")]) == 2
     err = capsys.readouterr().err
     assert "policy '_broken' failed: ZeroDivisionError: the policy's own bug" in err and "Traceback" not in err
     assert (

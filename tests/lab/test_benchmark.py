@@ -123,10 +123,10 @@ def test_render_a_checkpoint_side_by_side_with_the_lbcs(tmp_path: Path) -> None:
     ckpt = ROOT / "baselines/checkpoints/sac_residual_wrapped_random1.zip"
     out = tmp_path / "cmp.gif"
     args = ["render", "random2", "--policy", str(ckpt), "--compare", "lyapunov", "--seed", "4"]
-    assert main([*args, "--duration", "2", "--every", "5", "--out", str(out)]) == 0
+    assert main([*args, "--time-limit", "2", "--every", "5", "--out", str(out)]) == 0
     frames = imageio.mimread(out)
     alone = tmp_path / "alone.gif"
-    assert main(["render", "random2", "--seed", "4", "--duration", "2", "--every", "5", "--out", str(alone)]) == 0
+    assert main(["render", "random2", "--seed", "4", "--time-limit", "2", "--every", "5", "--out", str(alone)]) == 0
     single = imageio.mimread(alone)
     assert len(frames) == len(single) and frames[0].shape[1] == 2 * single[0].shape[1]
     assert frames[0].shape[0] > single[0].shape[0]  # the label strip

@@ -85,7 +85,7 @@ def test_roa_cli_writes_maps_and_the_difference(tmp_path: Path, capsys) -> None:
         "2",
         "--policy",
         "lyapunov",
-        "--vs",
+        "--compare",
         "zero",
         "--out",
         str(out),

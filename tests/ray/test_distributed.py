@@ -139,7 +139,7 @@ def test_benchmark_cli_on_two_nodes_is_the_serial_benchmark(tmp_path: Path, two_
 
 def test_roa_on_ray_is_the_serial_map(tmp_path: Path, local_ray: Any) -> None:
     args = ["roa", "random1", "--grid", "4", "--headings", "2", "--batch", "8", "--policy", "random"]
-    args += ["--vs", "lyapunov", "--no-plots"]
+    args += ["--compare", "lyapunov", "--no-plots"]
     assert main([*args, "--out", str(tmp_path / "serial")]) == 0
     assert main([*args, "--out", str(tmp_path / "ray"), "--ray"]) == 0
     assert (tmp_path / "ray" / "roa.json").read_text() == (tmp_path / "serial" / "roa.json").read_text()

@@ -89,7 +89,9 @@ def test_one_ppo_iteration_on_random2_then_restore_and_benchmark(tmp_path: Path,
 
     # mm-envs render takes it too
     gif = tmp_path / "ppo.gif"
-    assert main(["render", "random2", "--policy", str(out / "best_policy"), "--duration", "1", "--out", str(gif)]) == 0
+    assert (
+        main(["render", "random2", "--policy", str(out / "best_policy"), "--time-limit", "1", "--out", str(gif)]) == 0
+    )
     assert gif.stat().st_size > 0
 
     # --resume continues the counters and the validation record
