@@ -396,7 +396,12 @@ def _robot_index(scenario: str, robot: str | None) -> int:
         return names.index(robot)
     if robot.isdigit() and int(robot) < len(names):
         return int(robot)
-    raise ValueError(f"--robot {robot}: {scenario} has the robots {names} (or an index 0-{len(names) - 1})")
+    agents = [f"mm_{i}" for i in range(len(names))]  # the envs' agent ids of the same robots
+    if robot in agents:
+        return agents.index(robot)
+    raise ValueError(
+        f"--robot {robot}: {scenario} has the robots {names} (agents {agents}, or an index 0-{len(names) - 1})"
+    )
 
 
 def run(args: argparse.Namespace) -> int:

@@ -76,12 +76,14 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise CommandError(str(exc)) from None
     for r in res.get("panels", [res]):
-        failed = ", ".join(f"{a} ({f})" for a, f in r["failed"].items()) or "none"
+        name = r["robot_names"]  # the scenario's names of the robots, as the other commands print them
+        failed = ", ".join(f"{name[a]} ({f})" for a, f in r["failed"].items()) or "none"
         # the others: where each stopped (or still drove) at the end, as the last frame shows
-        rest = [f"{a} ({m})" for a, m in r["end_modes"].items() if a not in r["parked"] and a not in r["failed"]]
+        rest = [f"{name[a]} ({m})" for a, m in r["end_modes"].items() if a not in r["parked"] and a not in r["failed"]]
+        parked = ", ".join(name[a] for a in r["parked"]) or "none"
         label = f"{r['name']}: " if "panels" in res else ""
         print(
-            f"{label}{r['steps']} steps ({r['time']:.2f} s); parked: {', '.join(r['parked']) or 'none'}; "
+            f"{label}{r['steps']} steps ({r['time']:.2f} s); parked: {parked}; "
             f"failed: {failed}" + (f"; not parked: {', '.join(rest)}" if rest else "")
         )
     print(f"wrote {res['out']}: {res['frames']} frames")

@@ -76,18 +76,19 @@ class Renderer:
 
 def robot_labels(task: Any, row: int) -> list[str]:
     """What each robot of env ``row`` of a :class:`~mm_envs.envs.task.ParkingTask` has done
-    so far, as a frame shows it: ``"parked"``, ``"failed: <family>"`` (the avoidance family
-    it entered, or ``integration``), or ``""`` while it drives.
+    so far, as a frame shows it, after its name in the scenario: ``"mm1: parked"``,
+    ``"mm1: failed: <family>"`` (the avoidance family it entered, or ``integration``), or
+    ``""`` while it drives.
 
     :param task: the task.
     :param row: the env's row.
     """
     labels = []
-    for i in range(task.n):
+    for i, robot in enumerate(task.scenario.robots):
         if task.is_success[row, i]:
-            labels.append("parked")
+            labels.append(f"{robot.name}: parked")
         elif task.violation[row, i] >= 0:
-            labels.append(f"failed: {VIOLATIONS[task.violation[row, i]]}")
+            labels.append(f"{robot.name}: failed: {VIOLATIONS[task.violation[row, i]]}")
         else:
             labels.append("")
     return labels

@@ -63,7 +63,7 @@ def render_rollout(
     :param progress: called with a line of progress (the simulated time of each rollout, every
         few seconds of wall time, and the encoding); None: silent.
     :returns: summary dict (frames, steps, parked and failed agents, each agent's end mode
-        as the last frame labels it, output path); with
+        as the last frame labels it, each agent's robot name in the scenario, output path); with
         ``compare``, ``"panels"`` holds one such summary per policy.
     """
     imageio = require("imageio.v2", "plot", "writing a rollout video")
@@ -111,11 +111,12 @@ def render_rollout(
             # WebM holds VP8/VP9 only: the writer's default codec (H.264) gives an unreadable file
             codec = {"codec": "libvpx-vp9"} if out.suffix.lower() == ".webm" else {}
             imageio.mimsave(tmp, frames, fps=rate, **codec)
-    summaries = [{k: r[k] for k in ("name", "steps", "time", "parked", "failed", "end_modes")} for r in runs]
+    keys = ("steps", "time", "parked", "failed", "end_modes", "robot_names")
+    summaries = [{k: r[k] for k in ("name", *keys)} for r in runs]
     result = {
         "out": str(out),
         "frames": len(frames),
-        **{k: summaries[0][k] for k in ("steps", "time", "parked", "failed", "end_modes")},
+        **{k: summaries[0][k] for k in keys},
     }
     if compare:
         result["panels"] = summaries
@@ -190,7 +191,9 @@ def _rollout(
         task, cfg = env.task, env.config
         tol = Tolerances(cfg.position_tolerance, cfg.angle_tolerance, cfg.speed_tolerance)
         modes = end_modes(task.scenario, task.state[:1], task.is_success[:1], task.violation[:1], tol)[0]
-        frames[-1] = plotting.render_frame(task.scenario, task.state[0], time=steps * dt, labels=modes)
+        names = [r.name for r in task.scenario.robots]
+        labels = [f"{name}: {mode}" for name, mode in zip(names, modes, strict=True)]
+        frames[-1] = plotting.render_frame(task.scenario, task.state[0], time=steps * dt, labels=labels)
     finally:
         env.close()
     return {
@@ -203,4 +206,6 @@ def _rollout(
         "parked": parked,
         "failed": failed,
         "end_modes": dict(zip(env.possible_agents, modes, strict=True)),
+        # agent mm_<i> is robot i of the scenario: the names its file gives, which outputs show
+        "robot_names": dict(zip(env.possible_agents, names, strict=True)),
     }

@@ -100,8 +100,10 @@ def test_the_last_frame_and_the_summary_name_each_robots_end(tmp_path: Path) -> 
     t = env.task
     modes = end_modes(t.scenario, t.state[:1], t.is_success[:1], t.violation[:1], Tolerances())[0]
     assert res["end_modes"] == dict(zip(env.possible_agents, modes, strict=True))
+    assert res["robot_names"] == {"mm_0": "mm1", "mm_1": "mm2"}  # agent mm_<i> is the scenario's robot i
     last = iio.mimread(out)[-1][..., :3].astype(int)
-    labelled = plotting.render_frame(t.scenario, t.state[0], time=3.0, labels=modes).astype(int)
+    labels = [f"{r.name}: {m}" for r, m in zip(t.scenario.robots, modes, strict=True)]
+    labelled = plotting.render_frame(t.scenario, t.state[0], time=3.0, labels=labels).astype(int)
     plain = plotting.render_frame(t.scenario, t.state[0], time=3.0).astype(int)
     # the GIF's palette changes colours slightly; the labelled frame is still much the nearer
     assert np.abs(last - labelled).sum() < 0.5 * np.abs(last - plain).sum()

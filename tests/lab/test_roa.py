@@ -135,3 +135,12 @@ def test_roa_refuses_bad_flags_and_a_used_out_before_any_work(tmp_path: Path, ca
     assert main(argv) == 0
     assert not (out / "roa.png").exists(), "no file of the old run is left beside the new one"
     assert sorted(p.name for p in out.iterdir()) == ["roa.json", "roa.npz", "run_info.json"]
+
+
+def test_the_robot_is_named_by_its_scenario_name_its_agent_id_or_its_index() -> None:
+    from baselines.roa import _robot_index
+
+    assert [_robot_index("scenario1", r) for r in ("mm2", "mm_1", "1")] == [1, 1, 1]
+    assert _robot_index("scenario1", None) == 0
+    with pytest.raises(ValueError, match=r"agents \['mm_0', 'mm_1'\]"):
+        _robot_index("scenario1", "mm_2")
