@@ -1,6 +1,7 @@
 """Actions: what a policy's output becomes before the physics sees it.
 
-Each channel of an action a is clipped to [-1, 1], passed through the dead band and
+Each channel of an action a is clipped to [-1, 1], passed through the action filter (a
+first-order low pass, ``action_filter``; off by default), then the dead band, and
 scaled by ``action_scale`` into (dv/dt, dw1/dt, dw2/dt, dw3/dt): the accelerations
 (acceleration mode) or the residual added to u_LbCS (residual mode). NaN or inf is
 refused (the caller raises ``ValueError``). :func:`applied_controls` reads back what the
@@ -35,7 +36,7 @@ from .records import (
     WR_PARAMS,
 )
 
-__all__ = ["action_array", "applied_controls", "prepare_controls"]
+__all__ = ["action_array", "applied_controls", "filter_observation", "prepare_controls"]
 
 
 def action_array(value: Any, shape: tuple[int, ...], what: str, layout: str) -> np.ndarray:
@@ -60,16 +61,27 @@ def action_array(value: Any, shape: tuple[int, ...], what: str, layout: str) -> 
 
 
 @njit(**JIT_NOALLOC)
-def prepare_controls(actions, active, scale, deadband, clipped, controls):
-    """Clip actions to [-1, 1], apply the dead band, into ``clipped``; scale them into
-    ``controls``.
+def prepare_controls(actions, active, advance, scale, deadband, alpha, filtered, clipped, controls):
+    """Clip actions to [-1, 1], filter them, apply the dead band, into ``clipped``; scale
+    them into ``controls``.
 
     ``actions`` (B, n, 4) float; ``active`` (B, n) bool: inactive robots get zero
-    control, and their actions are ignored (not even checked). ``deadband`` d in [0, 1): a -> sign(a) max(|a| - d, 0) / (1 - d), so that
-    every |a| <= d acts as exactly 0 and +-1 stay the limits. Returns False (and stops)
-    at the first value that is not finite.
+    control, and their actions are ignored (not even checked). ``alpha`` in (0, 1] is the
+    action filter's 1 - exp(-dt / tau) (docs/environments.md, ``action_filter``): the
+    state ``filtered`` (B, n, 4) becomes y + alpha (a - y) in the rows ``advance`` (B,) bool
+    (only an interval that runs moves the filter); alpha = 1 is off (y = a, exactly).
+    ``deadband`` d in [0, 1): y -> sign(y) max(|y| - d, 0) / (1 - d), so that every
+    |y| <= d acts as exactly 0 and +-1 stay the limits (after the filter, so that a filtered
+    action decaying to 0 reaches exact 0, the LbCS in residual mode). Returns False (and stops)
+    at the first value that is not finite, before anything changes (the filter state persists).
     """
     B, n = actions.shape[0], actions.shape[1]
+    for b in range(B):
+        for i in range(n):
+            if active[b, i]:
+                for k in range(4):
+                    if not math.isfinite(actions[b, i, k]):
+                        return False
     for b in range(B):
         for i in range(n):
             if not active[b, i]:
@@ -78,10 +90,11 @@ def prepare_controls(actions, active, scale, deadband, clipped, controls):
                     controls[b, i, k] = 0.0
                 continue
             for k in range(4):
-                a = actions[b, i, k]
-                if not math.isfinite(a):
-                    return False
-                a = min(1.0, max(-1.0, a))
+                a = min(1.0, max(-1.0, actions[b, i, k]))
+                if alpha < 1.0:
+                    a = filtered[b, i, k] + alpha * (a - filtered[b, i, k])
+                if advance[b]:
+                    filtered[b, i, k] = a
                 if deadband > 0.0:
                     m = max(abs(a) - deadband, 0.0) / (1.0 - deadband)
                     a = m if a > 0.0 else -m
@@ -90,10 +103,22 @@ def prepare_controls(actions, active, scale, deadband, clipped, controls):
     return True
 
 
+@njit(**JIT_NOALLOC)
+def filter_observation(filtered, obs, offset):
+    """Write every agent's action-filter state y (4,) into ``obs[:, :, offset:offset + 4]``
+    (the ``action_filter`` block: with the next action it determines the next control, so the
+    filtered task stays Markov)."""
+    B, n = filtered.shape[0], filtered.shape[1]
+    for b in range(B):
+        for i in range(n):
+            for k in range(4):
+                obs[b, i, offset + k] = filtered[b, i, k]
+
+
 @njit(**JIT)
 def applied_controls(world, states, rows, out):
     """The accelerations u (B, n, 4) that the physics applies at the start of a control
-    interval from ``states`` with the world's controls (after clip, dead band and scale):
+    interval from ``states`` with the world's controls (after clip, filter, dead band and scale):
     the controls themselves in acceleration mode; in residual mode u_LbCS(x) plus the
     residual as the integrator's right-hand side sees it (the safety filter, then the
     speed guard, :mod:`mm_envs.core.integrator`). Rows not in ``rows`` (bool (B,)) get 0.

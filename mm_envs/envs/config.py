@@ -172,6 +172,11 @@ class EnvConfig:
         finishes. See docs/environments.md.
     :param violation_names: add ``info["violation_name"]`` (the family name, ``""`` for
         none) beside the numeric ``info["violation_family"]`` code.
+    :param action_filter: tau >= 0 [s], the time constant of a first-order low-pass filter
+        on each clipped action channel, before the dead band (exact for an action held over
+        the interval: y_k = y_(k-1) + (1 - exp(-dt / tau)) (a_k - y_(k-1)), y = 0 at every
+        reset); the filter state y is observed (the ``action_filter`` block). 0 (default):
+        off. See docs/environments.md.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})
@@ -202,6 +207,8 @@ class EnvConfig:
     speed_guard: float | None = field(default=None, metadata={POLICY: True})
     finished_agents: str = field(default="stay", metadata={POLICY: False})
     violation_names: bool = field(default=False, metadata={POLICY: False})
+    # exploration (docs/environments.md, action_filter)
+    action_filter: float = field(default=0.0, metadata={POLICY: True})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -304,6 +311,11 @@ class EnvConfig:
             object.__setattr__(self, "neighbour_slots", int(k))
         if self.render_mode not in (None, "rgb_array", "human"):
             raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {self.render_mode!r}")
+        # exploration
+        tau = self.action_filter
+        if isinstance(tau, bool) or not isinstance(tau, numbers.Real) or not (math.isfinite(tau) and tau >= 0.0):
+            raise ValueError(f"action_filter must be a time constant [s], a finite number >= 0 (0: off), got {tau!r}")
+        object.__setattr__(self, "action_filter", float(tau))
 
     def policy_contract(self) -> dict[str, Any]:
         """The policy options (:data:`POLICY_OPTIONS`) as resolved here, JSON-ready (tuples
@@ -325,7 +337,13 @@ class EnvConfig:
 
     def observation_layout(self, n_robots: int) -> ObservationLayout:
         """Where each feature sits in an agent's observation, for ``n_robots`` robots."""
-        return ObservationLayout(n_robots, self.observe_reference, self.observe_guide, self.neighbour_slots)
+        return ObservationLayout(
+            n_robots,
+            self.observe_reference,
+            self.observe_guide,
+            self.neighbour_slots,
+            observe_action_filter=self.action_filter > 0.0,
+        )
 
     @classmethod
     def from_kwargs(cls, where: str, **kwargs: Any) -> EnvConfig:
@@ -393,7 +411,8 @@ def physics_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, 
     cfg[R.CFG_SPEED_TOL] = config.speed_tolerance
     cfg[R.CFG_FREEZE_PARKED] = 1.0 if config.freeze_parked else 0.0
     cfg[R.CFG_OBSERVE_REFERENCE] = 1.0 if config.observe_reference else 0.0
-    cfg[R.CFG_TASK_SLOTS] = float(R.OBS_GUIDE_SIZE if config.observe_guide else 0)
+    layout = config.observation_layout(scenario.n_robots)
+    cfg[R.CFG_TASK_SLOTS] = float(layout.own_size - layout.guide)  # the guide and action-filter blocks
     cfg[R.CFG_WRAP_HEADING] = float(WRAP_HEADING_MODES.index(config.wrap_heading))
     cfg[R.CFG_NEIGHBOUR_SLOTS] = float(config.observation_layout(scenario.n_robots).neighbour_blocks)
     n = scenario.n_robots
@@ -433,4 +452,8 @@ def task_record(config: EnvConfig, n_robots: int) -> np.ndarray:
     t[R.TC_DEADBAND] = config.action_deadband
     t[R.TC_OBSERVE_GUIDE] = float(config.observe_guide)
     t[R.TC_GUIDE_OFFSET] = float(config.observation_layout(n_robots).guide)
+    # the action filter's coefficient alpha = 1 - exp(-dt / tau) (1: off) and its state's observation index
+    tau = config.action_filter
+    t[R.TC_FILTER_ALPHA] = 1.0 if tau == 0.0 else -math.expm1(-config.dt / tau)
+    t[R.TC_FILTER_OFFSET] = float(config.observation_layout(n_robots).action_filter)
     return t

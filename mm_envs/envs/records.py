@@ -97,7 +97,9 @@ TC_RESIDUAL = 19
 TC_DEADBAND = 20
 TC_OBSERVE_GUIDE = 21
 TC_GUIDE_OFFSET = 22  # observation index of the guide features
-TC_SIZE = 23
+TC_FILTER_ALPHA = 23  # the action filter's 1 - exp(-dt / tau); 1.0: off
+TC_FILTER_OFFSET = 24  # observation index of the action-filter state
+TC_SIZE = 25
 W_PROGRESS, W_PARKING, W_VIOLATION, W_EFFORT, W_GUIDE, W_PROGRESS_OFFSET = range(6)
 
 # --------------------------------------------------------------------------- kernel tuples
@@ -127,7 +129,8 @@ class TaskRec(NamedTuple):
     every array is the task's own, updated in place)."""
 
     active: np.ndarray  # (B, n) bool: the agent's episode goes on
-    clipped: np.ndarray  # (B, n, 4) the actions as applied (clipped, dead band)
+    clipped: np.ndarray  # (B, n, 4) the actions as applied (clipped, filtered, dead band)
+    filtered: np.ndarray  # (B, n, 4) the action filter's state y (clipped, filtered; 0 at a reset)
     L_prev: np.ndarray  # (B, n) L_i after the previous step
     G_prev: np.ndarray  # (B, n) guide distance after the previous step
     steps: np.ndarray  # (B,) int64 control intervals of the episode
@@ -170,6 +173,7 @@ OBS_OPTIONAL = 19  # the reference action (if observed), then the pose
 OBS_REFERENCE_SIZE = 4  # clip(u_LbCS / scale, -1, 1)
 OBS_POSE_SIZE = 4  # 2x / width - 1, 2y / height - 1, cos th1, sin th1
 OBS_GUIDE_SIZE = 3  # tanh(G / diagonal), unit direction of -grad G in the target frame
+OBS_FILTER_SIZE = 4  # the action filter's state y (4,) in [-1, 1], before the dead band
 # a neighbour block: the k-th nearest other robot by platform centre
 NB_PRESENT = 0
 NB_STOPPED = 1
@@ -187,12 +191,15 @@ class ObservationLayout:
     :param observe_guide: the guide features are observed.
     :param neighbour_slots: K neighbour blocks (the K nearest other robots, then empty
         blocks); ``None``: n - 1.
+    :param observe_action_filter: the action filter's state is observed (with
+        ``action_filter`` > 0).
     """
 
     n_robots: int
     observe_reference: bool = True
     observe_guide: bool = False
     neighbour_slots: int | None = None
+    observe_action_filter: bool = False
 
     @property
     def neighbour_blocks(self) -> int:
@@ -210,9 +217,14 @@ class ObservationLayout:
         return self.pose + OBS_POSE_SIZE
 
     @property
+    def action_filter(self) -> int:
+        """Index of the action filter's state (meaningful with ``observe_action_filter``)."""
+        return self.guide + (OBS_GUIDE_SIZE if self.observe_guide else 0)
+
+    @property
     def own_size(self) -> int:
         """Length of the agent's own features (before the neighbour blocks)."""
-        return self.guide + (OBS_GUIDE_SIZE if self.observe_guide else 0)
+        return self.action_filter + (OBS_FILTER_SIZE if self.observe_action_filter else 0)
 
     @property
     def size(self) -> int:
@@ -232,6 +244,8 @@ class ObservationLayout:
         out["pose"] = slice(self.pose, self.pose + OBS_POSE_SIZE)
         if self.observe_guide:
             out["guide"] = slice(self.guide, self.guide + OBS_GUIDE_SIZE)
+        if self.observe_action_filter:
+            out["action_filter"] = slice(self.action_filter, self.action_filter + OBS_FILTER_SIZE)
         out["neighbours"] = slice(self.own_size, self.size)
         return out
 
@@ -241,7 +255,11 @@ class ObservationLayout:
 
 
 def observation_slices(
-    n_robots: int, observe_reference: bool = True, observe_guide: bool = False, neighbour_slots: int | None = None
+    n_robots: int,
+    observe_reference: bool = True,
+    observe_guide: bool = False,
+    neighbour_slots: int | None = None,
+    observe_action_filter: bool = False,
 ) -> dict[str, slice]:
     """Feature name -> slice of one agent's observation (see :class:`ObservationLayout`).
 
@@ -249,7 +267,9 @@ def observation_slices(
     :data:`~mm_envs.core.layout.N_GEOMETRIC` of them are the geometric families. ``"neighbours"`` holds
     ``neighbour_slots`` (default ``n_robots - 1``) blocks of :data:`OBS_PER_NEIGHBOUR` entries.
     """
-    return ObservationLayout(n_robots, observe_reference, observe_guide, neighbour_slots).slices()
+    return ObservationLayout(
+        n_robots, observe_reference, observe_guide, neighbour_slots, observe_action_filter
+    ).slices()
 
 
 def _check() -> None:

@@ -19,7 +19,7 @@ from mm_envs.core.layout import VIOLATIONS, unpack_params
 from mm_envs.scenario import Scenario, ScenarioError
 
 from . import physics
-from .actions import prepare_controls
+from .actions import filter_observation, prepare_controls
 from .config import EnvConfig, task_record
 from .guide import GuideField, guide_distance, guide_observation
 from .records import (
@@ -32,6 +32,8 @@ from .records import (
     TC_COST_THRESHOLD,
     TC_DEADBAND,
     TC_END_ON_FAILURE,
+    TC_FILTER_ALPHA,
+    TC_FILTER_OFFSET,
     TC_GUIDE_OFFSET,
     TC_OBSERVE_GUIDE,
     TC_RESIDUAL,
@@ -220,7 +222,10 @@ def _step_kernel(physics_here, actions, advance, observe, task, guide, world, ou
     if physics_here:
         if actions is not None:
             scale = tconst[TC_ACTION_SCALE : TC_ACTION_SCALE + 4]
-            if not prepare_controls(actions, t.active, scale, tconst[TC_DEADBAND], t.clipped, world[WR_CONTROLS]):
+            deadband, alpha = tconst[TC_DEADBAND], tconst[TC_FILTER_ALPHA]
+            if not prepare_controls(
+                actions, t.active, advance, scale, deadband, alpha, t.filtered, t.clipped, world[WR_CONTROLS]
+            ):
                 return False
         X = world[WR_STATE]
         physics.step_world(
@@ -231,6 +236,8 @@ def _step_kernel(physics_here, actions, advance, observe, task, guide, world, ou
     if tconst[TC_OBSERVE_GUIDE] > 0.5:
         values, gh = guide
         guide_observation(values, gh, world[WR_STATE], world[WR_NORM], obs, int(tconst[TC_GUIDE_OFFSET]))
+    if tconst[TC_FILTER_ALPHA] < 1.0:
+        filter_observation(t.filtered, obs, int(tconst[TC_FILTER_OFFSET]))
     o.obs[...] = obs
     o.phys[...] = world[WR_PHYS]
     o.is_success[...] = t.is_success
@@ -294,6 +301,7 @@ class ParkingTask:
             self.guide = None
             self._guide_values, self._guide_h = np.zeros((n, 2, 2)), 1.0
         self._clipped = np.zeros((B, n, 4))
+        self._filtered = np.zeros((B, n, 4))  # the action filter's state, 0 at every reset
         self._all = np.ones(B, dtype=np.bool_)
         self._none = np.zeros(B, dtype=np.bool_)
         self._initial = scenario.initial_state()
@@ -303,6 +311,7 @@ class ParkingTask:
         self._task_record = (
             self.active,
             self._clipped,
+            self._filtered,
             self.L_prev,
             self.G_prev,
             self.steps,
@@ -369,6 +378,7 @@ class ParkingTask:
         if rows is None:
             rows = ...
         self.active[rows] = True
+        self._filtered[rows] = 0.0
         self.is_success[rows] = False
         self.violation[rows] = -1
         self.steps[rows] = 0
@@ -405,8 +415,17 @@ class ParkingTask:
         out.violation = np.empty((B, n), dtype=np.int64)
         if w.parallel:
             # the threaded physics kernel is its own call; the bookkeeping stays serial
+            tc = self._tconst
             if actions is not None and not prepare_controls(
-                actions, self.active, self._scale, self.config.action_deadband, self._clipped, w.controls
+                actions,
+                self.active,
+                advance,
+                self._scale,
+                tc[TC_DEADBAND],
+                tc[TC_FILTER_ALPHA],
+                self._filtered,
+                self._clipped,
+                w.controls,
             ):
                 self._bad_action(actions)
             w.step(advance, observe)

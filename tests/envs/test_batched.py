@@ -187,3 +187,11 @@ def test_a_copy_continues_step_for_step() -> None:
             for x, y in zip(got[:4], want[:4], strict=True):
                 np.testing.assert_array_equal(x, y)
             np.testing.assert_array_equal(twin.agent_mask, benv.agent_mask)
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP], ids=["next_step", "same_step"])
+def test_the_action_filter_state_is_per_env_and_cleared_at_each_autoreset(mode) -> None:
+    # the observation holds the filter state: a state carried over an autoreset, or shared
+    # between envs, would differ from the separate envs' (each reset on its own)
+    ev = _run(mode, 300, 0.5, scenario="random2", action_mode="residual", time_limit=3.0, action_filter=0.5)
+    assert ev["truncated"] > 0 and ev["resets"] >= 6, ev

@@ -29,6 +29,7 @@ from mm_envs.envs.vector import _centralised_view
 TASK_ATTRIBUTES = {
     "active": "active",
     "clipped": "_clipped",
+    "filtered": "_filtered",
     "L_prev": "L_prev",
     "G_prev": "G_prev",
     "steps": "steps",
