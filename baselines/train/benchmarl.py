@@ -41,6 +41,7 @@ from baselines.train.common import (
     load_entry,
     merge_hyperparams,
     resolve_limits,
+    resolve_shaping_gamma,
 )
 from baselines.train.spec import DEFAULT_ENV, RunSpec
 from mm_envs.core._extras import require
@@ -91,15 +92,16 @@ class BenchmarlBackend(Backend):
         check_settings(hp, _SETTINGS, f"hyperparams of {algo}.yml")
         frames = spec.total_steps or int((hp.get("experiment") or {}).get("max_n_frames", 0)) or None
         spec = resolve_limits(spec, hp).replace(algo=algo, scenario=scenario, total_steps=frames)
+        out = Path(spec.out)
+        (out / "checkpoints").mkdir(parents=True, exist_ok=True)
+        exp_config, exp_over = _experiment_config(spec, hp, out)
         task_kwargs = {**(hp.get("task") or {}), "scenario": scenario}
+        task_kwargs = resolve_shaping_gamma(task_kwargs, exp_config.gamma, f"{algo}.yml experiment.gamma")
         try:
             task = _tasks.MMParkingTask[scenario.upper()].get_task(task_kwargs)
         except KeyError:
             known = [t.name for t in _tasks.MMParkingTask]
             raise ValueError(f"scenario (--scenario): no BenchMARL task {scenario.upper()!r}; known: {known}") from None
-        out = Path(spec.out)
-        (out / "checkpoints").mkdir(parents=True, exist_ok=True)
-        exp_config, exp_over = _experiment_config(spec, hp, out)
         meta = checkpoint_metadata(self.name, algo, DEFAULT_ENV[self.name], task_kwargs)
         info = RunInfo(
             spec,

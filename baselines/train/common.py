@@ -50,6 +50,7 @@ __all__ = [
     "merge_hyperparams",
     "parse_policy_kwargs",
     "resolve_limits",
+    "resolve_shaping_gamma",
     "select_best",
 ]
 
@@ -124,6 +125,29 @@ def resolve_limits(spec: RunSpec, hp: dict[str, Any]) -> RunSpec:
         },
         time_limit_s=float(hp.get("time_limit_s", 0)) if spec.time_limit_s is None else spec.time_limit_s,
     )
+
+
+def resolve_shaping_gamma(env_kwargs: dict[str, Any], gamma: float, where: str) -> dict[str, Any]:
+    """``env_kwargs`` with ``reward_weights.shaping_gamma`` set to the learner's discount when the
+    discounted shaping is on (``reward_weights.shaping`` nonzero; docs/environments.md,
+    Rewards): shaping with another gamma than the learner's changes which policies are optimal,
+    so an env gamma that differs from the algorithm's is refused, naming both.
+
+    :param env_kwargs: the run's env keywords (``reward_weights`` a dict, if present).
+    :param gamma: the algorithm's discount.
+    :param where: where the algorithm's gamma is set, for the message.
+    """
+    rw = env_kwargs.get("reward_weights")
+    if not isinstance(rw, dict) or not rw.get("shaping"):
+        return env_kwargs
+    env_gamma = rw.get("shaping_gamma")
+    if env_gamma is not None and float(env_gamma) != float(gamma):
+        raise ValueError(
+            f"reward_weights.shaping_gamma={env_gamma} differs from the learner's gamma={gamma} ({where}): the "
+            "shaping term is policy-invariant only with the learner's discount; drop shaping_gamma (the learner's "
+            "is used) or set the two equal"
+        )
+    return {**env_kwargs, "reward_weights": {**rw, "shaping_gamma": float(gamma)}}
 
 
 #: the ``torch.nn`` activations a hyperparameter file may name

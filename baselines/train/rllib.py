@@ -64,6 +64,7 @@ from baselines.train.common import (
     load_entry,
     merge_hyperparams,
     resolve_limits,
+    resolve_shaping_gamma,
 )
 from baselines.train.spec import DEFAULT_ENV, RunSpec
 from mm_envs._io import replace_dir, write_text
@@ -220,8 +221,10 @@ class RllibBackend(Backend):
             if meta is None:
                 raise ValueError(f"resume (--resume): {spec.resume!r} has no {RLLIB_META}, so its env is unknown")
             env_config = {**env_config, **meta.options, "action_mode": meta.action_mode}
-        meta = checkpoint_metadata(self.name, algo, ENV_ID, env_config, module_id=MODULE_ID)
         training, model = dict(hp.get("training") or {}), dict(hp.get("model") or {})
+        gamma = float(training.get("gamma", _CONFIGS[algo]().gamma))  # the YAML's, else RLlib's default
+        env_config = resolve_shaping_gamma(env_config, gamma, f"rllib_{algo}.yml training.gamma")
+        meta = checkpoint_metadata(self.name, algo, ENV_ID, env_config, module_id=MODULE_ID)
         out = Path(spec.out)
         out.mkdir(parents=True, exist_ok=True)
         info = RunInfo(

@@ -36,6 +36,7 @@ from baselines.train.common import (
     merge_hyperparams,
     parse_policy_kwargs,
     resolve_limits,
+    resolve_shaping_gamma,
 )
 from baselines.train.spec import DEFAULT_ENV, RunSpec
 from mm_envs._io import atomic_path
@@ -180,6 +181,7 @@ class Sb3Backend(Backend):
             total_steps=spec.total_steps or int(hp.get("n_timesteps", 100_000)),
         )
         env_kwargs, scenarios = _env_kwargs(spec, hp)
+        env_kwargs = resolve_shaping_gamma(env_kwargs, _gamma(algo, hp), f"{algo}.yml {env_id} gamma, or --hyperparams")
         if spec.resume is not None:  # the checkpoint's actions mean what they meant in its training env
             env_kwargs = _resumed_env_kwargs(spec.resume, env_kwargs)
         out = Path(spec.out)
@@ -266,6 +268,14 @@ def _env_kwargs(spec: RunSpec, hp: dict[str, Any]) -> tuple[dict[str, Any], list
             raise ValueError(f"scenario: a list of scenarios ({list(scenario)}) needs --env mm_parking_v1")
         return env_kwargs, [str(x) for x in scenario]
     return env_kwargs, [str(scenario or _EVAL_SCENARIO.get(spec.env, "random1"))]
+
+
+def _gamma(algo: str, hp: dict[str, Any]) -> float:
+    """The discount of the run's algorithm: the hyperparameters', else SB3's default."""
+    if "gamma" in hp:
+        return float(hp["gamma"])
+    cls = {"ppo": _sb3.PPO, "sac": _sb3.SAC}[algo]
+    return float(inspect.signature(cls.__init__).parameters["gamma"].default)
 
 
 def _model(spec: RunSpec, hp: dict[str, Any], venv: Any, out: Path) -> Any:

@@ -74,6 +74,12 @@ class RewardWeights:
         (:mod:`mm_envs.envs.guide`). 0 (default) switches it off.
     :param progress_offset: eps > 0 of the progress term log(eps + L_i) (default 1); a
         small eps keeps it informative down to the parking tolerances.
+    :param shaping: weight of the discounted potential-based shaping term
+        gamma Phi(x_k+1) - Phi(x_k), Phi = -log(1 + L_i / eps) (0 at the target, and 0 after
+        the agent's episode terminated); 0 (default) switches it off. See
+        docs/environments.md (Rewards).
+    :param shaping_gamma: gamma in (0, 1] of the shaping term: the learner's discount (the
+        trainers set it from the algorithm's). Required with ``shaping``, refused without.
     """
 
     progress: float = 1.0
@@ -82,15 +88,33 @@ class RewardWeights:
     effort: float = 0.01
     guide: float = 0.0
     progress_offset: float = 1.0
+    # exploration: discounted shaping
+    shaping: float = 0.0
+    shaping_gamma: float | None = None
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name == "shaping_gamma" and v is None:
+                continue
             if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
                 raise ValueError(f"reward_weights.{f.name} must be a finite number, got {v!r}")
             object.__setattr__(self, f.name, float(v))
         if self.progress_offset <= 0.0:
             raise ValueError(f"reward_weights.progress_offset must be positive, got {self.progress_offset!r}")
+        g = self.shaping_gamma
+        if g is not None and not (0.0 < g <= 1.0):
+            raise ValueError(f"reward_weights.shaping_gamma must be a discount in (0, 1], got {g!r}")
+        if self.shaping != 0.0 and g is None:
+            raise ValueError(
+                f"reward_weights.shaping={self.shaping} needs reward_weights.shaping_gamma, the learner's discount "
+                "(the trainers set it from the algorithm's gamma)"
+            )
+        if self.shaping == 0.0 and g is not None:
+            raise ValueError(
+                f"reward_weights.shaping_gamma={g} has no effect with reward_weights.shaping 0; set shaping or "
+                "drop shaping_gamma"
+            )
 
 
 @dataclass(frozen=True)
@@ -456,4 +480,7 @@ def task_record(config: EnvConfig, n_robots: int) -> np.ndarray:
     tau = config.action_filter
     t[R.TC_FILTER_ALPHA] = 1.0 if tau == 0.0 else -math.expm1(-config.dt / tau)
     t[R.TC_FILTER_OFFSET] = float(config.observation_layout(n_robots).action_filter)
+    # discounted shaping: weight and gamma (gamma unused with weight 0)
+    t[R.TC_SHAPING] = rw.shaping
+    t[R.TC_SHAPING + 1] = 1.0 if rw.shaping_gamma is None else rw.shaping_gamma
     return t

@@ -99,7 +99,8 @@ TC_OBSERVE_GUIDE = 21
 TC_GUIDE_OFFSET = 22  # observation index of the guide features
 TC_FILTER_ALPHA = 23  # the action filter's 1 - exp(-dt / tau); 1.0: off
 TC_FILTER_OFFSET = 24  # observation index of the action-filter state
-TC_SIZE = 25
+TC_SHAPING = 25  # (2,) discounted shaping: weight, gamma
+TC_SIZE = 27
 W_PROGRESS, W_PARKING, W_VIOLATION, W_EFFORT, W_GUIDE, W_PROGRESS_OFFSET = range(6)
 
 # --------------------------------------------------------------------------- kernel tuples

@@ -19,7 +19,7 @@ from mm_envs.core.layout import N_FAMILIES
 
 from .records import PHYS_FAMILY_MIN, W_EFFORT, W_GUIDE, W_PARKING, W_PROGRESS, W_PROGRESS_OFFSET, W_VIOLATION
 
-__all__ = ["agent_cost", "agent_reward", "progress_term"]
+__all__ = ["agent_cost", "agent_reward", "progress_term", "shaping_potential", "shaping_term"]
 
 
 @njit(**JIT_NOALLOC)
@@ -36,16 +36,36 @@ def progress_term(L_prev: float, L: float, eps: float) -> float:
 
 
 @njit(**JIT_NOALLOC)
-def agent_reward(weights, L_prev, L, clipped_action, guide_decrease, parked, failed):
-    """r_i of one interval: ``weights`` the W_* record, ``clipped_action`` (4,) in [-1, 1]
-    (after the dead band), ``guide_decrease`` G_i(x_k) - G_i(x_k+1) (0 with the guide
-    weight 0)."""
+def shaping_potential(L: float, eps: float) -> float:
+    """Phi = -log(1 + L / eps) of the discounted shaping term: 0 at the target (L = 0),
+    negative elsewhere."""
+    return -math.log1p(L / eps)
+
+
+@njit(**JIT_NOALLOC)
+def shaping_term(gamma: float, L_prev: float, L: float, eps: float, terminal: bool) -> float:
+    """F = gamma Phi(x_k+1) - Phi(x_k) (Ng, Harada and Russell 1999), with Phi(x_k+1) = 0
+    when the agent's episode terminated in this interval (parked, failed), so that the
+    shaping does not change which policies are optimal; at a truncation the learner
+    bootstraps from x_k+1, so Phi(x_k+1) counts as usual."""
+    after = 0.0 if terminal else shaping_potential(L, eps)
+    return gamma * after - shaping_potential(L_prev, eps)
+
+
+@njit(**JIT_NOALLOC)
+def agent_reward(weights, shaping, L_prev, L, clipped_action, guide_decrease, parked, failed, terminal):
+    """r_i of one interval: ``weights`` the W_* record, ``shaping`` (weight, gamma) of the
+    discounted shaping term, ``clipped_action`` (4,) in [-1, 1] (after the filter and the
+    dead band), ``guide_decrease`` G_i(x_k) - G_i(x_k+1) (0 with the guide weight 0),
+    ``terminal`` the agent's episode terminated in this interval."""
     e = 0.0
     for k in range(4):
         e += clipped_action[k] * clipped_action[k]
     r = weights[W_PROGRESS] * progress_term(L_prev, L, weights[W_PROGRESS_OFFSET]) - weights[W_EFFORT] * 0.25 * e
     if weights[W_GUIDE] != 0.0:
         r += weights[W_GUIDE] * guide_decrease
+    if shaping[0] != 0.0:
+        r += shaping[0] * shaping_term(shaping[1], L_prev, L, weights[W_PROGRESS_OFFSET], terminal)
     if parked:
         r += weights[W_PARKING]
     if failed:

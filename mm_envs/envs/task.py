@@ -37,6 +37,7 @@ from .records import (
     TC_GUIDE_OFFSET,
     TC_OBSERVE_GUIDE,
     TC_RESIDUAL,
+    TC_SHAPING,
     TC_STEP_LIMIT,
     TC_WEIGHTS,
     W_GUIDE,
@@ -148,6 +149,7 @@ def _bookkeeping(advance, task, world, guide, out):
     values, gh = guide
     rewards, terminated, truncated, cost, reference = o.rewards, o.terminated, o.truncated, o.cost, o.reference
     weights = tconst[TC_WEIGHTS : TC_WEIGHTS + 6]
+    shaping = tconst[TC_SHAPING : TC_SHAPING + 2]
     threshold = tconst[TC_COST_THRESHOLD : TC_COST_THRESHOLD + 7]
     residual = tconst[TC_RESIDUAL] > 0.5
     end_on_failure = tconst[TC_END_ON_FAILURE] > 0.5
@@ -189,12 +191,12 @@ def _bookkeeping(advance, task, world, guide, out):
                 G = guide_distance(values, gh, i, X[b, i, 0], X[b, i, 1])
                 dG = G_prev[b, i] - G
                 G_prev[b, i] = G
-            rewards[b, i] = agent_reward(weights, L_prev[b, i], L, clipped[b, i], dG, parked, failed)
+            term, trunc = episode_end(ev, env_fail, end_on_failure, at_limit)
+            rewards[b, i] = agent_reward(weights, shaping, L_prev[b, i], L, clipped[b, i], dG, parked, failed, term)
             if parked:
                 is_success[b, i] = True
             if failed:
                 violation[b, i] = ev
-            term, trunc = episode_end(ev, env_fail, end_on_failure, at_limit)
             terminated[b, i] = term
             truncated[b, i] = trunc
             if term or at_limit:

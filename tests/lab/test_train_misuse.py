@@ -68,3 +68,38 @@ def test_train_resume_of_another_algorithm_exits_2(capsys: pytest.CaptureFixture
         capsys, "--algo", "sac", "--env", "MMParkingRandom-v1", "--resume", str(ppo), "--out", str(tmp_path / "r")
     )
     assert "is not a SAC checkpoint" in err
+
+
+def test_train_refuses_a_shaping_gamma_other_than_the_learners(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    err = _train_error(
+        capsys,
+        "--algo",
+        "sac",
+        "--env",
+        "MMParkingRandom-v1",
+        "--out",
+        str(tmp_path / "r"),
+        "--hyperparams",
+        "gamma=0.95",
+        "env_kwargs.reward_weights.shaping=1.0",
+        "env_kwargs.reward_weights.shaping_gamma=0.99",
+    )
+    assert "reward_weights.shaping_gamma=0.99 differs from the learner's gamma=0.95" in err
+    assert not (tmp_path / "r" / "train_info.json").exists()  # refused at the start, before any record
+
+
+def test_the_shaping_gamma_is_the_learners_unless_set() -> None:
+    from baselines.train.common import resolve_shaping_gamma
+
+    kw = {"time_limit": 5.0, "reward_weights": {"progress": 0.5, "shaping": 1.0}}
+    out = resolve_shaping_gamma(kw, 0.97, "test")
+    assert out["reward_weights"] == {"progress": 0.5, "shaping": 1.0, "shaping_gamma": 0.97}
+    assert kw["reward_weights"] == {"progress": 0.5, "shaping": 1.0}  # the given dict is not changed
+    same = {"reward_weights": {"shaping": 1.0, "shaping_gamma": 0.97}}
+    assert resolve_shaping_gamma(same, 0.97, "test") == same
+    off = {"reward_weights": {"progress": 0.5}}
+    assert resolve_shaping_gamma(off, 0.97, "test") is off  # no shaping: nothing set
+    with pytest.raises(ValueError, match=r"differs from the learner's gamma=0.9 \(sac.yml gamma\)"):
+        resolve_shaping_gamma(same, 0.9, "sac.yml gamma")
