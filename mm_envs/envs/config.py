@@ -122,8 +122,8 @@ class EnvConfig:
     """Every option of the parking environments, one line each.
 
     The options that need more than a line (``action_deadband``, ``wrap_heading``,
-    ``safety_filter``, ``speed_guard``), the observation, the rewards and the episode
-    ends are specified in docs/environments.md.
+    ``safety_filter``, ``speed_guard``, ``action_filter``), the observation, the rewards and
+    the episode ends are specified in docs/environments.md.
 
     Every field is marked in its metadata (``POLICY``): a *policy option* changes what an
     action means or what a robot observes (action mode, scale, dead band, ``dt``,

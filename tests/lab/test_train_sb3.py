@@ -219,3 +219,33 @@ def test_a_scenario_list_needs_the_multi_agent_env(tmp_path: Path) -> None:
     spec = RunSpec(algo="sac", env="MMParkingRandom-v1", scenario="random1,random2", total_steps=10, out=str(tmp_path))
     with pytest.raises(ValueError, match="needs --env mm_parking_v1"):
         train(spec)
+
+
+EXPLORE = (
+    "use_sde=true",
+    "sde_sample_freq=4",
+    "env_kwargs.action_filter=0.5",
+    "env_kwargs.reward_weights.progress=0",
+    "env_kwargs.reward_weights.shaping=0.5",
+)
+
+
+def test_the_exploration_override_reaches_the_model_the_env_and_the_records(tmp_path: Path) -> None:
+    """The override the README gives for exploration (gSDE, the action filter, the discounted
+    shaping with the learner's gamma) trains, and every part of it lands where it acts."""
+    from stable_baselines3 import SAC
+
+    from baselines.policies import SB3Policy
+
+    out = _train(tmp_path, "--algo", "sac", "--env", "MMParkingRandom-v1", "--hyperparams", *EXPLORE)
+    model = SAC.load(str(out / "model.zip"), device="cpu")
+    assert model.use_sde is True and model.sde_sample_freq == 4 and model.actor.use_sde
+    info = json.loads((out / "train_info.json").read_text())
+    assert info["env_kwargs"]["action_filter"] == 0.5
+    rw = info["env_kwargs"]["reward_weights"]
+    assert rw["shaping"] == 0.5 and rw["progress"] == 0 and rw["shaping_gamma"] == info["hyperparams"]["gamma"] == 0.99
+    spec = json.loads((out / "run_spec.json").read_text())
+    assert spec["hyperparams"]["env_kwargs"]["reward_weights"]["shaping"] == 0.5
+    assert spec["hyperparams"]["use_sde"] is True
+    pol = SB3Policy(out / "model.zip")
+    assert pol.env_kwargs["action_filter"] == 0.5 and "reward_weights" not in pol.env_kwargs
