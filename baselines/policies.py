@@ -230,7 +230,7 @@ class SB3Policy(Policy):
         checkpoint without metadata, with ``action_mode``).
     :param name: label (default: the file name).
     :param deterministic: the policy's mean action (default); ``False`` samples (seeded by
-        ``seed`` at every :meth:`reset`).
+        ``seed`` at every :meth:`reset`; a gSDE model draws its exploration matrix there).
     :param seed: seed of the sampling (``deterministic=False``).
     """
 
@@ -312,6 +312,10 @@ class SB3Policy(Policy):
             import torch
 
             torch.manual_seed(self.seed)
+            if getattr(self.model, "use_sde", False):
+                # gSDE's noise is a function of the state through an exploration matrix that only
+                # reset_noise draws: without it every run would reuse the one drawn at loading
+                self.model.policy.reset_noise()
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)

@@ -67,3 +67,24 @@ def test_gsde_learns_a_few_hundred_steps_with_state_dependent_noise(face: str) -
     model.actor.reset_noise(1)
     assert not np.allclose(model.predict(s1, deterministic=False)[0], a1)  # a resample changes it
     assert np.all(np.abs(a1) <= 1.0) and np.all(np.abs(a2) <= 1.0)
+
+
+def test_a_sampled_gsde_policy_draws_its_exploration_matrix_from_the_seed_at_each_reset() -> None:
+    from baselines.policies import SB3Policy
+    from baselines.train.common import checkpoint_metadata
+
+    venv = make_vec_env("MMParkingRandom-v1", n_envs=1, seed=0, action_mode="residual")
+    model = _sac(venv)
+    meta = checkpoint_metadata("sb3", "sac", "MMParkingRandom-v1", {"action_mode": "residual"})
+    pol = SB3Policy.from_model(model, meta, deterministic=False)
+    obs = np.repeat(venv.reset(), 3, axis=0) * np.array([[1.0], [0.5], [-0.5]], dtype=np.float32)
+
+    def sampled(seed: int) -> np.ndarray:
+        pol.seed = seed
+        pol.reset()
+        return pol(obs)
+
+    first = sampled(1)
+    np.testing.assert_array_equal(first, pol(obs))  # between resets the matrix is kept (gSDE)
+    np.testing.assert_array_equal(first, sampled(1))  # reproducible from the seed
+    assert not np.allclose(first, sampled(2))  # another seed, another exploration matrix
