@@ -150,3 +150,27 @@ def test_the_threaded_physics_filters_as_the_single_call_does() -> None:
         np.testing.assert_array_equal(a.rewards, b.rewards, err_msg=f"step {k}")
     np.testing.assert_array_equal(serial._filtered, threaded._filtered)
     assert np.abs(serial._filtered).max() > 0.1
+
+
+@pytest.mark.parametrize("observe_guide", [False, True])
+def test_the_other_features_stay_where_they_were(observe_guide: bool) -> None:
+    """With the block inserted, every other feature (the guide's, the neighbours') holds the
+    values of the env without the filter, step for step while the actions leave the dead band."""
+    kw = {"scenario": "random2", "action_mode": "residual", "observe_guide": observe_guide}
+    # a large dead band: the filtered and the plain actions both act as exactly 0 (the LbCS),
+    # so the two envs run the same states while the filter state moves
+    plain, filtered = (
+        mm_envs.parallel_env(**kw, action_deadband=0.9),
+        mm_envs.parallel_env(**kw, action_deadband=0.9, action_filter=0.5),
+    )
+    (p, _), (f, _) = plain.reset(seed=3), filtered.reset(seed=3)
+    block = filtered.task.layout.slices()["action_filter"]
+    keep = np.ones(filtered.task.obs_dim, dtype=bool)
+    keep[block] = False
+    for _ in range(10):
+        for a in plain.agents:
+            np.testing.assert_array_equal(f[a][keep], p[a])
+        act = {a: np.full(4, 0.8, dtype=np.float32) for a in plain.agents}
+        p, *_ = plain.step(act)
+        f, *_ = filtered.step(act)
+    assert f["mm_0"][block].min() > 0.5  # the filter state moved meanwhile
