@@ -350,6 +350,14 @@ def _step_both(vec, sync, rng: np.random.Generator) -> tuple[tuple, np.ndarray]:
         {"action_mode": "residual"},
         {"scenario": "random2", "time_limit": 1.0},
         {"scenario": "scenario2", "end_on_failure": False},
+        # the filter state and the shaping potential: per sub-env, restarted at each autoreset
+        {
+            "scenario": "random2",
+            "time_limit": 1.0,
+            "action_mode": "residual",
+            "action_filter": 0.5,
+            "reward_weights": {"shaping": 1.0, "shaping_gamma": 0.99},
+        },
     ],
 )
 def test_vector_env_equals_separate_envs(kwargs: dict) -> None:
