@@ -479,7 +479,9 @@ def task_record(config: EnvConfig, n_robots: int) -> np.ndarray:
     # the action filter's coefficient alpha = 1 - exp(-dt / tau) (1: off) and its state's observation index
     tau = config.action_filter
     t[R.TC_FILTER_ALPHA] = 1.0 if tau == 0.0 else -math.expm1(-config.dt / tau)
-    t[R.TC_FILTER_OFFSET] = float(config.observation_layout(n_robots).action_filter)
+    layout = config.observation_layout(n_robots)
+    # -1: no block (a tau far below dt gives alpha = 1.0 exactly, and its block is still written)
+    t[R.TC_FILTER_OFFSET] = float(layout.action_filter if layout.observe_action_filter else -1)
     # discounted shaping: weight and gamma (gamma unused with weight 0)
     t[R.TC_SHAPING] = rw.shaping
     t[R.TC_SHAPING + 1] = 1.0 if rw.shaping_gamma is None else rw.shaping_gamma

@@ -238,7 +238,7 @@ def _step_kernel(physics_here, actions, advance, observe, task, guide, world, ou
     if tconst[TC_OBSERVE_GUIDE] > 0.5:
         values, gh = guide
         guide_observation(values, gh, world[WR_STATE], world[WR_NORM], obs, int(tconst[TC_GUIDE_OFFSET]))
-    if tconst[TC_FILTER_ALPHA] < 1.0:
+    if tconst[TC_FILTER_OFFSET] >= 0.0:
         filter_observation(t.filtered, obs, int(tconst[TC_FILTER_OFFSET]))
     o.obs[...] = obs
     o.phys[...] = world[WR_PHYS]

@@ -174,3 +174,13 @@ def test_the_other_features_stay_where_they_were(observe_guide: bool) -> None:
         p, *_ = plain.step(act)
         f, *_ = filtered.step(act)
     assert f["mm_0"][block].min() > 0.5  # the filter state moved meanwhile
+
+
+def test_a_time_constant_far_below_dt_passes_the_action_and_still_observes_it() -> None:
+    """tau = 1 ms: alpha = 1 - exp(-50) is 1.0 in floating point; the block must still hold y = a."""
+    task, starts = _task(action_mode="residual", action_filter=0.001)
+    task.reset(None, starts)
+    a = np.array([0.3, -0.2, 0.1, 0.5])
+    out = task.step(np.broadcast_to(a, (1, task.n, 4)).copy())
+    block = task.layout.slices()["action_filter"]
+    np.testing.assert_allclose(out.obs[0, :, block], np.broadcast_to(a, (task.n, 4)), rtol=1e-6)
