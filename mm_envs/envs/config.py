@@ -74,6 +74,12 @@ class RewardWeights:
         (:mod:`mm_envs.envs.guide`). 0 (default) switches it off.
     :param progress_offset: eps > 0 of the progress term log(eps + L_i) (default 1); a
         small eps keeps it informative down to the parking tolerances.
+    :param shaping: weight of the discounted potential-based shaping term
+        gamma Phi(x_k+1) - Phi(x_k), Phi = -log(1 + L_i / eps) (0 at the target, and 0 after
+        the agent's episode terminated); 0 (default) switches it off. See
+        docs/environments.md (Rewards).
+    :param shaping_gamma: gamma in (0, 1] of the shaping term: the learner's discount (the
+        trainers set it from the algorithm's). Required with ``shaping``, refused without.
     """
 
     progress: float = 1.0
@@ -82,15 +88,33 @@ class RewardWeights:
     effort: float = 0.01
     guide: float = 0.0
     progress_offset: float = 1.0
+    # exploration: discounted shaping
+    shaping: float = 0.0
+    shaping_gamma: float | None = None
 
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name == "shaping_gamma" and v is None:
+                continue
             if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
                 raise ValueError(f"reward_weights.{f.name} must be a finite number, got {v!r}")
             object.__setattr__(self, f.name, float(v))
         if self.progress_offset <= 0.0:
             raise ValueError(f"reward_weights.progress_offset must be positive, got {self.progress_offset!r}")
+        g = self.shaping_gamma
+        if g is not None and not (0.0 < g <= 1.0):
+            raise ValueError(f"reward_weights.shaping_gamma must be a discount in (0, 1], got {g!r}")
+        if self.shaping != 0.0 and g is None:
+            raise ValueError(
+                f"reward_weights.shaping={self.shaping} needs reward_weights.shaping_gamma, the learner's discount "
+                "(the trainers set it from the algorithm's gamma)"
+            )
+        if self.shaping == 0.0 and g is not None:
+            raise ValueError(
+                f"reward_weights.shaping_gamma={g} has no effect with reward_weights.shaping 0; set shaping or "
+                "drop shaping_gamma"
+            )
 
 
 @dataclass(frozen=True)
@@ -98,8 +122,8 @@ class EnvConfig:
     """Every option of the parking environments, one line each.
 
     The options that need more than a line (``action_deadband``, ``wrap_heading``,
-    ``safety_filter``, ``speed_guard``), the observation, the rewards and the episode
-    ends are specified in docs/environments.md.
+    ``safety_filter``, ``speed_guard``, ``action_filter``), the observation, the rewards and
+    the episode ends are specified in docs/environments.md.
 
     Every field is marked in its metadata (``POLICY``): a *policy option* changes what an
     action means or what a robot observes (action mode, scale, dead band, ``dt``,
@@ -172,6 +196,11 @@ class EnvConfig:
         finishes. See docs/environments.md.
     :param violation_names: add ``info["violation_name"]`` (the family name, ``""`` for
         none) beside the numeric ``info["violation_family"]`` code.
+    :param action_filter: tau >= 0 [s], the time constant of a first-order low-pass filter
+        on each clipped action channel, before the dead band (exact for an action held over
+        the interval: y_k = y_(k-1) + (1 - exp(-dt / tau)) (a_k - y_(k-1)), y = 0 at every
+        reset); the filter state y is observed (the ``action_filter`` block). 0 (default):
+        off. See docs/environments.md.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})
@@ -202,6 +231,8 @@ class EnvConfig:
     speed_guard: float | None = field(default=None, metadata={POLICY: True})
     finished_agents: str = field(default="stay", metadata={POLICY: False})
     violation_names: bool = field(default=False, metadata={POLICY: False})
+    # exploration (docs/environments.md, action_filter)
+    action_filter: float = field(default=0.0, metadata={POLICY: True})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -304,6 +335,11 @@ class EnvConfig:
             object.__setattr__(self, "neighbour_slots", int(k))
         if self.render_mode not in (None, "rgb_array", "human"):
             raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {self.render_mode!r}")
+        # exploration
+        tau = self.action_filter
+        if isinstance(tau, bool) or not isinstance(tau, numbers.Real) or not (math.isfinite(tau) and tau >= 0.0):
+            raise ValueError(f"action_filter must be a time constant [s], a finite number >= 0 (0: off), got {tau!r}")
+        object.__setattr__(self, "action_filter", float(tau))
 
     def policy_contract(self) -> dict[str, Any]:
         """The policy options (:data:`POLICY_OPTIONS`) as resolved here, JSON-ready (tuples
@@ -325,7 +361,13 @@ class EnvConfig:
 
     def observation_layout(self, n_robots: int) -> ObservationLayout:
         """Where each feature sits in an agent's observation, for ``n_robots`` robots."""
-        return ObservationLayout(n_robots, self.observe_reference, self.observe_guide, self.neighbour_slots)
+        return ObservationLayout(
+            n_robots,
+            self.observe_reference,
+            self.observe_guide,
+            self.neighbour_slots,
+            observe_action_filter=self.action_filter > 0.0,
+        )
 
     @classmethod
     def from_kwargs(cls, where: str, **kwargs: Any) -> EnvConfig:
@@ -393,7 +435,8 @@ def physics_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, 
     cfg[R.CFG_SPEED_TOL] = config.speed_tolerance
     cfg[R.CFG_FREEZE_PARKED] = 1.0 if config.freeze_parked else 0.0
     cfg[R.CFG_OBSERVE_REFERENCE] = 1.0 if config.observe_reference else 0.0
-    cfg[R.CFG_TASK_SLOTS] = float(R.OBS_GUIDE_SIZE if config.observe_guide else 0)
+    layout = config.observation_layout(scenario.n_robots)
+    cfg[R.CFG_TASK_SLOTS] = float(layout.own_size - layout.guide)  # the guide and action-filter blocks
     cfg[R.CFG_WRAP_HEADING] = float(WRAP_HEADING_MODES.index(config.wrap_heading))
     cfg[R.CFG_NEIGHBOUR_SLOTS] = float(config.observation_layout(scenario.n_robots).neighbour_blocks)
     n = scenario.n_robots
@@ -433,4 +476,13 @@ def task_record(config: EnvConfig, n_robots: int) -> np.ndarray:
     t[R.TC_DEADBAND] = config.action_deadband
     t[R.TC_OBSERVE_GUIDE] = float(config.observe_guide)
     t[R.TC_GUIDE_OFFSET] = float(config.observation_layout(n_robots).guide)
+    # the action filter's coefficient alpha = 1 - exp(-dt / tau) (1: off) and its state's observation index
+    tau = config.action_filter
+    t[R.TC_FILTER_ALPHA] = 1.0 if tau == 0.0 else -math.expm1(-config.dt / tau)
+    layout = config.observation_layout(n_robots)
+    # -1: no block (a tau far below dt gives alpha = 1.0 exactly, and its block is still written)
+    t[R.TC_FILTER_OFFSET] = float(layout.action_filter if layout.observe_action_filter else -1)
+    # discounted shaping: weight and gamma (gamma unused with weight 0)
+    t[R.TC_SHAPING] = rw.shaping
+    t[R.TC_SHAPING + 1] = 1.0 if rw.shaping_gamma is None else rw.shaping_gamma
     return t
