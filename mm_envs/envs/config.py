@@ -48,6 +48,7 @@ FINISHED_AGENTS = ("stay", "leave")
 DEFAULT_SPEED_GUARD = 0.2  # residual mode's default speed guard
 DEFAULT_SAFETY_KAPPA = 0.5
 MAX_NEIGHBOUR_SLOTS = 64  # neighbour_slots: far above any bundled scenario, a guard against typos
+MAX_OBSERVED_OBSTACLES = 64  # observe_obstacles: likewise
 
 # Normalisation of the per-family avoidance minima in the observation, tanh(m_f / s_f),
 # in the units of each family (FAMILIES order): walls [m], obstacles, bay lines,
@@ -172,6 +173,13 @@ class EnvConfig:
         finishes. See docs/environments.md.
     :param violation_names: add ``info["violation_name"]`` (the family name, ``""`` for
         none) beside the numeric ``info["violation_family"]`` code.
+    :param observe_time: add the ``time`` entry, 2 (remaining steps) / ``step_limit`` - 1
+        (1 at a reset, -1 on the last step), to each agent's observation.
+    :param observe_target: add the ``target`` block, the agent's own target (bay) in the
+        workspace frame (2 p1 / width - 1, 2 p2 / height - 1, cos p3, sin p3).
+    :param observe_obstacles: K_o in [0, 64]: add the ``obstacles`` blocks, the K_o
+        nearest of the workspace walls, the fixed discs and every bay line (clearance,
+        direction, kind), nearest first; 0 (default): none. See docs/environments.md.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})
@@ -202,6 +210,9 @@ class EnvConfig:
     speed_guard: float | None = field(default=None, metadata={POLICY: True})
     finished_agents: str = field(default="stay", metadata={POLICY: False})
     violation_names: bool = field(default=False, metadata={POLICY: False})
+    observe_time: bool = field(default=False, metadata={POLICY: True})
+    observe_target: bool = field(default=False, metadata={POLICY: True})
+    observe_obstacles: int = field(default=0, metadata={POLICY: True})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -304,6 +315,15 @@ class EnvConfig:
             object.__setattr__(self, "neighbour_slots", int(k))
         if self.render_mode not in (None, "rgb_array", "human"):
             raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {self.render_mode!r}")
+        for name in ("observe_time", "observe_target"):
+            v = getattr(self, name)
+            if not isinstance(v, (bool, np.bool_)):
+                raise TypeError(f"{name} must be True or False, got {v!r}")
+            object.__setattr__(self, name, bool(v))
+        k = self.observe_obstacles
+        if not _is_integer(k) or not (0 <= k <= MAX_OBSERVED_OBSTACLES):
+            raise ValueError(f"observe_obstacles must be an integer in [0, {MAX_OBSERVED_OBSTACLES}], got {k!r}")
+        object.__setattr__(self, "observe_obstacles", int(k))
 
     def policy_contract(self) -> dict[str, Any]:
         """The policy options (:data:`POLICY_OPTIONS`) as resolved here, JSON-ready (tuples
@@ -325,7 +345,15 @@ class EnvConfig:
 
     def observation_layout(self, n_robots: int) -> ObservationLayout:
         """Where each feature sits in an agent's observation, for ``n_robots`` robots."""
-        return ObservationLayout(n_robots, self.observe_reference, self.observe_guide, self.neighbour_slots)
+        return ObservationLayout(
+            n_robots,
+            self.observe_reference,
+            self.observe_guide,
+            self.neighbour_slots,
+            self.observe_time,
+            self.observe_target,
+            self.observe_obstacles,
+        )
 
     @classmethod
     def from_kwargs(cls, where: str, **kwargs: Any) -> EnvConfig:
@@ -393,12 +421,16 @@ def physics_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, 
     cfg[R.CFG_SPEED_TOL] = config.speed_tolerance
     cfg[R.CFG_FREEZE_PARKED] = 1.0 if config.freeze_parked else 0.0
     cfg[R.CFG_OBSERVE_REFERENCE] = 1.0 if config.observe_reference else 0.0
-    cfg[R.CFG_TASK_SLOTS] = float(R.OBS_GUIDE_SIZE if config.observe_guide else 0)
+    layout = config.observation_layout(scenario.n_robots)
+    cfg[R.CFG_TASK_SLOTS] = float(layout.target - layout.guide)  # the guide and time entries
     cfg[R.CFG_WRAP_HEADING] = float(WRAP_HEADING_MODES.index(config.wrap_heading))
-    cfg[R.CFG_NEIGHBOUR_SLOTS] = float(config.observation_layout(scenario.n_robots).neighbour_blocks)
+    cfg[R.CFG_NEIGHBOUR_SLOTS] = float(layout.neighbour_blocks)
+    cfg[R.CFG_OBSERVE_TARGET] = 1.0 if config.observe_target else 0.0
+    cfg[R.CFG_OBSERVE_OBSTACLES] = float(config.observe_obstacles)
     n = scenario.n_robots
     W, H = scenario.workspace.width, scenario.workspace.height
-    norm = np.empty(R.NORM_TARGET_TRIG + R.NORM_PER_ROBOT * n)
+    owners = [float(i) for i, r in enumerate(scenario.robots) for _ in r.bay]  # P_SEGMENTS order
+    norm = np.empty(R.NORM_TARGET_TRIG + R.NORM_PER_ROBOT * n + len(owners))
     norm[R.NORM_ACTION_SCALE : R.NORM_ACTION_SCALE + 4] = config.action_scale
     norm[R.NORM_AVOIDANCE_SCALES : R.NORM_AVOIDANCE_SCALES + N_FAMILIES] = config.avoidance_scales
     norm[R.NORM_DIAGONAL] = float(np.hypot(W, H))
@@ -407,7 +439,9 @@ def physics_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, 
     norm[R.NORM_SPEED_BOUNDS : R.NORM_SPEED_BOUNDS + 4] = scenario.robot.speed_bounds
     tgt = scenario.target_state()[:, 2:5]
     # cos p3, sin p3, cos p4, sin p4, cos p5, sin p5 of each robot
-    norm[R.NORM_TARGET_TRIG :] = np.stack([np.cos(tgt), np.sin(tgt)], axis=-1).reshape(n * R.NORM_PER_ROBOT)
+    trig = R.NORM_TARGET_TRIG + R.NORM_PER_ROBOT * n
+    norm[R.NORM_TARGET_TRIG : trig] = np.stack([np.cos(tgt), np.sin(tgt)], axis=-1).reshape(n * R.NORM_PER_ROBOT)
+    norm[trig:] = owners
     return cfg, norm
 
 
@@ -433,4 +467,6 @@ def task_record(config: EnvConfig, n_robots: int) -> np.ndarray:
     t[R.TC_DEADBAND] = config.action_deadband
     t[R.TC_OBSERVE_GUIDE] = float(config.observe_guide)
     t[R.TC_GUIDE_OFFSET] = float(config.observation_layout(n_robots).guide)
+    t[R.TC_OBSERVE_TIME] = float(config.observe_time)
+    t[R.TC_TIME_OFFSET] = float(config.observation_layout(n_robots).time)
     return t

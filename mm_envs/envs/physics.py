@@ -40,6 +40,7 @@ import numpy as np
 from numba import njit, prange
 
 from mm_envs.core._jit import JIT, JIT_NOALLOC
+from mm_envs.core.avoidance import segment
 from mm_envs.core.integrator import (
     STATUS_MAX_STEPS,
     STATUS_OK,
@@ -60,8 +61,13 @@ from mm_envs.core.layout import (
     MODE_LBCS,
     MODE_LBCS_FILTERED,
     N_FAMILIES,
+    O_RADIUS,
+    O_X,
+    O_Y,
     P_COEF,
     P_GEOM,
+    P_OBSTACLES,
+    P_SEGMENTS,
     P_TARGET,
     ST_K1_VALID,
     T_P1,
@@ -82,12 +88,15 @@ from .records import (
     CFG_FREEZE_PARKED,
     CFG_MODE,
     CFG_NEIGHBOUR_SLOTS,
+    CFG_OBSERVE_OBSTACLES,
     CFG_OBSERVE_REFERENCE,
+    CFG_OBSERVE_TARGET,
     CFG_POSITION_TOL,
     CFG_SPEED_TOL,
     CFG_SUBSTEPS,
     CFG_TASK_SLOTS,
     CFG_WRAP_HEADING,
+    N_WALLS,
     NB_POSITIONS,
     NB_PRESENT,
     NB_STOPPED,
@@ -100,14 +109,28 @@ from .records import (
     NORM_SPEED_BOUNDS,
     NORM_TARGET_TRIG,
     NORM_WIDTH,
+    OB_CLEARANCE,
+    OB_DIRECTION,
+    OB_KIND,
     OBS_ANGLE_ERRORS,
     OBS_AVOIDANCE,
     OBS_OPTIONAL,
     OBS_PER_NEIGHBOUR,
+    OBS_PER_OBSTACLE,
     OBS_POSE_SIZE,
     OBS_RATES,
     OBS_REFERENCE_SIZE,
     OBS_TARGET_OFFSET,
+    OBS_TARGET_SIZE,
+    OBSTACLE_DISTANCE_SCALE,
+    OBSTACLE_KIND_BAY_LINE,
+    OBSTACLE_KIND_DISC,
+    OBSTACLE_KIND_OWN_BAY_LINE,
+    OBSTACLE_KIND_WALL,
+    OC_CLEARANCE,
+    OC_KIND,
+    OC_UX,
+    OC_UY,
     OPTS_EVENTS,
     OPTS_EXACT,
     PHYS_FAMILY_MIN,
@@ -115,6 +138,7 @@ from .records import (
     PHYS_U_LBCS,
     PHYSICS_ACCELERATION,
     PHYSICS_RESIDUAL,
+    WR_CFG,
     WR_PARAMS,
     WR_STATE,
     WRAP_ALWAYS,
@@ -122,14 +146,14 @@ from .records import (
     PhysicsScratch,
 )
 
-__all__ = ["make_scratch", "step_batch", "step_batch_parallel", "step_world"]
+__all__ = ["make_scratch", "obstacle_candidates", "step_batch", "step_batch_parallel", "step_world"]
 
 
 @njit(**JIT)
-def make_scratch(n):
-    """The :class:`~mm_envs.envs.records.PhysicsScratch` of one env step for n robots
-    (allocated once per batch call; each allocation costs ~40 ns, which matters at batch
-    size 1)."""
+def make_scratch(n, candidates):
+    """The :class:`~mm_envs.envs.records.PhysicsScratch` of one env step for n robots and
+    ``candidates`` obstacle candidates (:func:`obstacle_candidates`; allocated once per
+    batch call; each allocation costs ~40 ns, which matters at batch size 1)."""
     return PhysicsScratch(
         make_workspace(n),
         np.empty((n, 9)),
@@ -140,7 +164,17 @@ def make_scratch(n):
         np.empty(n, dtype=np.bool_),
         np.empty((n, 4)),
         make_integrator_scratch(n),
+        np.empty((candidates, OBS_PER_OBSTACLE)),
     )
+
+
+@njit(**JIT_NOALLOC)
+def obstacle_candidates(P, cfg):
+    """How many obstacles the ``obstacles`` blocks choose from: the four workspace walls,
+    the fixed discs and every bay line; 0 without ``observe_obstacles``."""
+    if cfg[CFG_OBSERVE_OBSTACLES] < 0.5:
+        return 0
+    return N_WALLS + P[P_OBSTACLES].shape[0] + P[P_SEGMENTS].shape[0]
 
 
 @njit(**JIT_NOALLOC)
@@ -407,6 +441,90 @@ def _angle_errors(T, norm, i):
 
 
 @njit(**JIT_NOALLOC)
+def _keep_nearer(cand, j, clearance, dx, dy):
+    """Candidate j takes ``clearance`` and the direction of (dx, dy) if it is nearer than
+    what it holds; the direction is (0, 0) for a zero vector (a disc centre exactly on the
+    obstacle's nearest point)."""
+    if clearance < cand[j, OC_CLEARANCE]:
+        d = math.sqrt(dx * dx + dy * dy)
+        cand[j, OC_CLEARANCE] = clearance
+        cand[j, OC_UX] = dx / d if d > 0.0 else 0.0
+        cand[j, OC_UY] = dy / d if d > 0.0 else 0.0
+
+
+@njit(**JIT_NOALLOC)
+def _obstacle_candidates(C, i, geom, obstacles, segments, norm, n, cand):
+    """Every obstacle candidate of robot i into ``cand`` (``OC_*`` columns): the
+    clearance [m] of the nearest of its three protective discs (body centre C[i, m],
+    radius r_m) and the unit direction, world frame, from that disc's centre to the
+    obstacle's nearest point. Rows: the walls (left, lower, right, upper: the lines of W
+    (3.3)-(3.4), clearance = distance to the line - r_m), the fixed discs (|c - o| - R -
+    r_m, towards o), the bay lines (distance to the segment's closest point, as LS (3.2)
+    takes it, - r_m), in ``P_SEGMENTS`` order."""
+    width, height = norm[NORM_WIDTH], norm[NORM_HEIGHT]
+    owners = NORM_TARGET_TRIG + NORM_PER_ROBOT * n  # norm[owners + k]: the robot of bay line k
+    q = obstacles.shape[0]
+    for j in range(cand.shape[0]):
+        cand[j, OC_CLEARANCE] = math.inf
+        cand[j, OC_UX] = 0.0
+        cand[j, OC_UY] = 0.0
+        if j < N_WALLS:
+            cand[j, OC_KIND] = OBSTACLE_KIND_WALL
+        elif j < N_WALLS + q:
+            cand[j, OC_KIND] = OBSTACLE_KIND_DISC
+        else:
+            own = int(norm[owners + j - N_WALLS - q]) == i
+            cand[j, OC_KIND] = OBSTACLE_KIND_OWN_BAY_LINE if own else OBSTACLE_KIND_BAY_LINE
+    for m in range(3):
+        px, py = C[i, m, 0], C[i, m, 1]
+        r = geom[G_RADII + m]
+        _keep_nearer(cand, 0, px - r, -1.0, 0.0)
+        _keep_nearer(cand, 1, py - r, 0.0, -1.0)
+        _keep_nearer(cand, 2, width - px - r, 1.0, 0.0)
+        _keep_nearer(cand, 3, height - py - r, 0.0, 1.0)
+        for l in range(q):
+            dx = obstacles[l, O_X] - px
+            dy = obstacles[l, O_Y] - py
+            _keep_nearer(cand, N_WALLS + l, math.sqrt(dx * dx + dy * dy) - obstacles[l, O_RADIUS] - r, dx, dy)
+        for k in range(segments.shape[0]):
+            a1, b1 = segments[k, 0], segments[k, 1]
+            ea = segments[k, 2] - a1
+            eb = segments[k, 3] - b1
+            den = ea * ea + eb * eb
+            # a zero-length line (no bundled scenario has one) is its end point: lambda = 0
+            q1 = ea / den if den > 0.0 else 0.0
+            q2 = eb / den if den > 0.0 else 0.0
+            _, dx, dy = segment(px, py, a1, b1, ea, eb, q1, q2, r)  # (dx, dy) = p - closest point
+            _keep_nearer(cand, N_WALLS + q + k, math.sqrt(dx * dx + dy * dy) - r, -dx, -dy)
+
+
+@njit(**JIT_NOALLOC)
+def _nearest_obstacles(cand, blocks, c, s, obs, i, p):
+    """The ``blocks`` nearest candidates (smallest clearance first; ties in candidate
+    order) into ``obs[i, p:]`` as obstacle blocks (``OB_*``), directions rotated into the
+    target frame (cos p3 = c, sin p3 = s); blocks beyond the candidates are empty: far,
+    no direction, kind 0. Consumes ``cand`` (a chosen row's kind is set to 0)."""
+    for a in range(blocks):
+        o = p + OBS_PER_OBSTACLE * a
+        best = -1
+        for j in range(cand.shape[0]):
+            if cand[j, OC_KIND] != 0.0 and (best < 0 or cand[j, OC_CLEARANCE] < cand[best, OC_CLEARANCE]):
+                best = j
+        if best < 0:
+            obs[i, o + OB_CLEARANCE] = 1.0
+            obs[i, o + OB_DIRECTION] = 0.0
+            obs[i, o + OB_DIRECTION + 1] = 0.0
+            obs[i, o + OB_KIND] = 0.0
+            continue
+        ux, uy = cand[best, OC_UX], cand[best, OC_UY]
+        obs[i, o + OB_CLEARANCE] = math.tanh(cand[best, OC_CLEARANCE] / OBSTACLE_DISTANCE_SCALE)
+        obs[i, o + OB_DIRECTION] = c * ux + s * uy
+        obs[i, o + OB_DIRECTION + 1] = -s * ux + c * uy
+        obs[i, o + OB_KIND] = cand[best, OC_KIND]
+        cand[best, OC_KIND] = 0.0
+
+
+@njit(**JIT_NOALLOC)
 def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
     """phys and obs rows of one env from the workspace filled by lyapunov_core(x, grad=True)."""
     ws = scr.ws
@@ -418,6 +536,8 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
     target = P[P_TARGET]
     observe_ref = cfg[CFG_OBSERVE_REFERENCE] > 0.5
     blocks = int(cfg[CFG_NEIGHBOUR_SLOTS])  # neighbour blocks: the nearest others, then empty ones
+    observe_target = cfg[CFG_OBSERVE_TARGET] > 0.5
+    obstacle_blocks = int(cfg[CFG_OBSERVE_OBSTACLES])
     diag = norm[NORM_DIAGONAL]
     W = norm[NORM_WIDTH]
     Hh = norm[NORM_HEIGHT]
@@ -461,7 +581,17 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
         obs[i, p + 1] = 2.0 * x[i, 1] / Hh - 1.0
         obs[i, p + 2] = T[i, 0]
         obs[i, p + 3] = T[i, 1]
-        p += OBS_POSE_SIZE + int(cfg[CFG_TASK_SLOTS])  # slots the task fills (the guide features)
+        p += OBS_POSE_SIZE + int(cfg[CFG_TASK_SLOTS])  # slots the task fills (guide, time)
+        if observe_target:  # the own bay: the target in the workspace frame, normalised as the pose
+            obs[i, p] = 2.0 * target[i, T_P1] / W - 1.0
+            obs[i, p + 1] = 2.0 * target[i, T_P2] / Hh - 1.0
+            obs[i, p + 2] = c
+            obs[i, p + 3] = s
+            p += OBS_TARGET_SIZE
+        if obstacle_blocks > 0:
+            _obstacle_candidates(C, i, geom, P[P_OBSTACLES], P[P_SEGMENTS], norm, n, scr.obstacles)
+            _nearest_obstacles(scr.obstacles, obstacle_blocks, c, s, obs, i, p)
+            p += OBS_PER_OBSTACLE * obstacle_blocks
         # the other robots, nearest platform centre first
         m = 0
         for j in range(n):
@@ -595,7 +725,7 @@ def step_world(world, advance, observe, P, scr, lo, hi):
 def step_batch(world, advance, observe):
     """:func:`step_world` over every row, in one thread."""
     P = unpack_params(world[WR_PARAMS])
-    scr = make_scratch(world[WR_STATE].shape[1])
+    scr = make_scratch(world[WR_STATE].shape[1], obstacle_candidates(P, world[WR_CFG]))
     step_world(world, advance, observe, P, scr, 0, world[WR_STATE].shape[0])
 
 
@@ -606,7 +736,7 @@ def step_batch_parallel(world, advance, observe, chunks):
     B = world[WR_STATE].shape[0]
     size = (B + chunks - 1) // chunks
     for c in prange(chunks):
-        scr = make_scratch(world[WR_STATE].shape[1])
+        scr = make_scratch(world[WR_STATE].shape[1], obstacle_candidates(P, world[WR_CFG]))
         lo = c * size
         hi = min(B, lo + size)
         step_world(world, advance, observe, P, scr, lo, hi)

@@ -38,11 +38,13 @@ from mm_envs.core.layout import N_FAMILIES
     CFG_SPEED_TOL,
     CFG_FREEZE_PARKED,  # 0/1
     CFG_OBSERVE_REFERENCE,  # 0/1
-    CFG_TASK_SLOTS,  # own observation slots the task fills before the neighbour blocks
+    CFG_TASK_SLOTS,  # own observation slots the task fills after the pose (guide, time)
     CFG_WRAP_HEADING,  # one of WRAP_*
     CFG_NEIGHBOUR_SLOTS,  # neighbour blocks per observation (K, or n - 1)
-) = range(11)
-CFG_SIZE = 11
+    CFG_OBSERVE_TARGET,  # 0/1: the own-bay block
+    CFG_OBSERVE_OBSTACLES,  # K_o nearest obstacle blocks (0: none)
+) = range(13)
+CFG_SIZE = 13
 PHYSICS_ACCELERATION, PHYSICS_RESIDUAL, PHYSICS_FILTERED = range(3)
 WRAP_HEADING_MODES = ("off", "start", "always")
 WRAP_OFF, WRAP_START, WRAP_ALWAYS = range(3)
@@ -78,6 +80,7 @@ NORM_HEIGHT = 13
 NORM_SPEED_BOUNDS = 14  # (4,)
 NORM_TARGET_TRIG = 18  # per robot i at NORM_TARGET_TRIG + 6 i: cos p3, sin p3, cos p4, sin p4, cos p5, sin p5
 NORM_PER_ROBOT = 6
+# then, at NORM_TARGET_TRIG + 6 n + k, the robot owning bay segment k (P_SEGMENTS row k), as a float
 
 # phys (B, n, PHYS_SIZE) float64: the physical outputs of a robot after a step
 PHYS_L = 0  # L_i = H_i + F_i R_i
@@ -97,7 +100,9 @@ TC_RESIDUAL = 19
 TC_DEADBAND = 20
 TC_OBSERVE_GUIDE = 21
 TC_GUIDE_OFFSET = 22  # observation index of the guide features
-TC_SIZE = 23
+TC_OBSERVE_TIME = 23
+TC_TIME_OFFSET = 24  # observation index of the time-remaining entry
+TC_SIZE = 25
 W_PROGRESS, W_PARKING, W_VIOLATION, W_EFFORT, W_GUIDE, W_PROGRESS_OFFSET = range(6)
 
 # --------------------------------------------------------------------------- kernel tuples
@@ -120,6 +125,7 @@ class PhysicsScratch(NamedTuple):
     flipped: np.ndarray  # (n,) bool: a singularity level (th3 = 0, |th3| = pi, |th2| = pi/2) crossed in the interval
     u_lbcs: np.ndarray  # (n, 4) u_LbCS at the observed state
     integrator: tuple  # mm_envs.core.integrator.make_integrator_scratch (residual mode)
+    obstacles: np.ndarray  # (C, 4) one robot's obstacle candidates, OC_* columns (C = 0 without observe_obstacles)
 
 
 class TaskRec(NamedTuple):
@@ -170,6 +176,22 @@ OBS_OPTIONAL = 19  # the reference action (if observed), then the pose
 OBS_REFERENCE_SIZE = 4  # clip(u_LbCS / scale, -1, 1)
 OBS_POSE_SIZE = 4  # 2x / width - 1, 2y / height - 1, cos th1, sin th1
 OBS_GUIDE_SIZE = 3  # tanh(G / diagonal), unit direction of -grad G in the target frame
+# the opt-in own blocks after the guide, in this order (docs/environments.md, Observation)
+OBS_TIME_SIZE = 1  # 2 (remaining steps) / (step limit) - 1
+OBS_TARGET_SIZE = 4  # 2 p1 / width - 1, 2 p2 / height - 1, cos p3, sin p3 (the own bay, world frame)
+# an obstacle block: one of the K_o nearest obstacles (walls, fixed discs, bay lines)
+OB_CLEARANCE = 0  # tanh(clearance / OBSTACLE_DISTANCE_SCALE); 1 for an empty block
+OB_DIRECTION = 1  # (2,) unit direction from the nearest protective disc's centre to the nearest point, target frame
+OB_KIND = 3  # OBSTACLE_KIND_* code; 0 for an empty block
+OBS_PER_OBSTACLE = 4
+OBSTACLE_DISTANCE_SCALE = 2.0  # [m]
+OBSTACLE_KIND_WALL = -1.0
+OBSTACLE_KIND_DISC = -1.0 / 3.0
+OBSTACLE_KIND_BAY_LINE = 1.0 / 3.0  # a line of another robot's bay
+OBSTACLE_KIND_OWN_BAY_LINE = 1.0
+N_WALLS = 4  # left, lower, right, upper side of the workspace
+# columns of PhysicsScratch.obstacles: the candidate's clearance [m], unit direction (world frame), kind
+OC_CLEARANCE, OC_UX, OC_UY, OC_KIND = range(4)
 # a neighbour block: the k-th nearest other robot by platform centre
 NB_PRESENT = 0
 NB_STOPPED = 1
@@ -182,17 +204,29 @@ OBS_PER_NEIGHBOUR = 14
 class ObservationLayout:
     """Where each feature sits in one agent's observation vector.
 
+    The own features come first, then the neighbour blocks; the opt-in own blocks
+    (``guide``, ``time``, ``target``, ``obstacles``) follow the pose in that order, so
+    that the own features do not depend on n and a single-robot observation is a prefix
+    of a multi-robot one with the same options.
+
     :param n_robots: robots of the scenario.
     :param observe_reference: the reference action is observed.
     :param observe_guide: the guide features are observed.
     :param neighbour_slots: K neighbour blocks (the K nearest other robots, then empty
         blocks); ``None``: n - 1.
+    :param observe_time: the time-remaining entry is observed.
+    :param observe_target: the own-bay block (the target in the workspace frame) is observed.
+    :param observe_obstacles: K_o obstacle blocks (the K_o nearest walls, fixed discs and
+        bay lines); 0: none.
     """
 
     n_robots: int
     observe_reference: bool = True
     observe_guide: bool = False
     neighbour_slots: int | None = None
+    observe_time: bool = False
+    observe_target: bool = False
+    observe_obstacles: int = 0
 
     @property
     def neighbour_blocks(self) -> int:
@@ -210,9 +244,24 @@ class ObservationLayout:
         return self.pose + OBS_POSE_SIZE
 
     @property
+    def time(self) -> int:
+        """Index of the time-remaining entry (meaningful with ``observe_time``)."""
+        return self.guide + (OBS_GUIDE_SIZE if self.observe_guide else 0)
+
+    @property
+    def target(self) -> int:
+        """Index of the own-bay block (meaningful with ``observe_target``)."""
+        return self.time + (OBS_TIME_SIZE if self.observe_time else 0)
+
+    @property
+    def obstacles(self) -> int:
+        """Index of the first obstacle block (meaningful with ``observe_obstacles`` > 0)."""
+        return self.target + (OBS_TARGET_SIZE if self.observe_target else 0)
+
+    @property
     def own_size(self) -> int:
         """Length of the agent's own features (before the neighbour blocks)."""
-        return self.guide + (OBS_GUIDE_SIZE if self.observe_guide else 0)
+        return self.obstacles + OBS_PER_OBSTACLE * self.observe_obstacles
 
     @property
     def size(self) -> int:
@@ -232,6 +281,12 @@ class ObservationLayout:
         out["pose"] = slice(self.pose, self.pose + OBS_POSE_SIZE)
         if self.observe_guide:
             out["guide"] = slice(self.guide, self.guide + OBS_GUIDE_SIZE)
+        if self.observe_time:
+            out["time"] = slice(self.time, self.time + OBS_TIME_SIZE)
+        if self.observe_target:
+            out["target"] = slice(self.target, self.target + OBS_TARGET_SIZE)
+        if self.observe_obstacles:
+            out["obstacles"] = slice(self.obstacles, self.own_size)
         out["neighbours"] = slice(self.own_size, self.size)
         return out
 
@@ -241,15 +296,34 @@ class ObservationLayout:
 
 
 def observation_slices(
-    n_robots: int, observe_reference: bool = True, observe_guide: bool = False, neighbour_slots: int | None = None
+    n_robots: int,
+    observe_reference: bool = True,
+    observe_guide: bool = False,
+    neighbour_slots: int | None = None,
+    *,
+    observe_time: bool = False,
+    observe_target: bool = False,
+    observe_obstacles: int = 0,
 ) -> dict[str, slice]:
     """Feature name -> slice of one agent's observation (see :class:`ObservationLayout`).
 
     ``"avoidance"`` holds one entry per family in :data:`~mm_envs.core.layout.FAMILIES` order; the first
-    :data:`~mm_envs.core.layout.N_GEOMETRIC` of them are the geometric families. ``"neighbours"`` holds
-    ``neighbour_slots`` (default ``n_robots - 1``) blocks of :data:`OBS_PER_NEIGHBOUR` entries.
+    :data:`~mm_envs.core.layout.N_GEOMETRIC` of them are the geometric families. ``"obstacles"`` holds
+    ``observe_obstacles`` blocks of :data:`OBS_PER_OBSTACLE` entries (``OB_*`` offsets), nearest first.
+    ``"neighbours"`` holds ``neighbour_slots`` (default ``n_robots - 1``) blocks of :data:`OBS_PER_NEIGHBOUR`
+    entries.
+
+    :param n_robots: robots of the scenario.
+    :param observe_reference: the env option of that name.
+    :param observe_guide: the env option of that name.
+    :param neighbour_slots: the env option of that name.
+    :param observe_time: the env option of that name.
+    :param observe_target: the env option of that name.
+    :param observe_obstacles: the env option of that name.
     """
-    return ObservationLayout(n_robots, observe_reference, observe_guide, neighbour_slots).slices()
+    return ObservationLayout(
+        n_robots, observe_reference, observe_guide, neighbour_slots, observe_time, observe_target, observe_obstacles
+    ).slices()
 
 
 def _check() -> None:
@@ -260,6 +334,7 @@ def _check() -> None:
     assert TC_WEIGHTS + 6 == TC_COST_THRESHOLD and TC_COST_THRESHOLD + N_FAMILIES == TC_STEP_LIMIT
     assert OBS_AVOIDANCE + N_FAMILIES == OBS_OPTIONAL
     assert NB_VELOCITIES + 6 == OBS_PER_NEIGHBOUR
+    assert OB_KIND + 1 == OBS_PER_OBSTACLE and OC_KIND + 1 == OBS_PER_OBSTACLE
     assert len(WRAP_HEADING_MODES) == 3
 
 

@@ -34,10 +34,13 @@ from .records import (
     TC_END_ON_FAILURE,
     TC_GUIDE_OFFSET,
     TC_OBSERVE_GUIDE,
+    TC_OBSERVE_TIME,
     TC_RESIDUAL,
     TC_STEP_LIMIT,
+    TC_TIME_OFFSET,
     TC_WEIGHTS,
     W_GUIDE,
+    WR_CFG,
     WR_CONTROLS,
     WR_EVENT,
     WR_NORM,
@@ -200,6 +203,22 @@ def _bookkeeping(advance, task, world, guide, out):
             L_prev[b, i] = L
 
 
+@njit(**JIT_NOALLOC)
+def time_observation(steps, step_limit, obs, offset):
+    """Every agent's time-remaining entry ``obs[:, :, offset]``: 2 (step_limit - steps[b])
+    / step_limit - 1, 1 at a reset and -1 on the step that reaches the limit.
+
+    :param steps: (B,) control intervals of each env's episode.
+    :param step_limit: the episode's step limit (``EnvConfig.step_limit``).
+    :param obs: (B, n, D) observations, written in place.
+    :param offset: index of the entry (``ObservationLayout.time``).
+    """
+    for b in range(obs.shape[0]):
+        v = max(-1.0, min(1.0, 2.0 * (step_limit - steps[b]) / step_limit - 1.0))
+        for i in range(obs.shape[1]):
+            obs[b, i, offset] = v
+
+
 @njit(**JIT)
 def _step_kernel(physics_here, actions, advance, observe, task, guide, world, out):
     """One step of the task in one compiled call (a Python call into numba costs ~0.2 us
@@ -223,14 +242,16 @@ def _step_kernel(physics_here, actions, advance, observe, task, guide, world, ou
             if not prepare_controls(actions, t.active, scale, tconst[TC_DEADBAND], t.clipped, world[WR_CONTROLS]):
                 return False
         X = world[WR_STATE]
-        physics.step_world(
-            world, advance, observe, unpack_params(world[WR_PARAMS]), physics.make_scratch(X.shape[1]), 0, X.shape[0]
-        )
+        P = unpack_params(world[WR_PARAMS])
+        scr = physics.make_scratch(X.shape[1], physics.obstacle_candidates(P, world[WR_CFG]))
+        physics.step_world(world, advance, observe, P, scr, 0, X.shape[0])
     _bookkeeping(advance, task, world, guide, out)
     obs = world[WR_OBS]
     if tconst[TC_OBSERVE_GUIDE] > 0.5:
         values, gh = guide
         guide_observation(values, gh, world[WR_STATE], world[WR_NORM], obs, int(tconst[TC_GUIDE_OFFSET]))
+    if tconst[TC_OBSERVE_TIME] > 0.5:
+        time_observation(t.steps, tconst[TC_STEP_LIMIT], obs, int(tconst[TC_TIME_OFFSET]))
     o.obs[...] = obs
     o.phys[...] = world[WR_PHYS]
     o.is_success[...] = t.is_success

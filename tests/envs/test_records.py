@@ -68,7 +68,7 @@ def test_out_record_is_the_step_batch_in_field_order(task: ParkingTask) -> None:
 
 def test_physics_scratch_fields() -> None:
     n = 3
-    scr = physics.make_scratch(n)
+    scr = physics.make_scratch(n, 0)
     assert type(scr) is PhysicsScratch
     assert len(scr.ws) == WS_TRIG + 1 and len(scr.integrator) == 5
     assert scr.x_start.shape == scr.x_end.shape == (n, 9)
