@@ -1,6 +1,6 @@
 """Speed of the batched multi-agent face, side by side with its peers in one run.
 
-    python benchmarks/bench_multi_agent.py [--seconds 5] [--rounds 3] [--only env,sb3,benchmarl]
+    python benchmarks/bench_multi_agent.py [--seconds 5] [--rounds 3] [--only env,sb3,benchmarl,obs]
 
 Prints, after warm-ups that compile the numba kernels, each figure once per round (the
 VM's speed drifts, so peers are measured alternately within each round):
@@ -16,7 +16,10 @@ VM's speed drifts, so peers are measured alternately within each round):
   (``make_vec_env("mm_parking_v1")``) and through ``ParallelEnvAdapter`` over the same
   number of ``ParallelEnv`` copies;
 * ``benchmarl``: BenchMARL MAPPO collection frames/s on random2 through the native
-  TorchRL env and through TorchRL's ``PettingZooWrapper`` (the ``marl`` extra).
+  TorchRL env and through TorchRL's ``PettingZooWrapper`` (the ``marl`` extra);
+* ``obs`` (only when asked for): the cost of the opt-in obstacle blocks,
+  ``batched_parallel_env`` on random4 (4 robots, 13 obstacle candidates) at B = 1024 with
+  ``observe_obstacles`` 0 and 8, alternately, in both action modes.
 
 Episodes that end are reset inside the timed loops (as in training).
 """
@@ -53,9 +56,16 @@ def _timed(step: Callable[[int], None], seconds: float, per_call: int, warmup: i
     return calls * per_call / (time.perf_counter() - t0)
 
 
-def bench_batched(mode: str, seconds: float, parallel: bool = False) -> float:
-    """batched_parallel_env, scenario2, random actions: robot-steps/s."""
-    env = mm_envs.batched_parallel_env(B, scenario="scenario2", action_mode=mode, parallel=parallel)
+def bench_batched(mode: str, seconds: float, parallel: bool = False, scenario: str = "scenario2", **kw) -> float:
+    """batched_parallel_env, random actions: robot-steps/s.
+
+    :param mode: the action mode.
+    :param seconds: timed seconds.
+    :param parallel: numba threads over the batch.
+    :param scenario: the scenario.
+    :param kw: other env options.
+    """
+    env = mm_envs.batched_parallel_env(B, scenario=scenario, action_mode=mode, parallel=parallel, **kw)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = [rng.uniform(-1.0, 1.0, (B, env.n, 4)).astype(np.float32) for _ in range(8)]
@@ -222,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=5.0, help="timed seconds per env figure")
     p.add_argument("--rounds", type=int, default=3)
-    p.add_argument("--only", default="env,sb3,benchmarl", help="comma-separated sections: env, sb3, benchmarl")
+    p.add_argument("--only", default="env,sb3,benchmarl", help="comma-separated sections: env, sb3, benchmarl, obs")
     p.add_argument("--sb3-timesteps", type=int, default=16384, help="timed PPO timesteps per figure")
     p.add_argument("--benchmarl-iterations", type=int, default=3, help="timed collection iterations")
     p.add_argument("--vmas-only", action="store_true", help=argparse.SUPPRESS)  # the VMAS subprocess
@@ -231,7 +241,7 @@ def main(argv: list[str] | None = None) -> int:
         print(_vmas_figure(args.seconds))
         return 0
     sections = set(args.only.split(","))
-    unknown = sections - {"env", "sb3", "benchmarl"}
+    unknown = sections - {"env", "sb3", "benchmarl", "obs"}
     if unknown or args.seconds <= 0 or args.rounds < 1 or args.sb3_timesteps < 1 or args.benchmarl_iterations < 1:
         p.error(f"bad arguments: unknown sections {sorted(unknown)}" if unknown else "values must be positive")
     for r in range(1, args.rounds + 1):
@@ -262,6 +272,16 @@ def main(argv: list[str] | None = None) -> int:
                 print(
                     f"  SB3 VecEnv alone, random2 {mode}, 4 envs: batched adapter {alone_new:.0f} env-steps/s, "
                     f"ParallelEnvAdapter {alone_old:.0f} = {alone_new / alone_old:.2f}x"
+                )
+        if "obs" in sections:
+            for mode in ("acceleration", "residual"):
+                off = bench_batched(mode, args.seconds, scenario="random4")
+                on = bench_batched(mode, args.seconds, scenario="random4", observe_obstacles=8)
+                cost = 1e6 * (1.0 / on - 1.0 / off)
+                print(
+                    f"  batched_parallel_env random4 {mode}, one thread: observe_obstacles=0 {off / 1e3:.1f} k "
+                    f"robot-steps/s, observe_obstacles=8 {on / 1e3:.1f} k robot-steps/s = {on / off:.3f}x; "
+                    f"cost {cost:.3f} us per robot-step"
                 )
         if "benchmarl" in sections:
             nat = bench_benchmarl(True, args.benchmarl_iterations)

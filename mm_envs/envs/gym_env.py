@@ -44,7 +44,8 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
     ## Observation Space
 
     ``Box(-1, 1, (n D,), float32)``: the n per-agent observations of the PettingZoo env
-    concatenated (``D = 27 + 14 (n - 1)`` by default, ``27 + 14 K`` with ``neighbour_slots=K``); ``observation_structure`` maps
+    concatenated (``D = 27 + 14 (n - 1)`` by default, ``27 + 14 K`` with ``neighbour_slots=K``, more with
+    the opt-in blocks); ``observation_structure`` maps
     ``"mm_<i>/<feature>"`` to sizes. Layout table: docs/environments.md, Observation.
 
     ## Rewards
@@ -86,6 +87,8 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
     * v1, 0.6: ``info["violation"]`` is a bool (``if info["violation"]:`` reads it right;
       the -1 of v0 was truthy), the family's code moved to ``info["violation_family"]``
       (-1 none). Rollouts, observations and rewards are unchanged.
+    * v1, unreleased: options ``observe_time``, ``observe_target``, ``observe_obstacles``
+      (off by default): opt-in own observation blocks (docs/environments.md).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}

@@ -104,6 +104,8 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
       right; the -1 of v0 was truthy), the family's code moved to ``"violation_family"``
       (-1 none); the module and ``metadata["name"]`` are ``mm_parking_v1``. Rollouts,
       observations and rewards are unchanged.
+    * v1, unreleased: options ``observe_time``, ``observe_target``, ``observe_obstacles``
+      (off by default): opt-in own observation blocks (docs/environments.md).
     """
 
     metadata = {

@@ -6,8 +6,9 @@ A :class:`Policy` maps per-agent observations (B, obs_dim) float32 to actions (B
 ``"acceleration"``: raw accelerations) and under which policy options
 (``env_kwargs``, the fields of :meth:`mm_envs.envs.config.EnvConfig.policy_contract`).
 Observations follow the per-agent layout of docs/environments.md: the first 27 entries
-(own features; 30 with ``observe_guide``) are the same for every number of robots, the
-neighbour blocks follow, so a policy trained on one robot (obs_dim 27 or 30) is applied to
+(own features; 30 with ``observe_guide``, more with the opt-in ``time``, ``target`` and
+``obstacles`` blocks) are the same for every number of robots, the neighbour blocks
+follow, so a policy trained on one robot (obs_dim its own features) is applied to
 a multi-robot agent's observation by truncating it to its first ``obs_dim`` entries
 (parameter sharing, no view of the neighbours).
 

@@ -219,3 +219,31 @@ def test_a_scenario_list_needs_the_multi_agent_env(tmp_path: Path) -> None:
     spec = RunSpec(algo="sac", env="MMParkingRandom-v1", scenario="random1,random2", total_steps=10, out=str(tmp_path))
     with pytest.raises(ValueError, match="needs --env mm_parking_v1"):
         train(spec)
+
+
+def test_a_policy_trained_with_the_observation_blocks_is_evaluated_with_them(tmp_path: Path) -> None:
+    """observe_time, observe_target and observe_obstacles are policy options: the
+    checkpoint's contract carries them, and the benchmark builds its env with them (a
+    policy of 27 + 1 + 4 + 4 x 6 entries could not run on the default observation)."""
+    from baselines.benchmark import run_benchmark
+    from baselines.policies import SB3Policy, read_checkpoint_meta
+
+    out = _train(
+        tmp_path, "--algo", "sac", "--env", "MMParkingRandom-v1",
+        "--hyperparams", "env_kwargs.observe_time=true", "env_kwargs.observe_target=true",
+        "env_kwargs.observe_obstacles=6",
+    )  # fmt: skip
+    blocks = {"observe_time": True, "observe_target": True, "observe_obstacles": 6}
+    meta = read_checkpoint_meta(out / "model.zip")  # the metadata inside the zip
+    assert meta is not None and {k: meta.options[k] for k in blocks} == blocks
+    info = json.loads((out / "train_info.json").read_text())
+    assert {k: info["env_kwargs"][k] for k in blocks} == blocks
+    pol = SB3Policy(out / "model.zip")
+    assert pol.obs_dim == 27 + 1 + 4 + 4 * 6
+    assert pol.env_kwargs["observe_obstacles"] == 6 and pol.env_kwargs["observe_time"] is True
+    res, _ = run_benchmark([f"blocks={out / 'model.zip'}"], episodes=2, out=None, suites=["random1"], progress=False)
+    options = res["policy_options"]["blocks"]
+    assert (options["observe_time"], options["observe_target"], options["observe_obstacles"]) == (True, True, 6)
+    assert res["suites"]["random1"]["policies"]["blocks"]["episodes"] == 2
+    with pytest.raises(ValueError, match="observe_obstacles: the checkpoint was trained with 6, the call asks for 0"):
+        SB3Policy(out / "model.zip", env_kwargs={"observe_obstacles": 0})
