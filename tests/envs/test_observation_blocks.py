@@ -398,3 +398,38 @@ def test_the_blocks_are_policy_options_in_the_contract() -> None:
     assert {k: contract[k] for k in ALL_ON} == ALL_ON
     defaults = EnvConfig().policy_contract()
     assert (defaults["observe_time"], defaults["observe_target"], defaults["observe_obstacles"]) == (False, False, 0)
+
+
+def test_the_blocks_do_not_depend_on_the_threaded_physics() -> None:
+    """parallel=True (each thread block its own scratch) observes what one thread does."""
+    sc = mm_envs.load_scenario("random4")
+    x = mm_envs.sample_starts(sc, 6, 5)
+    cfg = EnvConfig(scenario="random4", random_start=False, action_mode="residual", **ALL_ON)
+    tasks = [ParkingTask(cfg, x.shape[0], parallel=p) for p in (False, True)]
+    outs = [t.reset(None, x) for t in tasks]
+    np.testing.assert_array_equal(outs[0].obs, outs[1].obs)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        a = rng.uniform(-0.5, 0.5, (x.shape[0], 4, 4))
+        outs = [t.step(a) for t in tasks]
+        np.testing.assert_array_equal(outs[0].obs, outs[1].obs)
+
+
+def test_time_remaining_through_the_vector_envs_autoreset() -> None:
+    """MMParkingRandom-v1's vector env (NEXT_STEP): 1 - 2 k / limit, 1 on the reset step."""
+    v = gym.make_vec(
+        "MMParkingRandom-v1", num_envs=2, vectorization_mode="vector_entry_point", observe_time=True, time_limit=0.2
+    )
+    at = mm_envs.observation_slices(1, observe_time=True)["time"].start
+    obs, _ = v.reset(seed=0)
+    np.testing.assert_array_equal(obs[:, at], 1.0)
+    k = np.zeros(2, dtype=int)
+    ended = np.zeros(2, dtype=bool)
+    resets = 0
+    for _ in range(11):
+        obs, _, term, trunc, _ = v.step(np.zeros((2, 4), np.float32))
+        resets += int(ended.sum())
+        k = np.where(ended, 0, k + 1)
+        ended = term | trunc
+        np.testing.assert_allclose(obs[:, at], 1.0 - 2.0 * k / 4, atol=1e-6)
+    assert resets >= 2
