@@ -50,15 +50,17 @@ def test_centralised_observation_structure_is_the_agents_blocks_in_order() -> No
 
 @pytest.mark.parametrize("scenario", ["random1", "random2", "random4"])
 @pytest.mark.parametrize("K", [0, 1, 3, 5])
-def test_neighbour_slots_fix_the_observation_size(scenario: str, K: int) -> None:
+@pytest.mark.parametrize("blocks", [{}, {"observe_time": True, "observe_target": True, "observe_obstacles": 4}])
+def test_neighbour_slots_fix_the_observation_size(scenario: str, K: int, blocks: dict) -> None:
     """With neighbour_slots=K every agent sees the K nearest other robots' blocks exactly
-    as the default observation shows them, then empty blocks: D = own + 14 K on any n."""
-    full = mm_envs.parallel_env(scenario=scenario, action_mode="residual")
-    fixed = mm_envs.parallel_env(scenario=scenario, action_mode="residual", neighbour_slots=K)
+    as the default observation shows them, then empty blocks: D = own + 14 K on any n
+    (with the opt-in own blocks too)."""
+    full = mm_envs.parallel_env(scenario=scenario, action_mode="residual", **blocks)
+    fixed = mm_envs.parallel_env(scenario=scenario, action_mode="residual", neighbour_slots=K, **blocks)
     o_full, _ = full.reset(seed=3)
     o_fixed, _ = fixed.reset(seed=3)
     n = len(full.agents)
-    own = mm_envs.observation_slices(n)["neighbours"].start
+    own = mm_envs.observation_slices(n, **blocks)["neighbours"].start
     assert fixed.observation_space("mm_0").shape == (own + OBS_PER_NEIGHBOUR * K,)
     assert fixed.observation_structure["neighbours"] == OBS_PER_NEIGHBOUR * K
     rng = np.random.default_rng(0)
