@@ -17,9 +17,13 @@ VM's speed drifts, so peers are measured alternately within each round):
   number of ``ParallelEnv`` copies;
 * ``benchmarl``: BenchMARL MAPPO collection frames/s on random2 through the native
   TorchRL env and through TorchRL's ``PettingZooWrapper`` (the ``marl`` extra);
-* ``obs`` (only when asked for): the cost of the opt-in obstacle blocks,
-  ``batched_parallel_env`` on random4 (4 robots, 13 obstacle candidates) at B = 1024 with
-  ``observe_obstacles`` 0 and 8, alternately, in both action modes.
+* ``obs`` (only when asked for): the cost of the opt-in obstacle blocks, robot-steps/s
+  of the batched task (:class:`mm_envs.envs.task.ParkingTask`, the one compiled call per
+  step under every face) on random4 (4 robots, 13 obstacle candidates) at B = 1024 with
+  ``observe_obstacles`` 0 and 8, alternately, in both action modes, under zero actions
+  (the LbCS in residual mode, coasting in acceleration mode). Ended episodes restart
+  from a pool of B random starts drawn once: drawing starts (rejection sampling in
+  Python) would otherwise dominate the figure.
 
 Episodes that end are reset inside the timed loops (as in training).
 """
@@ -56,20 +60,39 @@ def _timed(step: Callable[[int], None], seconds: float, per_call: int, warmup: i
     return calls * per_call / (time.perf_counter() - t0)
 
 
-def bench_batched(mode: str, seconds: float, parallel: bool = False, scenario: str = "scenario2", **kw) -> float:
-    """batched_parallel_env, random actions: robot-steps/s.
-
-    :param mode: the action mode.
-    :param seconds: timed seconds.
-    :param parallel: numba threads over the batch.
-    :param scenario: the scenario.
-    :param kw: other env options.
-    """
-    env = mm_envs.batched_parallel_env(B, scenario=scenario, action_mode=mode, parallel=parallel, **kw)
+def bench_batched(mode: str, seconds: float, parallel: bool = False) -> float:
+    """batched_parallel_env, scenario2, random actions: robot-steps/s."""
+    env = mm_envs.batched_parallel_env(B, scenario="scenario2", action_mode=mode, parallel=parallel)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = [rng.uniform(-1.0, 1.0, (B, env.n, 4)).astype(np.float32) for _ in range(8)]
     return _timed(lambda k: env.step(acts[k % 8]), seconds, B * env.n)
+
+
+def bench_observe_obstacles(mode: str, seconds: float, blocks: int) -> float:
+    """ParkingTask on random4, zero actions, ``observe_obstacles=blocks``: robot-steps/s.
+
+    :param mode: the action mode.
+    :param seconds: timed seconds.
+    :param blocks: the obstacle blocks per observation.
+    """
+    from mm_envs.envs.config import EnvConfig
+    from mm_envs.envs.task import ParkingTask
+
+    starts = mm_envs.sample_starts(mm_envs.load_scenario("random4"), B, 0)
+    task = ParkingTask(EnvConfig(scenario="random4", action_mode=mode, observe_obstacles=blocks), B)
+    task.reset(None, starts)
+    zero = np.zeros((B, starts.shape[1], 4))
+
+    def step(_: int) -> None:
+        ended = ~task.active.any(axis=1)
+        if ended.any():  # restart them from their pool starts, observed in the same call
+            task.load(ended, starts[ended])
+            task.step(zero, advance=~ended, observe=ended)
+        else:
+            task.step(zero)
+
+    return _timed(step, seconds, B * starts.shape[1])
 
 
 def _vmas_figure(seconds: float) -> float:
@@ -275,11 +298,11 @@ def main(argv: list[str] | None = None) -> int:
                 )
         if "obs" in sections:
             for mode in ("acceleration", "residual"):
-                off = bench_batched(mode, args.seconds, scenario="random4")
-                on = bench_batched(mode, args.seconds, scenario="random4", observe_obstacles=8)
+                off = bench_observe_obstacles(mode, args.seconds, 0)
+                on = bench_observe_obstacles(mode, args.seconds, 8)
                 cost = 1e6 * (1.0 / on - 1.0 / off)
                 print(
-                    f"  batched_parallel_env random4 {mode}, one thread: observe_obstacles=0 {off / 1e3:.1f} k "
+                    f"  ParkingTask random4 {mode}, zero actions, B={B}: observe_obstacles=0 {off / 1e3:.1f} k "
                     f"robot-steps/s, observe_obstacles=8 {on / 1e3:.1f} k robot-steps/s = {on / off:.3f}x; "
                     f"cost {cost:.3f} us per robot-step"
                 )
