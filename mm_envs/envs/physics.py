@@ -441,15 +441,13 @@ def _angle_errors(T, norm, i):
 
 
 @njit(**JIT_NOALLOC)
-def _keep_nearer(cand, j, clearance, dx, dy):
-    """Candidate j takes ``clearance`` and the direction of (dx, dy) if it is nearer than
-    what it holds; the direction is (0, 0) for a zero vector (a disc centre exactly on the
-    obstacle's nearest point)."""
-    if clearance < cand[j, OC_CLEARANCE]:
-        d = math.sqrt(dx * dx + dy * dy)
-        cand[j, OC_CLEARANCE] = clearance
-        cand[j, OC_UX] = dx / d if d > 0.0 else 0.0
-        cand[j, OC_UY] = dy / d if d > 0.0 else 0.0
+def _set_candidate(cand, j, clearance, dx, dy, d, kind):
+    """Row j of ``cand``: the clearance, the unit vector of (dx, dy) (length d; (0, 0) for
+    d = 0, a disc centre exactly on the obstacle's nearest point) and the kind."""
+    cand[j, OC_CLEARANCE] = clearance
+    cand[j, OC_UX] = dx / d if d > 0.0 else 0.0
+    cand[j, OC_UY] = dy / d if d > 0.0 else 0.0
+    cand[j, OC_KIND] = kind
 
 
 @njit(**JIT_NOALLOC)
@@ -458,44 +456,51 @@ def _obstacle_candidates(C, i, geom, obstacles, segments, norm, n, cand):
     clearance [m] of the nearest of its three protective discs (body centre C[i, m],
     radius r_m) and the unit direction, world frame, from that disc's centre to the
     obstacle's nearest point. Rows: the walls (left, lower, right, upper: the lines of W
-    (3.3)-(3.4), clearance = distance to the line - r_m), the fixed discs (|c - o| - R -
-    r_m, towards o), the bay lines (distance to the segment's closest point, as LS (3.2)
-    takes it, - r_m), in ``P_SEGMENTS`` order."""
+    (3.3)-(3.4), clearance = signed distance to the line - r_m, direction the outward
+    normal), the fixed discs (|c - o| - R - r_m, towards o), the bay lines (distance to
+    the segment's closest point, as LS (3.2) takes it, - r_m), in ``P_SEGMENTS`` order."""
     width, height = norm[NORM_WIDTH], norm[NORM_HEIGHT]
     owners = NORM_TARGET_TRIG + NORM_PER_ROBOT * n  # norm[owners + k]: the robot of bay line k
     q = obstacles.shape[0]
-    for j in range(cand.shape[0]):
-        cand[j, OC_CLEARANCE] = math.inf
-        cand[j, OC_UX] = 0.0
-        cand[j, OC_UY] = 0.0
-        if j < N_WALLS:
-            cand[j, OC_KIND] = OBSTACLE_KIND_WALL
-        elif j < N_WALLS + q:
-            cand[j, OC_KIND] = OBSTACLE_KIND_DISC
-        else:
-            own = int(norm[owners + j - N_WALLS - q]) == i
-            cand[j, OC_KIND] = OBSTACLE_KIND_OWN_BAY_LINE if own else OBSTACLE_KIND_BAY_LINE
+    left = lower = right = upper = math.inf
     for m in range(3):
-        px, py = C[i, m, 0], C[i, m, 1]
         r = geom[G_RADII + m]
-        _keep_nearer(cand, 0, px - r, -1.0, 0.0)
-        _keep_nearer(cand, 1, py - r, 0.0, -1.0)
-        _keep_nearer(cand, 2, width - px - r, 1.0, 0.0)
-        _keep_nearer(cand, 3, height - py - r, 0.0, 1.0)
-        for l in range(q):
-            dx = obstacles[l, O_X] - px
-            dy = obstacles[l, O_Y] - py
-            _keep_nearer(cand, N_WALLS + l, math.sqrt(dx * dx + dy * dy) - obstacles[l, O_RADIUS] - r, dx, dy)
-        for k in range(segments.shape[0]):
-            a1, b1 = segments[k, 0], segments[k, 1]
-            ea = segments[k, 2] - a1
-            eb = segments[k, 3] - b1
-            den = ea * ea + eb * eb
-            # a zero-length line (no bundled scenario has one) is its end point: lambda = 0
-            q1 = ea / den if den > 0.0 else 0.0
-            q2 = eb / den if den > 0.0 else 0.0
-            _, dx, dy = segment(px, py, a1, b1, ea, eb, q1, q2, r)  # (dx, dy) = p - closest point
-            _keep_nearer(cand, N_WALLS + q + k, math.sqrt(dx * dx + dy * dy) - r, -dx, -dy)
+        left = min(left, C[i, m, 0] - r)
+        lower = min(lower, C[i, m, 1] - r)
+        right = min(right, width - C[i, m, 0] - r)
+        upper = min(upper, height - C[i, m, 1] - r)
+    _set_candidate(cand, 0, left, -1.0, 0.0, 1.0, OBSTACLE_KIND_WALL)
+    _set_candidate(cand, 1, lower, 0.0, -1.0, 1.0, OBSTACLE_KIND_WALL)
+    _set_candidate(cand, 2, right, 1.0, 0.0, 1.0, OBSTACLE_KIND_WALL)
+    _set_candidate(cand, 3, upper, 0.0, 1.0, 1.0, OBSTACLE_KIND_WALL)
+    for l in range(q):
+        best, bx, by, bd = math.inf, 0.0, 0.0, 0.0
+        for m in range(3):
+            dx = obstacles[l, O_X] - C[i, m, 0]
+            dy = obstacles[l, O_Y] - C[i, m, 1]
+            d = math.sqrt(dx * dx + dy * dy)
+            clear = d - obstacles[l, O_RADIUS] - geom[G_RADII + m]
+            if clear < best:
+                best, bx, by, bd = clear, dx, dy, d
+        _set_candidate(cand, N_WALLS + l, best, bx, by, bd, OBSTACLE_KIND_DISC)
+    for k in range(segments.shape[0]):
+        a1, b1 = segments[k, 0], segments[k, 1]
+        ea = segments[k, 2] - a1
+        eb = segments[k, 3] - b1
+        den = ea * ea + eb * eb
+        # a zero-length line (no bundled scenario has one) is its end point: lambda = 0
+        q1 = ea / den if den > 0.0 else 0.0
+        q2 = eb / den if den > 0.0 else 0.0
+        best, bx, by, bd = math.inf, 0.0, 0.0, 0.0
+        for m in range(3):
+            r = geom[G_RADII + m]
+            _, dx, dy = segment(C[i, m, 0], C[i, m, 1], a1, b1, ea, eb, q1, q2, r)  # (dx, dy) = p - closest
+            d = math.sqrt(dx * dx + dy * dy)
+            if d - r < best:
+                best, bx, by, bd = d - r, -dx, -dy, d
+        own = int(norm[owners + k]) == i
+        kind = OBSTACLE_KIND_OWN_BAY_LINE if own else OBSTACLE_KIND_BAY_LINE
+        _set_candidate(cand, N_WALLS + q + k, best, bx, by, bd, kind)
 
 
 @njit(**JIT_NOALLOC)
@@ -503,25 +508,32 @@ def _nearest_obstacles(cand, blocks, c, s, obs, i, p):
     """The ``blocks`` nearest candidates (smallest clearance first; ties in candidate
     order) into ``obs[i, p:]`` as obstacle blocks (``OB_*``), directions rotated into the
     target frame (cos p3 = c, sin p3 = s); blocks beyond the candidates are empty: far,
-    no direction, kind 0. Consumes ``cand`` (a chosen row's kind is set to 0)."""
+    no direction, kind 0. Sorts ``cand`` in place (an insertion sort: a few dozen rows)."""
+    nc = cand.shape[0]
+    for a in range(1, nc):
+        v, ux, uy, kind = cand[a, OC_CLEARANCE], cand[a, OC_UX], cand[a, OC_UY], cand[a, OC_KIND]
+        b = a - 1
+        while b >= 0 and cand[b, OC_CLEARANCE] > v:
+            for col in range(OBS_PER_OBSTACLE):
+                cand[b + 1, col] = cand[b, col]
+            b -= 1
+        cand[b + 1, OC_CLEARANCE] = v
+        cand[b + 1, OC_UX] = ux
+        cand[b + 1, OC_UY] = uy
+        cand[b + 1, OC_KIND] = kind
     for a in range(blocks):
         o = p + OBS_PER_OBSTACLE * a
-        best = -1
-        for j in range(cand.shape[0]):
-            if cand[j, OC_KIND] != 0.0 and (best < 0 or cand[j, OC_CLEARANCE] < cand[best, OC_CLEARANCE]):
-                best = j
-        if best < 0:
+        if a >= nc:
             obs[i, o + OB_CLEARANCE] = 1.0
             obs[i, o + OB_DIRECTION] = 0.0
             obs[i, o + OB_DIRECTION + 1] = 0.0
             obs[i, o + OB_KIND] = 0.0
             continue
-        ux, uy = cand[best, OC_UX], cand[best, OC_UY]
-        obs[i, o + OB_CLEARANCE] = math.tanh(cand[best, OC_CLEARANCE] / OBSTACLE_DISTANCE_SCALE)
+        ux, uy = cand[a, OC_UX], cand[a, OC_UY]
+        obs[i, o + OB_CLEARANCE] = math.tanh(cand[a, OC_CLEARANCE] / OBSTACLE_DISTANCE_SCALE)
         obs[i, o + OB_DIRECTION] = c * ux + s * uy
         obs[i, o + OB_DIRECTION + 1] = -s * ux + c * uy
-        obs[i, o + OB_KIND] = cand[best, OC_KIND]
-        cand[best, OC_KIND] = 0.0
+        obs[i, o + OB_KIND] = cand[a, OC_KIND]
 
 
 @njit(**JIT_NOALLOC)
