@@ -23,7 +23,8 @@ VM's speed drifts, so peers are measured alternately within each round):
   ``observe_obstacles`` 0 and 8, alternately, in both action modes, under zero actions
   (the LbCS in residual mode, coasting in acceleration mode). Ended episodes restart
   from a pool of B random starts drawn once: drawing starts (rejection sampling in
-  Python) would otherwise dominate the figure.
+  Python) would otherwise dominate the figure. Also the observation alone (every row
+  observed, none advanced: L, its gradient, u_LbCS and the observation vectors).
 
 Episodes that end are reset inside the timed loops (as in training).
 """
@@ -69,12 +70,13 @@ def bench_batched(mode: str, seconds: float, parallel: bool = False) -> float:
     return _timed(lambda k: env.step(acts[k % 8]), seconds, B * env.n)
 
 
-def bench_observe_obstacles(mode: str, seconds: float, blocks: int) -> float:
+def bench_observe_obstacles(mode: str, seconds: float, blocks: int, advance: bool = True) -> float:
     """ParkingTask on random4, zero actions, ``observe_obstacles=blocks``: robot-steps/s.
 
     :param mode: the action mode.
     :param seconds: timed seconds.
     :param blocks: the obstacle blocks per observation.
+    :param advance: step the rows; False: only observe them (robot observations/s).
     """
     from mm_envs.envs.config import EnvConfig
     from mm_envs.envs.task import ParkingTask
@@ -83,8 +85,12 @@ def bench_observe_obstacles(mode: str, seconds: float, blocks: int) -> float:
     task = ParkingTask(EnvConfig(scenario="random4", action_mode=mode, observe_obstacles=blocks), B)
     task.reset(None, starts)
     zero = np.zeros((B, starts.shape[1], 4))
+    none, every = np.zeros(B, dtype=bool), np.ones(B, dtype=bool)
 
     def step(_: int) -> None:
+        if not advance:
+            task.step(None, advance=none, observe=every)
+            return
         ended = ~task.active.any(axis=1)
         if ended.any():  # restart them from their pool starts, observed in the same call
             task.load(ended, starts[ended])
@@ -306,6 +312,12 @@ def main(argv: list[str] | None = None) -> int:
                     f"robot-steps/s, observe_obstacles=8 {on / 1e3:.1f} k robot-steps/s = {on / off:.3f}x; "
                     f"cost {cost:.3f} us per robot-step"
                 )
+            off = bench_observe_obstacles("acceleration", args.seconds, 0, advance=False)
+            on = bench_observe_obstacles("acceleration", args.seconds, 8, advance=False)
+            print(
+                f"  ParkingTask random4 observation alone, B={B}: observe_obstacles=0 {1e6 / off:.3f} us, "
+                f"observe_obstacles=8 {1e6 / on:.3f} us per robot observation"
+            )
         if "benchmarl" in sections:
             nat = bench_benchmarl(True, args.benchmarl_iterations)
             pz = bench_benchmarl(False, args.benchmarl_iterations)
