@@ -1,6 +1,6 @@
 """Speed of the batched multi-agent face, side by side with its peers in one run.
 
-    python benchmarks/bench_multi_agent.py [--seconds 5] [--rounds 3] [--only env,sb3,benchmarl]
+    python benchmarks/bench_multi_agent.py [--seconds 5] [--rounds 3] [--only env,sb3,benchmarl,obs]
 
 Prints, after warm-ups that compile the numba kernels, each figure once per round (the
 VM's speed drifts, so peers are measured alternately within each round):
@@ -16,7 +16,15 @@ VM's speed drifts, so peers are measured alternately within each round):
   (``make_vec_env("mm_parking_v1")``) and through ``ParallelEnvAdapter`` over the same
   number of ``ParallelEnv`` copies;
 * ``benchmarl``: BenchMARL MAPPO collection frames/s on random2 through the native
-  TorchRL env and through TorchRL's ``PettingZooWrapper`` (the ``marl`` extra).
+  TorchRL env and through TorchRL's ``PettingZooWrapper`` (the ``marl`` extra);
+* ``obs`` (only when asked for): the cost of the opt-in obstacle blocks, robot-steps/s
+  of the batched task (:class:`mm_envs.envs.task.ParkingTask`, the one compiled call per
+  step under every face) on random4 (4 robots, 13 obstacle candidates) at B = 1024 with
+  ``observe_obstacles`` 0 and 8, alternately, in both action modes, under zero actions
+  (the LbCS in residual mode, coasting in acceleration mode). Ended episodes restart
+  from a pool of B random starts drawn once: drawing starts (rejection sampling in
+  Python) would otherwise dominate the figure. Also the observation alone (every row
+  observed, none advanced: L, its gradient, u_LbCS and the observation vectors).
 
 Episodes that end are reset inside the timed loops (as in training).
 """
@@ -60,6 +68,37 @@ def bench_batched(mode: str, seconds: float, parallel: bool = False) -> float:
     rng = np.random.default_rng(0)
     acts = [rng.uniform(-1.0, 1.0, (B, env.n, 4)).astype(np.float32) for _ in range(8)]
     return _timed(lambda k: env.step(acts[k % 8]), seconds, B * env.n)
+
+
+def bench_observe_obstacles(mode: str, seconds: float, blocks: int, advance: bool = True) -> float:
+    """ParkingTask on random4, zero actions, ``observe_obstacles=blocks``: robot-steps/s.
+
+    :param mode: the action mode.
+    :param seconds: timed seconds.
+    :param blocks: the obstacle blocks per observation.
+    :param advance: step the rows; False: only observe them (robot observations/s).
+    """
+    from mm_envs.envs.config import EnvConfig
+    from mm_envs.envs.task import ParkingTask
+
+    starts = mm_envs.sample_starts(mm_envs.load_scenario("random4"), B, 0)
+    task = ParkingTask(EnvConfig(scenario="random4", action_mode=mode, observe_obstacles=blocks), B)
+    task.reset(None, starts)
+    zero = np.zeros((B, starts.shape[1], 4))
+    none, every = np.zeros(B, dtype=bool), np.ones(B, dtype=bool)
+
+    def step(_: int) -> None:
+        if not advance:
+            task.step(None, advance=none, observe=every)
+            return
+        ended = ~task.active.any(axis=1)
+        if ended.any():  # restart them from their pool starts, observed in the same call
+            task.load(ended, starts[ended])
+            task.step(zero, advance=~ended, observe=ended)
+        else:
+            task.step(zero)
+
+    return _timed(step, seconds, B * starts.shape[1])
 
 
 def _vmas_figure(seconds: float) -> float:
@@ -222,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=5.0, help="timed seconds per env figure")
     p.add_argument("--rounds", type=int, default=3)
-    p.add_argument("--only", default="env,sb3,benchmarl", help="comma-separated sections: env, sb3, benchmarl")
+    p.add_argument("--only", default="env,sb3,benchmarl", help="comma-separated sections: env, sb3, benchmarl, obs")
     p.add_argument("--sb3-timesteps", type=int, default=16384, help="timed PPO timesteps per figure")
     p.add_argument("--benchmarl-iterations", type=int, default=3, help="timed collection iterations")
     p.add_argument("--vmas-only", action="store_true", help=argparse.SUPPRESS)  # the VMAS subprocess
@@ -231,7 +270,7 @@ def main(argv: list[str] | None = None) -> int:
         print(_vmas_figure(args.seconds))
         return 0
     sections = set(args.only.split(","))
-    unknown = sections - {"env", "sb3", "benchmarl"}
+    unknown = sections - {"env", "sb3", "benchmarl", "obs"}
     if unknown or args.seconds <= 0 or args.rounds < 1 or args.sb3_timesteps < 1 or args.benchmarl_iterations < 1:
         p.error(f"bad arguments: unknown sections {sorted(unknown)}" if unknown else "values must be positive")
     for r in range(1, args.rounds + 1):
@@ -263,6 +302,22 @@ def main(argv: list[str] | None = None) -> int:
                     f"  SB3 VecEnv alone, random2 {mode}, 4 envs: batched adapter {alone_new:.0f} env-steps/s, "
                     f"ParallelEnvAdapter {alone_old:.0f} = {alone_new / alone_old:.2f}x"
                 )
+        if "obs" in sections:
+            for mode in ("acceleration", "residual"):
+                off = bench_observe_obstacles(mode, args.seconds, 0)
+                on = bench_observe_obstacles(mode, args.seconds, 8)
+                cost = 1e6 * (1.0 / on - 1.0 / off)
+                print(
+                    f"  ParkingTask random4 {mode}, zero actions, B={B}: observe_obstacles=0 {off / 1e3:.1f} k "
+                    f"robot-steps/s, observe_obstacles=8 {on / 1e3:.1f} k robot-steps/s = {on / off:.3f}x; "
+                    f"cost {cost:.3f} us per robot-step"
+                )
+            off = bench_observe_obstacles("acceleration", args.seconds, 0, advance=False)
+            on = bench_observe_obstacles("acceleration", args.seconds, 8, advance=False)
+            print(
+                f"  ParkingTask random4 observation alone, B={B}: observe_obstacles=0 {1e6 / off:.3f} us, "
+                f"observe_obstacles=8 {1e6 / on:.3f} us per robot observation"
+            )
         if "benchmarl" in sections:
             nat = bench_benchmarl(True, args.benchmarl_iterations)
             pz = bench_benchmarl(False, args.benchmarl_iterations)

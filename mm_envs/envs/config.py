@@ -48,6 +48,7 @@ FINISHED_AGENTS = ("stay", "leave")
 DEFAULT_SPEED_GUARD = 0.2  # residual mode's default speed guard
 DEFAULT_SAFETY_KAPPA = 0.5
 MAX_NEIGHBOUR_SLOTS = 64  # neighbour_slots: far above any bundled scenario, a guard against typos
+MAX_OBSERVED_OBSTACLES = 64  # observe_obstacles: likewise
 
 # Normalisation of the per-family avoidance minima in the observation, tanh(m_f / s_f),
 # in the units of each family (FAMILIES order): walls [m], obstacles, bay lines,
@@ -201,6 +202,13 @@ class EnvConfig:
         the interval: y_k = y_(k-1) + (1 - exp(-dt / tau)) (a_k - y_(k-1)), y = 0 at every
         reset); the filter state y is observed (the ``action_filter`` block). 0 (default):
         off. See docs/environments.md.
+    :param observe_time: add the ``time`` entry, 2 (remaining steps) / ``step_limit`` - 1
+        (1 at a reset, -1 on the last step), to each agent's observation.
+    :param observe_target: add the ``target`` block, the agent's own target (bay) in the
+        workspace frame (2 p1 / width - 1, 2 p2 / height - 1, cos p3, sin p3).
+    :param observe_obstacles: K_o in [0, 64]: add the ``obstacles`` blocks, the K_o
+        nearest of the workspace walls, the fixed discs and every bay line (clearance,
+        direction, kind), nearest first; 0 (default): none. See docs/environments.md.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})
@@ -233,6 +241,10 @@ class EnvConfig:
     violation_names: bool = field(default=False, metadata={POLICY: False})
     # exploration (docs/environments.md, action_filter)
     action_filter: float = field(default=0.0, metadata={POLICY: True})
+    # the opt-in observation blocks (docs/environments.md, Observation)
+    observe_time: bool = field(default=False, metadata={POLICY: True})
+    observe_target: bool = field(default=False, metadata={POLICY: True})
+    observe_obstacles: int = field(default=0, metadata={POLICY: True})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -340,6 +352,15 @@ class EnvConfig:
         if isinstance(tau, bool) or not isinstance(tau, numbers.Real) or not (math.isfinite(tau) and tau >= 0.0):
             raise ValueError(f"action_filter must be a time constant [s], a finite number >= 0 (0: off), got {tau!r}")
         object.__setattr__(self, "action_filter", float(tau))
+        for name in ("observe_time", "observe_target"):
+            v = getattr(self, name)
+            if not isinstance(v, (bool, np.bool_)):
+                raise TypeError(f"{name} must be True or False, got {v!r}")
+            object.__setattr__(self, name, bool(v))
+        k = self.observe_obstacles
+        if not _is_integer(k) or not (0 <= k <= MAX_OBSERVED_OBSTACLES):
+            raise ValueError(f"observe_obstacles must be an integer in [0, {MAX_OBSERVED_OBSTACLES}], got {k!r}")
+        object.__setattr__(self, "observe_obstacles", int(k))
 
     def policy_contract(self) -> dict[str, Any]:
         """The policy options (:data:`POLICY_OPTIONS`) as resolved here, JSON-ready (tuples
@@ -367,6 +388,9 @@ class EnvConfig:
             self.observe_guide,
             self.neighbour_slots,
             observe_action_filter=self.action_filter > 0.0,
+            observe_time=self.observe_time,
+            observe_target=self.observe_target,
+            observe_obstacles=self.observe_obstacles,
         )
 
     @classmethod
@@ -436,12 +460,16 @@ def physics_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, 
     cfg[R.CFG_FREEZE_PARKED] = 1.0 if config.freeze_parked else 0.0
     cfg[R.CFG_OBSERVE_REFERENCE] = 1.0 if config.observe_reference else 0.0
     layout = config.observation_layout(scenario.n_robots)
-    cfg[R.CFG_TASK_SLOTS] = float(layout.own_size - layout.guide)  # the guide and action-filter blocks
+    # the own blocks the task kernel writes after the pose: guide, action filter, time
+    cfg[R.CFG_TASK_SLOTS] = float(layout.target - layout.guide)
     cfg[R.CFG_WRAP_HEADING] = float(WRAP_HEADING_MODES.index(config.wrap_heading))
-    cfg[R.CFG_NEIGHBOUR_SLOTS] = float(config.observation_layout(scenario.n_robots).neighbour_blocks)
+    cfg[R.CFG_NEIGHBOUR_SLOTS] = float(layout.neighbour_blocks)
+    cfg[R.CFG_OBSERVE_TARGET] = 1.0 if config.observe_target else 0.0
+    cfg[R.CFG_OBSERVE_OBSTACLES] = float(config.observe_obstacles)
     n = scenario.n_robots
     W, H = scenario.workspace.width, scenario.workspace.height
-    norm = np.empty(R.NORM_TARGET_TRIG + R.NORM_PER_ROBOT * n)
+    owners = [float(i) for i, r in enumerate(scenario.robots) for _ in r.bay]  # P_SEGMENTS order
+    norm = np.empty(R.NORM_TARGET_TRIG + R.NORM_PER_ROBOT * n + len(owners))
     norm[R.NORM_ACTION_SCALE : R.NORM_ACTION_SCALE + 4] = config.action_scale
     norm[R.NORM_AVOIDANCE_SCALES : R.NORM_AVOIDANCE_SCALES + N_FAMILIES] = config.avoidance_scales
     norm[R.NORM_DIAGONAL] = float(np.hypot(W, H))
@@ -450,7 +478,9 @@ def physics_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, 
     norm[R.NORM_SPEED_BOUNDS : R.NORM_SPEED_BOUNDS + 4] = scenario.robot.speed_bounds
     tgt = scenario.target_state()[:, 2:5]
     # cos p3, sin p3, cos p4, sin p4, cos p5, sin p5 of each robot
-    norm[R.NORM_TARGET_TRIG :] = np.stack([np.cos(tgt), np.sin(tgt)], axis=-1).reshape(n * R.NORM_PER_ROBOT)
+    trig = R.NORM_TARGET_TRIG + R.NORM_PER_ROBOT * n
+    norm[R.NORM_TARGET_TRIG : trig] = np.stack([np.cos(tgt), np.sin(tgt)], axis=-1).reshape(n * R.NORM_PER_ROBOT)
+    norm[trig:] = owners
     return cfg, norm
 
 
@@ -485,4 +515,6 @@ def task_record(config: EnvConfig, n_robots: int) -> np.ndarray:
     # discounted shaping: weight and gamma (gamma unused with weight 0)
     t[R.TC_SHAPING] = rw.shaping
     t[R.TC_SHAPING + 1] = 1.0 if rw.shaping_gamma is None else rw.shaping_gamma
+    t[R.TC_OBSERVE_TIME] = float(config.observe_time)
+    t[R.TC_TIME_OFFSET] = float(layout.time)
     return t
