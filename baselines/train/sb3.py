@@ -201,7 +201,7 @@ class Sb3Backend(Backend):
         # inside every saved zip (checkpoints, best_model, model): what its actions mean
         model.mm_envs_meta = meta = checkpoint_metadata(self.name, algo, env_id, env_kwargs)
         validator, budget = Validator(spec, scenarios, t_start), TimeBudget(spec.time_limit_s, t_start)
-        callbacks = [_Validation(validator, meta), _TimeLimit(budget)]
+        callbacks = [_adapters.LiveRows(), _Validation(validator, meta), _TimeLimit(budget)]
         if spec.checkpoint_every > 0:
             callbacks.append(_Checkpoints(max(1, spec.checkpoint_every // venv.num_envs), out / "checkpoints", algo))
         t0, steps0 = time.time(), model.num_timesteps
@@ -222,6 +222,7 @@ class Sb3Backend(Backend):
             "total_timesteps": model.num_timesteps,
             "wall_time_s": round(wall, 1),
             "env_steps_per_s": round((model.num_timesteps - steps0) / max(wall, 1e-9), 1),
+            **_dead_rows(model),
         }
         venv.close()
         if interrupted:
@@ -274,7 +275,7 @@ def _model(spec: RunSpec, hp: dict[str, Any], venv: Any, out: Path) -> Any:
     cls = {"ppo": _sb3.PPO, "sac": _sb3.SAC}[spec.algo]
     if spec.resume is not None:
         try:
-            return cls.load(spec.resume, env=venv, tensorboard_log=tb, device="cpu")
+            return cls.load(spec.resume, env=venv, tensorboard_log=tb, device="cpu", **_live_buffer(spec.algo, venv))
         except Exception as exc:  # a zip of another algorithm or no SB3 checkpoint at all
             raise ValueError(
                 f"resume (--resume): {spec.resume!r} is not a {spec.algo.upper()} checkpoint for this env "
@@ -292,9 +293,31 @@ def _model(spec: RunSpec, hp: dict[str, Any], venv: Any, out: Path) -> Any:
             device="cpu",
             policy_kwargs=parse_policy_kwargs(hp.get("policy_kwargs"), torch.nn),
             **kwargs,
+            **_live_buffer(spec.algo, venv),
         )
     except (TypeError, ValueError, AssertionError) as exc:  # a value SB3 itself refuses
         raise ValueError(f"hyperparameters of {spec.algo.upper()} {kwargs}: {type(exc).__name__}: {exc}") from None
+
+
+def _live_buffer(algo: str, venv: Any) -> dict[str, Any]:
+    """The buffer that keeps dead slots (agents that finished before their env, or are absent)
+    out of the learner's data, for a VecEnv of one slot per agent (docs/environments.md, Dead
+    slots); nothing for the single-robot envs, which have no dead slots."""
+    if not hasattr(venv, "live"):
+        return {}
+    if algo == "sac":
+        return {"replay_buffer_class": _adapters.LiveReplayBuffer}
+    return {"rollout_buffer_class": _adapters.LiveRolloutBuffer}
+
+
+def _dead_rows(model: Any) -> dict[str, Any]:
+    """``dead_rows_dropped``: the rows of dead slots kept out of the learner's data, and their
+    share of every row the env gave (train_info.json)."""
+    buffer = getattr(model, "replay_buffer", None) or getattr(model, "rollout_buffer", None)
+    if not isinstance(buffer, (_adapters.LiveReplayBuffer, _adapters.LiveRolloutBuffer)) or not buffer.rows_seen:
+        return {}
+    share = buffer.rows_dropped / buffer.rows_seen
+    return {"dead_rows_dropped": {"rows": buffer.rows_dropped, "of": buffer.rows_seen, "share": round(share, 4)}}
 
 
 def _check_keywords(cls: type, kwargs: dict[str, Any], where: str) -> None:

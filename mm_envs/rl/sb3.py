@@ -30,24 +30,47 @@ terminal observation). Until their copy's episode ends, such a slot plays a *dea
 episode: it observes the agent's last observation, its actions are ignored, its reward
 is 0 and it is not reported as an episode. When the copy ends, the dead slot reports
 ``done = True`` (not truncated: a finished agent has no future reward) and starts the
-next episode with every other slot of the copy. The value target of a dead slot is 0,
-which is correct: nothing it does earns or costs anything.
+next episode with every other slot of the copy. Every step of a dead episode carries
+``infos[k]["dead"] = True`` (and :attr:`BatchedParallelAdapter.live`, also of the mix and
+of :class:`ParallelEnvAdapter`, marks the slots whose agent acts on the next step): a slot
+is dead because its agent is inactive (finished, or absent from its env), not because of
+how it finished.
+
+A dead step is no transition of any agent, so the learner must not see it
+(docs/environments.md, Dead slots): :class:`LiveReplayBuffer` (SAC, TD3) stores only the
+rows not flagged dead, and :class:`LiveRolloutBuffer` (PPO, A2C) keeps the dead rows out
+of every minibatch (with the :class:`LiveRows` callback). The training command wires
+them; with SB3's own buffers about a quarter of a scenario mix's samples would be dead.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Sequence
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.buffers import ReplayBuffer, RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.type_aliases import RolloutBufferSamples
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from mm_envs.envs import ENV_IDS, BatchedParallelEnv, batched_parallel_env
 from mm_envs.envs.info import AGENT_INFO
 
-__all__ = ["BatchedParallelAdapter", "ParallelEnvAdapter", "ScenarioMixAdapter", "VectorEnvAdapter", "make_vec_env"]
+__all__ = [
+    "BatchedParallelAdapter",
+    "LiveReplayBuffer",
+    "LiveRolloutBuffer",
+    "LiveRows",
+    "ParallelEnvAdapter",
+    "ScenarioMixAdapter",
+    "VectorEnvAdapter",
+    "dead_rows",
+    "make_vec_env",
+]
 
 # the per-agent info keys a slot reports (the ParallelEnv's infos[agent])
 _AGENT_INFO_KEYS = tuple(AGENT_INFO)
@@ -255,6 +278,11 @@ class ParallelEnvAdapter(_BaseAdapter):
         frames = [e.render() if e.render_mode == "rgb_array" else None for e in self.envs]
         return [frames[k // self.n] for k in range(self.num_envs)]
 
+    @property
+    def live(self) -> np.ndarray:
+        """(num_envs,) bool: the slots whose agent acts on the next step (False: a dead slot)."""
+        return self._live.copy()
+
     def _reset_copy(self, c: int, seed: int | None) -> None:
         obs, _ = self.envs[c].reset(seed=seed)
         for i, a in enumerate(self.agents):
@@ -283,6 +311,8 @@ class ParallelEnvAdapter(_BaseAdapter):
             obs, r, term, trunc, inf = env.step(acts)
             for i, a in enumerate(self.agents):
                 k = c * n + i
+                if not live_before[k]:
+                    infos[k]["dead"] = True
                 if a not in obs:
                     continue
                 self._obs[k] = obs[a]
@@ -307,7 +337,6 @@ class ParallelEnvAdapter(_BaseAdapter):
                         done[k] = True
                         infos[k]["terminal_observation"] = self._obs[k].copy()
                         infos[k]["TimeLimit.truncated"] = False
-                        infos[k]["dead"] = True
                 self._reset_copy(c, None)
         return self._obs.copy(), rew, done, infos
 
@@ -361,11 +390,16 @@ class BatchedParallelAdapter(_BaseAdapter):
         frames = [self.benv.render(b) for b in range(self.benv.num_envs)]
         return [frames[k // self.n] for k in range(self.num_envs)]
 
+    @property
+    def live(self) -> np.ndarray:
+        """(num_envs,) bool: the slots whose agent acts on the next step (False: a dead slot)."""
+        return self._live.copy()
+
     def reset(self) -> VecEnvObs:
-        obs, _ = self.benv.reset(seed=self._seed)
+        obs, info = self.benv.reset(seed=self._seed)
         self._seed = None
         self._stats = _EpisodeStats(self.num_envs)
-        self._live[:] = True
+        self._live = info["agent_mask"].reshape(-1).copy()  # an agent absent at reset is dead from the start
         self._obs[:] = obs.reshape(self._obs.shape)
         return self._obs.copy()
 
@@ -396,7 +430,8 @@ class BatchedParallelAdapter(_BaseAdapter):
         columns = {k: (last[k].reshape(self.num_envs, *last[k].shape[2:])) for k in _AGENT_INFO_KEYS}
         lists = {k: (v.tolist() if v.ndim == 1 else list(v)) for k, v in columns.items()}
         infos: list[dict[str, Any]] = [
-            {k: lists[k][j] for k in _AGENT_INFO_KEYS} if live_before[j] else {} for j in range(self.num_envs)
+            {k: lists[k][j] for k in _AGENT_INFO_KEYS} if live_before[j] else {"dead": True}
+            for j in range(self.num_envs)
         ]
         done = finished | slot_over
         for j in np.flatnonzero(done):
@@ -406,7 +441,6 @@ class BatchedParallelAdapter(_BaseAdapter):
                 infos[j]["episode"] = self._stats.pop(j)
             else:  # a dead slot, ended with its env
                 infos[j]["TimeLimit.truncated"] = False
-                infos[j]["dead"] = True
         self._live = info["agent_mask"].reshape(-1).copy()
         self._obs[:] = obs.reshape(self._obs.shape)
         return self._obs.copy(), rewards, done, infos
@@ -455,6 +489,11 @@ class ScenarioMixAdapter(_BaseAdapter):
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [img for p in self.parts for img in p.get_images()]
 
+    @property
+    def live(self) -> np.ndarray:
+        """(num_envs,) bool: the slots whose agent acts on the next step (False: a dead slot)."""
+        return np.concatenate([p.live for p in self.parts])
+
     def reset(self) -> VecEnvObs:
         return np.concatenate([p.reset() for p in self.parts])
 
@@ -473,6 +512,208 @@ class ScenarioMixAdapter(_BaseAdapter):
     def close(self) -> None:
         for p in self.parts:
             p.close()
+
+
+def dead_rows(infos: Sequence[dict[str, Any]]) -> np.ndarray:
+    """(num_envs,) bool: the slots whose step was a dead one (``infos[k]["dead"]``).
+
+    :param infos: the infos of one ``VecEnv.step``.
+    """
+    return np.fromiter((bool(info.get("dead", False)) for info in infos), dtype=np.bool_, count=len(infos))
+
+
+class LiveReplayBuffer(ReplayBuffer):
+    """SB3's ``ReplayBuffer`` that stores only live rows: a slot's step flagged
+    ``infos[k]["dead"]`` (its agent had finished, or was absent, before the step) is dropped.
+
+    The rows of every slot go into one ring of ``buffer_size`` transitions (SB3's buffer keeps
+    ``buffer_size // n_envs`` steps of every slot, the same number of transitions), so the
+    capacity holds live transitions only. A live row is stored as SB3's buffer stores it
+    (the terminal observation of a finished agent, ``TimeLimit.truncated`` as timeout), and
+    sampling is SB3's, uniform over the stored rows. Pass it as ``replay_buffer_class`` of
+    SAC or TD3.
+
+    :param buffer_size: transitions kept (over all slots).
+    :param observation_space: the slots' observation space.
+    :param action_space: the slots' action space.
+    :param device: the torch device of the samples.
+    :param n_envs: the ``VecEnv``'s slots.
+    :param optimize_memory_usage: must be False (the memory-saving variant reads a row's next
+        observation from the next row, which is another slot's here).
+    :param handle_timeout_termination: a truncated episode bootstraps (SB3's default).
+    """
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: Any = "auto",
+        n_envs: int = 1,
+        optimize_memory_usage: bool = False,
+        handle_timeout_termination: bool = True,
+    ) -> None:
+        if optimize_memory_usage:
+            raise ValueError(
+                "LiveReplayBuffer: optimize_memory_usage=True reads a row's next observation from the next row, "
+                "which holds another slot's transition here; set optimize_memory_usage=False"
+            )
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            device=device,
+            n_envs=1,
+            optimize_memory_usage=False,
+            handle_timeout_termination=handle_timeout_termination,
+        )
+        self.slots = n_envs
+        #: rows offered by the VecEnv so far, and how many of them were dead (dropped)
+        self.rows_seen = 0
+        self.rows_dropped = 0
+
+    def add(
+        self,
+        obs: np.ndarray,
+        next_obs: np.ndarray,
+        action: np.ndarray,
+        reward: np.ndarray,
+        done: np.ndarray,
+        infos: list[dict[str, Any]],
+    ) -> None:
+        """Store the live rows of one ``VecEnv.step`` (arguments as SB3's ``ReplayBuffer.add``).
+
+        :param obs: (slots, ...) observations before the step.
+        :param next_obs: (slots, ...) observations after it (terminal ones where done).
+        :param action: (slots, action_dim) actions.
+        :param reward: (slots,) rewards.
+        :param done: (slots,) ends of episode.
+        :param infos: the step's infos (``"dead"``, ``"TimeLimit.truncated"``).
+        """
+        live = ~dead_rows(infos)
+        self.rows_seen += len(infos)
+        self.rows_dropped += int(len(infos) - live.sum())
+        m = int(live.sum())
+        if m == 0:
+            return
+        rows = (self.pos + np.arange(m)) % self.buffer_size
+        self.observations[rows, 0] = np.asarray(obs).reshape((self.slots, *self.obs_shape))[live]
+        self.next_observations[rows, 0] = np.asarray(next_obs).reshape((self.slots, *self.obs_shape))[live]
+        self.actions[rows, 0] = np.asarray(action).reshape((self.slots, self.action_dim))[live]
+        self.rewards[rows, 0] = np.asarray(reward)[live]
+        self.dones[rows, 0] = np.asarray(done)[live]
+        if self.handle_timeout_termination:
+            timeouts = np.array([info.get("TimeLimit.truncated", False) for info in infos])
+            self.timeouts[rows, 0] = timeouts[live]
+        if self.pos + m >= self.buffer_size:
+            self.full = True
+        self.pos = (self.pos + m) % self.buffer_size
+
+
+class LiveRolloutBuffer(RolloutBuffer):
+    """SB3's ``RolloutBuffer`` whose minibatches hold live rows only (PPO, A2C).
+
+    The rollout is stored whole, (n_steps, slots), so that returns and advantages are SB3's
+    (a dead episode starts after its agent's ``done`` and ends with its env, so no live
+    row's advantage reads a dead one); :meth:`get` then yields only the rows not flagged
+    ``infos[k]["dead"]``. SB3's ``add`` receives no infos: the :class:`LiveRows` callback
+    hands each step's infos to :meth:`mark` before the row is added. Pass it as
+    ``rollout_buffer_class`` and train with ``callback=LiveRows()``.
+
+    :param buffer_size: steps per rollout (``n_steps``).
+    :param observation_space: the slots' observation space.
+    :param action_space: the slots' action space.
+    :param device: the torch device of the samples.
+    :param gae_lambda: GAE's lambda.
+    :param gamma: the discount.
+    :param n_envs: the ``VecEnv``'s slots.
+    """
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: Any = "auto",
+        gae_lambda: float = 1,
+        gamma: float = 0.99,
+        n_envs: int = 1,
+    ) -> None:
+        self._dead: np.ndarray | None = None
+        #: rows offered by the VecEnv so far (over every rollout), and how many of them were dead
+        self.rows_seen = 0
+        self.rows_dropped = 0
+        super().__init__(
+            buffer_size,
+            observation_space,
+            action_space,
+            device=device,
+            gae_lambda=gae_lambda,
+            gamma=gamma,
+            n_envs=n_envs,
+        )
+
+    def reset(self) -> None:
+        super().reset()
+        #: (n_steps, slots) bool: the rows that go into the minibatches
+        self.live_rows = np.zeros((self.buffer_size, self.n_envs), dtype=np.bool_)
+        self._dead = None
+
+    def mark(self, infos: Sequence[dict[str, Any]]) -> None:
+        """The infos of the step whose row :meth:`add` stores next.
+
+        :param infos: the infos of one ``VecEnv.step``.
+        """
+        self._dead = dead_rows(infos)
+
+    def add(self, *args: Any, **kwargs: Any) -> None:
+        """SB3's ``RolloutBuffer.add``, the row's live slots (from :meth:`mark`) recorded beside it.
+
+        :param args: as ``RolloutBuffer.add`` (obs, action, reward, episode_start, value, log_prob).
+        :param kwargs: as ``RolloutBuffer.add``.
+        """
+        if self._dead is None:
+            raise RuntimeError(
+                "LiveRolloutBuffer: no infos for this row; train with callback=LiveRows() (mm_envs.rl.sb3), "
+                "which passes each step's infos to the buffer"
+            )
+        self.live_rows[self.pos] = ~self._dead
+        self.rows_seen += len(self._dead)
+        self.rows_dropped += int(self._dead.sum())
+        self._dead = None
+        super().add(*args, **kwargs)
+
+    def get(self, batch_size: int | None = None) -> Generator[RolloutBufferSamples, None, None]:
+        """Minibatches of ``batch_size`` live rows (the last one smaller), in random order.
+
+        :param batch_size: rows per minibatch (``None``: every live row at once).
+        """
+        assert self.full, "the rollout is not complete"
+        if not self.generator_ready:  # (n_steps, slots, ...) -> (slots * n_steps, ...), as SB3's get does
+            for name in ("observations", "actions", "values", "log_probs", "advantages", "returns"):
+                self.__dict__[name] = self.swap_and_flatten(self.__dict__[name])
+            self.generator_ready = True
+        live = np.flatnonzero(self.live_rows.swapaxes(0, 1).reshape(-1))  # swap_and_flatten's order
+        # numpy's global generator, as SB3's buffers: the model's seed (set_random_seed) fixes the order
+        indices = live[np.random.permutation(len(live))]  # noqa: NPY002
+        batch_size = len(indices) if batch_size is None else batch_size
+        for start in range(0, len(indices), batch_size):
+            yield self._get_samples(indices[start : start + batch_size])
+
+
+class LiveRows(BaseCallback):
+    """Hands every step's infos to a :class:`LiveRolloutBuffer` (SB3 calls a callback's
+    ``on_step`` after ``env.step`` and before the row is added); does nothing for other
+    buffers, so it may be passed to any algorithm."""
+
+    def __init__(self) -> None:
+        super().__init__(0)
+
+    def _on_step(self) -> bool:
+        buffer = getattr(self.model, "rollout_buffer", None)
+        if isinstance(buffer, LiveRolloutBuffer):
+            buffer.mark(self.locals["infos"])
+        return True
 
 
 def _expand(mask: np.ndarray, value: np.ndarray) -> np.ndarray:

@@ -77,6 +77,12 @@ def test_train_smoke_and_checkpoint_roundtrip(tmp_path: Path, args: tuple[str, .
     m, paths = evaluate(pol, "random2", suite_starts("random2", 2, 0), time_limit=2.0)
     assert m["episodes"] == 2 and paths[0].shape[1:] == (2, 2)
     info = json.loads((out / "train_info.json").read_text())
+    # one slot per agent: the live buffer counted every row the env gave (the dead ones kept out)
+    dead = info.get("dead_rows_dropped")
+    if "mm_parking_v1" in args:
+        assert dead["of"] == info["total_timesteps"] and 0 <= dead["rows"] <= dead["of"], dead
+    else:
+        assert dead is None  # the single-robot envs have no dead slots
     if "--eval-every" in args:
         # validation every 128 steps (PPO ends at a full rollout) on 2 starts of suite seed 1;
         # the best policy is kept

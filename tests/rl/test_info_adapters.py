@@ -9,7 +9,9 @@ import pytest
 from mm_envs.envs.info import AGENT_INFO, BATCHED_INFO
 
 # what an SB3 slot adds on the step its episode ends
-SB3_KEYS = {"terminal_observation", "TimeLimit.truncated", "episode", "dead"}
+SB3_KEYS = {"terminal_observation", "TimeLimit.truncated", "episode"}
+# a dead slot's info (an agent that finished earlier): the flag, and on its env's last step the end
+DEAD_KEYS = {"dead", "terminal_observation", "TimeLimit.truncated"}
 PY_TYPES = {np.bool_: bool, np.int64: int, np.float64: float}
 
 
@@ -24,7 +26,8 @@ def test_sb3_slots_report_the_per_agent_keys() -> None:
     for _ in range(40):
         _, _, done, infos = venv.step(rng.uniform(-1, 1, (venv.num_envs, 4)).astype(np.float32))
         for k, info in enumerate(infos):
-            if not info:  # a dead slot of an agent that finished earlier
+            if info.get("dead"):  # a dead slot of an agent that finished earlier
+                assert info["dead"] is True and set(info) == (DEAD_KEYS if done[k] else {"dead"}), set(info)
                 continue
             assert set(AGENT_INFO) <= set(info) and set(info) - set(AGENT_INFO) <= SB3_KEYS, set(info)
             assert done[k] or set(info) == set(AGENT_INFO)
