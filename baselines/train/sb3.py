@@ -40,13 +40,14 @@ from baselines.train.common import (
 from baselines.train.spec import DEFAULT_ENV, RunSpec
 from mm_envs._io import atomic_path
 from mm_envs.core._extras import require
+from mm_envs.envs.config import EnvConfig, same_option
 
 torch = require("torch", "rl", "training with stable-baselines3")
 _sb3 = require("stable_baselines3", "rl", "training with stable-baselines3")
 _callbacks = require("stable_baselines3.common.callbacks", "rl", "training with stable-baselines3")
 _adapters = require("mm_envs.rl.sb3", "rl", "training with stable-baselines3")
 
-__all__ = ["Sb3Backend", "load_hyperparams", "resolve_hyperparams"]
+__all__ = ["Sb3Backend", "load_hyperparams", "resolve_hyperparams", "warm_start"]
 
 # keys of an entry that are not keywords of the SB3 algorithm
 _ENV_SETTINGS = (
@@ -169,6 +170,8 @@ class Sb3Backend(Backend):
         algo, env_id = spec.resolved_algo(), spec.env or DEFAULT_ENV[self.name]
         if spec.resume is not None and not Path(spec.resume).is_file():
             raise ValueError(f"resume (--resume): no such checkpoint file {spec.resume!r}")
+        if spec.warm_start is not None and not Path(spec.warm_start).is_file():
+            raise ValueError(f"warm_start (--warm-start): no such checkpoint file {spec.warm_start!r}")
         torch.set_num_threads(spec.torch_threads)
         hp = merge_hyperparams(
             resolve_hyperparams(algo, env_id, spec.residual), spec.hyperparams, f"{algo}.yml {env_id}"
@@ -184,8 +187,11 @@ class Sb3Backend(Backend):
             env_kwargs = _resumed_env_kwargs(spec.resume, env_kwargs)
         out = Path(spec.out)
         out.mkdir(parents=True, exist_ok=True)
+        source = _warm_start_source(spec, env_id, env_kwargs) if spec.warm_start is not None else None
         venv = _adapters.make_vec_env(env_id, n_envs=spec.n_envs, seed=spec.seed, **env_kwargs)
         model = _model(spec, hp, venv, out)
+        if source is not None:
+            warm_start(model, source, spec.warm_start)
         info = RunInfo(
             spec,
             env_id=env_id,
@@ -249,6 +255,80 @@ def _resumed_env_kwargs(checkpoint: str, env_kwargs: dict[str, Any]) -> dict[str
             f"{env_kwargs.get('action_mode')} ({'--residual' if trained['action_mode'] == 'residual' else '--no-residual'})"
         )
     return {**env_kwargs, **trained}
+
+
+def _warm_start_source(spec: RunSpec, env_id: str, env_kwargs: dict[str, Any]) -> Any:
+    """The model of ``--warm-start``, checked against the run: the same algorithm, the same
+    policy contract but for the neighbour layout (``neighbour_slots``), and an observation of
+    exactly the run's own features (so that the run's observation starts with it); anything
+    else is refused in one message."""
+    path, where = spec.warm_start, f"warm_start (--warm-start) {spec.warm_start!r}"
+    meta = read_checkpoint_meta(Path(path))
+    if meta is None:
+        raise ValueError(f"{where}: the checkpoint carries no training metadata, so its policy options are unknown")
+    if meta.algo is not None and meta.algo != spec.algo:
+        raise ValueError(f"{where}: a {meta.algo.upper()} checkpoint; this run trains {spec.algo.upper()}")
+    theirs = EnvConfig(action_mode=meta.action_mode, **meta.options)
+    ours = EnvConfig.from_kwargs(where, **{k: v for k, v in env_kwargs.items() if k != "scenario"})
+    a, b = theirs.policy_contract(), ours.policy_contract()
+    differ = [
+        f"{k}: {a[k]!r} there, {b[k]!r} here" for k in a if k != "neighbour_slots" and not same_option(a[k], b[k])
+    ]
+    if differ:
+        raise ValueError(
+            f"{where}: its policy options differ from this run's in more than the neighbours ({'; '.join(differ)})"
+        )
+    cls = {"ppo": _sb3.PPO, "sac": _sb3.SAC}[spec.algo]
+    try:
+        source = cls.load(path, device="cpu")
+    except Exception as exc:  # a zip of another algorithm or no SB3 checkpoint at all
+        raise ValueError(f"{where}: not a {spec.algo.upper()} checkpoint ({type(exc).__name__}: {exc})") from None
+    own = ours.observation_layout(1).own_size  # the own features do not depend on the robot count
+    have = int(source.observation_space.shape[0])
+    if have != own:
+        raise ValueError(
+            f"{where}: its observation has {have} entries, this run's own features {own} "
+            "(a single-robot policy of the same observation options is needed)"
+        )
+    return source
+
+
+def warm_start(model: Any, source: Any, where: str = "warm_start") -> None:
+    """Load ``source``'s policy (actor, critics, target critics) into ``model``, whose
+    observations are ``source``'s followed by neighbour blocks: a first layer whose input is
+    wider by the neighbour entries gets ``source``'s weights on the own features (and, for
+    SAC's critics, which read the observation then the action, on the action) and zeros on
+    the neighbour inputs, so that ``model`` acts and values as ``source`` on every agent.
+    Every other tensor must have ``source``'s shape (the same network sizes). SAC's learnt
+    temperature is taken over when both learn it; the optimisers start afresh.
+
+    :param model: the new SB3 model (PPO or SAC).
+    :param source: the single-robot model of the same algorithm.
+    :param where: the flag and checkpoint, for messages.
+    """
+    own = int(source.observation_space.shape[0])
+    extra = int(model.observation_space.shape[0]) - own
+    if extra < 0:
+        raise ValueError(f"{where}: the checkpoint observes {own} entries, more than this run's {own + extra}")
+    theirs, ours = source.policy.state_dict(), model.policy.state_dict()
+    loaded = {}
+    for name, new in ours.items():
+        old = theirs.get(name)
+        if old is not None and old.shape == new.shape:
+            loaded[name] = old.clone()
+        elif old is not None and old.ndim == 2 and new.shape == (old.shape[0], old.shape[1] + extra):
+            # [own | neighbours | the rest (SAC's critics: the action)]: the neighbours' columns zero
+            zeros = torch.zeros(old.shape[0], extra, dtype=old.dtype)
+            loaded[name] = torch.cat([old[:, :own], zeros, old[:, own:]], dim=1)
+        else:
+            raise ValueError(
+                f"{where}: the checkpoint's {name} is {None if old is None else tuple(old.shape)}, this run's "
+                f"{tuple(new.shape)} (the networks must have the same sizes: policy_kwargs)"
+            )
+    model.policy.load_state_dict(loaded)
+    if getattr(source, "log_ent_coef", None) is not None and getattr(model, "log_ent_coef", None) is not None:
+        with torch.no_grad():  # SAC's learnt temperature too: the run continues the single-robot learner
+            model.log_ent_coef.copy_(source.log_ent_coef)
 
 
 def _env_kwargs(spec: RunSpec, hp: dict[str, Any]) -> tuple[dict[str, Any], list[str]]:

@@ -115,6 +115,8 @@ class RunSpec:
     :param n_envs: env copies (rllib: per env runner).
     :param out: the output directory.
     :param resume: a checkpoint to continue (sb3: a ``.zip``; rllib: ``OUT/checkpoint``).
+    :param warm_start: a single-robot SB3 checkpoint (``.zip``) the shared multi-robot policy
+        starts as, its first layers zero-padded over the neighbour inputs (sb3).
     :param checkpoint_every: env steps between checkpoints (0: none).
     :param torch_threads: ``torch.set_num_threads``.
     :param eval: validation (:class:`EvalSpec`).
@@ -177,6 +179,14 @@ class RunSpec:
         "continue from a checkpoint (sb3: a .zip; rllib: an algorithm checkpoint directory, OUT/checkpoint)",
         metavar="CHECKPOINT",
         backends=("sb3", "rllib"),
+    )
+    warm_start: str | None = _f(
+        None,
+        "--warm-start",
+        "start the shared policy as a single-robot checkpoint of the same algorithm and policy options (a .zip; "
+        "its first layers zero-padded over the neighbour inputs, so every agent acts as it does)",
+        metavar="CHECKPOINT",
+        backends=("sb3",),
     )
     checkpoint_every: int = _f(
         100_000,
@@ -247,6 +257,10 @@ class RunSpec:
             raise ValueError(
                 f"--algo {self.algo} needs --backend {' or '.join(others)} (the {self.backend} backend runs "
                 f"{', '.join(ALGOS[self.backend])})"
+            )
+        if self.warm_start is not None and self.resume is not None:
+            raise ValueError(
+                "--warm-start starts a new run from a single-robot policy; --resume continues a run: not both"
             )
         if self.safety_filter and not self.residual:
             raise ValueError("--safety-filter needs --residual")
