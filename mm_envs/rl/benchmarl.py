@@ -29,6 +29,18 @@ per worker and, as the env's ``batch_size`` is ``(num_envs,)``, uses it as it is
 ``SerialEnv`` of single envs). The observation, state and action specs a task reports
 are the unbatched ones (one env), as for VMAS.
 
+A finished robot stays in its group until its env ends (``finished_agents="stay"``), so
+the frames BenchMARL collects hold dead agents (docs/environments.md, Dead slots). The
+task's replay buffer keeps them out of the losses through :class:`LiveAgents` (applied
+to every sample, with BenchMARL's default arguments, nothing to pass): MASAC's losses
+(TorchRL's ``SACLoss``: actor, Q-values, temperature) are means weighted by
+``priority_weight``, which is set to each agent's ``mask`` (0 for a dead agent), so a
+dead agent weighs nothing; MAPPO's ``ClipPPOLoss`` takes no weights (its means run over
+every agent, and BenchMARL builds it with ``reduction="mean"``), so there a dead agent's
+``advantage`` is set to 0: its policy-gradient term vanishes, while the value and the
+entropy terms still average over it (masking those needs a loss of other reductions,
+which BenchMARL's ``Mappo`` does not let a task choose).
+
 TorchRL's ``PettingZooWrapper`` over one :func:`mm_envs.parallel_env` per env (batched by
 BenchMARL in a ``SerialEnv``, or a ``ParallelEnv`` with ``parallel_collection``) stays
 available, e.g. to compare collection speed: :func:`pettingzoo_task` gives a task's twin
@@ -52,7 +64,9 @@ from mm_envs.envs.mm_parking_v1 import parallel_env
 from mm_envs.envs.task import ParkingTask
 from mm_envs.rl.torchrl import MMParkingTorchRLEnv
 
+torch = require("torch", "marl", "mm_envs.rl.benchmarl")
 _common = require("benchmarl.environments.common", "marl", "mm_envs.rl.benchmarl")
+_transforms = require("torchrl.envs.transforms", "marl", "mm_envs.rl.benchmarl")
 _pettingzoo = require("torchrl.envs.libs.pettingzoo", "marl", "mm_envs.rl.benchmarl")
 _specs = require("torchrl.data", "marl", "mm_envs.rl.benchmarl")
 _plot = require("matplotlib", "plot", "mm_envs.rl.benchmarl (evaluation videos)")
@@ -60,6 +74,7 @@ _plot = require("matplotlib", "plot", "mm_envs.rl.benchmarl (evaluation videos)"
 __all__ = [
     "DEFAULT_CONFIG",
     "GROUP",
+    "LiveAgents",
     "MMParkingPettingZooTaskClass",
     "MMParkingTask",
     "MMParkingTaskClass",
@@ -71,6 +86,48 @@ GROUP = "agents"  # the one agent group, as in VMAS
 
 # residual mode: the LbCS is the zero action, and learning starts from a policy that parks
 DEFAULT_CONFIG: dict[str, Any] = {"action_mode": "residual"}
+
+
+class LiveAgents(_transforms.Transform):
+    """A replay-buffer transform that keeps dead agents out of BenchMARL's losses: on every
+    sample, ``priority_weight`` (B, n) becomes each agent's ``(group, "mask")`` of the frame
+    (times the prioritized sampler's weight when there is one), which TorchRL's ``SACLoss``
+    uses for weighted means, and ``(group, "advantage")``, where present (MAPPO), is set to 0
+    for a dead agent (module docstring: what that leaves).
+
+    A frame always holds a live agent (an env ends when its last agent finishes), so the
+    weights never sum to 0.
+
+    :param group: the agent group.
+    """
+
+    def __init__(self, group: str = "agents") -> None:
+        super().__init__()
+        self.group = group
+
+    def forward(self, tensordict: Any) -> Any:
+        """The sample with its weights and advantages (module docstring).
+
+        :param tensordict: a sample of the group's replay buffer.
+        """
+        mask = tensordict.get((self.group, "mask"), None)
+        if mask is None:
+            raise KeyError(
+                f"LiveAgents: the sample has no ({self.group!r}, 'mask') entry (the agents that act); "
+                "it comes from MMParkingTorchRLEnv"
+            )
+        weight = mask.to(torch.float32)
+        prior = tensordict.get("priority_weight", None)
+        if prior is not None and prior.shape != weight.shape:  # the prioritized sampler's (B,) weights
+            weight = weight * prior.reshape(*prior.shape, *([1] * (weight.ndim - prior.ndim)))
+        tensordict.set("priority_weight", weight)
+        advantage = tensordict.get((self.group, "advantage"), None)
+        if advantage is not None:
+            tensordict.set((self.group, "advantage"), advantage * mask.unsqueeze(-1).to(advantage.dtype))
+        return tensordict
+
+    def _call(self, tensordict: Any) -> Any:
+        return self.forward(tensordict)
 
 
 class MMParkingTaskClass(_common.TaskClass):
@@ -165,6 +222,14 @@ class MMParkingTaskClass(_common.TaskClass):
     def action_spec(self, env: Any) -> Any:
         return env.full_action_spec_unbatched
 
+    def get_replay_buffer_transforms(self, env: Any, group: str) -> list[Any]:
+        """:class:`LiveAgents` of ``group``: dead agents out of the losses (module docstring).
+
+        :param env: the env.
+        :param group: the agent group.
+        """
+        return [LiveAgents(group)]
+
     @staticmethod
     def log_info(batch: Any) -> dict[str, float]:
         """Share of finished episodes in the batch whose robots all parked."""
@@ -229,6 +294,16 @@ class MMParkingPettingZooTaskClass(MMParkingTaskClass):
         :param device: the TorchRL device.
         """
         return pettingzoo_env_fun(self, num_envs, continuous_actions, seed, device)
+
+    def get_replay_buffer_transforms(self, env: Any, group: str) -> list[Any]:
+        """None: the ``PettingZooWrapper`` has no per-agent ``mask`` of finished agents (its
+        agents stay in the group), so this twin's losses average over dead agents too; it is
+        for comparing collection speed.
+
+        :param env: the env.
+        :param group: the agent group.
+        """
+        return []
 
 
 def pettingzoo_task(task: MMParkingTaskClass) -> MMParkingPettingZooTaskClass:

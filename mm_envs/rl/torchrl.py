@@ -11,6 +11,10 @@ one agent group (default ``"agents"``) of all n robots. Entries, with B envs and
   ``violation`` (B, n) int64 (index into ``mm_envs.VIOLATIONS``, -1 none),
   ``avoidance_minima`` (B, n, 7) float64, ``cost`` and ``lyapunov`` (B, n) float64,
   ``reference_action`` (B, n, 4) float32, ``agent_mask`` (B, n) bool;
+* ``(group, "mask")`` (B, n) bool: the agent acts in its env's episode (``agent_mask``
+  outside the infos, which BenchMARL drops before its replay buffer; TorchRL's name for it, as
+  its ``PettingZooWrapper(use_mask=True)``): a row whose ``mask`` is False is a finished
+  (or absent) agent's, no transition (docs/environments.md, Dead slots);
 * ``(group, "action")`` (B, n, 4) float32 in [-1, 1]; ``(group, "reward")`` (B, n, 1) float32;
 * ``(group, "done" | "terminated" | "truncated")`` (B, n, 1) bool, the agents' own flags,
   and root ``"done" | "terminated" | "truncated"`` (B, 1). Every agent of an env finishes
@@ -140,6 +144,7 @@ class MMParkingTorchRLEnv(_envs.EnvBase):
                 info[key] = _specs.Unbounded(shape=shape, dtype=dtype, device=dev)
         group_obs = _specs.Composite(
             observation=bounded(-1.0, 1.0, bn + (D,), torch.float32),
+            mask=flag(bn),
             info=_specs.Composite(info, shape=bn, device=dev),
             shape=bn,
             device=dev,
@@ -236,6 +241,7 @@ class MMParkingTorchRLEnv(_envs.EnvBase):
         done = term | trunc
         group = {
             "observation": torch.from_numpy(obs),
+            "mask": torch.from_numpy(infos["agent_mask"]),
             "done": done.unsqueeze(-1),
             "terminated": term.unsqueeze(-1),
             "truncated": trunc.unsqueeze(-1),

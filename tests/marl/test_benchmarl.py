@@ -137,3 +137,97 @@ def test_a_config_that_fails_in_the_env_fails_at_get_task(config: dict, needle: 
     # both passed get_task before and failed only when BenchMARL built the envs
     with pytest.raises((ValueError, OSError, mm_envs.ScenarioError), match=needle):
         MMParkingTask.SCENARIO1.get_task(config)
+
+
+# ---------------------------------------------------------------------- dead agents
+
+
+def _masac_experiment(tmp_path, task, frames: int = 480, **config):
+    from benchmarl.algorithms import MasacConfig
+
+    cfg = ExperimentConfig.get_from_yaml()
+    cfg.max_n_iters = 1
+    cfg.max_n_frames = None
+    cfg.off_policy_collected_frames_per_batch = frames
+    cfg.off_policy_n_envs_per_worker = 2
+    cfg.off_policy_n_optimizer_steps = 2
+    cfg.off_policy_train_batch_size = 64
+    cfg.evaluation = False
+    cfg.render = False
+    cfg.loggers = []
+    cfg.save_folder = str(tmp_path)
+    for key, value in config.items():
+        setattr(cfg, key, value)
+    return Experiment(
+        task=task,
+        algorithm_config=MasacConfig.get_from_yaml(),
+        model_config=MlpConfig.get_from_yaml(),
+        critic_model_config=MlpConfig.get_from_yaml(),
+        seed=0,
+        config=cfg,
+    )
+
+
+def test_the_mask_marks_the_agents_that_act() -> None:
+    env = MMParkingTask.SCENARIO1.get_task().get_env_fun(num_envs=2, continuous_actions=True, seed=0, device="cpu")()
+    td = env.rollout(470, policy=lambda td: td.update(env.full_action_spec.zero()), break_when_any_done=False)
+    mask = td.get((GROUP, "mask"))
+    assert torch.equal(mask, td.get((GROUP, "info", "agent_mask")))
+    # zero residual = the LbCS: robot 1 parks at step ~427, then stays in its group, dead
+    assert mask[:, :400].all() and not mask[:, -1].all() and mask.any(-1).all()
+
+
+def test_masac_losses_ignore_dead_agents(tmp_path) -> None:
+    """A MASAC run of 960 frames in which robots park early: every sample of the replay buffer
+    weighs each agent by its mask, and the dead agents' rewards do not move the Q loss."""
+    from mm_envs.rl.benchmarl import LiveAgents
+
+    experiment = _masac_experiment(
+        tmp_path, MMParkingTask.SCENARIO1.get_task({"action_mode": "residual", "action_scale": [0.01] * 4}), frames=960
+    )
+    experiment.run()
+    buffer = experiment.replay_buffers[GROUP]
+    stored = buffer.storage.get(torch.arange(len(buffer)))
+    assert not stored.get((GROUP, "mask")).all()  # the collected frames hold dead agents
+    assert any(isinstance(t, LiveAgents) for t in buffer.transform)
+    torch.manual_seed(0)
+    sample = buffer.sample()
+    mask = sample.get((GROUP, "mask"))
+    assert torch.equal(sample.get("priority_weight"), mask.float())
+    # a sample with dead agents: their rewards and terminal flags weigh nothing in the losses
+    dead = torch.nonzero(~mask.all(-1)).flatten()
+    assert len(dead) > 0
+    loss = experiment.losses[GROUP]
+    torch.manual_seed(1)
+    before = loss(sample.clone())
+    changed = sample.clone()
+    reward = changed.get(("next", GROUP, "reward"))
+    changed.set(("next", GROUP, "reward"), torch.where(mask.unsqueeze(-1), reward, reward + 100.0))
+    torch.manual_seed(1)
+    after = loss(changed)
+    assert torch.allclose(before["loss_qvalue"], after["loss_qvalue"])
+    # without the weights the same change moves it: the test can fail
+    torch.manual_seed(1)
+    plain = loss(sample.clone().exclude("priority_weight"))
+    torch.manual_seed(1)
+    plain_changed = loss(changed.exclude("priority_weight"))
+    assert not torch.allclose(plain["loss_qvalue"], plain_changed["loss_qvalue"])
+
+
+def test_live_agents_zeroes_a_dead_agents_advantage() -> None:
+    from tensordict import TensorDict
+
+    from mm_envs.rl.benchmarl import LiveAgents
+
+    mask = torch.tensor([[True, False], [True, True]])
+    td = TensorDict(
+        {GROUP: TensorDict({"mask": mask, "advantage": torch.ones(2, 2, 1)}, batch_size=(2, 2))}, batch_size=(2,)
+    )
+    out = LiveAgents(GROUP)(td)
+    assert torch.equal(out.get((GROUP, "advantage")).squeeze(-1), mask.float())
+    assert torch.equal(out.get("priority_weight"), mask.float())
+    # a prioritized sampler's weights multiply the mask
+    td.set("priority_weight", torch.tensor([0.5, 2.0]))
+    assert torch.equal(LiveAgents(GROUP)(td).get("priority_weight"), torch.tensor([[0.5, 0.0], [2.0, 2.0]]))
+    with pytest.raises(KeyError, match="mask"):
+        LiveAgents("other")(td)
