@@ -15,11 +15,14 @@ selection, the wall-time limit, the run's records and the checkpoints' metadata.
 * Records: ``OUT/run_spec.json`` (the resolved :class:`~baselines.train.spec.RunSpec`) and
   ``OUT/train_info.json`` (:class:`RunInfo`: the command, the settings, the figures).
 * What a checkpoint's action means (:func:`checkpoint_metadata`), carried by every saved policy.
+* A start curriculum by name or ``module:attr`` (:func:`make_curriculum`) and the progress
+  it is called with (:func:`training_progress`).
 """
 
 from __future__ import annotations
 
 import ast
+import importlib
 import json
 import shlex
 import sys
@@ -34,6 +37,7 @@ from baselines.train.spec import ALGOS, RunSpec
 from mm_envs._io import write_text
 from mm_envs.core._extras import require
 from mm_envs.envs.config import EnvConfig
+from mm_envs.envs.curriculum import CURRICULA, StartCurriculum
 from mm_envs.eval import LyapunovPolicy, evaluate, suite_starts
 
 __all__ = [
@@ -47,10 +51,12 @@ __all__ = [
     "check_settings",
     "checkpoint_metadata",
     "load_entry",
+    "make_curriculum",
     "merge_hyperparams",
     "parse_policy_kwargs",
     "resolve_limits",
     "select_best",
+    "training_progress",
 ]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent.parent / "hyperparams"
@@ -408,6 +414,52 @@ def checkpoint_metadata(backend: str, algo: str, env_id: str, env_kwargs: dict[s
     )
     meta = {"algo": algo, "backend": backend, "env_id": env_id, "residual": config.action_mode == "residual"}
     return {**meta, "env_kwargs": config.policy_contract(), **extra}
+
+
+# ---------------------------------------------------------------------- start curricula
+
+
+def make_curriculum(spec: str) -> StartCurriculum:
+    """The start curriculum of ``--curriculum``: a name of :data:`~mm_envs.envs.curriculum.CURRICULA`,
+    or ``module:attr`` (``attr`` may be dotted) of a callable ``(scenario, start, progress) ->
+    start``, or of a class of one (instantiated without arguments).
+
+    :param spec: the name or ``module:attr``.
+    """
+    where = f"curriculum (--curriculum) {spec!r}"
+    if spec in CURRICULA:
+        return CURRICULA[spec]
+    module_name, sep, attr = spec.partition(":")
+    if not sep or not module_name or not attr:
+        raise ValueError(f"{where}: neither a curriculum of {sorted(CURRICULA)} nor module:attr")
+    try:
+        obj: Any = importlib.import_module(module_name)  # the user's module, named at run time
+    except ImportError as exc:
+        raise ValueError(f"{where}: cannot import module {module_name!r} ({exc})") from None
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"{where}: module {module_name!r} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    if isinstance(obj, type):
+        obj = obj()
+    if not callable(obj):
+        raise ValueError(f"{where}: {obj!r} is not callable as (scenario, start, progress) -> start")
+    return obj
+
+
+def training_progress(steps: int, steps0: int, total: int, budget: TimeBudget) -> float:
+    """The share of a run done, in [0, 1]: of its steps (``total`` from ``steps0``) or, with a
+    wall-time limit, of its time, whichever is further (a run stops at the first of the two).
+
+    :param steps: the step counter now.
+    :param steps0: the counter at the run's start (a resumed run's is not 0).
+    :param total: the steps the run takes.
+    :param budget: its time limit.
+    """
+    share = (steps - steps0) / max(total, 1)
+    if budget.limit_s > 0:
+        share = max(share, (time.time() - budget.t_start) / budget.limit_s)
+    return float(min(max(share, 0.0), 1.0))
 
 
 # ---------------------------------------------------------------------- backends

@@ -33,9 +33,11 @@ from baselines.train.common import (
     Validator,
     checkpoint_metadata,
     load_entry,
+    make_curriculum,
     merge_hyperparams,
     parse_policy_kwargs,
     resolve_limits,
+    training_progress,
 )
 from baselines.train.spec import DEFAULT_ENV, RunSpec
 from mm_envs._io import atomic_path
@@ -153,6 +155,25 @@ class _TimeLimit(_callbacks.BaseCallback):
         return not self.budget.stop_before_next()
 
 
+class _Curriculum(_callbacks.BaseCallback):
+    """Before each rollout, the training progress (:func:`training_progress`) to the envs'
+    start curriculum."""
+
+    def __init__(self, total: int, budget: TimeBudget) -> None:
+        super().__init__(0)
+        self.total, self.budget, self.steps0 = total, budget, 0
+
+    def _on_training_start(self) -> None:
+        self.steps0 = self.num_timesteps
+
+    def _on_rollout_start(self) -> None:
+        progress = training_progress(self.num_timesteps, self.steps0, self.total, self.budget)
+        self.training_env.env_method("set_start_progress", progress)
+
+    def _on_step(self) -> bool:
+        return True
+
+
 class Sb3Backend(Backend):
     """PPO or SAC of stable-baselines3 (``--backend sb3``, the default)."""
 
@@ -188,7 +209,10 @@ class Sb3Backend(Backend):
         out = Path(spec.out)
         out.mkdir(parents=True, exist_ok=True)
         source = _warm_start_source(spec, env_id, env_kwargs) if spec.warm_start is not None else None
+        curriculum = make_curriculum(spec.curriculum) if spec.curriculum is not None else None
         venv = _adapters.make_vec_env(env_id, n_envs=spec.n_envs, seed=spec.seed, **env_kwargs)
+        if curriculum is not None:  # before the first reset, which learn makes at progress 0
+            venv.env_method("set_start_curriculum", curriculum)
         model = _model(spec, hp, venv, out)
         if source is not None:
             warm_start(model, source, spec.warm_start)
@@ -208,6 +232,8 @@ class Sb3Backend(Backend):
         model.mm_envs_meta = meta = checkpoint_metadata(self.name, algo, env_id, env_kwargs)
         validator, budget = Validator(spec, scenarios, t_start), TimeBudget(spec.time_limit_s, t_start)
         callbacks = [_adapters.LiveRows(), _Validation(validator, meta), _TimeLimit(budget)]
+        if curriculum is not None:
+            callbacks.append(_Curriculum(spec.total_steps, budget))
         if spec.checkpoint_every > 0:
             callbacks.append(_Checkpoints(max(1, spec.checkpoint_every // venv.num_envs), out / "checkpoints", algo))
         t0, steps0 = time.time(), model.num_timesteps

@@ -117,6 +117,9 @@ class RunSpec:
     :param resume: a checkpoint to continue (sb3: a ``.zip``; rllib: ``OUT/checkpoint``).
     :param warm_start: a single-robot SB3 checkpoint (``.zip``) the shared multi-robot policy
         starts as, its first layers zero-padded over the neighbour inputs (sb3).
+    :param curriculum: a start curriculum (sb3): a name of
+        :data:`mm_envs.envs.curriculum.CURRICULA` or ``module:attr``
+        (:func:`baselines.train.common.make_curriculum`).
     :param checkpoint_every: env steps between checkpoints (0: none).
     :param torch_threads: ``torch.set_num_threads``.
     :param eval: validation (:class:`EvalSpec`).
@@ -186,6 +189,14 @@ class RunSpec:
         "start the shared policy as a single-robot checkpoint of the same algorithm and policy options (a .zip; "
         "its first layers zero-padded over the neighbour inputs, so every agent acts as it does)",
         metavar="CHECKPOINT",
+        backends=("sb3",),
+    )
+    curriculum: str | None = _f(
+        None,
+        "--curriculum",
+        "a start curriculum: toward-target (starts near the targets early, the scenario's own from half the run "
+        "on) or module:attr of a StartCurriculum (default: none)",
+        metavar="NAME",
         backends=("sb3",),
     )
     checkpoint_every: int = _f(

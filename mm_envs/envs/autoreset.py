@@ -6,7 +6,8 @@ own generator, seeded with ``seed + i`` by ``reset(seed=seed)``, so that its epi
 those of a separate env reset with that seed. ``AutoresetMode`` is Gymnasium's:
 ``NEXT_STEP`` resets an ended env on the step after it ended, ``SAME_STEP`` on the step
 itself (the last observation and infos go to ``final_obs`` / ``final_info``), and
-``DISABLED`` leaves it to ``reset(options={"reset_mask": mask})``.
+``DISABLED`` leaves it to ``reset(options={"reset_mask": mask})``. A start curriculum
+(:mod:`mm_envs.envs.curriculum`) may move each drawn start, after the draw.
 """
 
 from __future__ import annotations
@@ -18,6 +19,10 @@ import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 
+from mm_envs.core.domain import with_start
+from mm_envs.scenario import ScenarioError
+
+from .curriculum import StartCurriculum, check_progress
 from .task import ParkingTask
 
 __all__ = ["BatchStarts", "autoreset_mode", "final_infos", "same_step_infos"]
@@ -59,6 +64,24 @@ class BatchStarts:
         self.all = np.ones(self.num_envs, dtype=np.bool_)
         self.none = np.zeros(self.num_envs, dtype=np.bool_)
         self.started = np.zeros(self.num_envs, dtype=np.bool_)  # envs that have had a first episode
+        self.curriculum: StartCurriculum | None = None
+        self.progress = 0.0
+
+    def set_curriculum(self, curriculum: StartCurriculum | None) -> None:
+        """Move every drawn start through ``curriculum`` (``None``: the scenario's starts).
+
+        :param curriculum: a :class:`~mm_envs.envs.curriculum.StartCurriculum`.
+        """
+        if curriculum is not None and not callable(curriculum):
+            raise TypeError(f"curriculum must be a StartCurriculum (callable) or None, got {curriculum!r}")
+        self.curriculum = curriculum
+
+    def set_progress(self, progress: float) -> None:
+        """The training progress in [0, 1] the curriculum is called with from now on.
+
+        :param progress: the share of the run done.
+        """
+        self.progress = check_progress(progress)
 
     def rng(self, i: int) -> np.random.Generator:
         """Env i's generator (unseeded until a seed is given)."""
@@ -124,8 +147,25 @@ class BatchStarts:
         task = self.task
         idx = np.flatnonzero(rows)
         if not task.random:
-            return np.broadcast_to(task.start_state(self.rng(0)), (idx.size, task.n, 9))
-        return np.stack([task.start_state(self.rng(int(i))) for i in idx])
+            drawn = np.broadcast_to(task.start_state(self.rng(0)), (idx.size, task.n, 9))
+        else:
+            drawn = np.stack([task.start_state(self.rng(int(i))) for i in idx])
+        if self.curriculum is None:
+            return drawn
+        return np.stack([self._moved(s) for s in drawn]) if idx.size else drawn
+
+    def _moved(self, start: np.ndarray) -> np.ndarray:
+        """``start`` through the curriculum, checked to be a start of the scenario inside D(L)."""
+        sc = self.task.scenario
+        moved = np.asarray(self.curriculum(sc, start.copy(), self.progress), dtype=np.float64)
+        try:
+            with_start(sc, moved)
+        except (ValueError, ScenarioError) as exc:
+            raise ValueError(
+                f"start curriculum {self.curriculum!r} at progress {self.progress:g}: not a start of {sc.name!r} "
+                f"inside D(L) ({exc})"
+            ) from None
+        return moved
 
     def reset_states(self, options: dict[str, Any] | None, mask: np.ndarray) -> np.ndarray:
         """The start states of the envs of ``mask``: ``options["state"]`` ((n, 9) for
