@@ -58,19 +58,21 @@ def test_training_progress_is_the_further_of_steps_and_time() -> None:
     assert training_progress(110, 100, 200, half_time) == pytest.approx(0.5, abs=0.01)
 
 
-def test_sac_learn_calls_the_curriculum_with_increasing_progress(tmp_path: Path) -> None:
+@pytest.mark.parametrize(("env", "slots"), [("mm_parking_v1", 2), ("MMParkingRandom-v1", 1)])
+def test_sac_learn_calls_the_curriculum_with_increasing_progress(tmp_path: Path, env: str, slots: int) -> None:
     pytest.importorskip("stable_baselines3")
     from baselines.train import train
 
     CALLS.clear()
     spec = RunSpec(
-        algo="sac", env="mm_parking_v1", scenario="random2", total_steps=400, n_envs=2, out=str(tmp_path / "run"),
+        algo="sac", env=env, scenario=env == "mm_parking_v1" and "random2" or None, total_steps=200 * slots,
+        n_envs=2, out=str(tmp_path / "run"),
         checkpoint_every=0, curriculum=f"{__name__}:recording", progress=False, verbose=0,
         hyperparams={"learning_starts": 50, "env_kwargs": {"time_limit": 0.5}, "policy_kwargs": "dict(net_arch=[8])"},
         eval=EvalSpec(every=0),
     )  # fmt: skip
     train(spec)
-    # every env's start (the first reset, then each autoreset of its 10-step episodes: 400 agent
-    # steps are 100 steps of each of the 2 envs) went through it
+    # every env's start (the first reset, then each autoreset of its 10-step episodes: 100 steps
+    # of each of the 2 envs) went through it
     assert len(CALLS) >= 2 + 2 * (100 // 10 - 1)
     assert CALLS[0] == 0.0 and CALLS == sorted(CALLS) and 0.5 < CALLS[-1] <= 1.0

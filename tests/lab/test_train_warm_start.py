@@ -118,3 +118,30 @@ def test_train_cli_warm_starts_and_refuses(tmp_path: Path) -> None:
     res = subprocess.run([*run, "--warm-start", str(bad), "--out", str(tmp_path / "bad")], capture_output=True,
                          text=True, timeout=600, cwd=ROOT, env=env)  # fmt: skip
     assert res.returncode == 2 and "action_scale" in res.stderr and res.stderr.count("\n") == 1, res.stderr
+
+
+def test_ppo_warm_start_pads_the_policy_and_value_networks() -> None:
+    from stable_baselines3 import PPO
+
+    _, kw = _shared_run_kwargs()
+    own_kw = {k: v for k, v in kw.items() if k not in ("scenario", "neighbour_slots")}  # no neighbour blocks
+    single = make_vec_env("MMParkingRandom-v1", n_envs=1, seed=0, **own_kw)
+    shared = make_vec_env("mm_parking_v1", n_envs=1, seed=0, **kw)
+    policy_kwargs = {"net_arch": [32, 32]}
+    source = PPO("MlpPolicy", single, n_steps=8, batch_size=8, policy_kwargs=policy_kwargs, seed=1, device="cpu")
+    model = PPO("MlpPolicy", shared, n_steps=8, batch_size=8, policy_kwargs=policy_kwargs, seed=2, device="cpu")
+    own = source.observation_space.shape[0]
+    assert model.observation_space.shape[0] == own + 3 * 14
+    warm_start(model, source)
+    obs = torch.as_tensor(np.random.default_rng(0).uniform(-1, 1, (128, own + 42)).astype(np.float32))
+    with torch.no_grad():
+        torch.testing.assert_close(model.policy.predict_values(obs), source.policy.predict_values(obs[:, :own]))
+        d, d1 = (
+            model.policy.get_distribution(obs).distribution,
+            source.policy.get_distribution(obs[:, :own]).distribution,
+        )
+        torch.testing.assert_close(d.mean, d1.mean)
+        torch.testing.assert_close(d.stddev, d1.stddev)
+    bigger = PPO("MlpPolicy", shared, n_steps=8, batch_size=8, policy_kwargs={"net_arch": [64, 64]}, device="cpu")
+    with pytest.raises(ValueError, match="the networks must have the same sizes"):
+        warm_start(bigger, source)
