@@ -25,6 +25,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from baselines.policies import SB3Policy, read_checkpoint_meta
 from baselines.train.common import (
     Backend,
@@ -336,13 +338,19 @@ def warm_start(model: Any, source: Any, where: str = "warm_start") -> None:
     extra = int(model.observation_space.shape[0]) - own
     if extra < 0:
         raise ValueError(f"{where}: the checkpoint observes {own} entries, more than this run's {own + extra}")
+    action_dim = int(np.prod(source.action_space.shape))
     theirs, ours = source.policy.state_dict(), model.policy.state_dict()
     loaded = {}
     for name, new in ours.items():
         old = theirs.get(name)
         if old is not None and old.shape == new.shape:
             loaded[name] = old.clone()
-        elif old is not None and old.ndim == 2 and new.shape == (old.shape[0], old.shape[1] + extra):
+        elif (
+            old is not None
+            and old.ndim == 2
+            and old.shape[1] - own in (0, action_dim)  # a first layer: the observation (and the action)
+            and new.shape == (old.shape[0], old.shape[1] + extra)
+        ):
             # [own | neighbours | the rest (SAC's critics: the action)]: the neighbours' columns zero
             zeros = torch.zeros(old.shape[0], extra, dtype=old.dtype)
             loaded[name] = torch.cat([old[:, :own], zeros, old[:, own:]], dim=1)
