@@ -15,6 +15,13 @@ Writes ``OUT/model.zip``, periodic checkpoints ``OUT/checkpoints/``, TensorBoard
 (:class:`~baselines.train.common.Validator`; the validation scenario is the env id's own, or
 each scenario of a ``--scenario a,b`` mix); every zip carries what its action means
 (``mm_envs_meta``).
+
+On ``mm_parking_v1`` the learner never sees a dead slot (a robot that finished before its
+env): SAC's replay buffer is :class:`~mm_envs.rl.sb3.LiveReplayBuffer`, PPO's rollout buffer
+:class:`~mm_envs.rl.sb3.LiveRolloutBuffer`. ``--warm-start CHECKPOINT`` starts the shared
+policy as a single-robot one (:func:`warm_start`); ``--curriculum`` sets a start curriculum
+on the training envs (:mod:`mm_envs.envs.curriculum`) and the run's progress before each
+rollout.
 """
 
 from __future__ import annotations

@@ -40,7 +40,8 @@ A dead step is no transition of any agent, so the learner must not see it
 (docs/environments.md, Dead slots): :class:`LiveReplayBuffer` (SAC, TD3) stores only the
 rows not flagged dead, and :class:`LiveRolloutBuffer` (PPO, A2C) keeps the dead rows out
 of every minibatch (with the :class:`LiveRows` callback). The training command wires
-them; with SB3's own buffers about a quarter of a scenario mix's samples would be dead.
+them; with SB3's own buffers 23% of the shipped shared SAC's replay rows on its mix of
+scenarios would be dead (benchmarks/bench_dead_slots.py).
 """
 
 from __future__ import annotations
