@@ -16,6 +16,11 @@ live rows).
 ``--policy lyapunov`` (default) steps with zero residuals (the LbCS, as early in training);
 ``--policy shipped`` with ``baselines/checkpoints/sac_shared_mix.zip``, sampled
 (``deterministic=False``) as SAC collects.
+
+``--benchmarl`` (the ``marl`` extra) measures the BenchMARL route instead: the MASAC task of
+``baselines/hyperparams/masac.yml`` (random2, random4; 20 envs, the LbCS), the share of
+agent rows whose ``(group, "mask")`` is False in the collected frames ("before": a loss
+averages over them) and their share of the loss weights ``LiveAgents`` gives ("after").
 """
 
 from __future__ import annotations
@@ -81,12 +86,43 @@ def measure(scenario: str | list[str], steps: int, policy: str, seed: int) -> di
     }
 
 
+def measure_benchmarl(scenario: str, steps: int, seed: int) -> dict[str, float]:
+    """The dead agent-row shares of the BenchMARL MASAC task of ``scenario`` (LbCS actions).
+
+    :param scenario: a bundled scenario with a BenchMARL task.
+    :param steps: frames per env.
+    :param seed: the env seed of the first reset.
+    """
+    from baselines.train.common import load_entry
+    from mm_envs.rl.benchmarl import GROUP, LiveAgents, MMParkingTask
+
+    config = load_entry("masac.yml", scenario, "scenario")["task"]
+    task = MMParkingTask[scenario.upper()].get_task(config)
+    env = task.get_env_fun(20, True, seed, "cpu")()
+    frames = env.rollout(steps, policy=lambda td: td.update(env.full_action_spec.zero()), break_when_any_done=False)
+    batch = LiveAgents(GROUP)(frames.reshape(-1))
+    mask, weight = batch.get((GROUP, "mask")), batch.get("priority_weight")
+    return {
+        "rows": mask.numel(),
+        "before": float((~mask).float().mean()),
+        "after": float(weight[~mask].sum() / weight.sum()),
+    }
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--steps", type=int, default=4000, help="env steps per env (default 4000: 5 episodes of 40 s)")
     p.add_argument("--policy", choices=("lyapunov", "shipped"), default="lyapunov")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--benchmarl", action="store_true", help="the BenchMARL MASAC route (LbCS actions) instead")
     args = p.parse_args()
+    if args.benchmarl:
+        print(f"BenchMARL MASAC tasks, the LbCS, {args.steps} frames of 20 envs, seed {args.seed}")
+        print(f"{'task':<10} {'agent rows':>10} {'dead before':>12} {'weight on dead after':>21}")
+        for scenario in ("random2", "random4"):
+            m = measure_benchmarl(scenario, args.steps, args.seed)
+            print(f"{scenario:<10} {m['rows']:>10} {m['before']:>11.1%} {m['after']:>20.1%}", flush=True)
+        return
     print(f"policy {args.policy}, {args.steps} env steps each, seed {args.seed}")
     print(f"{'env':<26} {'slots':>5} {'rows':>8} {'dead before':>12} {'dead after':>11} {'rows stored':>12}")
     for scenario in ("random2", "random4", ["random1", "random2", "random4"]):
