@@ -54,6 +54,8 @@ and :func:`pettingzoo_env_fun` is its env maker::
 from __future__ import annotations
 
 import copy
+import functools
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -70,6 +72,10 @@ _transforms = require("torchrl.envs.transforms", "marl", "mm_envs.rl.benchmarl")
 _pettingzoo = require("torchrl.envs.libs.pettingzoo", "marl", "mm_envs.rl.benchmarl")
 _specs = require("torchrl.data", "marl", "mm_envs.rl.benchmarl")
 _plot = require("matplotlib", "plot", "mm_envs.rl.benchmarl (evaluation videos)")
+try:  # TorchRL's CSV logger (BenchMARL's default) writes evaluation videos with it
+    from torchvision.io import write_video as _write_video
+except ImportError:  # torchvision absent, or a release without video writing
+    _write_video = None
 
 __all__ = [
     "DEFAULT_CONFIG",
@@ -86,6 +92,17 @@ GROUP = "agents"  # the one agent group, as in VMAS
 
 # residual mode: the LbCS is the zero action, and learning starts from a policy that parks
 DEFAULT_CONFIG: dict[str, Any] = {"action_mode": "residual"}
+
+
+@functools.cache
+def _warn_no_video() -> None:
+    """Say once per process that BenchMARL's evaluation videos are off, and why."""
+    warnings.warn(
+        "mm-envs BenchMARL tasks: evaluation videos are off, because the installed torchvision has no "
+        "io.write_video (TorchRL's CSV logger writes BenchMARL's videos with it); set "
+        "ExperimentConfig.render = False to silence this",
+        stacklevel=3,
+    )
 
 
 class LiveAgents(_transforms.Transform):
@@ -187,6 +204,13 @@ class MMParkingTaskClass(_common.TaskClass):
         return False
 
     def has_render(self, env: Any) -> bool:
+        """Whether BenchMARL renders evaluation videos: its default (``render=True``) writes
+        them through TorchRL's CSV logger with ``torchvision.io.write_video``, which recent
+        torchvision releases no longer have; without it the videos are off, with one
+        warning, instead of an ``AttributeError`` at the first evaluation."""
+        if _write_video is None:
+            _warn_no_video()
+            return False
         return True
 
     def max_steps(self, env: Any) -> int:

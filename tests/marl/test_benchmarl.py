@@ -231,3 +231,31 @@ def test_live_agents_zeroes_a_dead_agents_advantage() -> None:
     assert torch.equal(LiveAgents(GROUP)(td).get("priority_weight"), torch.tensor([[0.5, 0.0], [2.0, 2.0]]))
     with pytest.raises(KeyError, match="mask"):
         LiveAgents("other")(td)
+
+
+def test_benchmarls_default_rendering_does_not_crash_an_experiment(tmp_path) -> None:
+    """BenchMARL's defaults render an evaluation video for the CSV logger; with a torchvision
+    that cannot write it, the task turns the videos off with one warning instead of failing."""
+    import mm_envs.rl.benchmarl as mb
+
+    cfg = _small_experiment_config(tmp_path)
+    cfg.max_n_iters = 1
+    cfg.evaluation, cfg.render, cfg.loggers = True, True, ["csv"]  # BenchMARL's defaults
+    cfg.evaluation_interval = 200
+    cfg.evaluation_episodes = 1
+    experiment = Experiment(
+        task=MMParkingTask.SCENARIO1.get_task({"time_limit": 1.0}),
+        algorithm_config=MappoConfig.get_from_yaml(),
+        model_config=MlpConfig.get_from_yaml(),
+        critic_model_config=MlpConfig.get_from_yaml(),
+        seed=0,
+        config=cfg,
+    )
+    mb._warn_no_video.cache_clear()
+    if mb._write_video is None:
+        with pytest.warns(UserWarning, match="evaluation videos are off"):
+            experiment.run()
+    else:
+        experiment.run()
+        assert list(tmp_path.rglob("*.mp4")), "a video was expected with torchvision.io.write_video"
+    assert experiment.n_iters_performed == 1
