@@ -81,6 +81,7 @@ def train(spec: RunSpec, overwrite: bool = False) -> Path:
     :param spec: the run.
     :param overwrite: replace a run that ``spec.out`` holds already (``--overwrite``).
     """
+    spec = spec.quick_run()  # --quick: its overrides, recorded in the run's spec
     out = Path(spec.out)
     if spec.resume is None or overwrite:
         prepare_out(out, RUN_ARTEFACTS, overwrite, "a training run")

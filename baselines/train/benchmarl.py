@@ -39,11 +39,10 @@ from baselines.train.common import (
     check_settings,
     checkpoint_metadata,
     load_entry,
-    merge_hyperparams,
     resolve_limits,
     resolve_shaping_gamma,
 )
-from baselines.train.spec import DEFAULT_ENV, RunSpec
+from baselines.train.spec import DEFAULT_ENV, RunSpec, merge_hyperparams
 from mm_envs.core._extras import require
 from mm_envs.scenario import read_scenario
 

@@ -2,7 +2,7 @@
 selection, the wall-time limit, the run's records and the checkpoints' metadata.
 
 * Hyperparameters: ``baselines/hyperparams/<file>.yml``, one entry per env id or scenario
-  (:func:`load_entry`), overrides merged key by key (:func:`merge_hyperparams`; the
+  (:func:`load_entry`), overrides merged key by key (:func:`~baselines.train.spec.merge_hyperparams`; the
   ``--hyperparams`` grammar is :func:`baselines.train.spec.parse_hyperparams`), and SB3's
   ``policy_kwargs`` read by a small grammar, never ``eval`` (:func:`parse_policy_kwargs`).
 * Validation (:class:`Validator`): every ``eval.every`` steps the policy runs
@@ -52,7 +52,6 @@ __all__ = [
     "checkpoint_metadata",
     "load_entry",
     "make_curriculum",
-    "merge_hyperparams",
     "parse_policy_kwargs",
     "resolve_limits",
     "resolve_shaping_gamma",
@@ -95,25 +94,6 @@ def load_entry(filename: str, key: str, flag: str, settings: Sequence[str] | Non
     if settings is not None:
         check_settings(hp, settings, f"{filename} {key}")
     return hp
-
-
-def merge_hyperparams(hp: dict[str, Any], overrides: dict[str, Any] | None, where: str) -> dict[str, Any]:
-    """``hp`` with ``overrides`` merged in (nested dicts merged key by key, other values
-    replaced); a nested override of a key that holds no mapping is refused.
-
-    :param hp: the YAML entry.
-    :param overrides: the overrides (``--hyperparams``, or a sweep's grid point).
-    :param where: the YAML entry's name, for messages.
-    """
-    out = dict(hp)
-    for key, value in (overrides or {}).items():
-        if isinstance(value, dict) and key in out:
-            if not isinstance(out[key], dict):
-                raise ValueError(f"hyperparams {key}: {where} holds {out[key]!r} there, not a mapping")
-            out[key] = merge_hyperparams(out[key], value, f"{where} {key}")
-        else:
-            out[key] = value
-    return out
 
 
 def resolve_limits(spec: RunSpec, hp: dict[str, Any]) -> RunSpec:

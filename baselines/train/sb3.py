@@ -43,13 +43,12 @@ from baselines.train.common import (
     checkpoint_metadata,
     load_entry,
     make_curriculum,
-    merge_hyperparams,
     parse_policy_kwargs,
     resolve_limits,
     resolve_shaping_gamma,
     training_progress,
 )
-from baselines.train.spec import DEFAULT_ENV, RunSpec
+from baselines.train.spec import DEFAULT_ENV, RunSpec, merge_hyperparams
 from mm_envs._io import atomic_path
 from mm_envs.core._extras import require
 from mm_envs.envs.config import EnvConfig, same_option

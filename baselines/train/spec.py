@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from mm_envs._io import write_text
+from mm_envs.commands.argtypes import add_deprecated
 
 __all__ = [
     "ALGOS",
@@ -30,9 +31,12 @@ __all__ = [
     "RUN_SPEC",
     "EvalSpec",
     "RunSpec",
+    "QUICK",
+    "STEPS",
     "add_flags",
     "flag_of",
     "hyperparams_flags",
+    "merge_hyperparams",
     "parse_hyperparams",
 ]
 
@@ -47,6 +51,66 @@ DEFAULT_ENV = {"sb3": "MMParkingRandom-v1", "benchmarl": "mm_parking_v1", "rllib
 #: the file a run writes its resolved spec to, in its output directory
 RUN_SPEC = "run_spec.json"
 _RLLIB_GROUP = "rllib backend (Ray)"
+#: what a step of --total-timesteps, --eval-every and --checkpoint-every is, per backend
+STEPS = (
+    "sb3: SB3's timesteps, an agent step on mm_parking_v1 (a step of one robot's slot), an env step on the "
+    "Gymnasium ids; benchmarl: frames (env steps); rllib: env steps"
+)
+_QUICK_EVAL = {"eval_episodes": 5, "time_limit_s": 0}
+#: ``--quick``: the hyperparameter overrides of a smoke run of about a minute per backend and
+#: algorithm (a few thousand steps, one validation of 5 starts at the end, so the run keeps a
+#: best model the benchmark takes); ``--hyperparams`` given beside ``--quick`` win over them
+QUICK: dict[str, dict[str, dict[str, Any]]] = {
+    "sb3": {
+        "sac": {"n_timesteps": 3000, "eval_every": 3000, "learning_starts": 500, **_QUICK_EVAL},
+        "ppo": {
+            "n_timesteps": 2048,
+            "eval_every": 2048,
+            "n_steps": 128,
+            "batch_size": 256,
+            "n_epochs": 2,
+            **_QUICK_EVAL,
+        },
+    },
+    "benchmarl": {
+        "masac": {
+            "eval_every": 1200,
+            "experiment": {
+                "max_n_frames": 1200,
+                "off_policy_collected_frames_per_batch": 600,
+                "off_policy_n_envs_per_worker": 4,
+                "off_policy_n_optimizer_steps": 10,
+                "off_policy_train_batch_size": 128,
+            },
+            **_QUICK_EVAL,
+        },
+        "mappo": {
+            "eval_every": 1200,
+            "experiment": {
+                "max_n_frames": 1200,
+                "on_policy_collected_frames_per_batch": 600,
+                "on_policy_n_envs_per_worker": 4,
+                "on_policy_n_minibatch_iters": 2,
+                "on_policy_minibatch_size": 200,
+            },
+            **_QUICK_EVAL,
+        },
+    },
+    "rllib": {
+        algo: {
+            "total_timesteps": 400,
+            "eval_every": 400,
+            "env_runners": {"num_env_runners": 0, "num_envs_per_env_runner": 2},
+            "training": train,
+            **_QUICK_EVAL,
+        }
+        for algo, train in (
+            ("ppo", {"train_batch_size_per_learner": 200, "minibatch_size": 100, "num_epochs": 1}),
+            ("appo", {"train_batch_size_per_learner": 200}),
+            ("sac", {"train_batch_size_per_learner": 64, "num_steps_sampled_before_learning_starts": 100}),
+        )
+    },
+}
 
 
 def _meta(flag: str | None, help: str, *, backends: tuple[str, ...] | None = None, spell: bool = False, **kw: Any):
@@ -76,7 +140,8 @@ class EvalSpec:
     every: int | None = _f(
         None,
         "--eval-every",
-        "validate every N env steps and keep the best model (0: never; default: the YAML's eval_every, else 0)",
+        "validate every N steps (as --total-timesteps counts them) and keep the best model (0: never; default: "
+        "the YAML's eval_every, else 0)",
         type=int,
         low=0,
         spell=True,
@@ -110,8 +175,10 @@ class RunSpec:
     :param residual: residual on the LbCS (sb3; the other backends' YAML says).
     :param safety_filter: the Lyapunov safety filter on the residual (sb3).
     :param seed: the run's seed.
-    :param total_steps: steps to train for (sb3: agent steps; benchmarl: frames; rllib: env
-        steps), ``--total-timesteps``.
+    :param quick: a smoke run (``--quick``): the overrides :data:`QUICK` under
+        ``hyperparams``, merged by :meth:`quick_run` when the run starts.
+    :param total_steps: steps to train for, ``--total-timesteps`` (:data:`STEPS`: sb3 counts
+        SB3's timesteps, an agent step on ``mm_parking_v1``; benchmarl frames; rllib env steps).
     :param n_envs: env copies (rllib: per env runner).
     :param out: the output directory.
     :param resume: a checkpoint to continue (sb3: a ``.zip``; rllib: ``OUT/checkpoint``).
@@ -120,10 +187,10 @@ class RunSpec:
     :param curriculum: a start curriculum (sb3): a name of
         :data:`mm_envs.envs.curriculum.CURRICULA` or ``module:attr``
         (:func:`baselines.train.common.make_curriculum`).
-    :param checkpoint_every: env steps between checkpoints (0: none).
+    :param checkpoint_every: steps between checkpoints, as ``total_steps`` counts them (0: none).
     :param torch_threads: ``torch.set_num_threads``.
     :param eval: validation (:class:`EvalSpec`).
-    :param time_limit_s: wall-time limit [s], setup and validation included (0: none).
+    :param time_limit_s: wall-time limit [s], setup and validation included (0: none), ``--wall-time``.
     :param num_env_runners: RLlib env runners.
     :param address: a running Ray cluster.
     :param num_cpus: CPUs of a local Ray instance.
@@ -163,10 +230,16 @@ class RunSpec:
     )
     safety_filter: bool = _f(False, "--safety-filter", "Lyapunov safety filter on the residual", backends=("sb3",))
     seed: int = _f(0, "--seed", "seed (default 0)", type=int, low=0, spell=True)
+    quick: bool = _f(
+        False,
+        "--quick",
+        "a smoke run of about a minute: a few thousand steps and one validation of 5 starts, leaving a best "
+        "model the benchmark takes (not a result); the overrides are baselines.train.spec.QUICK",
+    )
     total_steps: int | None = _f(
         None,
         "--total-timesteps",
-        "env steps (benchmarl: frames; default: the YAML's)",
+        f"steps to train for ({STEPS}; default: the YAML's)",
         type=int,
         low=1,
         metavar="N",
@@ -202,7 +275,7 @@ class RunSpec:
     checkpoint_every: int = _f(
         100_000,
         "--checkpoint-every",
-        "env steps between checkpoints (0: none)",
+        "steps between checkpoints, as --total-timesteps counts them (0: none)",
         type=int,
         low=0,
         backends=("sb3", "rllib"),
@@ -214,8 +287,9 @@ class RunSpec:
     eval: EvalSpec = field(default_factory=EvalSpec)
     time_limit_s: float | None = _f(
         None,
-        "--time-limit",
-        "stop after this much wall time (0: none; default: the YAML's time_limit_s, else 0)",
+        "--wall-time",
+        "stop after this much wall time [s], setup and validation included (0: none; default: the YAML's "
+        "time_limit_s, else 0)",
         type=float,
         low=0,
         metavar="SECONDS",
@@ -289,6 +363,15 @@ class RunSpec:
         if isinstance(changes.get("eval"), dict):
             changes["eval"] = dataclasses.replace(self.eval, **changes["eval"])
         return dataclasses.replace(self, **changes)
+
+    def quick_run(self) -> RunSpec:
+        """The spec of a ``--quick`` run: :data:`QUICK`'s overrides of its backend and algorithm
+        under this spec's own ``hyperparams`` (which win), so that the run records, and
+        ``--from`` repeats, what it ran. Unchanged without ``quick``."""
+        if not self.quick:
+            return self
+        algo = self.resolved_algo()
+        return self.replace(hyperparams=merge_hyperparams(QUICK[self.backend][algo], self.hyperparams, "--quick"))
 
     def resolved_algo(self) -> str:
         """The algorithm (the backend's first when none is given)."""
@@ -549,6 +632,25 @@ def hyperparams_flags(overrides: dict[str, Any] | None, prefix: str = "") -> lis
     return flags
 
 
+def merge_hyperparams(hp: dict[str, Any], overrides: dict[str, Any] | None, where: str) -> dict[str, Any]:
+    """``hp`` with ``overrides`` merged in (nested dicts merged key by key, other values
+    replaced); a nested override of a key that holds no mapping is refused.
+
+    :param hp: the YAML entry.
+    :param overrides: the overrides (``--hyperparams``, or a sweep's grid point).
+    :param where: the YAML entry's name, for messages.
+    """
+    out = dict(hp)
+    for key, value in (overrides or {}).items():
+        if isinstance(value, dict) and key in out:
+            if not isinstance(out[key], dict):
+                raise ValueError(f"hyperparams {key}: {where} holds {out[key]!r} there, not a mapping")
+            out[key] = merge_hyperparams(out[key], value, f"{where} {key}")
+        else:
+            out[key] = value
+    return out
+
+
 # ---------------------------------------------------------------------- the command line
 
 
@@ -583,3 +685,5 @@ def add_flags(p: argparse.ArgumentParser) -> None:
             if key in m:
                 kw[key] = m[key]
         group.add_argument(m["flag"], **kw)
+    # the old spelling of --wall-time, which benchmark and render use for an episode's limit
+    add_deprecated(p, "--time-limit", "--wall-time", "time_limit_s", type=float)

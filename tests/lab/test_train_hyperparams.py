@@ -6,8 +6,8 @@ from __future__ import annotations
 import pytest
 import yaml
 
-from baselines.train.common import HYPERPARAMS_DIR, merge_hyperparams, parse_policy_kwargs
-from baselines.train.spec import hyperparams_flags, parse_hyperparams
+from baselines.train.common import HYPERPARAMS_DIR, parse_policy_kwargs
+from baselines.train.spec import hyperparams_flags, merge_hyperparams, parse_hyperparams
 
 torch = pytest.importorskip("torch")
 

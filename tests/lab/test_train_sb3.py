@@ -173,7 +173,7 @@ def test_train_stops_at_its_wall_time_limit(tmp_path: Path) -> None:
     info = json.loads((tmp_path / "run" / "train_info.json").read_text())
     assert info["stopped_by"] == "time limit 0.001 s"
     assert info["total_timesteps"] < 100_000
-    assert "--time-limit 0.001" in info["command"]
+    assert "--wall-time 0.001" in info["command"]
     with pytest.raises(ValueError, match="--eval-episodes"):
         RunSpec(out=str(tmp_path / "bad"), eval=EvalSpec(episodes=0))
 

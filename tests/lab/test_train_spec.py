@@ -69,7 +69,7 @@ def test_flags_keep_their_names_and_defaults() -> None:
     spec = _parse(
         "--backend", "rllib", "--algo", "appo", "--scenario", "random4", "--seed", "3", "--total-timesteps", "500",
         "--n-envs", "2", "--out", "o", "--resume", "ck", "--checkpoint-every", "0", "--eval-every", "10",
-        "--eval-episodes", "3", "--eval-seed", "5", "--time-limit", "1.5", "--no-progress",
+        "--eval-episodes", "3", "--eval-seed", "5", "--wall-time", "1.5", "--no-progress",
         "--num-env-runners", "0", "--address", "auto", "--hyperparams", "training.lr=1e-4", "model.fcnet_hiddens=[64,64]",
     )  # fmt: skip
     assert spec == RunSpec(
@@ -114,9 +114,9 @@ def test_to_file_and_from_file(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (("--time-limit", "nan"), "time_limit_s (--time-limit) must be a finite number >= 0, got nan"),
-        (("--time-limit", "inf"), "time_limit_s (--time-limit) must be a finite number"),
-        (("--time-limit", "-1"), "time_limit_s (--time-limit) must be a finite number >= 0, got -1.0"),
+        (("--wall-time", "nan"), "time_limit_s (--wall-time) must be a finite number >= 0, got nan"),
+        (("--wall-time", "inf"), "time_limit_s (--wall-time) must be a finite number"),
+        (("--wall-time", "-1"), "time_limit_s (--wall-time) must be a finite number >= 0, got -1.0"),
         (("--seed", "-1"), "seed (--seed) must be an integer >= 0, got -1"),
         (("--total-timesteps", "0"), "total_steps (--total-timesteps) must be an integer >= 1, got 0"),
         (("--eval-every", "-5"), "eval.every (--eval-every) must be an integer >= 0, got -5"),
@@ -143,9 +143,9 @@ def test_a_bad_value_is_one_message_naming_the_flag(argv: tuple[str, ...], messa
 def test_the_cli_refuses_a_nan_time_limit_in_one_line(capsys: pytest.CaptureFixture[str]) -> None:
     from mm_envs.cli import main
 
-    assert main(["train", "--time-limit", "nan"]) == 2
+    assert main(["train", "--wall-time", "nan"]) == 2
     err = capsys.readouterr().err
-    assert "--time-limit" in err and "nan" in err and "Traceback" not in err and err.count("\n") == 1
+    assert "--wall-time" in err and "nan" in err and "Traceback" not in err and err.count("\n") == 1
 
 
 def test_a_backend_refuses_a_flag_it_does_not_take_in_one_message() -> None:

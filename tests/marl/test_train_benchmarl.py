@@ -38,7 +38,7 @@ def masac_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("masac") / "run"
     res = _cli(
         "--backend", "benchmarl", "--algo", "masac", "--scenario", "random2", "--seed", "3",
-        "--total-timesteps", "4000", "--eval-every", "2000", "--eval-episodes", "2", "--time-limit", "0",
+        "--total-timesteps", "4000", "--eval-every", "2000", "--eval-episodes", "2", "--wall-time", "0",
         "--out", str(out),
     )  # fmt: skip
     assert res.returncode == 0, res.stderr[-3000:]
@@ -97,7 +97,7 @@ def test_mappo_run_stops_at_its_time_limit(tmp_path: Path) -> None:
     out = tmp_path / "run"
     res = _cli(
         "--backend", "benchmarl", "--algo", "mappo", "--scenario", "random2", "--eval-every", "0",
-        "--time-limit", "1", "--out", str(out),
+        "--wall-time", "1", "--out", str(out),
     )  # fmt: skip
     assert res.returncode == 0, res.stderr[-3000:]
     info = json.loads((out / "train_info.json").read_text())
@@ -129,3 +129,20 @@ def test_shipped_masac_policy_loads_and_runs() -> None:
     assert pol.n_agents == 2 and pol.env_kwargs["neighbour_slots"] == 3
     m, _ = evaluate(pol, "random4", suite_starts("random4", 2, 0), time_limit=2.0)
     assert m["n_robots"] == 4
+
+
+@pytest.mark.parametrize("algo", ["masac", "mappo"])
+def test_a_quick_run_validates_and_leaves_a_policy_the_benchmark_takes(tmp_path: Path, algo: str) -> None:
+    from baselines.benchmark import run_benchmark
+    from baselines.train.spec import QUICK
+    from mm_envs.cli import main
+
+    out = tmp_path / algo
+    argv = ["train", "--backend", "benchmarl", "--algo", algo, "--quick", "--scenario", "random2", "--out", str(out)]
+    assert main(argv) == 0
+    info = json.loads((out / "train_info.json").read_text())
+    assert info["status"] == "done" and info["total_frames"] >= QUICK["benchmarl"][algo]["experiment"]["max_n_frames"]
+    evals = json.loads((out / "evaluations.json").read_text())
+    assert evals["episodes"] == 5 and len(evals["evaluations"]) >= 1
+    res, _ = run_benchmark([f"q={out / 'best_policy.pt'}"], episodes=2, out=None, suites=["random2"], progress=False)
+    assert "skipped" not in res["suites"]["random2"]["policies"]["q"]

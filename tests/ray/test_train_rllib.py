@@ -166,3 +166,14 @@ def test_misuse_exits_2_with_one_line(argv: list[str], message: str, tmp_path: P
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
     assert not ray.is_initialized()
+
+
+def test_a_quick_run_validates_and_leaves_a_policy_the_benchmark_takes(tmp_path: Path) -> None:
+    out = tmp_path / "quick"
+    assert main(["train", "--backend", "rllib", "--quick", "--num-cpus", "2", "--out", str(out)]) == 0
+    info = json.loads((out / "train_info.json").read_text())
+    assert info["status"] == "done" and info["env_steps"] >= 400
+    evals = json.loads((out / "evaluations.json").read_text())
+    assert evals["episodes"] == 5 and len(evals["evaluations"]) >= 1
+    res = run_benchmark([f"q={out / 'best_policy'}"], episodes=2, out=None, suites=["random2"], progress=False).results
+    assert "skipped" not in res["suites"]["random2"]["policies"]["q"]
