@@ -17,8 +17,10 @@ from baselines.train.spec import ALGOS, EvalSpec, add_flags
 
 ROOT = Path(__file__).resolve().parents[2]
 HEAVY = ("numba", "yaml", "torch", "stable_baselines3", "benchmarl", "torchrl", "ray", "mm_envs")
-# what `import mm_envs` itself loads (the env ids' registration) and the atomic writes: no kernels
-LIGHT = ("mm_envs", "mm_envs._io", "mm_envs.envs", "mm_envs.envs.registration")
+# what `import mm_envs` itself loads (the env ids' registration), the atomic writes and the
+# commands' shared argument types (the standard library only): no kernels
+LIGHT = ("mm_envs", "mm_envs._io", "mm_envs.envs", "mm_envs.envs.registration", "mm_envs.commands")
+LIGHT += ("mm_envs.commands.argtypes",)
 
 
 def _parse(*argv: str) -> RunSpec:
