@@ -9,7 +9,8 @@ above derive their packed arrays from it (:func:`mm_envs.core.layout.scenario_pa
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -174,6 +175,9 @@ class Scenario:
     robots: tuple[Robot, ...]
     random_start: RandomStart | None = None
     source: str = field(default="<memory>", compare=False)
+    # bay segments [a1, b1, a2, b2] of no robot (the bays of robots removed by subset()):
+    # every robot avoids them, as it avoids every robot's bay lines
+    bay_lines: tuple[tuple[float, float, float, float], ...] = ()
 
     # values derived from the data by the layers above (the packed kernel parameters),
     # cached per instance; not part of the data: excluded from equality and repr, and
@@ -187,6 +191,70 @@ class Scenario:
     @property
     def robot_names(self) -> tuple[str, ...]:
         return tuple(r.name for r in self.robots)
+
+    @property
+    def segments(self) -> tuple[tuple[float, float, float, float], ...]:
+        """Every bay line of the workspace, as L sums them (docs/model.md, reading 5): each
+        robot's bay in robot order, then :attr:`bay_lines`."""
+        return tuple(s for r in self.robots for s in r.bay) + self.bay_lines
+
+    def robot_indices(self, robots: Sequence[int | str]) -> tuple[int, ...]:
+        """The indices of ``robots`` (indices and/or names), sorted into the scenario's order.
+
+        :param robots: a non-empty sequence of robot indices (0..n-1) and/or names.
+        :raises ValueError: naming the entry that is not a robot of this scenario (an unknown
+            name, an index out of range, a repeated robot) or an empty or malformed sequence.
+        """
+        names = self.robot_names
+        if isinstance(robots, (str, bytes)) or not isinstance(robots, Sequence):
+            raise ValueError(f"robots: expected a sequence of robot indices or names, got {robots!r}")
+        if len(robots) == 0:
+            raise ValueError(f"robots: expected at least one robot of {self.name!r} ({list(names)}), got []")
+        picked: dict[int, int] = {}
+        for k, r in enumerate(robots):
+            if isinstance(r, str):
+                if r not in names:
+                    raise ValueError(f"robots[{k}]: {self.name!r} has no robot named {r!r} (robots: {list(names)})")
+                i = names.index(r)
+            elif isinstance(r, (int, np.integer)) and not isinstance(r, (bool, np.bool_)):
+                i = int(r)
+                if not 0 <= i < len(names):
+                    raise ValueError(
+                        f"robots[{k}]: robot index out of range, {self.name!r} has robots 0..{len(names) - 1}, got {r!r}"
+                    )
+            else:
+                raise ValueError(f"robots[{k}]: expected a robot index (int) or name (str), got {r!r}")
+            if i in picked:
+                raise ValueError(f"robots[{k}]: robot {i} ({names[i]!r}) is already robots[{picked[i]}], got {r!r}")
+            picked[i] = k
+        return tuple(sorted(picked))
+
+    def subset(self, robots: Sequence[int | str]) -> Scenario:
+        """The scenario with only ``robots`` (indices and/or names), in the scenario's order.
+
+        A removed robot leaves nothing but its bay: its body (a moving obstacle of the others)
+        and its target (their antitarget) are gone, its bay segments stay as
+        :attr:`bay_lines` that every kept robot avoids, so the workspace is physically the
+        same. Kept robots keep their names, starts, targets, bays and gains; the
+        ``[random_start]`` table (one distribution for every robot) stays. The name records
+        the subset, ``"random2[mm2]"``. The kept starts and targets meet fewer avoidance
+        terms than before; :func:`mm_envs.core.domain.check_scenario` checks them (the
+        environments do). docs/scenarios.md, Robot subsets.
+
+        :param robots: robot indices (0..n-1) and/or names, each once, at least one.
+        :raises ValueError: as :meth:`robot_indices`.
+        """
+        keep = self.robot_indices(robots)
+        if len(keep) == self.n_robots:
+            return self
+        gone = [r for i, r in enumerate(self.robots) if i not in keep]
+        kept = tuple(self.robots[i] for i in keep)
+        return replace(
+            self,
+            name=f"{self.name}[{','.join(r.name for r in kept)}]",
+            robots=kept,
+            bay_lines=self.bay_lines + tuple(s for r in gone for s in r.bay),
+        )
 
     def initial_state(self) -> np.ndarray:
         """The start state, shape (n, 9): rows (x, y, th1, th2, th3, v, w1, w2, w3)."""

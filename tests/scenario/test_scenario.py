@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 import mm_envs
 from mm_envs import loads_scenario
 from mm_envs.core.avoidance import FAMILIES, avoidance
+from mm_envs.core.domain import check_scenario
 from mm_envs.core.kinematics import body_centers
 from mm_envs.core.layout import scenario_params
 from mm_envs.scenario import (
@@ -1043,3 +1044,88 @@ def test_loading_from_a_user_file_reports_the_path(tmp_path):
 
 def test_families_cover_every_avoidance_key(sc2):
     assert set(avoidance(sc2, sc2.initial_state())) == set(FAMILIES)
+
+
+# --------------------------------------------------------------------------- robot subsets
+
+
+@pytest.mark.parametrize("name", ["scenario1", "scenario2", "random2", "random4"])
+def test_every_single_robot_subset_is_a_valid_scenario(name):
+    sc = mm_envs.load_scenario(name)
+    for i in range(sc.n_robots):
+        sub = check_scenario(sc.subset([i]))  # stage 2: start and target still in D(L)
+        assert sub.n_robots == 1 and sub.robots[0] == sc.robots[i]
+        assert sub.name == f"{name}[{sc.robots[i].name}]"
+        assert sub.random_start == sc.random_start
+        np.testing.assert_array_equal(sub.initial_state(), sc.initial_state()[[i]])
+        # the workspace keeps every bay line: the removed robots' bays are bay lines of no robot
+        assert sorted(sub.segments) == sorted(sc.segments)
+        assert sub.bay_lines == tuple(s for j, r in enumerate(sc.robots) if j != i for s in r.bay)
+        assert scenario_params(sub)[8].shape == scenario_params(sc)[8].shape  # P_SEGMENTS
+
+
+def test_subset_keeps_the_scenarios_order_and_takes_names_and_indices():
+    sc = mm_envs.load_scenario("random4")
+    a = sc.subset([2, "mm1"])
+    assert a.robot_names == ("mm1", "mm3") and a.name == "random4[mm1,mm3]"
+    assert a == sc.subset(["mm3", 0]) == sc.subset((0, 2))
+    assert sc.subset(range(4)) is sc  # every robot: the scenario itself
+    # a subset of a subset is the subset of the original
+    assert a.subset(["mm3"]).robots == sc.subset([2]).robots
+    assert sorted(a.subset(["mm3"]).segments) == sorted(sc.segments)
+
+
+def test_subset_removes_the_body_and_the_target_of_a_removed_robot():
+    sc = mm_envs.load_scenario("random2")
+    x = mm_envs.sample_start(sc, np.random.default_rng(3))
+    sub = sc.subset([1])
+    full, alone = avoidance(sc, x), avoidance(sub, x[[1]])
+    assert alone["moving"].size == 0 and alone["antitargets"].size == 0
+    np.testing.assert_array_equal(alone["walls"][0], full["walls"][1])
+    # the same segments, robot 0's bay now last: each bay line's value is unchanged
+    np.testing.assert_array_equal(np.sort(alone["bay_lines"][0], axis=-1), np.sort(full["bay_lines"][1], axis=-1))
+
+
+@pytest.mark.parametrize(
+    ("robots", "message"),
+    [
+        ([], r"robots: expected at least one robot of 'random4'"),
+        ("mm1", r"robots: expected a sequence of robot indices or names, got 'mm1'"),
+        ([0, 4], r"robots\[1\]: robot index out of range, 'random4' has robots 0..3, got 4"),
+        ([-1], r"robots\[0\]: robot index out of range"),
+        (["mm9"], r"robots\[0\]: 'random4' has no robot named 'mm9'"),
+        ([1, "mm2"], r"robots\[1\]: robot 1 \('mm2'\) is already robots\[0\], got 'mm2'"),
+        ([True], r"robots\[0\]: expected a robot index \(int\) or name \(str\), got True"),
+        ([1.0], r"robots\[0\]: expected a robot index \(int\) or name \(str\), got 1.0"),
+    ],
+)
+def test_subset_names_the_bad_entry(robots, message):
+    with pytest.raises(ValueError, match=message):
+        mm_envs.load_scenario("random4").subset(robots)
+
+
+def test_bay_lines_of_no_robot_load_from_a_file_and_are_checked():
+    data = parsed("scenario1")
+    removed = data["robots"].pop(1)
+    data["bay_lines"] = removed["bay"]
+    sc = loads_scenario(dumps_toml(data))
+    full = mm_envs.load_scenario("scenario1")
+    assert sc.robots == full.subset([0]).robots and sc.bay_lines == full.subset([0]).bay_lines
+    np.testing.assert_array_equal(scenario_params(sc)[8], scenario_params(full.subset([0]))[8])
+    data["bay_lines"] = [[1.0, 1.0, 99.0, 1.0]]
+    with pytest.raises(ScenarioError, match=r"bay_lines\[0\]: segment leaves the workspace"):
+        loads_scenario(dumps_toml(data))
+    data["bay_lines"] = [[1.0, 1.0, 1.0, 1.0]]
+    with pytest.raises(ScenarioError, match=r"bay_lines\[0\]"):
+        loads_scenario(dumps_toml(data))
+
+
+def test_a_start_on_a_bay_line_of_no_robot_is_named():
+    sc = mm_envs.load_scenario("scenario1").subset([0])
+    a1, b1, a2, b2 = sc.bay_lines[0]
+    x = sc.initial_state()
+    # put the platform centre on the removed robot's bay wall
+    c = end_effector_to_platform_center(tuple(x[0, :2]), tuple(x[0, 2:5]), sc.robot)
+    x[0, :2] += np.array([0.5 * (a1 + a2), 0.5 * (b1 + b2)]) - np.array(c)
+    with pytest.raises(ScenarioError, match=r"platform vs bay_lines\[0\]"):
+        mm_envs.with_start(sc, x)
