@@ -14,7 +14,7 @@ family             paper        per robot i
 ``speeds``         U (3.9)      4: (v_max^2 - v^2)/2, ... for v, w1, w2, w3
 =================  ===========  ============================================================
 
-K counts every bay line (each robot's, then the scenario's `bay_lines`): every robot avoids every one, its own included (docs/model.md, reading 5). In the
+K counts every bay line (each robot's, then the scenario's ``extra_bay_lines``): every robot avoids every one, its own included (docs/model.md, reading 5). In the
 ``antitargets`` and ``moving`` arrays the axis of the other robots skips i itself and
 keeps the order of the others.
 

@@ -173,7 +173,7 @@ def _domain_problems(sc: Scenario, state: np.ndarray, what: str) -> list[str]:
     n = sc.n_robots
     values = avoidance(sc, state)
     bay_owner = [(j, s) for j, r in enumerate(sc.robots) for s in range(len(r.bay))]
-    bay_owner += [(-1, s) for s in range(len(sc.bay_lines))]  # segments of no robot
+    bay_owner += [(-1, s) for s in range(len(sc.extra_bay_lines))]  # segments of no robot
     others = [[j for j in range(n) if j != i] for i in range(n)]
     bounds = sc.robot.speed_bounds
     worst: dict[tuple, tuple[float, str, str, str]] = {}
@@ -193,8 +193,8 @@ def _domain_problems(sc: Scenario, state: np.ndarray, what: str) -> list[str]:
                 m, k = rest
                 j, s = bay_owner[k]
                 own = " (its own bay)" if j == i else ""
-                line = f"bay_lines[{s}]" if j < 0 else f"robots[{j}].bay[{s}]"
-                group, detail = ("bay_lines", s) if j < 0 else j, f"{_BODIES[m]} vs {line}{own}"
+                line = f"extra_bay_lines[{s}]" if j < 0 else f"robots[{j}].bay[{s}]"
+                group, detail = ("extra", s) if j < 0 else j, f"{_BODIES[m]} vs {line}{own}"
             elif fam == "antitargets":
                 m, jj = rest
                 j = others[i][jj]

@@ -22,7 +22,7 @@ Decisions where the paper is silent (``docs/model.md``, decisions):
   (exactly one of them); it is converted by (2.2) with the table's angles.
 * A robot's ``bay`` is any number of segments (the paper's robots have two; none is
   allowed); each must have non-zero length and lie in the workspace. The optional
-  top-level ``bay_lines`` holds segments of no robot (what :meth:`Scenario.subset` leaves
+  top-level ``extra_bay_lines`` holds segments of no robot (what :meth:`Scenario.subset` leaves
   of a removed robot's bay), checked the same way.
 * The random start distribution (``[random_start]``) samples the platform centre
   uniformly in a box and each angle/velocity uniformly in an interval, and rejects a
@@ -230,7 +230,7 @@ class _Reader:
 
 
 _TOP_REQUIRED = {"name", "workspace", "robot", "gains", "robots"}
-_TOP_OPTIONAL = {"description", "obstacles", "random_start", "bay_lines"}
+_TOP_OPTIONAL = {"description", "obstacles", "random_start", "extra_bay_lines"}
 _SCALAR_GAINS = ("walls", "obstacles", "bay_lines", "moving", "singularities", "speeds")
 _GAIN_KEYS = {*_SCALAR_GAINS, "angle_gains", "convergence"}
 _ROBOT_KEYS = {
@@ -450,7 +450,7 @@ class _Parsed:
     position_keys: list[dict[str, tuple[str | None, Any]]] = field(default_factory=list)
     random_start: RandomStart | None = None
     random_start_data: dict[str, Any] = field(default_factory=dict)
-    bay_lines: tuple[tuple[float, float, float, float], ...] | None = ()
+    extra_bay_lines: tuple[tuple[float, float, float, float], ...] | None = ()
 
 
 def _parse(data: dict[str, Any], source: str) -> Scenario:
@@ -509,8 +509,8 @@ def _parse(data: dict[str, Any], source: str) -> Scenario:
         else:
             seen[r.name] = i
 
-    if "bay_lines" in data:
-        p.bay_lines = _read_bay(rd, data["bay_lines"], "bay_lines")
+    if "extra_bay_lines" in data:
+        p.extra_bay_lines = _read_bay(rd, data["extra_bay_lines"], "extra_bay_lines")
     if "random_start" in data:
         p.random_start = _read_random_start(rd, data["random_start"])
         if isinstance(data["random_start"], dict):
@@ -531,7 +531,7 @@ def _parse(data: dict[str, Any], source: str) -> Scenario:
         tuple(p.robots),  # type: ignore[arg-type]
         p.random_start,
         source,
-        p.bay_lines,  # type: ignore[arg-type]
+        p.extra_bay_lines,  # type: ignore[arg-type]
     )
     return sc
 
@@ -579,9 +579,9 @@ def _placement_problems(p: _Parsed) -> list[str]:
         for s, seg in enumerate(r.bay):
             if not (inside(seg[0], seg[1]) and inside(seg[2], seg[3])):
                 problems.append(f"robots[{i}].bay[{s}]: segment leaves the workspace {box}, got {list(seg)}")
-    for s, seg in enumerate(p.bay_lines or ()):
+    for s, seg in enumerate(p.extra_bay_lines or ()):
         if not (inside(seg[0], seg[1]) and inside(seg[2], seg[3])):
-            problems.append(f"bay_lines[{s}]: segment leaves the workspace {box}, got {list(seg)}")
+            problems.append(f"extra_bay_lines[{s}]: segment leaves the workspace {box}, got {list(seg)}")
     for l, o in enumerate(p.obstacles):
         if o is not None and not inside(*o.center):
             problems.append(f"obstacles[{l}].center: lies outside the workspace {box}, got {list(o.center)}")

@@ -177,7 +177,7 @@ class Scenario:
     source: str = field(default="<memory>", compare=False)
     # bay segments [a1, b1, a2, b2] of no robot (the bays of robots removed by subset()):
     # every robot avoids them, as it avoids every robot's bay lines
-    bay_lines: tuple[tuple[float, float, float, float], ...] = ()
+    extra_bay_lines: tuple[tuple[float, float, float, float], ...] = ()
 
     # values derived from the data by the layers above (the packed kernel parameters),
     # cached per instance; not part of the data: excluded from equality and repr, and
@@ -195,8 +195,8 @@ class Scenario:
     @property
     def segments(self) -> tuple[tuple[float, float, float, float], ...]:
         """Every bay line of the workspace, as L sums them (docs/model.md, reading 5): each
-        robot's bay in robot order, then :attr:`bay_lines`."""
-        return tuple(s for r in self.robots for s in r.bay) + self.bay_lines
+        robot's bay in robot order, then :attr:`extra_bay_lines`."""
+        return tuple(s for r in self.robots for s in r.bay) + self.extra_bay_lines
 
     def robot_indices(self, robots: Sequence[int | str]) -> tuple[int, ...]:
         """The indices of ``robots`` (indices and/or names), sorted into the scenario's order.
@@ -234,7 +234,7 @@ class Scenario:
 
         A removed robot leaves nothing but its bay: its body (a moving obstacle of the others)
         and its target (their antitarget) are gone, its bay segments stay as
-        :attr:`bay_lines` that every kept robot avoids, so the workspace is physically the
+        :attr:`extra_bay_lines` that every kept robot avoids, so the workspace is physically the
         same. Kept robots keep their names, starts, targets, bays and gains; the
         ``[random_start]`` table (one distribution for every robot) stays. The name records
         the subset, ``"random2[mm2]"``. The kept starts and targets meet fewer avoidance
@@ -253,7 +253,7 @@ class Scenario:
             self,
             name=f"{self.name}[{','.join(r.name for r in kept)}]",
             robots=kept,
-            bay_lines=self.bay_lines + tuple(s for r in gone for s in r.bay),
+            extra_bay_lines=self.extra_bay_lines + tuple(s for r in gone for s in r.bay),
         )
 
     def initial_state(self) -> np.ndarray:

@@ -1060,7 +1060,7 @@ def test_every_single_robot_subset_is_a_valid_scenario(name):
         np.testing.assert_array_equal(sub.initial_state(), sc.initial_state()[[i]])
         # the workspace keeps every bay line: the removed robots' bays are bay lines of no robot
         assert sorted(sub.segments) == sorted(sc.segments)
-        assert sub.bay_lines == tuple(s for j, r in enumerate(sc.robots) if j != i for s in r.bay)
+        assert sub.extra_bay_lines == tuple(s for j, r in enumerate(sc.robots) if j != i for s in r.bay)
         assert scenario_params(sub)[8].shape == scenario_params(sc)[8].shape  # P_SEGMENTS
 
 
@@ -1107,25 +1107,25 @@ def test_subset_names_the_bad_entry(robots, message):
 def test_bay_lines_of_no_robot_load_from_a_file_and_are_checked():
     data = parsed("scenario1")
     removed = data["robots"].pop(1)
-    data["bay_lines"] = removed["bay"]
+    data["extra_bay_lines"] = removed["bay"]
     sc = loads_scenario(dumps_toml(data))
     full = mm_envs.load_scenario("scenario1")
-    assert sc.robots == full.subset([0]).robots and sc.bay_lines == full.subset([0]).bay_lines
+    assert sc.robots == full.subset([0]).robots and sc.extra_bay_lines == full.subset([0]).extra_bay_lines
     np.testing.assert_array_equal(scenario_params(sc)[8], scenario_params(full.subset([0]))[8])
-    data["bay_lines"] = [[1.0, 1.0, 99.0, 1.0]]
-    with pytest.raises(ScenarioError, match=r"bay_lines\[0\]: segment leaves the workspace"):
+    data["extra_bay_lines"] = [[1.0, 1.0, 99.0, 1.0]]
+    with pytest.raises(ScenarioError, match=r"extra_bay_lines\[0\]: segment leaves the workspace"):
         loads_scenario(dumps_toml(data))
-    data["bay_lines"] = [[1.0, 1.0, 1.0, 1.0]]
-    with pytest.raises(ScenarioError, match=r"bay_lines\[0\]"):
+    data["extra_bay_lines"] = [[1.0, 1.0, 1.0, 1.0]]
+    with pytest.raises(ScenarioError, match=r"extra_bay_lines\[0\]"):
         loads_scenario(dumps_toml(data))
 
 
 def test_a_start_on_a_bay_line_of_no_robot_is_named():
     sc = mm_envs.load_scenario("scenario1").subset([0])
-    a1, b1, a2, b2 = sc.bay_lines[0]
+    a1, b1, a2, b2 = sc.extra_bay_lines[0]
     x = sc.initial_state()
     # put the platform centre on the removed robot's bay wall
     c = end_effector_to_platform_center(tuple(x[0, :2]), tuple(x[0, 2:5]), sc.robot)
     x[0, :2] += np.array([0.5 * (a1 + a2), 0.5 * (b1 + b2)]) - np.array(c)
-    with pytest.raises(ScenarioError, match=r"platform vs bay_lines\[0\]"):
+    with pytest.raises(ScenarioError, match=r"platform vs extra_bay_lines\[0\]"):
         mm_envs.with_start(sc, x)
