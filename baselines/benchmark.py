@@ -249,7 +249,7 @@ def run_benchmark(
         raise ValueError(f"policy names must be unique, got {names}; label checkpoints as NAME=PATH")
     for pol in pols:  # before any episode: an option that contradicts a policy's is the caller's mistake
         check_policy_options(pol, env_kwargs)
-    chunks = {s: chunk_starts(suite_starts(s, episodes, seed), chunk) for s in suites}
+    chunks = {s: chunk_starts(suite_starts(s, episodes, seed, env_kwargs.get("robots")), chunk) for s in suites}
     # the units, suite by suite, policy by policy, chunk by chunk; a chunk but the first records no path
     units = [(s, k, c) for s in suites for k in range(len(pols)) for c in range(len(chunks[s]))]
     parts: dict[tuple[str, int], list[Episodes | str]] = {(s, k): [] for s in suites for k in range(len(pols))}

@@ -52,7 +52,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--suites",
         nargs="+",
         default=None,
-        help="scenarios of the suite (default: the standard suite, scenario1 scenario2 random1 random2 random4)",
+        help="scenarios of the suite (default: the standard suite, scenario1 scenario2 random1 random2 random4); "
+        "NAME[ROBOTS] runs some of a scenario's robots alone from the suite's own starts, e.g. 'random2[mm2]'",
     )
     p.add_argument(
         "--time-limit", type=positive_float, default=None, help="episode time limit [s] (default: the env's 60)"

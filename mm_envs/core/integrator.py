@@ -62,6 +62,7 @@ from .layout import (
     ST_EVALS,
     ST_K1_VALID,
     ST_REJECTED,
+    WS_PRESENT,
     WS_TRIG,
 )
 from .lyapunov import closed_loop_rhs, lyapunov_core, make_workspace
@@ -297,8 +298,12 @@ def integrate_interval_into(x, t0, t1, h, P, mode, offset, frozen, opts, k1, sta
     k7 = stages[5]
     y = stages[6]
     yn = stages[7]
+    present = ws[WS_PRESENT]
+    size = 0  # the RMS error runs over the robots that exist (an absent one is no state)
     for i in range(n):  # sign of th3 at t0 (docs/model.md, reading 8)
         side[i] = 1.0 if x[i, 4] > 0.0 else -1.0
+        if present[i]:
+            size += x.shape[1]
     t = t0
     h = min(max(h, h_min), h_max)
     steps = 0
@@ -387,7 +392,7 @@ def integrate_interval_into(x, t0, t1, h, P, mode, offset, frozen, opts, k1, sta
             )
             sc = atol + rtol * max(abs(x.flat[idx]), abs(yn.flat[idx]))
             err += (e / sc) ** 2
-        err = math.sqrt(err / x.size)
+        err = math.sqrt(err / size)
         if err <= 1.0:
             t = t1 if last else t + hs
             for idx in range(x.size):

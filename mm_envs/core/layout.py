@@ -191,7 +191,8 @@ def unpack_params(flat):
     WS_GRAD,  # (n, 9) dL/dx
     WS_H,  # (n, 4) h_iv
     WS_TRIG,  # (n, 6) cos/sin of th1, thQ, thT
-) = range(9)
+    WS_PRESENT,  # (n,) bool: the robots that exist (all, unless the caller marks some absent)
+) = range(10)
 
 # --------------------------------------------------------------------------- integrator options
 

@@ -99,7 +99,9 @@ def make_workspace(n):
 
     In the ``WS_*`` order of :mod:`mm_envs.core.layout`: body centres (n, 3, 2),
     d(sum F R)/dc (n, 3, 2), F_i (n,), R_i (n,), L_i (n,), family minima (n, 7), dL/dx
-    (n, 9), h (n, 4), and the cos/sin of th1, thQ, thT (n, 6) (computed once per state).
+    (n, 9), h (n, 4), the cos/sin of th1, thQ, thT (n, 6) (computed once per state), and
+    the presence mask (n,) bool, all True: a caller that marks robot j absent (robot
+    dropout, docs/environments.md) removes it from L as :meth:`Scenario.subset` would.
     """
     return (
         np.empty((n, 3, 2)),
@@ -111,6 +113,7 @@ def make_workspace(n):
         np.empty((n, 9)),
         np.empty((n, 4)),
         np.empty((n, 6)),
+        np.ones(n, dtype=np.bool_),
     )
 
 
@@ -123,8 +126,14 @@ def lyapunov_core(x, P, want_grad, ws):
     robot and, if ``want_grad``, ``grad`` (n, 9) with dL/dx and ``hdiag`` (n, 4) with
     h_iv. Returns the smallest avoidance value of all (the domain test: x is in D(L)
     iff it is > 0).
+
+    A robot j absent in the workspace's presence mask has no terms: none of its own
+    (L_j = 0, family minima +inf, grad 0, h 1) and none in anyone else's (no antitarget of
+    its target, no moving-obstacle pair with its body); its bay lines stay, as they stay
+    in :meth:`~mm_envs.scenario.Scenario.subset`. With every robot present the arithmetic
+    is the same as without the mask.
     """
-    C, G, F, R, terms, fam_min, grad, hdiag, T = ws  # the WS_* order
+    C, G, F, R, terms, fam_min, grad, hdiag, T, present = ws  # the WS_* order
     geom, bounds, target, zeta, gains = P[P_GEOM], P[P_BOUNDS], P[P_TARGET], P[P_ZETA], P[P_GAINS]
     rho, obstacles, segments, coef, Q = P[P_RHO], P[P_OBSTACLES], P[P_SEGMENTS], P[P_COEF], P[P_MDT]
     n = x.shape[0]
@@ -150,6 +159,14 @@ def lyapunov_core(x, P, want_grad, ws):
 
     total_min = _INF
     for i in range(n):
+        if not present[i]:
+            R[i] = 0.0
+            for f in range(N_FAMILIES):
+                fam_min[i, f] = _INF
+            for m in range(3):
+                G[i, m, 0] = 0.0
+                G[i, m, 1] = 0.0
+            continue
         Fi = F[i]
         alpha, gamma, varphi, psi, xi, beta = (
             gains[i, K_ALPHA],
@@ -214,7 +231,7 @@ def lyapunov_core(x, P, want_grad, ws):
                 gy -= c * dy
             # antitargets (3.6)
             for j in range(n):
-                if j == i:
+                if j == i or not present[j]:
                     continue
                 v = disc(px, py, target[j, T_P1], target[j, T_P2], rm + target[j, T_RADIUS])
                 iv = 1.0 / v
@@ -261,6 +278,14 @@ def lyapunov_core(x, P, want_grad, ws):
             total_min = min(total_min, fam_min[i, f])
 
     for i in range(n):
+        if not present[i]:
+            terms[i] = 0.0
+            if want_grad:
+                for k in range(9):
+                    grad[i, k] = 0.0
+                for k in range(4):
+                    hdiag[i, k] = 1.0
+            continue
         ex = x[i, 0] - target[i, T_P1]
         ey = x[i, 1] - target[i, T_P2]
         e1 = x[i, 2] - target[i, T_P3]

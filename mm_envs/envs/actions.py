@@ -21,6 +21,7 @@ from mm_envs.core.integrator import _rhs, make_integrator_scratch
 from mm_envs.core.layout import (
     MODE_LBCS,
     MODE_LBCS_FILTERED,
+    WS_PRESENT,
     unpack_params,
 )
 
@@ -33,6 +34,7 @@ from .records import (
     WR_CONTROLS,
     WR_OPTS,
     WR_PARAMS,
+    WR_PRESENT,
 )
 
 __all__ = ["action_array", "applied_controls", "prepare_controls"]
@@ -116,8 +118,11 @@ def applied_controls(world, states, rows, out):
     xdot = np.empty((n, 9))
     u = np.empty((n, 4))
     moving = np.zeros(n, dtype=np.bool_)  # the robots still running at the start were not frozen
+    present = world[WR_PRESENT]
     for b in range(B):
         if rows[b]:
+            for i in range(n):  # absent robots are not in L (mm_envs.envs.physics)
+                ws[WS_PRESENT][i] = present[b, i]
             # opts rows 0 and 1 differ in event location only, not in the filter or the guard
             _rhs(states[b], P, mode, U[b], moving, ws, xdot, u, opts[OPTS_EXACT], rbuf)
             for i in range(n):

@@ -127,6 +127,15 @@ class BatchStarts:
             return np.broadcast_to(task.start_state(self.rng(0)), (idx.size, task.n, 9))
         return np.stack([task.start_state(self.rng(int(i))) for i in idx])
 
+    def presence(self, rows: np.ndarray) -> np.ndarray | None:
+        """The robots (k, n) bool of the new episodes of the k envs of ``rows`` under robot
+        dropout, each drawn from its env's generator after its start
+        (:meth:`~mm_envs.envs.task.ParkingTask.presence`); None without dropout."""
+        task = self.task
+        if task.config.robot_dropout == 0.0:
+            return None
+        return np.stack([task.presence(self.rng(int(i))) for i in np.flatnonzero(rows)])
+
     def reset_states(self, options: dict[str, Any] | None, mask: np.ndarray) -> np.ndarray:
         """The start states of the envs of ``mask``: ``options["state"]`` ((n, 9) for
         all, or (B, n, 9)), else each env's own draw; ``options["scenario"]`` applied."""

@@ -20,7 +20,7 @@ from .autoreset import BatchStarts, check_num_envs, same_step_infos
 from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
 from .info import agent_arrays, violation_name_array
-from .lifecycle import ENDED_LIVE, fixed_agent_set, new_ended
+from .lifecycle import ENDED_LIVE, fixed_agent_set, new_ended, start_episodes
 from .rendering import Renderer
 from .task import EpisodeState, ParkingTask, StepBatch
 
@@ -158,10 +158,11 @@ class BatchedParallelEnv(EpisodeState):
         mask = self._starts.reset_mask(options)
         self._starts.seed(seed, mask)
         states = self._starts.reset_states(options, mask)
+        present = self._starts.presence(mask)
         keep = None if self._last is None or mask.all() else ~mask
         obs_before = None if keep is None else self._last.obs
-        out = self.task.reset(mask, states)
-        self._ended[mask] = ENDED_LIVE
+        out = self.task.reset(mask, states, present)
+        start_episodes(self._ended, self._frozen, mask, out.present)
         self._over[mask] = False
         self._autoreset[mask] = False
         if keep is not None:  # the envs not reset keep their observations (frozen ones included)
@@ -192,11 +193,13 @@ class BatchedParallelEnv(EpisodeState):
             self.task.check_actions(a, ~resets)
             a = a.copy()
             a[resets] = 0.0
-            self.task.load(resets, self._starts.starts(resets))
+            self.task.load(resets, self._starts.starts(resets), self._starts.presence(resets))
             out = self.task.step(a, advance=~resets, observe=resets)
         else:
             out = self.task.step(a)
         fixed_agent_set(out.terminated, out.truncated, resets, self._ended, self._frozen, out.obs, self._over)
+        if resets.any():
+            start_episodes(self._ended, self._frozen, resets, out.present)
         self._last = out
         infos = self._infos(out)
         ended = self._over.copy()
@@ -214,9 +217,9 @@ class BatchedParallelEnv(EpisodeState):
         and infos go to ``final_obs`` / ``final_info``."""
         final_obs = np.zeros_like(out.obs)
         final_obs[ended] = out.obs[ended]
-        self.task.load(ended, self._starts.starts(ended))
+        self.task.load(ended, self._starts.starts(ended), self._starts.presence(ended))
         fresh = self.task.step(None, advance=self._starts.none, observe=ended)
-        self._ended[ended] = ENDED_LIVE
+        start_episodes(self._ended, self._frozen, ended, fresh.present)
         self._over[ended] = False
         # the new episodes' first observations, also for state()
         out.obs[ended] = fresh.obs[ended]

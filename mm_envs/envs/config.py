@@ -172,6 +172,16 @@ class EnvConfig:
         finishes. See docs/environments.md.
     :param violation_names: add ``info["violation_name"]`` (the family name, ``""`` for
         none) beside the numeric ``info["violation_family"]`` code.
+    :param robots: the robots of the scenario that take part, by index and/or name
+        (``(0, 2)``, ``("mm2",)``; one int or str is one robot); ``None`` (default): all.
+        The env runs :meth:`Scenario.subset(robots) <mm_envs.scenario.Scenario.subset>`,
+        robots in the scenario's order (agent ``mm_k`` is the k-th robot kept). See
+        docs/environments.md, Robot subsets and robot dropout.
+    :param robot_dropout: p in [0, 1], a training option: at every reset each robot is
+        absent from the episode with probability p (drawn from the reset's generator, at
+        least one present); an absent robot is no obstacle, no neighbour and not an
+        agent of the episode (``info["present"]``). 0 (default): off. The benchmark
+        refuses it. See docs/environments.md.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})
@@ -202,6 +212,10 @@ class EnvConfig:
     speed_guard: float | None = field(default=None, metadata={POLICY: True})
     finished_agents: str = field(default="stay", metadata={POLICY: False})
     violation_names: bool = field(default=False, metadata={POLICY: False})
+    # robot subsets and dropout: which robots take part is the task's (as the scenario is),
+    # not what an action means or what a robot observes (an absent neighbour is an empty block)
+    robots: tuple[int | str, ...] | None = field(default=None, metadata={POLICY: False})
+    robot_dropout: float = field(default=0.0, metadata={POLICY: False})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -304,6 +318,24 @@ class EnvConfig:
             object.__setattr__(self, "neighbour_slots", int(k))
         if self.render_mode not in (None, "rgb_array", "human"):
             raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {self.render_mode!r}")
+        # robot subsets and dropout (the names and indices are checked against the scenario
+        # by Scenario.subset when the task loads it)
+        r = self.robots
+        if r is not None:
+            if isinstance(r, (str, numbers.Integral)) and not isinstance(r, (bool, np.bool_)):
+                r = (r,)
+            if not isinstance(r, (tuple, list)) or not r:
+                raise ValueError(
+                    f"robots must be None or a non-empty sequence of robot indices and/or names, got {self.robots!r}"
+                )
+            for k, v in enumerate(r):
+                if not (isinstance(v, str) or _is_integer(v)):
+                    raise ValueError(f"robots[{k}] must be a robot index (int) or name (str), got {v!r}")
+            object.__setattr__(self, "robots", tuple(v if isinstance(v, str) else int(v) for v in r))
+        p = self.robot_dropout
+        if isinstance(p, bool) or not isinstance(p, numbers.Real) or not (0.0 <= p <= 1.0):
+            raise ValueError(f"robot_dropout must be a number in [0, 1], got {p!r}")
+        object.__setattr__(self, "robot_dropout", float(p))
 
     def policy_contract(self) -> dict[str, Any]:
         """The policy options (:data:`POLICY_OPTIONS`) as resolved here, JSON-ready (tuples

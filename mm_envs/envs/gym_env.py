@@ -56,7 +56,9 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
 
     As the PettingZoo env: the scenario's start or a draw of its ``[random_start]``
     table from ``self.np_random``; ``reset(options=...)``: ``"state"`` (n, 9),
-    ``"scenario"``.
+    ``"scenario"``. With ``robot_dropout`` an absent robot's block of the observation is
+    zeros, its actions are ignored, and success means every present robot parked
+    (``info["present"]``).
 
     ## Episode End
 
@@ -122,7 +124,8 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
         states = self.task.apply_options(options)
         if states is None:
             states = self.task.start_state(self.np_random)[None]
-        out = self.task.reset(None, states)
+        present = self.task.presence(self.np_random)  # robot dropout: None without
+        out = self.task.reset(None, states, None if present is None else present[None])
         self._last = out
         if self.render_mode == "human":
             self.render()
@@ -168,11 +171,11 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
 def episode_end(out: StepBatch, b: int, active: np.ndarray) -> tuple[bool, bool]:
     """(terminated, truncated) of env ``b`` of the centralised view.
 
-    Terminated when every robot has parked or any robot has failed; truncated when the
-    step limit ended the episode otherwise. ``active`` (n,) after the step.
+    Terminated when every present robot has parked or any robot has failed; truncated
+    when the step limit ended the episode otherwise. ``active`` (n,) after the step.
     """
     failed = bool((out.violation[b] >= 0).any())
-    if failed or bool(out.is_success[b].all()):
+    if failed or bool((out.is_success[b] | ~out.present[b]).all()):
         return True, False
     if bool(out.truncated[b].any()) and not active.any():
         return False, True

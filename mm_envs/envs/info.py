@@ -92,6 +92,9 @@ AGENT_INFO: dict[str, InfoField] = {
         "acceleration mode: clip(u_LbCS / scale, -1, 1) at the observed state; residual mode: zeros",
         bounds=(-1.0, 1.0),
     ),
+    "present": InfoField(
+        np.bool_, (), "the robot takes part in the episode (False: dropped at the reset, robot_dropout)"
+    ),
 }
 
 BATCHED_INFO: dict[str, InfoField] = {
@@ -104,7 +107,7 @@ VIOLATION_NAME: dict[str, InfoField] = {
 }
 
 CENTRAL_INFO: dict[str, InfoField] = {
-    "is_success": InfoField(np.bool_, (), "every robot has parked"),
+    "is_success": InfoField(np.bool_, (), "every present robot has parked"),
     "violation": InfoField(np.bool_, (), "a violation of some robot ended the episode"),
     "violation_family": InfoField(
         np.int64, (), "the first failing robot's violation code, or -1", bounds=(-1, len(VIOLATIONS) - 1)
@@ -117,6 +120,7 @@ CENTRAL_INFO: dict[str, InfoField] = {
     "reference_action": InfoField(
         np.float32, (CONTROL_SIZE,), "each robot's reference action, robot i at 4i..4i+3", robots=CONCATENATED
     ),
+    "present": InfoField(np.bool_, (), "each robot takes part in the episode (robot_dropout)", robots=STACKED),
 }
 
 
@@ -133,6 +137,7 @@ def agent_arrays(out: StepBatch) -> dict[str, np.ndarray]:
         "cost": out.cost,
         "lyapunov": out.lyapunov,
         "reference_action": out.reference,
+        "present": out.present,
     }
 
 
@@ -155,6 +160,7 @@ def agent_infos(
     lyap = phys[:, PHYS_L].tolist()
     minima = phys[:, PHYS_MINIMA]
     ref = out.reference[0]
+    present = out.present[0].tolist()
     infos = {}
     for a in agents:
         i = index[a]
@@ -166,6 +172,7 @@ def agent_infos(
             "cost": cost[i],
             "lyapunov": lyap[i],
             "reference_action": ref[i],
+            "present": present[i],
         }
         if violation_names:
             info["violation_name"] = VIOLATIONS[viol[i]] if viol[i] >= 0 else ""
@@ -193,7 +200,7 @@ def central_info(out: StepBatch, b: int) -> dict[str, Any]:
     phys = out.phys[b]
     failed = np.flatnonzero(viol >= 0)
     return {
-        "is_success": bool(out.is_success[b].all()),
+        "is_success": bool((out.is_success[b] | ~out.present[b]).all()),
         "violation": bool(failed.size),
         "violation_family": int(viol[failed[0]]) if failed.size else -1,
         "parked": out.is_success[b],
@@ -202,6 +209,7 @@ def central_info(out: StepBatch, b: int) -> dict[str, Any]:
         "lyapunov_terms": phys[:, PHYS_L],
         "avoidance_minima": phys[:, PHYS_MINIMA],
         "reference_action": out.reference[b].reshape(-1),
+        "present": out.present[b],
     }
 
 
@@ -223,4 +231,5 @@ def central_arrays(out: StepBatch, view: np.ndarray) -> dict[str, np.ndarray]:
         "lyapunov_terms": out.lyapunov,
         "avoidance_minima": out.avoidance_minima,
         "reference_action": out.reference.reshape(B, -1),
+        "present": out.present,
     }

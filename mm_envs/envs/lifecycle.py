@@ -16,7 +16,7 @@ from numba import njit
 
 from mm_envs.core._jit import JIT_NOALLOC
 
-__all__ = ["ENDED_LIVE", "ENDED_TERMINATED", "ENDED_TRUNCATED", "fixed_agent_set", "new_ended"]
+__all__ = ["ENDED_LIVE", "ENDED_TERMINATED", "ENDED_TRUNCATED", "fixed_agent_set", "new_ended", "start_episodes"]
 
 ENDED_LIVE, ENDED_TERMINATED, ENDED_TRUNCATED = 0, 1, 2
 
@@ -24,6 +24,24 @@ ENDED_LIVE, ENDED_TERMINATED, ENDED_TRUNCATED = 0, 1, 2
 def new_ended(num_envs: int, n: int) -> np.ndarray:
     """The per-agent end record (B, n) int8: ``ENDED_*`` codes, all live."""
     return np.zeros((num_envs, n), dtype=np.int8)
+
+
+def start_episodes(ended: np.ndarray, frozen: np.ndarray, rows: np.ndarray, present: np.ndarray) -> None:
+    """The fixed agent set's record of new episodes in ``rows``: a present agent is live; an
+    absent one (robot dropout) has finished before the first step, as an agent that
+    finished does: it keeps the empty observation (zeros), its action is ignored, and it
+    is ``terminated`` on the episode's last step with every other agent.
+
+    :param ended: (B, n) int8 ``ENDED_*``, updated.
+    :param frozen: (B, n, D) the kept observations, updated.
+    :param rows: (B,) bool, the rows that start new episodes.
+    :param present: (B, n) bool, the robots of each row's new episode.
+    """
+    ended[rows] = ENDED_LIVE
+    absent = rows[:, None] & ~present
+    if absent.any():
+        ended[absent] = ENDED_TERMINATED
+        frozen[absent] = 0.0
 
 
 @njit(**JIT_NOALLOC)

@@ -18,7 +18,7 @@ from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 from .actions import action_array
 from .config import EnvConfig
 from .info import agent_infos
-from .lifecycle import fixed_agent_set, new_ended
+from .lifecycle import fixed_agent_set, new_ended, start_episodes
 from .rendering import render_task
 from .task import EpisodeState, ParkingTask, StepBatch
 
@@ -70,7 +70,11 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
 
     The scenario's start, or a draw of its ``[random_start]`` table from ``np_random``
     (reproducible from ``reset(seed=...)``). ``reset(options=...)``: ``"state"`` (n, 9)
-    an exact start, ``"scenario"`` a scenario with as many robots.
+    an exact start, ``"scenario"`` a scenario with as many robots. With
+    ``robot_dropout=p`` each robot is absent from the episode with probability p (drawn
+    next from ``np_random``): not in ``agents`` with ``finished_agents="leave"``, an agent
+    finished from the start (zero observation, reward 0) with ``"stay"``;
+    ``infos[agent]["present"]`` says which.
 
     ## Episode End
 
@@ -135,6 +139,7 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         self._buf = np.zeros((1, self.task.n, 4))
         self._stay_mode = self.config.finished_agents == "stay"
         self._fresh = np.zeros(1, dtype=np.bool_)
+        self._all = np.ones(1, dtype=np.bool_)
         self._over = np.zeros(1, dtype=np.bool_)
         self._new_episode()
 
@@ -188,12 +193,20 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
             self._build_spaces()
         if states is None:
             states = self.task.start_state(self.np_random)[None]
-        out = self.task.reset(None, states)
+        present = self.task.presence(self.np_random)  # robot dropout: None without
+        out = self.task.reset(None, states, None if present is None else present[None])
         self._last = out
-        self.agents = self.possible_agents[:]
         self._new_episode()
+        if present is None:
+            self.agents = self.possible_agents[:]
+        elif self._stay_mode:  # an absent agent has finished before the first step
+            self.agents = self.possible_agents[:]
+            start_episodes(self._ended, self._frozen, self._all, out.present)
+            self._any_ended = not present.all()
+        else:  # finished_agents="leave": an absent agent is not in the episode
+            self.agents = [a for a, p in zip(self.possible_agents, present.tolist(), strict=True) if p]
         obs_rows = out.obs[0]
-        obs = {a: obs_rows[i] for i, a in enumerate(self.agents)}
+        obs = {a: obs_rows[self._index[a]] for a in self.agents}
         infos = self._infos(out, self.agents)
         if self.render_mode == "human":
             self.render()

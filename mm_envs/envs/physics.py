@@ -24,12 +24,16 @@ per-robot L_i, family minima, the reference u_LbCS and the observation of every 
 
 The world record (built by :class:`mm_envs.envs.world.World`, stepped by :func:`step_world`)
 is the tuple ``(state, controls, frozen, params, cfg, norm, opts, H, K1, stats, phys,
-event, obs)``: ``params`` packed by :func:`mm_envs.core.layout.pack_params`; ``opts`` (2,
+event, obs, present)``: ``params`` packed by :func:`mm_envs.core.layout.pack_params`; ``opts`` (2,
 OPT_SIZE) two integrator-option records (rows ``OPTS_EXACT`` without, ``OPTS_EVENTS`` with
 event location); ``cfg``,
 ``norm`` and ``phys`` the ``CFG_*``, ``NORM_*`` and ``PHYS_*`` records
 of :mod:`mm_envs.envs.records`; ``event`` (B, n) int64 the ``EVENT_*`` codes (a family
-index 0..6 for a region entered; only for advanced rows).
+index 0..6 for a region entered; only for advanced rows); ``present`` (B, n) bool the
+robots that exist. An absent robot (robot dropout, docs/environments.md) is frozen from
+its reset, has no term in anyone's L (the Lyapunov workspace's presence mask,
+:func:`mm_envs.core.lyapunov.lyapunov_core`), is nobody's neighbour, and its own
+observation and ``phys`` row are those of no robot (zeros; L_i 0, family minima +inf).
 """
 
 from __future__ import annotations
@@ -69,6 +73,7 @@ from mm_envs.core.layout import (
     T_P3,
     WS_CENTERS,
     WS_FAMILY_MIN,
+    WS_PRESENT,
     WS_TERMS,
     WS_TRIG,
     unpack_params,
@@ -411,6 +416,7 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
     """phys and obs rows of one env from the workspace filled by lyapunov_core(x, grad=True)."""
     ws = scr.ws
     C, terms, fam_min, T = ws[WS_CENTERS], ws[WS_TERMS], ws[WS_FAMILY_MIN], ws[WS_TRIG]
+    present = ws[WS_PRESENT]
     V = scr.velocities
     dist = scr.neighbour_dist
     order = scr.neighbour_order
@@ -437,6 +443,10 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
             phys[i, PHYS_FAMILY_MIN + f] = fam_min[i, f]
         for k in range(4):
             phys[i, PHYS_U_LBCS + k] = 0.0 if frozen[i] else u[i, k]
+        if not present[i]:  # no robot: the empty observation
+            for k in range(obs.shape[1]):
+                obs[i, k] = 0.0
+            continue
         b = NORM_TARGET_TRIG + NORM_PER_ROBOT * i
         c = norm[b]  # cos p3: the target frame
         s = norm[b + 1]
@@ -465,7 +475,7 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
         # the other robots, nearest platform centre first
         m = 0
         for j in range(n):
-            if j != i:
+            if j != i and present[j]:  # an absent robot is an empty neighbour block
                 dist[m] = (C[j, 0, 0] - C[i, 0, 0]) ** 2 + (C[j, 0, 1] - C[i, 0, 1]) ** 2
                 order[m] = j
                 m += 1
@@ -507,11 +517,14 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
 
 
 @njit(**JIT_NOALLOC)
-def _step_env(x, u, frozen, advance, P, cfg, norm, opts, H, k1, stats, scr, phys, event, obs):
+def _step_env(x, u, frozen, present, advance, P, cfg, norm, opts, H, k1, stats, scr, phys, event, obs):
     n = x.shape[0]
     ws = scr.ws
+    mask, imask = ws[WS_PRESENT], scr.integrator[0][WS_PRESENT]  # the physics' and the integrator's L
     for i in range(n):
         event[i] = EVENT_NONE
+        mask[i] = present[i]
+        imask[i] = present[i]
     fresh = False  # the workspace holds lyapunov_core(x, grad=True) of the current x
     if advance:
         physics = int(cfg[CFG_MODE])
@@ -558,13 +571,16 @@ def _step_env(x, u, frozen, advance, P, cfg, norm, opts, H, k1, stats, scr, phys
 
 
 @njit(**JIT_NOALLOC)
-def _step_rows(lo, hi, X, U, frozen, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr):
+def _step_rows(
+    lo, hi, X, U, frozen, present, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr
+):
     for b in range(lo, hi):
         if advance[b] or observe[b]:
             _step_env(
                 X[b],
                 U[b],
                 frozen[b],
+                present[b],
                 advance[b],
                 P,
                 cfg,
@@ -587,8 +603,8 @@ def step_world(world, advance, observe, P, scr, lo, hi):
     docstring), ``P`` its parameters unpacked (:func:`mm_envs.core.layout.unpack_params`),
     ``scr`` a :func:`make_scratch`. The world's controls are read as they are: the
     accelerations (acceleration mode) or the offsets added to u_LbCS (residual mode)."""
-    X, U, frozen, _flat, cfg, norm, opts, H, K1, stats, phys, event, obs = world
-    _step_rows(lo, hi, X, U, frozen, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr)
+    X, U, frozen, _flat, cfg, norm, opts, H, K1, stats, phys, event, obs, present = world
+    _step_rows(lo, hi, X, U, frozen, present, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr)
 
 
 @njit(**JIT)

@@ -63,7 +63,8 @@ WRAP_OFF, WRAP_START, WRAP_ALWAYS = range(3)
     WR_PHYS,
     WR_EVENT,
     WR_OBS,
-) = range(13)
+    WR_PRESENT,  # (B, n) bool: the robots that exist in each env (robot dropout)
+) = range(14)
 
 # the world's integrator options (2, OPT_SIZE): one OPT_* record per row
 OPTS_EXACT = 0  # as simulate runs: no event location
@@ -149,11 +150,12 @@ class OutRec(NamedTuple):
     reference: np.ndarray  # (B, n, 4) float32
     is_success: np.ndarray  # (B, n) bool
     violation: np.ndarray  # (B, n) int64
+    present: np.ndarray  # (B, n) bool
 
 
 # the centralised view of the vector env (B, VIEW_SIZE) float64, per env
 # (mm_envs.envs.vector._centralised_view)
-VIEW_ALL_PARKED = 0  # 1.0 when every robot has parked, else 0.0
+VIEW_ALL_PARKED = 0  # 1.0 when every present robot has parked, else 0.0
 VIEW_VIOLATION = 1  # the first failing robot's violation code, -1 none
 VIEW_COST = 2  # max cost over robots
 VIEW_LYAPUNOV = 3  # L = sum of the L_i

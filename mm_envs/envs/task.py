@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from mm_envs.core._jit import JIT, JIT_NOALLOC
-from mm_envs.core.domain import load_scenario, sample_start, with_start
+from mm_envs.core.domain import check_scenario, load_scenario, sample_start, with_start
 from mm_envs.core.layout import VIOLATIONS, unpack_params
 from mm_envs.scenario import Scenario, ScenarioError
 
@@ -44,6 +44,7 @@ from .records import (
     WR_OBS,
     WR_PARAMS,
     WR_PHYS,
+    WR_PRESENT,
     WR_STATE,
     OutRec,
     TaskRec,
@@ -86,9 +87,22 @@ class StepBatch:
     :ivar phys: (B, n, 12) float64: L_i, family minima (7), u_LbCS (4).
     :ivar is_success: (B, n) bool, parked during this episode.
     :ivar violation: (B, n) int64, index into :data:`VIOLATIONS` or -1.
+    :ivar present: (B, n) bool, the robot exists in this episode (False: dropped at the
+        reset, docs/environments.md, Robot subsets and robot dropout).
     """
 
-    __slots__ = ("obs", "rewards", "terminated", "truncated", "cost", "reference", "phys", "is_success", "violation")
+    __slots__ = (
+        "obs",
+        "rewards",
+        "terminated",
+        "truncated",
+        "cost",
+        "reference",
+        "phys",
+        "is_success",
+        "violation",
+        "present",
+    )
 
     @property
     def lyapunov(self) -> np.ndarray:
@@ -118,6 +132,7 @@ class StepBatch:
             self.reference,
             self.is_success,
             self.violation,
+            self.present,
         )
 
     def __init__(self, B: int, n: int, D: int) -> None:
@@ -130,6 +145,7 @@ class StepBatch:
         self.phys = np.empty((B, n, PHYS_SIZE))
         self.is_success = np.zeros((B, n), dtype=np.bool_)
         self.violation = np.full((B, n), -1, dtype=np.int64)
+        self.present = np.ones((B, n), dtype=np.bool_)
 
 
 @njit(**JIT_NOALLOC)
@@ -231,10 +247,17 @@ def _step_kernel(physics_here, actions, advance, observe, task, guide, world, ou
     if tconst[TC_OBSERVE_GUIDE] > 0.5:
         values, gh = guide
         guide_observation(values, gh, world[WR_STATE], world[WR_NORM], obs, int(tconst[TC_GUIDE_OFFSET]))
+        present = world[WR_PRESENT]
+        for b in range(obs.shape[0]):
+            for i in range(obs.shape[1]):
+                if not present[b, i]:  # no robot: the empty observation, guide slots too
+                    for k in range(obs.shape[2]):
+                        obs[b, i, k] = 0.0
     o.obs[...] = obs
     o.phys[...] = world[WR_PHYS]
     o.is_success[...] = t.is_success
     o.violation[...] = t.violation
+    o.present[...] = world[WR_PRESENT]
     return True
 
 
@@ -258,7 +281,14 @@ class ParkingTask:
         self.config = config
         self.num_envs = int(num_envs)
         self._parallel = parallel
-        self.set_scenario(load_scenario(config.scenario))
+        self.set_scenario(self._robots_of(load_scenario(config.scenario)))
+
+    def _robots_of(self, scenario: Scenario) -> Scenario:
+        """The robots of ``scenario`` that the config's ``robots`` option keeps, its start
+        and target posture checked in D(L) of the subset (stage 2 of loading)."""
+        if self.config.robots is None:
+            return scenario
+        return check_scenario(scenario.subset(self.config.robots))
 
     # ------------------------------------------------------------------ scenario
 
@@ -320,6 +350,23 @@ class ParkingTask:
             return np.asarray(sample_start(self.scenario, rng), dtype=np.float64)
         return self._initial
 
+    def presence(self, rng: np.random.Generator) -> np.ndarray | None:
+        """The robots of one new episode under ``robot_dropout`` p: (n,) bool, each robot
+        absent with probability p, drawn from ``rng`` after the start; when every robot is
+        dropped, one drawn uniformly stays, so that at least one is present. None with p = 0
+        (every robot; ``rng`` is not touched, so the starts of a seed are those without
+        dropout).
+
+        :param rng: the episode's generator (the face's, seeded by its reset).
+        """
+        p = self.config.robot_dropout
+        if p == 0.0:
+            return None
+        present = rng.random(self.n) >= p
+        if not present.any():
+            present[rng.integers(self.n)] = True
+        return present
+
     def apply_options(self, options: dict[str, Any] | None, batch: bool = False) -> np.ndarray | None:
         """Handle reset ``options``: ``"scenario"`` switches the scenario, ``"state"`` is
         an exact start (n, 9) (or (B, n, 9) when ``batch``), validated to lie in D(L).
@@ -334,6 +381,8 @@ class ParkingTask:
             raise TypeError(f"options must be a dict or None, got {options!r}")
         if "scenario" in options and options["scenario"] is not None:
             sc = load_scenario(options["scenario"])
+            if self.config.robots is not None:  # a fresh subset each time: the same one if equal
+                sc = self.scenario if self._robots_of(sc) == self.scenario else self._robots_of(sc)
             if sc is not self.scenario:
                 self.set_scenario(sc)
         if "state" not in options or options["state"] is None:
@@ -360,22 +409,31 @@ class ParkingTask:
 
     # ------------------------------------------------------------------ reset / step
 
-    def load(self, rows: np.ndarray | None, states: np.ndarray) -> None:
+    def load(self, rows: np.ndarray | None, states: np.ndarray, present: np.ndarray | None = None) -> None:
         """Start new episodes in the rows ``rows`` (bool (B,), or None for every row) from
         ``states`` (k, n, 9); they are observed by the next :meth:`step` with ``observe=rows``
         (which, with ``wrap_heading`` ``"start"`` or ``"always"``, first shifts each start
-        heading th1 by a multiple of 2 pi into [p3 - pi, p3 + pi): the same pose)."""
-        self.world.load(rows, states)
+        heading th1 by a multiple of 2 pi into [p3 - pi, p3 + pi): the same pose).
+
+        :param rows: the rows, or None for every row.
+        :param states: their start states (k, n, 9).
+        :param present: (k, n) bool, the robots that exist in each new episode (robot
+            dropout, :meth:`presence`); None: every robot. An absent robot is inactive from
+            the start (reward 0, action ignored, never parked, never a violation) and no
+            obstacle or neighbour of the others (:mod:`mm_envs.envs.physics`).
+        """
+        self.world.load(rows, states, present)
         if rows is None:
             rows = ...
-        self.active[rows] = True
+        self.active[rows] = True if present is None else present
         self.is_success[rows] = False
         self.violation[rows] = -1
         self.steps[rows] = 0
 
-    def reset(self, rows: np.ndarray | None, states: np.ndarray) -> StepBatch:
-        """Start new episodes in the rows ``rows`` (bool (B,), or None for every row) and observe them."""
-        self.load(rows, states)
+    def reset(self, rows: np.ndarray | None, states: np.ndarray, present: np.ndarray | None = None) -> StepBatch:
+        """Start new episodes in the rows ``rows`` (bool (B,), or None for every row) and
+        observe them (``present``: as :meth:`load`)."""
+        self.load(rows, states, present)
         return self.step(None, advance=self._none, observe=self._all if rows is None else rows)
 
     def step(
@@ -403,6 +461,7 @@ class ParkingTask:
         out.reference = np.empty((B, n, 4), dtype=np.float32)
         out.is_success = np.empty((B, n), dtype=np.bool_)
         out.violation = np.empty((B, n), dtype=np.int64)
+        out.present = np.empty((B, n), dtype=np.bool_)
         if w.parallel:
             # the threaded physics kernel is its own call; the bookkeeping stays serial
             if actions is not None and not prepare_controls(

@@ -36,15 +36,27 @@ __all__ = ["MMParkingVectorEnv"]
 
 @njit(**JIT_NOALLOC)
 def _centralised_view(
-    violation, is_success, truncated, active, rewards, cost, phys, resets, reward, terminated, truncated_env, out
+    violation,
+    is_success,
+    present,
+    truncated,
+    active,
+    rewards,
+    cost,
+    phys,
+    resets,
+    reward,
+    terminated,
+    truncated_env,
+    out,
 ):
     """Per-env results of the centralised view from the per-robot ones, in one pass
     (each numpy reduction over (B, n) costs ~20 us at B = 1024, and the view needs ten).
 
     Writes ``reward`` (B,) the sum over robots, ``terminated`` (B,) (any robot failed or
     all parked, not for rows just reset), ``truncated_env`` (B,) and ``out`` (B,
-    VIEW_SIZE), the ``VIEW_*`` record of :mod:`mm_envs.envs.records`: all parked (0/1),
-    first violation code (-1 none), max cost, L = sum of L_i.
+    VIEW_SIZE), the ``VIEW_*`` record of :mod:`mm_envs.envs.records`: all present robots
+    parked (0/1), first violation code (-1 none), max cost, L = sum of L_i.
     """
     B, n = violation.shape
     for b in range(B):
@@ -62,7 +74,7 @@ def _centralised_view(
                 failed = True
                 if first < 0:
                     first = v
-            parked = parked and is_success[b, i]
+            parked = parked and (is_success[b, i] or not present[b, i])
             trunc_any = trunc_any or truncated[b, i]
             live = live or active[b, i]
             r += rewards[b, i]
@@ -149,7 +161,7 @@ class MMParkingVectorEnv(VectorEnv):
         mask = self._starts.reset_mask(options)
         self._starts.seed(seed, mask)
         states = self._starts.reset_states(options, mask)
-        out = self.task.reset(mask, states)
+        out = self.task.reset(mask, states, self._starts.presence(mask))
         self._autoreset[mask] = False
         self._started = True
         infos = self._infos(out)
@@ -178,7 +190,7 @@ class MMParkingVectorEnv(VectorEnv):
             self.task.check_actions(a, ~resets)
             a = a.copy()
             a[resets] = 0.0  # ignored, as a SyncVectorEnv ignores them
-            self.task.load(resets, self._starts.starts(resets))
+            self.task.load(resets, self._starts.starts(resets), self._starts.presence(resets))
             out = self.task.step(a, advance=~resets, observe=resets)
         else:
             out = self.task.step(a)
@@ -200,7 +212,7 @@ class MMParkingVectorEnv(VectorEnv):
         final_obs = np.full(B, None, dtype=object)
         for b in np.flatnonzero(ended):
             final_obs[b] = obs[b].copy()
-        self.task.load(ended, self._starts.starts(ended))
+        self.task.load(ended, self._starts.starts(ended), self._starts.presence(ended))
         out = self.task.step(None, advance=self._false, observe=ended)
         new_obs = obs.copy()
         new_obs[ended] = out.obs.reshape(B, -1)[ended]
@@ -217,6 +229,7 @@ class MMParkingVectorEnv(VectorEnv):
         _centralised_view(
             out.violation,
             out.is_success,
+            out.present,
             out.truncated,
             self.task.active,
             out.rewards,

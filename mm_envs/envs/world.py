@@ -48,7 +48,8 @@ class World:
         cores are busy the thread pool costs more than it gains); results do not depend on it.
 
     Arrays (views owned by the world, overwritten by every call):
-    ``state`` (B, n, 9), ``frozen`` (B, n) bool, ``phys`` (B, n, 12) the ``PHYS_*``
+    ``state`` (B, n, 9), ``frozen`` (B, n) bool, ``present`` (B, n) bool (the robots that
+    exist, :meth:`load`), ``phys`` (B, n, 12) the ``PHYS_*``
     record (L_i, family minima (7), u_LbCS (4)), ``event`` (B, n) int64 ``EVENT_*`` codes,
     ``obs`` (B, n, D) float32 (:attr:`layout`); :attr:`record` is all of them as the
     world record of :mod:`mm_envs.envs.physics`.
@@ -84,6 +85,7 @@ class World:
         self.event = np.full((B, n), EVENT_NONE, dtype=np.int64)
         self.obs = np.zeros((B, n, self.obs_dim), dtype=np.float32)
         self.controls = np.zeros((B, n, 4))
+        self.present = np.ones((B, n), dtype=np.bool_)
         self._none = np.zeros(B, dtype=np.bool_)
         self.parallel = bool(parallel)
         # the world record (mm_envs.envs.records.WR_*): every array is updated in place,
@@ -102,18 +104,31 @@ class World:
             self.phys,
             self.event,
             self.obs,
+            self.present,
         )
         if self.parallel:
             prepare_threads()  # before get_num_threads starts numba's pool
         self._chunks = max(1, min(B, 4 * numba.get_num_threads())) if self.parallel else 1
 
-    def load(self, rows: np.ndarray | None, states: np.ndarray) -> None:
+    def load(self, rows: np.ndarray | None, states: np.ndarray, present: np.ndarray | None = None) -> None:
         """Put ``states`` (k, n, 9) into the rows ``rows`` (bool mask (B,), or None for
-        every row); observe them with the next :meth:`step` (``observe=rows``) or :meth:`reset`."""
+        every row); observe them with the next :meth:`step` (``observe=rows``) or :meth:`reset`.
+
+        :param rows: the rows, or None for every row.
+        :param states: their start states (k, n, 9).
+        :param present: (k, n) bool, the robots that exist in each (robot dropout); None:
+            every robot. An absent robot stays frozen where it was loaded and is in nobody's
+            L (:mod:`mm_envs.envs.physics`).
+        """
         if rows is None:
             rows = ...  # a basic index: much cheaper than a boolean mask of all True
         self.state[rows] = states
-        self.frozen[rows] = False
+        if present is None:
+            self.present[rows] = True
+            self.frozen[rows] = False
+        else:
+            self.present[rows] = present
+            self.frozen[rows] = ~np.asarray(present, dtype=np.bool_)
         self.H[rows] = self.h_init
         self.stats[rows] = 0.0
         self.event[rows] = EVENT_NONE

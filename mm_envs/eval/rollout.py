@@ -22,6 +22,7 @@ from mm_envs.envs.records import OBS_AVOIDANCE
 from mm_envs.envs.task import ParkingTask
 
 from .policy import Policy, call_policy
+from .suites import suite_robots
 
 __all__ = ["Episodes", "check_policy_options", "concat_episodes", "episode_end_modes", "policy_config", "run_episodes"]
 
@@ -87,12 +88,22 @@ def policy_config(policy: Policy, scenario: str, **env_kwargs: Any) -> EnvConfig
     other env options ``env_kwargs`` (:func:`check_policy_options`).
 
     :param policy: the policy (``action_mode``, ``env_kwargs``).
-    :param scenario: bundled scenario name.
-    :param env_kwargs: other env options (:class:`mm_envs.envs.config.EnvConfig`).
+    :param scenario: bundled scenario name, optionally with ``[robots]``
+        (:func:`~mm_envs.eval.suites.suite_robots`).
+    :param env_kwargs: other env options (:class:`mm_envs.envs.config.EnvConfig`;
+        ``robot_dropout`` is refused: evaluation never drops a robot).
     """
     check_policy_options(policy, env_kwargs)
+    if env_kwargs.get("robot_dropout"):
+        # the suite's robots are the test: evaluation never drops one (a subset is a suite of its own)
+        raise ValueError(
+            f"robot_dropout={env_kwargs['robot_dropout']!r}: evaluation runs every robot of a suite (dropout is a "
+            "training option); evaluate a subset of robots as a suite such as 'random2[mm2]' or with robots=..."
+        )
     own = {"action_mode": policy.action_mode, **policy.env_kwargs}
-    return EnvConfig(scenario=scenario, random_start=False, **{**own, **env_kwargs})
+    kw = {**own, **env_kwargs}
+    base, robots = suite_robots(scenario, kw.pop("robots", None))
+    return EnvConfig(scenario=base, random_start=False, robots=robots, **kw)
 
 
 def run_episodes(

@@ -31,7 +31,9 @@ episode: it observes the agent's last observation, its actions are ignored, its 
 is 0 and it is not reported as an episode. When the copy ends, the dead slot reports
 ``done = True`` (not truncated: a finished agent has no future reward) and starts the
 next episode with every other slot of the copy. The value target of a dead slot is 0,
-which is correct: nothing it does earns or costs anything.
+which is correct: nothing it does earns or costs anything. A robot dropped at the reset
+(``robot_dropout``, ``infos[k]["present"]`` False) plays a dead episode from the first
+step: its slot is inactive exactly as a finished agent's.
 """
 
 from __future__ import annotations
@@ -258,8 +260,10 @@ class ParallelEnvAdapter(_BaseAdapter):
     def _reset_copy(self, c: int, seed: int | None) -> None:
         obs, _ = self.envs[c].reset(seed=seed)
         for i, a in enumerate(self.agents):
-            self._obs[c * self.n + i] = obs[a]
-        self._live[c * self.n : (c + 1) * self.n] = True
+            # a robot dropped at the reset is not in the episode: a dead slot from the start
+            live = a in obs
+            self._obs[c * self.n + i] = obs[a] if live else 0.0
+            self._live[c * self.n + i] = live
 
     def reset(self) -> VecEnvObs:
         for c in range(len(self.envs)):
@@ -362,10 +366,10 @@ class BatchedParallelAdapter(_BaseAdapter):
         return [frames[k // self.n] for k in range(self.num_envs)]
 
     def reset(self) -> VecEnvObs:
-        obs, _ = self.benv.reset(seed=self._seed)
+        obs, info = self.benv.reset(seed=self._seed)
         self._seed = None
         self._stats = _EpisodeStats(self.num_envs)
-        self._live[:] = True
+        self._live[:] = info["agent_mask"].reshape(-1)  # a robot dropped at the reset: a dead slot
         self._obs[:] = obs.reshape(self._obs.shape)
         return self._obs.copy()
 

@@ -97,6 +97,7 @@ def test_spaces_identical_for_all_agents_and_observations_inside(scenario: str) 
             "cost",
             "lyapunov",
             "reference_action",
+            "present",
         }
     assert env.state().shape == env.state_space.shape
     assert env.state_space.contains(env.state())
