@@ -322,7 +322,8 @@ def plot_results(results: dict[str, Any], paths: dict[str, dict[str, list[np.nda
         written.append(performance_profiles(results["aggregates"], out / "performance_profiles.png"))
     for suite, by_policy in paths.items():
         rates = {n: ("skipped" if "skipped" in m else f"{m['success_rate']:.0%}") for n, m in table[suite].items()}
-        written.append(trajectory_grid(suite, by_policy, rates, out / f"trajectories_{suite}.png"))
+        robots = results["env_kwargs"].get("robots")
+        written.append(trajectory_grid(suite, by_policy, rates, out / f"trajectories_{suite}.png", robots=robots))
     return written
 
 

@@ -20,9 +20,9 @@ from typing import Any
 
 import numpy as np
 
-import mm_envs
 from mm_envs._io import atomic_path
 from mm_envs.core._extras import require
+from mm_envs.eval.suites import suite_scenario
 from mm_envs.viz.plotting import draw_workspace, robot_color
 
 __all__ = ["learning_curves", "performance_profiles", "policy_colors", "success_figure", "trajectory_grid"]
@@ -93,18 +93,24 @@ def success_figure(table: dict[str, dict[str, dict[str, Any]]], path: str | Path
 
 
 def trajectory_grid(
-    suite: str, paths: dict[str, list[np.ndarray]], rates: dict[str, str], path: str | Path, columns: int = 4
+    suite: str,
+    paths: dict[str, list[np.ndarray]],
+    rates: dict[str, str],
+    path: str | Path,
+    columns: int = 4,
+    robots: Sequence[int | str] | None = None,
 ) -> Path:
     """The first recorded episode of each policy on one suite, in a grid.
 
-    :param suite: the suite's scenario.
+    :param suite: the suite's scenario (``random2[mm2]``: a subset of its robots).
     :param paths: policy -> list of (T, n, 2) end-effector paths (empty: skipped).
     :param rates: policy -> the label shown after its name (e.g. its success rate).
     :param path: the PNG to write.
     :param columns: panels per row.
+    :param robots: the env option ``robots`` the suite ran with (None: the suite's).
     """
     plt = _pyplot()
-    sc = mm_envs.load_scenario(suite)
+    sc = suite_scenario(suite, robots)
     names = list(paths)
     cols = max(1, min(columns, len(names)))
     rows = math.ceil(len(names) / cols)

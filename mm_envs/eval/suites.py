@@ -19,9 +19,10 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from mm_envs.core.domain import load_scenario, sample_starts
+from mm_envs.core.domain import check_scenario, load_scenario, sample_starts
+from mm_envs.scenario import Scenario
 
-__all__ = ["FIXED_SUITES", "RANDOM_SUITES", "chunk_starts", "suite_robots", "suite_starts"]
+__all__ = ["FIXED_SUITES", "RANDOM_SUITES", "chunk_starts", "suite_robots", "suite_scenario", "suite_starts"]
 
 FIXED_SUITES = ("scenario1", "scenario2")
 RANDOM_SUITES = ("random1", "random2", "random4")
@@ -43,6 +44,18 @@ def suite_robots(suite: str, robots: Sequence[int | str] | None = None) -> tuple
     names = load_scenario(base).robot_names
     picked = tuple(int(t) if t not in names and t.isdigit() else t for t in (s.strip() for s in inner.split(",")) if t)
     return base, picked
+
+
+def suite_scenario(suite: str, robots: Sequence[int | str] | None = None) -> Scenario:
+    """The scenario a suite runs: the bundled scenario, or the subset of its robots
+    (:func:`suite_robots`), checked in D(L).
+
+    :param suite: a bundled scenario name, optionally with ``[robots]``.
+    :param robots: the env option ``robots`` (None: the suite's).
+    """
+    base, robots = suite_robots(suite, robots)
+    sc = load_scenario(base)
+    return sc if robots is None else check_scenario(sc.subset(robots))
 
 
 def suite_starts(scenario: str, episodes: int, seed: int, robots: Sequence[int | str] | None = None) -> np.ndarray:

@@ -11,7 +11,16 @@ from gymnasium.vector import AutoresetMode
 
 import mm_envs
 
-INFO_KEYS = ("is_success", "violation", "violation_family", "avoidance_minima", "cost", "lyapunov", "reference_action")
+INFO_KEYS = (
+    "is_success",
+    "violation",
+    "violation_family",
+    "avoidance_minima",
+    "cost",
+    "lyapunov",
+    "reference_action",
+    "present",
+)
 
 
 def _separate(B: int, seed: int, **kw):
@@ -101,6 +110,13 @@ def test_residual_mode_equals_separate_envs_through_parking_and_time_limits(mode
 def test_acceleration_mode_equals_separate_envs_through_violations(mode) -> None:
     ev = _run(mode, 150, 1.0, scenario="scenario2", action_mode="acceleration")
     assert ev["violation_family"] > 0 and ev["resets"] >= 3, ev
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP], ids=["next_step", "same_step"])
+def test_robot_dropout_equals_separate_envs_through_autoresets(mode) -> None:
+    # each env draws its robots from its own generator at every reset, autoresets included
+    ev = _run(mode, 120, 0.2, scenario="random4", action_mode="residual", time_limit=1.5, robot_dropout=0.5)
+    assert ev["resets"] >= 6, ev
 
 
 def test_a_parked_agent_is_masked_frozen_and_unrewarded_until_its_env_ends() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mm_envs.core.layout import OPT_H_EVENT, OPT_SIZE, WS_TRIG
+from mm_envs.core.layout import OPT_H_EVENT, OPT_SIZE, WS_PRESENT
 from mm_envs.envs import physics
 from mm_envs.envs.config import EnvConfig
 from mm_envs.envs.records import (
@@ -70,7 +70,8 @@ def test_physics_scratch_fields() -> None:
     n = 3
     scr = physics.make_scratch(n)
     assert type(scr) is PhysicsScratch
-    assert len(scr.ws) == WS_TRIG + 1 and len(scr.integrator) == 5
+    assert len(scr.ws) == WS_PRESENT + 1 and len(scr.integrator) == 5
+    assert scr.ws[WS_PRESENT].dtype == np.bool_ and scr.ws[WS_PRESENT].all()  # every robot, unless marked
     assert scr.x_start.shape == scr.x_end.shape == (n, 9)
     assert scr.velocities.shape == (n, 3, 2)
     assert scr.neighbour_dist.shape == (n,) and scr.neighbour_order.dtype == np.int64
@@ -87,8 +88,9 @@ def test_vector_view_slots() -> None:
     flags = np.zeros((B, n), dtype=np.bool_)
     reward, terminated, truncated = np.empty(B), np.empty(B, dtype=np.bool_), np.empty(B, dtype=np.bool_)
     view = np.full((B, VIEW_SIZE), np.nan)
+    present = np.ones((B, n), dtype=np.bool_)
     _centralised_view(
-        violation, is_success, flags, flags, np.ones((B, n)), cost, phys, np.zeros(B, dtype=np.bool_),
+        violation, is_success, present, flags, flags, np.ones((B, n)), cost, phys, np.zeros(B, dtype=np.bool_),
         reward, terminated, truncated, view,
     )  # fmt: skip
     np.testing.assert_array_equal(view[:, VIEW_ALL_PARKED], [0.0, 1.0])
@@ -97,6 +99,20 @@ def test_vector_view_slots() -> None:
     np.testing.assert_array_equal(view[:, VIEW_LYAPUNOV], [6.0, 15.0])
     np.testing.assert_array_equal(reward, [3.0, 3.0])
     assert terminated.all() and not truncated.any()
+    # all parked means every present robot parked: an absent robot (never parked) does not count
+    violation[0] = -1
+    present[0, 1] = False
+    _centralised_view(
+        violation, is_success, present, flags, flags, np.ones((B, n)), cost, phys, np.zeros(B, dtype=np.bool_),
+        reward, terminated, truncated, view,
+    )  # fmt: skip
+    np.testing.assert_array_equal(view[:, VIEW_ALL_PARKED], [1.0, 1.0])
+    present[0, 1] = True
+    _centralised_view(
+        violation, is_success, present, flags, flags, np.ones((B, n)), cost, phys, np.zeros(B, dtype=np.bool_),
+        reward, terminated, truncated, view,
+    )  # fmt: skip
+    np.testing.assert_array_equal(view[:, VIEW_ALL_PARKED], [0.0, 1.0])
 
 
 def test_world_option_rows(task: ParkingTask) -> None:

@@ -269,3 +269,13 @@ def test_work_is_bounded_before_it_starts(tmp_path: Path, capsys, argv: list[str
     assert main(["benchmark", "lyapunov", *argv, "--no-progress", "--out", str(tmp_path / "b")]) == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err, err
+
+
+def test_the_benchmark_runs_a_bay_alone_and_refuses_dropout(tmp_path: Path) -> None:
+    kw = dict(episodes=2, seed=0, progress=False, time_limit=2.0)
+    res, _ = run_benchmark(["lyapunov"], out=tmp_path, suites=("random2", "random2[mm2]"), **kw)
+    alone = res["suites"]["random2[mm2]"]
+    assert alone["episodes"] == 2 and alone["policies"]["lyapunov"]["n_robots"] == 1
+    assert "random2[mm2]" in (tmp_path / "benchmark.md").read_text()
+    with pytest.raises(ValueError, match="robot_dropout=0.3: evaluation runs every robot of a suite"):
+        run_benchmark(["lyapunov"], out=None, suites=("random2",), robot_dropout=0.3, **kw)

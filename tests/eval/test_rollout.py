@@ -97,3 +97,28 @@ def test_env_options_that_contradict_the_policy_are_refused() -> None:
     # the same values, and options of the task, are the caller's to add
     ep = run_episodes(pol, "random1", starts, action_deadband=0.1, time_limit=1.0)
     assert ep.config.action_deadband == 0.1 and ep.config.time_limit == 1.0
+
+
+def test_a_subset_suite_runs_its_robots_from_the_full_suite_s_starts() -> None:
+    full = suite_starts("random2", 4, 0)
+    alone = suite_starts("random2[mm2]", 4, 0)
+    np.testing.assert_array_equal(alone, full[:, [1]])  # the same held-out starts, robot mm2's column
+    np.testing.assert_array_equal(suite_starts("random2[1]", 4, 0), alone)
+    np.testing.assert_array_equal(suite_starts("random2", 4, 0, robots=("mm2",)), alone)
+    ep = run_episodes(LyapunovPolicy(), "random2[mm2]", alone, record=0, time_limit=3.0)
+    assert ep.scenario.name == "random2[mm2]" and ep.config.robots == ("mm2",) and ep.state.shape == (4, 1, 9)
+    # the env option robots does the same to a plain suite
+    opt = run_episodes(LyapunovPolicy(), "random2", alone, record=0, time_limit=3.0, robots=("mm2",))
+    np.testing.assert_array_equal(opt.state, ep.state)
+    with pytest.raises(ValueError, match=r"suite 'random2\[mm2\]' names its robots: drop the env option robots"):
+        run_episodes(LyapunovPolicy(), "random2[mm2]", alone, robots=("mm2",))
+    with pytest.raises(ValueError, match=r"robots\[0\]: 'random2' has no robot named 'mm7'"):
+        suite_starts("random2[mm7]", 4, 0)
+
+
+def test_evaluation_never_drops_a_robot() -> None:
+    starts = suite_starts("random2", 2, 0)
+    with pytest.raises(ValueError, match=r"robot_dropout=0.5: evaluation runs every robot of a suite"):
+        run_episodes(LyapunovPolicy(), "random2", starts, robot_dropout=0.5)
+    with pytest.raises(ValueError, match=r"robot_dropout=0.5: evaluation runs every robot"):
+        evaluate(LyapunovPolicy(), "random2", starts, robot_dropout=0.5)

@@ -35,8 +35,9 @@ def _same_infos(a: dict, b: dict, where: str) -> None:
         ({"scenario": "scenario1", "action_mode": "residual", "time_limit": 22.0}, 900, 0.05),
         ({"scenario": "scenario2", "action_mode": "acceleration"}, 200, 1.0),
         ({"scenario": "random2", "action_mode": "residual", "time_limit": 5.0}, 250, 0.3),
+        ({"scenario": "random4", "action_mode": "residual", "time_limit": 2.0, "robot_dropout": 0.5}, 160, 0.3),
     ],
-    ids=["parking-and-time-limit", "violations", "random-starts"],
+    ids=["parking-and-time-limit", "violations", "random-starts", "robot-dropout"],
 )
 def test_batched_adapter_equals_the_parallel_env_adapter(kw: dict, steps: int, scale: float) -> None:
     batched, copies = _pair(3, 11, **kw)
@@ -58,6 +59,8 @@ def test_batched_adapter_equals_the_parallel_env_adapter(kw: dict, steps: int, s
     assert seen["done"] > 0, seen
     if kw["scenario"] == "scenario1":  # an agent parks early, then plays its dead episode
         assert seen["dead"] > 0 and seen["truncated"] > 0, seen
+    if "robot_dropout" in kw:  # a dropped robot's slot is dead from the first step of its episode
+        assert seen["dead"] > 0, seen
 
 
 def test_batched_adapter_needs_same_step_autoreset() -> None:
