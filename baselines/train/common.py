@@ -401,12 +401,19 @@ def checkpoint_metadata(backend: str, algo: str, env_id: str, env_kwargs: dict[s
     :param env_kwargs: the run's env keywords (:class:`~mm_envs.envs.config.EnvConfig` fields;
         the scenario, which does not change what an action means, is left out).
     :param extra: more keys (RLlib's ``module_id``).
+
+    A run on a subset of a scenario's robots or with robot dropout also records them
+    (``robots``, ``robot_dropout``; task options, not part of the contract): what the policy
+    was trained on, for the record.
     """
     config = EnvConfig.from_kwargs(
         f"{backend} {algo} env options",
         **{k: v for k, v in env_kwargs.items() if k != "scenario"},
     )
     meta = {"algo": algo, "backend": backend, "env_id": env_id, "residual": config.action_mode == "residual"}
+    if config.robots is not None or config.robot_dropout:
+        meta["robots"] = None if config.robots is None else list(config.robots)
+        meta["robot_dropout"] = config.robot_dropout
     return {**meta, "env_kwargs": config.policy_contract(), **extra}
 
 

@@ -26,3 +26,10 @@ def test_checkpoint_metadata_spells_out_every_meaning_option() -> None:
 def test_checkpoint_metadata_refuses_an_unknown_env_option() -> None:
     with pytest.raises(TypeError, match="action_scael"):
         checkpoint_metadata("sb3", "ppo", "MMParking-v1", {"action_scael": [1, 1, 1, 1]})
+
+
+def test_a_run_on_some_robots_or_with_dropout_records_them_outside_the_contract() -> None:
+    meta = checkpoint_metadata("sb3", "sac", "mm_parking_v1", {"robots": ("mm2",), "robot_dropout": 0.25})
+    assert meta["robots"] == ["mm2"] and meta["robot_dropout"] == 0.25
+    assert "robots" not in meta["env_kwargs"] and "robot_dropout" not in meta["env_kwargs"]
+    assert "robots" not in checkpoint_metadata("sb3", "sac", "mm_parking_v1", {})
