@@ -209,6 +209,16 @@ class EnvConfig:
     :param observe_obstacles: K_o in [0, 64]: add the ``obstacles`` blocks, the K_o
         nearest of the workspace walls, the fixed discs and every bay line (clearance,
         direction, kind), nearest first; 0 (default): none. See docs/environments.md.
+    :param robots: the robots of the scenario that take part, by index and/or name
+        (``(0, 2)``, ``("mm2",)``; one int or str is one robot); ``None`` (default): all.
+        The env runs :meth:`Scenario.subset(robots) <mm_envs.scenario.Scenario.subset>`,
+        robots in the scenario's order (agent ``mm_k`` is the k-th robot kept). See
+        docs/environments.md, Robot subsets and robot dropout.
+    :param robot_dropout: p in [0, 1], a training option: at every reset each robot is
+        absent from the episode with probability p (drawn from the reset's generator, at
+        least one present); an absent robot is no obstacle, no neighbour and not an
+        agent of the episode (``info["present"]``). 0 (default): off. The benchmark
+        refuses it. See docs/environments.md.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})
@@ -245,6 +255,10 @@ class EnvConfig:
     observe_time: bool = field(default=False, metadata={POLICY: True})
     observe_target: bool = field(default=False, metadata={POLICY: True})
     observe_obstacles: int = field(default=0, metadata={POLICY: True})
+    # robot subsets and dropout: which robots take part is the task's (as the scenario is),
+    # not what an action means or what a robot observes (an absent neighbour is an empty block)
+    robots: tuple[int | str, ...] | None = field(default=None, metadata={POLICY: False})
+    robot_dropout: float = field(default=0.0, metadata={POLICY: False})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -361,6 +375,24 @@ class EnvConfig:
         if not _is_integer(k) or not (0 <= k <= MAX_OBSERVED_OBSTACLES):
             raise ValueError(f"observe_obstacles must be an integer in [0, {MAX_OBSERVED_OBSTACLES}], got {k!r}")
         object.__setattr__(self, "observe_obstacles", int(k))
+        # robot subsets and dropout (the names and indices are checked against the scenario
+        # by Scenario.subset when the task loads it)
+        r = self.robots
+        if r is not None:
+            if isinstance(r, (str, numbers.Integral)) and not isinstance(r, (bool, np.bool_)):
+                r = (r,)
+            if not isinstance(r, (tuple, list)) or not r:
+                raise ValueError(
+                    f"robots must be None or a non-empty sequence of robot indices and/or names, got {self.robots!r}"
+                )
+            for k, v in enumerate(r):
+                if not (isinstance(v, str) or _is_integer(v)):
+                    raise ValueError(f"robots[{k}] must be a robot index (int) or name (str), got {v!r}")
+            object.__setattr__(self, "robots", tuple(v if isinstance(v, str) else int(v) for v in r))
+        p = self.robot_dropout
+        if isinstance(p, bool) or not isinstance(p, numbers.Real) or not (0.0 <= p <= 1.0):
+            raise ValueError(f"robot_dropout must be a number in [0, 1], got {p!r}")
+        object.__setattr__(self, "robot_dropout", float(p))
 
     def policy_contract(self) -> dict[str, Any]:
         """The policy options (:data:`POLICY_OPTIONS`) as resolved here, JSON-ready (tuples
@@ -468,7 +500,8 @@ def physics_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, 
     cfg[R.CFG_OBSERVE_OBSTACLES] = float(config.observe_obstacles)
     n = scenario.n_robots
     W, H = scenario.workspace.width, scenario.workspace.height
-    owners = [float(i) for i, r in enumerate(scenario.robots) for _ in r.bay]  # P_SEGMENTS order
+    # the robot of each bay line, in P_SEGMENTS order (Scenario.segments); -1: a line of no robot
+    owners = [float(i) for i, r in enumerate(scenario.robots) for _ in r.bay] + [-1.0] * len(scenario.extra_bay_lines)
     norm = np.empty(R.NORM_TARGET_TRIG + R.NORM_PER_ROBOT * n + len(owners))
     norm[R.NORM_ACTION_SCALE : R.NORM_ACTION_SCALE + 4] = config.action_scale
     norm[R.NORM_AVOIDANCE_SCALES : R.NORM_AVOIDANCE_SCALES + N_FAMILIES] = config.avoidance_scales

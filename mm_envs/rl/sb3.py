@@ -41,7 +41,9 @@ A dead step is no transition of any agent, so the learner must not see it
 rows not flagged dead, and :class:`LiveRolloutBuffer` (PPO, A2C) keeps the dead rows out
 of every minibatch (with the :class:`LiveRows` callback). The training command wires
 them; with SB3's own buffers 23% of the shipped shared SAC's replay rows on its mix of
-scenarios would be dead (benchmarks/bench_dead_slots.py).
+scenarios would be dead (benchmarks/bench_dead_slots.py). A robot dropped at the reset
+(``robot_dropout``, ``infos[k]["present"]`` False) plays a dead episode from the first
+step.
 """
 
 from __future__ import annotations
@@ -287,8 +289,10 @@ class ParallelEnvAdapter(_BaseAdapter):
     def _reset_copy(self, c: int, seed: int | None) -> None:
         obs, _ = self.envs[c].reset(seed=seed)
         for i, a in enumerate(self.agents):
-            self._obs[c * self.n + i] = obs[a]
-        self._live[c * self.n : (c + 1) * self.n] = True
+            # a robot dropped at the reset is not in the episode: a dead slot from the start
+            live = a in obs
+            self._obs[c * self.n + i] = obs[a] if live else 0.0
+            self._live[c * self.n + i] = live
 
     def reset(self) -> VecEnvObs:
         for c in range(len(self.envs)):

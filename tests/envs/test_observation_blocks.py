@@ -433,3 +433,21 @@ def test_time_remaining_through_the_vector_envs_autoreset() -> None:
         ended = term | trunc
         np.testing.assert_allclose(obs[:, at], 1.0 - 2.0 * k / 4, atol=1e-6)
     assert resets >= 2
+
+
+def test_a_subsets_removed_bay_lines_are_lines_of_another_robot() -> None:
+    """random2 without mm1: its bay stays as two lines of no robot, seen as another robot's."""
+    from mm_envs.envs.records import (
+        OBSTACLE_KIND_BAY_LINE,
+        OBSTACLE_KIND_DISC,
+        OBSTACLE_KIND_OWN_BAY_LINE,
+        OBSTACLE_KIND_WALL,
+    )
+
+    env = mm_envs.batched_parallel_env(num_envs=1, scenario="random2", robots=("mm2",), observe_obstacles=9)
+    obs, _ = env.reset(seed=0)
+    kinds = obs[0, 0, env.task.layout.slices()["obstacles"]].reshape(9, 4)[:, 3]
+    counts = {k: int(np.isclose(kinds, k).sum()) for k in (OBSTACLE_KIND_WALL, OBSTACLE_KIND_DISC)}
+    counts["own"] = int(np.isclose(kinds, OBSTACLE_KIND_OWN_BAY_LINE).sum())
+    counts["other"] = int(np.isclose(kinds, OBSTACLE_KIND_BAY_LINE).sum())
+    assert counts == {OBSTACLE_KIND_WALL: 4, OBSTACLE_KIND_DISC: 1, "own": 2, "other": 2}

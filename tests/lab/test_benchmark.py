@@ -296,7 +296,9 @@ def test_a_trajectory_panel_is_titled_with_its_own_episode(monkeypatch, tmp_path
     import baselines.benchmark as bm
 
     titles: dict[str, dict[str, str]] = {}
-    monkeypatch.setattr(bm, "trajectory_grid", lambda suite, paths, labels, path: titles.setdefault(suite, labels))
+    monkeypatch.setattr(
+        bm, "trajectory_grid", lambda suite, paths, labels, path, **kw: titles.setdefault(suite, labels)
+    )
     res, _ = run_benchmark(["lyapunov", "zero"], episodes=3, out=tmp_path / "b", suites=["random2"], progress=False)
     ep = run_episodes(make_policy("lyapunov"), "random2", suite_starts("random2", 3, 0), 1)
     parked = int(ep.is_success[0].sum())

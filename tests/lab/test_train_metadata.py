@@ -53,3 +53,10 @@ def test_a_checkpoint_trained_with_the_action_filter_is_evaluated_with_it(tmp_pa
         ValueError, match="action_filter: the policy's actions are meant for 0.5, the call asks for 0.0"
     ):
         evaluate(pol, "random1", suite_starts("random1", 2, 0), action_filter=0.0)
+
+
+def test_a_run_on_some_robots_or_with_dropout_records_them_outside_the_contract() -> None:
+    meta = checkpoint_metadata("sb3", "sac", "mm_parking_v1", {"robots": ("mm2",), "robot_dropout": 0.25})
+    assert meta["robots"] == ["mm2"] and meta["robot_dropout"] == 0.25
+    assert "robots" not in meta["env_kwargs"] and "robot_dropout" not in meta["env_kwargs"]
+    assert "robots" not in checkpoint_metadata("sb3", "sac", "mm_parking_v1", {})
