@@ -67,6 +67,8 @@ from .layout import (
 from .lyapunov import closed_loop_rhs, lyapunov_core, make_workspace
 
 __all__ = [
+    "DEFAULT_ATOL",
+    "DEFAULT_RTOL",
     "MODE_LBCS",
     "MODE_LBCS_FILTERED",
     "MODE_OPEN_LOOP",
@@ -77,6 +79,11 @@ __all__ = [
     "integrate_interval_into",
     "make_integrator_scratch",
 ]
+
+# the tolerances of IntegratorOptions by default (simulate's, and the environments' unless
+# EnvConfig.integrator_rtol relaxes rtol)
+DEFAULT_RTOL = 1e-7
+DEFAULT_ATOL = 1e-9
 
 STATUS_OK = 0
 STATUS_STEP_TOO_SMALL = 1
@@ -130,8 +137,8 @@ class IntegratorOptions:
 
     def __init__(
         self,
-        rtol: float = 1e-7,
-        atol: float = 1e-9,
+        rtol: float = DEFAULT_RTOL,
+        atol: float = DEFAULT_ATOL,
         h_init: float = 1e-3,
         h_min: float = 1e-12,
         h_max: float = 0.5,

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from mm_envs.core.integrator import DEFAULT_RTOL
 from mm_envs.core.layout import N_FAMILIES
 from mm_envs.scenario import Scenario
 
@@ -48,6 +49,10 @@ FINISHED_AGENTS = ("stay", "leave")
 DEFAULT_SPEED_GUARD = 0.2  # residual mode's default speed guard
 DEFAULT_SAFETY_KAPPA = 0.5
 MAX_NEIGHBOUR_SLOTS = 64  # neighbour_slots: far above any bundled scenario, a guard against typos
+# integrator_rtol: the default is the core's; the range keeps the error control meaningful (below
+# 1e-12 rounding dominates the error estimate, and above 1e-2 a step per interval, the floor of
+# 7 evaluations, is reached long before)
+INTEGRATOR_RTOL_RANGE = (1e-12, 1e-2)
 
 # Normalisation of the per-family avoidance minima in the observation, tanh(m_f / s_f),
 # in the units of each family (FAMILIES order): walls [m], obstacles, bay lines,
@@ -172,6 +177,16 @@ class EnvConfig:
         finishes. See docs/environments.md.
     :param violation_names: add ``info["violation_name"]`` (the family name, ``""`` for
         none) beside the numeric ``info["violation_family"]`` code.
+    :param integrator_rtol: residual mode only: the relative tolerance of the adaptive
+        DP5(4) integrator, in [1e-12, 1e-2]; default 1e-7 (the core's, as
+        :func:`mm_envs.simulate`). A relaxed value (the training presets' 1e-4) costs a
+        third of the right-hand-side evaluations per interval; it is not a policy option,
+        so the benchmark and validation run at the default whatever a policy was trained
+        with. The absolute tolerance stays at the core's 1e-9: the state's components are
+        of order 0.01-10, so the relative term sets the error scale (relaxing atol with
+        rtol changes the evaluations per interval by under 5%), and a fixed atol keeps the
+        rates of a robot settling on its target, near 0, as tightly controlled as at the
+        default. See docs/environments.md.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})
@@ -202,6 +217,7 @@ class EnvConfig:
     speed_guard: float | None = field(default=None, metadata={POLICY: True})
     finished_agents: str = field(default="stay", metadata={POLICY: False})
     violation_names: bool = field(default=False, metadata={POLICY: False})
+    integrator_rtol: float = field(default=DEFAULT_RTOL, metadata={POLICY: False})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -304,6 +320,17 @@ class EnvConfig:
             object.__setattr__(self, "neighbour_slots", int(k))
         if self.render_mode not in (None, "rgb_array", "human"):
             raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {self.render_mode!r}")
+        r = self.integrator_rtol
+        lo, hi = INTEGRATOR_RTOL_RANGE
+        if isinstance(r, bool) or not isinstance(r, numbers.Real) or not (lo <= r <= hi):  # also NaN
+            raise ValueError(f"integrator_rtol must be a number in [{lo:g}, {hi:g}], got {r!r}")
+        object.__setattr__(self, "integrator_rtol", float(r))
+        if self.integrator_rtol != DEFAULT_RTOL and self.action_mode != "residual":
+            raise ValueError(
+                f"integrator_rtol={self.integrator_rtol:g} needs action_mode='residual': acceleration mode has "
+                "no adaptive integrator (its angles and rates are exact, the end effector Simpson's rule over "
+                "substeps); drop integrator_rtol"
+            )
 
     def policy_contract(self) -> dict[str, Any]:
         """The policy options (:data:`POLICY_OPTIONS`) as resolved here, JSON-ready (tuples

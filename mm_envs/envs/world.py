@@ -26,7 +26,7 @@ from .records import OPTS_EVENTS, OPTS_EXACT, PHYS_SIZE
 
 __all__ = ["World"]
 
-# integrator of residual mode: the core's defaults, but a step budget per control
+# integrator of residual mode: the core's defaults (rtol: EnvConfig.integrator_rtol), but a step budget per control
 # interval that fails an interval in well under a second instead of running for minutes.
 # With a nonzero residual (no safety filter) the interval also ends at a located event
 # once a step leaving D(L) shrinks below 1 us: the residual is driving the state out (in
@@ -65,6 +65,7 @@ class World:
         self.cfg, self.norm = physics_records(config, scenario)
         kw = {
             "max_steps": _RESIDUAL_MAX_STEPS,
+            "rtol": config.integrator_rtol,
             "safety_kappa": config.safety_kappa,
             "safety_epsilon": config.safety_epsilon,
             "speed_guard": config.speed_guard,
