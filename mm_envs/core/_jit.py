@@ -9,6 +9,10 @@
 * ``fastmath``: reassociation (vectorised sums and minima) and fused multiply-add are
   allowed; NaN and inf keep their IEEE meaning (the domain guard relies on them).
   Results may differ from strict left-to-right evaluation in the last bits.
+* ``nogil=True``: a compiled call releases the GIL for its duration, so a thread stepping
+  envs runs beside a thread in torch (a learner) instead of taking turns with it
+  (docs/performance.md, overlap). The kernels touch no Python object, which is what nogil
+  requires; a kernel's result does not depend on it.
 
 :data:`JIT_NOALLOC` adds ``_nrt=False`` for the kernels that never allocate (everything
 on the closed loop's hot path): numba's runtime (NRT) otherwise increfs every array
@@ -20,5 +24,5 @@ create arrays, nor call a function that does.
 from __future__ import annotations
 
 FASTMATH = {"reassoc", "contract", "nsz"}
-JIT = {"cache": True, "error_model": "numpy", "fastmath": FASTMATH}
+JIT = {"cache": True, "error_model": "numpy", "fastmath": FASTMATH, "nogil": True}
 JIT_NOALLOC = {**JIT, "_nrt": False}
