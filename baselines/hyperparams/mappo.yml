@@ -17,6 +17,7 @@ random2: &default
     action_deadband: 0.1
     speed_guard: 0.2
     wrap_heading: always
+    integrator_rtol: 1.0e-4  # training only: validation and the benchmark run at the default 1e-7
   experiment:
     max_n_frames: 20000000  # the time limit ends the run
     gamma: 0.99

@@ -23,6 +23,9 @@ MMParkingRandom-v1:
   # default acceleration limits (5, 10, 2, 2)
   residual_env_kwargs:
     action_scale: [1.5, 3.0, 0.6, 0.6]
+    # the integrator's tolerance in training: a third of the right-hand-side evaluations per
+    # interval; validation and the benchmark run at the default 1e-7 (docs/environments.md)
+    integrator_rtol: 1.0e-4
 
 MMParking-v1:
   n_envs: 8
@@ -42,6 +45,7 @@ MMParking-v1:
     reward_weights: {progress: 1.0, parking: 20.0, violation: 20.0, effort: 0.01}
   residual_env_kwargs:
     action_scale: [1.5, 3.0, 0.6, 0.6]
+    integrator_rtol: 1.0e-4
 
 
 # the multi-agent ParallelEnv (one slot per agent, one shared policy); pass --scenario
@@ -62,3 +66,4 @@ mm_parking_v1:
     reward_weights: {progress: 1.0, parking: 20.0, violation: 20.0, effort: 0.01}
   residual_env_kwargs:
     action_scale: [1.5, 3.0, 0.6, 0.6]
+    integrator_rtol: 1.0e-4

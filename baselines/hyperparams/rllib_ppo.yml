@@ -19,6 +19,7 @@ mm_parking_v1:
     action_deadband: 0.1
     speed_guard: 0.2
     wrap_heading: always
+    integrator_rtol: 1.0e-4  # training only: validation and the benchmark run at the default 1e-7
   env_runners:
     num_env_runners: 1  # --num-env-runners; one CPU each
     num_envs_per_env_runner: 8  # --n-envs

@@ -27,6 +27,9 @@ MMParkingRandom-v1:
     # the heading within pi of its target: the LbCS turns the short way round, L still never
     # increases (docs/environments.md, wrap_heading)
     wrap_heading: always
+    # the integrator's tolerance in training: a third of the right-hand-side evaluations per
+    # interval; validation and the benchmark run at the default 1e-7 (docs/environments.md)
+    integrator_rtol: 1.0e-4
   residual_overrides:  # with --residual: train up to 30 min of wall time, keep the best validated policy
     n_timesteps: 4000000  # constant learning rate, so this only caps the run
     time_limit_s: 1800  # [s], setup and validation included
@@ -50,6 +53,7 @@ MMParking-v1:
     reward_weights: {progress: 1.0, parking: 20.0, violation: 20.0, effort: 0.01}
   residual_env_kwargs:
     action_scale: [1.5, 3.0, 0.6, 0.6]
+    integrator_rtol: 1.0e-4
 
 
 # the multi-agent env: one shared policy for every robot (slot = agent), through the
@@ -81,6 +85,7 @@ mm_parking_v1:
     action_deadband: 0.1
     speed_guard: 0.2
     wrap_heading: always
+    integrator_rtol: 1.0e-4
   residual_overrides:
     n_timesteps: 20000000  # agent steps; the time limit ends the run
     buffer_size: 500000

@@ -77,6 +77,10 @@ def test_train_smoke_and_checkpoint_roundtrip(tmp_path: Path, args: tuple[str, .
     m, paths = evaluate(pol, "random2", suite_starts("random2", 2, 0), time_limit=2.0)
     assert m["episodes"] == 2 and paths[0].shape[1:] == (2, 2)
     info = json.loads((out / "train_info.json").read_text())
+    # the residual presets train at the relaxed integrator tolerance, recorded with the run;
+    # the checkpoint does not carry it (evaluation runs at the default)
+    assert info["env_kwargs"].get("integrator_rtol") == (None if "--no-residual" in args else 1e-4)
+    assert "integrator_rtol" not in pol.env_kwargs
     if "--eval-every" in args:
         # validation every 128 steps (PPO ends at a full rollout) on 2 starts of suite seed 1;
         # the best policy is kept
