@@ -15,6 +15,8 @@ pettingzoo) load on first use of a name below.
   (:mod:`mm_envs.envs.task`).
 * :class:`ObservationLayout`, :func:`observation_slices` - where each feature sits in an
   agent's observation (:mod:`mm_envs.envs.records`).
+* :class:`ThreadedCollector`, :class:`Rollout`, :func:`collect_rollout` - rollouts of a
+  batched env stepped in a background thread, beside a learner (:mod:`mm_envs.envs.collector`).
 """
 
 from __future__ import annotations
@@ -33,8 +35,11 @@ __all__ = [
     "ObservationLayout",
     "ParkingTask",
     "RewardWeights",
+    "Rollout",
     "StepBatch",
+    "ThreadedCollector",
     "batched_parallel_env",
+    "collect_rollout",
     "env",
     "observation_slices",
     "parallel_env",
@@ -56,6 +61,9 @@ _LAZY = {
     "observation_slices": "records",
     "ParkingTask": "task",
     "StepBatch": "task",
+    "ThreadedCollector": "collector",
+    "Rollout": "collector",
+    "collect_rollout": "collector",
 }
 
 
