@@ -4,8 +4,11 @@ that must follow them (``mm_envs.core._kernel_cache``)."""
 from __future__ import annotations
 
 import importlib
+import threading
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 from numba.core.registry import CPUDispatcher
 
@@ -83,3 +86,24 @@ def test_the_kernel_cache_follows_the_compiler_options(tmp_path: Path, monkeypat
     options.write_text('JIT = {"nogil": False}\n')
     _kernel_cache.ensure_fresh_cache()
     assert not cached.exists()
+
+
+def test_a_step_in_another_thread_lets_this_one_run() -> None:
+    """While a long env step runs in a thread, this thread keeps running: with the GIL held
+    by the kernel it would stall for the whole step."""
+    B = 512
+    env = mm_envs.batched_parallel_env(B, scenario="random4", action_mode="residual")
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1.0, 1.0, (B, env.n, 4)).astype(np.float32)
+    env.step(actions)  # compiled before the measurement
+    worker = threading.Thread(target=env.step, args=(actions,))
+    t0 = time.perf_counter()
+    worker.start()
+    last, gap = t0, 0.0
+    while worker.is_alive():
+        now = time.perf_counter()
+        gap, last = max(gap, now - last), now
+    step = time.perf_counter() - t0
+    worker.join()
+    assert step > 0.02, step  # long enough to tell (about 0.1 s on an idle core)
+    assert gap < 0.5 * step, (gap, step)
