@@ -1,8 +1,8 @@
 """``integrator_rtol``: the residual-mode integrator's relative tolerance as an env option.
 
-A relaxed tolerance must cost fewer right-hand-side evaluations, change no outcome of the
-LbCS, never let a state leave D(L) unreported, and stay out of the policy contract (the
-benchmark runs at the default whatever a policy was trained with).
+A relaxed tolerance must reach the integrator, cost fewer right-hand-side evaluations,
+never let a state leave D(L) unreported, and stay out of the policy contract (what it
+changes in evaluated outcomes: tests/eval/test_integrator_rtol_outcomes.py).
 """
 
 from __future__ import annotations
@@ -18,9 +18,6 @@ from mm_envs.core.integrator import DEFAULT_ATOL, DEFAULT_RTOL
 from mm_envs.core.layout import OPT_ATOL, OPT_RTOL, ST_EVALS
 from mm_envs.envs.config import POLICY_OPTIONS, EnvConfig
 from mm_envs.envs.records import OPTS_EVENTS, OPTS_EXACT
-from mm_envs.eval import LyapunovPolicy, suite_starts
-from mm_envs.eval.policy import Policy
-from mm_envs.eval.rollout import episode_end_modes, policy_config, run_episodes
 
 
 def test_the_default_is_the_cores_and_reaches_both_option_records() -> None:
@@ -39,29 +36,17 @@ def test_a_bad_tolerance_is_named(bad: object) -> None:
         EnvConfig(action_mode="residual", integrator_rtol=bad)
 
 
+def test_the_tolerance_is_no_policy_option() -> None:
+    assert "integrator_rtol" not in POLICY_OPTIONS
+    assert "integrator_rtol" not in EnvConfig(action_mode="residual", integrator_rtol=1e-4).policy_contract()
+
+
 def test_acceleration_mode_refuses_a_tolerance_it_has_no_use_for() -> None:
     with pytest.raises(ValueError, match="integrator_rtol=0.0001 needs action_mode='residual'"):
         mm_envs.parallel_env(scenario="scenario1", integrator_rtol=1e-4)
     assert EnvConfig(integrator_rtol=1e-7).integrator_rtol == DEFAULT_RTOL  # the default is no request
     EnvConfig(action_mode="residual", integrator_rtol=1e-2)  # both ends of the range
     EnvConfig(action_mode="residual", integrator_rtol=1e-12)
-
-
-def test_the_tolerance_is_no_policy_option() -> None:
-    assert "integrator_rtol" not in POLICY_OPTIONS
-    assert "integrator_rtol" not in EnvConfig(action_mode="residual", integrator_rtol=1e-4).policy_contract()
-
-    class Relaxed(Policy):
-        action_mode = "residual"
-        env_kwargs = {"integrator_rtol": 1e-4}  # noqa: RUF012 - read only
-
-        def __call__(self, obs: np.ndarray) -> np.ndarray:
-            return np.zeros((len(obs), 4), dtype=np.float32)
-
-    # a policy cannot carry it into its evaluation: it defines the test, not the policy
-    with pytest.raises(ValueError, match="integrator_rtol, which define"):
-        policy_config(Relaxed(), "random2")
-    assert policy_config(LyapunovPolicy(), "random2").integrator_rtol == DEFAULT_RTOL
 
 
 def _evaluations_per_interval(rtol: float, steps: int = 40) -> float:
@@ -84,21 +69,6 @@ def test_a_relaxed_tolerance_costs_fewer_evaluations() -> None:
     default, relaxed = _evaluations_per_interval(DEFAULT_RTOL), _evaluations_per_interval(1e-4)
     assert relaxed < 0.6 * default, (default, relaxed)
     assert relaxed >= 7  # at least one DP5(4) step per interval
-
-
-@pytest.mark.parametrize("scenario", ["random2", "random4"])
-def test_the_lbcs_ends_every_episode_as_at_the_default(scenario: str) -> None:
-    """Under the LbCS (zero residual) the relaxed tolerance of the training presets changes
-    no robot's outcome on 100 starts: parked, violations, end modes."""
-    starts = suite_starts(scenario, 100, 0)
-    ref = run_episodes(LyapunovPolicy(), scenario, starts)
-    relaxed = run_episodes(LyapunovPolicy(), scenario, starts, integrator_rtol=1e-4)
-    assert ref.config.integrator_rtol == DEFAULT_RTOL and relaxed.config.integrator_rtol == 1e-4
-    np.testing.assert_array_equal(relaxed.is_success, ref.is_success)
-    np.testing.assert_array_equal(relaxed.violation, ref.violation)
-    assert episode_end_modes(relaxed) == episode_end_modes(ref)
-    assert ref.is_success.any()  # the comparison covers parked robots
-    assert not np.array_equal(relaxed.state, ref.state)  # the option took effect
 
 
 @pytest.mark.parametrize("rtol", [1e-4, 1e-3])
