@@ -26,8 +26,9 @@ from .records import OPTS_EVENTS, OPTS_EXACT, PHYS_SIZE
 
 __all__ = ["World"]
 
-# integrator of residual mode: the core's defaults (rtol: EnvConfig.integrator_rtol), but a step budget per control
-# interval that fails an interval in well under a second instead of running for minutes.
+# integrator of residual mode: the core's defaults (rtol: EnvConfig.integrator_rtol), but a
+# step budget per control interval that fails an interval in well under a second instead of
+# running for minutes.
 # With a nonzero residual (no safety filter) the interval also ends at a located event
 # once a step leaving D(L) shrinks below 1 us: the residual is driving the state out (in
 # practice across a speed barrier, where the closed loop turns singular), and creeping up
