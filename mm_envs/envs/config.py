@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from mm_envs.core.integrator import DEFAULT_RTOL
 from mm_envs.core.layout import N_FAMILIES
 from mm_envs.scenario import Scenario
 
@@ -49,6 +50,10 @@ DEFAULT_SPEED_GUARD = 0.2  # residual mode's default speed guard
 DEFAULT_SAFETY_KAPPA = 0.5
 MAX_NEIGHBOUR_SLOTS = 64  # neighbour_slots: far above any bundled scenario, a guard against typos
 MAX_OBSERVED_OBSTACLES = 64  # observe_obstacles: likewise
+# integrator_rtol: the default is the core's; the range keeps the error control meaningful (below
+# 1e-12 rounding dominates the error estimate, and above 1e-2 a step per interval, the floor of
+# 7 evaluations, is reached long before)
+INTEGRATOR_RTOL_RANGE = (1e-12, 1e-2)
 
 # Normalisation of the per-family avoidance minima in the observation, tanh(m_f / s_f),
 # in the units of each family (FAMILIES order): walls [m], obstacles, bay lines,
@@ -219,6 +224,16 @@ class EnvConfig:
         least one present); an absent robot is no obstacle, no neighbour and not an
         agent of the episode (``info["present"]``). 0 (default): off. The benchmark
         refuses it. See docs/environments.md.
+    :param integrator_rtol: residual mode only: the relative tolerance of the adaptive
+        DP5(4) integrator, in [1e-12, 1e-2]; default 1e-7 (the core's, as
+        :func:`mm_envs.simulate`). A relaxed value (the training presets' 1e-4) costs a
+        third of the right-hand-side evaluations per interval; it is not a policy option,
+        so the benchmark and validation run at the default whatever a policy was trained
+        with. The absolute tolerance stays at the core's 1e-9: the state's components are
+        of order 0.01-10, so the relative term sets the error scale (relaxing atol with
+        rtol changes the evaluations per interval by under 5%), and a fixed atol keeps the
+        rates of a robot settling on its target, near 0, as tightly controlled as at the
+        default. See docs/environments.md.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})
@@ -259,6 +274,7 @@ class EnvConfig:
     # not what an action means or what a robot observes (an absent neighbour is an empty block)
     robots: tuple[int | str, ...] | None = field(default=None, metadata={POLICY: False})
     robot_dropout: float = field(default=0.0, metadata={POLICY: False})
+    integrator_rtol: float = field(default=DEFAULT_RTOL, metadata={POLICY: False})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -393,6 +409,17 @@ class EnvConfig:
         if isinstance(p, bool) or not isinstance(p, numbers.Real) or not (0.0 <= p <= 1.0):
             raise ValueError(f"robot_dropout must be a number in [0, 1], got {p!r}")
         object.__setattr__(self, "robot_dropout", float(p))
+        r = self.integrator_rtol
+        lo, hi = INTEGRATOR_RTOL_RANGE
+        if isinstance(r, bool) or not isinstance(r, numbers.Real) or not (lo <= r <= hi):  # also NaN
+            raise ValueError(f"integrator_rtol must be a number in [{lo:g}, {hi:g}], got {r!r}")
+        object.__setattr__(self, "integrator_rtol", float(r))
+        if self.integrator_rtol != DEFAULT_RTOL and self.action_mode != "residual":
+            raise ValueError(
+                f"integrator_rtol={self.integrator_rtol:g} needs action_mode='residual': acceleration mode has "
+                "no adaptive integrator (its angles and rates are exact, the end effector Simpson's rule over "
+                "substeps); drop integrator_rtol"
+            )
 
     def policy_contract(self) -> dict[str, Any]:
         """The policy options (:data:`POLICY_OPTIONS`) as resolved here, JSON-ready (tuples

@@ -83,6 +83,10 @@ def test_train_smoke_and_checkpoint_roundtrip(tmp_path: Path, args: tuple[str, .
         assert dead["of"] == info["total_timesteps"] and 0 <= dead["rows"] <= dead["of"], dead
     else:
         assert dead is None  # the single-robot envs have no dead slots
+    # the residual presets train at the relaxed integrator tolerance, recorded with the run;
+    # the checkpoint does not carry it (evaluation runs at the default)
+    assert info["env_kwargs"].get("integrator_rtol") == (None if "--no-residual" in args else 1e-4)
+    assert "integrator_rtol" not in pol.env_kwargs
     if "--eval-every" in args:
         # validation every 128 steps (PPO ends at a full rollout) on 2 starts of suite seed 1;
         # the best policy is kept
