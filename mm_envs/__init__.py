@@ -37,7 +37,7 @@ _LAZY = {
         ),
         "mm_envs.core",
     ),
-    **dict.fromkeys(("Scenario", "ScenarioError", "bundled_scenarios"), "mm_envs.scenario"),
+    **dict.fromkeys(("Scenario", "ScenarioError", "bundled_scenarios", "scenario_to_toml"), "mm_envs.scenario"),
     **dict.fromkeys(
         ("parallel_env", "env", "raw_env", "batched_parallel_env", "ObservationLayout", "observation_slices"),
         "mm_envs.envs",

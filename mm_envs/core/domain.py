@@ -172,7 +172,9 @@ def _domain_problems(sc: Scenario, state: np.ndarray, what: str) -> list[str]:
     """
     n = sc.n_robots
     values = avoidance(sc, state)
+    # segment k of P_SEGMENTS: (robot, index in its bay), then (None, index in lines)
     bay_owner = [(j, s) for j, r in enumerate(sc.robots) for s in range(len(r.bay))]
+    bay_owner += [(None, s) for s in range(len(sc.lines))]
     others = [[j for j in range(n) if j != i] for i in range(n)]
     bounds = sc.robot.speed_bounds
     worst: dict[tuple, tuple[float, str, str, str]] = {}
@@ -191,8 +193,11 @@ def _domain_problems(sc: Scenario, state: np.ndarray, what: str) -> list[str]:
             elif fam == "bay_lines":
                 m, k = rest
                 j, s = bay_owner[k]
-                own = " (its own bay)" if j == i else ""
-                group, detail = j, f"{_BODIES[m]} vs robots[{j}].bay[{s}]{own}"
+                if j is None:
+                    group, detail = ("lines", s), f"{_BODIES[m]} vs lines[{s}]"
+                else:
+                    own = " (its own bay)" if j == i else ""
+                    group, detail = j, f"{_BODIES[m]} vs robots[{j}].bay[{s}]{own}"
             elif fam == "antitargets":
                 m, jj = rest
                 j = others[i][jj]

@@ -18,6 +18,7 @@ from .schema import (
     Target,
     Workspace,
 )
+from .writer import scenario_to_toml
 
 __all__ = [
     "Gains",
@@ -38,4 +39,5 @@ __all__ = [
     "platform_center_to_end_effector",
     "read_scenario",
     "read_scenario_text",
+    "scenario_to_toml",
 ]

@@ -173,6 +173,9 @@ class Scenario:
     obstacles: tuple[Obstacle, ...]
     robots: tuple[Robot, ...]
     random_start: RandomStart | None = None
+    # static bay-line segments (a1, b1, a2, b2) [m] that belong to no robot (a bay without a
+    # robot); every robot avoids them like the robots' bay lines
+    lines: tuple[tuple[float, float, float, float], ...] = ()
     source: str = field(default="<memory>", compare=False)
 
     # values derived from the data by the layers above (the packed kernel parameters),
