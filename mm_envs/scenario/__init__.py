@@ -5,9 +5,20 @@ D(L) check of :mod:`mm_envs.core.domain`).
 """
 
 from .geometry import end_effector_to_platform_center, funnel_bay, platform_center_to_end_effector
-from .loader import bundled_scenarios, parse_angle, parse_scenario, read_scenario, read_scenario_text
+from .loader import (
+    LAYOUT_DEFAULTS,
+    bundled_scenarios,
+    parse_angle,
+    parse_family,
+    parse_layout_options,
+    parse_scenario,
+    read_scenario,
+    read_scenario_text,
+)
 from .schema import (
     Gains,
+    GeneratorRecord,
+    LayoutOptions,
     Obstacle,
     RandomStart,
     Robot,
@@ -21,7 +32,10 @@ from .schema import (
 from .writer import scenario_to_toml
 
 __all__ = [
+    "LAYOUT_DEFAULTS",
     "Gains",
+    "GeneratorRecord",
+    "LayoutOptions",
     "Obstacle",
     "RandomStart",
     "Robot",
@@ -35,6 +49,8 @@ __all__ = [
     "end_effector_to_platform_center",
     "funnel_bay",
     "parse_angle",
+    "parse_family",
+    "parse_layout_options",
     "parse_scenario",
     "platform_center_to_end_effector",
     "read_scenario",

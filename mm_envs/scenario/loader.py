@@ -50,6 +50,8 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 from .geometry import platform_center_to_end_effector
 from .schema import (
     Gains,
+    GeneratorRecord,
+    LayoutOptions,
     Obstacle,
     RandomStart,
     Robot,
@@ -61,7 +63,16 @@ from .schema import (
     Workspace,
 )
 
-__all__ = ["bundled_scenarios", "parse_angle", "parse_scenario", "read_scenario", "read_scenario_text"]
+__all__ = [
+    "LAYOUT_DEFAULTS",
+    "bundled_scenarios",
+    "parse_angle",
+    "parse_family",
+    "parse_layout_options",
+    "parse_scenario",
+    "read_scenario",
+    "read_scenario_text",
+]
 
 
 # --------------------------------------------------------------------------- angles
@@ -229,7 +240,7 @@ class _Reader:
 
 
 _TOP_REQUIRED = {"name", "workspace", "robot", "gains", "robots"}
-_TOP_OPTIONAL = {"description", "obstacles", "random_start", "lines"}
+_TOP_OPTIONAL = {"description", "obstacles", "random_start", "lines", "generator"}
 _SCALAR_GAINS = ("walls", "obstacles", "bay_lines", "moving", "singularities", "speeds")
 _GAIN_KEYS = {*_SCALAR_GAINS, "angle_gains", "convergence"}
 _ROBOT_KEYS = {
@@ -450,6 +461,120 @@ def _read_random_start(rd: _Reader, data: Any) -> RandomStart | None:
     return RandomStart(**vals)
 
 
+# the layout generator's settings (LayoutOptions) that may be left out, and their values;
+# ``bays`` defaults to ``robots``. The bundled scenarios' workspace, obstacle radius (2 m) and
+# antitarget gain (Scenario 2's 0.2); a 3 m clearance lets a platform (2 r1 = 2.68 m) through
+# every gap; docs/scenarios.md, "Generated layouts"
+LAYOUT_DEFAULTS: dict[str, Any] = {
+    "obstacles": 1,
+    "width": 28.0,
+    "height": 28.0,
+    "obstacle_radius": (1.0, 2.0),
+    "clearance": 3.0,
+    "facing": True,
+    "antitarget_gain": 0.2,
+    "margin": 0.05,
+    "max_tries": 200,
+}
+_LAYOUT_KEYS = {"robots", "bays", *LAYOUT_DEFAULTS}
+
+
+def _count(rd: _Reader, data: dict[str, Any], k: str, key: str, low: int) -> int | None:
+    v = data[k]
+    if isinstance(v, bool) or not isinstance(v, int) or v < low:
+        rd.add(f"{_join(key, k)}: expected an integer >= {low}, got {_show(v)}")
+        return None
+    return v
+
+
+def _read_layout_options(rd: _Reader, data: dict[str, Any], key: str, extra: set[str]) -> LayoutOptions | None:
+    """The generator's settings from ``data`` (``extra`` names further allowed keys, read by the caller)."""
+    rd.keys(data, key, {"robots"}, (_LAYOUT_KEYS - {"robots"}) | extra)
+    t = {**LAYOUT_DEFAULTS, **{k: v for k, v in data.items() if k in _LAYOUT_KEYS}}
+    # a Python caller may pass a tuple where a TOML file has an array
+    t = {k: list(v) if isinstance(v, tuple) else v for k, v in t.items()}
+    vals: dict[str, Any] = {
+        "robots": _count(rd, t, "robots", key, 1) if "robots" in t else None,
+        "obstacles": _count(rd, t, "obstacles", key, 0),
+        "width": rd.number(t, "width", key, low=0.0, low_open=True),
+        "height": rd.number(t, "height", key, low=0.0, low_open=True),
+        "obstacle_radius": rd.vector(t, "obstacle_radius", key, 2, low=0.0, low_open=True),
+        "clearance": rd.number(t, "clearance", key, low=0.0),
+        "antitarget_gain": rd.number(t, "antitarget_gain", key, low=0.0),
+        "margin": rd.number(t, "margin", key, low=0.0),
+        "max_tries": _count(rd, t, "max_tries", key, 1),
+        "facing": t["facing"] if isinstance(t["facing"], bool) else None,
+    }
+    if vals["facing"] is None:
+        rd.add(f"{_join(key, 'facing')}: expected a boolean, got {_show(t['facing'])}")
+    r = vals["obstacle_radius"]
+    if r is not None and r[0] > r[1]:
+        rd.add(f"{_join(key, 'obstacle_radius')}: interval must have low <= high, got {t['obstacle_radius']!r}")
+        vals["obstacle_radius"] = None
+    vals["bays"] = vals["robots"]
+    if "bays" in t:
+        vals["bays"] = _count(rd, t, "bays", key, 1)
+        if vals["bays"] is not None and vals["robots"] is not None and vals["bays"] < vals["robots"]:
+            rd.add(f"{_join(key, 'bays')}: must be >= robots = {vals['robots']} (a bay per robot), got {t['bays']!r}")
+            vals["bays"] = None
+    if any(v is None for v in vals.values()):
+        return None
+    return LayoutOptions(**vals)
+
+
+def parse_layout_options(options: dict[str, Any], source: str = "generator options") -> LayoutOptions:
+    """Check the layout generator's settings and fill in the defaults (:data:`LAYOUT_DEFAULTS`).
+
+    :param options: ``robots`` (required) and any of the other :class:`LayoutOptions` fields.
+    :param source: the label of the error message.
+    :raises ScenarioError: naming every unknown key and bad value.
+    """
+    rd = _Reader()
+    out = _read_layout_options(rd, dict(options), "", set())
+    if rd.problems:
+        raise ScenarioError(source, rd.problems)
+    assert out is not None
+    return out
+
+
+def _read_generator(rd: _Reader, data: Any) -> GeneratorRecord | None:
+    key = "generator"
+    if (t := rd.table(data, key)) is None:
+        return None
+    opts = _read_layout_options(rd, t, key, {"seed"})
+    seed = _count(rd, t, "seed", key, 0) if "seed" in t else None
+    if "seed" not in t:
+        rd.add("generator.seed: missing key")
+    return GeneratorRecord(seed, opts) if seed is not None and opts is not None else None
+
+
+def parse_family(text: str, source: str = "<string>") -> tuple[str, str, LayoutOptions]:
+    """A layout-family file: ``name``, optional ``description`` and a ``[generate]`` table.
+
+    :param text: the TOML text.
+    :param source: the label of the error message.
+    :return: ``(name, description, options)``.
+    :raises ScenarioError: naming every malformed key and value of the file.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(source, [f"not valid TOML: {exc}"]) from None
+    rd = _Reader()
+    rd.keys(data, "", {"name", "generate"}, {"description"})
+    name = rd.string(data, "name", "", nonempty=True)
+    description = rd.string(data, "description", "") if "description" in data else ""
+    opts = None
+    if "generate" in data and (t := rd.table(data["generate"], "generate")) is not None:
+        if "seed" in t:
+            rd.add(f"generate.seed: a family draws a layout per seed, it has none, got {_show(t['seed'])}")
+        opts = _read_layout_options(rd, t, "generate", {"seed"})
+    if rd.problems:
+        raise ScenarioError(source, rd.problems)
+    assert name is not None and description is not None and opts is not None
+    return name, description, opts
+
+
 @dataclass
 class _Parsed:
     """Pieces of a scenario as read, ``None`` where a piece is invalid (index = file index)."""
@@ -487,6 +612,7 @@ def _parse(data: dict[str, Any], source: str) -> Scenario:
         p.obstacles = _read_obstacles(rd, data["obstacles"])
     if "lines" in data:
         p.lines = _read_lines(rd, data["lines"])
+    generator = _read_generator(rd, data["generator"]) if "generator" in data else None
 
     rob_data = data.get("robots", [])
     if "robots" in data and (not isinstance(rob_data, list) or len(rob_data) == 0):
@@ -545,6 +671,7 @@ def _parse(data: dict[str, Any], source: str) -> Scenario:
         tuple(p.robots),  # type: ignore[arg-type]
         p.random_start,
         lines=p.lines,
+        generator=generator,
         source=source,
     )
 

@@ -16,6 +16,8 @@ import numpy as np
 
 __all__ = [
     "Gains",
+    "GeneratorRecord",
+    "LayoutOptions",
     "Obstacle",
     "RandomStart",
     "Robot",
@@ -162,6 +164,55 @@ class RandomStart:
 
 
 @dataclass(frozen=True)
+class LayoutOptions:
+    """The settings of the layout generator (:func:`mm_envs.generate_scenario`, docs/scenarios.md).
+
+    Build one with :func:`mm_envs.scenario.parse_layout_options`, which checks every value; the
+    generator places ``bays`` funnel bays against the walls, facing inwards, ``obstacles`` discs,
+    a target per robot in the first ``robots`` bays, and the starts.
+
+    :param robots: number of 2MMs (>= 1).
+    :param obstacles: number of fixed discs (>= 0).
+    :param bays: number of bays (>= robots); the bays without a robot become static ``lines``.
+    :param width: workspace width eta_1 [m].
+    :param height: workspace height eta_2 [m].
+    :param obstacle_radius: ``(low, high)`` of the discs' radii [m], drawn uniformly.
+    :param clearance: the smallest gap [m] between two obstacles, an obstacle and a wall, an
+        obstacle and a bay's footprint, and two bays' footprints (a footprint includes the
+        approach in front of the bay's mouth).
+    :param facing: whether bays on opposite walls may face each other (overlap along the wall).
+    :param antitarget_gain: zeta of every target.
+    :param margin: every avoidance function at the target posture and at the fixed start must
+        exceed this; also the ``[random_start]`` margin.
+    :param max_tries: layouts drawn before the generator gives up with a ScenarioError.
+    """
+
+    robots: int
+    obstacles: int
+    bays: int
+    width: float
+    height: float
+    obstacle_radius: tuple[float, float]
+    clearance: float
+    facing: bool
+    antitarget_gain: float
+    margin: float
+    max_tries: int
+
+
+@dataclass(frozen=True)
+class GeneratorRecord:
+    """How a generated scenario was made: ``generate_scenario(seed=seed, **options)`` makes it again.
+
+    :param seed: the layout seed (a non-negative integer).
+    :param options: the generator's settings.
+    """
+
+    seed: int
+    options: LayoutOptions
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario. Build one with :func:`mm_envs.load_scenario`."""
 
@@ -176,6 +227,7 @@ class Scenario:
     # static bay-line segments (a1, b1, a2, b2) [m] that belong to no robot (a bay without a
     # robot); every robot avoids them like the robots' bay lines
     lines: tuple[tuple[float, float, float, float], ...] = ()
+    generator: GeneratorRecord | None = None  # set on a layout made by mm_envs.generate_scenario
     source: str = field(default="<memory>", compare=False)
 
     # values derived from the data by the layers above (the packed kernel parameters),

@@ -92,6 +92,8 @@ def scenario_to_toml(sc: Scenario) -> str:
         out.append("")
     if sc.random_start is not None:
         out += _table("random_start", sc.random_start)
+    if sc.generator is not None:
+        out += ["[generator]", f"seed = {sc.generator.seed}", *_table("generator", sc.generator.options)[1:]]
     return "\n".join(out)
 
 
