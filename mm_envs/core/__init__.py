@@ -11,6 +11,7 @@ from . import (
 )
 from .avoidance import avoidance
 from .domain import check_scenario, load_scenario, loads_scenario, sample_start, sample_starts, with_start
+from .generate import LayoutFamily, bundled_families, generate_scenario, load_family
 from .integrator import IntegrationError, IntegratorOptions
 from .layout import FAMILIES, VIOLATIONS
 from .lyapunov import LyapunovController, avoidance_minima
@@ -22,13 +23,17 @@ __all__ = [
     "VIOLATIONS",
     "IntegrationError",
     "IntegratorOptions",
+    "LayoutFamily",
     "LyapunovController",
     "Tolerances",
     "Trajectory",
     "avoidance",
     "avoidance_minima",
+    "bundled_families",
     "check_scenario",
+    "generate_scenario",
     "load_scenario",
+    "load_family",
     "loads_scenario",
     "parked_mask",
     "posture_errors",

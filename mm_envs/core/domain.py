@@ -23,6 +23,7 @@ from .layout import FAMILIES
 __all__ = [
     "SamplingError",
     "check_scenario",
+    "domain_mask",
     "load_scenario",
     "loads_scenario",
     "sample_start",
@@ -117,11 +118,7 @@ def sample_start(scenario: Scenario, rng: np.random.Generator, batch: int = 64) 
     while tried < rs.max_tries:
         b = min(size, rs.max_tries - tried)
         cand = _draw_candidates(scenario, rng, b)
-        ok = np.ones(b, dtype=bool)
-        for arr in avoidance(scenario, cand).values():
-            if arr[0].size:
-                ok &= arr.reshape(b, -1).min(axis=1) > rs.margin  # NaN compares False: rejected
-        hit = np.flatnonzero(ok)
+        hit = np.flatnonzero(domain_mask(scenario, cand, rs.margin))
         if hit.size:
             return cand[hit[0]]
         tried += b
@@ -133,6 +130,22 @@ def sample_start(scenario: Scenario, rng: np.random.Generator, batch: int = 64) 
             f"{rs.max_tries} tries; widen the [random_start] box, lower the margin or raise max_tries"
         ],
     )
+
+
+def domain_mask(scenario: Scenario, states: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Which joint states lie in D(L) by ``margin``: every avoidance function of every robot > margin.
+
+    :param scenario: the scenario.
+    :param states: joint states (b, n, 9).
+    :param margin: the smallest value every avoidance function must exceed.
+    :return: (b,) bool; a state with a NaN value is outside.
+    """
+    b = states.shape[0]
+    ok = np.ones(b, dtype=bool)
+    for arr in avoidance(scenario, states).values():
+        if arr[0].size:
+            ok &= arr.reshape(b, -1).min(axis=1) > margin  # NaN compares False: rejected
+    return ok
 
 
 def sample_starts(scenario: Scenario, count: int, seed: int) -> np.ndarray:
