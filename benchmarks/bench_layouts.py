@@ -1,12 +1,12 @@
 """How often the LbCS parks every robot on generated layouts, from each layout's fixed start.
 
     python benchmarks/bench_layouts.py [--families layouts1 layouts2 layouts4] [--layouts 50] [--duration 60]
-                                       [--split train|test|all] [key=value ...]
+                                       [--split train|test|all] [--set KEY=VALUE ...]
 
 For each family (``mm_envs.load_family``), the first ``--layouts`` layout seeds of ``--split``
 (``all``: 0, 1, 2, ...) are generated and simulated (``mm_envs.simulate``, ``--duration`` s);
-a layout counts as parked when every robot is parked at the end. ``key=value`` arguments
-override the families' generator settings (``obstacles=3``, ``facing=false``). Prints one line
+a layout counts as parked when every robot is parked at the end. ``--set KEY=VALUE``
+overrides one of the families' generator settings (``--set obstacles=3 --set facing=false``). Prints one line
 per family: layouts parked, robots parked, integration failures, and the wall time.
 """
 
@@ -53,9 +53,9 @@ def main() -> None:
     ap.add_argument("--layouts", type=int, default=50)
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--split", choices=("train", "test", "all"), default="all")
-    ap.add_argument("overrides", nargs="*", help="generator settings key=value (TOML values)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a generator setting (TOML value)")
     args = ap.parse_args()
-    extra = tomllib.loads("\n".join(args.overrides))
+    extra = tomllib.loads("\n".join(args.set))
     for name in args.families:
         fam = mm_envs.load_family(name)
         if extra:

@@ -3,8 +3,9 @@
 A layout (docs/scenarios.md, "Generated layouts") is the paper's 2MM in a rectangular workspace
 with funnel bays against the walls, facing inwards (as in the bundled scenarios; docs/model.md,
 reading 14), fixed discs between them, a target per robot in its bay with the final arm posture
-of the bundled scenarios, and a fixed start drawn from the ``[random_start]`` table, both inside
-D(L) by the margin. :class:`LayoutFamily` is a set of generator options without a seed: a layout
+of the bundled scenarios, a fixed start of the paper's kind (facing its bay from in front of it)
+and a ``[random_start]`` table for :func:`~mm_envs.core.domain.sample_start`, the start and the
+target posture inside D(L) by the margin. :class:`LayoutFamily` is a set of generator options without a seed: a layout
 per seed, and a fixed split of the seeds into training and held-out layouts.
 
 Determinism: every draw comes from ``numpy.random.Generator(PCG64(seed))`` in a fixed order, every
@@ -37,6 +38,7 @@ from mm_envs.scenario import (
     Start,
     Target,
     Workspace,
+    end_effector_to_platform_center,
     funnel_bay,
     parse_family,
     parse_layout_options,
@@ -63,6 +65,12 @@ _START_TRIES = 1024  # candidate starts per layout attempt
 # the [random_start] table of every layout: the bundled random2/random4 box, 2 m from the walls
 _START_BOX = {"heading": (-math.pi, math.pi), "link1": (-1.0, 1.0), "link2": (-2.5, -0.3), "speed": (0.0, 2.0)}
 _START_WALL = 2.0
+# the fixed start (_draw_starts): in front of the robot's bay, facing it, the arm as in Tables 1 and 3
+START_CONE = math.radians(15.0)
+START_DISTANCE = 4.0  # [m] from the bay's mouth, at least
+START_REACH = 0.5  # at most this share of the workspace's larger side from the mouth (farther is harder)
+START_HEADING = math.radians(20.0)
+START_ARM = (math.pi / 3.0, -2.0 * math.pi / 3.0)
 _RANDOM_MAX_TRIES = 100000
 # layout seeds whose hash falls in the first fifth are held out (LayoutFamily.split)
 _TEST_SHARE = 5
@@ -208,18 +216,36 @@ def _target(bay: _Bay, o: LayoutOptions) -> tuple[tuple[float, float], tuple[flo
 
 
 def _draw_starts(rng: np.random.Generator, sc: Scenario, b: int) -> np.ndarray:
-    """``b`` candidate joint starts (b, n, 9) from ``sc.random_start``, rounded to the grid."""
+    """``b`` candidate fixed starts (b, n, 9) of the paper's kind, rounded to the grid.
+
+    Each robot's platform centre lies in a cone of half-angle :data:`START_CONE` in front of its
+    bay's mouth, :data:`START_DISTANCE` m to :data:`START_REACH` times the workspace's larger side
+    out, and inside the ``[random_start]`` box; its
+    heading is within :data:`START_HEADING` of the final one, the arm at the paper's start
+    posture :data:`START_ARM`, at rest (Tables 1 and 3 start every robot so, facing its bay
+    from across the workspace).
+    """
     rs = sc.random_start
     assert rs is not None
     shape = (b, sc.n_robots)
+    p3 = np.array([r.target.angles[0] for r in sc.robots])
+    u = np.stack([np.cos(p3), np.sin(p3)], axis=-1)  # final heading, into the bay
+    normal = np.stack([-u[:, 1], u[:, 0]], axis=-1)
+    center = np.array(
+        [end_effector_to_platform_center(r.target.end_effector, r.target.angles, sc.robot) for r in sc.robots]
+    )
+    mouth = center - 3.5 * u  # funnel_bay's mouth, 3.5 m behind the final platform centre
+    reach = START_REACH * max(sc.workspace.width, sc.workspace.height)
+    d = rng.uniform(START_DISTANCE, reach, size=shape)
+    lateral = rng.uniform(-1.0, 1.0, size=shape) * d * math.tan(START_CONE)
     out = np.zeros(shape + (9,))
-    center = np.stack([rng.uniform(*rs.platform_x, size=shape), rng.uniform(*rs.platform_y, size=shape)], axis=-1)
-    out[..., 2] = rng.uniform(*rs.heading, size=shape)
-    out[..., 3] = rng.uniform(*rs.link1, size=shape)
-    out[..., 4] = rng.uniform(*rs.link2, size=shape)
-    out[..., 5] = rng.uniform(*rs.speed, size=shape)
-    out[..., 2:6] = np.round(out[..., 2:6], 3)
-    out[..., :2] = np.round(platform_center_to_end_effector(np.round(center, 3), out[..., 2:5], sc.robot), 3)
+    c = np.round(mouth - d[..., None] * u + lateral[..., None] * normal, 3)
+    out[..., 2] = np.round(p3 + rng.uniform(-START_HEADING, START_HEADING, size=shape), 3)
+    out[..., 3:5] = START_ARM
+    out[..., :2] = np.round(platform_center_to_end_effector(c, out[..., 2:5], sc.robot), 3)
+    (x0, x1), (y0, y1) = rs.platform_x, rs.platform_y
+    inside = (c[..., 0] >= x0) & (c[..., 0] <= x1) & (c[..., 1] >= y0) & (c[..., 1] <= y1)
+    out[~inside.all(axis=1)] = np.nan  # outside the box: rejected by domain_mask
     return out
 
 
