@@ -278,3 +278,34 @@ def test_a_bad_family_file_gives_every_problem_naming_its_key(tmp_path: Path, te
 def test_an_unknown_family_is_named() -> None:
     with pytest.raises(FileNotFoundError, match="layouts3"):
         load_family("layouts3")
+
+
+# --------------------------------------------------------------------------- the [generator] record, the CLI
+
+
+@pytest.mark.parametrize(
+    ("line", "value", "key"),
+    [
+        ("seed = 7", "seed = -7", "generator.seed"),
+        ("seed = 7", "", "generator.seed"),
+        ("obstacles = 2", "obstacles = 2.5", "generator.obstacles"),
+        ("facing = true", "facing = 1", "generator.facing"),
+        ("max_tries = 200", "max_tries = 200\nmax_trys = 3", "generator.max_trys"),
+    ],
+)
+def test_a_bad_generator_record_names_its_key(line: str, value: str, key: str) -> None:
+    text = scenario_to_toml(generate_scenario(robots=2, obstacles=2, seed=7))
+    assert f"\n{line}\n" in text
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(text.replace(f"\n{line}\n", f"\n{value}\n"))
+    assert len(err.value.problems) == 1 and err.value.problems[0].startswith(f"{key}:"), err.value.problems
+
+
+def test_the_scenarios_command_prints_a_layout_of_a_family() -> None:
+    cmd = [sys.executable, "-m", "mm_envs", "scenarios", "--family", "layouts2", "--seed", "5"]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert parse_scenario(proc.stdout) == load_family("layouts2").scenario(5)
+    bad = subprocess.run([*cmd[:4], "--family", "nope"], capture_output=True, text=True, env=env, timeout=120)
+    assert bad.returncode == 2 and "unknown layout family 'nope'" in bad.stderr
