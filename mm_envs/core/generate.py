@@ -158,8 +158,9 @@ def _capacity_problems(o: LayoutOptions, g: _Geometry) -> list[str]:
             f"obstacles: {o.obstacles} discs of radius >= {lo:g} m with clearance {o.clearance:g} m cover more "
             f"than the {W:g} x {H:g} workspace, got {o.obstacles}"
         )
-    if min(W, H) <= 2.0 * _START_WALL + GRID:
-        problems.append(f"width/height: the workspace must exceed {2 * _START_WALL:g} m both ways, got {W:g} x {H:g}")
+    for k, size in (("width", W), ("height", H)):
+        if size <= 2.0 * _START_WALL + GRID:
+            problems.append(f"{k}: the workspace must exceed {2 * _START_WALL:g} m both ways, got {size:g}")
     return problems
 
 
@@ -215,8 +216,9 @@ def _target(bay: _Bay, o: LayoutOptions) -> tuple[tuple[float, float], tuple[flo
     return (_r(e[0]), _r(e[1])), (_HEADINGS[bay.wall], *FINAL_ARM)
 
 
-def _draw_starts(rng: np.random.Generator, sc: Scenario, b: int) -> np.ndarray:
-    """``b`` candidate fixed starts (b, n, 9) of the paper's kind, rounded to the grid.
+def _draw_starts(rng: np.random.Generator, sc: Scenario, b: int) -> tuple[np.ndarray, np.ndarray]:
+    """``b`` candidate fixed starts (b, n, 9) of the paper's kind, rounded to the grid, and
+    which of them (b,) have every platform centre inside the ``[random_start]`` box.
 
     Each robot's platform centre lies in a cone of half-angle :data:`START_CONE` in front of its
     bay's mouth, :data:`START_DISTANCE` m to :data:`START_REACH` times the workspace's larger side
@@ -245,8 +247,7 @@ def _draw_starts(rng: np.random.Generator, sc: Scenario, b: int) -> np.ndarray:
     out[..., :2] = np.round(platform_center_to_end_effector(c, out[..., 2:5], sc.robot), 3)
     (x0, x1), (y0, y1) = rs.platform_x, rs.platform_y
     inside = (c[..., 0] >= x0) & (c[..., 0] <= x1) & (c[..., 1] >= y0) & (c[..., 1] <= y1)
-    out[~inside.all(axis=1)] = np.nan  # outside the box: rejected by domain_mask
-    return out
+    return out, inside.all(axis=1)
 
 
 def _as_seed(seed: Any) -> int:
@@ -312,8 +313,8 @@ def _generate(o: LayoutOptions, seed: int, name: str, description: str) -> Scena
             continue
         start = None
         for _ in range(_START_TRIES // _START_BATCH):
-            cand = _draw_starts(rng, sc, _START_BATCH)
-            hit = np.flatnonzero(domain_mask(sc, cand, o.margin))
+            cand, inside = _draw_starts(rng, sc, _START_BATCH)
+            hit = np.flatnonzero(inside & domain_mask(sc, cand, o.margin))
             if hit.size:
                 start = cand[hit[0]]
                 break
