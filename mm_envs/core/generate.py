@@ -38,7 +38,6 @@ from mm_envs.scenario import (
     Start,
     Target,
     Workspace,
-    end_effector_to_platform_center,
     funnel_bay,
     parse_family,
     parse_layout_options,
@@ -90,19 +89,16 @@ class _Bay:
 
 
 class _Geometry:
-    """Fixed sizes of a bay for the paper's robot (docs/model.md, reading 14)."""
+    """Sizes of a bay (:func:`funnel_bay` around the final posture, docs/model.md, reading 14)."""
 
     def __init__(self, geom: RobotGeometry) -> None:
-        r1 = geom.protective_radii[0]
-        l0 = geom.platform_length
-        l1, l2 = geom.link_lengths
-        th2, th3 = FINAL_ARM
-        # end effector ahead of the platform centre along th1 in the final posture, by (2.2)
-        reach = 0.5 * l0 + l1 * math.cos(th2) + l2 * math.cos(th2 + th3)
-        self.half_width = r1 + 0.2 + 1.5  # funnel_bay's mouth half-width
-        # the bay (3.5 m behind the platform centre) and an approach of a platform length
-        # (2 r1) in front of its mouth, both kept free of obstacles and other bays
-        self.depth = WALL_GAP + reach + 3.5 + 2.0 * r1
+        # the bay of a target at the origin, heading along +x
+        walls = funnel_bay(geom, (0.0, 0.0), (0.0, *FINAL_ARM))
+        self.half_width = max(abs(w[k]) for w in walls for k in (1, 3))  # at the mouth
+        self.mouth = -min(w[k] for w in walls for k in (0, 2))  # [m] behind the target end effector
+        # the bay and an approach of a platform length (2 r1) in front of its mouth, kept free
+        # of obstacles and other bays
+        self.depth = WALL_GAP + self.mouth + 2.0 * geom.protective_radii[0]
 
 
 def _footprint(g: _Geometry, wall: int, s: float, W: float, H: float) -> tuple[float, float, float, float]:
@@ -216,7 +212,7 @@ def _target(bay: _Bay, o: LayoutOptions) -> tuple[tuple[float, float], tuple[flo
     return (_r(e[0]), _r(e[1])), (_HEADINGS[bay.wall], *FINAL_ARM)
 
 
-def _draw_starts(rng: np.random.Generator, sc: Scenario, b: int) -> tuple[np.ndarray, np.ndarray]:
+def _draw_starts(rng: np.random.Generator, sc: Scenario, g: _Geometry, b: int) -> tuple[np.ndarray, np.ndarray]:
     """``b`` candidate fixed starts (b, n, 9) of the paper's kind, rounded to the grid, and
     which of them (b,) have every platform centre inside the ``[random_start]`` box.
 
@@ -233,10 +229,7 @@ def _draw_starts(rng: np.random.Generator, sc: Scenario, b: int) -> tuple[np.nda
     p3 = np.array([r.target.angles[0] for r in sc.robots])
     u = np.stack([np.cos(p3), np.sin(p3)], axis=-1)  # final heading, into the bay
     normal = np.stack([-u[:, 1], u[:, 0]], axis=-1)
-    center = np.array(
-        [end_effector_to_platform_center(r.target.end_effector, r.target.angles, sc.robot) for r in sc.robots]
-    )
-    mouth = center - 3.5 * u  # funnel_bay's mouth, 3.5 m behind the final platform centre
+    mouth = np.array([r.target.end_effector for r in sc.robots]) - g.mouth * u
     reach = START_REACH * max(sc.workspace.width, sc.workspace.height)
     d = rng.uniform(START_DISTANCE, reach, size=shape)
     lateral = rng.uniform(-1.0, 1.0, size=shape) * d * math.tan(START_CONE)
@@ -313,7 +306,7 @@ def _generate(o: LayoutOptions, seed: int, name: str, description: str) -> Scena
             continue
         start = None
         for _ in range(_START_TRIES // _START_BATCH):
-            cand, inside = _draw_starts(rng, sc, _START_BATCH)
+            cand, inside = _draw_starts(rng, sc, g, _START_BATCH)
             hit = np.flatnonzero(inside & domain_mask(sc, cand, o.margin))
             if hit.size:
                 start = cand[hit[0]]
