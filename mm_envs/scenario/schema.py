@@ -214,7 +214,7 @@ class GeneratorRecord:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A validated scenario. Build one with :func:`mm_envs.load_scenario`."""
+    """A validated scenario. Build one with :func:`mm_envs.load_scenario` or :func:`mm_envs.generate_scenario`."""
 
     name: str
     description: str
