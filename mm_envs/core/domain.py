@@ -185,9 +185,8 @@ def _domain_problems(sc: Scenario, state: np.ndarray, what: str) -> list[str]:
     """
     n = sc.n_robots
     values = avoidance(sc, state)
-    # segment k of P_SEGMENTS: (robot, index in its bay), then (None, index in lines)
     bay_owner = [(j, s) for j, r in enumerate(sc.robots) for s in range(len(r.bay))]
-    bay_owner += [(None, s) for s in range(len(sc.lines))]
+    bay_owner += [(-1, s) for s in range(len(sc.extra_bay_lines))]  # segments of no robot
     others = [[j for j in range(n) if j != i] for i in range(n)]
     bounds = sc.robot.speed_bounds
     worst: dict[tuple, tuple[float, str, str, str]] = {}
@@ -206,11 +205,9 @@ def _domain_problems(sc: Scenario, state: np.ndarray, what: str) -> list[str]:
             elif fam == "bay_lines":
                 m, k = rest
                 j, s = bay_owner[k]
-                if j is None:
-                    group, detail = ("lines", s), f"{_BODIES[m]} vs lines[{s}]"
-                else:
-                    own = " (its own bay)" if j == i else ""
-                    group, detail = j, f"{_BODIES[m]} vs robots[{j}].bay[{s}]{own}"
+                own = " (its own bay)" if j == i else ""
+                line = f"extra_bay_lines[{s}]" if j < 0 else f"robots[{j}].bay[{s}]"
+                group, detail = ("extra", s) if j < 0 else j, f"{_BODIES[m]} vs {line}{own}"
             elif fam == "antitargets":
                 m, jj = rest
                 j = others[i][jj]

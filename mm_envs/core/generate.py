@@ -297,7 +297,7 @@ def _generate(o: LayoutOptions, seed: int, name: str, description: str) -> Scena
             tuple(obstacles),
             tuple(robots),
             random_start,
-            lines=tuple(lines),  # type: ignore[arg-type]
+            extra_bay_lines=tuple(lines),  # type: ignore[arg-type]
             generator=GeneratorRecord(seed, o),
             source=f"generate_scenario(seed={seed})",
         )
@@ -327,7 +327,7 @@ def _generate(o: LayoutOptions, seed: int, name: str, description: str) -> Scena
             sc.obstacles,
             tuple(robots),  # type: ignore[arg-type]
             sc.random_start,
-            lines=sc.lines,
+            extra_bay_lines=sc.extra_bay_lines,
             generator=sc.generator,
             source=sc.source,
         )

@@ -99,8 +99,8 @@ def scenario_params(scenario: Scenario) -> tuple[np.ndarray, ...]:
     * ``P_GAINS``: (n, 6) rows (alpha, gamma, varphi, psi, xi, beta) (``K_*``)
     * ``P_RHO``: (n, 3); ``P_DELTA``: (n, 4)
     * ``P_OBSTACLES``: (q, 3) rows (o1, o2, rad)
-    * ``P_SEGMENTS``: (K, 4) rows (a1, b1, a2, b2): every robot's bay lines in robot order
-      (2n in the paper), then the scenario's static ``lines``
+    * ``P_SEGMENTS``: (K, 4) rows (a1, b1, a2, b2), every bay line (``Scenario.segments``:
+      each robot's, then those of no robot)
     * ``P_COEF``: (3, 3) centre coefficients K of (2.2), see :mod:`mm_envs.core.kinematics`
     * ``P_MDT``: (6, K) rows (a1, b1, a2 - a1, b2 - b1, q_k1, q_k2) (``MDT_*``)
     """
@@ -124,9 +124,7 @@ def scenario_params(scenario: Scenario) -> tuple[np.ndarray, ...]:
     rho = np.array([r.gains.angle_gains for r in scenario.robots])
     delta = np.array([r.gains.convergence for r in scenario.robots])
     obstacles = np.array([[*o.center, o.radius] for o in scenario.obstacles], dtype=np.float64).reshape(-1, 3)
-    segments = np.array([*(s for r in scenario.robots for s in r.bay), *scenario.lines], dtype=np.float64).reshape(
-        -1, 4
-    )
+    segments = np.array(scenario.segments, dtype=np.float64).reshape(-1, 4)
     coef = center_coefficients(g.platform_length, *g.link_lengths)
     mdt = np.array([[s[0], s[1], *segment_direction(*s)] for s in segments], dtype=np.float64).reshape(-1, 6).T
     out = tuple(

@@ -105,7 +105,7 @@ class GuideField:
         geom = scenario.robot
         self.h = h = max(0.2, max(ws.width, ws.height) / 512.0)
         self.inflation = 0.5 * geom.platform_width + geom.clearances[0]
-        segments = [*(seg for r in scenario.robots for seg in r.bay), *scenario.lines]
+        segments = list(scenario.segments)
         obstacles = [(o.center, o.radius) for o in scenario.obstacles]
         self.blocked = _blocked(ws.width, ws.height, h, obstacles, segments, self.inflation)
         ny, nx = self.blocked.shape

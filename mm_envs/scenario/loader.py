@@ -21,8 +21,9 @@ Decisions where the paper is silent (``docs/model.md``, decisions):
 * A start or a target may give the ``platform_center`` instead of the ``end_effector``
   (exactly one of them); it is converted by (2.2) with the table's angles.
 * A robot's ``bay`` is any number of segments (the paper's robots have two; none is
-  allowed); each must have non-zero length and lie in the workspace. Segments of no robot
-  (the bay of a bay without a robot) are the top-level ``[[lines]]``, avoided the same way.
+  allowed); each must have non-zero length and lie in the workspace. The optional
+  top-level ``extra_bay_lines`` holds segments of no robot (a bay nobody parks in), checked
+  the same way.
 * The random start distribution (``[random_start]``) samples the platform centre
   uniformly in a box and each angle/velocity uniformly in an interval, and rejects a
   draw until every avoidance function of the joint state exceeds ``margin``
@@ -240,7 +241,7 @@ class _Reader:
 
 
 _TOP_REQUIRED = {"name", "workspace", "robot", "gains", "robots"}
-_TOP_OPTIONAL = {"description", "obstacles", "random_start", "lines", "generator"}
+_TOP_OPTIONAL = {"description", "obstacles", "random_start", "extra_bay_lines", "generator"}
 _SCALAR_GAINS = ("walls", "obstacles", "bay_lines", "moving", "singularities", "speeds")
 _GAIN_KEYS = {*_SCALAR_GAINS, "angle_gains", "convergence"}
 _ROBOT_KEYS = {
@@ -369,44 +370,30 @@ def _read_target(rd: _Reader, data: Any, key: str, geom: RobotGeometry | None) -
     return Target(pos, radius, angles, zeta), which
 
 
-def _read_segment(rd: _Reader, seg: Any, full: str, what: str) -> tuple[float, float, float, float] | None:
-    """One segment ``[a1, b1, a2, b2]`` of 4 finite numbers and non-zero length (``what`` names it)."""
-    if not isinstance(seg, list) or len(seg) != 4:
-        rd.add(f"{full}: expected a segment [a1, b1, a2, b2] of 4 numbers, got {_show(seg)}")
-        return None
-    vals = [rd.check_number(v, f"{full}[{c}]") for c, v in enumerate(seg)]
-    if any(v is None for v in vals):
-        return None
-    a1, b1, a2, b2 = vals
-    if math.hypot(a2 - a1, b2 - b1) <= 1e-9:
-        rd.add(f"{full}: zero-length {what} (both end points coincide), got {seg!r}")
-        return None
-    return (a1, b1, a2, b2)
-
-
 def _read_bay(rd: _Reader, data: Any, key: str) -> tuple[tuple[float, float, float, float], ...] | None:
     if not isinstance(data, list) or (data and not any(isinstance(seg, list) for seg in data)):
         # a flat [a1, b1, a2, b2] is one problem (a missing level of brackets), not four
         rd.add(f"{key}: expected an array of segments [[a1, b1, a2, b2], ...], got {_show(data)}")
         return None
-    segs = [_read_segment(rd, seg, f"{key}[{s}]", "bay segment") for s, seg in enumerate(data)]
-    return None if None in segs else tuple(segs)  # type: ignore[arg-type]
-
-
-def _read_lines(rd: _Reader, data: Any) -> tuple[tuple[float, float, float, float], ...] | None:
-    """The static bay lines ``[[lines]]``: one table ``{ segment = [a1, b1, a2, b2] }`` per segment."""
-    if not isinstance(data, list):
-        rd.add(f"lines: expected an array of tables [[lines]], got {_show(data)}")
-        return None
     segs = []
-    for k, ld in enumerate(data):
-        key = f"lines[{k}]"
-        if (t := rd.table(ld, key)) is None:
-            segs.append(None)
+    ok = True
+    for s, seg in enumerate(data):
+        full = f"{key}[{s}]"
+        if not isinstance(seg, list) or len(seg) != 4:
+            rd.add(f"{full}: expected a segment [a1, b1, a2, b2] of 4 numbers, got {_show(seg)}")
+            ok = False
             continue
-        rd.keys(t, key, {"segment"})
-        segs.append(_read_segment(rd, t["segment"], f"{key}.segment", "line") if "segment" in t else None)
-    return None if None in segs else tuple(segs)  # type: ignore[arg-type]
+        vals = [rd.check_number(v, f"{full}[{c}]") for c, v in enumerate(seg)]
+        if any(v is None for v in vals):
+            ok = False
+            continue
+        a1, b1, a2, b2 = vals
+        if math.hypot(a2 - a1, b2 - b1) <= 1e-9:
+            rd.add(f"{full}: zero-length bay segment (both end points coincide), got {seg!r}")
+            ok = False
+            continue
+        segs.append((a1, b1, a2, b2))
+    return tuple(segs) if ok else None
 
 
 def _read_obstacles(rd: _Reader, data: Any) -> list[Obstacle | None]:
@@ -588,7 +575,7 @@ class _Parsed:
     position_keys: list[dict[str, tuple[str | None, Any]]] = field(default_factory=list)
     random_start: RandomStart | None = None
     random_start_data: dict[str, Any] = field(default_factory=dict)
-    lines: tuple[tuple[float, float, float, float], ...] | None = ()
+    extra_bay_lines: tuple[tuple[float, float, float, float], ...] | None = ()
 
 
 def _parse(data: dict[str, Any], source: str) -> Scenario:
@@ -610,8 +597,8 @@ def _parse(data: dict[str, Any], source: str) -> Scenario:
         gains = _read_gains(rd, t, "gains", None, partial=False)
     if "obstacles" in data:
         p.obstacles = _read_obstacles(rd, data["obstacles"])
-    if "lines" in data:
-        p.lines = _read_lines(rd, data["lines"])
+    if "extra_bay_lines" in data:
+        p.extra_bay_lines = _read_bay(rd, data["extra_bay_lines"], "extra_bay_lines")
     generator = _read_generator(rd, data["generator"]) if "generator" in data else None
 
     rob_data = data.get("robots", [])
@@ -660,7 +647,7 @@ def _parse(data: dict[str, Any], source: str) -> Scenario:
         raise ScenarioError(source, rd.problems)
     assert name is not None and description is not None and gains is not None
     assert p.workspace is not None and p.geom is not None
-    assert p.lines is not None
+    assert p.extra_bay_lines is not None
     return Scenario(
         name,
         description,
@@ -670,7 +657,7 @@ def _parse(data: dict[str, Any], source: str) -> Scenario:
         tuple(p.obstacles),  # type: ignore[arg-type]
         tuple(p.robots),  # type: ignore[arg-type]
         p.random_start,
-        lines=p.lines,
+        extra_bay_lines=p.extra_bay_lines,
         generator=generator,
         source=source,
     )
@@ -719,9 +706,9 @@ def _placement_problems(p: _Parsed) -> list[str]:
         for s, seg in enumerate(r.bay):
             if not (inside(seg[0], seg[1]) and inside(seg[2], seg[3])):
                 problems.append(f"robots[{i}].bay[{s}]: segment leaves the workspace {box}, got {list(seg)}")
-    for k, seg in enumerate(p.lines or ()):
+    for s, seg in enumerate(p.extra_bay_lines or ()):
         if not (inside(seg[0], seg[1]) and inside(seg[2], seg[3])):
-            problems.append(f"lines[{k}].segment: segment leaves the workspace {box}, got {list(seg)}")
+            problems.append(f"extra_bay_lines[{s}]: segment leaves the workspace {box}, got {list(seg)}")
     for l, o in enumerate(p.obstacles):
         if o is not None and not inside(*o.center):
             problems.append(f"obstacles[{l}].center: lies outside the workspace {box}, got {list(o.center)}")

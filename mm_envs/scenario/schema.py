@@ -224,11 +224,11 @@ class Scenario:
     obstacles: tuple[Obstacle, ...]
     robots: tuple[Robot, ...]
     random_start: RandomStart | None = None
-    # static bay-line segments (a1, b1, a2, b2) [m] that belong to no robot (a bay without a
-    # robot); every robot avoids them like the robots' bay lines
-    lines: tuple[tuple[float, float, float, float], ...] = ()
-    generator: GeneratorRecord | None = None  # set on a layout made by mm_envs.generate_scenario
     source: str = field(default="<memory>", compare=False)
+    # bay segments [a1, b1, a2, b2] of no robot (the bays of robots removed by subset()):
+    # every robot avoids them, as it avoids every robot's bay lines
+    extra_bay_lines: tuple[tuple[float, float, float, float], ...] = ()
+    generator: GeneratorRecord | None = None  # set on a layout made by mm_envs.generate_scenario
 
     # values derived from the data by the layers above (the packed kernel parameters),
     # cached per instance; not part of the data: excluded from equality and repr, and
@@ -242,6 +242,12 @@ class Scenario:
     @property
     def robot_names(self) -> tuple[str, ...]:
         return tuple(r.name for r in self.robots)
+
+    @property
+    def segments(self) -> tuple[tuple[float, float, float, float], ...]:
+        """Every bay line of the workspace, as L sums them (docs/model.md, reading 5): each
+        robot's bay in robot order, then :attr:`extra_bay_lines`."""
+        return tuple(s for r in self.robots for s in r.bay) + self.extra_bay_lines
 
     def initial_state(self) -> np.ndarray:
         """The start state, shape (n, 9): rows (x, y, th1, th2, th3, v, w1, w2, w3)."""

@@ -67,14 +67,15 @@ def scenario_to_toml(sc: Scenario) -> str:
     :param sc: the scenario to write.
     :return: the TOML document.
     """
-    out = [f"name = {_string(sc.name)}", f"description = {_string(sc.description)}", ""]
+    out = [f"name = {_string(sc.name)}", f"description = {_string(sc.description)}"]
+    if sc.extra_bay_lines:  # a top-level key: before the first table
+        out.append(f"extra_bay_lines = {toml_value(sc.extra_bay_lines)}")
+    out.append("")
     out += _table("workspace", sc.workspace)
     out += _table("robot", sc.robot)
     out += _table("gains", sc.gains)
     for o in sc.obstacles:
         out += ["[[obstacles]]", f"center = {toml_value(o.center)}", f"radius = {toml_value(o.radius)}", ""]
-    for seg in sc.lines:
-        out += ["[[lines]]", f"segment = {toml_value(seg)}", ""]
     for r in sc.robots:
         s, t = r.start, r.target
         start = {"end_effector": s.end_effector, "angles": s.angles, "velocities": s.velocities}

@@ -162,7 +162,7 @@ def draw_workspace(ax: Axes, scenario: Scenario) -> None:
     ax.add_patch(Rectangle((0.0, 0.0), W, H, fill=False, edgecolor="black", linewidth=1.5, zorder=1))
     for o in scenario.obstacles:
         ax.add_patch(Circle(o.center, o.radius, facecolor="0.55", edgecolor="0.25", linewidth=1.0, zorder=1))
-    for a1, b1, a2, b2 in scenario.lines:
+    for a1, b1, a2, b2 in scenario.extra_bay_lines:  # bay lines of no robot
         ax.plot([a1, a2], [b1, b2], color="0.15", linewidth=2.5, solid_capstyle="round", zorder=2)
     for i, r in enumerate(scenario.robots):
         c = robot_color(i)

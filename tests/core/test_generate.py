@@ -51,7 +51,7 @@ def approach_is_free(sc: mm_envs.Scenario, i: int) -> bool:
         if np.any(np.linalg.norm(path - np.array(o.center), axis=1) <= r1 + o.radius):
             return False
     return all(np.all(_point_segment(path, seg) > r1) for r in sc.robots for seg in r.bay) and all(
-        np.all(_point_segment(path, seg) > r1) for seg in sc.lines
+        np.all(_point_segment(path, seg) > r1) for seg in sc.extra_bay_lines
     )
 
 
@@ -65,7 +65,7 @@ def test_every_layout_of_a_family_is_a_valid_scenario(name: str) -> None:
     for seed in range(200):
         sc = fam.scenario(seed)
         assert sc.n_robots == fam.robots and len(sc.obstacles) == fam.options.obstacles
-        assert len(sc.lines) == 2 * (fam.options.bays - fam.robots)
+        assert len(sc.extra_bay_lines) == 2 * (fam.options.bays - fam.robots)
         # both loading stages, from the file a user would save
         back = check_scenario(parse_scenario(scenario_to_toml(sc)))
         assert back == sc
@@ -90,9 +90,9 @@ def test_the_lbcs_parks_single_robot_layouts_from_their_fixed_start() -> None:
 
 def test_spare_bays_become_lines_every_robot_avoids() -> None:
     sc = generate_scenario(robots=1, obstacles=0, bays=3, seed=5)
-    assert len(sc.robots[0].bay) == 2 and len(sc.lines) == 4
+    assert len(sc.robots[0].bay) == 2 and len(sc.extra_bay_lines) == 4
     segs = scenario_params(sc)[P_SEGMENTS]
-    np.testing.assert_array_equal(segs[2:], np.array(sc.lines))
+    np.testing.assert_array_equal(segs[2:], np.array(sc.extra_bay_lines))
 
 
 def test_facing_false_keeps_bays_on_opposite_walls_apart() -> None:

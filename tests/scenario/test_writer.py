@@ -1,4 +1,4 @@
-"""Static bay lines (``[[lines]]``) and the TOML writer (``scenario_to_toml``)."""
+"""The TOML writer (``scenario_to_toml``) and bay lines of no robot (``extra_bay_lines``) in files."""
 
 from __future__ import annotations
 
@@ -26,14 +26,14 @@ else:  # pragma: no cover - Python 3.10
 LINE = [3.0, 10.0, 3.0, 12.0]
 
 
-def with_lines(lines_toml: str, name: str = "scenario1") -> str:
-    """The bundled scenario ``name`` with ``lines_toml`` written at the top level (before ``[workspace]``)."""
-    return scenario_to_toml(read_scenario(name)).replace("[workspace]", lines_toml + "\n[workspace]", 1)
+def with_lines(value: str, name: str = "scenario1") -> str:
+    """The bundled scenario ``name`` with ``extra_bay_lines = <value>`` at the top level (before ``[workspace]``)."""
+    return scenario_to_toml(read_scenario(name)).replace("[workspace]", f"extra_bay_lines = {value}\n\n[workspace]", 1)
 
 
-def test_lines_are_avoided_like_bay_lines() -> None:
-    sc = loads_scenario(with_lines(f"[[lines]]\nsegment = {LINE}\n"))
-    assert sc.lines == (tuple(float(v) for v in LINE),)
+def test_extra_bay_lines_are_avoided_like_bay_lines() -> None:
+    sc = loads_scenario(with_lines(f"[{LINE}]"))
+    assert sc.extra_bay_lines == (tuple(float(v) for v in LINE),)
     segs = scenario_params(sc)[P_SEGMENTS]
     assert segs.shape == (5, 4)  # two bays of two walls, then the line
     np.testing.assert_array_equal(segs[4], LINE)
@@ -54,31 +54,27 @@ def test_a_start_on_a_line_names_it() -> None:
     sc = read_scenario("scenario1")
     x, y = sc.robots[0].start.end_effector
     with pytest.raises(ScenarioError) as err:
-        loads_scenario(with_lines(f"[[lines]]\nsegment = [{x - 5.0}, {y}, {x + 5.0}, {y}]\n"))
-    msgs = [p for p in err.value.problems if "lines[0]" in p]
+        loads_scenario(with_lines(f"[[{x - 5.0}, {y}, {x + 5.0}, {y}]]"))
+    msgs = [p for p in err.value.problems if "extra_bay_lines[0]" in p]
     assert msgs and all("robots[0].start" in m and "'bay_lines'" in m for m in msgs)
 
 
 @pytest.mark.parametrize(
-    ("lines", "key", "shown"),
+    ("value", "key", "shown"),
     [
-        ("lines = 3\n", "lines", "3"),
-        ("lines = [3]\n", "lines[0]", "3"),
-        ("[[lines]]\nsegment = [1.0, 2.0, 3.0]\n", "lines[0].segment", "[1.0, 2.0, 3.0]"),
-        ("[[lines]]\nsegment = [1.0, nan, 3.0, 4.0]\n", "lines[0].segment[1]", "nan"),
-        ("[[lines]]\nsegment = [1.0, 2.0, 1.0, 2.0]\n", "lines[0].segment", "zero-length"),
-        ("[[lines]]\nsegment = [1.0, 2.0, 30.0, 2.0]\n", "lines[0].segment", "30.0"),
-        ("[[lines]]\nsegmnt = [1.0, 2.0, 3.0, 2.0]\n", "lines[0].segmnt", "did you mean 'segment'"),
-        ("[[lines]]\n", "lines[0].segment", "missing key"),
+        ("3", "extra_bay_lines", "3"),
+        ("[1.0, 2.0, 3.0, 4.0]", "extra_bay_lines", "expected an array of segments"),
+        ("[[1.0, 2.0, 3.0]]", "extra_bay_lines[0]", "[1.0, 2.0, 3.0]"),
+        ("[[1.0, nan, 3.0, 4.0]]", "extra_bay_lines[0][1]", "nan"),
+        ("[[1.0, 2.0, 1.0, 2.0]]", "extra_bay_lines[0]", "zero-length"),
+        ("[[1.0, 2.0, 30.0, 2.0]]", "extra_bay_lines[0]", "30.0"),
     ],
 )
-def test_bad_lines_give_one_problem_naming_the_key(lines: str, key: str, shown: str) -> None:
+def test_bad_extra_bay_lines_give_one_problem_naming_the_key(value: str, key: str, shown: str) -> None:
     with pytest.raises(ScenarioError) as err:
-        parse_scenario(with_lines(lines))
-    problems = [p for p in err.value.problems if p.startswith("lines")]
-    # a misspelt key is also a missing one, as in every table of the file
-    assert len(problems) == (2 if "did you mean" in shown else 1), err.value.problems
-    assert problems[0].startswith(f"{key}:") and shown in problems[0]
+        parse_scenario(with_lines(value))
+    assert len(err.value.problems) == 1, err.value.problems
+    assert err.value.problems[0].startswith(f"{key}:") and shown in err.value.problems[0]
 
 
 @pytest.mark.parametrize("name", mm_envs.bundled_scenarios())
@@ -90,13 +86,13 @@ def test_writer_round_trip_of_bundled_scenarios(name: str) -> None:
 
 
 def test_writer_round_trip_keeps_lines_and_gain_overrides() -> None:
-    base = loads_scenario(with_lines(f"[[lines]]\nsegment = {LINE}\n", "random2"))
+    base = loads_scenario(with_lines(f"[{LINE}]", "random2"))
     own = dataclasses.replace(base.gains, moving=0.25, convergence=(1.0, 2.0, 3.0, 4.0))
     sc = dataclasses.replace(base, robots=(dataclasses.replace(base.robots[0], gains=own), base.robots[1]))
     text = scenario_to_toml(sc)
     assert "gains = { moving = 0.25, convergence = [1.0, 2.0, 3.0, 4.0] }" in text
     back = parse_scenario(text)
-    assert back == sc and back.lines == base.lines and isinstance(back.robots[0].gains, Gains)
+    assert back == sc and back.extra_bay_lines == base.extra_bay_lines and isinstance(back.robots[0].gains, Gains)
     assert back.random_start == sc.random_start
 
 
