@@ -11,6 +11,7 @@ import sys
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -309,3 +310,14 @@ def test_the_scenarios_command_prints_a_layout_of_a_family() -> None:
     assert parse_scenario(proc.stdout) == load_family("layouts2").scenario(5)
     bad = subprocess.run([*cmd[:4], "--family", "nope"], capture_output=True, text=True, env=env, timeout=120)
     assert bad.returncode == 2 and "unknown layout family 'nope'" in bad.stderr
+
+
+def test_a_generated_layout_runs_in_the_environments() -> None:
+    sc = load_family("layouts2").scenario(3)
+    assert sc.extra_bay_lines  # its spare bay is in every robot's L
+    env = gym.make("MMParking-v1", scenario=sc)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == env.observation_space.shape and np.all(np.isfinite(obs))
+    for _ in range(3):
+        obs, reward, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
+        assert np.all(np.isfinite(obs)) and math.isfinite(reward) and not terminated
