@@ -5,8 +5,9 @@ with funnel bays against the walls, facing inwards (as in the bundled scenarios;
 reading 14), fixed discs between them, a target per robot in its bay with the final arm posture
 of the bundled scenarios, a fixed start of the paper's kind (facing its bay from in front of it)
 and a ``[random_start]`` table for :func:`~mm_envs.core.domain.sample_start`, the start and the
-target posture inside D(L) by the margin. :class:`LayoutFamily` is a set of generator options without a seed: a layout
-per seed, and a fixed split of the seeds into training and held-out layouts.
+target posture inside D(L) by the margin. The 2MM and the gains are those of the bundled random4.
+:class:`LayoutFamily` is a set of generator options without a seed: a layout per seed, and a
+fixed split of the seeds into training and held-out layouts.
 
 Determinism: every draw comes from ``numpy.random.Generator(PCG64(seed))`` in a fixed order, every
 generated coordinate and angle is rounded to 1 mm / 1 mrad, and distances are compared with
@@ -15,6 +16,7 @@ thresholds half a millimetre off that grid, so no decision hinges on the last bi
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import operator
@@ -42,15 +44,15 @@ from mm_envs.scenario import (
     parse_family,
     parse_layout_options,
     platform_center_to_end_effector,
+    read_scenario,
 )
 
 from .domain import domain_mask
 
 __all__ = ["LayoutFamily", "bundled_families", "generate_scenario", "load_family"]
 
-# the paper's 2MM (Table 2) and the gains of the bundled random2 / random4 (docs/model.md, reading 10)
-PAPER_ROBOT = RobotGeometry(2.0, 1.0, (1.2, 1.2), (0.2, 0.1, 0.3), 10.0, 7.0 * math.pi / 18.0, (1.0, 1.0))
-PAPER_GAINS = Gains(0.01, 0.5, 1.0, 0.5, 0.5, 0.1, (1.0, 1.0, 1.0), (15.0, 15.0, 15.0, 15.0))
+# the scenario whose 2MM (Table 2) and gains (docs/model.md, reading 10) every layout uses
+_GEOMETRY_FROM = "random4"
 TARGET_RADIUS = 0.25  # rt, docs/model.md, reading 13
 FINAL_ARM = (math.pi / 4.0, -math.pi / 2.0)  # th2, th3 at the target, as in every bundled scenario
 WALL_GAP = 1.0  # [m] from the target end effector to its wall, as in random4
@@ -77,6 +79,13 @@ _TEST_SHARE = 5
 
 def _r(x: float) -> float:
     return round(float(x), 3)
+
+
+@functools.cache
+def _paper() -> tuple[RobotGeometry, Gains]:
+    """The 2MM and the gains of the bundled random4 (the one copy of Tables 2 and 4)."""
+    sc = read_scenario(_GEOMETRY_FROM)
+    return sc.robot, sc.gains
 
 
 @dataclass(frozen=True)
@@ -254,7 +263,8 @@ def _as_seed(seed: Any) -> int:
 
 
 def _generate(o: LayoutOptions, seed: int, name: str, description: str) -> Scenario:
-    g = _Geometry(PAPER_ROBOT)
+    robot, gains = _paper()
+    g = _Geometry(robot)
     problems = _capacity_problems(o, g)
     if problems:
         raise ScenarioError("generator options", problems)
@@ -281,19 +291,19 @@ def _generate(o: LayoutOptions, seed: int, name: str, description: str) -> Scena
         lines = []
         for k, bay in enumerate(bays):
             e, angles = _target(bay, o)
-            walls = tuple(tuple(_r(v) for v in seg) for seg in funnel_bay(PAPER_ROBOT, e, angles))
+            walls = tuple(tuple(_r(v) for v in seg) for seg in funnel_bay(robot, e, angles))
             if k >= o.robots:
                 lines += walls
                 continue
             target = Target(e, TARGET_RADIUS, angles, o.antitarget_gain)
             start = Start(e, angles, (0.0, 0.0, 0.0, 0.0))  # replaced by a draw below
-            robots.append(Robot(f"mm{k + 1}", start, target, walls, PAPER_GAINS))  # type: ignore[arg-type]
+            robots.append(Robot(f"mm{k + 1}", start, target, walls, gains))  # type: ignore[arg-type]
         sc = Scenario(
             name,
             description,
             Workspace(W, H),
-            PAPER_ROBOT,
-            PAPER_GAINS,
+            robot,
+            gains,
             tuple(obstacles),
             tuple(robots),
             random_start,

@@ -225,8 +225,8 @@ class Scenario:
     robots: tuple[Robot, ...]
     random_start: RandomStart | None = None
     source: str = field(default="<memory>", compare=False)
-    # bay segments [a1, b1, a2, b2] of no robot (the bays of robots removed by subset()):
-    # every robot avoids them, as it avoids every robot's bay lines
+    # bay segments [a1, b1, a2, b2] of no robot (a bay nobody parks in, e.g. a generated
+    # layout's spare bays): every robot avoids them, as it avoids every robot's bay lines
     extra_bay_lines: tuple[tuple[float, float, float, float], ...] = ()
     generator: GeneratorRecord | None = None  # set on a layout made by mm_envs.generate_scenario
 
