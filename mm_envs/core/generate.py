@@ -20,7 +20,7 @@ import functools
 import hashlib
 import math
 import operator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
@@ -63,8 +63,8 @@ _TOL = 0.5 * GRID  # distance thresholds sit half a grid step below the setting
 _PLACE_TRIES = 20  # draws per bay or obstacle within one layout attempt
 _START_BATCH = 64
 _START_TRIES = 1024  # candidate starts per layout attempt
-# the [random_start] table of every layout: the bundled random2/random4 box, 2 m from the walls
-_START_BOX = {"heading": (-math.pi, math.pi), "link1": (-1.0, 1.0), "link2": (-2.5, -0.3), "speed": (0.0, 2.0)}
+# the [random_start] box of every layout keeps the platform centre this far from the walls, as
+# random4's does (its other intervals are random4's)
 _START_WALL = 2.0
 # the fixed start (_draw_starts): in front of the robot's bay, facing it, the arm as in Tables 1 and 3
 START_CONE = math.radians(15.0)
@@ -72,7 +72,6 @@ START_DISTANCE = 4.0  # [m] from the bay's mouth, at least
 START_REACH = 0.5  # at most this share of the workspace's larger side from the mouth (farther is harder)
 START_HEADING = math.radians(20.0)
 START_ARM = (math.pi / 3.0, -2.0 * math.pi / 3.0)
-_RANDOM_MAX_TRIES = 100000
 # layout seeds whose hash falls in the first fifth are held out (LayoutFamily.split)
 _TEST_SHARE = 5
 
@@ -82,10 +81,11 @@ def _r(x: float) -> float:
 
 
 @functools.cache
-def _paper() -> tuple[RobotGeometry, Gains]:
-    """The 2MM and the gains of the bundled random4 (the one copy of Tables 2 and 4)."""
+def _paper() -> tuple[RobotGeometry, Gains, RandomStart]:
+    """The 2MM, the gains and the random starts of the bundled random4 (the one copy of Tables 2 and 4)."""
     sc = read_scenario(_GEOMETRY_FROM)
-    return sc.robot, sc.gains
+    assert sc.random_start is not None
+    return sc.robot, sc.gains, sc.random_start
 
 
 @dataclass(frozen=True)
@@ -263,19 +263,15 @@ def _as_seed(seed: Any) -> int:
 
 
 def _generate(o: LayoutOptions, seed: int, name: str, description: str) -> Scenario:
-    robot, gains = _paper()
+    robot, gains, box = _paper()
     g = _Geometry(robot)
     problems = _capacity_problems(o, g)
     if problems:
         raise ScenarioError("generator options", problems)
     rng = np.random.Generator(np.random.PCG64(seed))
     W, H = o.width, o.height
-    random_start = RandomStart(
-        (_START_WALL, W - _START_WALL),
-        (_START_WALL, H - _START_WALL),
-        *_START_BOX.values(),
-        o.margin,
-        _RANDOM_MAX_TRIES,
+    random_start = replace(
+        box, platform_x=(_START_WALL, W - _START_WALL), platform_y=(_START_WALL, H - _START_WALL), margin=o.margin
     )
     failures = {"bays": 0, "obstacles": 0, "targets": 0, "starts": 0}
     for _ in range(o.max_tries):
