@@ -64,7 +64,7 @@ T_P1, T_P2, T_P3, T_P4, T_P5, T_RADIUS = range(6)
 T_ANGLES = T_P3  # p3, p4, p5 at T_ANGLES + 0..2
 # P[P_GAINS] (n, 6) rows: the tuning parameters of (3.12)
 K_ALPHA, K_GAMMA, K_VARPHI, K_PSI, K_XI, K_BETA = range(6)
-# P[P_OBSTACLES] (q, 3) rows (o1, o2, rad); P[P_SEGMENTS] (2n, 4) rows (a1, b1, a2, b2)
+# P[P_OBSTACLES] (q, 3) rows (o1, o2, rad); P[P_SEGMENTS] (K, 4) rows (a1, b1, a2, b2)
 O_X, O_Y, O_RADIUS = range(3)
 # P[P_MDT] (6, K): the bay segments as a structure of arrays (no division by |e_k|^2 in
 # the kernels, and their segment loop vectorises)
