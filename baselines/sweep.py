@@ -80,6 +80,7 @@ _SPEC_FIELDS = {
     "eval_every": "eval.every",
     "eval_episodes": "eval.episodes",
     "num_env_runners": "num_env_runners",
+    "quick": "quick",
 }
 _KEYS = {
     "name": str,
@@ -99,7 +100,12 @@ _KEYS = {
     "max_concurrent_trials": int,
     "out": str,
     "benchmark": dict,
+    "quick": bool,
 }
+#: the bundled sweep files (``mm-envs sweep NAME`` finds ``NAME.yml`` here from any directory)
+SWEEPS_DIR = Path(__file__).resolve().parent / "sweeps"
+#: random starts per random suite of a ``--quick`` sweep's benchmark (the benchmark's --quick)
+QUICK_EPISODES = 10
 _BENCHMARK_KEYS = {"episodes": int, "seed": int, "suites": list, "baselines": list, "chunk": int}
 
 
@@ -112,15 +118,18 @@ def _type_ok(value: Any, kind: Any) -> bool:
 def load_sweep(path: str | Path, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """Read and validate a sweep file; defaults filled in (see the module docstring).
 
-    :param path: the YAML file.
-    :param overrides: top-level keys that replace the file's (``--seeds``, ``--out``),
-        validated with it.
+    :param path: the YAML file, or the name of a bundled one (:data:`SWEEPS_DIR`).
+    :param overrides: top-level keys that replace the file's (``--seeds``, ``--out``,
+        ``--quick``), validated with it.
     :raises ValueError: every problem, each with its key path, in one message.
     """
     yaml = require("yaml", "rl", "reading a sweep file")
     path = Path(path)
+    if not path.is_file() and (SWEEPS_DIR / f"{path.name}.yml").is_file() and path.name == str(path):
+        path = SWEEPS_DIR / f"{path.name}.yml"  # a bundled sweep by name
     if not path.is_file():
-        raise ValueError(f"sweep file {str(path)!r}: no such file")
+        bundled = sorted(p.stem for p in SWEEPS_DIR.glob("*.yml"))
+        raise ValueError(f"sweep file {str(path)!r}: no such file (bundled sweeps, by name: {bundled})")
     try:
         spec = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
@@ -393,6 +402,8 @@ def run_sweep(
         for e in trials:
             configs.setdefault(e["configuration"], []).append(e["policy"])
         bench = spec["benchmark"]
+        if spec.get("quick"):  # a smoke run: its benchmark a first look too
+            bench = {**bench, "episodes": min(bench["episodes"], QUICK_EPISODES)}
         policies = [*bench["baselines"], *(f"{name}={','.join(paths)}" for name, paths in configs.items())]
         results = run_benchmark(
             policies,
@@ -420,6 +431,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--num-cpus is for a local Ray instance; a cluster at --address has its own CPUs")
     try:
         overrides = {k: v for k, v in (("seeds", args.seeds), ("out", args.out)) if v is not None}
+        if args.quick:
+            overrides["quick"] = True
         record = run_sweep(args.sweep, args.address, args.num_cpus, not args.no_progress, overrides, args.overwrite)
     except SweepError as exc:
         print(f"mm-envs sweep: {exc}", file=sys.stderr)

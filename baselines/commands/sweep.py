@@ -14,7 +14,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     :param p: the parser to add them to.
     """
-    p.add_argument("sweep", help="the sweep file (YAML; see baselines/sweeps/)")
+    p.add_argument(
+        "sweep",
+        help="the sweep file (YAML), or the name of a bundled one (baselines/sweeps/: sac_residual_wrapped_random1)",
+    )
     p.add_argument(
         "--address",
         default=None,
@@ -25,6 +28,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None, help="output directory instead of the file's out")
     p.add_argument("--overwrite", action="store_true", help="replace the sweep that the output directory holds already")
     p.add_argument("--no-progress", action="store_true", help="no progress output")
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="a smoke run: every trial a train --quick run, the benchmark of 10 starts per random suite",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

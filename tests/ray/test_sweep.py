@@ -182,3 +182,16 @@ def test_a_trial_is_a_run_spec_of_the_sweeps_keys(tmp_path: Path) -> None:
         )
     with pytest.raises(ValueError, match=r"time_limit_s \(--time-limit\) must be a finite number"):
         load_sweep(_write(tmp_path, "name: t\nbackend: sb3\nalgo: sac\ntime_limit_s: .nan\nseeds: [0]\n", "t.yml"))
+
+
+def test_a_bundled_sweep_is_found_by_name_from_any_directory(tmp_path: Path, monkeypatch) -> None:
+    from baselines.sweep import SWEEPS_DIR, load_sweep, trial_spec
+
+    monkeypatch.chdir(tmp_path)  # not the repository root
+    spec = load_sweep("sac_residual_wrapped_random1")
+    assert spec == load_sweep(SWEEPS_DIR / "sac_residual_wrapped_random1.yml")
+    with pytest.raises(ValueError, match=r"bundled sweeps, by name: \['sac_residual_wrapped_random1'\]"):
+        load_sweep("no_such_sweep")
+    # --quick: every trial a quick training run
+    quick = load_sweep("sac_residual_wrapped_random1", {"quick": True})
+    assert trial_spec(quick, {}, 0).quick and not trial_spec(spec, {}, 0).quick
