@@ -25,7 +25,7 @@ from mm_envs.scenario import ScenarioError
 from .curriculum import StartCurriculum, check_progress
 from .task import ParkingTask
 
-__all__ = ["BatchStarts", "autoreset_mode", "final_infos", "same_step_infos"]
+__all__ = ["BatchStarts", "StartCurriculumHooks", "autoreset_mode", "final_infos", "same_step_infos"]
 
 
 def _is_int(value: Any) -> bool:
@@ -220,3 +220,26 @@ def same_step_infos(
     merged["final_obs"], merged["_final_obs"] = final_obs, ended.copy()
     merged["final_info"], merged["_final_info"] = final_infos(infos, ended), ended.copy()
     return merged
+
+
+class StartCurriculumHooks:
+    """The start-curriculum methods of the batched faces, whose starts a :class:`BatchStarts`
+    (``self._starts``) draws."""
+
+    _starts: BatchStarts
+
+    def set_start_curriculum(self, curriculum: StartCurriculum | None) -> None:
+        """Move every start drawn from now on (reset and autoreset) through ``curriculum``, called
+        with the progress of :meth:`set_start_progress` (docs/environments.md, Start curricula);
+        ``None``: the scenario's starts. Starts given as ``options["state"]`` are kept as given.
+
+        :param curriculum: a :class:`~mm_envs.envs.curriculum.StartCurriculum`, or None.
+        """
+        self._starts.set_curriculum(curriculum)
+
+    def set_start_progress(self, progress: float) -> None:
+        """The training progress in [0, 1] the start curriculum is called with from now on.
+
+        :param progress: the share of the training run done.
+        """
+        self._starts.set_progress(progress)

@@ -16,10 +16,9 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from .actions import action_array
-from .autoreset import BatchStarts, check_num_envs, same_step_infos
+from .autoreset import BatchStarts, StartCurriculumHooks, check_num_envs, same_step_infos
 from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
-from .curriculum import StartCurriculum
 from .info import agent_arrays, violation_name_array
 from .lifecycle import ENDED_LIVE, fixed_agent_set, new_ended, start_episodes
 from .rendering import Renderer, robot_labels
@@ -28,7 +27,7 @@ from .task import EpisodeState, ParkingTask, StepBatch
 __all__ = ["BatchedParallelEnv", "batched_parallel_env"]
 
 
-class BatchedParallelEnv(EpisodeState):
+class BatchedParallelEnv(StartCurriculumHooks, EpisodeState):
     r"""B multi-agent parking episodes as arrays ``(B, n, ...)``: one simulation, one call per step.
 
     ## Description
@@ -144,22 +143,6 @@ class BatchedParallelEnv(EpisodeState):
     def agent_mask(self) -> np.ndarray:
         """(B, n) bool: the agents still acting in their env's episode (a copy)."""
         return self._ended == ENDED_LIVE
-
-    def set_start_curriculum(self, curriculum: StartCurriculum | None) -> None:
-        """Move every start drawn from now on (reset and autoreset) through ``curriculum``, called
-        with the progress of :meth:`set_start_progress` (docs/environments.md, Start curricula);
-        ``None``: the scenario's starts. Starts given as ``options["state"]`` are kept as given.
-
-        :param curriculum: a :class:`~mm_envs.envs.curriculum.StartCurriculum`, or None.
-        """
-        self._starts.set_curriculum(curriculum)
-
-    def set_start_progress(self, progress: float) -> None:
-        """The training progress in [0, 1] the start curriculum is called with from now on.
-
-        :param progress: the share of the training run done.
-        """
-        self._starts.set_progress(progress)
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None

@@ -23,10 +23,9 @@ from numba import njit
 from mm_envs.core._jit import JIT_NOALLOC
 
 from .actions import action_array
-from .autoreset import BatchStarts, check_num_envs, same_step_infos
+from .autoreset import BatchStarts, StartCurriculumHooks, check_num_envs, same_step_infos
 from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
-from .curriculum import StartCurriculum
 from .info import central_arrays
 from .records import PHYS_L, VIEW_ALL_PARKED, VIEW_COST, VIEW_LYAPUNOV, VIEW_SIZE, VIEW_VIOLATION
 from .rendering import Renderer, robot_labels
@@ -91,7 +90,7 @@ def _centralised_view(
         out[b, VIEW_LYAPUNOV] = L
 
 
-class MMParkingVectorEnv(VectorEnv):
+class MMParkingVectorEnv(StartCurriculumHooks, VectorEnv):
     """B copies of :class:`~mm_envs.envs.gym_env.MMParkingEnv` in one batched simulation.
 
     Differs from B separate envs only in speed: one compiled call steps every sub-env;
@@ -147,22 +146,6 @@ class MMParkingVectorEnv(VectorEnv):
         self._started = False
         self._true = np.ones(self.num_envs, dtype=np.bool_)
         self._false = np.zeros(self.num_envs, dtype=np.bool_)
-
-    def set_start_curriculum(self, curriculum: StartCurriculum | None) -> None:
-        """Move every start drawn from now on (reset and autoreset) through ``curriculum``, called
-        with the progress of :meth:`set_start_progress` (docs/environments.md, Start curricula);
-        ``None``: the scenario's starts. Starts given as ``options["state"]`` are kept as given.
-
-        :param curriculum: a :class:`~mm_envs.envs.curriculum.StartCurriculum`, or None.
-        """
-        self._starts.set_curriculum(curriculum)
-
-    def set_start_progress(self, progress: float) -> None:
-        """The training progress in [0, 1] the start curriculum is called with from now on.
-
-        :param progress: the share of the training run done.
-        """
-        self._starts.set_progress(progress)
 
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
