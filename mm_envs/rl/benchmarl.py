@@ -54,6 +54,7 @@ and :func:`pettingzoo_env_fun` is its env maker::
 from __future__ import annotations
 
 import copy
+import dataclasses
 import functools
 import warnings
 from collections.abc import Callable
@@ -71,6 +72,8 @@ _common = require("benchmarl.environments.common", "marl", "mm_envs.rl.benchmarl
 _transforms = require("torchrl.envs.transforms", "marl", "mm_envs.rl.benchmarl")
 _pettingzoo = require("torchrl.envs.libs.pettingzoo", "marl", "mm_envs.rl.benchmarl")
 _specs = require("torchrl.data", "marl", "mm_envs.rl.benchmarl")
+_objectives = require("torchrl.objectives", "marl", "mm_envs.rl.benchmarl")
+_algorithms = require("benchmarl.algorithms", "marl", "mm_envs.rl.benchmarl")
 _plot = require("matplotlib", "plot", "mm_envs.rl.benchmarl (evaluation videos)")
 try:  # TorchRL's CSV logger (BenchMARL's default) writes evaluation videos with it
     from torchvision.io import write_video as _write_video
@@ -82,6 +85,9 @@ __all__ = [
     "GROUP",
     "LiveAgents",
     "MMParkingPettingZooTaskClass",
+    "MaskedClipPPOLoss",
+    "MaskedMappo",
+    "MaskedMappoConfig",
     "MMParkingTask",
     "MMParkingTaskClass",
     "pettingzoo_env_fun",
@@ -145,6 +151,152 @@ class LiveAgents(_transforms.Transform):
 
     def _call(self, tensordict: Any) -> Any:
         return self.forward(tensordict)
+
+
+class MaskedClipPPOLoss(_objectives.ClipPPOLoss):
+    """TorchRL's ``ClipPPOLoss`` whose loss terms are means over the live agents of the sample.
+
+    Each ``loss_*`` term (objective, entropy, critic) is computed per frame and agent
+    (TorchRL's ``reduction="none"``: (B, n) once TorchRL dropped the trailing 1), then reduced
+    with the sample's ``mask_key`` (B, n): ``sum(term * mask) / max(sum(mask), 1)``. A dead
+    agent (mask False) thus weighs nothing in the value loss and the entropy bonus either, and
+    a batch of live agents only gives the plain means of ``ClipPPOLoss``. The value clipping
+    (``clip_value``) is per element in TorchRL, so it is kept out of the dead agents too; the
+    logged statistics (``clip_fraction``, ``entropy``, ``kl_approx``, ``ESS``) stay TorchRL's
+    means over every agent.
+
+    :param args: ``ClipPPOLoss``'s positional arguments (actor, critic).
+    :param mask_key: the (B, n) bool key of the agents that act, ``(group, "mask")``.
+    :param kwargs: ``ClipPPOLoss``'s keywords, except ``reduction`` (the per-sample terms
+        are what is masked).
+    """
+
+    # TorchRL's LossModule checks the networks it turns functional against the class's annotations
+    actor_network: Any
+    critic_network: Any
+    actor_network_params: Any
+    critic_network_params: Any
+    target_actor_network_params: Any
+    target_critic_network_params: Any
+
+    def __init__(self, *args: Any, mask_key: tuple[str, str] = (GROUP, "mask"), **kwargs: Any) -> None:
+        if kwargs.get("reduction", "none") != "none":
+            raise ValueError(
+                f"MaskedClipPPOLoss: reduction={kwargs['reduction']!r} is not taken (the loss reduces its "
+                "per-sample terms over the live agents itself)"
+            )
+        kwargs["reduction"] = "none"
+        super().__init__(*args, **kwargs)
+        self.mask_key = mask_key
+
+    def forward(self, tensordict: Any) -> Any:
+        """``ClipPPOLoss``'s outputs, every ``loss_*`` a mean over the live agents.
+
+        :param tensordict: a sample holding ``mask_key`` beside ``ClipPPOLoss``'s inputs.
+        """
+        mask = tensordict.get(self.mask_key, None)
+        if mask is None:
+            raise KeyError(
+                f"MaskedClipPPOLoss: the sample has no {self.mask_key!r} entry (the agents that act); "
+                "it comes from MMParkingTorchRLEnv"
+            )
+        out = super().forward(tensordict)
+        weight = mask.to(torch.float32)
+        live = weight.sum().clamp_min(1.0)  # a sample always holds a live agent; 1 guards an empty one
+        for key in [k for k in out.keys() if isinstance(k, str) and k.startswith("loss_")]:
+            term = out.get(key)
+            if term.numel() != weight.numel():
+                raise ValueError(
+                    f"MaskedClipPPOLoss: {key} has shape {tuple(term.shape)}, the mask {self.mask_key!r} "
+                    f"{tuple(mask.shape)}: one term per frame and agent was expected"
+                )
+            out.set(key, (term.reshape(weight.shape) * weight).sum() / live)
+        return out
+
+
+class MaskedMappo(_algorithms.Mappo):
+    """BenchMARL's MAPPO with :class:`MaskedClipPPOLoss`: the objective, the critic and the
+    entropy terms are means over the live agents (``(group, "mask")``) of each minibatch.
+
+    The GAE of a batch treats an agent's finish as its termination: with the fixed agent set
+    the env flags an agent ``terminated`` only on its env's last step, so a robot that parks
+    (or fails) earlier would bootstrap its last live steps' advantages and value targets from
+    its dead frames (their rewards and the values the masked critic is never fitted on).
+    Built by :class:`MaskedMappoConfig`; its keywords are those of BenchMARL's ``Mappo``.
+    """
+
+    def process_batch(self, group: str, batch: Any) -> Any:
+        """BenchMARL's batch processing (GAE), with ``("next", group, "terminated")`` and
+        ``"done"`` set for an agent live at a frame and dead at the next, while its own flags
+        were not set: it finished before its env did, so it parked or failed (the time limit
+        ends every agent of an env on one step, flagged by the env).
+
+        :param group: the agent group.
+        :param batch: a collected batch (envs, frames) of the group.
+        """
+        mask, next_mask = batch.get((group, "mask"), None), batch.get(("next", group, "mask"), None)
+        if mask is None or next_mask is None:
+            raise KeyError(
+                f"MaskedMappo: the batch has no ({group!r}, 'mask') and ('next', {group!r}, 'mask') entries "
+                "(the agents that act); they come from MMParkingTorchRLEnv"
+            )
+        done = batch.get(("next", group, "done"))
+        finished = (mask & ~next_mask).unsqueeze(-1) & ~done
+        batch.set(("next", group, "terminated"), batch.get(("next", group, "terminated")) | finished)
+        batch.set(("next", group, "done"), done | finished)
+        return super().process_batch(group, batch)
+
+    def _get_loss(self, group: str, policy_for_loss: Any, continuous: bool) -> tuple[Any, bool]:
+        """BenchMARL's MAPPO loss (its arguments, keys and GAE) as a :class:`MaskedClipPPOLoss`.
+
+        :param group: the agent group.
+        :param policy_for_loss: the group's actor.
+        :param continuous: whether the actions are continuous.
+        """
+        loss_module = MaskedClipPPOLoss(
+            actor=policy_for_loss,
+            critic=self.get_critic(group),
+            mask_key=(group, "mask"),
+            clip_epsilon=self.clip_epsilon,
+            entropy_coeff=self.entropy_coef,
+            critic_coeff=self.critic_coef,
+            loss_critic_type=self.loss_critic_type,
+            normalize_advantage=False,
+        )
+        loss_module.set_keys(
+            reward=(group, "reward"),
+            action=(group, "action"),
+            done=(group, "done"),
+            terminated=(group, "terminated"),
+            advantage=(group, "advantage"),
+            value_target=(group, "value_target"),
+            value=(group, "state_value"),
+            sample_log_prob=(group, "log_prob"),
+        )
+        loss_module.make_value_estimator(
+            _objectives.ValueEstimators.GAE, gamma=self.experiment_config.gamma, lmbda=self.lmbda
+        )
+        return loss_module, False
+
+
+@dataclasses.dataclass
+class MaskedMappoConfig(_algorithms.MappoConfig):
+    """The configuration of :class:`MaskedMappo`: BenchMARL's ``MappoConfig`` fields, and its
+    YAML defaults (``benchmarl/conf/algorithm/mappo.yaml``) by :meth:`get_from_yaml`."""
+
+    @staticmethod
+    def associated_class() -> type[MaskedMappo]:
+        return MaskedMappo
+
+    @classmethod
+    def get_from_yaml(cls, path: str | None = None) -> MaskedMappoConfig:
+        """The config of a YAML file, or of BenchMARL's MAPPO defaults.
+
+        :param path: a YAML file of ``MappoConfig`` fields; ``None`` for BenchMARL's ``mappo.yaml``.
+        """
+        if path is None:
+            return cls(**_algorithms.MappoConfig._load_from_yaml("mappo"))
+        return super().get_from_yaml(path)
 
 
 class MMParkingTaskClass(_common.TaskClass):

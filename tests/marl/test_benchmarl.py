@@ -8,6 +8,7 @@ pytest.importorskip("benchmarl")
 import torch  # noqa: E402
 from benchmarl.algorithms import IppoConfig, MappoConfig  # noqa: E402
 from benchmarl.experiment import Experiment, ExperimentConfig  # noqa: E402
+from benchmarl.experiment.callback import Callback  # noqa: E402
 from benchmarl.models.mlp import MlpConfig  # noqa: E402
 from torchrl.envs import SerialEnv  # noqa: E402
 from torchrl.envs.libs.pettingzoo import PettingZooWrapper  # noqa: E402
@@ -259,3 +260,185 @@ def test_benchmarls_default_rendering_does_not_crash_an_experiment(tmp_path) -> 
         experiment.run()
         assert list(tmp_path.rglob("*.mp4")), "a video was expected with torchvision.io.write_video"
     assert experiment.n_iters_performed == 1
+
+
+# ---------------------------------------------------------------------- masked MAPPO
+
+
+class _KeepFirstBatch(Callback):
+    """Keeps the first collected batch (the frames the losses are tested on)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.batch = None
+
+    def on_batch_collected(self, batch) -> None:
+        if self.batch is None:
+            self.batch = batch.clone()
+
+
+@pytest.fixture(scope="module")
+def mappo_run(tmp_path_factory):
+    """One iteration of the masked MAPPO on scenario1 (960 frames, 2 envs): near the LbCS robot 1
+    parks at step ~427, so the batch holds dead agents; the entropy bonus is on (BenchMARL's
+    default weighs it 0) so that its term is tested too."""
+    from mm_envs.rl.benchmarl import MaskedMappoConfig
+
+    cfg = _small_experiment_config(tmp_path_factory.mktemp("mappo"))
+    cfg.max_n_iters = 1
+    cfg.on_policy_collected_frames_per_batch = 960
+    cfg.on_policy_minibatch_size = 480
+    keep = _KeepFirstBatch()
+    algorithm = MaskedMappoConfig.get_from_yaml()
+    algorithm.entropy_coef = 0.01
+    experiment = Experiment(
+        task=MMParkingTask.SCENARIO1.get_task({"action_mode": "residual", "action_scale": [0.01] * 4}),
+        algorithm_config=algorithm,
+        model_config=MlpConfig.get_from_yaml(),
+        critic_model_config=MlpConfig.get_from_yaml(),
+        seed=0,
+        config=cfg,
+        callbacks=[keep],
+    )
+    experiment.run()
+    assert experiment.n_iters_performed == 1
+    return experiment, keep.batch
+
+
+def _losses(experiment):
+    """The masked MAPPO loss of the run, and BenchMARL's own (``Mappo._get_loss``) on the same networks."""
+    from benchmarl.algorithms.mappo import Mappo
+
+    masked = experiment.losses[GROUP]
+    algorithm = experiment.algorithm
+    plain, _ = Mappo._get_loss(algorithm, GROUP, algorithm.get_policy_for_loss(GROUP), True)
+    plain.load_state_dict(masked.state_dict())
+    return masked, plain
+
+
+def _sample(experiment, batch):
+    """The batch as the optimizer samples it: BenchMARL's GAE, flattened, through ``LiveAgents``."""
+    from mm_envs.rl.benchmarl import LiveAgents
+
+    processed = experiment.algorithm.process_batch(GROUP, batch.clone()).reshape(-1)
+    return LiveAgents(GROUP)(processed)
+
+
+def _terms_and_grads(loss, sample):
+    """Every ``loss_*`` term of the sample and the gradients of their sum (seeded: the entropy of
+    the TanhNormal is a Monte Carlo estimate)."""
+    loss.zero_grad()
+    torch.manual_seed(7)
+    out = loss(sample.clone())
+    terms = {k: out[k] for k in out.keys() if k.startswith("loss_")}
+    sum(terms.values()).backward()
+    grads = [torch.zeros_like(p) if p.grad is None else p.grad.clone() for p in loss.parameters()]
+    loss.zero_grad()
+    return {k: v.detach() for k, v in terms.items()}, grads
+
+
+def _with_dead_agents_changed(batch):
+    """The batch with the dead agents' rewards, observations and old log-probabilities changed."""
+    changed = batch.clone()
+    dead = ~changed.get((GROUP, "mask"))
+    for key, shift in [(("next", GROUP, "reward"), 100.0), ((GROUP, "observation"), 1.0), ((GROUP, "log_prob"), 3.0)]:
+        value = changed.get(key)
+        where = dead.reshape(*dead.shape, *([1] * (value.ndim - dead.ndim)))
+        changed.set(key, torch.where(where, value + shift, value))
+    return changed
+
+
+def test_masked_mappo_losses_and_gradients_ignore_dead_agents(mappo_run) -> None:
+    from benchmarl.algorithms.mappo import Mappo
+
+    from mm_envs.rl.benchmarl import MaskedClipPPOLoss
+
+    experiment, batch = mappo_run
+    masked, plain = _losses(experiment)
+    assert type(masked) is MaskedClipPPOLoss and type(plain) is not MaskedClipPPOLoss
+    mask = batch.get((GROUP, "mask"))
+    assert not mask.all() and mask.any(-1).all()  # dead agents, never a frame without a live one
+    changed_batch = _with_dead_agents_changed(batch)
+    sample, changed = _sample(experiment, batch), _sample(experiment, changed_batch)
+    # the change reaches the dead agents' value targets, and their actor inputs
+    dead = ~sample.get((GROUP, "mask"))
+    target, target_changed = sample.get((GROUP, "value_target")), changed.get((GROUP, "value_target"))
+    assert not torch.allclose(target[dead], target_changed[dead])
+    assert torch.equal(target[~dead], target_changed[~dead])
+    # which needs the finish of an agent as its termination in the GAE: with the env's flags only
+    # (BenchMARL's processing) its last live steps bootstrap from its dead frames
+    finished = sample.get((GROUP, "mask")) & ~sample.get(("next", GROUP, "mask"))
+    assert finished.any() and sample.get(("next", GROUP, "terminated")).squeeze(-1)[finished].all()
+    leaky = [Mappo.process_batch(experiment.algorithm, GROUP, b.clone()).reshape(-1) for b in (batch, changed_batch)]
+    assert not torch.allclose(*(b.get((GROUP, "value_target"))[~dead] for b in leaky))
+    terms, grads = _terms_and_grads(masked, sample)
+    terms_changed, grads_changed = _terms_and_grads(masked, changed)
+    assert set(terms) == {"loss_objective", "loss_critic", "loss_entropy"}
+    for key in terms:
+        torch.testing.assert_close(terms[key], terms_changed[key], msg=key)
+    assert any(g.abs().sum() > 0 for g in grads)
+    for g, g_changed in zip(grads, grads_changed, strict=True):
+        torch.testing.assert_close(g, g_changed)
+    # BenchMARL's own loss: the same change moves its critic and entropy terms and the gradients
+    plain_terms, plain_grads = _terms_and_grads(plain, sample)
+    plain_changed, plain_grads_changed = _terms_and_grads(plain, changed)
+    for key in ("loss_critic", "loss_entropy"):
+        assert not torch.allclose(plain_terms[key], plain_changed[key]), key
+    assert not all(torch.allclose(a, b) for a, b in zip(plain_grads, plain_grads_changed, strict=True))
+
+
+def test_masked_mappo_terms_are_means_over_live_agents(mappo_run) -> None:
+    experiment, batch = mappo_run
+    masked, plain = _losses(experiment)
+    sample = _sample(experiment, batch)
+    mask = sample.get((GROUP, "mask"))
+    torch.manual_seed(7)
+    terms = masked(sample.clone())
+    # TorchRL's per-sample terms (reduction "none"), averaged over the live agents by indexing
+    plain.reduction = "none"
+    torch.manual_seed(7)
+    per_sample = plain(sample.clone())
+    for key in ("loss_objective", "loss_critic", "loss_entropy"):
+        assert per_sample[key].shape == mask.shape, key
+        torch.testing.assert_close(terms[key], per_sample[key][mask].mean(), msg=key)
+    # the critic term by hand: critic_coef * (value target - V(state))^2 over the live agents
+    with masked.critic_network_params.to_module(masked.critic_network):
+        value = masked.critic_network(sample.clone()).get((GROUP, "state_value"))
+    by_hand = (sample.get((GROUP, "value_target")) - value).pow(2).squeeze(-1)[mask].mean()
+    torch.testing.assert_close(terms["loss_critic"], experiment.algorithm.critic_coef * by_hand)
+    # and differs from BenchMARL's mean over every agent
+    plain.reduction = "mean"
+    assert not torch.allclose(terms["loss_critic"], plain(sample.clone())["loss_critic"])
+
+
+def test_masked_mappo_on_live_agents_is_benchmarls_loss(mappo_run) -> None:
+    experiment, batch = mappo_run
+    masked, plain = _losses(experiment)
+    sample = _sample(experiment, batch)
+    live = sample[sample.get((GROUP, "mask")).all(-1)]
+    assert 0 < live.shape[0] < sample.shape[0]
+    torch.manual_seed(7)
+    ours = masked(live.clone())
+    torch.manual_seed(7)
+    theirs = plain(live.clone())
+    for key in ("loss_objective", "loss_critic", "loss_entropy"):
+        torch.testing.assert_close(ours[key], theirs[key], msg=key)
+
+
+def test_masked_mappo_config_is_benchmarls_mappo_config() -> None:
+    from benchmarl.algorithms.mappo import Mappo
+
+    from mm_envs.rl.benchmarl import MaskedClipPPOLoss, MaskedMappo, MaskedMappoConfig
+
+    ours, theirs = MaskedMappoConfig.get_from_yaml(), MappoConfig.get_from_yaml()
+    assert isinstance(ours, MappoConfig) and vars(ours) == vars(theirs)
+    assert MaskedMappoConfig.associated_class() is MaskedMappo and issubclass(MaskedMappo, Mappo)
+    with pytest.raises(ValueError, match="reduction='mean' is not taken"):
+        MaskedClipPPOLoss(None, None, reduction="mean")
+
+
+def test_the_masked_loss_needs_the_mask(mappo_run) -> None:
+    experiment, batch = mappo_run
+    sample = _sample(experiment, batch).exclude((GROUP, "mask"))
+    with pytest.raises(KeyError, match="no \\('agents', 'mask'\\) entry"):
+        experiment.losses[GROUP](sample)
