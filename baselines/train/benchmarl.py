@@ -5,12 +5,13 @@
 One BenchMARL experiment on the task :class:`mm_envs.rl.benchmarl.MMParkingTask` of the scenario
 (the native batched TorchRL env): one actor shared by every robot (parameter sharing) and a
 critic that sees the centralised ``state`` (every agent's observation): MASAC's Q(state, every
-action), MAPPO's V(state). Hyperparameters come from ``baselines/hyperparams/{masac,mappo}.yml``,
+action), MAPPO's V(state). MAPPO is :class:`mm_envs.rl.benchmarl.MaskedMappo` (dead agents out
+of every loss term; docs/environments.md, Dead slots). Hyperparameters come from ``baselines/hyperparams/{masac,mappo}.yml``,
 keyed by scenario:
 
 * ``task``: :class:`~mm_envs.envs.config.EnvConfig` keywords of the task;
 * ``experiment``: fields of BenchMARL's ``ExperimentConfig`` over its YAML defaults;
-* ``algorithm``: fields of ``MasacConfig`` / ``MappoConfig`` over theirs;
+* ``algorithm``: fields of ``MasacConfig`` / ``MappoConfig`` (``MaskedMappoConfig``) over theirs;
 * ``model``: fields of ``MlpConfig`` (actor and critic) over its defaults;
 * ``time_limit_s``, ``eval_every`` (frames: steps of one env), ``eval_episodes``.
 
@@ -57,7 +58,9 @@ _utils = require("benchmarl.utils", "marl", "training with BenchMARL")
 __all__ = ["BenchmarlBackend", "ValidationCallback"]
 
 _SETTINGS = ("task", "experiment", "algorithm", "model", "time_limit_s", "eval_every", "eval_episodes")
-_ALGO_CONFIGS = {"masac": _algorithms.MasacConfig, "mappo": _algorithms.MappoConfig}
+# MAPPO: the task's masked MAPPO, every loss term a mean over live agents (BenchMARL's own
+# averages its critic and entropy terms over dead agents too)
+_ALGO_CONFIGS = {"masac": _algorithms.MasacConfig, "mappo": _tasks.MaskedMappoConfig}
 
 
 class _TimeUp(Exception):

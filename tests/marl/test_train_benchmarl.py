@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -133,9 +134,12 @@ def test_shipped_masac_policy_loads_and_runs() -> None:
 
 @pytest.mark.parametrize("algo", ["masac", "mappo"])
 def test_a_quick_run_validates_and_leaves_a_policy_the_benchmark_takes(tmp_path: Path, algo: str) -> None:
+    from benchmarl.algorithms import MasacConfig
+
     from baselines.benchmark import run_benchmark
     from baselines.train.spec import QUICK
     from mm_envs.cli import main
+    from mm_envs.rl.benchmarl import MaskedMappoConfig
 
     out = tmp_path / algo
     argv = ["train", "--backend", "benchmarl", "--algo", algo, "--quick", "--scenario", "random2", "--out", str(out)]
@@ -146,3 +150,10 @@ def test_a_quick_run_validates_and_leaves_a_policy_the_benchmark_takes(tmp_path:
     assert evals["episodes"] == 5 and len(evals["evaluations"]) >= 1
     res, _ = run_benchmark([f"q={out / 'best_policy.pt'}"], episodes=2, out=None, suites=["random2"], progress=False)
     assert "skipped" not in res["suites"]["random2"]["policies"]["q"]
+    # the algorithm the run used, as BenchMARL recorded it: MAPPO is the masked one
+    (config_file,) = (out / "benchmarl").glob("*/config.pkl")
+    with config_file.open("rb") as fh:
+        for _ in range(3):  # task, task config, algorithm config
+            algorithm = pickle.load(fh)
+    expected = {"masac": MasacConfig, "mappo": MaskedMappoConfig}[algo]
+    assert type(algorithm) is expected
