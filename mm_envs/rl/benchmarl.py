@@ -2,14 +2,13 @@
 
 Usage, with nothing else to write::
 
-    from benchmarl.algorithms import MappoConfig
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models.mlp import MlpConfig
-    from mm_envs.rl.benchmarl import MMParkingTask
+    from mm_envs.rl.benchmarl import MaskedMappoConfig, MMParkingTask
 
     Experiment(
         task=MMParkingTask.RANDOM2.get_task(),  # or get_task({"action_mode": "acceleration"})
-        algorithm_config=MappoConfig.get_from_yaml(),
+        algorithm_config=MaskedMappoConfig.get_from_yaml(),  # or BenchMARL's MasacConfig, MappoConfig
         model_config=MlpConfig.get_from_yaml(),
         critic_model_config=MlpConfig.get_from_yaml(),
         seed=0,
@@ -35,11 +34,15 @@ task's replay buffer keeps them out of the losses through :class:`LiveAgents` (a
 to every sample, with BenchMARL's default arguments, nothing to pass): MASAC's losses
 (TorchRL's ``SACLoss``: actor, Q-values, temperature) are means weighted by
 ``priority_weight``, which is set to each agent's ``mask`` (0 for a dead agent), so a
-dead agent weighs nothing; MAPPO's ``ClipPPOLoss`` takes no weights (its means run over
-every agent, and BenchMARL builds it with ``reduction="mean"``), so there a dead agent's
-``advantage`` is set to 0: its policy-gradient term vanishes, while the value and the
-entropy terms still average over it (masking those needs a loss of other reductions,
-which BenchMARL's ``Mappo`` does not let a task choose).
+dead agent weighs nothing. ``ClipPPOLoss`` takes no weights, so for MAPPO the package has
+its own, :class:`MaskedMappoConfig` (:class:`MaskedMappo`, :class:`MaskedClipPPOLoss`):
+the objective, the critic and the entropy terms are means over the live agents of each
+minibatch, and the GAE treats an agent's finish as its termination (the env flags it only
+on its env's last step), so a dead agent's frames reach no term. BenchMARL's own
+``MappoConfig`` runs on the tasks too, masked in part only: ``LiveAgents`` sets a dead
+agent's ``advantage`` to 0 (its policy-gradient term vanishes), while the value and the
+entropy terms still average over it and the GAE of its last live steps bootstraps from
+its dead frames.
 
 TorchRL's ``PettingZooWrapper`` over one :func:`mm_envs.parallel_env` per env (batched by
 BenchMARL in a ``SerialEnv``, or a ``ParallelEnv`` with ``parallel_collection``) stays
@@ -116,7 +119,8 @@ class LiveAgents(_transforms.Transform):
     sample, ``priority_weight`` (B, n) becomes each agent's ``(group, "mask")`` of the frame
     (times the prioritized sampler's weight when there is one), which TorchRL's ``SACLoss``
     uses for weighted means, and ``(group, "advantage")``, where present (MAPPO), is set to 0
-    for a dead agent (module docstring: what that leaves).
+    for a dead agent (module docstring: what that leaves with BenchMARL's ``MappoConfig``,
+    and :class:`MaskedMappoConfig`, which masks every term).
 
     A frame always holds a live agent (an env ends when its last agent finishes), so the
     weights never sum to 0.
