@@ -437,8 +437,10 @@ def test_masked_mappo_config_is_benchmarls_mappo_config() -> None:
         MaskedClipPPOLoss(None, None, reduction="mean")
 
 
-def test_the_masked_loss_needs_the_mask(mappo_run) -> None:
+def test_the_masked_mappo_needs_the_mask(mappo_run) -> None:
     experiment, batch = mappo_run
     sample = _sample(experiment, batch).exclude((GROUP, "mask"))
     with pytest.raises(KeyError, match="no \\('agents', 'mask'\\) entry"):
         experiment.losses[GROUP](sample)
+    with pytest.raises(KeyError, match="MaskedMappo: the batch has no"):
+        experiment.algorithm.process_batch(GROUP, batch.exclude(("next", GROUP, "mask")))
