@@ -87,6 +87,7 @@ __all__ = [
     "DEFAULT_CONFIG",
     "GROUP",
     "LiveAgents",
+    "mark_finished",
     "MMParkingPettingZooTaskClass",
     "MaskedClipPPOLoss",
     "MaskedMappo",
@@ -114,6 +115,30 @@ def _warn_no_video() -> None:
     )
 
 
+def mark_finished(td: Any, group: str, who: str) -> None:
+    """Set ``("next", group, "terminated")`` and ``"done"`` for an agent live at a frame and
+    dead at the next whose own flags were not set: it finished (parked or failed) before its
+    env did, and the env flags a finished agent only when the env ends (the fixed agent set).
+    Without it a value or Q target of the agent's last live step would bootstrap from its dead
+    frames, whose values no masked loss trains. (The time limit ends every agent of an env on
+    one step, flagged by the env itself.)
+
+    :param td: frames or transitions with ``(group, "mask")`` and ``("next", group, "mask")``.
+    :param group: the agent group.
+    :param who: the caller, for the message of a missing mask.
+    """
+    mask, next_mask = td.get((group, "mask"), None), td.get(("next", group, "mask"), None)
+    if mask is None or next_mask is None:
+        raise KeyError(
+            f"{who}: the batch has no ({group!r}, 'mask') and ('next', {group!r}, 'mask') entries "
+            "(the agents that act); they come from MMParkingTorchRLEnv"
+        )
+    done = td.get(("next", group, "done"))
+    finished = (mask & ~next_mask).unsqueeze(-1) & ~done
+    td.set(("next", group, "terminated"), td.get(("next", group, "terminated")) | finished)
+    td.set(("next", group, "done"), done | finished)
+
+
 class LiveAgents(_transforms.Transform):
     """A replay-buffer transform that keeps dead agents out of BenchMARL's losses: on every
     sample, ``priority_weight`` (B, n) becomes each agent's ``(group, "mask")`` of the frame
@@ -122,8 +147,10 @@ class LiveAgents(_transforms.Transform):
     for a dead agent (module docstring: what that leaves with BenchMARL's ``MappoConfig``,
     and :class:`MaskedMappoConfig`, which masks every term).
 
-    A frame always holds a live agent (an env ends when its last agent finishes), so the
-    weights never sum to 0.
+    On a transition (MASAC's replay) it also marks an agent that finished at it as terminated
+    (:func:`mark_finished`), so that its Q target does not bootstrap from its dead frames. A
+    frame always holds a live agent (an env ends when its last agent finishes), so the weights
+    never sum to 0.
 
     :param group: the agent group.
     """
@@ -143,6 +170,8 @@ class LiveAgents(_transforms.Transform):
                 f"LiveAgents: the sample has no ({self.group!r}, 'mask') entry (the agents that act); "
                 "it comes from MMParkingTorchRLEnv"
             )
+        if tensordict.get(("next", self.group, "mask"), None) is not None:  # a transition (MASAC's replay)
+            mark_finished(tensordict, self.group, "LiveAgents")
         weight = mask.to(torch.float32)
         prior = tensordict.get("priority_weight", None)
         if prior is not None and prior.shape != weight.shape:  # the prioritized sampler's (B,) weights
@@ -238,16 +267,7 @@ class MaskedMappo(_algorithms.Mappo):
         :param group: the agent group.
         :param batch: a collected batch (envs, frames) of the group.
         """
-        mask, next_mask = batch.get((group, "mask"), None), batch.get(("next", group, "mask"), None)
-        if mask is None or next_mask is None:
-            raise KeyError(
-                f"MaskedMappo: the batch has no ({group!r}, 'mask') and ('next', {group!r}, 'mask') entries "
-                "(the agents that act); they come from MMParkingTorchRLEnv"
-            )
-        done = batch.get(("next", group, "done"))
-        finished = (mask & ~next_mask).unsqueeze(-1) & ~done
-        batch.set(("next", group, "terminated"), batch.get(("next", group, "terminated")) | finished)
-        batch.set(("next", group, "done"), done | finished)
+        mark_finished(batch, group, "MaskedMappo")
         return super().process_batch(group, batch)
 
     def _get_loss(self, group: str, policy_for_loss: Any, continuous: bool) -> tuple[Any, bool]:

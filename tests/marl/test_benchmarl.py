@@ -444,3 +444,28 @@ def test_the_masked_mappo_needs_the_mask(mappo_run) -> None:
         experiment.losses[GROUP](sample)
     with pytest.raises(KeyError, match="MaskedMappo: the batch has no"):
         experiment.algorithm.process_batch(GROUP, batch.exclude(("next", GROUP, "mask")))
+
+
+def test_a_transition_where_an_agent_finishes_is_terminal_for_it() -> None:
+    """MASAC's replay: the Q target of an agent's last live step must not bootstrap from its dead
+    frames (no masked loss trains their Q-values), so LiveAgents marks it terminated there."""
+    from tensordict import TensorDict
+
+    from mm_envs.rl.benchmarl import LiveAgents
+
+    # 3 transitions x 3 agents: live -> dead (finished), live -> live, dead -> dead
+    mask = torch.tensor([[True, True, False]] * 3)
+    next_mask = torch.tensor([[False, True, False]] * 3)
+    flags = torch.zeros(3, 3, 1, dtype=torch.bool)
+    td = TensorDict(
+        {
+            GROUP: {"mask": mask},
+            "next": {GROUP: {"mask": next_mask, "terminated": flags.clone(), "done": flags.clone()}},
+        },
+        batch_size=[3],
+    )
+    out = LiveAgents(GROUP)(td)
+    want = torch.tensor([[True, False, False]] * 3).unsqueeze(-1)
+    assert torch.equal(out.get(("next", GROUP, "terminated")), want)
+    assert torch.equal(out.get(("next", GROUP, "done")), want)
+    assert torch.equal(out.get("priority_weight"), mask.float())
