@@ -637,8 +637,6 @@ def _parse(data: dict[str, Any], source: str) -> Scenario:
         else:
             seen[r.name] = i
 
-    if "extra_bay_lines" in data:
-        p.extra_bay_lines = _read_bay(rd, data["extra_bay_lines"], "extra_bay_lines")
     if "random_start" in data:
         p.random_start = _read_random_start(rd, data["random_start"])
         if isinstance(data["random_start"], dict):

@@ -180,7 +180,7 @@ def test_a_trial_is_a_run_spec_of_the_sweeps_keys(tmp_path: Path) -> None:
         load_sweep(
             _write(tmp_path, "name: b\nbackend: benchmarl\nalgo: masac\nnum_env_runners: 2\nseeds: [0]\n", "b.yml")
         )
-    with pytest.raises(ValueError, match=r"time_limit_s \(--time-limit\) must be a finite number"):
+    with pytest.raises(ValueError, match=r"time_limit_s \(--wall-time\) must be a finite number"):
         load_sweep(_write(tmp_path, "name: t\nbackend: sb3\nalgo: sac\ntime_limit_s: .nan\nseeds: [0]\n", "t.yml"))
 
 
