@@ -1,0 +1,3 @@
+# the mm-envs BenchMARL task scenario2 (mm_envs.rl.benchmarl.MMParkingTask.SCENARIO2): EnvConfig keywords,
+# DEFAULT_CONFIG; any other EnvConfig keyword is a task override (docs/environments.md)
+action_mode: residual
