@@ -133,11 +133,13 @@ def hydra_arguments(argv: Sequence[str]) -> list[str]:
                 f"{arg!r}: this entry point sets hydra.searchpath to BenchMARL's configs plus {CONFIG_SEARCHPATH}; "
                 "to search more directories, run python -m benchmarl.run with the overrides of docs/environments.md"
             )
-    choice = next((a.split("=", 1)[1] for a in args if a.startswith("task=")), None)
+    choice = next((a.split("=", 1)[1] for a in args if a.startswith("task=")), "")
+    # one task, or a sweep of them (-m task=mm_envs/random1,mm_envs/random2): all of them mm-envs tasks
+    ours = all(name in TASKS for name in choice.split(","))
     out = []
     for arg in args:
         match = _TASK_OVERRIDE.match(arg)
-        if choice in TASKS and match:
+        if ours and match:
             key = match["key"]
             if key not in _OPTIONS:
                 raise UsageError(f"{arg!r}: task={choice} has no option {key!r}; the options: {sorted(_OPTIONS)}")

@@ -134,6 +134,11 @@ def test_overrides_of_other_tasks_pass_unchanged() -> None:
         "++task.dt=0.1",
         "+task.substeps=2",
     ]
+    # a sweep of mm-envs tasks (-m) takes the same overrides
+    assert hydra_arguments(["task=mm_envs/random1,mm_envs/random2", "task.dt=0.1"])[1] == "++task.dt=0.1"
+    with pytest.raises(UsageError, match="no option 'dtt'"):
+        hydra_arguments(["task=mm_envs/random1,mm_envs/random2", "task.dtt=0.1"])
+    assert hydra_arguments(["task=mm_envs/random1,vmas/balance", "task.dt=0.1"])[1] == "task.dt=0.1"
     with pytest.raises(UsageError, match="hydra.searchpath"):
         hydra_arguments(["task=mm_envs/random1", "hydra.searchpath=[file:///tmp]"])
 
