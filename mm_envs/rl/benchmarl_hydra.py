@@ -124,7 +124,7 @@ def hydra_arguments(argv: Sequence[str]) -> list[str]:
     task overrides of an mm-envs task checked and made ``++task.KEY`` (add or override).
 
     :param argv: the arguments after the program's name.
-    :raises UsageError: an unknown task option, or a search path or callback of the user's.
+    :raises UsageError: an unknown option of an mm-envs task, or a search path of the user's.
     """
     args = list(argv)
     for arg in args:
@@ -143,7 +143,7 @@ def hydra_arguments(argv: Sequence[str]) -> list[str]:
             key = match["key"]
             if key not in _OPTIONS:
                 raise UsageError(f"{arg!r}: task={choice} has no option {key!r}; the options: {sorted(_OPTIONS)}")
-            if match["prefix"] == "" and match["rest"] is not None and match["rest"].startswith("="):
+            if match["prefix"] == "" and "=" in arg:  # task.KEY=... and task.KEY.SUB=...
                 arg = "++" + arg
         out.append(arg)
     return [*out, f"hydra.searchpath=[{CONFIG_SEARCHPATH}]", _CALLBACK]

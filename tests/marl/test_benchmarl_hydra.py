@@ -19,6 +19,7 @@ from hydra import compose, initialize_config_dir  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
 import mm_envs  # noqa: E402
+from mm_envs.envs.config import EnvConfig  # noqa: E402
 from mm_envs.rl.benchmarl import DEFAULT_CONFIG, MMParkingTask  # noqa: E402
 from mm_envs.rl.benchmarl_hydra import (  # noqa: E402
     TASKS,
@@ -141,6 +142,18 @@ def test_overrides_of_other_tasks_pass_unchanged() -> None:
     assert hydra_arguments(["task=mm_envs/random1,vmas/balance", "task.dt=0.1"])[1] == "task.dt=0.1"
     with pytest.raises(UsageError, match="hydra.searchpath"):
         hydra_arguments(["task=mm_envs/random1", "hydra.searchpath=[file:///tmp]"])
+
+
+def test_a_nested_override_reaches_the_env() -> None:
+    cfg = _compose(
+        "algorithm=mappo", "task=mm_envs/random1", "task.reward_weights.parking=5", "task.action_scale=[1,2,3,4]"
+    )
+    task = load_task_config_from_hydra(cfg.task, "mm_envs/random1")
+    config = task.get_env_fun(1, True, 0, "cpu")()._env.config
+    assert (
+        config.reward_weights.parking == 5 and config.reward_weights.violation == EnvConfig().reward_weights.violation
+    )  # the others stay
+    assert config.action_scale == (1, 2, 3, 4)
 
 
 def test_the_callback_refuses_a_bad_value_with_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
