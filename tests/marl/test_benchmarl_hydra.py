@@ -164,3 +164,15 @@ def test_the_callback_refuses_a_bad_value_with_exit_2(capsys: pytest.CaptureFixt
     err = capsys.readouterr().err.strip()
     assert err.startswith("task=mm_envs/random4: ") and "robot_dropout" in err and "\n" not in err
     assert OmegaConf.select(cfg, "task.robot_dropout") == 2.0
+
+
+def test_without_hydra_the_import_names_the_extra() -> None:
+    code = (
+        "import sys; sys.modules['hydra'] = None\n"  # Hydra not installed
+        "from mm_envs.core._extras import MissingExtraError\n"
+        "try:\n    import mm_envs.rl.benchmarl_hydra\n"
+        "except MissingExtraError as exc:\n    print(exc)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env=ENV)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "mm_envs.rl.benchmarl_hydra needs hydra" in proc.stdout and 'pip install "mm-envs[marl]"' in proc.stdout
