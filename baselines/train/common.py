@@ -22,7 +22,6 @@ selection, the wall-time limit, the run's records and the checkpoints' metadata.
 from __future__ import annotations
 
 import ast
-import importlib
 import json
 import shlex
 import sys
@@ -39,6 +38,7 @@ from mm_envs.core._extras import require
 from mm_envs.envs.config import EnvConfig
 from mm_envs.envs.curriculum import CURRICULA, StartCurriculum
 from mm_envs.eval import LyapunovPolicy, evaluate, suite_starts
+from mm_envs.eval.policy import import_attr
 
 __all__ = [
     "ACTIVATIONS",
@@ -443,14 +443,7 @@ def make_curriculum(spec: str) -> StartCurriculum:
     module_name, sep, attr = spec.partition(":")
     if not sep or not module_name or not attr:
         raise ValueError(f"{where}: neither a curriculum of {sorted(CURRICULA)} nor module:attr")
-    try:
-        obj: Any = importlib.import_module(module_name)  # the user's module, named at run time
-    except ImportError as exc:
-        raise ValueError(f"{where}: cannot import module {module_name!r} ({exc})") from None
-    for part in attr.split("."):
-        if not hasattr(obj, part):
-            raise ValueError(f"{where}: module {module_name!r} has no attribute {attr!r}")
-        obj = getattr(obj, part)
+    obj = import_attr(spec, where)
     if isinstance(obj, type):
         obj = obj()
     if not callable(obj):

@@ -43,6 +43,7 @@ __all__ = [
     "WrappedLyapunovPolicy",
     "ZeroPolicy",
     "call_policy",
+    "import_attr",
     "load_callable",
     "make_policy",
 ]
@@ -241,6 +242,27 @@ def _import_user_module(name: str) -> Any:
     return importlib.import_module(name)
 
 
+def import_attr(spec: str, where: str) -> Any:
+    """The object that ``module:attr`` names (``attr`` may be dotted; the module is imported
+    as Python would, then from the current directory): the one reader of the package's
+    ``module:attr`` specs (policies, start curricula).
+
+    :param spec: ``module:attr``.
+    :param where: what the spec is, for the messages (``policy 'm:f'``).
+    :raises ValueError: the module does not import, or has no such attribute.
+    """
+    module_name, _, attr = spec.partition(":")
+    try:
+        obj: Any = _import_user_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"{where}: cannot import module {module_name!r} ({exc})") from None
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"{where}: module {module_name!r} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    return obj
+
+
 def load_callable(spec: str, name: str | None = None) -> Policy:
     """``module:attr`` (``attr`` may be dotted): a :class:`Policy` instance as it is, a
     :class:`Policy` subclass instantiated, any other callable wrapped in :class:`CallablePolicy`.
@@ -248,15 +270,8 @@ def load_callable(spec: str, name: str | None = None) -> Policy:
     :param spec: ``module:attr``.
     :param name: label (default: the attribute's name, or the policy's own).
     """
-    module_name, _, attr = spec.partition(":")
-    try:
-        obj: Any = _import_user_module(module_name)
-    except ImportError as exc:
-        raise ValueError(f"policy {spec!r}: cannot import module {module_name!r} ({exc})") from None
-    for part in attr.split("."):
-        if not hasattr(obj, part):
-            raise ValueError(f"policy {spec!r}: module {module_name!r} has no attribute {attr!r}")
-        obj = getattr(obj, part)
+    attr = spec.partition(":")[2]
+    obj = import_attr(spec, f"policy {spec!r}")
     if isinstance(obj, type) and issubclass(obj, Policy):
         obj = obj()
     if isinstance(obj, Policy):
