@@ -64,6 +64,7 @@ from baselines.rundir import prepare_out
 from mm_envs._io import atomic_path, write_text
 from mm_envs.core._extras import require
 from mm_envs.core.layout import VIOLATIONS
+from mm_envs.envs.lifecycle import agent_ids
 from mm_envs.eval.policy import Policy
 from mm_envs.eval.rollout import episode_end_modes, run_episodes
 from mm_envs.scenario import platform_center_to_end_effector
@@ -396,7 +397,7 @@ def _robot_index(scenario: str, robot: str | None) -> int:
         return names.index(robot)
     if robot.isdigit() and int(robot) < len(names):
         return int(robot)
-    agents = [f"mm_{i}" for i in range(len(names))]  # the envs' agent ids of the same robots
+    agents = agent_ids(len(names))  # the envs' agent ids of the same robots
     if robot in agents:
         return agents.index(robot)
     raise ValueError(

@@ -20,7 +20,7 @@ from .autoreset import BatchStarts, StartCurriculumHooks, check_num_envs, same_s
 from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
 from .info import agent_arrays, violation_name_array
-from .lifecycle import ENDED_LIVE, fixed_agent_set, new_ended, start_episodes
+from .lifecycle import ENDED_LIVE, agent_ids, fixed_agent_set, new_ended, start_episodes
 from .rendering import Renderer, robot_labels
 from .task import EpisodeState, ParkingTask, StepBatch
 
@@ -122,7 +122,7 @@ class BatchedParallelEnv(StartCurriculumHooks, EpisodeState):
         }
         self.n = n = self.task.n
         D = self.task.obs_dim
-        self.possible_agents = [f"mm_{i}" for i in range(n)]
+        self.possible_agents = agent_ids(n)
         self.single_observation_space = spaces.Box(-1.0, 1.0, (D,), np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.observation_space = spaces.Box(-1.0, 1.0, (B, n, D), np.float32)

@@ -12,6 +12,7 @@ from gymnasium.utils import EzPickle
 from .actions import action_array
 from .config import EnvConfig
 from .info import central_info
+from .lifecycle import agent_ids
 from .rendering import render_task
 from .task import EpisodeState, ParkingTask, StepBatch
 
@@ -110,7 +111,7 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
         # "mm_<i>/<feature>" -> entries, in order: robot i's observation block is the
         # ParallelEnv agent mm_<i>'s observation
         per_agent = self.task.layout.structure()
-        self.observation_structure = {f"mm_{i}/{k}": v for i in range(n) for k, v in per_agent.items()}
+        self.observation_structure = {f"{a}/{k}": v for a in agent_ids(n) for k, v in per_agent.items()}
         self._renderer: Any = None
         self._last: StepBatch | None = None
 

@@ -16,7 +16,26 @@ from numba import njit
 
 from mm_envs.core._jit import JIT_NOALLOC
 
-__all__ = ["ENDED_LIVE", "ENDED_TERMINATED", "ENDED_TRUNCATED", "fixed_agent_set", "new_ended", "start_episodes"]
+__all__ = [
+    "ENDED_LIVE",
+    "ENDED_TERMINATED",
+    "ENDED_TRUNCATED",
+    "agent_ids",
+    "fixed_agent_set",
+    "new_ended",
+    "start_episodes",
+]
+
+
+def agent_ids(n: int) -> list[str]:
+    """The agent ids of a scenario of ``n`` robots: ``mm_<i>`` for robot i, the scenario's
+    i-th (PettingZoo's ``<kind>_<index>`` style; the scenario's own names label the robots
+    in what the command line prints).
+
+    :param n: the robots.
+    """
+    return [f"mm_{i}" for i in range(n)]
+
 
 ENDED_LIVE, ENDED_TERMINATED, ENDED_TRUNCATED = 0, 1, 2
 

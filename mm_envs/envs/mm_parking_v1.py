@@ -18,7 +18,7 @@ from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 from .actions import action_array
 from .config import EnvConfig
 from .info import agent_infos
-from .lifecycle import fixed_agent_set, new_ended, start_episodes
+from .lifecycle import agent_ids, fixed_agent_set, new_ended, start_episodes
 from .rendering import render_task
 from .task import EpisodeState, ParkingTask, StepBatch
 
@@ -154,7 +154,7 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
 
     def _build_spaces(self) -> None:
         n, D = self.task.n, self.task.obs_dim
-        self.possible_agents = [f"mm_{i}" for i in range(n)]
+        self.possible_agents = agent_ids(n)
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
         self.observation_spaces = {a: spaces.Box(-1.0, 1.0, (D,), np.float32) for a in self.possible_agents}
         self.action_spaces = {a: spaces.Box(-1.0, 1.0, (4,), np.float32) for a in self.possible_agents}
