@@ -58,7 +58,7 @@ _sb3 = require("stable_baselines3", "rl", "training with stable-baselines3")
 _callbacks = require("stable_baselines3.common.callbacks", "rl", "training with stable-baselines3")
 _adapters = require("mm_envs.rl.sb3", "rl", "training with stable-baselines3")
 
-__all__ = ["Sb3Backend", "load_hyperparams", "resolve_hyperparams", "warm_start"]
+__all__ = ["Sb3Backend", "load_hyperparams", "resolve_hyperparams", "shipped_checkpoint", "warm_start"]
 
 # keys of an entry that are not keywords of the SB3 algorithm
 _ENV_SETTINGS = (
@@ -72,7 +72,10 @@ _ENV_SETTINGS = (
     "eval_every",
     "eval_episodes",
     "time_limit_s",
+    "warm_start",
 )
+# the package's shipped checkpoints: a YAML ``warm_start`` may name one without its path
+SHIPPED_CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 # scenario of an env id's validation episodes (the id's own; mm_parking_v1 takes env_kwargs')
 _EVAL_SCENARIO = {"MMParkingRandom-v1": "random1", "MMParking-v1": "scenario1", "mm_parking_v1": "scenario1"}
 
@@ -200,12 +203,14 @@ class Sb3Backend(Backend):
         algo, env_id = spec.resolved_algo(), spec.env or DEFAULT_ENV[self.name]
         if spec.resume is not None and not Path(spec.resume).is_file():
             raise ValueError(f"resume (--resume): no such checkpoint file {spec.resume!r}")
-        if spec.warm_start is not None and not Path(spec.warm_start).is_file():
-            raise ValueError(f"warm_start (--warm-start): no such checkpoint file {spec.warm_start!r}")
         torch.set_num_threads(spec.torch_threads)
         hp = merge_hyperparams(
             resolve_hyperparams(algo, env_id, spec.residual), spec.hyperparams, f"{algo}.yml {env_id}"
         )
+        if spec.warm_start is None and hp.get("warm_start") is not None:  # the YAML's (null: none)
+            spec = spec.replace(warm_start=shipped_checkpoint(str(hp["warm_start"])))
+        if spec.warm_start is not None and not Path(spec.warm_start).is_file():
+            raise ValueError(f"warm_start (--warm-start): no such checkpoint file {spec.warm_start!r}")
         spec = resolve_limits(spec, hp).replace(
             algo=algo,
             env=env_id,
@@ -291,6 +296,16 @@ def _resumed_env_kwargs(checkpoint: str, env_kwargs: dict[str, Any]) -> dict[str
             f"{env_kwargs.get('action_mode')} ({'--residual' if trained['action_mode'] == 'residual' else '--no-residual'})"
         )
     return {**env_kwargs, **trained}
+
+
+def shipped_checkpoint(name: str) -> str:
+    """A YAML's ``warm_start``: the shipped checkpoint ``name`` (``baselines/checkpoints/NAME.zip``)
+    when there is one, else ``name`` itself as a path.
+
+    :param name: a shipped checkpoint's name, or a path.
+    """
+    shipped = SHIPPED_CHECKPOINTS / f"{name}.zip"
+    return str(shipped) if "/" not in name and shipped.is_file() else name
 
 
 def _warm_start_source(spec: RunSpec, env_id: str, env_kwargs: dict[str, Any]) -> Any:

@@ -18,7 +18,7 @@ from stable_baselines3 import SAC  # noqa: E402
 
 from baselines.train import RunSpec  # noqa: E402
 from baselines.train.common import parse_policy_kwargs  # noqa: E402
-from baselines.train.sb3 import _warm_start_source, resolve_hyperparams, warm_start  # noqa: E402
+from baselines.train.sb3 import _warm_start_source, resolve_hyperparams, shipped_checkpoint, warm_start  # noqa: E402
 from mm_envs.rl.sb3 import make_vec_env  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -85,6 +85,13 @@ def test_warm_start_refuses_another_contract(checkpoint: str, algo: str, needle:
         _warm_start_source(_spec(CHECKPOINTS / checkpoint, algo), "mm_parking_v1", kw)
 
 
+def test_a_yaml_warm_start_names_a_shipped_checkpoint_or_a_path() -> None:
+    assert resolve_hyperparams("sac", "mm_parking_v1", residual=True)["warm_start"] == SINGLE.stem
+    assert shipped_checkpoint(SINGLE.stem) == str(SINGLE)
+    assert shipped_checkpoint("runs/x/best_model.zip") == "runs/x/best_model.zip"  # a path stays one
+    assert shipped_checkpoint("no_such_policy") == "no_such_policy"  # and fails as a missing file
+
+
 def test_warm_start_is_a_run_spec_field() -> None:
     spec = _spec(SINGLE)
     argv = spec.to_argv()
@@ -114,6 +121,13 @@ def test_train_cli_warm_starts_and_refuses(tmp_path: Path) -> None:
     np.testing.assert_allclose(
         model.predict(obs, deterministic=True)[0], source.predict(obs[:, :27], deterministic=True)[0], atol=1e-6
     )
+    # no flag: the YAML's warm_start (the shipped single-robot policy); null switches it off
+    for extra, want in (([], str(SINGLE)), (["--hyperparams", "warm_start=null"], None)):
+        o = tmp_path / f"yaml{len(extra)}"
+        res = subprocess.run([*run, "--out", str(o), *extra], capture_output=True, text=True, timeout=600, cwd=ROOT,
+                             env=env)  # fmt: skip
+        assert res.returncode == 0, res.stderr[-3000:]
+        assert json.loads((o / "run_spec.json").read_text())["warm_start"] == want
     bad = CHECKPOINTS / "sac_residual_random1.zip"
     res = subprocess.run([*run, "--warm-start", str(bad), "--out", str(tmp_path / "bad")], capture_output=True,
                          text=True, timeout=600, cwd=ROOT, env=env)  # fmt: skip
