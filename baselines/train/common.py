@@ -288,7 +288,13 @@ class Validator:
         """
         self.start_at(steps)
         m = _pooled({sc: evaluate(policy, sc, self.starts[sc])[0] for sc in self.scenarios})
-        ev = {**counts, "wall_time_s": round(time.time() - self.t_start, 1), **{k: m[k] for k in _RATES}}
+        ev = {
+            **counts,
+            "wall_time_s": round(time.time() - self.t_start, 1),
+            # this process's CPU time, every thread: the budget of runs that share the machine
+            "cpu_time_s": round(time.process_time(), 1),
+            **{k: m[k] for k in _RATES},
+        }
         if len(self.scenarios) > 1:
             ev["per_scenario"] = m["per_scenario"]
         self.evaluations.append(ev)
@@ -384,7 +390,12 @@ class RunInfo:
         if validator.record is not None:
             self.data["validation"] = validator.record
         self.data["stopped_by"] = budget.reason if budget.stopped else default_stop
-        self.data.update(status="done", **figures, total_wall_time_s=round(time.time() - budget.t_start, 1))
+        self.data.update(
+            status="done",
+            **figures,
+            total_wall_time_s=round(time.time() - budget.t_start, 1),
+            total_cpu_time_s=round(time.process_time(), 1),
+        )
         self.write()
 
     def interrupted(self, validator: Validator, budget: TimeBudget, **figures: Any) -> None:
