@@ -20,6 +20,7 @@ import functools
 import hashlib
 import math
 import operator
+import tomllib
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
@@ -49,7 +50,7 @@ from mm_envs.scenario import (
 
 from .domain import domain_mask
 
-__all__ = ["LayoutFamily", "bundled_families", "generate_scenario", "load_family"]
+__all__ = ["LAYOUT_CACHE", "LayoutFamily", "bundled_families", "family_of", "generate_scenario", "load_family"]
 
 # the scenario whose 2MM (Table 2) and gains (docs/model.md, reading 10) every layout uses
 _GEOMETRY_FROM = "random4"
@@ -376,6 +377,14 @@ def generate_scenario(*, robots: int, obstacles: int = 1, seed: int = 0, **optio
 
 
 Split = Literal["train", "test"]
+#: layouts kept by :meth:`LayoutFamily.scenario` (an LRU over every family; a layout of 4 robots
+#: is about 10 kB with its packed records)
+LAYOUT_CACHE = 4096
+
+
+@functools.lru_cache(maxsize=LAYOUT_CACHE)
+def _generate_cached(options: LayoutOptions, seed: int, name: str, description: str) -> Scenario:
+    return _generate(options, seed, f"{name}-{seed}", f"Layout {seed} of the family {name!r}. {description}")
 
 
 @dataclass(frozen=True)
@@ -398,12 +407,14 @@ class LayoutFamily:
     def scenario(self, layout_seed: int) -> Scenario:
         """The family's layout number ``layout_seed`` (named ``<family>-<seed>``).
 
+        The last :data:`LAYOUT_CACHE` layouts generated (of any family) are kept, so that an env
+        that meets a layout again (a fixed ``layout_seed``, a small pool) does not generate it
+        again; a cached layout is the same object, and equal to a fresh one.
+
         :param layout_seed: an integer >= 0; see :meth:`split` for the held-out ones.
         """
         s = _as_seed(layout_seed)
-        return _generate(
-            self.options, s, f"{self.name}-{s}", f"Layout {s} of the family {self.name!r}. {self.description}"
-        )
+        return _generate_cached(self.options, s, self.name, self.description)
 
     @staticmethod
     def split(layout_seed: int) -> Split:
@@ -436,6 +447,31 @@ class LayoutFamily:
                 out.append(s)
             s += 1
         return out
+
+
+def family_of(spec: Any) -> LayoutFamily | None:
+    """The layout family that a scenario argument names, or None for a scenario.
+
+    A bundled family's name (:func:`bundled_families`) and the path of a TOML file with a
+    ``[generate]`` table (a family file, :func:`load_family`) name a family; anything else
+    (a Scenario, a bundled scenario's name, a scenario file, an unknown name) is left to the
+    scenario loader.
+
+    :param spec: what ``EnvConfig.scenario`` holds.
+    :raises ScenarioError: for a family file with a malformed key or value.
+    """
+    if isinstance(spec, str) and spec in bundled_families():
+        return load_family(spec)
+    if not isinstance(spec, (str, Path)):
+        return None
+    path = Path(spec)
+    if path.suffix != ".toml" or not path.is_file():
+        return None
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError):
+        return None  # the scenario loader reports it
+    return load_family(path) if "generate" in data else None
 
 
 def bundled_families() -> list[str]:

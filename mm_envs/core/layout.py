@@ -26,7 +26,7 @@ from numba import njit
 
 from mm_envs.scenario import Scenario
 
-from ._jit import JIT
+from ._jit import JIT, JIT_NOALLOC
 
 # --------------------------------------------------------------------------- state, controls
 
@@ -178,6 +178,11 @@ def unpack_params(flat):
     o += 9
     mdt = flat[o : o + 6 * K].reshape((6, K))
     return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt
+
+
+# the same views from a kernel that never allocates (JIT_NOALLOC: no reference counting), as the
+# env kernels read one parameter row per env (mm_envs.envs.physics)
+unpack_params_view = njit(**JIT_NOALLOC)(unpack_params.py_func)
 
 
 # the workspace of the Lyapunov kernel (mm_envs.core.lyapunov.make_workspace), a tuple in this order

@@ -138,7 +138,8 @@ def applied_controls(world, states, rows, out):
     if physics == PHYSICS_ACCELERATION:
         return
     mode = MODE_LBCS if physics == PHYSICS_RESIDUAL else MODE_LBCS_FILTERED
-    P = unpack_params(world[WR_PARAMS])
+    params = world[WR_PARAMS]  # one row for every env, or one per env
+    P = unpack_params(params[0])
     ws, _, _, _, rbuf = make_integrator_scratch(n)
     xdot = np.empty((n, 9))
     u = np.empty((n, 4))
@@ -146,6 +147,8 @@ def applied_controls(world, states, rows, out):
     present = world[WR_PRESENT]
     for b in range(B):
         if rows[b]:
+            if params.shape[0] > 1:
+                P = unpack_params(params[b])
             for i in range(n):  # absent robots are not in L (mm_envs.envs.physics)
                 ws[WS_PRESENT][i] = present[b, i]
             # opts rows 0 and 1 differ in event location only, not in the filter or the guard

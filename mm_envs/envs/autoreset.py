@@ -142,21 +142,27 @@ class BatchStarts:
                 )
         return mask
 
-    def starts(self, rows: np.ndarray) -> np.ndarray:
-        """Start states (k, n, 9) of the k envs of ``rows``, each from its own generator."""
+    def starts(self, rows: np.ndarray, new_layouts: bool = True) -> np.ndarray:
+        """Start states (k, n, 9) of the k envs of ``rows``, each from its own generator;
+        with a layout family each env first draws its next layout (``new_layouts``,
+        :meth:`~mm_envs.envs.task.ParkingTask.new_layouts`), then its start in it."""
         task = self.task
         idx = np.flatnonzero(rows)
-        if not task.random:
+        if task.family is not None:
+            if new_layouts:
+                task.new_layouts(rows, self.rng)
+            drawn = np.stack([task.start_state(self.rng(int(i)), int(i)) for i in idx])
+        elif not task.random:
             drawn = np.broadcast_to(task.start_state(self.rng(0)), (idx.size, task.n, 9))
         else:
             drawn = np.stack([task.start_state(self.rng(int(i))) for i in idx])
         if self.curriculum is None:
             return drawn
-        return np.stack([self._moved(s) for s in drawn]) if idx.size else drawn
+        return np.stack([self._moved(s, int(b)) for s, b in zip(drawn, idx, strict=True)]) if idx.size else drawn
 
-    def _moved(self, start: np.ndarray) -> np.ndarray:
-        """``start`` through the curriculum, checked to be a start of the scenario inside D(L)."""
-        sc = self.task.scenario
+    def _moved(self, start: np.ndarray, env: int) -> np.ndarray:
+        """``start`` through the curriculum, checked to be a start of env ``env``'s scenario inside D(L)."""
+        sc = self.task.scenario_of(env)
         moved = np.asarray(self.curriculum(sc, start.copy(), self.progress), dtype=np.float64)
         try:
             with_start(sc, moved)
@@ -178,12 +184,14 @@ class BatchStarts:
 
     def reset_states(self, options: dict[str, Any] | None, mask: np.ndarray) -> np.ndarray:
         """The start states of the envs of ``mask``: ``options["state"]`` ((n, 9) for
-        all, or (B, n, 9)), else each env's own draw; ``options["scenario"]`` applied."""
-        states = self.task.apply_options(options, batch=True)
+        all, or (B, n, 9)), else each env's own draw; ``options["scenario"]`` applied, and
+        with a layout family each env's next layout (``options["layout_seed"]``: an int for
+        every env or (B,) ints, else a draw from the env's generator before its start)."""
+        states = self.task.apply_options(options, batch=True, rows=mask, rng=self.rng)
         self.started |= mask
         k = int(mask.sum())
         if states is None:
-            return self.starts(mask)
+            return self.starts(mask, new_layouts=False)
         if states.shape[0] == 1:
             return np.broadcast_to(states, (k, self.task.n, 9))
         return states[mask]

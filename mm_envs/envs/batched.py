@@ -254,6 +254,19 @@ class BatchedParallelEnv(StartCurriculumHooks, EpisodeState):
         """The current :class:`~mm_envs.scenario.Scenario`."""
         return self.task.scenario
 
+    @property
+    def layout_seeds(self) -> np.ndarray | None:
+        """(B,) int64: each env's current layout seed in the layout family of ``scenario`` (a
+        copy; None: a fixed scenario)."""
+        return None if self.task.family is None else self.task.layout_seeds.copy()
+
+    def scenario_of(self, env: int) -> Any:
+        """The current :class:`~mm_envs.scenario.Scenario` of env ``env`` (its layout, with a family).
+
+        :param env: the env's index.
+        """
+        return self.task.scenario_of(env)
+
     def render(self, env_index: int = 0) -> np.ndarray | None:
         """An RGB frame of env ``env_index`` (``render_mode="rgb_array"``), else None."""
         if not isinstance(env_index, (int, np.integer)) or isinstance(env_index, bool):
@@ -262,8 +275,12 @@ class BatchedParallelEnv(StartCurriculumHooks, EpisodeState):
             raise ValueError(f"env_index must be in [0, {self.num_envs}), got {env_index}")
         if self.render_mode is None:
             return None
+        sc = self.task.scenario_of(env_index)
+        if self._renderer is not None and self._renderer.scenario is not sc:  # another layout
+            self._renderer.close()
+            self._renderer = None
         if self._renderer is None:
-            self._renderer = Renderer(self.task.scenario, "rgb_array", self.metadata["render_fps"])
+            self._renderer = Renderer(sc, "rgb_array", self.metadata["render_fps"])
         return self._renderer.frame(
             self.task.state[env_index], float(self.task.time[env_index]), robot_labels(self.task, env_index)
         )

@@ -27,6 +27,7 @@ __all__ = [
     "ACTION_MODES",
     "DEFAULT_ACTION_SCALE",
     "DEFAULT_AVOIDANCE_SCALES",
+    "LAYOUT_SPLITS",
     "POLICY",
     "POLICY_OPTIONS",
     "EnvConfig",
@@ -37,6 +38,9 @@ __all__ = [
 ]
 
 ACTION_MODES = ("acceleration", "residual")
+# layout_split: the layout seeds a reset of a layout family draws from (LayoutFamily.split's
+# "train" and "test", or every seed)
+LAYOUT_SPLITS = ("train", "heldout", "all")
 # the metadata key of every EnvConfig field: True for a policy option, one that changes what
 # an action means or what a robot observes (a policy runs in the env of its training values)
 POLICY = "policy"
@@ -138,7 +142,10 @@ class EnvConfig:
     trained with (:meth:`policy_contract`). The others (scenario, time limit, tolerances,
     rewards, episode rules, rendering) are the task's.
 
-    :param scenario: bundled scenario name, path to a TOML file, or a ``Scenario``.
+    :param scenario: bundled scenario name, path to a TOML file, or a ``Scenario``; or a layout
+        family (a bundled family's name, ``"layouts1"``, ``"layouts2"``, ``"layouts4"``, or the
+        path of a family file with a ``[generate]`` table): a new layout at every reset
+        (``layout_split``).
     :param action_mode: ``"acceleration"`` (u = scale * a, held over the control
         interval) or ``"residual"`` (u(t) = u_LbCS(x(t)) + scale * a).
     :param action_scale: per-channel acceleration limits (4,) [m/s^2, rad/s^2 x 3].
@@ -234,6 +241,12 @@ class EnvConfig:
         rtol changes the evaluations per interval by under 5%), and a fixed atol keeps the
         rates of a robot settling on its target, near 0, as tightly controlled as at the
         default. See docs/environments.md.
+    :param layout_split: with a layout family as ``scenario``, which layout seeds a reset
+        draws (from the reset's generator; :meth:`mm_envs.LayoutFamily.split`): ``"train"``
+        (default: the training layouts only, so that a training env never sees a held-out
+        layout), ``"heldout"`` (the held-out ones only: the benchmark's) or ``"all"``. A
+        reset's ``options["layout_seed"]`` outside the split is refused. Without a family it
+        has no effect. See docs/scenarios.md, Layout families in an environment.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})
@@ -275,6 +288,8 @@ class EnvConfig:
     robots: tuple[int | str, ...] | None = field(default=None, metadata={POLICY: False})
     robot_dropout: float = field(default=0.0, metadata={POLICY: False})
     integrator_rtol: float = field(default=DEFAULT_RTOL, metadata={POLICY: False})
+    # layout families (docs/scenarios.md, Layout families in an environment)
+    layout_split: str = field(default="train", metadata={POLICY: False})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -414,6 +429,8 @@ class EnvConfig:
         if isinstance(r, bool) or not isinstance(r, numbers.Real) or not (lo <= r <= hi):  # also NaN
             raise ValueError(f"integrator_rtol must be a number in [{lo:g}, {hi:g}], got {r!r}")
         object.__setattr__(self, "integrator_rtol", float(r))
+        if self.layout_split not in LAYOUT_SPLITS:
+            raise ValueError(f"layout_split must be one of {LAYOUT_SPLITS}, got {self.layout_split!r}")
         if self.integrator_rtol != DEFAULT_RTOL and self.action_mode != "residual":
             raise ValueError(
                 f"integrator_rtol={self.integrator_rtol:g} needs action_mode='residual': acceleration mode has "

@@ -120,12 +120,21 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
         """The current :class:`~mm_envs.scenario.Scenario`."""
         return self.task.scenario
 
+    def _layout_rng(self, env: int) -> np.random.Generator:
+        """The generator a reset draws its layout from (a layout family): the env's own."""
+        return self.np_random
+
+    @property
+    def layout_seed(self) -> int | None:
+        """The current layout's seed in the layout family of ``scenario`` (None: a fixed scenario)."""
+        return None if self.task.family is None else int(self.task.layout_seeds[0])
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Start an episode. ``options``: ``{"state": (n, 9)}``, ``{"scenario": name}``."""
         super().reset(seed=seed)
-        states = self.task.apply_options(options)
+        states = self.task.apply_options(options, rng=self._layout_rng)
         if states is None:
             states = self.task.start_state(self.np_random)[None]
         present = self.task.presence(self.np_random)  # robot dropout: None without

@@ -168,6 +168,15 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         """The current :class:`~mm_envs.scenario.Scenario`."""
         return self.task.scenario
 
+    def _layout_rng(self, env: int) -> np.random.Generator:
+        """The generator a reset draws its layout from (a layout family): the env's own."""
+        return self.np_random
+
+    @property
+    def layout_seed(self) -> int | None:
+        """The current layout's seed in the layout family of ``scenario`` (None: a fixed scenario)."""
+        return None if self.task.family is None else int(self.task.layout_seeds[0])
+
     @property
     def np_random(self) -> np.random.Generator:
         """The env's random generator (seeded by ``reset(seed=...)``)."""
@@ -190,7 +199,7 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         if seed is not None:
             self._np_random, self._np_random_seed = seeding.np_random(seed)
         n_before = self.task.n
-        states = self.task.apply_options(options)
+        states = self.task.apply_options(options, rng=self._layout_rng)
         if self.task.n != n_before:  # pragma: no cover - set_scenario refuses this
             self._build_spaces()
         if states is None:

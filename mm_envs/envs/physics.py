@@ -82,7 +82,7 @@ from mm_envs.core.layout import (
     WS_PRESENT,
     WS_TERMS,
     WS_TRIG,
-    unpack_params,
+    unpack_params_view,
 )
 from mm_envs.core.lyapunov import controls_from_gradient, lyapunov_core, make_workspace
 from mm_envs.core.parking import robot_parked
@@ -174,12 +174,17 @@ def make_scratch(n, candidates):
 
 
 @njit(**JIT_NOALLOC)
-def obstacle_candidates(P, cfg):
+def obstacle_candidates(params, cfg):
     """How many obstacles the ``obstacles`` blocks choose from: the four workspace walls,
-    the fixed discs and every bay line; 0 without ``observe_obstacles``."""
+    the fixed discs and every bay line, at most over the rows of ``params`` (the world's
+    parameter records, one per env or one for all, :class:`~mm_envs.envs.world.World`);
+    0 without ``observe_obstacles``."""
     if cfg[CFG_OBSERVE_OBSTACLES] < 0.5:
         return 0
-    return N_WALLS + P[P_OBSTACLES].shape[0] + P[P_SEGMENTS].shape[0]
+    most = 0
+    for b in range(params.shape[0]):
+        most = max(most, int(params[b, 1]) + int(params[b, 2]))  # the header's q + K
+    return N_WALLS + most
 
 
 @njit(**JIT_NOALLOC)
@@ -611,8 +616,10 @@ def _observe(x, P, cfg, norm, frozen, scr, phys, obs):
             obs[i, p + 3] = s
             p += OBS_TARGET_SIZE
         if obstacle_blocks > 0:
-            _obstacle_candidates(C, i, geom, P[P_OBSTACLES], P[P_SEGMENTS], norm, n, scr.obstacles)
-            _nearest_obstacles(scr.obstacles, obstacle_blocks, c, s, obs, i, p)
+            # this env's candidates: the first rows of the scratch (sized for the largest layout)
+            cand = scr.obstacles[: N_WALLS + P[P_OBSTACLES].shape[0] + P[P_SEGMENTS].shape[0]]
+            _obstacle_candidates(C, i, geom, P[P_OBSTACLES], P[P_SEGMENTS], norm, n, cand)
+            _nearest_obstacles(cand, obstacle_blocks, c, s, obs, i, p)
             p += OBS_PER_OBSTACLE * obstacle_blocks
         # the other robots, nearest platform centre first
         m = 0
@@ -714,10 +721,18 @@ def _step_env(x, u, frozen, present, advance, P, cfg, norm, opts, H, k1, stats, 
 
 @njit(**JIT_NOALLOC)
 def _step_rows(
-    lo, hi, X, U, frozen, present, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr
+    lo, hi, X, U, frozen, present, advance, observe, params, cfg, norms, opts, H, K1, stats, phys, event, obs, scr
 ):
+    # one parameter and norm record for every env (a fixed scenario: unpacked once), or a
+    # row of each per env (a layout family: row b is env b's layout, zero-padded)
+    shared = params.shape[0] == 1
+    P = unpack_params_view(params[0])
+    norm = norms[0]
     for b in range(lo, hi):
         if advance[b] or observe[b]:
+            if not shared:
+                P = unpack_params_view(params[b])
+                norm = norms[b]
             _step_env(
                 X[b],
                 U[b],
@@ -739,32 +754,34 @@ def _step_rows(
 
 
 @njit(**JIT_NOALLOC)
-def step_world(world, advance, observe, P, scr, lo, hi):
+def step_world(world, advance, observe, scr, lo, hi):
     """Advance the rows b in [lo, hi) with ``advance[b]`` by one control interval, observe
     those with ``observe[b]`` (rows just loaded). ``world`` is the world record (module
-    docstring), ``P`` its parameters unpacked (:func:`mm_envs.core.layout.unpack_params`),
+    docstring; its ``params`` (R, P) and ``norm`` (R, N) hold one row for every env, R = 1,
+    or one per env, R = B, each row read through :func:`mm_envs.core.layout.unpack_params`),
     ``scr`` a :func:`make_scratch`. The world's controls are read as they are: the
     accelerations (acceleration mode) or the offsets added to u_LbCS (residual mode)."""
-    X, U, frozen, _flat, cfg, norm, opts, H, K1, stats, phys, event, obs, present = world
-    _step_rows(lo, hi, X, U, frozen, present, advance, observe, P, cfg, norm, opts, H, K1, stats, phys, event, obs, scr)
+    X, U, frozen, params, cfg, norm, opts, H, K1, stats, phys, event, obs, present = world
+    _step_rows(
+        lo, hi, X, U, frozen, present, advance, observe, params, cfg, norm, opts, H, K1, stats, phys, event, obs, scr
+    )
 
 
 @njit(**JIT)
 def step_batch(world, advance, observe):
     """:func:`step_world` over every row, in one thread."""
-    P = unpack_params(world[WR_PARAMS])
-    scr = make_scratch(world[WR_STATE].shape[1], obstacle_candidates(P, world[WR_CFG]))
-    step_world(world, advance, observe, P, scr, 0, world[WR_STATE].shape[0])
+    scr = make_scratch(world[WR_STATE].shape[1], obstacle_candidates(world[WR_PARAMS], world[WR_CFG]))
+    step_world(world, advance, observe, scr, 0, world[WR_STATE].shape[0])
 
 
 @njit(parallel=True, **JIT)
 def step_batch_parallel(world, advance, observe, chunks):
     """:func:`step_batch` with the rows split into ``chunks`` blocks over numba threads."""
-    P = unpack_params(world[WR_PARAMS])
     B = world[WR_STATE].shape[0]
     size = (B + chunks - 1) // chunks
+    candidates = obstacle_candidates(world[WR_PARAMS], world[WR_CFG])
     for c in prange(chunks):
-        scr = make_scratch(world[WR_STATE].shape[1], obstacle_candidates(P, world[WR_CFG]))
+        scr = make_scratch(world[WR_STATE].shape[1], candidates)
         lo = c * size
         hi = min(B, lo + size)
-        step_world(world, advance, observe, P, scr, lo, hi)
+        step_world(world, advance, observe, scr, lo, hi)

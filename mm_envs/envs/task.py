@@ -15,7 +15,8 @@ from numba import njit
 
 from mm_envs.core._jit import JIT, JIT_NOALLOC
 from mm_envs.core.domain import check_scenario, load_scenario, sample_start, with_start
-from mm_envs.core.layout import VIOLATIONS, unpack_params
+from mm_envs.core.generate import LayoutFamily, bundled_families, family_of
+from mm_envs.core.layout import VIOLATIONS, pack_params, scenario_params
 from mm_envs.scenario import Scenario, ScenarioError
 
 from . import physics
@@ -42,6 +43,8 @@ from .records import (
     TC_STEP_LIMIT,
     TC_TIME_OFFSET,
     TC_WEIGHTS,
+    NORM_PER_ROBOT,
+    NORM_TARGET_TRIG,
     W_GUIDE,
     WR_CFG,
     WR_CONTROLS,
@@ -59,7 +62,17 @@ from .rewards import agent_cost, agent_reward
 from .termination import agent_failed, agent_parked, env_failed, episode_end
 from .world import World
 
-__all__ = ["VIOLATIONS", "EpisodeState", "ParkingTask", "StepBatch"]
+__all__ = ["LAYOUT_SEEDS", "VIOLATIONS", "EpisodeState", "ParkingTask", "StepBatch", "UnknownScenarioError"]
+
+#: the layout seeds a reset draws from: [0, LAYOUT_SEEDS), in the split of ``layout_split``
+LAYOUT_SEEDS = 2**31
+# EnvConfig.layout_split -> LayoutFamily.split's name
+_FAMILY_SPLITS = {"train": "train", "heldout": "test"}
+
+
+class UnknownScenarioError(FileNotFoundError, ValueError):
+    """A ``scenario`` that is no bundled scenario, no layout family and no file (an
+    ``OSError`` as the scenario loader's, and a ``ValueError`` as every bad option)."""
 
 
 class EpisodeState:
@@ -265,14 +278,13 @@ def _step_kernel(physics_here, actions, advance, observe, task, guide, world, ou
             ):
                 return False
         X = world[WR_STATE]
-        P = unpack_params(world[WR_PARAMS])
-        scr = physics.make_scratch(X.shape[1], physics.obstacle_candidates(P, world[WR_CFG]))
-        physics.step_world(world, advance, observe, P, scr, 0, X.shape[0])
+        scr = physics.make_scratch(X.shape[1], physics.obstacle_candidates(world[WR_PARAMS], world[WR_CFG]))
+        physics.step_world(world, advance, observe, scr, 0, X.shape[0])
     _bookkeeping(advance, task, world, guide, out)
     obs = world[WR_OBS]
     if tconst[TC_OBSERVE_GUIDE] > 0.5:
         values, gh = guide
-        guide_observation(values, gh, world[WR_STATE], world[WR_NORM], obs, int(tconst[TC_GUIDE_OFFSET]))
+        guide_observation(values, gh, world[WR_STATE], world[WR_NORM][0], obs, int(tconst[TC_GUIDE_OFFSET]))
     if tconst[TC_FILTER_OFFSET] >= 0.0:
         filter_observation(t.filtered, obs, int(tconst[TC_FILTER_OFFSET]))
     if tconst[TC_OBSERVE_TIME] > 0.5:
@@ -312,7 +324,135 @@ class ParkingTask:
         self.config = config
         self.num_envs = int(num_envs)
         self._parallel = parallel
-        self.set_scenario(self._robots_of(load_scenario(config.scenario)))
+        #: the layout family of ``config.scenario`` (None: a fixed scenario)
+        self.family: LayoutFamily | None = family_of(config.scenario)
+        if self.family is None:
+            try:
+                scenario = load_scenario(config.scenario)
+            except FileNotFoundError as exc:
+                if isinstance(config.scenario, str) and not str(config.scenario).endswith(".toml"):
+                    raise UnknownScenarioError(
+                        f"scenario: {exc}, nor one of the bundled layout families {bundled_families()}"
+                    ) from None
+                raise
+            self.set_scenario(self._robots_of(scenario))
+            return
+        for name, on in (
+            ("observe_guide", config.observe_guide),
+            ("reward_weights.guide", config.reward_weights.guide != 0.0),
+        ):
+            if on:
+                raise ValueError(
+                    f"{name}: the guide field is computed once per scenario, and the layout family "
+                    f"{self.family.name!r} draws a new layout at every reset; switch {name} off with a family"
+                )
+        split = config.layout_split
+        first = 0 if split == "all" else self.family.seeds(_FAMILY_SPLITS[split], 1)[0]
+        self.set_scenario(self._layout(first), first)
+
+    # ------------------------------------------------------------------ layout families
+
+    def _layout(self, layout_seed: int) -> Scenario:
+        """Layout ``layout_seed`` of the family, with the config's ``robots``."""
+        assert self.family is not None
+        return self._robots_of(self.family.scenario(layout_seed))
+
+    def _capacity(self, scenario: Scenario) -> tuple[int, int]:
+        """The largest parameter and norm records of the family's layouts: ``scenario``'s, with
+        room for every obstacle and every bay line the family's settings allow."""
+        assert self.family is not None
+        o = self.family.options
+        head = int(scenario.n_robots), len(scenario.obstacles), len(scenario.segments)
+        lines = o.bays * max(len(r.bay) for r in scenario.robots)
+        q_max, K_max = max(o.obstacles, head[1]), max(lines, head[2])
+        size = pack_params(scenario_params(scenario)).size + 3 * (q_max - head[1]) + 10 * (K_max - head[2])
+        return size, NORM_TARGET_TRIG + NORM_PER_ROBOT * head[0] + K_max
+
+    def scenario_of(self, env: int) -> Scenario:
+        """The scenario (the current layout, with a family) of env ``env``.
+
+        :param env: the env's row.
+        """
+        return self.scenarios[env]
+
+    def draw_layout_seed(self, rng: np.random.Generator) -> int:
+        """A layout seed of the config's ``layout_split``, drawn from ``rng``: uniform integers
+        in [0, :data:`LAYOUT_SEEDS`) until one falls in the split (a single draw for ``"all"``).
+
+        :param rng: the env's generator (its reset's).
+        """
+        split = self.config.layout_split
+        while True:
+            s = int(rng.integers(0, LAYOUT_SEEDS))
+            if split == "all" or LayoutFamily.split(s) == _FAMILY_SPLITS[split]:
+                return s
+
+    def check_layout_seed(self, value: Any, where: str = "options['layout_seed']") -> int:
+        """``value`` as a layout seed of the config's split, or one ``ValueError`` naming it.
+
+        :param value: the layout seed asked for.
+        :param where: the name of the value in the error.
+        """
+        if self.family is None:
+            raise ValueError(
+                f"{where}: a layout seed needs a layout family as the scenario (one of "
+                f"{bundled_families()} or a family file), got scenario {self.scenario.name!r}"
+            )
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ValueError(f"{where} must be an integer >= 0, got {value!r}")
+        s = int(value)
+        split = self.config.layout_split
+        if split != "all" and LayoutFamily.split(s) != _FAMILY_SPLITS[split]:
+            other = "heldout" if split == "train" else "train"
+            raise ValueError(
+                f"{where}: layout {s} of {self.family.name!r} is a {other} layout, and this env has "
+                f"layout_split={split!r}; pass layout_split={other!r} or 'all' to run it"
+            )
+        return s
+
+    def set_layouts(self, rows: np.ndarray, layout_seeds: Any) -> None:
+        """Give the envs ``rows`` (int indices) the family's layouts ``layout_seeds`` (one per
+        row), from their next :meth:`load` on.
+
+        :param rows: env indices (k,).
+        :param layout_seeds: k layout seeds of the config's split (:meth:`check_layout_seed`).
+        """
+        for b, seed in zip(np.asarray(rows).tolist(), layout_seeds, strict=True):
+            s = self.check_layout_seed(seed, "layout_seed")
+            if s == self.layout_seeds[b]:
+                continue
+            sc = self._layout(s)
+            self.world.set_scenario([b], sc)
+            self.scenarios[b] = sc
+            self.layout_seeds[b] = s
+
+    def new_layouts(self, rows: np.ndarray, rng: Any, layout_seed: Any = None) -> None:
+        """The layouts of the next episodes of the envs ``rows`` (bool (B,)): ``layout_seed``
+        (None: each env draws one from its generator, :meth:`draw_layout_seed`; an int: that
+        layout for every env; (B,) ints: one per env). Nothing happens without a family.
+
+        :param rows: the envs that start an episode.
+        :param rng: ``rng(b)`` is env b's generator.
+        :param layout_seed: the reset option, or None.
+        """
+        if self.family is None:
+            if layout_seed is not None:
+                self.check_layout_seed(layout_seed)
+            return
+        idx = np.flatnonzero(rows)
+        B = self.num_envs
+        if layout_seed is None:
+            seeds = [self.draw_layout_seed(rng(int(b))) for b in idx]
+        elif isinstance(layout_seed, (list, tuple, np.ndarray)):
+            arr = np.asarray(layout_seed)
+            if arr.shape != (B,) or arr.dtype.kind not in "iu":
+                raise ValueError(
+                    f"options['layout_seed'] must be an integer >= 0 or {B} of them (one per env), got {layout_seed!r}"
+                )
+            seeds = [self.check_layout_seed(arr[b], f"options['layout_seed'][{b}]") for b in idx]
+        else:
+            seeds = [self.check_layout_seed(layout_seed)] * idx.size
+        self.set_layouts(idx, seeds)
 
     def _robots_of(self, scenario: Scenario) -> Scenario:
         """The robots of ``scenario`` that the config's ``robots`` option keeps, its start
@@ -323,9 +463,18 @@ class ParkingTask:
 
     # ------------------------------------------------------------------ scenario
 
-    def set_scenario(self, scenario: Scenario) -> None:
-        """Use ``scenario`` from the next reset on (same number of robots once spaces exist)."""
-        if hasattr(self, "scenario") and scenario.n_robots != self.n:
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario of env 0 (with a layout family: its current layout; :meth:`scenario_of`)."""
+        return self.scenarios[0]
+
+    def set_scenario(self, scenario: Scenario, layout_seed: int = -1) -> None:
+        """Use ``scenario`` from the next reset on (same number of robots once spaces exist).
+
+        :param scenario: the scenario, in every env.
+        :param layout_seed: its layout seed in the family (-1: a fixed scenario).
+        """
+        if getattr(self, "scenarios", None) is not None and scenario.n_robots != self.n:
             raise ValueError(
                 f"options['scenario']: {scenario.name!r} has {scenario.n_robots} robots but this environment was built "
                 f"for {self.n}; the observation and action spaces cannot change. Make a new environment instead."
@@ -333,15 +482,18 @@ class ParkingTask:
         rs = self.config.random_start
         if rs and scenario.random_start is None:
             raise ValueError(f"random_start=True but scenario {scenario.name!r} has no [random_start] table")
-        self.scenario = scenario
+        B = self.num_envs
+        self.scenarios: list[Scenario] = [scenario] * B
+        #: (B,) int64: each env's layout seed in the family (-1: a fixed scenario)
+        self.layout_seeds = np.full(B, layout_seed, dtype=np.int64)
         self.random = scenario.random_start is not None if rs is None else rs
         self.n = n = scenario.n_robots
-        self.world = World(scenario, self.config, self.num_envs, parallel=self._parallel)
+        capacity = None if self.family is None else self._capacity(scenario)
+        self.world = World(scenario, self.config, B, parallel=self._parallel, capacity=capacity)
         self.layout = self.world.layout
         self.obs_dim = self.world.obs_dim
         self._tconst = task_record(self.config, n)
         self._scale = np.array(self.config.action_scale)
-        B = self.num_envs
         self.active = np.zeros((B, n), dtype=np.bool_)
         self.is_success = np.zeros((B, n), dtype=np.bool_)
         self.violation = np.full((B, n), -1, dtype=np.int64)
@@ -377,11 +529,13 @@ class ParkingTask:
 
     # ------------------------------------------------------------------ starts
 
-    def start_state(self, rng: np.random.Generator) -> np.ndarray:
-        """One start (n, 9): a draw of the scenario's start distribution, or its fixed start."""
+    def start_state(self, rng: np.random.Generator, env: int = 0) -> np.ndarray:
+        """One start (n, 9) of env ``env``: a draw of its scenario's start distribution, or
+        its fixed start."""
+        sc = self.scenarios[env]
         if self.random:
-            return np.asarray(sample_start(self.scenario, rng), dtype=np.float64)
-        return self._initial
+            return np.asarray(sample_start(sc, rng), dtype=np.float64)
+        return self._initial if self.family is None else sc.initial_state()
 
     def presence(self, rng: np.random.Generator) -> np.ndarray | None:
         """The robots of one new episode under ``robot_dropout`` p: (n,) bool, each robot
@@ -400,18 +554,36 @@ class ParkingTask:
             present[rng.integers(self.n)] = True
         return present
 
-    def apply_options(self, options: dict[str, Any] | None, batch: bool = False) -> np.ndarray | None:
+    def apply_options(
+        self, options: dict[str, Any] | None, batch: bool = False, rows: np.ndarray | None = None, rng: Any = None
+    ) -> np.ndarray | None:
         """Handle reset ``options``: ``"scenario"`` switches the scenario, ``"state"`` is
         an exact start (n, 9) (or (B, n, 9) when ``batch``), validated to lie in D(L).
+
+        With a layout family, first the new layouts of the envs ``rows`` (bool (B,), None:
+        every env): ``"layout_seed"`` (an int, or (B,) ints when ``batch``) or each env's
+        draw from ``rng(b)``, its generator (:meth:`new_layouts`).
 
         Returns the validated start states (k, n, 9) or None. Other keys are ignored, as
         Gymnasium envs ignore the options they do not know (wrappers and test suites pass
         their own).
         """
+        if options is not None and not isinstance(options, dict):
+            raise TypeError(f"options must be a dict or None, got {options!r}")
+        layout_seed = None if not options else options.get("layout_seed")
+        if self.family is not None:
+            if options and options.get("scenario") is not None:
+                raise ValueError(
+                    f"options['scenario']: this env draws the layouts of the family {self.family.name!r}; fix a layout "
+                    f"with options['layout_seed'], or make an env of the scenario, got {options['scenario']!r}"
+                )
+            if layout_seed is not None and not batch and not isinstance(layout_seed, (int, np.integer)):
+                self.check_layout_seed(layout_seed)  # one env: an int only
+            self.new_layouts(self._all if rows is None else rows, rng, layout_seed)
+        elif layout_seed is not None:
+            self.check_layout_seed(layout_seed)
         if not options:
             return None
-        if not isinstance(options, dict):
-            raise TypeError(f"options must be a dict or None, got {options!r}")
         if "scenario" in options and options["scenario"] is not None:
             sc = load_scenario(options["scenario"])
             if self.config.robots is not None:  # a fresh subset each time: the same one if equal
@@ -431,13 +603,19 @@ class ParkingTask:
             )
         if not np.isfinite(s).all():
             raise ValueError("options['state'] contains NaN or inf")
+        envs = np.flatnonzero(self._all if rows is None else rows)
         for k in range(s.shape[0]):
-            try:
-                with_start(self.scenario, s[k])
-            except ScenarioError as exc:
-                raise ScenarioError(
-                    exc.source, [f"options['state']{'' if s.shape[0] == 1 else f'[{k}]'}: {p}" for p in exc.problems]
-                ) from None
+            # checked in the layout of each env it starts (a fixed scenario: the one)
+            if self.family is None:
+                layouts = [self.scenario]
+            else:
+                layouts = [self.scenarios[b] for b in envs] if s.shape[0] == 1 else [self.scenarios[k]]
+            for sc in {id(sc): sc for sc in layouts}.values():
+                try:
+                    with_start(sc, s[k])
+                except ScenarioError as exc:
+                    at = "" if s.shape[0] == 1 else f"[{k}]"
+                    raise ScenarioError(exc.source, [f"options['state']{at}: {p}" for p in exc.problems]) from None
         return s
 
     # ------------------------------------------------------------------ reset / step

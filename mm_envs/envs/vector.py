@@ -256,17 +256,34 @@ class MMParkingVectorEnv(StartCurriculumHooks, VectorEnv):
         """The simulated states (B, n, 9) float64 (a copy)."""
         return self.task.state.copy()
 
+    @property
+    def layout_seeds(self) -> np.ndarray | None:
+        """(B,) int64: each env's current layout seed in the layout family of ``scenario`` (a
+        copy; None: a fixed scenario)."""
+        return None if self.task.family is None else self.task.layout_seeds.copy()
+
+    def scenario_of(self, env: int) -> Any:
+        """The current :class:`~mm_envs.scenario.Scenario` of env ``env`` (its layout, with a family).
+
+        :param env: the env's index.
+        """
+        return self.task.scenario_of(env)
+
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One RGB frame per sub-env (``render_mode="rgb_array"``)."""
         if self.render_mode is None:
             return None
-        if self._renderer is None:
-            self._renderer = Renderer(self.task.scenario, "rgb_array", self.metadata["render_fps"])
         t = self.task.time
-        return tuple(
-            self._renderer.frame(self.task.state[b], float(t[b]), robot_labels(self.task, b))
-            for b in range(self.num_envs)
-        )
+        frames = []
+        for b in range(self.num_envs):
+            sc = self.task.scenario_of(b)
+            if self._renderer is not None and self._renderer.scenario is not sc:  # another layout
+                self._renderer.close()
+                self._renderer = None
+            if self._renderer is None:
+                self._renderer = Renderer(sc, "rgb_array", self.metadata["render_fps"])
+            frames.append(self._renderer.frame(self.task.state[b], float(t[b]), robot_labels(self.task, b)))
+        return tuple(frames)
 
     def close_extras(self, **kwargs: Any) -> None:
         if self._renderer is not None:

@@ -47,6 +47,11 @@ class World:
     :param num_envs: batch size B.
     :param parallel: split the batch over numba threads (opt-in: on a machine whose
         cores are busy the thread pool costs more than it gains); results do not depend on it.
+    :param capacity: None (default): every env runs ``scenario``, and :attr:`params` /
+        :attr:`norm` are one row (1, P) / (1, N) that every env reads. ``(P_max, N_max)``:
+        every env has a row of its own, (B, P_max) / (B, N_max), each a
+        :func:`~mm_envs.core.layout.pack_params` record with its own header (n, q, K) and
+        the norm record of its layout, zero-padded (a layout family, :meth:`set_scenario`).
 
     Arrays (views owned by the world, overwritten by every call):
     ``state`` (B, n, 9), ``frozen`` (B, n) bool, ``present`` (B, n) bool (the robots that
@@ -56,15 +61,31 @@ class World:
     world record of :mod:`mm_envs.envs.physics`.
     """
 
-    def __init__(self, scenario: Scenario, config: EnvConfig, num_envs: int = 1, parallel: bool = False) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        config: EnvConfig,
+        num_envs: int = 1,
+        parallel: bool = False,
+        capacity: tuple[int, int] | None = None,
+    ) -> None:
         self.scenario = scenario
         self.config = config
         self.num_envs = B = int(num_envs)
         self.n = n = scenario.n_robots
         self.layout = config.observation_layout(n)
         self.obs_dim = self.layout.size
-        self.params = pack_params(scenario_params(scenario))
-        self.cfg, self.norm = physics_records(config, scenario)
+        self.cfg, norm = physics_records(config, scenario)
+        params = pack_params(scenario_params(scenario))
+        # per_env: every env has parameter and norm records of its own (set_scenario)
+        self.per_env = capacity is not None
+        if capacity is None:  # one record for every env
+            self.params = params[None].copy()
+            self.norm = norm[None].copy()
+        else:  # a record per env, each padded with zeros to the capacity
+            self.params = np.zeros((B, int(capacity[0])))
+            self.norm = np.zeros((B, int(capacity[1])))
+            self.set_scenario(None, scenario)
         kw = {
             "max_steps": _RESIDUAL_MAX_STEPS,
             "rtol": config.integrator_rtol,
@@ -111,6 +132,31 @@ class World:
         if self.parallel:
             prepare_threads()  # before get_num_threads starts numba's pool
         self._chunks = max(1, min(B, 4 * numba.get_num_threads())) if self.parallel else 1
+
+    def set_scenario(self, rows: np.ndarray | None, scenario: Scenario) -> None:
+        """Give the envs ``rows`` (int indices, or None for every env) the layout ``scenario``
+        (as many robots; its records no longer than the capacity), from their next
+        :meth:`load` on: the rows of :attr:`params` and :attr:`norm`, zero-padded.
+
+        :param rows: the envs, or None for all.
+        :param scenario: the layout (loaded).
+        """
+        if scenario.n_robots != self.n:
+            raise ValueError(f"scenario {scenario.name!r} has {scenario.n_robots} robots, this world {self.n}")
+        params = pack_params(scenario_params(scenario))
+        norm = physics_records(self.config, scenario)[1]
+        if params.size > self.params.shape[1] or norm.size > self.norm.shape[1]:
+            raise ValueError(
+                f"scenario {scenario.name!r} needs records of {params.size} and {norm.size} entries, more than this "
+                f"world's capacity {self.params.shape[1]} and {self.norm.shape[1]}"
+            )
+        if rows is not None and not self.per_env:
+            raise ValueError("this world holds one scenario for every env: set it for all (rows=None)")
+        idx = slice(None) if rows is None else rows
+        self.params[idx, : params.size] = params
+        self.params[idx, params.size :] = 0.0
+        self.norm[idx, : norm.size] = norm
+        self.norm[idx, norm.size :] = 0.0
 
     def load(self, rows: np.ndarray | None, states: np.ndarray, present: np.ndarray | None = None) -> None:
         """Put ``states`` (k, n, 9) into the rows ``rows`` (bool mask (B,), or None for
