@@ -1,7 +1,19 @@
-"""How often the LbCS parks every robot on generated layouts, from each layout's fixed start.
+"""How often the LbCS parks every robot on generated layouts, from each layout's fixed start;
+with ``--speed``, how fast a batched env of a layout family steps beside a fixed layout.
 
     python benchmarks/bench_layouts.py [--families layouts1 layouts2 layouts4] [--layouts 50] [--duration 60]
                                        [--split train|test|all] [--set KEY=VALUE ...]
+    python benchmarks/bench_layouts.py --speed [--families layouts4] [--num-envs 1024] [--steps 30]
+                                       [--episode-steps 100] [--rounds 2]
+
+``--speed``: for each family, ``batched_parallel_env(num_envs, scenario=FAMILY)`` (a new layout
+per env at every reset, drawn from the env's generator, generated or taken from the family's
+cache) against the same env on one fixed layout of the family (``family.scenario(seed)``: the
+same robot, obstacle and bay-line counts), both in residual mode with small random residuals,
+next-step autoreset and episodes cut at ``--episode-steps`` (so that about
+num_envs / episode-steps envs reset per step), stepped side by side in ``--rounds`` alternating
+rounds of ``--steps`` steps after a warm-up. Prints env steps per second of each side, the
+resets per step, and the ratio family / fixed.
 
 For each family (``mm_envs.load_family``), the first ``--layouts`` layout seeds of ``--split``
 (``all``: 0, 1, 2, ...) are generated and simulated (``mm_envs.simulate``, ``--duration`` s);
@@ -16,6 +28,7 @@ import argparse
 import dataclasses
 import time
 
+import numpy as np
 import tomllib
 
 import mm_envs
@@ -47,6 +60,55 @@ def measure(family: LayoutFamily, layouts: int, duration: float, split: str) -> 
     }
 
 
+def _speed_round(env, steps: int, rng) -> tuple[float, int]:
+    """Seconds for ``steps`` steps of ``env`` with small random residuals, and the resets seen."""
+    B, n = env.num_envs, env.n
+    actions = (0.2 * rng.uniform(-1.0, 1.0, (steps, B, n, 4))).astype(np.float32)
+    resets = 0
+    t0 = time.perf_counter()
+    for k in range(steps):
+        _, _, term, trunc, _ = env.step(actions[k])
+        resets += int((term | trunc).any(axis=1).sum())
+    return time.perf_counter() - t0, resets
+
+
+def speed(name: str, num_envs: int, steps: int, episode_steps: int, rounds: int) -> None:
+    """Print the env steps per second of a batched family and of one of its layouts, side by side."""
+    fam = mm_envs.load_family(name)
+    fixed = fam.scenario(fam.seeds("train", 1)[0])
+    kw = {"action_mode": "residual", "max_episode_steps": episode_steps, "num_envs": num_envs}
+    envs = {
+        "fixed": mm_envs.batched_parallel_env(scenario=fixed, **kw),
+        "family": mm_envs.batched_parallel_env(scenario=name, **kw),
+    }
+    rng = np.random.default_rng(0)
+    zero = np.zeros((num_envs, envs["fixed"].n, 4), dtype=np.float32)
+    for env in envs.values():
+        env.reset(seed=0)
+        # staggered episodes: env b restarts at warm-up step b mod episode_steps, so that from
+        # then on about num_envs / episode_steps envs reset at every step, as in a long run
+        for k in range(episode_steps):
+            mask = np.arange(num_envs) % episode_steps == k
+            if mask.any():
+                env.reset(options={"reset_mask": mask})
+            env.step(zero)
+    took = dict.fromkeys(envs, 0.0)
+    resets = dict.fromkeys(envs, 0)
+    for _ in range(rounds):
+        for key, env in envs.items():
+            dt, r = _speed_round(env, steps, rng)
+            took[key] += dt
+            resets[key] += r
+    total = rounds * steps
+    rate = {k: total * num_envs / took[k] for k in envs}
+    print(
+        f"{name} speed, B = {num_envs}, residual, next-step autoreset, episodes <= {episode_steps} steps: "
+        f"fixed layout {fixed.name} {rate['fixed']:,.0f} env steps/s ({resets['fixed'] / total:.1f} resets/step), "
+        f"family {rate['family']:,.0f} env steps/s ({resets['family'] / total:.1f} resets/step, a new layout "
+        f"each); family / fixed = {rate['family'] / rate['fixed']:.3f}"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--families", nargs="+", default=["layouts1", "layouts2", "layouts4"])
@@ -54,7 +116,16 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--split", choices=("train", "test", "all"), default="all")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a generator setting (TOML value)")
+    ap.add_argument("--speed", action="store_true", help="measure a batched family against a fixed layout")
+    ap.add_argument("--num-envs", type=int, default=1024, help="--speed: batch size B")
+    ap.add_argument("--steps", type=int, default=30, help="--speed: steps per round and side")
+    ap.add_argument("--episode-steps", type=int, default=100, help="--speed: the episodes' step limit")
+    ap.add_argument("--rounds", type=int, default=2, help="--speed: alternating rounds")
     args = ap.parse_args()
+    if args.speed:
+        for name in args.families if args.families != ap.get_default("families") else ["layouts4"]:
+            speed(name, args.num_envs, args.steps, args.episode_steps, args.rounds)
+        return
     extra = tomllib.loads("\n".join(args.set))
     for name in args.families:
         fam = mm_envs.load_family(name)

@@ -176,10 +176,14 @@ def _place_bays(rng: np.random.Generator, o: LayoutOptions, g: _Geometry) -> lis
     across = (W, H, W, H)
     walls = [w for w in range(4) if across[w] >= g.depth + GRID]
     weights = np.array([lengths[w] for w in walls], dtype=np.float64)
+    # rng.choice(len(walls), p=weights / weights.sum()) draw for draw (its cdf, one uniform,
+    # searchsorted), without the validation of p at every call (most of a layout's time)
+    cdf = (weights / weights.sum()).cumsum()
+    cdf /= cdf[-1]
     bays: list[_Bay] = []
     for _ in range(o.bays):
         for _ in range(_PLACE_TRIES):
-            wall = walls[int(rng.choice(len(walls), p=weights / weights.sum()))]
+            wall = walls[int(cdf.searchsorted(rng.random(), side="right"))]
             s = _r(rng.uniform(g.half_width + GRID, lengths[wall] - g.half_width - GRID))
             rect = _footprint(g, wall, s, W, H)
             ok = all(_rect_gap(rect, b.rect) > o.clearance - _TOL for b in bays)
@@ -325,7 +329,7 @@ def _generate(o: LayoutOptions, seed: int, name: str, description: str) -> Scena
             Robot(r.name, Start(tuple(x[:2]), tuple(x[2:5]), tuple(x[5:])), r.target, r.bay, r.gains)
             for r, x in zip(sc.robots, start.tolist(), strict=True)
         ]
-        return Scenario(
+        out = Scenario(
             sc.name,
             sc.description,
             sc.workspace,
@@ -338,6 +342,9 @@ def _generate(o: LayoutOptions, seed: int, name: str, description: str) -> Scena
             generator=sc.generator,
             source=sc.source,
         )
+        if "params" in sc.derived:  # the kernel parameters do not depend on the starts
+            out.derived["params"] = sc.derived["params"]
+        return out
     why = ", ".join(f"{k}: {v}" for k, v in failures.items() if v)
     raise ScenarioError(
         "generator options",
