@@ -16,7 +16,9 @@ Usage, with nothing else to write::
     ).run()
 
 One task per bundled scenario (``SCENARIO1``, ``SCENARIO2``, ``RANDOM1``, ``RANDOM2``,
-``RANDOM4``). A task's config is a dict of :class:`~mm_envs.envs.config.EnvConfig`
+``RANDOM4``) and per bundled layout family (``LAYOUTS1``, ``LAYOUTS2``, ``LAYOUTS4``: a new
+layout at every reset, of the training split unless the config's ``layout_split`` says
+otherwise). A task's config is a dict of :class:`~mm_envs.envs.config.EnvConfig`
 keywords; the default is :data:`DEFAULT_CONFIG` (residual mode: zero actions are the
 LbCS). Every robot is one agent of the single group ``"agents"``; the agent set is
 fixed for the whole episode (``finished_agents="stay"``), and ``state`` is the
@@ -65,6 +67,7 @@ from typing import Any
 
 from mm_envs.core._extras import require
 from mm_envs.core.domain import load_scenario
+from mm_envs.core.generate import family_of
 from mm_envs.envs.config import EnvConfig
 from mm_envs.envs.mm_parking_v1 import parallel_env
 from mm_envs.envs.task import ParkingTask
@@ -339,7 +342,8 @@ class MMParkingTaskClass(_common.TaskClass):
         # bad config fails when the task is made, not when BenchMARL builds its envs
         where = f"MMParkingTask.{name}"
         task = ParkingTask(EnvConfig.from_kwargs(where, **config), 1)
-        named = load_scenario(name.lower()).n_robots
+        family = family_of(name.lower())
+        named = family.robots if family is not None else load_scenario(name.lower()).n_robots
         if task.n != named:
             raise ValueError(
                 f"{where}: scenario {config['scenario']!r} has {task.n} robots, the task {name} has {named} "
@@ -522,6 +526,10 @@ class MMParkingTask(_common.Task):
     RANDOM1 = None
     RANDOM2 = None
     RANDOM4 = None
+    # the layout families: a new layout at every reset (EnvConfig.layout_split)
+    LAYOUTS1 = None
+    LAYOUTS2 = None
+    LAYOUTS4 = None
 
     @staticmethod
     def associated_class() -> type[MMParkingTaskClass]:
