@@ -102,7 +102,7 @@ from mm_envs.envs.config import EnvConfig
 from mm_envs.eval.metrics import score
 from mm_envs.eval.policy import Policy, PolicyError
 from mm_envs.eval.rollout import Episodes, check_policy_options, concat_episodes, policy_config, run_episodes
-from mm_envs.eval.suites import FIXED_SUITES, RANDOM_SUITES, chunk_starts, suite_starts
+from mm_envs.eval.suites import FIXED_SUITES, RANDOM_SUITES, chunk_starts, suite_layouts, suite_options, suite_starts
 
 __all__ = ["ARTEFACTS", "BenchmarkRun", "chunk_episodes", "plot_results", "run", "run_benchmark"]
 
@@ -165,6 +165,7 @@ def chunk_episodes(
     record: int,
     env_kwargs: dict[str, Any],
     progress: Any = None,
+    layout_seeds: np.ndarray | None = None,
 ) -> Episodes | str:
     """One unit of the benchmark, serial or a Ray task: ``policy`` on one chunk of a suite's starts.
 
@@ -175,11 +176,12 @@ def chunk_episodes(
     :param record: number of episodes whose end-effector paths are kept.
     :param env_kwargs: env options.
     :param progress: optional progress bar, advanced by one per control interval.
+    :param layout_seeds: a layout family's suite: the chunk's layouts (E,).
     :return: the episodes, or why the policy cannot run them (``"ErrorType: message"``).
     """
     pol = task_policy(policy, seed)
     try:
-        return run_episodes(pol, suite, starts, record, progress, **env_kwargs)
+        return run_episodes(pol, suite, starts, record, progress, layout_seeds, **env_kwargs)
     except Exception as exc:  # noqa: BLE001 - a policy that cannot run this suite: skipped, with the reason
         cause = exc.__cause__ if isinstance(exc, PolicyError) and exc.__cause__ is not None else exc
         return f"{type(cause).__name__}: {cause}"
@@ -258,6 +260,11 @@ def run_benchmark(
     for pol in pols:  # before any episode: an option that contradicts a policy's is the caller's mistake
         check_policy_options(pol, env_kwargs)
     chunks = {s: chunk_starts(suite_starts(s, episodes, seed, env_kwargs.get("robots")), chunk) for s in suites}
+    # a layout family's suite: each episode's layout (held out for suite seed 0) and the split it
+    # is checked against (mm_envs.eval.suites)
+    layout_seeds = {s: suite_layouts(s, episodes, seed) for s in suites}
+    layouts = {s: [None] * len(chunks[s]) if v is None else chunk_starts(v, chunk) for s, v in layout_seeds.items()}
+    suite_kwargs = {s: {**env_kwargs, **suite_options(s, seed)} for s in suites}
     # the units, suite by suite, policy by policy, chunk by chunk; a chunk but the first records no path
     units = [(s, k, c) for s in suites for k in range(len(pols)) for c in range(len(chunks[s]))]
     parts: dict[tuple[str, int], list[Episodes | str]] = {(s, k): [] for s in suites for k in range(len(pols))}
@@ -265,7 +272,9 @@ def run_benchmark(
     if ray:
         bar = _progress_bar(progress, total=len(units), unit="task", desc="benchmark")
         sent = [*specs, *objects]  # specs rebuilt in the workers, objects pickled
-        calls = [(sent[k], seed, s, chunks[s][c], int(c == 0), env_kwargs) for s, k, c in units]
+        calls = [
+            (sent[k], seed, s, chunks[s][c], int(c == 0), suite_kwargs[s], None, layouts[s][c]) for s, k, c in units
+        ]
         cost = [chunks[s][c].shape[0] * chunks[s][c].shape[1] for s, _, c in units]  # robot-episodes
         done, ray_info = run_tasks(chunk_episodes, calls, address, on_done=lambda _: bar.update(1), cost=cost)
         for (s, k, _), got in zip(units, done, strict=True):
@@ -278,7 +287,9 @@ def run_benchmark(
             bar.set_postfix_str(f"{s} / {names[k]}")
             before = bar.n
             if not parts[s, k] or not isinstance(parts[s, k][-1], str):  # none after a failed chunk
-                parts[s, k].append(chunk_episodes(pols[k], seed, s, chunks[s][c], int(c == 0), env_kwargs, bar))
+                parts[s, k].append(
+                    chunk_episodes(pols[k], seed, s, chunks[s][c], int(c == 0), suite_kwargs[s], bar, layouts[s][c])
+                )
             bar.update(max(0, limit - (bar.n - before)))
         info.update(tasks=len(units), cluster_cpus=None, nodes=None, ray_start_s=None)
     bar.close()
@@ -296,6 +307,9 @@ def run_benchmark(
     outcomes: dict[str, dict[str, str]] = {}
     for s in suites:
         results["suites"][s] = {"episodes": int(sum(c.shape[0] for c in chunks[s])), "policies": {}}
+        if layout_seeds[s] is not None:  # which layouts ran, of which split
+            results["suites"][s]["layout_split"] = suite_kwargs[s]["layout_split"]
+            results["suites"][s]["layout_seeds"] = layout_seeds[s].tolist()
         paths[s], outcomes[s] = {}, {}
         for k, name in enumerate(names):
             m, p, outcomes[s][name] = _merge(parts[s, k], failure_modes)
@@ -344,7 +358,12 @@ def plot_results(
                 n: ("skipped" if "skipped" in m else f"suite {m['success_rate']:.0%}") for n, m in table[suite].items()
             }
         robots = results["env_kwargs"].get("robots")
-        written.append(trajectory_grid(suite, by_policy, labels, out / f"trajectories_{suite}.png", robots=robots))
+        first = results["suites"][suite].get("layout_seeds", [None])[0]  # the drawn episode's layout
+        written.append(
+            trajectory_grid(
+                suite, by_policy, labels, out / f"trajectories_{suite}.png", robots=robots, layout_seed=first
+            )
+        )
     return written
 
 

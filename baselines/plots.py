@@ -99,6 +99,7 @@ def trajectory_grid(
     path: str | Path,
     columns: int = 4,
     robots: Sequence[int | str] | None = None,
+    layout_seed: int | None = None,
 ) -> Path:
     """The first recorded episode of each policy on one suite, in a grid.
 
@@ -108,9 +109,10 @@ def trajectory_grid(
     :param path: the PNG to write.
     :param columns: panels per row.
     :param robots: the env option ``robots`` the suite ran with (None: the suite's).
+    :param layout_seed: a layout family's suite: the layout of the drawn episode.
     """
     plt = _pyplot()
-    sc = suite_scenario(suite, robots)
+    sc = suite_scenario(suite, robots, layout_seed)
     names = list(paths)
     cols = max(1, min(columns, len(names)))
     rows = math.ceil(len(names) / cols)

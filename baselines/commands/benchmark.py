@@ -70,7 +70,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         nargs="+",
         default=None,
         help="scenarios of the suite (default: the standard suite, scenario1 scenario2 random1 random2 random4); "
-        "NAME[ROBOTS] runs some of a scenario's robots alone from the suite's own starts, e.g. 'random2[mm2]'",
+        "NAME[ROBOTS] runs some of a scenario's robots alone from the suite's own starts, e.g. 'random2[mm2]'; "
+        "a layout family (layouts1 layouts2 layouts4) runs a layout per episode, held-out layouts and starts "
+        "for suite seed 0, training layouts with new starts for any other",
     )
     p.add_argument(
         "--time-limit", type=positive_float, default=None, help="episode time limit [s] (default: the env's 60)"

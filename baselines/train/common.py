@@ -37,7 +37,7 @@ from mm_envs._io import write_text
 from mm_envs.core._extras import require
 from mm_envs.envs.config import EnvConfig
 from mm_envs.envs.curriculum import CURRICULA, StartCurriculum
-from mm_envs.eval import LyapunovPolicy, evaluate, suite_starts
+from mm_envs.eval import LyapunovPolicy, evaluate, suite_family, suite_layouts, suite_options, suite_starts
 from mm_envs.eval.policy import import_attr
 
 __all__ = [
@@ -256,11 +256,26 @@ class Validator:
         self.record: dict[str, Any] | None = None  # evaluations.json without its evaluations
         self.next_at = self.every
         if self.every > 0:
+            families = [sc for sc in self.scenarios if suite_family(sc) is not None]
+            if families and self.seed == 0:
+                raise ValueError(
+                    f"eval.seed 0 draws the benchmark's held-out layouts of {families[0]!r}; validate on another "
+                    "suite seed (the default 1 draws training layouts with new starts)"
+                )
             self.starts = {sc: suite_starts(sc, self.episodes, self.seed) for sc in self.scenarios}
-            self.reference = _pooled({sc: evaluate(LyapunovPolicy(), sc, self.starts[sc])[0] for sc in self.scenarios})
+            # a layout family's validation: training layouts (suite seed != 0), checked against the split
+            self.layouts = {sc: suite_layouts(sc, self.episodes, self.seed) for sc in self.scenarios}
+            self.options = {sc: suite_options(sc, self.seed) for sc in self.scenarios}
+            self.reference = _pooled({sc: self._evaluate(LyapunovPolicy(), sc) for sc in self.scenarios})
             path = self.out / "evaluations.json"
             if spec.resume is not None and path.is_file():  # the same run, continued
                 self.evaluations = json.loads(path.read_text()).get("evaluations", [])
+
+    def _evaluate(self, policy: Any, scenario: str) -> dict[str, Any]:
+        """The metrics of ``policy`` on the validation starts (and layouts) of ``scenario``."""
+        return evaluate(
+            policy, scenario, self.starts[scenario], layout_seeds=self.layouts[scenario], **self.options[scenario]
+        )[0]
 
     def start_at(self, steps: int) -> None:
         """Validate next at the first multiple of ``every`` past ``steps``.
@@ -287,7 +302,7 @@ class Validator:
         :return: the evaluation.
         """
         self.start_at(steps)
-        m = _pooled({sc: evaluate(policy, sc, self.starts[sc])[0] for sc in self.scenarios})
+        m = _pooled({sc: self._evaluate(policy, sc) for sc in self.scenarios})
         ev = {**counts, "wall_time_s": round(time.time() - self.t_start, 1), **{k: m[k] for k in _RATES}}
         if len(self.scenarios) > 1:
             ev["per_scenario"] = m["per_scenario"]

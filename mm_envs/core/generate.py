@@ -50,7 +50,7 @@ from mm_envs.scenario import (
 
 from .domain import domain_mask
 
-__all__ = ["LAYOUT_CACHE", "LayoutFamily", "bundled_families", "family_of", "generate_scenario", "load_family"]
+__all__ = ["LAYOUT_CACHE", "LAYOUT_SEEDS", "LayoutFamily", "bundled_families", "family_of", "generate_scenario", "load_family"]
 
 # the scenario whose 2MM (Table 2) and gains (docs/model.md, reading 10) every layout uses
 _GEOMETRY_FROM = "random4"
@@ -384,6 +384,8 @@ def generate_scenario(*, robots: int, obstacles: int = 1, seed: int = 0, **optio
 
 
 Split = Literal["train", "test"]
+#: the layout seeds :meth:`LayoutFamily.draw_seed` draws from: [0, LAYOUT_SEEDS)
+LAYOUT_SEEDS = 2**31
 #: layouts kept by :meth:`LayoutFamily.scenario` (an LRU over every family; a layout of 4 robots
 #: is about 10 kB with its packed records)
 LAYOUT_CACHE = 4096
@@ -435,6 +437,22 @@ class LayoutFamily:
         s = _as_seed(layout_seed)
         digest = hashlib.sha256(f"mm-envs layout {s}".encode()).digest()
         return "test" if int.from_bytes(digest[:8], "little") % _TEST_SHARE == 0 else "train"
+
+    @classmethod
+    def draw_seed(cls, rng: np.random.Generator, split: Split | Literal["all"]) -> int:
+        """A layout seed of ``split`` drawn from ``rng``: uniform integers in [0, :data:`LAYOUT_SEEDS`)
+        until one falls in the split (one draw for ``"all"``), the same seeds for the same
+        generator state on every machine.
+
+        :param rng: the generator (an env's, at its reset; a suite's).
+        :param split: ``"train"``, ``"test"`` or ``"all"``.
+        """
+        if split not in ("train", "test", "all"):
+            raise ValueError(f"split must be 'train', 'test' or 'all', got {split!r}")
+        while True:
+            s = int(rng.integers(0, LAYOUT_SEEDS))
+            if split == "all" or cls.split(s) == split:
+                return s
 
     def seeds(self, split: Split, count: int, start: int = 0) -> list[int]:
         """The first ``count`` layout seeds >= ``start`` of ``split``.

@@ -180,9 +180,40 @@ def unpack_params(flat):
     return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt
 
 
-# the same views from a kernel that never allocates (JIT_NOALLOC: no reference counting), as the
-# env kernels read one parameter row per env (mm_envs.envs.physics)
-unpack_params_view = njit(**JIT_NOALLOC)(unpack_params.py_func)
+@njit(**JIT_NOALLOC)
+def unpack_params_view(flat):
+    """:func:`unpack_params` for the kernels that never allocate (``JIT_NOALLOC``: no reference
+    counting), as the env kernels read one parameter row per env (:mod:`mm_envs.envs.physics`).
+
+    A copy of its body, not ``njit(...)(unpack_params.py_func)``: two dispatchers of one Python
+    function share its on-disk cache entries whatever their options, and a reference-counting
+    caller would then run the copy that does not count (a premature free)."""
+    n = int(flat[0])
+    q = int(flat[1])
+    K = int(flat[2])
+    o = 3
+    geom = flat[o : o + 8]
+    o += 8
+    bounds = flat[o : o + 4]
+    o += 4
+    target = flat[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    zeta = flat[o : o + n]
+    o += n
+    gains = flat[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    rho = flat[o : o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    delta = flat[o : o + 4 * n].reshape((n, 4))
+    o += 4 * n
+    obstacles = flat[o : o + 3 * q].reshape((q, 3))
+    o += 3 * q
+    segments = flat[o : o + 4 * K].reshape((K, 4))
+    o += 4 * K
+    coef = flat[o : o + 9].reshape((3, 3))
+    o += 9
+    mdt = flat[o : o + 6 * K].reshape((6, K))
+    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt
 
 
 # the workspace of the Lyapunov kernel (mm_envs.core.lyapunov.make_workspace), a tuple in this order

@@ -62,10 +62,8 @@ from .rewards import agent_cost, agent_reward
 from .termination import agent_failed, agent_parked, env_failed, episode_end
 from .world import World
 
-__all__ = ["LAYOUT_SEEDS", "VIOLATIONS", "EpisodeState", "ParkingTask", "StepBatch", "UnknownScenarioError"]
+__all__ = ["VIOLATIONS", "EpisodeState", "ParkingTask", "StepBatch", "UnknownScenarioError"]
 
-#: the layout seeds a reset draws from: [0, LAYOUT_SEEDS), in the split of ``layout_split``
-LAYOUT_SEEDS = 2**31
 # EnvConfig.layout_split -> LayoutFamily.split's name
 _FAMILY_SPLITS = {"train": "train", "heldout": "test"}
 
@@ -377,15 +375,12 @@ class ParkingTask:
 
     def draw_layout_seed(self, rng: np.random.Generator) -> int:
         """A layout seed of the config's ``layout_split``, drawn from ``rng``: uniform integers
-        in [0, :data:`LAYOUT_SEEDS`) until one falls in the split (a single draw for ``"all"``).
+        in [0, :data:`~mm_envs.core.generate.LAYOUT_SEEDS`) until one falls in the split (a single draw for ``"all"``).
 
         :param rng: the env's generator (its reset's).
         """
         split = self.config.layout_split
-        while True:
-            s = int(rng.integers(0, LAYOUT_SEEDS))
-            if split == "all" or LayoutFamily.split(s) == _FAMILY_SPLITS[split]:
-                return s
+        return LayoutFamily.draw_seed(rng, "all" if split == "all" else _FAMILY_SPLITS[split])
 
     def check_layout_seed(self, value: Any, where: str = "options['layout_seed']") -> int:
         """``value`` as a layout seed of the config's split, or one ``ValueError`` naming it.

@@ -35,10 +35,22 @@ from .policy import (
 )
 from .rollout import Episodes, check_policy_options, concat_episodes, episode_end_modes, policy_config, run_episodes
 from .stats import iqm, performance_profile, probability_of_improvement, stratified_bootstrap_ci
-from .suites import FIXED_SUITES, RANDOM_SUITES, chunk_starts, suite_robots, suite_scenario, suite_starts
+from .suites import (
+    FAMILY_SUITES,
+    FIXED_SUITES,
+    RANDOM_SUITES,
+    chunk_starts,
+    suite_family,
+    suite_layouts,
+    suite_options,
+    suite_robots,
+    suite_scenario,
+    suite_starts,
+)
 from .video import VIDEO_SUFFIXES, render_rollout
 
 __all__ = [
+    "FAMILY_SUITES",
     "FIXED_SUITES",
     "POLICY_NAMES",
     "RANDOM_SUITES",
@@ -69,6 +81,9 @@ __all__ = [
     "score",
     "stratified_bootstrap_ci",
     "suite_robots",
+    "suite_family",
+    "suite_layouts",
+    "suite_options",
     "suite_scenario",
     "suite_starts",
     "wilson_interval",

@@ -68,7 +68,11 @@ def score(ep: Episodes, failure_modes: bool = False) -> dict[str, Any]:
     :param failure_modes: add ``end_modes``, the count of each robot's end mode.
     """
     E, n = ep.state.shape[0], ep.state.shape[1]
-    pos_err, dang = posture_errors(ep.scenario, ep.state)
+    if ep.scenarios is None:
+        pos_err, dang = posture_errors(ep.scenario, ep.state)
+    else:  # a layout family's suite: each episode's own targets
+        per = [posture_errors(sc, ep.state[e : e + 1]) for e, sc in enumerate(ep.scenarios)]
+        pos_err, dang = np.concatenate([p[0] for p in per]), np.concatenate([p[1] for p in per])
     ang_err = np.abs(dang).max(axis=2)
     success = ep.is_success.all(axis=1)
     viol = ep.violation
@@ -107,6 +111,7 @@ def evaluate(
     progress: Any = None,
     failure_modes: bool = False,
     chunk: int | None = None,
+    layout_seeds: np.ndarray | None = None,
     **env_kwargs: Any,
 ) -> tuple[dict[str, Any], list[np.ndarray]]:
     """Run ``policy`` from every start (:func:`~mm_envs.eval.rollout.run_episodes`, chunk
@@ -120,11 +125,14 @@ def evaluate(
     :param failure_modes: add ``end_modes``, the count of each robot's end mode.
     :param chunk: episodes per batch (:func:`~mm_envs.eval.suites.chunk_starts`; default
         every start in one batch).
+    :param layout_seeds: a layout family's suite: each start's layout (E,)
+        (:func:`~mm_envs.eval.suites.suite_layouts`).
     :param env_kwargs: other env options (:func:`~mm_envs.eval.rollout.policy_config`).
     :return: (metrics dict, list of (T, n, 2) end-effector paths).
     """
+    layouts = [None] * len(chunk_starts(starts, chunk)) if layout_seeds is None else chunk_starts(layout_seeds, chunk)
     parts = [
-        run_episodes(policy, scenario, c, record if k == 0 else 0, progress, **env_kwargs)
+        run_episodes(policy, scenario, c, record if k == 0 else 0, progress, layouts[k], **env_kwargs)
         for k, c in enumerate(chunk_starts(starts, chunk))
     ]
     ep = concat_episodes(parts)

@@ -44,6 +44,8 @@ class Episodes:
     :ivar effort: (E,) each episode's mean over live robot-steps of |clip(u / unit)|^2 / 4,
         u the accelerations the task applied (:meth:`mm_envs.envs.world.World.applied_controls`).
     :ivar paths: end-effector paths (T, n, 2) of the first ``record`` episodes.
+    :ivar scenarios: a layout family's suite: each episode's layout (E,); None: every episode
+        ran ``scenario``.
     """
 
     config: EnvConfig
@@ -55,6 +57,14 @@ class Episodes:
     min_clearance: np.ndarray
     effort: np.ndarray
     paths: list[np.ndarray]
+    scenarios: list[Any] | None = None
+
+    def scenario_of(self, episode: int) -> Any:
+        """The scenario (the layout, of a family's suite) of episode ``episode``.
+
+        :param episode: the episode's index.
+        """
+        return self.scenario if self.scenarios is None else self.scenarios[episode]
 
 
 def check_policy_options(policy: Policy, env_kwargs: dict[str, Any]) -> None:
@@ -112,16 +122,19 @@ def run_episodes(
     starts: np.ndarray,
     record: int = 1,
     progress: Any = None,
+    layout_seeds: np.ndarray | None = None,
     **env_kwargs: Any,
 ) -> Episodes:
     """Run ``policy`` from every start, all episodes stepped together on the batched task
     API, until every robot's episode has ended.
 
     :param policy: the policy (its ``action_mode`` and ``env_kwargs`` set the env).
-    :param scenario: bundled scenario name.
+    :param scenario: bundled scenario name, or a layout family.
     :param starts: start states (E, n, 9).
     :param record: number of episodes whose end-effector paths are kept.
     :param progress: optional progress bar (``update(k)``), advanced by one per control interval.
+    :param layout_seeds: a layout family's suite: the layout of each episode (E,), of the
+        env's ``layout_split`` (:func:`~mm_envs.eval.suites.suite_layouts`); needed there, refused otherwise.
     :param env_kwargs: other env options (:func:`policy_config`).
     """
     cfg = policy_config(policy, scenario, **env_kwargs)
@@ -129,6 +142,15 @@ def run_episodes(
     if policy.joint is not None and policy.joint != n:
         raise ValueError(f"a centralised policy of {policy.joint} robots cannot run {n}-robot episodes")
     task = ParkingTask(cfg, E)
+    if task.family is not None:
+        if layout_seeds is None or np.shape(layout_seeds) != (E,):
+            raise ValueError(
+                f"suite {scenario!r}: a layout family's {E} episodes need their {E} layout seeds "
+                f"(mm_envs.eval.suites.suite_layouts), got {layout_seeds!r}"
+            )
+        task.set_layouts(np.arange(E), [int(s) for s in layout_seeds])
+    elif layout_seeds is not None:
+        raise ValueError(f"layout_seeds: {scenario!r} is a scenario, not a layout family")
     rows = np.ones(E, dtype=np.bool_)
     out = task.reset(rows, starts)
     policy.reset()
@@ -177,6 +199,7 @@ def run_episodes(
         min_clearance=min_clear,
         effort=effort_sum / np.maximum(effort_cnt, 1.0),
         paths=[np.stack(p) for p in paths],
+        scenarios=None if task.family is None else list(task.scenarios),
     )
 
 
@@ -187,7 +210,12 @@ def episode_end_modes(ep: Episodes) -> list[list[str]]:
     """
     cfg = ep.config
     tol = Tolerances(cfg.position_tolerance, cfg.angle_tolerance, cfg.speed_tolerance)
-    return end_modes(ep.scenario, ep.state, ep.is_success, ep.violation, tol)
+    if ep.scenarios is None:
+        return end_modes(ep.scenario, ep.state, ep.is_success, ep.violation, tol)
+    return [
+        end_modes(sc, ep.state[e : e + 1], ep.is_success[e : e + 1], ep.violation[e : e + 1], tol)[0]
+        for e, sc in enumerate(ep.scenarios)
+    ]
 
 
 def concat_episodes(chunks: Sequence[Episodes]) -> Episodes:
@@ -216,4 +244,5 @@ def concat_episodes(chunks: Sequence[Episodes]) -> Episodes:
         min_clearance=cat("min_clearance"),
         effort=cat("effort"),
         paths=[p for c in chunks for p in c.paths],
+        scenarios=None if first.scenarios is None else [sc for c in chunks for sc in (c.scenarios or [])],
     )

@@ -7,6 +7,7 @@ split keeps training and held-out layouts apart; bad values are refused naming t
 
 from __future__ import annotations
 
+import inspect
 import json
 import subprocess
 import sys
@@ -277,3 +278,14 @@ def test_the_layouts_of_a_reset_seed_are_the_same_in_another_process() -> None:
     env.reset(seed=123)
     assert seeds == env.layout_seeds.tolist()
     np.testing.assert_array_equal(np.array(states), env.physical_state.round(12))
+
+
+def test_the_non_counting_unpack_is_a_copy_of_unpack_params() -> None:
+    """The env kernels read a parameter row per env with ``unpack_params_view`` (no reference
+    counting), a copy of ``unpack_params``'s body under its own name (sharing the Python function
+    would share its cache entries, and a counting caller could run the non-counting code)."""
+    from mm_envs.core import layout
+
+    body = [inspect.getsource(f.py_func).split('"""')[-1] for f in (layout.unpack_params, layout.unpack_params_view)]
+    assert body[0] == body[1] and layout.unpack_params.py_func is not layout.unpack_params_view.py_func
+    assert layout.unpack_params_view.targetoptions.get("_nrt") is False
