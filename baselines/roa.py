@@ -63,11 +63,12 @@ from baselines.policies import make_policy
 from baselines.rundir import prepare_out
 from mm_envs._io import atomic_path, write_text
 from mm_envs.core._extras import require
+from mm_envs.core.generate import bundled_families, family_of
 from mm_envs.core.layout import VIOLATIONS
 from mm_envs.envs.lifecycle import agent_ids
 from mm_envs.eval.policy import Policy
 from mm_envs.eval.rollout import episode_end_modes, run_episodes
-from mm_envs.scenario import platform_center_to_end_effector
+from mm_envs.scenario import platform_center_to_end_effector, scenario_to_toml
 from mm_envs.viz.plotting import draw_workspace
 
 __all__ = ["OUTCOMES", "RoaMap", "describe_outcomes", "roa_batch", "roa_map", "roa_starts"]
@@ -88,7 +89,7 @@ INFEASIBLE = -1
 # the most starts one map may hold (grid x grid x headings): larger maps are refused before any work
 MAX_STARTS = 1 << 20
 # what a run writes into --out (roa.npz marks a run)
-ARTEFACTS = ("roa.npz", "roa.json", "run_info.json", "roa.png", "roa_vs.png", "roa_vs_policy.png")
+ARTEFACTS = ("roa.npz", "roa.json", "run_info.json", "roa.png", "roa_vs.png", "roa_vs_policy.png", "layout.toml")
 
 
 def roa_starts(
@@ -388,8 +389,9 @@ def plot_difference(a: RoaMap, b: RoaMap, scenario: str, names: tuple[str, str],
     return path
 
 
-def _robot_index(scenario: str, robot: str | None) -> int:
+def _robot_index(scenario: Any, robot: str | None, label: str | None = None) -> int:
     sc = mm_envs.load_scenario(scenario)
+    scenario = scenario if label is None else label
     if robot is None:
         return 0
     names = [r.name for r in sc.robots]
@@ -418,8 +420,24 @@ def run(args: argparse.Namespace) -> int:
             f"--grid {args.grid} --headings {args.headings}: {starts:,} starts; at most {MAX_STARTS:,} "
             f"(at some 180 episodes/s on one core, {MAX_STARTS / 180 / 3600:.1f} hours)"
         )
-    robot = _robot_index(args.scenario, args.robot)
+    # a layout family: the layout of --layout-seed, mapped as a scenario file in the run (layout.toml)
+    family = family_of(args.scenario)
+    layout_seed = getattr(args, "layout_seed", None)
+    if layout_seed is not None and family is None:
+        raise ValueError(
+            f"--layout-seed {layout_seed}: {args.scenario!r} is not a layout family (one of {bundled_families()} "
+            "or a family file)"
+        )
+    if family is not None and layout_seed is None:
+        raise ValueError(f"{args.scenario!r} is a layout family: choose the layout to map with --layout-seed N")
+    layout = None if family is None else family.scenario(layout_seed)
+    label = args.scenario if layout is None else f"{args.scenario} layout {layout_seed}"
+    robot = _robot_index(args.scenario if layout is None else layout, args.robot, label)
     out = prepare_out(args.out, ARTEFACTS, args.overwrite, "a region-of-attraction map")
+    scenario = args.scenario
+    if layout is not None:
+        scenario = str(out / "layout.toml")
+        write_text(Path(scenario), scenario_to_toml(layout))
     specs = [args.policy] + ([args.vs] if args.vs else [])
     pols = [make_policy(s) for s in specs]
     if len(pols) == 2 and pols[0].name == pols[1].name:
@@ -432,7 +450,7 @@ def run(args: argparse.Namespace) -> int:
             ray_start = time.time() - t_ray
         maps = [
             roa_map(
-                args.scenario,
+                scenario,
                 s if args.ray else p,  # with Ray the spec, rebuilt in each task
                 robot,
                 args.grid,
@@ -450,9 +468,10 @@ def run(args: argparse.Namespace) -> int:
         arrays.update(vs_outcome=maps[1].outcome, vs_park_time=maps[1].park_time)
     with atomic_path(out / "roa.npz") as tmp:
         np.savez_compressed(tmp, outcomes=np.array(OUTCOMES), **arrays)
-    sc = mm_envs.load_scenario(args.scenario)
+    sc = mm_envs.load_scenario(scenario)
     info: dict[str, Any] = {
         "scenario": args.scenario,
+        **({} if layout is None else {"layout_seed": layout_seed}),
         "robot": sc.robots[robot].name,
         "grid": args.grid,
         "headings": args.headings,
@@ -477,19 +496,19 @@ def run(args: argparse.Namespace) -> int:
     }
     write_text(out / "run_info.json", json.dumps(run_info, indent=2) + "\n")
     if not args.no_plots:
-        title = f"{args.scenario}, robot {sc.robots[robot].name}, {pols[0].name}: parked {info['parked_share']:.0%} of feasible starts"
-        plot_map(m, args.scenario, robot, title, out / "roa.png")
+        title = f"{label}, robot {sc.robots[robot].name}, {pols[0].name}: parked {info['parked_share']:.0%} of feasible starts"
+        plot_map(m, scenario, robot, title, out / "roa.png")
         if args.vs:
             plot_map(
                 maps[1],
-                args.scenario,
+                scenario,
                 robot,
                 title.replace(pols[0].name, pols[1].name).split(":")[0],
                 out / "roa_vs_policy.png",
             )
-            plot_difference(m, maps[1], args.scenario, (pols[0].name, pols[1].name), out / "roa_vs.png")
+            plot_difference(m, maps[1], scenario, (pols[0].name, pols[1].name), out / "roa_vs.png")
     # the figures in words (roa.json holds them all)
-    print(f"{args.scenario}, robot {info['robot']}: {args.grid} x {args.grid} x {args.headings} starts")
+    print(f"{label}, robot {info['robot']}: {args.grid} x {args.grid} x {args.headings} starts")
     summaries = [info, *([info["vs"]] if args.vs else [])]
     for p, mp, s in zip(pols, maps, summaries, strict=True):
         t = _timing(mp)

@@ -18,7 +18,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     :param p: the parser to add them to.
     """
-    p.add_argument("scenario", help="bundled scenario name or path to a TOML file")
+    p.add_argument("scenario", help="bundled scenario name, path to a TOML file, or a layout family (--layout-seed)")
     p.add_argument(
         "--policy",
         default="lyapunov",
@@ -43,6 +43,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fps", type=positive_float, default=None, help="animation frame rate (default: real time)")
     p.add_argument("--seed", type=seed, default=None, help="reset seed >= 0 (random starts, random policy)")
     p.add_argument("--action-mode", choices=("acceleration", "residual"), default=None, help="environment action mode")
+    p.add_argument(
+        "--layout-seed",
+        type=seed,
+        default=None,
+        metavar="N",
+        help="with a layout family as the scenario (layouts1, layouts2, layouts4, a family file): its layout N, of "
+        "either split (default: a training layout drawn from --seed, as an env's reset draws it)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,11 +65,22 @@ def run(args: argparse.Namespace) -> int:
 
     if Path(args.out).suffix.lower() not in VIDEO_SUFFIXES:
         raise CommandError(f"--out must end in one of {', '.join(VIDEO_SUFFIXES)} (the format), got {args.out!r}")
+    scenario: Any = args.scenario
+    if args.layout_seed is not None:  # the family's layout N, as a fixed scenario
+        from mm_envs.core.generate import bundled_families, family_of
+
+        family = family_of(args.scenario)
+        if family is None:
+            raise CommandError(
+                f"--layout-seed {args.layout_seed}: {args.scenario!r} is not a layout family (one of "
+                f"{bundled_families()} or a family file)"
+            )
+        scenario = family.scenario(args.layout_seed)
     policy = _policy("--policy", args.policy)
     compare = [_policy("--compare", p) for p in args.compare]
     try:
         res = render_rollout(
-            args.scenario,
+            scenario,
             args.out,
             policy=policy,
             compare=compare,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from baselines.commands import add_ray_arguments
-from mm_envs.commands.argtypes import add_deprecated, positive_int
+from mm_envs.commands.argtypes import add_deprecated, positive_int, seed
 
 __all__ = ["add_arguments", "run"]
 
@@ -15,7 +15,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     :param p: the parser to add them to.
     """
-    p.add_argument("scenario", help="bundled scenario name (its start sets the other robots and the arm)")
+    p.add_argument(
+        "scenario", help="bundled scenario name (its start sets the other robots and the arm), or a layout family"
+    )
+    p.add_argument(
+        "--layout-seed",
+        type=seed,
+        default=None,
+        metavar="N",
+        help="with a layout family as the scenario (layouts1, layouts2, layouts4, a family file): map its layout N "
+        "(either split; written to OUT/layout.toml)",
+    )
     p.add_argument("--robot", default=None, help="the robot whose start varies: a name or an index (default the first)")
     p.add_argument(
         "--policy",
