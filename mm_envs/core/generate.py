@@ -20,13 +20,13 @@ import functools
 import hashlib
 import math
 import operator
-import tomllib
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+import tomllib
 
 from mm_envs.scenario import (
     Gains,
@@ -50,7 +50,15 @@ from mm_envs.scenario import (
 
 from .domain import domain_mask
 
-__all__ = ["LAYOUT_CACHE", "LAYOUT_SEEDS", "LayoutFamily", "bundled_families", "family_of", "generate_scenario", "load_family"]
+__all__ = [
+    "LAYOUT_CACHE",
+    "LAYOUT_SEEDS",
+    "LayoutFamily",
+    "bundled_families",
+    "family_of",
+    "generate_scenario",
+    "load_family",
+]
 
 # the scenario whose 2MM (Table 2) and gains (docs/model.md, reading 10) every layout uses
 _GEOMETRY_FROM = "random4"

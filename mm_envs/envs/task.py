@@ -24,6 +24,8 @@ from .actions import filter_observation, prepare_controls
 from .config import EnvConfig, task_record
 from .guide import GuideField, guide_distance, guide_observation
 from .records import (
+    NORM_PER_ROBOT,
+    NORM_TARGET_TRIG,
     PHYS_CONTROLS,
     PHYS_L,
     PHYS_MINIMA,
@@ -43,8 +45,6 @@ from .records import (
     TC_STEP_LIMIT,
     TC_TIME_OFFSET,
     TC_WEIGHTS,
-    NORM_PER_ROBOT,
-    NORM_TARGET_TRIG,
     W_GUIDE,
     WR_CFG,
     WR_CONTROLS,

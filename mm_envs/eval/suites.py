@@ -114,9 +114,7 @@ def suite_robots(suite: str, robots: Sequence[int | str] | None = None) -> tuple
     return base, picked
 
 
-def suite_scenario(
-    suite: str, robots: Sequence[int | str] | None = None, layout_seed: int | None = None
-) -> Scenario:
+def suite_scenario(suite: str, robots: Sequence[int | str] | None = None, layout_seed: int | None = None) -> Scenario:
     """The scenario a suite runs: the bundled scenario, or the subset of its robots
     (:func:`suite_robots`), checked in D(L).
 

@@ -106,4 +106,3 @@ def test_render_and_roa_take_a_family_with_a_layout_seed(tmp_path: Path, capsys:
         assert code == 2
         err = capsys.readouterr().err.strip()
         assert says in err and len(err.splitlines()) == 1, err
-
