@@ -57,7 +57,7 @@ from .layout import (
     segment_direction,
 )
 
-__all__ = ["FAMILIES", "avoidance"]
+__all__ = ["FAMILIES", "avoidance", "inside_domain"]
 
 
 @njit(**JIT)
@@ -154,6 +154,56 @@ def _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo):
                 So[b, i, p] = sv[p]
             for k in range(4):
                 Uo[b, i, k] = speed(s[5 + k], bounds[k])
+
+
+@njit(**JIT)
+def _inside_batch(X, P, margin, ok):
+    """``ok[b]``: every avoidance function of state b exceeds ``margin`` (NaN does not): the
+    values of :func:`_avoidance_batch`, reduced in the kernel."""
+    B, n = X.shape[0], X.shape[1]
+    q, K = P[P_OBSTACLES].shape[0], P[P_SEGMENTS].shape[0]
+    Wo = np.empty((B, n, 8))
+    FOo = np.empty((B, n, 3, q))
+    LSo = np.empty((B, n, 3, K))
+    TOo = np.empty((B, n, 3, n - 1))
+    MOo = np.empty((B, n, 3, n - 1, 3))
+    So = np.empty((B, n, 3))
+    Uo = np.empty((B, n, 4))
+    _avoidance_batch(X, P, Wo, FOo, LSo, TOo, MOo, So, Uo)
+    for b in range(B):
+        ok[b] = (
+            _above(Wo[b].ravel(), margin)
+            and _above(FOo[b].ravel(), margin)
+            and _above(LSo[b].ravel(), margin)
+            and _above(TOo[b].ravel(), margin)
+            and _above(MOo[b].ravel(), margin)
+            and _above(So[b].ravel(), margin)
+            and _above(Uo[b].ravel(), margin)
+        )
+
+
+@njit(**JIT)
+def _above(values, margin):
+    """Every entry of ``values`` exceeds ``margin`` (NaN does not)."""
+    for v in values:
+        if not v > margin:
+            return False
+    return True
+
+
+def inside_domain(scenario: Scenario, x: np.ndarray, margin: float = 0.0) -> np.ndarray:
+    """Whether every avoidance function at ``x`` (..., n, 9) exceeds ``margin``: the states in
+    D(L) by the margin, (...) bool (a NaN value is outside); what
+    ``min(avoidance(scenario, x)) > margin`` says, in one compiled call.
+
+    :param scenario: the scenario.
+    :param x: joint states (..., n, 9).
+    :param margin: the smallest value every avoidance function must exceed.
+    """
+    X, lead = as_state_batch(x, scenario.n_robots)
+    ok = np.empty(X.shape[0], dtype=np.bool_)
+    _inside_batch(X, scenario_params(scenario), float(margin), ok)
+    return ok.reshape(lead)
 
 
 def avoidance(scenario: Scenario, x: np.ndarray) -> dict[str, np.ndarray]:

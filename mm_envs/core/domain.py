@@ -17,7 +17,7 @@ import numpy as np
 from mm_envs.scenario import Scenario, ScenarioError, Start, parse_scenario, read_scenario
 from mm_envs.scenario.geometry import platform_center_to_end_effector
 
-from .avoidance import avoidance
+from .avoidance import avoidance, inside_domain
 from .layout import FAMILIES
 
 __all__ = [
@@ -140,12 +140,7 @@ def domain_mask(scenario: Scenario, states: np.ndarray, margin: float = 0.0) -> 
     :param margin: the smallest value every avoidance function must exceed.
     :return: (b,) bool; a state with a NaN value is outside.
     """
-    b = states.shape[0]
-    ok = np.ones(b, dtype=bool)
-    for arr in avoidance(scenario, states).values():
-        if arr[0].size:
-            ok &= arr.reshape(b, -1).min(axis=1) > margin  # NaN compares False: rejected
-    return ok
+    return inside_domain(scenario, states, margin)  # NaN compares False: rejected
 
 
 def sample_starts(scenario: Scenario, count: int, seed: int) -> np.ndarray:

@@ -321,3 +321,24 @@ def test_a_generated_layout_runs_in_the_environments() -> None:
     for _ in range(3):
         obs, reward, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape))
         assert np.all(np.isfinite(obs)) and math.isfinite(reward) and not terminated
+
+
+@pytest.mark.parametrize(("name", "sigma"), [("scenario1", 0.5), ("random2", 0.5), ("random4", 0.12)])
+def test_inside_domain_is_the_minimum_of_every_avoidance_function(name: str, sigma: float) -> None:
+    """The compiled reduction (domain_mask, the generator's and the samplers' test) says what
+    the minimum over every family of ``avoidance`` says, NaN included, on states on both sides."""
+    from mm_envs.core.avoidance import avoidance, inside_domain
+
+    sc = mm_envs.load_scenario(name)
+    rng = np.random.default_rng(1)
+    X = sc.initial_state()[None] + rng.normal(0.0, sigma, (3000, sc.n_robots, 9))
+    X[::101, -1, 4] = np.nan
+    for margin in (0.0, 0.02):
+        values = avoidance(sc, X)
+        want = np.ones(len(X), dtype=bool)
+        for arr in values.values():
+            if arr[0].size:
+                want &= arr.reshape(len(X), -1).min(axis=1) > margin
+        got = inside_domain(sc, X, margin)
+        assert 0.05 < want.mean() < 0.95  # both sides
+        np.testing.assert_array_equal(got, want)
