@@ -4,16 +4,19 @@ with ``--speed``, how fast a batched env of a layout family steps beside a fixed
     python benchmarks/bench_layouts.py [--families layouts1 layouts2 layouts4] [--layouts 50] [--duration 60]
                                        [--split train|test|all] [--set KEY=VALUE ...]
     python benchmarks/bench_layouts.py --speed [--families layouts4] [--num-envs 1024] [--steps 30]
-                                       [--episode-steps 100] [--rounds 2]
+                                       [--episode-steps 100] [--rounds 2] [--fixed-layouts 3]
 
 ``--speed``: for each family, ``batched_parallel_env(num_envs, scenario=FAMILY)`` (a new layout
-per env at every reset, drawn from the env's generator, generated or taken from the family's
-cache) against the same env on one fixed layout of the family (``family.scenario(seed)``: the
-same robot, obstacle and bay-line counts), both in residual mode with small random residuals,
-next-step autoreset and episodes cut at ``--episode-steps`` (so that about
-num_envs / episode-steps envs reset per step), stepped side by side in ``--rounds`` alternating
-rounds of ``--steps`` steps after a warm-up. Prints env steps per second of each side, the
-resets per step, and the ratio family / fixed.
+per env at every reset, drawn from the env's generator, generated one episode ahead in the
+background) against the same env on ``--fixed-layouts`` fixed layouts of the family, one env
+each (``family.scenario(seed)``: the same robot, obstacle and bay-line counts), all in residual
+mode with small random residuals, next-step autoreset and episodes cut at ``--episode-steps``
+(so that about num_envs / episode-steps envs reset per step), stepped side by side in
+``--rounds`` alternating rounds (``--steps`` steps per fixed env, as many in all for the
+family) after a warm-up that staggers the episodes. Prints env steps per second of each side,
+the resets per step, the integrator's right-hand-side evaluations per env step (a layout's own
+cost: its geometry sets the step sizes, whatever the env's overhead), and the ratio family /
+fixed in env steps/s and in evaluations/s.
 
 For each family (``mm_envs.load_family``), the first ``--layouts`` layout seeds of ``--split``
 (``all``: 0, 1, 2, ...) are generated and simulated (``mm_envs.simulate``, ``--duration`` s);
@@ -33,6 +36,7 @@ import tomllib
 
 import mm_envs
 from mm_envs.core.generate import LayoutFamily
+from mm_envs.core.layout import ST_EVALS
 from mm_envs.scenario import parse_layout_options
 
 
@@ -60,29 +64,39 @@ def measure(family: LayoutFamily, layouts: int, duration: float, split: str) -> 
     }
 
 
-def _speed_round(env, steps: int, rng) -> tuple[float, int]:
-    """Seconds for ``steps`` steps of ``env`` with small random residuals, and the resets seen."""
+def _speed_round(env, steps: int, rng) -> tuple[float, int, float]:
+    """Seconds for ``steps`` steps of ``env`` with small random residuals, the resets seen, and
+    the right-hand-side evaluations of the integrator (a layout's own cost: its geometry sets
+    the step sizes), counted outside the timing."""
     B, n = env.num_envs, env.n
     actions = (0.2 * rng.uniform(-1.0, 1.0, (steps, B, n, 4))).astype(np.float32)
+    stats = env.task.world.stats
     resets = 0
-    t0 = time.perf_counter()
+    evals = 0.0
+    took = 0.0
     for k in range(steps):
+        before = stats[:, ST_EVALS].copy()
+        loaded = env._autoreset.copy()  # the envs this step resets (their counters start at 0)
+        t0 = time.perf_counter()
         _, _, term, trunc, _ = env.step(actions[k])
+        took += time.perf_counter() - t0
+        evals += float((stats[:, ST_EVALS] - np.where(loaded, 0.0, before)).sum())
         resets += int((term | trunc).any(axis=1).sum())
-    return time.perf_counter() - t0, resets
+    return took, resets, evals
 
 
-def speed(name: str, num_envs: int, steps: int, episode_steps: int, rounds: int) -> None:
-    """Print the env steps per second of a batched family and of one of its layouts, side by side."""
+def speed(name: str, num_envs: int, steps: int, episode_steps: int, rounds: int, fixed_layouts: int) -> None:
+    """Print the env steps per second of a batched family and of fixed layouts of it, side by side."""
     fam = mm_envs.load_family(name)
-    fixed = fam.scenario(fam.seeds("train", 1)[0])
     kw = {"action_mode": "residual", "max_episode_steps": episode_steps, "num_envs": num_envs}
-    envs = {
-        "fixed": mm_envs.batched_parallel_env(scenario=fixed, **kw),
-        "family": mm_envs.batched_parallel_env(scenario=name, **kw),
-    }
+    # the fixed side: one env per fixed layout (the first training seeds), so that no single
+    # layout's difficulty (its integrator steps) sets the comparison; the family side steps as
+    # many env steps per round as all of them together
+    fixed = [fam.scenario(s) for s in fam.seeds("train", fixed_layouts)]
+    envs = {sc.name: mm_envs.batched_parallel_env(scenario=sc, **kw) for sc in fixed}
+    envs[name] = mm_envs.batched_parallel_env(scenario=name, **kw)
     rng = np.random.default_rng(0)
-    zero = np.zeros((num_envs, envs["fixed"].n, 4), dtype=np.float32)
+    zero = np.zeros((num_envs, envs[name].n, 4), dtype=np.float32)
     for env in envs.values():
         env.reset(seed=0)
         # staggered episodes: env b restarts at warm-up step b mod episode_steps, so that from
@@ -94,18 +108,30 @@ def speed(name: str, num_envs: int, steps: int, episode_steps: int, rounds: int)
             env.step(zero)
     took = dict.fromkeys(envs, 0.0)
     resets = dict.fromkeys(envs, 0)
+    evals = dict.fromkeys(envs, 0.0)
+    counts = {k: steps * (fixed_layouts if k == name else 1) for k in envs}
     for _ in range(rounds):
         for key, env in envs.items():
-            dt, r = _speed_round(env, steps, rng)
+            dt, r, e = _speed_round(env, counts[key], rng)
             took[key] += dt
             resets[key] += r
-    total = rounds * steps
-    rate = {k: total * num_envs / took[k] for k in envs}
+            evals[key] += e
+    sides = {"fixed": [sc.name for sc in fixed], "family": [name]}
+    rate, per_step, per_reset = {}, {}, {}
+    for side, keys in sides.items():
+        n_steps = rounds * sum(counts[k] for k in keys)
+        rate[side] = n_steps * num_envs / sum(took[k] for k in keys)
+        per_step[side] = sum(evals[k] for k in keys) / (n_steps * num_envs)
+        per_reset[side] = sum(resets[k] for k in keys) / n_steps
+    # the same work per env step: the rate times the evaluations per step, family over fixed
+    work = rate["family"] * per_step["family"] / (rate["fixed"] * per_step["fixed"])
     print(
-        f"{name} speed, B = {num_envs}, residual, next-step autoreset, episodes <= {episode_steps} steps: "
-        f"fixed layout {fixed.name} {rate['fixed']:,.0f} env steps/s ({resets['fixed'] / total:.1f} resets/step), "
-        f"family {rate['family']:,.0f} env steps/s ({resets['family'] / total:.1f} resets/step, a new layout "
-        f"each); family / fixed = {rate['family'] / rate['fixed']:.3f}"
+        f"{name} speed, B = {num_envs}, residual, next-step autoreset, episodes <= {episode_steps} steps:\n"
+        f"  fixed layouts {', '.join(sides['fixed'])}: {rate['fixed']:,.0f} env steps/s, "
+        f"{per_reset['fixed']:.1f} resets/step, {per_step['fixed']:.1f} rhs evaluations per env step\n"
+        f"  family {name}: {rate['family']:,.0f} env steps/s, {per_reset['family']:.1f} resets/step (a new "
+        f"layout each), {per_step['family']:.1f} rhs evaluations per env step\n"
+        f"  family / fixed = {rate['family'] / rate['fixed']:.3f} in env steps/s, {work:.3f} in rhs evaluations/s"
     )
 
 
@@ -118,13 +144,14 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a generator setting (TOML value)")
     ap.add_argument("--speed", action="store_true", help="measure a batched family against a fixed layout")
     ap.add_argument("--num-envs", type=int, default=1024, help="--speed: batch size B")
-    ap.add_argument("--steps", type=int, default=30, help="--speed: steps per round and side")
+    ap.add_argument("--steps", type=int, default=30, help="--speed: steps per round and fixed env")
     ap.add_argument("--episode-steps", type=int, default=100, help="--speed: the episodes' step limit")
     ap.add_argument("--rounds", type=int, default=2, help="--speed: alternating rounds")
+    ap.add_argument("--fixed-layouts", type=int, default=3, help="--speed: fixed layouts (one env each)")
     args = ap.parse_args()
     if args.speed:
         for name in args.families if args.families != ap.get_default("families") else ["layouts4"]:
-            speed(name, args.num_envs, args.steps, args.episode_steps, args.rounds)
+            speed(name, args.num_envs, args.steps, args.episode_steps, args.rounds, args.fixed_layouts)
         return
     extra = tomllib.loads("\n".join(args.set))
     for name in args.families:

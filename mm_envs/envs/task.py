@@ -8,6 +8,7 @@ only convert to their own conventions (dicts per agent, concatenated vectors).
 
 from __future__ import annotations
 
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -60,12 +61,23 @@ from .records import (
 )
 from .rewards import agent_cost, agent_reward
 from .termination import agent_failed, agent_parked, env_failed, episode_end
-from .world import World
+from .world import World, world_records
 
 __all__ = ["VIOLATIONS", "EpisodeState", "ParkingTask", "StepBatch", "UnknownScenarioError"]
 
 # EnvConfig.layout_split -> LayoutFamily.split's name
 _FAMILY_SPLITS = {"train": "train", "heldout": "test"}
+
+
+_PREFETCH: ThreadPoolExecutor | None = None
+
+
+def _prefetcher() -> ThreadPoolExecutor:
+    """The one background thread that generates the layouts of upcoming episodes (every task's)."""
+    global _PREFETCH
+    if _PREFETCH is None:
+        _PREFETCH = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mm-envs-layouts")
+    return _PREFETCH
 
 
 class UnknownScenarioError(FileNotFoundError, ValueError):
@@ -346,14 +358,23 @@ class ParkingTask:
                 )
         split = config.layout_split
         first = 0 if split == "all" else self.family.seeds(_FAMILY_SPLITS[split], 1)[0]
+        # each env's layout stream (_episode_layout_seed): the generator it was drawn from, the
+        # stream, the next episode's seed (-1: none drawn), and the layouts being generated
+        B = self.num_envs
+        self._layout_src: list[Any] = [None] * B
+        self._layout_rngs: list[np.random.Generator | None] = [None] * B
+        self._next_seed = np.full(B, -1, dtype=np.int64)
+        self._pending: dict[int, Future] = {}
         self.set_scenario(self._layout(first), first)
 
     # ------------------------------------------------------------------ layout families
 
     def _layout(self, layout_seed: int) -> Scenario:
-        """Layout ``layout_seed`` of the family, with the config's ``robots``."""
+        """Layout ``layout_seed`` of the family, with the config's ``robots``, its world records made."""
         assert self.family is not None
-        return self._robots_of(self.family.scenario(layout_seed))
+        sc = self._robots_of(self.family.scenario(layout_seed))
+        world_records(self.config, sc)
+        return sc
 
     def _capacity(self, scenario: Scenario) -> tuple[int, int]:
         """The largest parameter and norm records of the family's layouts: ``scenario``'s, with
@@ -381,6 +402,34 @@ class ParkingTask:
         """
         split = self.config.layout_split
         return LayoutFamily.draw_seed(rng, "all" if split == "all" else _FAMILY_SPLITS[split])
+
+    def _episode_layout_seed(self, env: int, rng: np.random.Generator) -> int:
+        """The layout seed of env ``env``'s next episode: the next draw of its layout stream.
+
+        The stream is a generator seeded by one draw from ``rng`` (the env's), at the first
+        reset after ``rng`` was made or reseeded, so that the layouts of env ``env``'s episodes
+        are a function of its reset seed alone; its next layout is drawn one episode ahead and
+        generated in a background thread while the episode runs (the kernels release the GIL),
+        which changes what runs when, never which layout an episode gets.
+        """
+        if self._layout_src[env] is not rng:  # a new or reseeded generator: a new stream
+            self._layout_src[env] = rng
+            self._layout_rngs[env] = np.random.default_rng(int(rng.integers(2**63)))
+            self._next_seed[env] = -1
+        stream = self._layout_rngs[env]
+        s = self._next_seed[env]
+        if s < 0:
+            s = self.draw_layout_seed(stream)
+        ahead = self.draw_layout_seed(stream)
+        self._next_seed[env] = ahead
+        if ahead not in self._pending:
+            self._pending[ahead] = _prefetcher().submit(self._layout, ahead)
+        return s
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_pending"] = {}  # background generations: a copy generates its layouts itself
+        return state
 
     def check_layout_seed(self, value: Any, where: str = "options['layout_seed']") -> int:
         """``value`` as a layout seed of the config's split, or one ``ValueError`` naming it.
@@ -414,10 +463,11 @@ class ParkingTask:
         """
         for b, seed in zip(np.asarray(rows).tolist(), layout_seeds, strict=True):
             s = self.check_layout_seed(seed, "layout_seed")
+            pending = self._pending.pop(s, None)
             if s == self.layout_seeds[b]:
                 continue
-            sc = self._layout(s)
-            self.world.set_scenario([b], sc)
+            sc = self._layout(s) if pending is None else pending.result()
+            self.world.set_scenario(b, sc)
             self.scenarios[b] = sc
             self.layout_seeds[b] = s
 
@@ -437,7 +487,7 @@ class ParkingTask:
         idx = np.flatnonzero(rows)
         B = self.num_envs
         if layout_seed is None:
-            seeds = [self.draw_layout_seed(rng(int(b))) for b in idx]
+            seeds = [self._episode_layout_seed(int(b), rng(int(b))) for b in idx]
         elif isinstance(layout_seed, (list, tuple, np.ndarray)):
             arr = np.asarray(layout_seed)
             if arr.shape != (B,) or arr.dtype.kind not in "iu":

@@ -24,7 +24,7 @@ from .actions import applied_controls
 from .config import EnvConfig, physics_records
 from .records import OPTS_EVENTS, OPTS_EXACT, PHYS_SIZE
 
-__all__ = ["World"]
+__all__ = ["World", "world_records"]
 
 # integrator of residual mode: the core's defaults (rtol: EnvConfig.integrator_rtol), but a
 # step budget per control interval that fails an interval in well under a second instead of
@@ -37,6 +37,22 @@ __all__ = ["World"]
 # (mm_envs.envs.physics._advance_residual).
 _RESIDUAL_MAX_STEPS = 20_000
 _H_EVENT = 1e-6
+
+
+def world_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The packed parameter record and the norm record of ``scenario`` under ``config``, kept
+    in ``scenario.derived`` (computed once per layout; a layout family's background thread
+    computes them with the layout, :class:`~mm_envs.envs.task.ParkingTask`).
+
+    :param config: the env's configuration (the norm record reads its scales).
+    :param scenario: the scenario.
+    """
+    key = ("world_records", config.action_scale, config.avoidance_scales)
+    cached = scenario.derived.get(key)
+    if cached is None:
+        cached = pack_params(scenario_params(scenario)), physics_records(config, scenario)[1]
+        scenario.derived[key] = cached
+    return cached
 
 
 class World:
@@ -133,18 +149,17 @@ class World:
             prepare_threads()  # before get_num_threads starts numba's pool
         self._chunks = max(1, min(B, 4 * numba.get_num_threads())) if self.parallel else 1
 
-    def set_scenario(self, rows: np.ndarray | None, scenario: Scenario) -> None:
-        """Give the envs ``rows`` (int indices, or None for every env) the layout ``scenario``
+    def set_scenario(self, rows: int | np.ndarray | None, scenario: Scenario) -> None:
+        """Give the envs ``rows`` (an index, int indices, or None for every env) the layout ``scenario``
         (as many robots; its records no longer than the capacity), from their next
         :meth:`load` on: the rows of :attr:`params` and :attr:`norm`, zero-padded.
 
-        :param rows: the envs, or None for all.
+        :param rows: the env, the envs, or None for all.
         :param scenario: the layout (loaded).
         """
         if scenario.n_robots != self.n:
             raise ValueError(f"scenario {scenario.name!r} has {scenario.n_robots} robots, this world {self.n}")
-        params = pack_params(scenario_params(scenario))
-        norm = physics_records(self.config, scenario)[1]
+        params, norm = world_records(self.config, scenario)
         if params.size > self.params.shape[1] or norm.size > self.norm.shape[1]:
             raise ValueError(
                 f"scenario {scenario.name!r} needs records of {params.size} and {norm.size} entries, more than this "
