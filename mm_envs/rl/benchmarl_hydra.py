@@ -17,7 +17,7 @@ one line on stderr and exit status 2.
 BenchMARL finds a task of its Hydra configs through one dict, ``benchmarl.environments.
 task_config_registry`` (``"<env>/<task>"`` -> task enum member), which it fills at import from
 its own list of environments; it has no hook for tasks of other packages, so importing this
-module adds the five entries to that dict, and nothing else of BenchMARL is changed.
+module adds its entries (one per task of MMParkingTask) to that dict, and nothing else of BenchMARL is changed.
 
 BenchMARL's own script sees the tasks with two overrides, the search path and a Hydra callback
 (:class:`MMParkingTasks`, whose import fills the registry before the job runs; it also checks

@@ -115,7 +115,8 @@ def test_every_task_name_resolves_to_its_scenario(member: MMParkingTask) -> None
     assert task.config == {**DEFAULT_CONFIG, "scenario": member.name.lower()}
     env = task.get_env_fun(1, True, 0, "cpu")()
     assert env._env.config.scenario == member.name.lower()
-    assert env._env.n == mm_envs.load_scenario(member.name.lower()).n_robots
+    family = mm_envs.core.generate.family_of(member.name.lower())  # the layout families' tasks
+    assert env._env.n == (family.robots if family else mm_envs.load_scenario(member.name.lower()).n_robots)
 
 
 def test_a_task_override_reaches_the_env() -> None:
