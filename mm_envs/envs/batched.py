@@ -151,7 +151,9 @@ class BatchedParallelEnv(StartCurriculumHooks, EpisodeState):
 
         :param seed: None, an int s (env i gets s + i) or a list of B seeds/None.
         :param options: ``{"state": (n, 9) or (B, n, 9)}``, ``{"scenario": name}``,
-            ``{"reset_mask": (B,) bool}`` (the other envs keep their state).
+            ``{"reset_mask": (B,) bool}`` (the other envs keep their state); with a layout
+            family as the scenario ``{"layout_seed": s or (B,) ints}`` (else each env draws a
+            layout of ``layout_split`` from its generator, :attr:`layout_seeds`).
         :return: ``obs`` (B, n, D) and the infos of every env (reset envs: their first).
         """
         options = self._starts.options(options)

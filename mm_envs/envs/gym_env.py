@@ -91,7 +91,9 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
       the -1 of v0 was truthy), the family's code moved to ``info["violation_family"]``
       (-1 none). Rollouts, observations and rewards are unchanged.
     * v1, unreleased: options ``observe_time``, ``observe_target``, ``observe_obstacles``
-      (off by default): opt-in own observation blocks (docs/environments.md).
+      (off by default): opt-in own observation blocks (docs/environments.md). A layout family
+      as ``scenario`` (``"layouts1"``, ``"layouts2"``, ``"layouts4"``): a new layout at every
+      reset (``layout_split``, ``options["layout_seed"]``, docs/scenarios.md).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}
@@ -132,7 +134,9 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Start an episode. ``options``: ``{"state": (n, 9)}``, ``{"scenario": name}``."""
+        """Start an episode. ``options``: ``{"state": (n, 9)}``, ``{"scenario": name}``; with a
+        layout family as the scenario ``{"layout_seed": s}`` (else a layout of ``layout_split``
+        drawn from ``np_random``)."""
         super().reset(seed=seed)
         states = self.task.apply_options(options, rng=self._layout_rng)
         if states is None:

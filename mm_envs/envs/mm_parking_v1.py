@@ -109,7 +109,9 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
       (-1 none); the module and ``metadata["name"]`` are ``mm_parking_v1``. Rollouts,
       observations and rewards are unchanged.
     * v1, unreleased: options ``observe_time``, ``observe_target``, ``observe_obstacles``
-      (off by default): opt-in own observation blocks (docs/environments.md).
+      (off by default): opt-in own observation blocks (docs/environments.md). A layout family
+      as ``scenario`` (``"layouts1"``, ``"layouts2"``, ``"layouts4"``): a new layout at every
+      reset (``layout_split``, ``options["layout_seed"]``, docs/scenarios.md).
     """
 
     metadata = {
@@ -195,7 +197,9 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
-        """Start an episode. ``options``: ``{"state": (n, 9)}``, ``{"scenario": name}``."""
+        """Start an episode. ``options``: ``{"state": (n, 9)}``, ``{"scenario": name}``; with a
+        layout family as the scenario ``{"layout_seed": s}`` (else a layout of ``layout_split``
+        drawn from ``np_random``)."""
         if seed is not None:
             self._np_random, self._np_random_seed = seeding.np_random(seed)
         n_before = self.task.n

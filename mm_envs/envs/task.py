@@ -473,8 +473,9 @@ class ParkingTask:
 
     def new_layouts(self, rows: np.ndarray, rng: Any, layout_seed: Any = None) -> None:
         """The layouts of the next episodes of the envs ``rows`` (bool (B,)): ``layout_seed``
-        (None: each env draws one from its generator, :meth:`draw_layout_seed`; an int: that
-        layout for every env; (B,) ints: one per env). Nothing happens without a family.
+        (None: the next of each env's layout stream, drawn from its generator,
+        :meth:`_episode_layout_seed`; an int: that layout for every env; (B,) ints: one per
+        env). Nothing happens without a family.
 
         :param rows: the envs that start an episode.
         :param rng: ``rng(b)`` is env b's generator.
@@ -613,7 +614,7 @@ class ParkingTask:
         Gymnasium envs ignore the options they do not know (wrappers and test suites pass
         their own).
         """
-        if options is not None and not isinstance(options, dict):
+        if options and not isinstance(options, dict):
             raise TypeError(f"options must be a dict or None, got {options!r}")
         layout_seed = None if not options else options.get("layout_seed")
         if self.family is not None:
