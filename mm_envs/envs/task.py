@@ -514,6 +514,11 @@ class ParkingTask:
         """The scenario of env 0 (with a layout family: its current layout; :meth:`scenario_of`)."""
         return self.scenarios[0]
 
+    @scenario.setter
+    def scenario(self, scenario: Scenario) -> None:
+        # every env's (the records are :meth:`set_scenario`'s)
+        self.scenarios = [scenario] * len(getattr(self, "scenarios", None) or [None])
+
     def set_scenario(self, scenario: Scenario, layout_seed: int = -1) -> None:
         """Use ``scenario`` from the next reset on (same number of robots once spaces exist).
 

@@ -947,13 +947,14 @@ def test_sample_start_lies_in_D_by_margin_and_in_the_box(name):
 def test_sample_start_checks_candidates_in_batches(monkeypatch):
     sc = mm_envs.load_scenario("random4")
     calls: list[tuple[int, ...]] = []
-    module = importlib.import_module("mm_envs.core.domain")  # where sample_start looks avoidance up
+    module = importlib.import_module("mm_envs.core.domain")  # where sample_start looks the D(L) test up
+    inside = module.inside_domain
 
-    def counting(scenario, x):
+    def counting(scenario, x, margin=0.0):
         calls.append(np.shape(x))
-        return avoidance(scenario, x)
+        return inside(scenario, x, margin)
 
-    monkeypatch.setattr(module, "avoidance", counting)
+    monkeypatch.setattr(module, "inside_domain", counting)
     rng = np.random.default_rng(5)
     for _ in range(10):
         mm_envs.sample_start(sc, rng)
