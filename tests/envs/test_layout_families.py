@@ -289,3 +289,25 @@ def test_the_non_counting_unpack_is_a_copy_of_unpack_params() -> None:
     body = [inspect.getsource(f.py_func).split('"""')[-1] for f in (layout.unpack_params, layout.unpack_params_view)]
     assert body[0] == body[1] and layout.unpack_params.py_func is not layout.unpack_params_view.py_func
     assert layout.unpack_params_view.targetoptions.get("_nrt") is False
+
+
+def test_a_start_curriculum_moves_each_env_toward_its_own_layouts_target() -> None:
+    from mm_envs.envs.curriculum import TowardTarget
+
+    plain = mm_envs.batched_parallel_env(3, scenario="layouts1")
+    moved = mm_envs.batched_parallel_env(3, scenario="layouts1")
+    moved.set_start_curriculum(TowardTarget(begin=0.3))
+    plain.reset(seed=2)
+    moved.reset(seed=2)
+    assert plain.layout_seeds.tolist() == moved.layout_seeds.tolist()  # the curriculum draws nothing
+    weights = []
+    for b in range(3):
+        # x_e + w (x_s - x_e) with x_e this env's own target state, the same w in every coordinate
+        target = moved.scenario_of(b).target_state()
+        d_moved = (moved.physical_state[b] - target).ravel()
+        d_plain = (plain.physical_state[b] - target).ravel()
+        w = float(d_moved @ d_plain / (d_plain @ d_plain))
+        np.testing.assert_allclose(d_moved, w * d_plain, atol=1e-9)
+        assert 0.0 < w <= 1.0
+        weights.append(w)
+    assert min(weights) < 1.0  # moved at all

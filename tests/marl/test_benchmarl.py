@@ -74,7 +74,8 @@ def test_every_bundled_scenario_is_a_task(task) -> None:
     assert t.config == {**DEFAULT_CONFIG, "scenario": task.name.lower()}
     env = t.get_env_fun(num_envs=2, continuous_actions=True, seed=0, device="cpu")()
     assert isinstance(env, MMParkingTorchRLEnv) and env.batch_size == (2,)
-    n = len(mm_envs.load_scenario(task.name.lower()).robots)
+    family = mm_envs.core.generate.family_of(task.name.lower())  # the layout families' tasks
+    n = family.robots if family else len(mm_envs.load_scenario(task.name.lower()).robots)
     assert t.group_map(env) == {GROUP: [f"mm_{i}" for i in range(n)]}
     assert t.max_steps(env) == 1200
     torch.manual_seed(0)  # the random actions too: an unseeded draw may end an episode in 3 steps
