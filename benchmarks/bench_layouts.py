@@ -3,8 +3,8 @@ with ``--speed``, how fast a batched env of a layout family steps beside a fixed
 
     python benchmarks/bench_layouts.py [--families layouts1 layouts2 layouts4] [--layouts 50] [--duration 60]
                                        [--split train|test|all] [--set KEY=VALUE ...]
-    python benchmarks/bench_layouts.py --speed [--families layouts4] [--num-envs 1024] [--steps 30]
-                                       [--episode-steps 100] [--rounds 2] [--fixed-layouts 3]
+    python benchmarks/bench_layouts.py --speed [--families layouts4] [--num-envs 1024] [--steps 8]
+                                       [--episode-steps 100] [--rounds 6] [--fixed-layouts 3]
 
 ``--speed``: for each family, ``batched_parallel_env(num_envs, scenario=FAMILY)`` (a new layout
 per env at every reset, drawn from the env's generator, generated one episode ahead in the
@@ -13,10 +13,12 @@ each (``family.scenario(seed)``: the same robot, obstacle and bay-line counts), 
 mode with small random residuals, next-step autoreset and episodes cut at ``--episode-steps``
 (so that about num_envs / episode-steps envs reset per step), stepped side by side in
 ``--rounds`` alternating rounds (``--steps`` steps per fixed env, as many in all for the
-family) after a warm-up that staggers the episodes. Prints env steps per second of each side,
-the resets per step, the integrator's right-hand-side evaluations per env step (a layout's own
-cost: its geometry sets the step sizes, whatever the env's overhead), and the ratio family /
-fixed in env steps/s and in evaluations/s.
+family) after a warm-up that staggers the episodes, the order of the sides alternating. Prints
+for each side the median over rounds of its env steps per second (the machines this runs on are
+shared: a round of either side can be slowed by other load) with their range, env steps per CPU
+second of the process (the background generation of the family's layouts included), the resets
+per step and the integrator's right-hand-side evaluations per env step (a layout's own cost: its
+geometry sets the step sizes), and the ratios family / fixed.
 
 For each family (``mm_envs.load_family``), the first ``--layouts`` layout seeds of ``--split``
 (``all``: 0, 1, 2, ...) are generated and simulated (``mm_envs.simulate``, ``--duration`` s);
@@ -106,32 +108,41 @@ def speed(name: str, num_envs: int, steps: int, episode_steps: int, rounds: int,
             if mask.any():
                 env.reset(options={"reset_mask": mask})
             env.step(zero)
-    took = dict.fromkeys(envs, 0.0)
-    resets = dict.fromkeys(envs, 0)
-    evals = dict.fromkeys(envs, 0.0)
-    counts = {k: steps * (fixed_layouts if k == name else 1) for k in envs}
-    for _ in range(rounds):
-        for key, env in envs.items():
-            dt, r, e = _speed_round(env, counts[key], rng)
-            took[key] += dt
-            resets[key] += r
-            evals[key] += e
     sides = {"fixed": [sc.name for sc in fixed], "family": [name]}
-    rate, per_step, per_reset = {}, {}, {}
-    for side, keys in sides.items():
-        n_steps = rounds * sum(counts[k] for k in keys)
-        rate[side] = n_steps * num_envs / sum(took[k] for k in keys)
-        per_step[side] = sum(evals[k] for k in keys) / (n_steps * num_envs)
-        per_reset[side] = sum(resets[k] for k in keys) / n_steps
-    # the same work per env step: the rate times the evaluations per step, family over fixed
-    work = rate["family"] * per_step["family"] / (rate["fixed"] * per_step["fixed"])
+    counts = {k: steps * (fixed_layouts if k == name else 1) for k in envs}
+    # per round and side: wall seconds, CPU seconds (every thread of the process: the family's
+    # background generation included), resets, evaluations; the order alternates per round
+    rows: dict[str, list[tuple[float, float, int, float]]] = {side: [] for side in sides}
+    order = list(sides)
+    for r in range(rounds):
+        for side in order if r % 2 == 0 else order[::-1]:
+            wall = cpu = evals = 0.0
+            resets = 0
+            for key in sides[side]:
+                c0 = time.process_time()
+                dt, n_resets, e = _speed_round(envs[key], counts[key], rng)
+                cpu += time.process_time() - c0
+                wall, resets, evals = wall + dt, resets + n_resets, evals + e
+            rows[side].append((wall, cpu, resets, evals))
+    per_round = steps * fixed_layouts * num_envs  # env steps of one side in one round
+    rate = {side: float(np.median([per_round / w for w, _, _, _ in rows[side]])) for side in sides}
+    cpu_rate = {side: per_round * rounds / sum(c for _, c, _, _ in rows[side]) for side in sides}
+    per_step = {side: sum(e for _, _, _, e in rows[side]) / (per_round * rounds) for side in sides}
+    per_reset = {side: sum(n for _, _, n, _ in rows[side]) / (steps * fixed_layouts * rounds) for side in sides}
+    spread = {
+        side: (min(per_round / w for w, *_ in rows[side]), max(per_round / w for w, *_ in rows[side])) for side in sides
+    }
     print(
-        f"{name} speed, B = {num_envs}, residual, next-step autoreset, episodes <= {episode_steps} steps:\n"
-        f"  fixed layouts {', '.join(sides['fixed'])}: {rate['fixed']:,.0f} env steps/s, "
+        f"{name} speed, B = {num_envs}, residual, next-step autoreset, episodes <= {episode_steps} steps, "
+        f"{rounds} rounds:\n"
+        f"  fixed layouts {', '.join(sides['fixed'])}: {rate['fixed']:,.0f} env steps/s (median of rounds, "
+        f"{spread['fixed'][0]:,.0f}-{spread['fixed'][1]:,.0f}), {cpu_rate['fixed']:,.0f} per CPU s, "
         f"{per_reset['fixed']:.1f} resets/step, {per_step['fixed']:.1f} rhs evaluations per env step\n"
-        f"  family {name}: {rate['family']:,.0f} env steps/s, {per_reset['family']:.1f} resets/step (a new "
-        f"layout each), {per_step['family']:.1f} rhs evaluations per env step\n"
-        f"  family / fixed = {rate['family'] / rate['fixed']:.3f} in env steps/s, {work:.3f} in rhs evaluations/s"
+        f"  family {name}: {rate['family']:,.0f} env steps/s (median of rounds, {spread['family'][0]:,.0f}-"
+        f"{spread['family'][1]:,.0f}), {cpu_rate['family']:,.0f} per CPU s, {per_reset['family']:.1f} resets/step "
+        f"(a new layout each), {per_step['family']:.1f} rhs evaluations per env step\n"
+        f"  family / fixed = {rate['family'] / rate['fixed']:.3f} in env steps/s, "
+        f"{cpu_rate['family'] / cpu_rate['fixed']:.3f} in env steps per CPU s"
     )
 
 
@@ -144,9 +155,9 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a generator setting (TOML value)")
     ap.add_argument("--speed", action="store_true", help="measure a batched family against a fixed layout")
     ap.add_argument("--num-envs", type=int, default=1024, help="--speed: batch size B")
-    ap.add_argument("--steps", type=int, default=30, help="--speed: steps per round and fixed env")
+    ap.add_argument("--steps", type=int, default=8, help="--speed: steps per round and fixed env")
     ap.add_argument("--episode-steps", type=int, default=100, help="--speed: the episodes' step limit")
-    ap.add_argument("--rounds", type=int, default=2, help="--speed: alternating rounds")
+    ap.add_argument("--rounds", type=int, default=6, help="--speed: alternating rounds")
     ap.add_argument("--fixed-layouts", type=int, default=3, help="--speed: fixed layouts (one env each)")
     args = ap.parse_args()
     if args.speed:

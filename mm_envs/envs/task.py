@@ -8,6 +8,7 @@ only convert to their own conventions (dicts per agent, concatenated vectors).
 
 from __future__ import annotations
 
+import os
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
@@ -69,15 +70,19 @@ __all__ = ["VIOLATIONS", "EpisodeState", "ParkingTask", "StepBatch", "UnknownSce
 _FAMILY_SPLITS = {"train": "train", "heldout": "test"}
 
 
-_PREFETCH: ThreadPoolExecutor | None = None
+# the one background thread that generates the layouts of upcoming episodes (every task's), and
+# the process it belongs to: a forked child (multiprocessing, a subprocess vector env) has no
+# copy of the thread, so it makes its own, and its tasks' pending layouts of the parent's
+# thread are generated again (ParkingTask.set_layouts)
+_PREFETCH: tuple[ThreadPoolExecutor, int] | None = None
 
 
 def _prefetcher() -> ThreadPoolExecutor:
-    """The one background thread that generates the layouts of upcoming episodes (every task's)."""
+    """The background thread of this process (made on first use)."""
     global _PREFETCH
-    if _PREFETCH is None:
-        _PREFETCH = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mm-envs-layouts")
-    return _PREFETCH
+    if _PREFETCH is None or _PREFETCH[1] != os.getpid():
+        _PREFETCH = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mm-envs-layouts"), os.getpid()
+    return _PREFETCH[0]
 
 
 class UnknownScenarioError(FileNotFoundError, ValueError):
@@ -364,7 +369,7 @@ class ParkingTask:
         self._layout_src: list[Any] = [None] * B
         self._layout_rngs: list[np.random.Generator | None] = [None] * B
         self._next_seed = np.full(B, -1, dtype=np.int64)
-        self._pending: dict[int, Future] = {}
+        self._pending: dict[int, tuple[Future, int]] = {}  # seed -> (its generation, the process)
         self.set_scenario(self._layout(first), first)
 
     # ------------------------------------------------------------------ layout families
@@ -423,7 +428,7 @@ class ParkingTask:
         ahead = self.draw_layout_seed(stream)
         self._next_seed[env] = ahead
         if ahead not in self._pending:
-            self._pending[ahead] = _prefetcher().submit(self._layout, ahead)
+            self._pending[ahead] = (_prefetcher().submit(self._layout, ahead), os.getpid())
         return s
 
     def __getstate__(self) -> dict[str, Any]:
@@ -466,7 +471,10 @@ class ParkingTask:
             pending = self._pending.pop(s, None)
             if s == self.layout_seeds[b]:
                 continue
-            sc = self._layout(s) if pending is None else pending.result()
+            if pending is not None and pending[1] == os.getpid():
+                sc = pending[0].result()
+            else:  # none, or one of a parent process's thread (never done here)
+                sc = self._layout(s)
             self.world.set_scenario(b, sc)
             self.scenarios[b] = sc
             self.layout_seeds[b] = s

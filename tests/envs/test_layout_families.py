@@ -311,3 +311,32 @@ def test_a_start_curriculum_moves_each_env_toward_its_own_layouts_target() -> No
         assert 0.0 < w <= 1.0
         weights.append(w)
     assert min(weights) < 1.0  # moved at all
+
+
+def test_a_forked_child_generates_the_layouts_its_parent_prefetched() -> None:
+    """A batched family env copied into a forked process (as multiprocessing does) steps
+    through its autoresets there: the parent's background thread is not in the child, so the
+    child generates the prefetched layouts itself (it would wait forever otherwise)."""
+    import multiprocessing as mp
+
+    env = mm_envs.batched_parallel_env(2, scenario="layouts1", max_episode_steps=2)
+    env.reset(seed=4)
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_in_child, args=(env, queue))  # fork: the env itself, not a pickled copy
+    child.start()
+    got = queue.get(timeout=120)
+    child.join(timeout=30)
+    assert got == _autoreset_layouts(env)
+
+
+def _in_child(env, queue) -> None:
+    queue.put(_autoreset_layouts(env))
+
+
+def _autoreset_layouts(env) -> list[list[int]]:
+    seen = []
+    for _ in range(6):
+        env.step(np.zeros((2, 1, 4), dtype=np.float32))
+        seen.append(env.layout_seeds.tolist())
+    return seen
