@@ -1,4 +1,5 @@
-"""The simulation under every environment face: B independent copies of one scenario.
+"""The simulation under every environment face: B independent copies of one scenario, or
+with a layout family B envs of a layout each (per-env parameter records, :class:`World`).
 
 :class:`World` owns the physical state of B environments of n robots each and advances
 all of them with one compiled call per control interval
