@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
+import tomllib
 
 from mm_envs.scenario import (
     Gains,
@@ -49,7 +50,15 @@ from mm_envs.scenario import (
 
 from .domain import domain_mask
 
-__all__ = ["LayoutFamily", "bundled_families", "generate_scenario", "load_family"]
+__all__ = [
+    "LAYOUT_CACHE",
+    "LAYOUT_SEEDS",
+    "LayoutFamily",
+    "bundled_families",
+    "family_of",
+    "generate_scenario",
+    "load_family",
+]
 
 # the scenario whose 2MM (Table 2) and gains (docs/model.md, reading 10) every layout uses
 _GEOMETRY_FROM = "random4"
@@ -175,10 +184,14 @@ def _place_bays(rng: np.random.Generator, o: LayoutOptions, g: _Geometry) -> lis
     across = (W, H, W, H)
     walls = [w for w in range(4) if across[w] >= g.depth + GRID]
     weights = np.array([lengths[w] for w in walls], dtype=np.float64)
+    # rng.choice(len(walls), p=weights / weights.sum()) draw for draw (its cdf, one uniform,
+    # searchsorted), without the validation of p at every call (most of a layout's time)
+    cdf = (weights / weights.sum()).cumsum()
+    cdf /= cdf[-1]
     bays: list[_Bay] = []
     for _ in range(o.bays):
         for _ in range(_PLACE_TRIES):
-            wall = walls[int(rng.choice(len(walls), p=weights / weights.sum()))]
+            wall = walls[int(cdf.searchsorted(rng.random(), side="right"))]
             s = _r(rng.uniform(g.half_width + GRID, lengths[wall] - g.half_width - GRID))
             rect = _footprint(g, wall, s, W, H)
             ok = all(_rect_gap(rect, b.rect) > o.clearance - _TOL for b in bays)
@@ -324,7 +337,7 @@ def _generate(o: LayoutOptions, seed: int, name: str, description: str) -> Scena
             Robot(r.name, Start(tuple(x[:2]), tuple(x[2:5]), tuple(x[5:])), r.target, r.bay, r.gains)
             for r, x in zip(sc.robots, start.tolist(), strict=True)
         ]
-        return Scenario(
+        out = Scenario(
             sc.name,
             sc.description,
             sc.workspace,
@@ -337,6 +350,9 @@ def _generate(o: LayoutOptions, seed: int, name: str, description: str) -> Scena
             generator=sc.generator,
             source=sc.source,
         )
+        if "params" in sc.derived:  # the kernel parameters do not depend on the starts
+            out.derived["params"] = sc.derived["params"]
+        return out
     why = ", ".join(f"{k}: {v}" for k, v in failures.items() if v)
     raise ScenarioError(
         "generator options",
@@ -376,6 +392,16 @@ def generate_scenario(*, robots: int, obstacles: int = 1, seed: int = 0, **optio
 
 
 Split = Literal["train", "test"]
+#: the layout seeds :meth:`LayoutFamily.draw_seed` draws from: [0, LAYOUT_SEEDS)
+LAYOUT_SEEDS = 2**31
+#: layouts kept by :meth:`LayoutFamily.scenario` (an LRU over every family; a layout of 4 robots
+#: is about 10 kB with its packed records)
+LAYOUT_CACHE = 4096
+
+
+@functools.lru_cache(maxsize=LAYOUT_CACHE)
+def _generate_cached(options: LayoutOptions, seed: int, name: str, description: str) -> Scenario:
+    return _generate(options, seed, f"{name}-{seed}", f"Layout {seed} of the family {name!r}. {description}")
 
 
 @dataclass(frozen=True)
@@ -398,12 +424,14 @@ class LayoutFamily:
     def scenario(self, layout_seed: int) -> Scenario:
         """The family's layout number ``layout_seed`` (named ``<family>-<seed>``).
 
+        The last :data:`LAYOUT_CACHE` layouts generated (of any family) are kept, so that an env
+        that meets a layout again (a fixed ``layout_seed``, a small pool) does not generate it
+        again; a cached layout is the same object, and equal to a fresh one.
+
         :param layout_seed: an integer >= 0; see :meth:`split` for the held-out ones.
         """
         s = _as_seed(layout_seed)
-        return _generate(
-            self.options, s, f"{self.name}-{s}", f"Layout {s} of the family {self.name!r}. {self.description}"
-        )
+        return _generate_cached(self.options, s, self.name, self.description)
 
     @staticmethod
     def split(layout_seed: int) -> Split:
@@ -417,6 +445,22 @@ class LayoutFamily:
         s = _as_seed(layout_seed)
         digest = hashlib.sha256(f"mm-envs layout {s}".encode()).digest()
         return "test" if int.from_bytes(digest[:8], "little") % _TEST_SHARE == 0 else "train"
+
+    @classmethod
+    def draw_seed(cls, rng: np.random.Generator, split: Split | Literal["all"]) -> int:
+        """A layout seed of ``split`` drawn from ``rng``: uniform integers in [0, :data:`LAYOUT_SEEDS`)
+        until one falls in the split (one draw for ``"all"``), the same seeds for the same
+        generator state on every machine.
+
+        :param rng: the generator (an env's, at its reset; a suite's).
+        :param split: ``"train"``, ``"test"`` or ``"all"``.
+        """
+        if split not in ("train", "test", "all"):
+            raise ValueError(f"split must be 'train', 'test' or 'all', got {split!r}")
+        while True:
+            s = int(rng.integers(0, LAYOUT_SEEDS))
+            if split == "all" or cls.split(s) == split:
+                return s
 
     def seeds(self, split: Split, count: int, start: int = 0) -> list[int]:
         """The first ``count`` layout seeds >= ``start`` of ``split``.
@@ -436,6 +480,31 @@ class LayoutFamily:
                 out.append(s)
             s += 1
         return out
+
+
+def family_of(spec: Any) -> LayoutFamily | None:
+    """The layout family that a scenario argument names, or None for a scenario.
+
+    A bundled family's name (:func:`bundled_families`) and the path of a TOML file with a
+    ``[generate]`` table (a family file, :func:`load_family`) name a family; anything else
+    (a Scenario, a bundled scenario's name, a scenario file, an unknown name) is left to the
+    scenario loader.
+
+    :param spec: what ``EnvConfig.scenario`` holds.
+    :raises ScenarioError: for a family file with a malformed key or value.
+    """
+    if isinstance(spec, str) and spec in bundled_families():
+        return load_family(spec)
+    if not isinstance(spec, (str, Path)):
+        return None
+    path = Path(spec)
+    if path.suffix != ".toml" or not path.is_file():
+        return None
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, OSError, UnicodeDecodeError):
+        return None  # the scenario loader reports it
+    return load_family(path) if "generate" in data else None
 
 
 def bundled_families() -> list[str]:

@@ -26,7 +26,7 @@ from numba import njit
 
 from mm_envs.scenario import Scenario
 
-from ._jit import JIT
+from ._jit import JIT, JIT_NOALLOC
 
 # --------------------------------------------------------------------------- state, controls
 
@@ -152,6 +152,42 @@ def pack_params(params: tuple[np.ndarray, ...]) -> np.ndarray:
 @njit(**JIT)
 def unpack_params(flat):
     """Inverse of :func:`pack_params`: the parameter record as views into ``flat``."""
+    n = int(flat[0])
+    q = int(flat[1])
+    K = int(flat[2])
+    o = 3
+    geom = flat[o : o + 8]
+    o += 8
+    bounds = flat[o : o + 4]
+    o += 4
+    target = flat[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    zeta = flat[o : o + n]
+    o += n
+    gains = flat[o : o + 6 * n].reshape((n, 6))
+    o += 6 * n
+    rho = flat[o : o + 3 * n].reshape((n, 3))
+    o += 3 * n
+    delta = flat[o : o + 4 * n].reshape((n, 4))
+    o += 4 * n
+    obstacles = flat[o : o + 3 * q].reshape((q, 3))
+    o += 3 * q
+    segments = flat[o : o + 4 * K].reshape((K, 4))
+    o += 4 * K
+    coef = flat[o : o + 9].reshape((3, 3))
+    o += 9
+    mdt = flat[o : o + 6 * K].reshape((6, K))
+    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt
+
+
+@njit(**JIT_NOALLOC)
+def unpack_params_view(flat):
+    """:func:`unpack_params` for the kernels that never allocate (``JIT_NOALLOC``: no reference
+    counting), as the env kernels read one parameter row per env (:mod:`mm_envs.envs.physics`).
+
+    A copy of its body, not ``njit(...)(unpack_params.py_func)``: two dispatchers of one Python
+    function share its on-disk cache entries whatever their options, and a reference-counting
+    caller would then run the copy that does not count (a premature free)."""
     n = int(flat[0])
     q = int(flat[1])
     K = int(flat[2])

@@ -109,7 +109,9 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
       (-1 none); the module and ``metadata["name"]`` are ``mm_parking_v1``. Rollouts,
       observations and rewards are unchanged.
     * v1, unreleased: options ``observe_time``, ``observe_target``, ``observe_obstacles``
-      (off by default): opt-in own observation blocks (docs/environments.md).
+      (off by default): opt-in own observation blocks (docs/environments.md). A layout family
+      as ``scenario`` (``"layouts1"``, ``"layouts2"``, ``"layouts4"``): a new layout at every
+      reset (``layout_split``, ``options["layout_seed"]``, docs/scenarios.md).
     """
 
     metadata = {
@@ -168,6 +170,15 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
         """The current :class:`~mm_envs.scenario.Scenario`."""
         return self.task.scenario
 
+    def _layout_rng(self, env: int) -> np.random.Generator:
+        """The generator a reset draws its layout from (a layout family): the env's own."""
+        return self.np_random
+
+    @property
+    def layout_seed(self) -> int | None:
+        """The current layout's seed in the layout family of ``scenario`` (None: a fixed scenario)."""
+        return None if self.task.family is None else int(self.task.layout_seeds[0])
+
     @property
     def np_random(self) -> np.random.Generator:
         """The env's random generator (seeded by ``reset(seed=...)``)."""
@@ -186,11 +197,13 @@ class raw_env(EpisodeState, ParallelEnv, EzPickle):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
-        """Start an episode. ``options``: ``{"state": (n, 9)}``, ``{"scenario": name}``."""
+        """Start an episode. ``options``: ``{"state": (n, 9)}``, ``{"scenario": name}``; with a
+        layout family as the scenario ``{"layout_seed": s}`` (else a layout of ``layout_split``
+        drawn from ``np_random``)."""
         if seed is not None:
             self._np_random, self._np_random_seed = seeding.np_random(seed)
         n_before = self.task.n
-        states = self.task.apply_options(options)
+        states = self.task.apply_options(options, rng=self._layout_rng)
         if self.task.n != n_before:  # pragma: no cover - set_scenario refuses this
             self._build_spaces()
         if states is None:

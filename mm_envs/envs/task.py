@@ -8,6 +8,8 @@ only convert to their own conventions (dicts per agent, concatenated vectors).
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -15,7 +17,8 @@ from numba import njit
 
 from mm_envs.core._jit import JIT, JIT_NOALLOC
 from mm_envs.core.domain import check_scenario, load_scenario, sample_start, with_start
-from mm_envs.core.layout import VIOLATIONS, unpack_params
+from mm_envs.core.generate import LayoutFamily, bundled_families, family_of
+from mm_envs.core.layout import VIOLATIONS, pack_params, scenario_params
 from mm_envs.scenario import Scenario, ScenarioError
 
 from . import physics
@@ -23,6 +26,8 @@ from .actions import filter_observation, prepare_controls
 from .config import EnvConfig, task_record
 from .guide import GuideField, guide_distance, guide_observation
 from .records import (
+    NORM_PER_ROBOT,
+    NORM_TARGET_TRIG,
     PHYS_CONTROLS,
     PHYS_L,
     PHYS_MINIMA,
@@ -57,9 +62,32 @@ from .records import (
 )
 from .rewards import agent_cost, agent_reward
 from .termination import agent_failed, agent_parked, env_failed, episode_end
-from .world import World
+from .world import World, world_records
 
-__all__ = ["VIOLATIONS", "EpisodeState", "ParkingTask", "StepBatch"]
+__all__ = ["VIOLATIONS", "EpisodeState", "ParkingTask", "StepBatch", "UnknownScenarioError"]
+
+# EnvConfig.layout_split -> LayoutFamily.split's name
+_FAMILY_SPLITS = {"train": "train", "heldout": "test"}
+
+
+# the one background thread that generates the layouts of upcoming episodes (every task's), and
+# the process it belongs to: a forked child (multiprocessing, a subprocess vector env) has no
+# copy of the thread, so it makes its own, and its tasks' pending layouts of the parent's
+# thread are generated again (ParkingTask.set_layouts)
+_PREFETCH: tuple[ThreadPoolExecutor, int] | None = None
+
+
+def _prefetcher() -> ThreadPoolExecutor:
+    """The background thread of this process (made on first use)."""
+    global _PREFETCH
+    if _PREFETCH is None or _PREFETCH[1] != os.getpid():
+        _PREFETCH = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mm-envs-layouts"), os.getpid()
+    return _PREFETCH[0]
+
+
+class UnknownScenarioError(FileNotFoundError, ValueError):
+    """A ``scenario`` that is no bundled scenario, no layout family and no file (an
+    ``OSError`` as the scenario loader's, and a ``ValueError`` as every bad option)."""
 
 
 class EpisodeState:
@@ -265,14 +293,13 @@ def _step_kernel(physics_here, actions, advance, observe, task, guide, world, ou
             ):
                 return False
         X = world[WR_STATE]
-        P = unpack_params(world[WR_PARAMS])
-        scr = physics.make_scratch(X.shape[1], physics.obstacle_candidates(P, world[WR_CFG]))
-        physics.step_world(world, advance, observe, P, scr, 0, X.shape[0])
+        scr = physics.make_scratch(X.shape[1], physics.obstacle_candidates(world[WR_PARAMS], world[WR_CFG]))
+        physics.step_world(world, advance, observe, scr, 0, X.shape[0])
     _bookkeeping(advance, task, world, guide, out)
     obs = world[WR_OBS]
     if tconst[TC_OBSERVE_GUIDE] > 0.5:
         values, gh = guide
-        guide_observation(values, gh, world[WR_STATE], world[WR_NORM], obs, int(tconst[TC_GUIDE_OFFSET]))
+        guide_observation(values, gh, world[WR_STATE], world[WR_NORM][0], obs, int(tconst[TC_GUIDE_OFFSET]))
     if tconst[TC_FILTER_OFFSET] >= 0.0:
         filter_observation(t.filtered, obs, int(tconst[TC_FILTER_OFFSET]))
     if tconst[TC_OBSERVE_TIME] > 0.5:
@@ -312,7 +339,174 @@ class ParkingTask:
         self.config = config
         self.num_envs = int(num_envs)
         self._parallel = parallel
-        self.set_scenario(self._robots_of(load_scenario(config.scenario)))
+        #: the layout family of ``config.scenario`` (None: a fixed scenario)
+        self.family: LayoutFamily | None = family_of(config.scenario)
+        if self.family is None:
+            try:
+                scenario = load_scenario(config.scenario)
+            except FileNotFoundError as exc:
+                if isinstance(config.scenario, str) and not str(config.scenario).endswith(".toml"):
+                    raise UnknownScenarioError(
+                        f"scenario: {exc}, nor one of the bundled layout families {bundled_families()}"
+                    ) from None
+                raise
+            self.set_scenario(self._robots_of(scenario))
+            return
+        for name, on in (
+            ("observe_guide", config.observe_guide),
+            ("reward_weights.guide", config.reward_weights.guide != 0.0),
+        ):
+            if on:
+                raise ValueError(
+                    f"{name}: the guide field is computed once per scenario, and the layout family "
+                    f"{self.family.name!r} draws a new layout at every reset; switch {name} off with a family"
+                )
+        split = config.layout_split
+        first = 0 if split == "all" else self.family.seeds(_FAMILY_SPLITS[split], 1)[0]
+        # each env's layout stream (_episode_layout_seed): the generator it was drawn from, the
+        # stream, the next episode's seed (-1: none drawn), and the layouts being generated
+        B = self.num_envs
+        self._layout_src: list[Any] = [None] * B
+        self._layout_rngs: list[np.random.Generator | None] = [None] * B
+        self._next_seed = np.full(B, -1, dtype=np.int64)
+        self._pending: dict[int, tuple[Future, int]] = {}  # seed -> (its generation, the process)
+        self.set_scenario(self._layout(first), first)
+
+    # ------------------------------------------------------------------ layout families
+
+    def _layout(self, layout_seed: int) -> Scenario:
+        """Layout ``layout_seed`` of the family, with the config's ``robots``, its world records made."""
+        assert self.family is not None
+        sc = self._robots_of(self.family.scenario(layout_seed))
+        world_records(self.config, sc)
+        return sc
+
+    def _capacity(self, scenario: Scenario) -> tuple[int, int]:
+        """The largest parameter and norm records of the family's layouts: ``scenario``'s, with
+        room for every obstacle and every bay line the family's settings allow."""
+        assert self.family is not None
+        o = self.family.options
+        head = int(scenario.n_robots), len(scenario.obstacles), len(scenario.segments)
+        lines = o.bays * max(len(r.bay) for r in scenario.robots)
+        q_max, K_max = max(o.obstacles, head[1]), max(lines, head[2])
+        size = pack_params(scenario_params(scenario)).size + 3 * (q_max - head[1]) + 10 * (K_max - head[2])
+        return size, NORM_TARGET_TRIG + NORM_PER_ROBOT * head[0] + K_max
+
+    def scenario_of(self, env: int) -> Scenario:
+        """The scenario (the current layout, with a family) of env ``env``.
+
+        :param env: the env's row.
+        """
+        return self.scenarios[env]
+
+    def draw_layout_seed(self, rng: np.random.Generator) -> int:
+        """A layout seed of the config's ``layout_split``, drawn from ``rng``: uniform integers
+        in [0, :data:`~mm_envs.core.generate.LAYOUT_SEEDS`) until one falls in the split (a single draw for ``"all"``).
+
+        :param rng: the env's generator (its reset's).
+        """
+        split = self.config.layout_split
+        return LayoutFamily.draw_seed(rng, "all" if split == "all" else _FAMILY_SPLITS[split])
+
+    def _episode_layout_seed(self, env: int, rng: np.random.Generator) -> int:
+        """The layout seed of env ``env``'s next episode: the next draw of its layout stream.
+
+        The stream is a generator seeded by one draw from ``rng`` (the env's), at the first
+        reset after ``rng`` was made or reseeded, so that the layouts of env ``env``'s episodes
+        are a function of its reset seed alone; its next layout is drawn one episode ahead and
+        generated in a background thread while the episode runs (the kernels release the GIL),
+        which changes what runs when, never which layout an episode gets.
+        """
+        if self._layout_src[env] is not rng:  # a new or reseeded generator: a new stream
+            self._layout_src[env] = rng
+            self._layout_rngs[env] = np.random.default_rng(int(rng.integers(2**63)))
+            self._next_seed[env] = -1
+        stream = self._layout_rngs[env]
+        s = self._next_seed[env]
+        if s < 0:
+            s = self.draw_layout_seed(stream)
+        ahead = self.draw_layout_seed(stream)
+        self._next_seed[env] = ahead
+        if ahead not in self._pending:
+            self._pending[ahead] = (_prefetcher().submit(self._layout, ahead), os.getpid())
+        return s
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_pending"] = {}  # background generations: a copy generates its layouts itself
+        return state
+
+    def check_layout_seed(self, value: Any, where: str = "options['layout_seed']") -> int:
+        """``value`` as a layout seed of the config's split, or one ``ValueError`` naming it.
+
+        :param value: the layout seed asked for.
+        :param where: the name of the value in the error.
+        """
+        if self.family is None:
+            raise ValueError(
+                f"{where}: a layout seed needs a layout family as the scenario (one of "
+                f"{bundled_families()} or a family file), got scenario {self.scenario.name!r}"
+            )
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise ValueError(f"{where} must be an integer >= 0, got {value!r}")
+        s = int(value)
+        split = self.config.layout_split
+        if split != "all" and LayoutFamily.split(s) != _FAMILY_SPLITS[split]:
+            other = "heldout" if split == "train" else "train"
+            raise ValueError(
+                f"{where}: layout {s} of {self.family.name!r} is a {other} layout, and this env has "
+                f"layout_split={split!r}; pass layout_split={other!r} or 'all' to run it"
+            )
+        return s
+
+    def set_layouts(self, rows: np.ndarray, layout_seeds: Any) -> None:
+        """Give the envs ``rows`` (int indices) the family's layouts ``layout_seeds`` (one per
+        row), from their next :meth:`load` on.
+
+        :param rows: env indices (k,).
+        :param layout_seeds: k layout seeds of the config's split (:meth:`check_layout_seed`).
+        """
+        for b, seed in zip(np.asarray(rows).tolist(), layout_seeds, strict=True):
+            s = self.check_layout_seed(seed, "layout_seed")
+            pending = self._pending.pop(s, None)
+            if s == self.layout_seeds[b]:
+                continue
+            if pending is not None and pending[1] == os.getpid():
+                sc = pending[0].result()
+            else:  # none, or one of a parent process's thread (never done here)
+                sc = self._layout(s)
+            self.world.set_scenario(b, sc)
+            self.scenarios[b] = sc
+            self.layout_seeds[b] = s
+
+    def new_layouts(self, rows: np.ndarray, rng: Any, layout_seed: Any = None) -> None:
+        """The layouts of the next episodes of the envs ``rows`` (bool (B,)): ``layout_seed``
+        (None: the next of each env's layout stream, drawn from its generator,
+        :meth:`_episode_layout_seed`; an int: that layout for every env; (B,) ints: one per
+        env). Nothing happens without a family.
+
+        :param rows: the envs that start an episode.
+        :param rng: ``rng(b)`` is env b's generator.
+        :param layout_seed: the reset option, or None.
+        """
+        if self.family is None:
+            if layout_seed is not None:
+                self.check_layout_seed(layout_seed)
+            return
+        idx = np.flatnonzero(rows)
+        B = self.num_envs
+        if layout_seed is None:
+            seeds = [self._episode_layout_seed(int(b), rng(int(b))) for b in idx]
+        elif isinstance(layout_seed, (list, tuple, np.ndarray)):
+            arr = np.asarray(layout_seed)
+            if arr.shape != (B,) or arr.dtype.kind not in "iu":
+                raise ValueError(
+                    f"options['layout_seed'] must be an integer >= 0 or {B} of them (one per env), got {layout_seed!r}"
+                )
+            seeds = [self.check_layout_seed(arr[b], f"options['layout_seed'][{b}]") for b in idx]
+        else:
+            seeds = [self.check_layout_seed(layout_seed)] * idx.size
+        self.set_layouts(idx, seeds)
 
     def _robots_of(self, scenario: Scenario) -> Scenario:
         """The robots of ``scenario`` that the config's ``robots`` option keeps, its start
@@ -323,9 +517,23 @@ class ParkingTask:
 
     # ------------------------------------------------------------------ scenario
 
-    def set_scenario(self, scenario: Scenario) -> None:
-        """Use ``scenario`` from the next reset on (same number of robots once spaces exist)."""
-        if hasattr(self, "scenario") and scenario.n_robots != self.n:
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario of env 0 (with a layout family: its current layout; :meth:`scenario_of`)."""
+        return self.scenarios[0]
+
+    @scenario.setter
+    def scenario(self, scenario: Scenario) -> None:
+        # every env's (the records are :meth:`set_scenario`'s)
+        self.scenarios = [scenario] * len(getattr(self, "scenarios", None) or [None])
+
+    def set_scenario(self, scenario: Scenario, layout_seed: int = -1) -> None:
+        """Use ``scenario`` from the next reset on (same number of robots once spaces exist).
+
+        :param scenario: the scenario, in every env.
+        :param layout_seed: its layout seed in the family (-1: a fixed scenario).
+        """
+        if getattr(self, "scenarios", None) is not None and scenario.n_robots != self.n:
             raise ValueError(
                 f"options['scenario']: {scenario.name!r} has {scenario.n_robots} robots but this environment was built "
                 f"for {self.n}; the observation and action spaces cannot change. Make a new environment instead."
@@ -333,15 +541,18 @@ class ParkingTask:
         rs = self.config.random_start
         if rs and scenario.random_start is None:
             raise ValueError(f"random_start=True but scenario {scenario.name!r} has no [random_start] table")
-        self.scenario = scenario
+        B = self.num_envs
+        self.scenarios: list[Scenario] = [scenario] * B
+        #: (B,) int64: each env's layout seed in the family (-1: a fixed scenario)
+        self.layout_seeds = np.full(B, layout_seed, dtype=np.int64)
         self.random = scenario.random_start is not None if rs is None else rs
         self.n = n = scenario.n_robots
-        self.world = World(scenario, self.config, self.num_envs, parallel=self._parallel)
+        capacity = None if self.family is None else self._capacity(scenario)
+        self.world = World(scenario, self.config, B, parallel=self._parallel, capacity=capacity)
         self.layout = self.world.layout
         self.obs_dim = self.world.obs_dim
         self._tconst = task_record(self.config, n)
         self._scale = np.array(self.config.action_scale)
-        B = self.num_envs
         self.active = np.zeros((B, n), dtype=np.bool_)
         self.is_success = np.zeros((B, n), dtype=np.bool_)
         self.violation = np.full((B, n), -1, dtype=np.int64)
@@ -377,11 +588,13 @@ class ParkingTask:
 
     # ------------------------------------------------------------------ starts
 
-    def start_state(self, rng: np.random.Generator) -> np.ndarray:
-        """One start (n, 9): a draw of the scenario's start distribution, or its fixed start."""
+    def start_state(self, rng: np.random.Generator, env: int = 0) -> np.ndarray:
+        """One start (n, 9) of env ``env``: a draw of its scenario's start distribution, or
+        its fixed start."""
+        sc = self.scenarios[env]
         if self.random:
-            return np.asarray(sample_start(self.scenario, rng), dtype=np.float64)
-        return self._initial
+            return np.asarray(sample_start(sc, rng), dtype=np.float64)
+        return self._initial if self.family is None else sc.initial_state()
 
     def presence(self, rng: np.random.Generator) -> np.ndarray | None:
         """The robots of one new episode under ``robot_dropout`` p: (n,) bool, each robot
@@ -400,18 +613,36 @@ class ParkingTask:
             present[rng.integers(self.n)] = True
         return present
 
-    def apply_options(self, options: dict[str, Any] | None, batch: bool = False) -> np.ndarray | None:
+    def apply_options(
+        self, options: dict[str, Any] | None, batch: bool = False, rows: np.ndarray | None = None, rng: Any = None
+    ) -> np.ndarray | None:
         """Handle reset ``options``: ``"scenario"`` switches the scenario, ``"state"`` is
         an exact start (n, 9) (or (B, n, 9) when ``batch``), validated to lie in D(L).
+
+        With a layout family, first the new layouts of the envs ``rows`` (bool (B,), None:
+        every env): ``"layout_seed"`` (an int, or (B,) ints when ``batch``) or each env's
+        draw from ``rng(b)``, its generator (:meth:`new_layouts`).
 
         Returns the validated start states (k, n, 9) or None. Other keys are ignored, as
         Gymnasium envs ignore the options they do not know (wrappers and test suites pass
         their own).
         """
+        if options and not isinstance(options, dict):
+            raise TypeError(f"options must be a dict or None, got {options!r}")
+        layout_seed = None if not options else options.get("layout_seed")
+        if self.family is not None:
+            if options and options.get("scenario") is not None:
+                raise ValueError(
+                    f"options['scenario']: this env draws the layouts of the family {self.family.name!r}; fix a layout "
+                    f"with options['layout_seed'], or make an env of the scenario, got {options['scenario']!r}"
+                )
+            if layout_seed is not None and not batch and not isinstance(layout_seed, (int, np.integer)):
+                self.check_layout_seed(layout_seed)  # one env: an int only
+            self.new_layouts(self._all if rows is None else rows, rng, layout_seed)
+        elif layout_seed is not None:
+            self.check_layout_seed(layout_seed)
         if not options:
             return None
-        if not isinstance(options, dict):
-            raise TypeError(f"options must be a dict or None, got {options!r}")
         if "scenario" in options and options["scenario"] is not None:
             sc = load_scenario(options["scenario"])
             if self.config.robots is not None:  # a fresh subset each time: the same one if equal
@@ -431,13 +662,19 @@ class ParkingTask:
             )
         if not np.isfinite(s).all():
             raise ValueError("options['state'] contains NaN or inf")
+        envs = np.flatnonzero(self._all if rows is None else rows)
         for k in range(s.shape[0]):
-            try:
-                with_start(self.scenario, s[k])
-            except ScenarioError as exc:
-                raise ScenarioError(
-                    exc.source, [f"options['state']{'' if s.shape[0] == 1 else f'[{k}]'}: {p}" for p in exc.problems]
-                ) from None
+            # checked in the layout of each env it starts (a fixed scenario: the one)
+            if self.family is None:
+                layouts = [self.scenario]
+            else:
+                layouts = [self.scenarios[b] for b in envs] if s.shape[0] == 1 else [self.scenarios[k]]
+            for sc in {id(sc): sc for sc in layouts}.values():
+                try:
+                    with_start(sc, s[k])
+                except ScenarioError as exc:
+                    at = "" if s.shape[0] == 1 else f"[{k}]"
+                    raise ScenarioError(exc.source, [f"options['state']{at}: {p}" for p in exc.problems]) from None
         return s
 
     # ------------------------------------------------------------------ reset / step

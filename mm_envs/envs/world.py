@@ -1,4 +1,5 @@
-"""The simulation under every environment face: B independent copies of one scenario.
+"""The simulation under every environment face: B independent copies of one scenario, or
+with a layout family B envs of a layout each (per-env parameter records, :class:`World`).
 
 :class:`World` owns the physical state of B environments of n robots each and advances
 all of them with one compiled call per control interval
@@ -24,7 +25,7 @@ from .actions import applied_controls
 from .config import EnvConfig, physics_records
 from .records import OPTS_EVENTS, OPTS_EXACT, PHYS_SIZE
 
-__all__ = ["World"]
+__all__ = ["World", "world_records"]
 
 # integrator of residual mode: the core's defaults (rtol: EnvConfig.integrator_rtol), but a
 # step budget per control interval that fails an interval in well under a second instead of
@@ -39,6 +40,22 @@ _RESIDUAL_MAX_STEPS = 20_000
 _H_EVENT = 1e-6
 
 
+def world_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """The packed parameter record and the norm record of ``scenario`` under ``config``, kept
+    in ``scenario.derived`` (computed once per layout; a layout family's background thread
+    computes them with the layout, :class:`~mm_envs.envs.task.ParkingTask`).
+
+    :param config: the env's configuration (the norm record reads its scales).
+    :param scenario: the scenario.
+    """
+    key = ("world_records", config.action_scale, config.avoidance_scales)
+    cached = scenario.derived.get(key)
+    if cached is None:
+        cached = pack_params(scenario_params(scenario)), physics_records(config, scenario)[1]
+        scenario.derived[key] = cached
+    return cached
+
+
 class World:
     """Batched physics of B environments.
 
@@ -47,6 +64,11 @@ class World:
     :param num_envs: batch size B.
     :param parallel: split the batch over numba threads (opt-in: on a machine whose
         cores are busy the thread pool costs more than it gains); results do not depend on it.
+    :param capacity: None (default): every env runs ``scenario``, and :attr:`params` /
+        :attr:`norm` are one row (1, P) / (1, N) that every env reads. ``(P_max, N_max)``:
+        every env has a row of its own, (B, P_max) / (B, N_max), each a
+        :func:`~mm_envs.core.layout.pack_params` record with its own header (n, q, K) and
+        the norm record of its layout, zero-padded (a layout family, :meth:`set_scenario`).
 
     Arrays (views owned by the world, overwritten by every call):
     ``state`` (B, n, 9), ``frozen`` (B, n) bool, ``present`` (B, n) bool (the robots that
@@ -56,15 +78,31 @@ class World:
     world record of :mod:`mm_envs.envs.physics`.
     """
 
-    def __init__(self, scenario: Scenario, config: EnvConfig, num_envs: int = 1, parallel: bool = False) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        config: EnvConfig,
+        num_envs: int = 1,
+        parallel: bool = False,
+        capacity: tuple[int, int] | None = None,
+    ) -> None:
         self.scenario = scenario
         self.config = config
         self.num_envs = B = int(num_envs)
         self.n = n = scenario.n_robots
         self.layout = config.observation_layout(n)
         self.obs_dim = self.layout.size
-        self.params = pack_params(scenario_params(scenario))
-        self.cfg, self.norm = physics_records(config, scenario)
+        self.cfg, norm = physics_records(config, scenario)
+        params = pack_params(scenario_params(scenario))
+        # per_env: every env has parameter and norm records of its own (set_scenario)
+        self.per_env = capacity is not None
+        if capacity is None:  # one record for every env
+            self.params = params[None].copy()
+            self.norm = norm[None].copy()
+        else:  # a record per env, each padded with zeros to the capacity
+            self.params = np.zeros((B, int(capacity[0])))
+            self.norm = np.zeros((B, int(capacity[1])))
+            self.set_scenario(None, scenario)
         kw = {
             "max_steps": _RESIDUAL_MAX_STEPS,
             "rtol": config.integrator_rtol,
@@ -111,6 +149,30 @@ class World:
         if self.parallel:
             prepare_threads()  # before get_num_threads starts numba's pool
         self._chunks = max(1, min(B, 4 * numba.get_num_threads())) if self.parallel else 1
+
+    def set_scenario(self, rows: int | np.ndarray | None, scenario: Scenario) -> None:
+        """Give the envs ``rows`` (an index, int indices, or None for every env) the layout ``scenario``
+        (as many robots; its records no longer than the capacity), from their next
+        :meth:`load` on: the rows of :attr:`params` and :attr:`norm`, zero-padded.
+
+        :param rows: the env, the envs, or None for all.
+        :param scenario: the layout (loaded).
+        """
+        if scenario.n_robots != self.n:
+            raise ValueError(f"scenario {scenario.name!r} has {scenario.n_robots} robots, this world {self.n}")
+        params, norm = world_records(self.config, scenario)
+        if params.size > self.params.shape[1] or norm.size > self.norm.shape[1]:
+            raise ValueError(
+                f"scenario {scenario.name!r} needs records of {params.size} and {norm.size} entries, more than this "
+                f"world's capacity {self.params.shape[1]} and {self.norm.shape[1]}"
+            )
+        if rows is not None and not self.per_env:
+            raise ValueError("this world holds one scenario for every env: set it for all (rows=None)")
+        idx = slice(None) if rows is None else rows
+        self.params[idx, : params.size] = params
+        self.params[idx, params.size :] = 0.0
+        self.norm[idx, : norm.size] = norm
+        self.norm[idx, norm.size :] = 0.0
 
     def load(self, rows: np.ndarray | None, states: np.ndarray, present: np.ndarray | None = None) -> None:
         """Put ``states`` (k, n, 9) into the rows ``rows`` (bool mask (B,), or None for
