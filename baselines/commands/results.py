@@ -15,6 +15,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("runs", nargs="+", help="benchmark output directories (or benchmark.json files)")
     p.add_argument("--out", default="runs/leaderboard", help="output directory (default runs/leaderboard)")
     p.add_argument("--into", default=None, metavar="FILE", help="also rewrite the generated section of FILE")
+    p.add_argument(
+        "--section",
+        default=None,
+        metavar="NAME",
+        help="with --into: rewrite the section between <!-- results:NAME:begin --> and <!-- results:NAME:end -->",
+    )
     p.add_argument("--no-plots", action="store_true", help="skip leaderboard.png")
 
 

@@ -47,6 +47,28 @@ def test_results_merges_runs_into_one_leaderboard(tmp_path: Path) -> None:
     assert main(["results", str(a), "--out", str(out), "--into", str(doc)]) == 2
 
 
+def test_results_rewrites_a_named_section_and_leaves_the_others(tmp_path: Path, capsys) -> None:
+    a = _fake_benchmark(tmp_path / "run_a", 0, 0.6)
+    doc = tmp_path / "results.md"
+    page = (
+        "<!-- results:begin -->\nmain table\n<!-- results:end -->\n"
+        "<!-- results:shared:begin -->\nold shared\n<!-- results:shared:end -->\nend\n"
+    )
+    doc.write_text(page)
+    out = tmp_path / "lb"
+    assert main(["results", str(a), "--out", str(out), "--into", str(doc), "--section", "shared"]) == 0
+    text = doc.read_text()
+    assert "main table" in text and "old shared" not in text and "| random2 | lyapunov |" in text
+    assert text.index("<!-- results:shared:begin -->") < text.index("| random2 |") < text.index("end\n")
+    capsys.readouterr()
+    for bad in (["--section", "no such"], ["--section", "other"]):  # a bad name; no such section
+        doc.write_text(page)
+        assert main(["results", str(a), "--out", str(out), "--into", str(doc), *bad]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and ("--section" in err or "results:other:begin" in err), err
+        assert doc.read_text() == page
+
+
 def test_results_tells_runs_of_another_chunk_size_apart(tmp_path: Path) -> None:
     """The chunk size is part of a benchmark's definition: the leaderboard names it."""
     whole = _fake_benchmark(tmp_path / "whole", 0, 0.6)
