@@ -58,7 +58,7 @@ MMParking-v1:
 
 # the multi-agent env: one shared policy for every robot (slot = agent), through the
 # batched adapter. With --residual it trains on a mix of robot counts and bays: n_envs
-# envs of each of random1, random2 and random4 (28 slots), every agent seeing K = 3
+# envs of each of random1, random2 and random4 (7 n_envs slots), every agent seeing K = 3
 # neighbour blocks (empty ones where there are fewer robots), so one network serves
 # 1 to 4 robots (and more, seeing the 3 nearest).
 # Exploration (the override in the README; untrained as a preset): gSDE, a 0.5 s action
