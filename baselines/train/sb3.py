@@ -207,10 +207,12 @@ class Sb3Backend(Backend):
         hp = merge_hyperparams(
             resolve_hyperparams(algo, env_id, spec.residual), spec.hyperparams, f"{algo}.yml {env_id}"
         )
-        if spec.warm_start is None and hp.get("warm_start") is not None:  # the YAML's (null: none)
+        from_yaml = spec.warm_start is None and hp.get("warm_start") is not None
+        if from_yaml:  # the YAML's (null: none)
             spec = spec.replace(warm_start=shipped_checkpoint(str(hp["warm_start"])))
+        flag = "the YAML's warm_start; none: --hyperparams warm_start=null" if from_yaml else "--warm-start"
         if spec.warm_start is not None and not Path(spec.warm_start).is_file():
-            raise ValueError(f"warm_start (--warm-start): no such checkpoint file {spec.warm_start!r}")
+            raise ValueError(f"warm_start ({flag}): no such checkpoint file {spec.warm_start!r}")
         spec = resolve_limits(spec, hp).replace(
             algo=algo,
             env=env_id,
@@ -223,14 +225,14 @@ class Sb3Backend(Backend):
             env_kwargs = _resumed_env_kwargs(spec.resume, env_kwargs)
         out = Path(spec.out)
         out.mkdir(parents=True, exist_ok=True)
-        source = _warm_start_source(spec, env_id, env_kwargs) if spec.warm_start is not None else None
+        source = _warm_start_source(spec, env_id, env_kwargs, flag) if spec.warm_start is not None else None
         curriculum = make_curriculum(spec.curriculum) if spec.curriculum is not None else None
         venv = _adapters.make_vec_env(env_id, n_envs=spec.n_envs, seed=spec.seed, **env_kwargs)
         if curriculum is not None:  # before the first reset, which learn makes at progress 0
             venv.env_method("set_start_curriculum", curriculum)
         model = _model(spec, hp, venv, out)
         if source is not None:
-            warm_start(model, source, spec.warm_start)
+            warm_start(model, source, f"warm_start ({flag}) {spec.warm_start!r}")
         info = RunInfo(
             spec,
             env_id=env_id,
@@ -308,12 +310,12 @@ def shipped_checkpoint(name: str) -> str:
     return str(shipped) if "/" not in name and shipped.is_file() else name
 
 
-def _warm_start_source(spec: RunSpec, env_id: str, env_kwargs: dict[str, Any]) -> Any:
+def _warm_start_source(spec: RunSpec, env_id: str, env_kwargs: dict[str, Any], flag: str = "--warm-start") -> Any:
     """The model of ``--warm-start``, checked against the run: the same algorithm, the same
     policy contract but for the neighbour layout (``neighbour_slots``), and an observation of
     exactly the run's own features (so that the run's observation starts with it); anything
     else is refused in one message."""
-    path, where = spec.warm_start, f"warm_start (--warm-start) {spec.warm_start!r}"
+    path, where = spec.warm_start, f"warm_start ({flag}) {spec.warm_start!r}"
     meta = read_checkpoint_meta(Path(path))
     if meta is None:
         raise ValueError(f"{where}: the checkpoint carries no training metadata, so its policy options are unknown")

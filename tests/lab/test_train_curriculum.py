@@ -68,7 +68,12 @@ def test_sac_learn_calls_the_curriculum_with_increasing_progress(tmp_path: Path,
         algo="sac", env=env, scenario=env == "mm_parking_v1" and "random2" or None, total_steps=200 * slots,
         n_envs=2, out=str(tmp_path / "run"),
         checkpoint_every=0, curriculum=f"{__name__}:recording", progress=False, verbose=0,
-        hyperparams={"learning_starts": 50, "env_kwargs": {"time_limit": 0.5}, "policy_kwargs": "dict(net_arch=[8])"},
+        hyperparams={
+            "learning_starts": 50,
+            "env_kwargs": {"time_limit": 0.5},
+            "policy_kwargs": "dict(net_arch=[8])",
+            "warm_start": None,  # the shared preset's warm start needs its own network sizes
+        },
         eval=EvalSpec(every=0),
     )  # fmt: skip
     train(spec)

@@ -159,3 +159,14 @@ def test_ppo_warm_start_pads_the_policy_and_value_networks() -> None:
     bigger = PPO("MlpPolicy", shared, n_steps=8, batch_size=8, policy_kwargs={"net_arch": [64, 64]}, device="cpu")
     with pytest.raises(ValueError, match="the networks must have the same sizes"):
         warm_start(bigger, source)
+
+
+def test_a_yaml_warm_start_that_does_not_fit_says_how_to_switch_it_off(tmp_path: Path) -> None:
+    from baselines.train import EvalSpec, train
+
+    spec = RunSpec(
+        algo="sac", env="mm_parking_v1", total_steps=64, n_envs=1, out=str(tmp_path / "run"), checkpoint_every=0,
+        progress=False, verbose=0, hyperparams={"policy_kwargs": "dict(net_arch=[8])"}, eval=EvalSpec(every=0),
+    )  # fmt: skip
+    with pytest.raises(ValueError, match=r"the YAML's warm_start; none: --hyperparams warm_start=null\).*same sizes"):
+        train(spec)
