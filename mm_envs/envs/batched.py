@@ -21,7 +21,7 @@ from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
 from .info import agent_arrays, violation_name_array
 from .lifecycle import ENDED_LIVE, agent_ids, fixed_agent_set, new_ended, start_episodes
-from .rendering import Renderer, robot_labels
+from .rendering import renderer_for, robot_labels
 from .task import EpisodeState, ParkingTask, StepBatch
 
 __all__ = ["BatchedParallelEnv", "batched_parallel_env"]
@@ -278,11 +278,7 @@ class BatchedParallelEnv(StartCurriculumHooks, EpisodeState):
         if self.render_mode is None:
             return None
         sc = self.task.scenario_of(env_index)
-        if self._renderer is not None and self._renderer.scenario is not sc:  # another layout
-            self._renderer.close()
-            self._renderer = None
-        if self._renderer is None:
-            self._renderer = Renderer(sc, "rgb_array", self.metadata["render_fps"])
+        self._renderer = renderer_for(self._renderer, sc, "rgb_array", self.metadata["render_fps"])
         return self._renderer.frame(
             self.task.state[env_index], float(self.task.time[env_index]), robot_labels(self.task, env_index)
         )

@@ -18,7 +18,7 @@ from mm_envs.core.layout import VIOLATIONS
 from mm_envs.scenario import Scenario
 from mm_envs.viz import plotting
 
-__all__ = ["Renderer", "render_task", "robot_labels"]
+__all__ = ["Renderer", "render_task", "renderer_for", "robot_labels"]
 
 
 class Renderer:
@@ -111,9 +111,21 @@ def render_task(
             "render() called without a render_mode; pass render_mode='rgb_array' or 'human' when making the env"
         )
         return renderer, None
-    if renderer is not None and renderer.scenario is not task.scenario:
+    renderer = renderer_for(renderer, task.scenario, render_mode, fps)
+    return renderer, renderer.render(task.state[0], time, robot_labels(task, 0))
+
+
+def renderer_for(renderer: Renderer | None, scenario: Scenario, render_mode: str, fps: float) -> Renderer:
+    """``renderer`` if it draws ``scenario``, else a new :class:`Renderer` of it (the old one
+    closed): a face's scenario changes with ``reset(options={"scenario": ...})`` and, in a
+    layout family, at every episode.
+
+    :param renderer: the face's renderer so far (None: none yet).
+    :param scenario: the scenario (layout) to draw.
+    :param render_mode: ``"rgb_array"`` or ``"human"``.
+    :param fps: playback rate of ``"human"`` frames.
+    """
+    if renderer is not None and renderer.scenario is not scenario:
         renderer.close()
         renderer = None
-    if renderer is None:
-        renderer = Renderer(task.scenario, render_mode, fps)
-    return renderer, renderer.render(task.state[0], time, robot_labels(task, 0))
+    return Renderer(scenario, render_mode, fps) if renderer is None else renderer

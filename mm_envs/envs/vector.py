@@ -28,7 +28,7 @@ from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
 from .info import central_arrays
 from .records import PHYS_L, VIEW_ALL_PARKED, VIEW_COST, VIEW_LYAPUNOV, VIEW_SIZE, VIEW_VIOLATION
-from .rendering import Renderer, robot_labels
+from .rendering import renderer_for, robot_labels
 from .task import ParkingTask, StepBatch
 
 __all__ = ["MMParkingVectorEnv"]
@@ -276,12 +276,9 @@ class MMParkingVectorEnv(StartCurriculumHooks, VectorEnv):
         t = self.task.time
         frames = []
         for b in range(self.num_envs):
-            sc = self.task.scenario_of(b)
-            if self._renderer is not None and self._renderer.scenario is not sc:  # another layout
-                self._renderer.close()
-                self._renderer = None
-            if self._renderer is None:
-                self._renderer = Renderer(sc, "rgb_array", self.metadata["render_fps"])
+            self._renderer = renderer_for(
+                self._renderer, self.task.scenario_of(b), "rgb_array", self.metadata["render_fps"]
+            )
             frames.append(self._renderer.frame(self.task.state[b], float(t[b]), robot_labels(self.task, b)))
         return tuple(frames)
 
