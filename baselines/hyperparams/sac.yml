@@ -62,8 +62,9 @@ MMParking-v1:
 # neighbour blocks (empty ones where there are fewer robots), so one network serves
 # 1 to 4 robots (and more, seeing the 3 nearest).
 # Exploration (the override in the README; untrained as a preset): gSDE, a 0.5 s action
-# filter and the discounted shaping with the learner's gamma in place of the progress term:
-#   --hyperparams use_sde=true sde_sample_freq=8 env_kwargs.action_filter=0.5
+# filter and the discounted shaping with the learner's gamma in place of the progress term (from
+# scratch: the action filter is a policy option the warm start's policy lacks):
+#   --hyperparams warm_start=null use_sde=true sde_sample_freq=8 env_kwargs.action_filter=0.5
 #     env_kwargs.reward_weights.progress=0 env_kwargs.reward_weights.shaping=0.5
 mm_parking_v1:
   n_envs: 4

@@ -252,6 +252,8 @@ class Validator:
         self.out, self.verbose = Path(spec.out), spec.verbose
         self.every, self.episodes, self.seed = spec.eval.every, spec.eval.episodes, spec.eval.seed
         self.scenarios, self.t_start, self.unit = [str(s) for s in scenarios], t_start, unit
+        # the CPU time counts from here: the run's envs and model are built, the training starts
+        self.cpu_start = time.process_time()
         self.evaluations: list[dict[str, Any]] = []
         self.record: dict[str, Any] | None = None  # evaluations.json without its evaluations
         self.next_at = self.every
@@ -306,8 +308,8 @@ class Validator:
         ev = {
             **counts,
             "wall_time_s": round(time.time() - self.t_start, 1),
-            # this process's CPU time, every thread: the budget of runs that share the machine
-            "cpu_time_s": round(time.process_time(), 1),
+            # this run's CPU time in this process, every thread: the budget of runs that share the machine
+            "cpu_time_s": round(time.process_time() - self.cpu_start, 1),
             **{k: m[k] for k in _RATES},
         }
         if len(self.scenarios) > 1:
@@ -409,7 +411,7 @@ class RunInfo:
             status="done",
             **figures,
             total_wall_time_s=round(time.time() - budget.t_start, 1),
-            total_cpu_time_s=round(time.process_time(), 1),
+            total_cpu_time_s=round(time.process_time() - validator.cpu_start, 1),
         )
         self.write()
 

@@ -94,6 +94,10 @@ def test_train_smoke_and_checkpoint_roundtrip(tmp_path: Path, args: tuple[str, .
         assert [e["timesteps"] for e in ev["evaluations"]] == list(range(128, info["total_timesteps"] + 1, 128))
         assert ev["suite_seed"] == 1 and ev["episodes"] == 2 and ev["scenario"] == "random1"
         assert ev["best"] in ev["evaluations"] and info["validation"]["best"] == ev["best"]
+        # the run's CPU time, not the interpreter's since it started: rising, and at most the whole run's
+        cpu = [e["cpu_time_s"] for e in ev["evaluations"]]
+        assert 0 < cpu[0] and cpu == sorted(cpu) and cpu[-1] <= info["total_cpu_time_s"]
+        assert info["total_cpu_time_s"] <= 2 * info["total_wall_time_s"] + 1  # at most two cores' worth
         assert "--eval-every 128 --eval-episodes 2 --eval-seed 1" in info["command"]
         best = SB3Policy(out / "best_model.zip")
         assert best.action_mode == pol.action_mode and best.obs_dim == pol.obs_dim

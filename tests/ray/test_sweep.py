@@ -94,7 +94,7 @@ def test_two_trial_sweep_is_two_training_runs_then_a_seed_aggregated_benchmark(t
     trial = Path(trials[1]["run"])
     ev_direct = json.loads((direct / "evaluations.json").read_text())["evaluations"]
     ev_trial = json.loads((trial / "evaluations.json").read_text())["evaluations"]
-    strip = lambda evs: [{k: v for k, v in e.items() if k != "wall_time_s"} for e in evs]  # noqa: E731
+    strip = lambda evs: [{k: v for k, v in e.items() if k not in ("wall_time_s", "cpu_time_s")} for e in evs]  # noqa: E731
     assert strip(ev_trial) == strip(ev_direct)
     a = SAC.load(trial / "model.zip", device="cpu").policy.state_dict()
     b = SAC.load(direct / "model.zip", device="cpu").policy.state_dict()
