@@ -25,7 +25,7 @@ from mm_envs.scenario import ScenarioError
 from .curriculum import StartCurriculum, check_progress
 from .task import ParkingTask
 
-__all__ = ["BatchStarts", "StartCurriculumHooks", "autoreset_mode", "final_infos", "same_step_infos"]
+__all__ = ["BatchLayouts", "BatchStarts", "StartCurriculumHooks", "autoreset_mode", "final_infos", "same_step_infos"]
 
 
 def _is_int(value: Any) -> bool:
@@ -251,3 +251,23 @@ class StartCurriculumHooks:
         :param progress: the share of the training run done.
         """
         self._starts.set_progress(progress)
+
+
+class BatchLayouts:
+    """The layout accessors of the batched faces, whose :class:`~mm_envs.envs.task.ParkingTask`
+    (``self.task``) may run a layout family (docs/scenarios.md)."""
+
+    task: Any
+
+    @property
+    def layout_seeds(self) -> np.ndarray | None:
+        """(B,) int64: each env's current layout seed in the layout family of ``scenario`` (a
+        copy; None: a fixed scenario)."""
+        return None if self.task.family is None else self.task.layout_seeds.copy()
+
+    def scenario_of(self, env: int) -> Any:
+        """The current :class:`~mm_envs.scenario.Scenario` of env ``env`` (its layout, with a family).
+
+        :param env: the env's index.
+        """
+        return self.task.scenario_of(env)

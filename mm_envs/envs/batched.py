@@ -16,7 +16,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode
 
 from .actions import action_array
-from .autoreset import BatchStarts, StartCurriculumHooks, check_num_envs, same_step_infos
+from .autoreset import BatchLayouts, BatchStarts, StartCurriculumHooks, check_num_envs, same_step_infos
 from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
 from .info import agent_arrays, violation_name_array
@@ -27,7 +27,7 @@ from .task import EpisodeState, ParkingTask, StepBatch
 __all__ = ["BatchedParallelEnv", "batched_parallel_env"]
 
 
-class BatchedParallelEnv(StartCurriculumHooks, EpisodeState):
+class BatchedParallelEnv(StartCurriculumHooks, BatchLayouts, EpisodeState):
     r"""B multi-agent parking episodes as arrays ``(B, n, ...)``: one simulation, one call per step.
 
     ## Description
@@ -255,19 +255,6 @@ class BatchedParallelEnv(StartCurriculumHooks, EpisodeState):
     def scenario(self):
         """The current :class:`~mm_envs.scenario.Scenario`."""
         return self.task.scenario
-
-    @property
-    def layout_seeds(self) -> np.ndarray | None:
-        """(B,) int64: each env's current layout seed in the layout family of ``scenario`` (a
-        copy; None: a fixed scenario)."""
-        return None if self.task.family is None else self.task.layout_seeds.copy()
-
-    def scenario_of(self, env: int) -> Any:
-        """The current :class:`~mm_envs.scenario.Scenario` of env ``env`` (its layout, with a family).
-
-        :param env: the env's index.
-        """
-        return self.task.scenario_of(env)
 
     def render(self, env_index: int = 0) -> np.ndarray | None:
         """An RGB frame of env ``env_index`` (``render_mode="rgb_array"``), else None."""

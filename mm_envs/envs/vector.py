@@ -23,7 +23,7 @@ from numba import njit
 from mm_envs.core._jit import JIT_NOALLOC
 
 from .actions import action_array
-from .autoreset import BatchStarts, StartCurriculumHooks, check_num_envs, same_step_infos
+from .autoreset import BatchLayouts, BatchStarts, StartCurriculumHooks, check_num_envs, same_step_infos
 from .autoreset import autoreset_mode as autoreset_mode_of
 from .config import EnvConfig
 from .info import central_arrays
@@ -90,7 +90,7 @@ def _centralised_view(
         out[b, VIEW_LYAPUNOV] = L
 
 
-class MMParkingVectorEnv(StartCurriculumHooks, VectorEnv):
+class MMParkingVectorEnv(StartCurriculumHooks, BatchLayouts, VectorEnv):
     """B copies of :class:`~mm_envs.envs.gym_env.MMParkingEnv` in one batched simulation.
 
     Differs from B separate envs only in speed: one compiled call steps every sub-env;
@@ -255,19 +255,6 @@ class MMParkingVectorEnv(StartCurriculumHooks, VectorEnv):
     def physical_state(self) -> np.ndarray:
         """The simulated states (B, n, 9) float64 (a copy)."""
         return self.task.state.copy()
-
-    @property
-    def layout_seeds(self) -> np.ndarray | None:
-        """(B,) int64: each env's current layout seed in the layout family of ``scenario`` (a
-        copy; None: a fixed scenario)."""
-        return None if self.task.family is None else self.task.layout_seeds.copy()
-
-    def scenario_of(self, env: int) -> Any:
-        """The current :class:`~mm_envs.scenario.Scenario` of env ``env`` (its layout, with a family).
-
-        :param env: the env's index.
-        """
-        return self.task.scenario_of(env)
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         """One RGB frame per sub-env (``render_mode="rgb_array"``)."""
