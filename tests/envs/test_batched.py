@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import copy
+import functools
 import pickle
 
 import numpy as np
 import pytest
+from _rows import agent_rows, assert_row  # tests/envs/_rows.py
 from gymnasium.vector import AutoresetMode
 
 import mm_envs
@@ -29,22 +31,8 @@ def _separate(B: int, seed: int, **kw):
     return envs, firsts
 
 
-def _as_arrays(env, obs, rew=None, term=None, trunc=None, infos=None):
-    agents = env.possible_agents
-    out = {"obs": np.stack([obs[a] for a in agents])}
-    if rew is not None:
-        out["rew"] = np.array([rew[a] for a in agents])
-        out["term"] = np.array([term[a] for a in agents])
-        out["trunc"] = np.array([trunc[a] for a in agents])
-    if infos is not None:
-        for k in INFO_KEYS:
-            out[k] = np.stack([np.asarray(infos[a][k]) for a in agents])
-    return out
-
-
-def _compare(batched: dict, b: int, single: dict, where: str) -> None:
-    for key, value in single.items():
-        np.testing.assert_array_equal(batched[key][b], value, err_msg=f"{where}: {key}")
+_as_arrays = functools.partial(agent_rows, info_keys=INFO_KEYS)
+_compare = assert_row
 
 
 def _run(mode: AutoresetMode, steps: int, scale: float, seed: int = 5, B: int = 3, **kw):

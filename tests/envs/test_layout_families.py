@@ -7,6 +7,7 @@ split keeps training and held-out layouts apart; bad values are refused naming t
 
 from __future__ import annotations
 
+import functools
 import inspect
 import json
 import subprocess
@@ -15,6 +16,7 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
+from _rows import agent_rows, assert_row  # tests/envs/_rows.py
 from gymnasium.vector import AutoresetMode
 
 import mm_envs
@@ -37,22 +39,8 @@ def _single(scenario, state, **kw):
     return env, obs, infos
 
 
-def _rows(env, obs, rew=None, term=None, trunc=None, infos=None) -> dict[str, np.ndarray]:
-    agents = env.possible_agents
-    out = {"obs": np.stack([obs[a] for a in agents])}
-    if rew is not None:
-        out["rew"] = np.array([rew[a] for a in agents])
-        out["term"] = np.array([term[a] for a in agents])
-        out["trunc"] = np.array([trunc[a] for a in agents])
-    if infos is not None:
-        for k in INFO_KEYS:
-            out[k] = np.stack([np.asarray(infos[a][k]) for a in agents])
-    return out
-
-
-def _compare(got: dict, b: int, single: dict, where: str) -> None:
-    for key, value in single.items():
-        np.testing.assert_array_equal(got[key][b], value, err_msg=f"{where}: {key}")
+_rows = functools.partial(agent_rows, info_keys=INFO_KEYS)
+_compare = assert_row
 
 
 @pytest.mark.parametrize(
