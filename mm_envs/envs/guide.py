@@ -8,7 +8,8 @@ decrease is the optional ``guide`` term of the reward (potential-based shaping,
 :mod:`mm_envs.envs.rewards`). It is shaping only: the physics, the avoidance functions
 and the controller never see it.
 
-How it is computed (once per scenario, at env construction):
+How it is computed (once per scenario, at env construction; with a layout family, once per
+layout, beside the layout's generation):
 
 * a square grid of spacing ``h = max(0.2, max(width, height) / 512)`` [m] over the
   workspace, nodes at (k h, j h);
@@ -133,14 +134,16 @@ class GuideField:
         :param x: end-effector x [m].
         :param y: end-effector y [m].
         """
-        return guide_distance(self.values, self.h, i, float(x), float(y))
+        return guide_distance(self.values[None], self.h, 0, i, float(x), float(y))
 
 
 @njit(**JIT_NOALLOC)
-def _cell(values, h, i, x, y):
-    """Robot i's grid cell around (x, y), clamped onto the grid: the offsets (tx, ty) in
-    [0, 1] and the node values v00, v01 (next in x), v10 (next in y), v11."""
-    ny, nx = values.shape[1], values.shape[2]
+def _cell(values, h, b, i, x, y):
+    """Robot i's grid cell around (x, y) in env b's fields (row 0 when ``values`` holds one
+    row for every env), clamped onto the grid: the offsets (tx, ty) in [0, 1] and the node
+    values v00, v01 (next in x), v10 (next in y), v11."""
+    g = b if values.shape[0] > 1 else 0
+    ny, nx = values.shape[2], values.shape[3]
     fx = min(max(x / h, 0.0), nx - 1.0)
     fy = min(max(y / h, 0.0), ny - 1.0)
     k = min(int(fx), nx - 2)
@@ -148,27 +151,29 @@ def _cell(values, h, i, x, y):
     return (
         fx - k,
         fy - j,
-        values[i, j, k],
-        values[i, j, k + 1],
-        values[i, j + 1, k],
-        values[i, j + 1, k + 1],
+        values[g, i, j, k],
+        values[g, i, j, k + 1],
+        values[g, i, j + 1, k],
+        values[g, i, j + 1, k + 1],
     )
 
 
 @njit(**JIT_NOALLOC)
-def guide_distance(values, h, i, x, y):
-    """Bilinear interpolation of robot i's node values at (x, y) (clamped onto the grid)."""
-    tx, ty, v00, v01, v10, v11 = _cell(values, h, i, x, y)
+def guide_distance(values, h, b, i, x, y):
+    """Bilinear interpolation of robot i's node values of env b at (x, y) (clamped onto
+    the grid). ``values`` is (1 or B, n, ny, nx): one row for every env (a fixed scenario)
+    or one per env (a layout family)."""
+    tx, ty, v00, v01, v10, v11 = _cell(values, h, b, i, x, y)
     return (1.0 - ty) * ((1.0 - tx) * v00 + tx * v01) + ty * ((1.0 - tx) * v10 + tx * v11)
 
 
 @njit(**JIT_NOALLOC)
-def guide_gradient(values, h, i, x, y):
-    """Gradient (dG/dx, dG/dy) of the bilinear interpolant of robot i's node values at
-    (x, y); 0 along an axis on which the point is clamped onto the grid."""
-    tx, ty, v00, v01, v10, v11 = _cell(values, h, i, x, y)
-    inside_x = 0.0 <= x / h <= values.shape[2] - 1.0
-    inside_y = 0.0 <= y / h <= values.shape[1] - 1.0
+def guide_gradient(values, h, b, i, x, y):
+    """Gradient (dG/dx, dG/dy) of the bilinear interpolant of robot i's node values of env
+    b at (x, y); 0 along an axis on which the point is clamped onto the grid."""
+    tx, ty, v00, v01, v10, v11 = _cell(values, h, b, i, x, y)
+    inside_x = 0.0 <= x / h <= values.shape[3] - 1.0
+    inside_y = 0.0 <= y / h <= values.shape[2] - 1.0
     gx = ((1.0 - ty) * (v01 - v00) + ty * (v11 - v10)) / h if inside_x else 0.0
     gy = ((1.0 - tx) * (v10 - v00) + tx * (v11 - v01)) / h if inside_y else 0.0
     return gx, gy
@@ -179,17 +184,19 @@ def guide_observation(values, h, X, norm, obs, offset):
     """Write every agent's guide features into ``obs[:, :, offset:offset + 3]``:
     tanh(G_i / diagonal) and the unit vector of -grad G_i rotated into the frame of the
     target heading p3 ((0, 0) where the gradient vanishes, e.g. on a node's plateau at the
-    target). ``norm`` is the world's ``NORM_*`` record."""
+    target). ``norm`` is the world's (1 or B, size) ``NORM_*`` records, a row per env with
+    a layout family."""
     B, n = X.shape[0], X.shape[1]
-    diag = norm[NORM_DIAGONAL]
     for b in range(B):
+        nb = b if norm.shape[0] > 1 else 0
+        diag = norm[nb, NORM_DIAGONAL]
         for i in range(n):
             x = X[b, i, 0]
             y = X[b, i, 1]
-            G = guide_distance(values, h, i, x, y)
-            gx, gy = guide_gradient(values, h, i, x, y)
-            c = norm[NORM_TARGET_TRIG + NORM_PER_ROBOT * i]  # cos p3, sin p3
-            s = norm[NORM_TARGET_TRIG + NORM_PER_ROBOT * i + 1]
+            G = guide_distance(values, h, b, i, x, y)
+            gx, gy = guide_gradient(values, h, b, i, x, y)
+            c = norm[nb, NORM_TARGET_TRIG + NORM_PER_ROBOT * i]  # cos p3, sin p3
+            s = norm[nb, NORM_TARGET_TRIG + NORM_PER_ROBOT * i + 1]
             g = math.sqrt(gx * gx + gy * gy)
             obs[b, i, offset] = math.tanh(G / diag)
             if g > 1e-9 and math.isfinite(g):

@@ -68,6 +68,8 @@ __all__ = ["VIOLATIONS", "EpisodeState", "ParkingTask", "StepBatch", "UnknownSce
 
 # EnvConfig.layout_split -> LayoutFamily.split's name
 _FAMILY_SPLITS = {"train": "train", "heldout": "test"}
+# with a layout family, each env holds the guide fields of its layout: refused above this [bytes]
+GUIDE_MEMORY = 2 * 2**30
 
 
 # the one background thread that generates the layouts of upcoming episodes (every task's), and
@@ -217,7 +219,7 @@ def _bookkeeping(advance, task, world, guide, out):
                 truncated[b, i] = False
                 L_prev[b, i] = phys[b, i, PHYS_L]  # a row just reset: the start of its episode
                 if guided:
-                    G_prev[b, i] = guide_distance(values, gh, i, X[b, i, 0], X[b, i, 1])
+                    G_prev[b, i] = guide_distance(values, gh, b, i, X[b, i, 0], X[b, i, 1])
             continue
         steps[b] += 1
         env_fail = env_failed(event, active, b)
@@ -235,7 +237,7 @@ def _bookkeeping(advance, task, world, guide, out):
             failed = agent_failed(ev)
             dG = 0.0
             if guided:
-                G = guide_distance(values, gh, i, X[b, i, 0], X[b, i, 1])
+                G = guide_distance(values, gh, b, i, X[b, i, 0], X[b, i, 1])
                 dG = G_prev[b, i] - G
                 G_prev[b, i] = G
             term, trunc = episode_end(ev, env_fail, end_on_failure, at_limit)
@@ -299,7 +301,7 @@ def _step_kernel(physics_here, actions, advance, observe, task, guide, world, ou
     obs = world[WR_OBS]
     if tconst[TC_OBSERVE_GUIDE] > 0.5:
         values, gh = guide
-        guide_observation(values, gh, world[WR_STATE], world[WR_NORM][0], obs, int(tconst[TC_GUIDE_OFFSET]))
+        guide_observation(values, gh, world[WR_STATE], world[WR_NORM], obs, int(tconst[TC_GUIDE_OFFSET]))
     if tconst[TC_FILTER_OFFSET] >= 0.0:
         filter_observation(t.filtered, obs, int(tconst[TC_FILTER_OFFSET]))
     if tconst[TC_OBSERVE_TIME] > 0.5:
@@ -352,15 +354,6 @@ class ParkingTask:
                 raise
             self.set_scenario(self._robots_of(scenario))
             return
-        for name, on in (
-            ("observe_guide", config.observe_guide),
-            ("reward_weights.guide", config.reward_weights.guide != 0.0),
-        ):
-            if on:
-                raise ValueError(
-                    f"{name}: the guide field is computed once per scenario, and the layout family "
-                    f"{self.family.name!r} draws a new layout at every reset; switch {name} off with a family"
-                )
         split = config.layout_split
         first = 0 if split == "all" else self.family.seeds(_FAMILY_SPLITS[split], 1)[0]
         # each env's layout stream (_episode_layout_seed): the generator it was drawn from, the
@@ -370,16 +363,22 @@ class ParkingTask:
         self._layout_rngs: list[np.random.Generator | None] = [None] * B
         self._next_seed = np.full(B, -1, dtype=np.int64)
         self._pending: dict[int, tuple[Future, int]] = {}  # seed -> (its generation, the process)
-        self.set_scenario(self._layout(first), first)
+        self.set_scenario(*self._layout(first), layout_seed=first)
 
     # ------------------------------------------------------------------ layout families
 
-    def _layout(self, layout_seed: int) -> Scenario:
-        """Layout ``layout_seed`` of the family, with the config's ``robots``, its world records made."""
+    @property
+    def guided(self) -> bool:
+        """The config needs the guide field (the guide reward or its observation)."""
+        return self.config.reward_weights.guide != 0.0 or self.config.observe_guide
+
+    def _layout(self, layout_seed: int) -> tuple[Scenario, GuideField | None]:
+        """Layout ``layout_seed`` of the family, with the config's ``robots``, its world records
+        made, and its guide field when the config needs one (None otherwise)."""
         assert self.family is not None
         sc = self._robots_of(self.family.scenario(layout_seed))
         world_records(self.config, sc)
-        return sc
+        return sc, (GuideField(sc) if self.guided else None)
 
     def _capacity(self, scenario: Scenario) -> tuple[int, int]:
         """The largest parameter and norm records of the family's layouts: ``scenario``'s, with
@@ -472,10 +471,13 @@ class ParkingTask:
             if s == self.layout_seeds[b]:
                 continue
             if pending is not None and pending[1] == os.getpid():
-                sc = pending[0].result()
+                sc, guide = pending[0].result()
             else:  # none, or one of a parent process's thread (never done here)
-                sc = self._layout(s)
+                sc, guide = self._layout(s)
             self.world.set_scenario(b, sc)
+            if guide is not None:  # the family's workspace is fixed, so is its grid
+                self._guide_values[b] = guide.values
+            self.guides[b] = guide
             self.scenarios[b] = sc
             self.layout_seeds[b] = s
 
@@ -527,10 +529,12 @@ class ParkingTask:
         # every env's (the records are :meth:`set_scenario`'s)
         self.scenarios = [scenario] * len(getattr(self, "scenarios", None) or [None])
 
-    def set_scenario(self, scenario: Scenario, layout_seed: int = -1) -> None:
+    def set_scenario(self, scenario: Scenario, guide: GuideField | None = None, layout_seed: int = -1) -> None:
         """Use ``scenario`` from the next reset on (same number of robots once spaces exist).
 
         :param scenario: the scenario, in every env.
+        :param guide: its guide field, if computed already (None: computed here when the
+            config needs it).
         :param layout_seed: its layout seed in the family (-1: a fixed scenario).
         """
         if getattr(self, "scenarios", None) is not None and scenario.n_robots != self.n:
@@ -559,12 +563,28 @@ class ParkingTask:
         self.steps = np.zeros(B, dtype=np.int64)
         self.L_prev = np.zeros((B, n))
         self.G_prev = np.zeros((B, n))
-        if self.config.reward_weights.guide != 0.0 or self.config.observe_guide:
-            self.guide: GuideField | None = GuideField(scenario)
-            self._guide_values, self._guide_h = self.guide.values, self.guide.h
+        if self.guided:
+            guide = guide if guide is not None else GuideField(scenario)
+            if self.family is None:  # one row for every env (the kernels read row 0)
+                self._guide_values, self._guide_h = guide.values[None], guide.h
+            else:  # a row per env, each env's layout's (set_layouts)
+                size = B * guide.values.size * guide.values.itemsize
+                if size > GUIDE_MEMORY:
+                    which = "observe_guide" if self.config.observe_guide else "reward_weights.guide"
+                    raise ValueError(
+                        f"{which}: the guide fields of {B} envs of the layout family {self.family.name!r} take "
+                        f"{size / 2**30:.1f} GiB ({B} envs x {guide.values.shape[0]} robots x "
+                        f"{guide.values.shape[1]} x {guide.values.shape[2]} nodes), more than "
+                        f"{GUIDE_MEMORY / 2**30:g} GiB; use fewer envs, or switch {which} off"
+                    )
+                self._guide_values = np.empty((B, *guide.values.shape))
+                self._guide_values[:] = guide.values
+                self._guide_h = guide.h
+            #: each env's guide field (:mod:`mm_envs.envs.guide`); None without the guide
+            self.guides: list[GuideField | None] = [guide] * B
         else:  # not read by the kernel
-            self.guide = None
-            self._guide_values, self._guide_h = np.zeros((n, 2, 2)), 1.0
+            self.guides = [None] * B
+            self._guide_values, self._guide_h = np.zeros((1, n, 2, 2)), 1.0
         self._clipped = np.zeros((B, n, 4))
         self._filtered = np.zeros((B, n, 4))  # the action filter's state, 0 at every reset
         self._all = np.ones(B, dtype=np.bool_)
@@ -585,6 +605,11 @@ class ParkingTask:
             self._tconst,
         )
         self._guide_record = (self._guide_values, float(self._guide_h))
+
+    @property
+    def guide(self) -> GuideField | None:
+        """Env 0's guide field (:attr:`guides`: every env's), None without the guide."""
+        return self.guides[0]
 
     # ------------------------------------------------------------------ starts
 

@@ -43,17 +43,23 @@ _rows = functools.partial(agent_rows, info_keys=INFO_KEYS)
 _compare = assert_row
 
 
+GUIDED = {"observe_guide": True, "reward_weights": {"guide": 1.0}}
+
+
 @pytest.mark.parametrize(
-    ("family", "mode", "scale"),
-    [("layouts2", "residual", 0.5), ("layouts1", "acceleration", 1.0)],
-    ids=["layouts2-residual", "layouts1-acceleration"],
+    ("family", "mode", "scale", "extra"),
+    [("layouts2", "residual", 0.5, {}), ("layouts1", "acceleration", 1.0, {}), ("layouts2", "residual", 0.5, GUIDED)],
+    ids=["layouts2-residual", "layouts1-acceleration", "layouts2-guided"],
 )
-def test_each_env_of_a_batched_family_equals_its_layout_run_alone(family: str, mode: str, scale: float) -> None:
+def test_each_env_of_a_batched_family_equals_its_layout_run_alone(
+    family: str, mode: str, scale: float, extra: dict
+) -> None:
     """Through next-step autoresets (each a new layout in that row only), every row equals a
     ParallelEnv on ``family.scenario(seed)`` from the same start: observations (with the
-    blocks that read the layout), rewards, ends and infos."""
+    blocks that read the layout, and the guide features of each layout's own guide field),
+    rewards (with the guide term), ends and infos."""
     B = 3
-    kw = {"action_mode": mode, "max_episode_steps": 12, **BLOCKS}
+    kw = {"action_mode": mode, "max_episode_steps": 12, **BLOCKS, **extra}
     benv = mm_envs.batched_parallel_env(B, scenario=family, autoreset_mode=AutoresetMode.NEXT_STEP, **kw)
     fam = mm_envs.load_family(family)
     obs, infos = benv.reset(seed=21)
@@ -243,8 +249,11 @@ def test_bad_split_family_and_per_env_seeds_are_refused() -> None:
         env.reset(seed=0, options={"layout_seed": [0, 2, 3]})
     with pytest.raises(ValueError, match=r"options\['layout_seed'\]\[1\]: layout 1 of 'layouts1' is a heldout"):
         env.reset(seed=0, options={"layout_seed": [0, 1]})
-    with pytest.raises(ValueError, match=r"observe_guide: the guide field is computed once per scenario"):
-        mm_envs.parallel_env(scenario="layouts1", observe_guide=True)
+    # each env holds its layout's guide fields: refused, before they are made, past 2 GiB
+    with pytest.raises(
+        ValueError, match=r"observe_guide: the guide fields of 5000 envs of the layout family 'layouts4' take 3\.0 GiB"
+    ):
+        mm_envs.batched_parallel_env(5000, scenario="layouts4", observe_guide=True)
 
 
 def test_a_family_file_is_a_scenario_too(tmp_path) -> None:
