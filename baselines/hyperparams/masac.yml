@@ -40,3 +40,7 @@ random2: &default
 
 # the same settings on the four-robot task
 random4: *default
+
+# and on the layout families (a new layout at every reset, training layouts only; docs/scenarios.md)
+layouts2: *default
+layouts4: *default

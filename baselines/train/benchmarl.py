@@ -42,10 +42,10 @@ from baselines.train.common import (
     load_entry,
     resolve_limits,
     resolve_shaping_gamma,
+    scenario_robots,
 )
 from baselines.train.spec import DEFAULT_ENV, RunSpec, merge_hyperparams
 from mm_envs.core._extras import require
-from mm_envs.scenario import read_scenario
 
 torch = require("torch", "marl", "training with BenchMARL")
 _algorithms = require("benchmarl.algorithms", "marl", "training with BenchMARL")
@@ -115,7 +115,7 @@ class BenchmarlBackend(Backend):
             residual=meta["residual"],
             env_kwargs=meta["env_kwargs"],
         )
-        n_agents = read_scenario(scenario).n_robots
+        n_agents = scenario_robots(scenario)
         validator, budget = Validator(spec, [scenario], t_start, unit="frames"), TimeBudget(spec.time_limit_s, t_start)
         model_config = _replace(_mlp.MlpConfig.get_from_yaml(), _model_fields(hp, algo), f"{algo}.yml: model")
         experiment = _Experiment(

@@ -35,10 +35,12 @@ import numpy as np
 from baselines.train.spec import ALGOS, RunSpec
 from mm_envs._io import write_text
 from mm_envs.core._extras import require
+from mm_envs.core.generate import family_of
 from mm_envs.envs.config import EnvConfig
 from mm_envs.envs.curriculum import CURRICULA, StartCurriculum
 from mm_envs.eval import LyapunovPolicy, evaluate, suite_family, suite_layouts, suite_options, suite_starts
 from mm_envs.eval.policy import import_attr
+from mm_envs.scenario import read_scenario
 
 __all__ = [
     "ACTIVATIONS",
@@ -60,6 +62,16 @@ __all__ = [
 ]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent.parent / "hyperparams"
+
+
+def scenario_robots(scenario: str) -> int:
+    """The number of robots of a scenario, or of every layout of a layout family.
+
+    :param scenario: a bundled scenario or family name, or a file's path.
+    :raises FileNotFoundError: for an unknown name (the message names the bundled ones).
+    """
+    family = family_of(scenario)
+    return family.robots if family is not None else read_scenario(scenario).n_robots
 
 
 # ---------------------------------------------------------------------- hyperparameters

@@ -65,11 +65,11 @@ from baselines.train.common import (
     load_entry,
     resolve_limits,
     resolve_shaping_gamma,
+    scenario_robots,
 )
 from baselines.train.spec import DEFAULT_ENV, RunSpec, merge_hyperparams
 from mm_envs._io import replace_dir, write_text
 from mm_envs.core._extras import require
-from mm_envs.scenario import read_scenario
 
 _ppo = require("ray.rllib.algorithms.ppo", "ray", "training with RLlib")
 _appo = require("ray.rllib.algorithms.appo", "ray", "training with RLlib")
@@ -216,7 +216,7 @@ class RllibBackend(Backend):
             num_env_runners=int(runners["num_env_runners"]),
             n_envs=int(runners["num_envs_per_env_runner"]),
         )
-        read_scenario(spec.scenario)  # an unknown scenario fails here, with the bundled names
+        scenario_robots(spec.scenario)  # an unknown scenario fails here, with the bundled names
         env_config = {**(hp.get("env_config") or {}), "scenario": spec.scenario}
         if spec.resume is not None:  # the checkpoint's actions mean what they meant in its training env
             meta = read_checkpoint_meta(Path(spec.resume))

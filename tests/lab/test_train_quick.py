@@ -24,11 +24,15 @@ def test_quick_is_its_overrides_under_the_users_own() -> None:
     assert {b: set(a) for b, a in QUICK.items()} == {b: set(a) for b, a in ALGOS.items()}  # every algorithm
 
 
-@pytest.mark.parametrize("algo", ["sac", "ppo"])
-def test_a_quick_sb3_run_validates_and_leaves_a_model_the_benchmark_takes(tmp_path: Path, algo: str) -> None:
+@pytest.mark.parametrize(("algo", "scenario"), [("sac", "random1"), ("ppo", "layouts1")])
+def test_a_quick_sb3_run_validates_and_leaves_a_model_the_benchmark_takes(
+    tmp_path: Path, algo: str, scenario: str
+) -> None:
+    """On a scenario and on a layout family alike (validated on the family's training layouts)."""
     out = tmp_path / algo
     t0 = time.time()
-    assert main(["train", "--quick", "--algo", algo, "--residual", "--no-progress", "--out", str(out)]) == 0
+    flags = [] if scenario == "random1" else ["--scenario", scenario]
+    assert main(["train", "--quick", "--algo", algo, "--residual", *flags, "--no-progress", "--out", str(out)]) == 0
     wall = time.time() - t0
     info = json.loads((out / "train_info.json").read_text())
     steps = QUICK["sb3"][algo]["n_timesteps"]
@@ -38,10 +42,9 @@ def test_a_quick_sb3_run_validates_and_leaves_a_model_the_benchmark_takes(tmp_pa
     spec = json.loads((out / "run_spec.json").read_text())
     assert spec["quick"] is True and spec["hyperparams"]["n_timesteps"] == steps
     assert "--quick" in info["command"]
-    res, _ = run_benchmark(
-        [f"quick={out / 'best_model.zip'}"], episodes=2, out=None, suites=["random1"], progress=False
-    )
-    assert "skipped" not in res["suites"]["random1"]["policies"]["quick"]
+    assert evals["scenario"] == scenario
+    res, _ = run_benchmark([f"quick={out / 'best_model.zip'}"], episodes=2, out=None, suites=[scenario], progress=False)
+    assert "skipped" not in res["suites"][scenario]["policies"]["quick"]
     assert wall < 300, f"a quick run took {wall:.0f} s"  # about a minute; generous for a busy machine
 
 

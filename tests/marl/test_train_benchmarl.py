@@ -132,8 +132,11 @@ def test_shipped_masac_policy_loads_and_runs() -> None:
     assert m["n_robots"] == 4
 
 
-@pytest.mark.parametrize("algo", ["masac", "mappo"])
-def test_a_quick_run_validates_and_leaves_a_policy_the_benchmark_takes(tmp_path: Path, algo: str) -> None:
+@pytest.mark.parametrize(("algo", "scenario"), [("masac", "random2"), ("mappo", "layouts2")])
+def test_a_quick_run_validates_and_leaves_a_policy_the_benchmark_takes(
+    tmp_path: Path, algo: str, scenario: str
+) -> None:
+    """On a scenario and on a layout family alike (its YAML entry and BenchMARL task)."""
     from benchmarl.algorithms import MasacConfig
 
     from baselines.benchmark import run_benchmark
@@ -142,14 +145,15 @@ def test_a_quick_run_validates_and_leaves_a_policy_the_benchmark_takes(tmp_path:
     from mm_envs.rl.benchmarl import MaskedMappoConfig
 
     out = tmp_path / algo
-    argv = ["train", "--backend", "benchmarl", "--algo", algo, "--quick", "--scenario", "random2", "--out", str(out)]
+    argv = ["train", "--backend", "benchmarl", "--algo", algo, "--quick", "--scenario", scenario, "--out", str(out)]
     assert main(argv) == 0
     info = json.loads((out / "train_info.json").read_text())
     assert info["status"] == "done" and info["total_frames"] >= QUICK["benchmarl"][algo]["experiment"]["max_n_frames"]
     evals = json.loads((out / "evaluations.json").read_text())
     assert evals["episodes"] == 5 and len(evals["evaluations"]) >= 1
-    res, _ = run_benchmark([f"q={out / 'best_policy.pt'}"], episodes=2, out=None, suites=["random2"], progress=False)
-    assert "skipped" not in res["suites"]["random2"]["policies"]["q"]
+    assert evals["scenario"] == scenario
+    res, _ = run_benchmark([f"q={out / 'best_policy.pt'}"], episodes=2, out=None, suites=[scenario], progress=False)
+    assert "skipped" not in res["suites"][scenario]["policies"]["q"]
     # the algorithm the run used, as BenchMARL recorded it: MAPPO is the masked one
     (config_file,) = (out / "benchmarl").glob("*/config.pkl")
     with config_file.open("rb") as fh:

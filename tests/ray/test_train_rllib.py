@@ -169,11 +169,14 @@ def test_misuse_exits_2_with_one_line(argv: list[str], message: str, tmp_path: P
 
 
 def test_a_quick_run_validates_and_leaves_a_policy_the_benchmark_takes(tmp_path: Path) -> None:
+    """On a layout family (random2, the default scenario, trains in the tests above)."""
     out = tmp_path / "quick"
-    assert main(["train", "--backend", "rllib", "--quick", "--num-cpus", "2", "--out", str(out)]) == 0
+    argv = ["train", "--backend", "rllib", "--quick", "--scenario", "layouts2", "--num-cpus", "2", "--out", str(out)]
+    assert main(argv) == 0
     info = json.loads((out / "train_info.json").read_text())
     assert info["status"] == "done" and info["env_steps"] >= 400
     evals = json.loads((out / "evaluations.json").read_text())
     assert evals["episodes"] == 5 and len(evals["evaluations"]) >= 1
-    res = run_benchmark([f"q={out / 'best_policy'}"], episodes=2, out=None, suites=["random2"], progress=False).results
-    assert "skipped" not in res["suites"]["random2"]["policies"]["q"]
+    assert evals["scenario"] == "layouts2"
+    res = run_benchmark([f"q={out / 'best_policy'}"], episodes=2, out=None, suites=["layouts2"], progress=False).results
+    assert "skipped" not in res["suites"]["layouts2"]["policies"]["q"]
