@@ -17,6 +17,11 @@ Needs the ``rl`` extra (stable-baselines3); ``import mm_envs`` never imports thi
   copies (:func:`mm_envs.envs.parallel_env`), stepped one after the other in Python: for
   envs that only exist as a ``ParallelEnv``. Both give equal results.
 
+Reset options follow SB3's ``VecEnv.set_options`` (applied by the next ``reset()``, not by
+the autoresets, as in ``DummyVecEnv``), one dict per slot; an env whose agents fill several
+slots takes its first slot's. A layout family's ``{"layout_seed": s}`` fixes each env's next
+layout; in a batched env only ``layout_seed`` may differ between envs.
+
 All follow SB3's conventions: a slot whose episode ended returns ``done = True``, the
 first observation of its next episode, ``infos[k]["terminal_observation"]`` (the last
 observation of the finished episode), ``infos[k]["TimeLimit.truncated"]`` (the episode was
@@ -71,6 +76,7 @@ __all__ = [
     "ParallelEnvAdapter",
     "ScenarioMixAdapter",
     "VectorEnvAdapter",
+    "batched_options",
     "dead_rows",
     "make_vec_env",
 ]
@@ -100,6 +106,42 @@ class _EpisodeStats:
         self.ret[k] = 0.0
         self.len[k] = 0
         return ep
+
+
+_MISSING = object()
+
+
+def batched_options(options: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
+    """Per-env reset options (SB3's ``set_options``, one dict per env) as one batched env's
+    ``reset(options=...)``: equal values as they are, a ``layout_seed`` that differs between
+    envs as (B,) ints (which the package's batched faces take).
+
+    :param options: one dict per env of the batched env.
+    :raises ValueError: for a ``layout_seed`` given for some envs only, or another option
+        that differs between envs (one batched reset takes one value of it).
+    """
+    if not any(options):
+        return None
+    out: dict[str, Any] = {}
+    for key in dict.fromkeys(k for o in options for k in o):
+        values = [o.get(key, _MISSING) for o in options]
+        if key == "layout_seed":
+            if any(v is _MISSING for v in values):
+                missing = [b for b, v in enumerate(values) if v is _MISSING]
+                raise ValueError(
+                    f"set_options: 'layout_seed' must be given for every env of a batched env or for none, "
+                    f"missing for env(s) {missing}"
+                )
+            # one value for every env as it is (what any vector env takes), else (B,) ints
+            out[key] = values[0] if all(v == values[0] for v in values) else np.asarray(values)
+        elif any(v is _MISSING or v != values[0] for v in values):
+            raise ValueError(
+                f"set_options: option {key!r} must be the same for every env of a batched env (only "
+                f"'layout_seed' may differ), got {values!r}"
+            )
+        else:
+            out[key] = values[0]
+    return out
 
 
 class _BaseAdapter(VecEnv):
@@ -193,7 +235,8 @@ class VectorEnvAdapter(_BaseAdapter):
         return list(self.venv.render())
 
     def reset(self) -> VecEnvObs:
-        obs, _ = self.venv.reset(seed=self._seed)
+        obs, _ = self.venv.reset(seed=self._seed, options=batched_options(self._options))
+        self._reset_options()
         self._seed = None
         self._stats = _EpisodeStats(self.num_envs)
         return np.array(obs)
@@ -286,8 +329,8 @@ class ParallelEnvAdapter(_BaseAdapter):
         """(num_envs,) bool: the slots whose agent acts on the next step (False: a dead slot)."""
         return self._live.copy()
 
-    def _reset_copy(self, c: int, seed: int | None) -> None:
-        obs, _ = self.envs[c].reset(seed=seed)
+    def _reset_copy(self, c: int, seed: int | None, options: dict[str, Any] | None = None) -> None:
+        obs, _ = self.envs[c].reset(seed=seed, options=options or None)
         for i, a in enumerate(self.agents):
             # a robot dropped at the reset is not in the episode: a dead slot from the start
             live = a in obs
@@ -296,7 +339,8 @@ class ParallelEnvAdapter(_BaseAdapter):
 
     def reset(self) -> VecEnvObs:
         for c in range(len(self.envs)):
-            self._reset_copy(c, None if self._seed is None else self._seed + c)
+            self._reset_copy(c, None if self._seed is None else self._seed + c, self._options[c * self.n])
+        self._reset_options()
         self._seed = None
         self._stats = _EpisodeStats(self.num_envs)
         return self._obs.copy()
@@ -401,7 +445,9 @@ class BatchedParallelAdapter(_BaseAdapter):
         return self._live.copy()
 
     def reset(self) -> VecEnvObs:
-        obs, info = self.benv.reset(seed=self._seed)
+        options = batched_options(self._options[:: self.benv.n])  # each env's first slot
+        obs, info = self.benv.reset(seed=self._seed, options=options)
+        self._reset_options()
         self._seed = None
         self._stats = _EpisodeStats(self.num_envs)
         self._live = info["agent_mask"].reshape(-1).copy()  # an agent absent at reset is dead from the start
@@ -500,6 +546,9 @@ class ScenarioMixAdapter(_BaseAdapter):
         return np.concatenate([p.live for p in self.parts])
 
     def reset(self) -> VecEnvObs:
+        for j, p in enumerate(self.parts):
+            p.set_options(self._options[self._bounds[j] : self._bounds[j + 1]])
+        self._reset_options()
         return np.concatenate([p.reset() for p in self.parts])
 
     def step_async(self, actions: np.ndarray) -> None:

@@ -25,7 +25,10 @@ one agent group (default ``"agents"``) of all n robots. Entries, with B envs and
 An ended env stays ended until TorchRL resets it through ``_reset`` (``rollout`` with
 ``break_when_any_done=False`` and the collectors do): the batched env runs with
 ``autoreset_mode="disabled"`` and a ``"_reset"`` mask resets only those envs. A seed
-(``seed=`` or ``set_seed``) is used by the next full reset: env i gets seed + i.
+(``seed=`` or ``set_seed``) is used by the next full reset: env i gets seed + i. With a
+layout family as the scenario, a ``"layout_seed"`` entry (B,) int64 of the reset tensordict
+fixes the next layout of each env it resets (``env.reset(TensorDict({"layout_seed": seeds},
+batch_size=[B]))``); without it, each reset draws a new one.
 
 Usage::
 
@@ -185,14 +188,16 @@ class MMParkingTorchRLEnv(_envs.EnvBase):
     def _reset(self, tensordict: Any = None, **kwargs: Any) -> Any:
         B = self._env.num_envs
         mask = self._reset_mask(tensordict)
+        layout = None if tensordict is None else tensordict.get("layout_seed", None)
+        options = {} if layout is None else {"layout_seed": layout.reshape(B).cpu().numpy()}
         if mask is None or mask.all() or self._obs is None:
             # the first reset is a full one: the batched env has no state to keep before it
             seed, self._seed = self._seed, None
-            obs, infos = self._env.reset(seed=seed)
+            obs, infos = self._env.reset(seed=seed, options=options or None)
             self._terminated = np.zeros((B, self._env.n), dtype=np.bool_)
             self._truncated = np.zeros((B, self._env.n), dtype=np.bool_)
         elif mask.any():
-            obs, infos = self._env.reset(options={"reset_mask": mask})
+            obs, infos = self._env.reset(options={"reset_mask": mask, **options})
             self._terminated = self._terminated & ~mask[:, None]
             self._truncated = self._truncated & ~mask[:, None]
         else:

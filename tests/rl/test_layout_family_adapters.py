@@ -55,3 +55,54 @@ def test_the_rllib_env_takes_the_layout_seed_option() -> None:
     env.reset(seed=0, options={"layout_seed": s})
     assert env.par_env.layout_seed == s and env.par_env.scenario == fam.scenario(s)
     env.step({a: np.zeros(4, dtype=np.float32) for a in env.agents})
+
+
+def test_sb3_set_options_fixes_each_envs_next_layout() -> None:
+    """SB3's convention: ``set_options`` (a dict per slot) is used by the next ``reset()`` only;
+    an env of several agent slots takes its first slot's."""
+    import gymnasium as gym
+
+    from mm_envs.rl.sb3 import VectorEnvAdapter
+
+    fam = mm_envs.load_family("layouts2")
+    a, b = fam.seeds("train", 2)
+    venv = make_vec_env("mm_parking_v1", n_envs=2, seed=3, scenario="layouts2", max_episode_steps=3)
+    venv.set_options([{"layout_seed": a}, {"layout_seed": 0}, {"layout_seed": b}, {}])  # env 1: slot 2
+    venv.reset()
+    assert venv.benv.layout_seeds.tolist() == [a, b]
+    assert venv.benv.scenario_of(1) == fam.scenario(b)
+    venv.reset()  # the options were used up: new layouts
+    assert a not in venv.benv.layout_seeds.tolist()
+    venv.set_options([{"layout_seed": a}, {}, {}, {}])
+    with pytest.raises(ValueError, match=r"'layout_seed' must be given for every env .* missing for env\(s\) \[1\]"):
+        venv.reset()
+    single = VectorEnvAdapter(
+        gym.make_vec("MMParkingRandom-v1", num_envs=2, vectorization_mode="vector_entry_point", scenario="layouts1"),
+        seed=0,
+    )
+    f1 = mm_envs.load_family("layouts1")
+    c, d = f1.seeds("train", 2)
+    single.set_options([{"layout_seed": c}, {"layout_seed": d}])
+    single.reset()
+    assert single.venv.layout_seeds.tolist() == [c, d]
+    single.set_options({"layout_seed": d})  # one dict: every env
+    single.reset()
+    assert single.venv.layout_seeds.tolist() == [d, d]
+
+
+def test_the_torchrl_reset_takes_a_layout_seed_entry() -> None:
+    pytest.importorskip("torchrl")
+    import torch
+    from tensordict import TensorDict
+
+    from mm_envs.rl.torchrl import MMParkingTorchRLEnv
+
+    fam = mm_envs.load_family("layouts2")
+    a, b = fam.seeds("train", 2)
+    env = MMParkingTorchRLEnv(2, scenario="layouts2", seed=0, max_episode_steps=3)
+    env.reset(TensorDict({"layout_seed": torch.tensor([a, b])}, batch_size=[2]))
+    assert env.batched_env.layout_seeds.tolist() == [a, b]
+    # a partial reset: only the env of the mask takes its entry
+    td = TensorDict({"layout_seed": torch.tensor([b, a]), "_reset": torch.tensor([[False], [True]])}, batch_size=[2])
+    env.reset(td)
+    assert env.batched_env.layout_seeds.tolist() == [a, a]
