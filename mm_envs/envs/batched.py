@@ -267,7 +267,10 @@ class BatchedParallelEnv(StartCurriculumHooks, BatchLayouts, EpisodeState):
         sc = self.task.scenario_of(env_index)
         self._renderer = renderer_for(self._renderer, sc, "rgb_array", self.metadata["render_fps"])
         return self._renderer.frame(
-            self.task.state[env_index], float(self.task.time[env_index]), robot_labels(self.task, env_index)
+            self.task.state[env_index],
+            float(self.task.time[env_index]),
+            robot_labels(self.task, env_index),
+            self.task.world.present[env_index],
         )
 
     def close(self) -> None:

@@ -36,20 +36,31 @@ class Renderer:
         self._fig: Any = None
         self._window: Any = None
 
-    def frame(self, state: np.ndarray, time: float | None = None, labels: list[str] | None = None) -> np.ndarray:
-        """An RGB frame (H, W, 3) uint8 of ``state`` (n, 9), each robot under its label."""
+    def frame(
+        self,
+        state: np.ndarray,
+        time: float | None = None,
+        labels: list[str] | None = None,
+        present: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """An RGB frame (H, W, 3) uint8 of ``state`` (n, 9), each robot under its label, the
+        robots absent from the episode (``present`` (n,) False: robot dropout) not drawn."""
         if self._fig is None:
             Figure = require("matplotlib.figure", "plot", "rendering").Figure
 
             self._fig = Figure(figsize=(5.0, 5.0), dpi=100)  # Agg canvas, no pyplot: headless
         # the same figure every call: render_frame keeps the static workspace as a bitmap
-        return plotting.render_frame(self.scenario, state, time=time, labels=labels, fig=self._fig)
+        return plotting.render_frame(self.scenario, state, time=time, labels=labels, present=present, fig=self._fig)
 
     def render(
-        self, state: np.ndarray, time: float | None = None, labels: list[str] | None = None
+        self,
+        state: np.ndarray,
+        time: float | None = None,
+        labels: list[str] | None = None,
+        present: np.ndarray | None = None,
     ) -> np.ndarray | None:
         """Frame for ``"rgb_array"``; for ``"human"`` show it and return None."""
-        img = self.frame(state, time, labels)
+        img = self.frame(state, time, labels, present)
         if self.render_mode == "rgb_array":
             return img
         import matplotlib.pyplot as plt
@@ -112,7 +123,7 @@ def render_task(
         )
         return renderer, None
     renderer = renderer_for(renderer, task.scenario, render_mode, fps)
-    return renderer, renderer.render(task.state[0], time, robot_labels(task, 0))
+    return renderer, renderer.render(task.state[0], time, robot_labels(task, 0), task.world.present[0])
 
 
 def renderer_for(renderer: Renderer | None, scenario: Scenario, render_mode: str, fps: float) -> Renderer:

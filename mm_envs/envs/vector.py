@@ -266,7 +266,11 @@ class MMParkingVectorEnv(StartCurriculumHooks, BatchLayouts, VectorEnv):
             self._renderer = renderer_for(
                 self._renderer, self.task.scenario_of(b), "rgb_array", self.metadata["render_fps"]
             )
-            frames.append(self._renderer.frame(self.task.state[b], float(t[b]), robot_labels(self.task, b)))
+            frames.append(
+                self._renderer.frame(
+                    self.task.state[b], float(t[b]), robot_labels(self.task, b), self.task.world.present[b]
+                )
+            )
         return tuple(frames)
 
     def close_extras(self, **kwargs: Any) -> None:

@@ -287,6 +287,13 @@ class _SceneArtists:
             *(c for row in self.circles for c in row),
         ]
 
+    def robot_artists(self, i: int) -> list[Any]:
+        """The artists of robot ``i``."""
+        out = [self.bodies[i], self.headings[i], self.chains[i]]
+        if self.joints:
+            out += [self.joints[i], self.tips[i]]
+        return out + (list(self.circles[i]) if self.circles else [])
+
     def update(self, geo: dict[str, np.ndarray]) -> None:
         """Move every artist to the snapshot ``geo`` (from :func:`scene_geometry`)."""
         for i, body in enumerate(self.bodies):
@@ -561,6 +568,7 @@ def render_frame(
     *,
     time: float | None = None,
     labels: Sequence[str] | None = None,
+    present: Sequence[bool] | np.ndarray | None = None,
     fig: Figure | None = None,
     size: tuple[float, float] = (5.0, 5.0),
     dpi: int = 100,
@@ -576,6 +584,8 @@ def render_frame(
     :param time: simulated time shown above the axes on the right, if given [s].
     :param labels: one text per robot drawn above its platform in its colour (e.g. its
         status, ``"parked"``); an empty string draws none. None: no labels.
+    :param present: (n,) bool, the robots that exist in the episode (an env's robot dropout);
+        an absent robot and its label are not drawn (its bay and target are). None: every robot.
     :param fig: a Figure from a previous call (or any Figure, which is cleared) to reuse.
     :param size: figure size in inches of a newly created figure.
     :param dpi: resolution of a newly created figure.
@@ -632,6 +642,13 @@ def render_frame(
     clock.set_text("" if time is None else f"t = {time:.2f} s")
     if labels is not None and len(labels) != scenario.n_robots:
         raise ValueError(f"labels: one per robot ({scenario.n_robots}), got {len(labels)}")
+    if present is not None and len(present) != scenario.n_robots:
+        raise ValueError(f"present: one per robot ({scenario.n_robots}), got {len(present)}")
+    shown = [True] * scenario.n_robots if present is None else [bool(p) for p in present]
+    for i in range(scenario.n_robots):
+        for art in scene.robot_artists(i):
+            art.set_visible(shown[i])
+        cache["labels"][i].set_visible(shown[i])
     texts = []
     # above the highest protective circle, so that the label never hides the robot
     top = geo["centers"][:, :, 1].max(axis=1) + max(scenario.robot.protective_radii) + 0.2

@@ -40,3 +40,34 @@ def test_a_parked_robot_is_labelled_in_the_env_frame() -> None:
     assert not np.array_equal(frame, r.frame(env.task.state[0], float(env.task.time[0])))
     assert before.shape == frame.shape
     env.close()
+
+
+def test_a_robot_absent_from_the_episode_is_not_drawn() -> None:
+    """Robot dropout: the frame leaves out the absent robot (its bay stays); every pixel that
+    differs from the frame with it drawn lies within its own artists' extent."""
+    from mm_envs.viz.plotting import _new_figure, render_frame
+
+    env = parallel_env(scenario="random2", action_mode="residual", robot_dropout=0.5, render_mode="rgb_array")
+    for seed in range(50):
+        env.reset(seed=seed)
+        present = env.task.world.present[0].copy()
+        if present.sum() == 1:
+            break
+    (gone,) = np.flatnonzero(~present)
+    frame = env.render()
+    sc, state, kw = env.task.scenario, env.task.state[0], {"time": 0.0, "labels": robot_labels(env.task, 0)}
+    fig = _new_figure((5.0, 5.0), 100)
+    full = render_frame(sc, state, fig=fig, **kw)
+    assert np.array_equal(frame, render_frame(sc, state, present=present, **kw))
+    rows, cols = np.nonzero((frame != full).any(axis=2))
+    assert rows.size > 50  # the absent robot was drawn in `full`
+    render_frame(sc, state, fig=fig)  # the artists where `full` drew them
+    renderer = fig.canvas.get_renderer()
+    boxes = [a.get_window_extent(renderer) for a in fig._mm_envs_render["scene"].robot_artists(gone)]
+    x0, x1 = min(b.x0 for b in boxes) - 2, max(b.x1 for b in boxes) + 2
+    y0, y1 = min(b.y0 for b in boxes) - 2, max(b.y1 for b in boxes) + 2
+    height = frame.shape[0]
+    assert (cols >= x0).all() and (cols <= x1).all()
+    assert (height - rows >= y0).all() and (height - rows <= y1).all()
+    with pytest.raises(ValueError, match=r"present: one per robot \(2\), got 3"):
+        render_frame(sc, state, present=[True, True, False])
