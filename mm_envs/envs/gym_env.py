@@ -191,9 +191,11 @@ def episode_end(out: StepBatch, b: int, active: np.ndarray) -> tuple[bool, bool]
     Terminated when every present robot has parked or any robot has failed; truncated
     when the step limit ended the episode otherwise. ``active`` (n,) after the step.
     """
-    failed = bool((out.violation[b] >= 0).any())
-    if failed or bool((out.is_success[b] | ~out.present[b]).all()):
+    # Python scalars over the n robots (numpy's reductions cost microseconds each on (n,) arrays)
+    if any(c >= 0 for c in out.violation[b].tolist()) or all(
+        s or not p for s, p in zip(out.is_success[b].tolist(), out.present[b].tolist(), strict=True)
+    ):
         return True, False
-    if bool(out.truncated[b].any()) and not active.any():
+    if any(out.truncated[b].tolist()) and not any(active.tolist()):
         return False, True
     return False, False

@@ -196,20 +196,22 @@ def central_info(out: StepBatch, b: int) -> dict[str, Any]:
     :param out: the results of one step.
     :param b: the env.
     """
-    viol = out.violation[b]
+    # Python scalars over the n robots: numpy's reductions cost microseconds each on (n,) arrays
+    codes = out.violation[b].tolist()
+    family = next((c for c in codes if c >= 0), -1)
+    parked, present = out.is_success[b], out.present[b]
     phys = out.phys[b]
-    failed = np.flatnonzero(viol >= 0)
     return {
-        "is_success": bool((out.is_success[b] | ~out.present[b]).all()),
-        "violation": bool(failed.size),
-        "violation_family": int(viol[failed[0]]) if failed.size else -1,
-        "parked": out.is_success[b],
-        "cost": float(out.cost[b].max()),
-        "lyapunov": float(phys[:, PHYS_L].sum()),
+        "is_success": all(s or not p for s, p in zip(parked.tolist(), present.tolist(), strict=True)),
+        "violation": family >= 0,
+        "violation_family": family,
+        "parked": parked,
+        "cost": max(out.cost[b].tolist()),
+        "lyapunov": sum(phys[:, PHYS_L].tolist()),
         "lyapunov_terms": phys[:, PHYS_L],
         "avoidance_minima": phys[:, PHYS_MINIMA],
         "reference_action": out.reference[b].reshape(-1),
-        "present": out.present[b],
+        "present": present,
     }
 
 
