@@ -66,6 +66,7 @@ def test_shipped_checkpoint_loads_and_runs() -> None:
         ("sac_residual_guided_random1", "sac", True),
         ("ppo_pure_random1", "ppo", False),
         ("sac_pure_random1", "sac", False),
+        ("sac_residual_layouts1", "sac", True),  # trained on new layouts (the layouts1 family)
     ],
 )
 def test_benchmark_checkpoints_load_in_their_action_mode(name: str, algo: str, residual: bool) -> None:
