@@ -11,7 +11,7 @@ from gymnasium.utils import EzPickle
 
 from .actions import action_array
 from .config import EnvConfig
-from .info import central_info
+from .info import central_info, central_outcome
 from .lifecycle import agent_ids
 from .rendering import render_task
 from .task import EpisodeState, ParkingTask, StepBatch
@@ -191,10 +191,8 @@ def episode_end(out: StepBatch, b: int, active: np.ndarray) -> tuple[bool, bool]
     Terminated when every present robot has parked or any robot has failed; truncated
     when the step limit ended the episode otherwise. ``active`` (n,) after the step.
     """
-    # Python scalars over the n robots (numpy's reductions cost microseconds each on (n,) arrays)
-    if any(c >= 0 for c in out.violation[b].tolist()) or all(
-        s or not p for s, p in zip(out.is_success[b].tolist(), out.present[b].tolist(), strict=True)
-    ):
+    every_parked, family = central_outcome(out, b)
+    if family >= 0 or every_parked:
         return True, False
     if any(out.truncated[b].tolist()) and not any(active.tolist()):
         return False, True

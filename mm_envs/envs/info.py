@@ -33,6 +33,7 @@ __all__ = [
     "agent_infos",
     "central_arrays",
     "central_info",
+    "central_outcome",
     "violation_name_array",
 ]
 
@@ -189,6 +190,21 @@ def violation_name_array(violation: np.ndarray) -> np.ndarray:
     return names[violation]  # -1: the last entry, ""
 
 
+def central_outcome(out: StepBatch, b: int) -> tuple[bool, int]:
+    """Env ``b``'s outcome so far, as the centralised view reads it: (every present robot
+    has parked, the violation family of the first robot that failed or -1).
+
+    Over Python scalars of the n robots: numpy's reductions cost microseconds each on (n,)
+    arrays, and this runs on every step of a single env.
+
+    :param out: the results of one step.
+    :param b: the env.
+    """
+    family = next((c for c in out.violation[b].tolist() if c >= 0), -1)
+    parked = all(s or not p for s, p in zip(out.is_success[b].tolist(), out.present[b].tolist(), strict=True))
+    return parked, family
+
+
 def central_info(out: StepBatch, b: int) -> dict[str, Any]:
     """The :data:`CENTRAL_INFO` of env ``b`` (``MMParking-v1``'s ``info``; fresh arrays,
     scalars as Python numbers).
@@ -196,22 +212,19 @@ def central_info(out: StepBatch, b: int) -> dict[str, Any]:
     :param out: the results of one step.
     :param b: the env.
     """
-    # Python scalars over the n robots: numpy's reductions cost microseconds each on (n,) arrays
-    codes = out.violation[b].tolist()
-    family = next((c for c in codes if c >= 0), -1)
-    parked, present = out.is_success[b], out.present[b]
+    every_parked, family = central_outcome(out, b)
     phys = out.phys[b]
     return {
-        "is_success": all(s or not p for s, p in zip(parked.tolist(), present.tolist(), strict=True)),
+        "is_success": every_parked,
         "violation": family >= 0,
         "violation_family": family,
-        "parked": parked,
+        "parked": out.is_success[b],
         "cost": max(out.cost[b].tolist()),
         "lyapunov": sum(phys[:, PHYS_L].tolist()),
         "lyapunov_terms": phys[:, PHYS_L],
         "avoidance_minima": phys[:, PHYS_MINIMA],
         "reference_action": out.reference[b].reshape(-1),
-        "present": present,
+        "present": out.present[b],
     }
 
 
