@@ -68,6 +68,7 @@ RUN_ARTEFACTS = (
     "checkpoints",
     "tb",
     "benchmarl",
+    "specialists",
 )
 
 

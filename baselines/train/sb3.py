@@ -48,10 +48,12 @@ from baselines.train.common import (
     resolve_shaping_gamma,
     training_progress,
 )
+from baselines.train.distill import train_dagger
 from baselines.train.spec import DEFAULT_ENV, RunSpec, merge_hyperparams
 from mm_envs._io import atomic_path
 from mm_envs.core._extras import require
 from mm_envs.envs.config import EnvConfig, same_option
+from mm_envs.eval.suites import suite_family, suite_robots
 
 torch = require("torch", "rl", "training with stable-baselines3")
 _sb3 = require("stable_baselines3", "rl", "training with stable-baselines3")
@@ -200,13 +202,17 @@ class Sb3Backend(Backend):
         """
         t_start = time.time()  # the time limit counts from here: setup and validation included
         self.accepts(spec)
-        algo, env_id = spec.resolved_algo(), spec.env or DEFAULT_ENV[self.name]
+        algo = spec.resolved_algo()
+        # DAgger distils into the shared multi-agent policy: its env by default
+        env_id = spec.env or ("mm_parking_v1" if algo == "dagger" else DEFAULT_ENV[self.name])
         if spec.resume is not None and not Path(spec.resume).is_file():
             raise ValueError(f"resume (--resume): no such checkpoint file {spec.resume!r}")
         torch.set_num_threads(spec.torch_threads)
         hp = merge_hyperparams(
             resolve_hyperparams(algo, env_id, spec.residual), spec.hyperparams, f"{algo}.yml {env_id}"
         )
+        if algo == "dagger":
+            return self._train_dagger(spec, hp, t_start)
         from_yaml = spec.warm_start is None and hp.get("warm_start") is not None
         if from_yaml:  # the YAML's (null: none)
             spec = spec.replace(warm_start=shipped_checkpoint(str(hp["warm_start"])))
@@ -279,6 +285,34 @@ class Sb3Backend(Backend):
             raise KeyboardInterrupt
         info.finish(validator, budget, "total timesteps", **figures)
         return path
+
+    def _train_dagger(self, spec: RunSpec, hp: dict[str, Any], t_start: float) -> Path:
+        """``--algo dagger``: specialists distilled into one shared policy (:mod:`baselines.train.distill`)."""
+        refused = [
+            flag
+            for flag, on in (
+                ("--no-residual", not spec.residual),
+                ("--safety-filter", spec.safety_filter),
+                ("--resume", spec.resume is not None),
+                ("--warm-start", spec.warm_start is not None),
+                ("--curriculum", spec.curriculum is not None),
+            )
+            if on
+        ]
+        if refused:
+            raise ValueError(f"--algo dagger: {', '.join(refused)} not taken (the teachers are residual SAC policies)")
+        if spec.env != "mm_parking_v1":
+            raise ValueError(
+                f"--algo dagger distils into the shared multi-agent policy: --env mm_parking_v1, got {spec.env!r}"
+            )
+        spec = resolve_limits(spec, hp).replace(
+            algo="dagger",
+            n_envs=spec.n_envs or int(hp.get("n_envs", 8)),
+            total_steps=spec.total_steps or int(hp.get("n_timesteps", 1_000_000)),
+        )
+        env_kwargs, _ = _env_kwargs(spec, hp)
+        Path(spec.out).mkdir(parents=True, exist_ok=True)
+        return train_dagger(spec, hp, env_kwargs, t_start)
 
 
 def _resumed_env_kwargs(checkpoint: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -404,8 +438,25 @@ def _env_kwargs(spec: RunSpec, hp: dict[str, Any]) -> tuple[dict[str, Any], list
     if isinstance(scenario, (list, tuple)):
         if spec.env != "mm_parking_v1":
             raise ValueError(f"scenario: a list of scenarios ({list(scenario)}) needs --env mm_parking_v1")
+        bracketed = [str(x) for x in scenario if str(x).endswith("]")]
+        if bracketed or env_kwargs.get("robots") is not None:
+            raise ValueError(
+                f"scenario: a mix of scenarios runs every robot of each ({bracketed[0] if bracketed else 'robots'} "
+                "names a subset); train a subset on one scenario"
+            )
         return env_kwargs, [str(x) for x in scenario]
-    return env_kwargs, [str(scenario or _EVAL_SCENARIO.get(spec.env, "random1"))]
+    name = str(scenario or _EVAL_SCENARIO.get(spec.env, "random1"))
+    if suite_family(name) is not None:
+        return env_kwargs, [name]
+    # a subset of the robots, "random4[mm2]" or the env option robots: the env runs it, and the
+    # validation runs the same subset (the suite of that name), not the whole scenario
+    base, robots = suite_robots(name, env_kwargs.get("robots"))
+    if robots is None:
+        return env_kwargs, [name]
+    env_kwargs["robots"] = list(robots)
+    if scenario is not None or base != name:
+        env_kwargs["scenario"] = base
+    return env_kwargs, [f"{base}[{','.join(str(r) for r in robots)}]"]
 
 
 def _gamma(algo: str, hp: dict[str, Any]) -> float:

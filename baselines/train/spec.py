@@ -42,7 +42,7 @@ __all__ = [
 
 #: the algorithms of each backend; the first is the backend's default
 ALGOS: dict[str, tuple[str, ...]] = {
-    "sb3": ("ppo", "sac"),
+    "sb3": ("ppo", "sac", "dagger"),
     "benchmarl": ("masac", "mappo"),
     "rllib": ("ppo", "appo", "sac"),
 }
@@ -63,6 +63,16 @@ _QUICK_EVAL = {"eval_episodes": 5, "time_limit_s": 0}
 QUICK: dict[str, dict[str, dict[str, Any]]] = {
     "sb3": {
         "sac": {"n_timesteps": 3000, "eval_every": 3000, "learning_starts": 500, **_QUICK_EVAL},
+        # the specialists run --quick too (each sac's quick run above)
+        "dagger": {
+            "n_envs": 2,
+            "n_timesteps": 2800,
+            "eval_every": 2800,
+            "round_steps": 1400,
+            "gradient_steps": 20,
+            "batch_size": 256,
+            **_QUICK_EVAL,
+        },
         "ppo": {
             "n_timesteps": 2048,
             "eval_every": 2048,
@@ -203,7 +213,7 @@ class RunSpec:
     algo: str | None = _f(
         None,
         "--algo",
-        "ppo or sac (sb3; default ppo), masac or mappo (benchmarl; default masac), ppo, appo or sac (rllib; default ppo)",
+        "ppo, sac or dagger (sb3; default ppo), masac or mappo (benchmarl; default masac), ppo, appo or sac (rllib; default ppo)",
         choices=tuple(dict.fromkeys(a for algos in ALGOS.values() for a in algos)),
         spell=True,
     )

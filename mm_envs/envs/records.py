@@ -308,6 +308,31 @@ class ObservationLayout:
         out["neighbours"] = slice(self.own_size, self.size)
         return out
 
+    def rotate_world(self, obs: np.ndarray, phi: float) -> np.ndarray:
+        """The own features of ``obs`` (..., >= own_size) for the situation turned by ``phi``
+        [rad] about the centre of a square workspace: the world-frame entries are rotated (the
+        end effector's normalised position and the heading of ``pose``, and of the ``target``
+        block); the others are unchanged, being in the target's frame (offsets, the neighbour
+        blocks), angle differences, rates, distances or the reference action in the body frame.
+        Used to run a policy of one bay on the bay that ``phi`` maps onto it (a layout that the
+        turn maps onto itself; the caller checks that).
+
+        :param obs: observations, own features first.
+        :param phi: the turn [rad].
+        :return: (..., own_size) float32.
+        :raises ValueError: with ``observe_obstacles`` (its blocks' frame is not turned here).
+        """
+        if self.observe_obstacles:
+            raise ValueError("rotate_world: the obstacle blocks (observe_obstacles) are not turned; observe none")
+        out = np.array(obs[..., : self.own_size], dtype=np.float32, copy=True)
+        c, s = np.cos(phi), np.sin(phi)
+        starts = [self.pose] + ([self.target] if self.observe_target else [])
+        for k in starts:  # (x, y) centred in [-1, 1], then (cos, sin) of a heading: both turn by phi
+            for j in (k, k + 2):
+                a, b = out[..., j].copy(), out[..., j + 1].copy()
+                out[..., j], out[..., j + 1] = c * a - s * b, s * a + c * b
+        return out
+
     def structure(self) -> dict[str, int]:
         """Feature name -> number of entries (Gymnasium's ``observation_structure``)."""
         return {k: s.stop - s.start for k, s in self.slices().items()}

@@ -1,0 +1,552 @@
+"""DAgger: per-bay specialists distilled into one shared policy (``--algo dagger`` of the sb3 backend).
+
+    mm-envs train --algo dagger --env mm_parking_v1 --seed 0 --out runs/dagger_s0
+
+A run has two stages, both set by ``baselines/hyperparams/dagger.yml``:
+
+1. **The specialists (teachers).** Each suite named in ``teachers`` (a bundled scenario, or a
+   subset of one: ``random4[mm2]``, robot mm2 of random4 alone in its bay) is trained as a
+   single-robot residual SAC, ``mm-envs train --algo sac --env MMParkingRandom-v1 --scenario
+   SUITE`` with the entry's ``specialist`` overrides (by default warm-started from the shipped
+   policy trained on new layouts), a run of its own in ``OUT/specialists/SUITE/`` that keeps its
+   best policy on validation starts of that same suite (suite seed 1). ``specialist_workers`` of
+   them train at a time, each in a process of its own. A teacher given as a ``.zip`` path is
+   taken as it is.
+2. **DAgger** (Ross, Gordon and Bagnell 2011) on the multi-robot mix of ``env_kwargs.scenario``
+   (the batched multi-agent env through :func:`mm_envs.rl.sb3.make_vec_env`, one slot per
+   agent): in round r every live agent acts with its teacher's action with probability
+   ``beta0 * beta_decay**r`` and with the student's otherwise; every visited observation is
+   labelled with the deterministic action of the teacher of that agent's bay (robot i of
+   scenario s: ``teachers[s][i]``, which reads the agent's own features, the first entries of
+   its observation) and kept in an aggregated dataset (the newest ``buffer_size`` rows, dead
+   slots left out); after each round the student, an SB3 SAC actor that also reads the
+   neighbour blocks, takes ``gradient_steps`` Adam steps on the mean squared error between its
+   deterministic action and the labels, over minibatches of ``batch_size``.
+
+The student is validated every ``eval_every`` agent steps on ``eval_episodes`` starts of each
+scenario of the mix (suite seed 1) and the best is kept (``OUT/best_model.zip``). It is saved as
+an SB3 SAC zip whose actor is the distilled network (its critics are untrained: the zip is a
+policy to run, not a learner to continue), carrying what its actions mean (``mm_envs_meta``)
+and the teachers it was distilled from (``distilled_from``). The wall-time limit
+(``time_limit_s``) counts the whole run, specialists included; ``train_info.json`` records the
+CPU time of both stages (``specialists_cpu_time_s``, ``total_cpu_time_s`` with them).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.policies import SB3Policy, read_checkpoint_meta
+from baselines.train.common import (
+    RunInfo,
+    TimeBudget,
+    Validator,
+    check_settings,
+    checkpoint_metadata,
+    parse_policy_kwargs,
+    scenario_robots,
+)
+from baselines.train.spec import EvalSpec, RunSpec
+from mm_envs._io import atomic_path
+from mm_envs.core._extras import require
+from mm_envs.core.domain import load_scenario
+from mm_envs.envs.config import EnvConfig, same_option
+from mm_envs.eval.suites import suite_robots
+
+torch = require("torch", "rl", "training with stable-baselines3")
+_sb3 = require("stable_baselines3", "rl", "training with stable-baselines3")
+_adapters = require("mm_envs.rl.sb3", "rl", "training with stable-baselines3")
+
+__all__ = ["SETTINGS", "bay_turn", "slot_teachers", "specialist_spec", "train_dagger"]
+
+#: the keys of a ``dagger.yml`` entry
+SETTINGS = (
+    "n_envs",
+    "n_timesteps",
+    "env_kwargs",
+    "residual_env_kwargs",
+    "residual_overrides",
+    "policy_kwargs",
+    "eval_every",
+    "eval_episodes",
+    "time_limit_s",
+    "teachers",
+    "specialist",
+    "specialist_workers",
+    "beta0",
+    "beta_decay",
+    "round_steps",
+    "buffer_size",
+    "batch_size",
+    "gradient_steps",
+    "learning_rate",
+)
+#: the env id of the specialists (single-robot residual SAC on one bay)
+SPECIALIST_ENV = "MMParkingRandom-v1"
+
+
+def specialist_spec(spec: RunSpec, suite: str, overrides: dict[str, Any], out: Path) -> RunSpec:
+    """The run that trains the specialist of ``suite`` for the DAgger run ``spec``.
+
+    :param spec: the DAgger run (its seed, validation seed, ``--quick`` and torch threads carry over).
+    :param suite: a bundled scenario or a subset of its robots (``random4[mm2]``).
+    :param overrides: the entry's ``specialist`` settings: ``time_limit_s``, ``eval_every``,
+        ``eval_episodes``, and SAC hyperparameters (``warm_start``, ...) for ``--hyperparams``.
+    :param out: the specialist's output directory.
+    """
+    hp = dict(overrides)
+    limits = {k: hp.pop(k) for k in ("time_limit_s", "eval_every", "eval_episodes") if k in hp}
+    if spec.quick:  # a smoke run: the specialists' own quick settings
+        limits = {}
+    return RunSpec(
+        backend="sb3",
+        algo="sac",
+        env=SPECIALIST_ENV,
+        scenario=suite,
+        residual=True,
+        seed=spec.seed,
+        quick=spec.quick,
+        out=str(out),
+        checkpoint_every=0,
+        torch_threads=spec.torch_threads,
+        time_limit_s=None if "time_limit_s" not in limits else float(limits["time_limit_s"]),
+        eval=EvalSpec(
+            every=None if "eval_every" not in limits else int(limits["eval_every"]),
+            episodes=None if "eval_episodes" not in limits else int(limits["eval_episodes"]),
+            seed=spec.eval.seed,
+        ),
+        progress=False,
+        hyperparams=hp,
+    )
+
+
+def _suite_dir(suite: str) -> str:
+    """A directory name for a suite: ``random4[mm2]`` -> ``random4_mm2``."""
+    return suite.replace("[", "_").replace("]", "").replace(",", "_")
+
+
+#: the package's shipped checkpoints: a teacher may name one without its path
+SHIPPED_CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
+
+
+def _checkpoint(teacher: str) -> Path | None:
+    """A teacher that is a checkpoint: a ``.zip`` path, or the name of a shipped one
+    (``baselines/checkpoints/NAME.zip``); ``None`` for a suite (a specialist the run trains)."""
+    if teacher.endswith(".zip"):
+        return Path(teacher)
+    shipped = SHIPPED_CHECKPOINTS / f"{teacher}.zip"
+    return shipped if "/" not in teacher and shipped.is_file() else None
+
+
+def _is_path(teacher: str) -> bool:
+    return _checkpoint(teacher.split("@", 1)[0]) is not None
+
+
+def _bay(teacher: str) -> str | None:
+    """The suite whose bay a teacher drives: a suite's own; ``CHECKPOINT@SUITE``'s SUITE (a
+    checkpoint trained on that bay, e.g. ``sac_residual_random4_mm1@random4[mm1]``); ``None`` for
+    a bare checkpoint (driving the robot it is given as it is)."""
+    if "@" in teacher:
+        return teacher.split("@", 1)[1]
+    return None if _is_path(teacher) else teacher
+
+
+def _teacher_table(hp: dict[str, Any], scenarios: list[str], where: str) -> dict[str, list[str]]:
+    """``teachers``, checked: one entry per scenario of the mix, one teacher per robot."""
+    table = hp.get("teachers")
+    if not isinstance(table, dict):
+        raise ValueError(f"{where} teachers: a mapping of scenario -> one teacher per robot, got {table!r}")
+    missing = [sc for sc in scenarios if sc not in table]
+    if missing:
+        raise ValueError(f"{where} teachers: no entry for the scenario {missing[0]!r} of the mix {scenarios}")
+    out: dict[str, list[str]] = {}
+    for sc in scenarios:
+        names = table[sc]
+        n = scenario_robots(sc)
+        if not isinstance(names, (list, tuple)) or len(names) != n or not all(isinstance(t, str) for t in names):
+            raise ValueError(
+                f"{where} teachers.{sc}: one teacher (a suite, a checkpoint or CHECKPOINT@SUITE) per robot, {n} of them, got {names!r}"
+            )
+        for k, t in enumerate(names):
+            if "@" in t and _checkpoint(t.split("@", 1)[0]) is None:
+                raise ValueError(
+                    f"{where} teachers.{sc}[{k}]: {t!r}: left of @ must be a checkpoint (a .zip or a shipped name)"
+                )
+            bay = _bay(t)
+            if bay is None:
+                continue
+            try:
+                base, robots = suite_robots(bay)
+                kept = load_scenario(base).subset(robots).n_robots if robots is not None else scenario_robots(base)
+            except (ValueError, FileNotFoundError) as exc:
+                raise ValueError(f"{where} teachers.{sc}[{k}]: {t!r}: {exc}") from None
+            if kept != 1:
+                raise ValueError(f"{where} teachers.{sc}[{k}]: {t!r} has {kept} robots; a specialist drives one")
+        out[sc] = list(names)
+    return out
+
+
+def slot_teachers(table: dict[str, list[Any]], scenarios: list[str], n_envs: int) -> list[Any]:
+    """The teacher of every slot of the mix's ``VecEnv`` (:func:`mm_envs.rl.sb3.make_vec_env`):
+    robot i of env b of scenario s is slot (the slots of the scenarios before s) + b * n_s + i.
+
+    :param table: scenario -> the teacher of each of its robots.
+    :param scenarios: the mix, in order.
+    :param n_envs: envs of each scenario.
+    """
+    return [t for sc in scenarios for _ in range(n_envs) for t in table[sc]]
+
+
+def train_specialists(spec: RunSpec, hp: dict[str, Any], suites: list[str], budget: TimeBudget) -> dict[str, Any]:
+    """Train the specialist of every suite of ``suites`` (``specialist_workers`` at a time, each
+    in its own process: ``python -m baselines.train``), and return their kept policies and CPU
+    time. A specialist whose directory holds a finished run already (``train_info.json`` status
+    ``done``, e.g. of an interrupted DAgger run continued) is kept as it is.
+
+    :param spec: the DAgger run.
+    :param hp: its hyperparameters (``specialist``, ``specialist_workers``).
+    :param suites: the suites to train.
+    :param budget: the run's time limit (refused to start a specialist past it).
+    """
+    root = Path(spec.out) / "specialists"
+    root.mkdir(parents=True, exist_ok=True)
+    overrides = dict(hp.get("specialist") or {})
+    workers = int(hp.get("specialist_workers", 1))
+    if workers < 1:
+        raise ValueError(f"dagger.yml specialist_workers must be >= 1, got {workers}")
+    todo, running, done = list(suites), [], {}
+    while todo or running:
+        while todo and len(running) < workers:
+            suite = todo.pop(0)
+            out = root / _suite_dir(suite)
+            info = out / "train_info.json"
+            if info.is_file() and json.loads(info.read_text()).get("status") == "done":
+                done[suite] = out
+                continue
+            sub = specialist_spec(spec, suite, overrides, out)
+            cmd = [sys.executable, "-m", "baselines.train", *sub.to_argv(), "--overwrite"]
+            log = open(root / f"{_suite_dir(suite)}.log", "w")  # noqa: SIM115 - closed when it ends
+            if spec.verbose:
+                print(f"specialist {suite}: {' '.join(cmd[1:])}", flush=True)
+            running.append((suite, out, subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), log))
+        time.sleep(1.0)
+        for item in list(running):
+            suite, out, proc, log = item
+            if proc.poll() is None:
+                continue
+            running.remove(item)
+            log.close()
+            if proc.returncode != 0:
+                for _, _, other, other_log in running:
+                    other.kill()
+                    other_log.close()
+                tail = (root / f"{_suite_dir(suite)}.log").read_text().strip().splitlines()[-3:]
+                raise RuntimeError(f"the specialist of {suite} failed (exit {proc.returncode}): {' | '.join(tail)}")
+            done[suite] = out
+    cpu = 0.0
+    kept = {}
+    for suite, out in done.items():
+        record = json.loads((out / "train_info.json").read_text())
+        cpu += float(record.get("total_cpu_time_s", 0.0))
+        kept[suite] = out / "best_model.zip" if (out / "best_model.zip").is_file() else out / "model.zip"
+    return {"paths": kept, "cpu_time_s": round(cpu, 1)}
+
+
+def _load_teacher(path: Path, env_kwargs: dict[str, Any], own: int, where: str) -> Any:
+    """A teacher's SAC model, checked against the student's env: the same policy contract but
+    for the neighbour layout, and an observation of exactly the student's own features."""
+    meta = read_checkpoint_meta(path)
+    if meta is None:
+        raise ValueError(f"{where} {str(path)!r}: the checkpoint carries no training metadata")
+    if meta.algo not in (None, "sac"):
+        raise ValueError(f"{where} {str(path)!r}: a {meta.algo.upper()} checkpoint; the teachers are SAC policies")
+    theirs = EnvConfig(action_mode=meta.action_mode, **meta.options).policy_contract()
+    ours = EnvConfig.from_kwargs(where, **{k: v for k, v in env_kwargs.items() if k != "scenario"}).policy_contract()
+    differ = [
+        f"{k}: {theirs[k]!r} there, {ours[k]!r} here"
+        for k in theirs
+        if k != "neighbour_slots" and not same_option(theirs[k], ours[k])
+    ]
+    if differ:
+        raise ValueError(f"{where} {str(path)!r}: its policy options differ from the student's ({'; '.join(differ)})")
+    model = _sb3.SAC.load(str(path), device="cpu")
+    if int(model.observation_space.shape[0]) != own:
+        raise ValueError(
+            f"{where} {str(path)!r}: it observes {model.observation_space.shape[0]} entries, the student's own "
+            f"features are {own}"
+        )
+    return model
+
+
+def _turned(p: np.ndarray, phi: float, centre: np.ndarray) -> np.ndarray:
+    """Points (..., 2) turned by ``phi`` about ``centre``."""
+    c, s = np.cos(phi), np.sin(phi)
+    d = p - centre
+    return centre + np.stack([c * d[..., 0] - s * d[..., 1], s * d[..., 0] + c * d[..., 1]], axis=-1)
+
+
+def _same_segments(a: np.ndarray, b: np.ndarray, tol: float) -> bool:
+    """Whether two sets of segments (k, 4) are equal, each segment either way round."""
+    if a.shape != b.shape:
+        return False
+    left = [tuple(x) for x in b]
+    for seg in a:
+        flipped = np.r_[seg[2:], seg[:2]]
+        hit = next((j for j, o in enumerate(left) if min(np.abs(seg - o).max(), np.abs(flipped - o).max()) < tol), None)
+        if hit is None:
+            return False
+        left.pop(hit)
+    return True
+
+
+def bay_turn(scenario: Any, robot: int, teacher: Any, where: str, tol: float = 1e-2) -> float:
+    """The turn phi [rad] about the workspace centre that maps ``robot``'s bay in ``scenario``
+    onto the bay of ``teacher`` (a one-robot scenario), so that the teacher drives the robot
+    through :meth:`~mm_envs.envs.records.ObservationLayout.rotate_world`: 0 for the same bay
+    (the rest of the layout may differ: random1 teaches robot mm1 of random2); otherwise the
+    turn must map the whole fixed layout onto the teacher's (the walls, the discs, every bay
+    line), as random4's four radial bays map onto each other by quarter turns.
+
+    :param scenario: the student's scenario.
+    :param robot: the robot's index in it.
+    :param teacher: the teacher's one-robot scenario.
+    :param where: the teacher's entry, for messages.
+    :param tol: [m] the tolerance of the positions (the bundled files give them to 1 mm).
+    :raises ValueError: when no turn maps the bay onto the teacher's, or the layout onto itself.
+    """
+    mine, theirs = scenario.robots[robot].target, teacher.robots[0].target
+    phi = float(np.angle(np.exp(1j * (theirs.angles[0] - mine.angles[0]))))
+    w, h = scenario.workspace.width, scenario.workspace.height
+    centre = np.array([w / 2, h / 2])
+    ok = (
+        (w, h) == (teacher.workspace.width, teacher.workspace.height)
+        and np.allclose(mine.angles[1:], theirs.angles[1:], atol=1e-9)
+        and np.abs(_turned(np.asarray(mine.end_effector), phi, centre) - theirs.end_effector).max() < tol
+    )
+    if not ok:
+        raise ValueError(
+            f"{where}: its bay (target {theirs.end_effector}, {theirs.angles}) is not robot {robot}'s of "
+            f"{scenario.name} ({mine.end_effector}, {mine.angles}) under any turn about the workspace centre"
+        )
+    if abs(phi) < 1e-9:
+        return 0.0
+    quarter = abs(abs(phi) - np.pi / 2) < 1e-9
+    if not (quarter and w == h) and abs(abs(phi) - np.pi) > 1e-9:
+        raise ValueError(
+            f"{where}: a turn of {np.degrees(phi):.1f} deg does not map the {w} x {h} workspace onto itself"
+        )
+
+    def fixed(sc: Any) -> tuple[np.ndarray, np.ndarray]:
+        discs = np.array([[*o.center, o.radius] for o in sc.obstacles]).reshape(-1, 3)
+        segs = np.array([seg for r in sc.robots for seg in r.bay] + list(sc.extra_bay_lines)).reshape(-1, 4)
+        return discs, segs
+
+    (d1, s1), (d2, s2) = fixed(scenario), fixed(teacher)
+    if d1.size:
+        d1 = np.c_[_turned(d1[:, :2], phi, centre), d1[:, 2]]
+    s1 = np.c_[_turned(s1[:, :2], phi, centre), _turned(s1[:, 2:], phi, centre)]
+    discs_ok = d1.shape == d2.shape and all(np.abs(d2 - d).max(axis=1).min() < tol for d in d1)
+    if not (discs_ok and _same_segments(s1, s2, tol)):
+        raise ValueError(
+            f"{where}: a turn of {np.degrees(phi):.0f} deg maps robot {robot}'s bay of {scenario.name} onto the "
+            "teacher's, but not the rest of the layout (discs, bay lines) onto the teacher's"
+        )
+    return phi
+
+
+def _turns(table: dict[str, list[str]], scenarios: list[str], where: str) -> dict[str, list[float]]:
+    """The turn of every robot of the mix onto its teacher's bay (:func:`bay_turn`; 0 for a bare checkpoint)."""
+    turns: dict[str, list[float]] = {}
+    for sc in scenarios:
+        scenario = load_scenario(sc)
+        turns[sc] = []
+        for i, t in enumerate(table[sc]):
+            bay = _bay(t)
+            if bay is None:
+                turns[sc].append(0.0)
+                continue
+            base, robots = suite_robots(bay)
+            teacher = load_scenario(base) if robots is None else load_scenario(base).subset(robots)
+            turns[sc].append(bay_turn(scenario, i, teacher, f"{where} teachers.{sc}[{i}] {t!r}"))
+    return turns
+
+
+def _save(model: Any, path: Path) -> Path:
+    with atomic_path(path) as tmp:
+        model.save(str(tmp))
+    return path
+
+
+def train_dagger(spec: RunSpec, hp: dict[str, Any], env_kwargs: dict[str, Any], t_start: float) -> Path:
+    """Run both stages of a DAgger run; returns ``OUT/model.zip``.
+
+    :param spec: the resolved run (``env`` ``mm_parking_v1``, its limits resolved).
+    :param hp: the ``dagger.yml`` entry with the run's overrides.
+    :param env_kwargs: the student's env keywords (``scenario``: the mix).
+    :param t_start: the run's start (``time.time()``).
+    """
+    where = f"dagger.yml {spec.env}"
+    check_settings(hp, SETTINGS, f"{where} (or --hyperparams)")
+    scenarios = env_kwargs.get("scenario")
+    scenarios = [str(s) for s in (scenarios if isinstance(scenarios, (list, tuple)) else [scenarios])]
+    table = _teacher_table(hp, scenarios, where)
+    turns = _turns(table, scenarios, where)  # checked before any specialist trains
+    layout = EnvConfig.from_kwargs(
+        where, **{k: v for k, v in env_kwargs.items() if k != "scenario"}
+    ).observation_layout(1)
+    out = Path(spec.out)
+    budget = TimeBudget(spec.time_limit_s, t_start)
+    suites = list(dict.fromkeys(t for names in table.values() for t in names if not _is_path(t)))
+    info = RunInfo(
+        spec,
+        env_id=spec.env,
+        residual=True,
+        n_envs=spec.n_envs,
+        env_kwargs=env_kwargs,
+        hyperparams={k: v for k, v in hp.items() if k != "env_kwargs"},
+        hyperparam_overrides=spec.hyperparams,
+        torch_threads=spec.torch_threads,
+        teachers=table,
+        teacher_turns_deg={sc: [round(float(np.degrees(p)), 3) for p in v] for sc, v in turns.items()},
+    )
+    stage1 = train_specialists(spec, hp, suites, budget)
+    paths = {t: _checkpoint(t.split("@", 1)[0]) or stage1["paths"][t] for names in table.values() for t in names}
+    info.data["specialists"] = {t: str(p) for t, p in paths.items()}
+    info.data["specialists_cpu_time_s"] = stage1["cpu_time_s"]
+    info.write()
+
+    torch.set_num_threads(spec.torch_threads)
+    own = layout.own_size
+    teachers = {t: _load_teacher(p, env_kwargs, own, f"{where} teacher {t}") for t, p in paths.items()}
+    venv = _adapters.make_vec_env("mm_parking_v1", n_envs=spec.n_envs, seed=spec.seed, **env_kwargs)
+    # the slots of each (teacher, turn): one forward pass of that teacher per step
+    keys = list(
+        zip(slot_teachers(table, scenarios, spec.n_envs), slot_teachers(turns, scenarios, spec.n_envs), strict=True)
+    )
+    assert len(keys) == venv.num_envs
+    groups = [(t, phi, np.array([j for j, k in enumerate(keys) if k == (t, phi)])) for t, phi in dict.fromkeys(keys)]
+
+    model = _sb3.SAC(
+        "MlpPolicy",
+        venv,
+        seed=spec.seed,
+        verbose=0,
+        device="cpu",
+        buffer_size=1,  # the student learns from its own dataset below, not from SAC's replay
+        learning_starts=0,
+        policy_kwargs=parse_policy_kwargs(hp.get("policy_kwargs"), torch.nn),
+    )
+    actor = model.policy.actor
+    optim = torch.optim.Adam(actor.parameters(), lr=float(hp.get("learning_rate", 1e-3)))
+    meta = checkpoint_metadata("sb3", "sac", spec.env, env_kwargs, distilled_from={"algo": "dagger", "teachers": table})
+    model.mm_envs_meta = meta
+    validator = Validator(spec, scenarios, t_start)
+
+    cap, batch = int(hp.get("buffer_size", 2_000_000)), int(hp.get("batch_size", 1024))
+    round_steps, grad_steps = int(hp.get("round_steps", 200_000)), int(hp.get("gradient_steps", 500))
+    beta0, decay = float(hp.get("beta0", 1.0)), float(hp.get("beta_decay", 0.5))
+    obs_dim = int(venv.observation_space.shape[0])
+    data_obs = np.zeros((cap, obs_dim), dtype=np.float32)
+    data_act = np.zeros((cap, 4), dtype=np.float32)
+    size = head = 0
+    rng = np.random.default_rng(spec.seed)
+    steps, rounds, losses, shares, parked_share = 0, 0, [], [], []
+    obs = venv.reset()
+
+    def labels(o: np.ndarray) -> np.ndarray:
+        """The teachers' deterministic actions in [-1, 1] (SAC's squashed space), slot by slot."""
+        a = np.zeros((o.shape[0], 4), dtype=np.float32)
+        with torch.no_grad():
+            for t, phi, idx in groups:
+                x = layout.rotate_world(o[idx], phi) if phi else o[idx, :own]
+                a[idx] = teachers[t].policy.actor(torch.as_tensor(x), deterministic=True).numpy()
+        return a
+
+    def student(o: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return actor(torch.as_tensor(o), deterministic=True).numpy()
+
+    def validate() -> None:
+        pol = SB3Policy.from_model(model, meta, name=f"{steps}_steps")
+        validator.validate(
+            pol, steps, {"timesteps": steps, "rounds": rounds}, lambda: _save(model, out / "best_model.zip")
+        )
+
+    stopped = False
+    while steps < spec.total_steps and not stopped:
+        beta = beta0 * decay**rounds
+        collected, taught, seen, ended, parked = 0, 0, 0, 0, 0
+        while collected < round_steps and steps < spec.total_steps:
+            live = venv.live
+            target = labels(obs)
+            mine = student(obs)
+            use_teacher = rng.random(venv.num_envs) < beta
+            act = np.where(use_teacher[:, None], target, mine)
+            rows = np.flatnonzero(live)
+            k = rows.size
+            at = (head + np.arange(k)) % cap
+            data_obs[at], data_act[at] = obs[rows], target[rows]
+            head, size = (head + k) % cap, min(cap, size + k)
+            taught, seen = taught + int(use_teacher[rows].sum()), seen + k
+            obs, _, dones, infos = venv.step(model.policy.unscale_action(act))
+            for j in np.flatnonzero(dones):  # an agent's episode ended: parked, or not
+                if "episode" in infos[j]:
+                    ended, parked = ended + 1, parked + bool(infos[j].get("is_success", False))
+            steps += venv.num_envs
+            collected += venv.num_envs
+            if validator.due(steps):
+                validate()
+            if budget.limit_s > 0 and time.time() - t_start >= budget.limit_s:
+                budget.stopped = stopped = True
+                break
+        if stopped:
+            break
+        rounds += 1
+        shares.append(taught / max(seen, 1))
+        parked_share.append(parked / max(ended, 1))
+        x_all, y_all = torch.as_tensor(data_obs[:size]), torch.as_tensor(data_act[:size])
+        for _ in range(grad_steps):
+            idx = torch.as_tensor(rng.integers(0, size, size=batch))
+            mean, _, _ = actor.get_action_dist_params(x_all[idx])
+            loss = torch.mean((torch.tanh(mean) - y_all[idx]) ** 2)
+            optim.zero_grad()
+            loss.backward()
+            optim.step()
+        losses.append(float(loss.detach()))
+        if spec.verbose:
+            print(
+                f"round {rounds}: {steps} agent steps, beta {beta:.3f}, robots parked {parked_share[-1]:.2f}, "
+                f"{size} rows, loss {losses[-1]:.4f}",
+                flush=True,
+            )
+    if validator.every > 0 and (not validator.evaluations or validator.evaluations[-1]["timesteps"] != steps):
+        validate()  # the last student is validated too, so the run keeps the best of all
+    path = _save(model, out / "model.zip")
+    venv.close()
+    children = os.times()
+    info.finish(
+        validator,
+        budget,
+        "total timesteps",
+        total_timesteps=steps,
+        rounds=rounds,
+        dataset_rows=size,
+        loss_per_round=[round(v, 5) for v in losses],
+        teacher_share_per_round=[round(v, 3) for v in shares],
+        # the robots that parked among those whose episode ended in each round (the mixed policy's)
+        robots_parked_per_round=[round(v, 3) for v in parked_share],
+        wall_time_s=round(time.time() - t_start, 1),
+    )
+    info.data["total_cpu_time_s"] = round(
+        info.data["total_cpu_time_s"] + children.children_user + children.children_system, 1
+    )  # the specialists' processes too: the run's budget on a shared machine
+    info.write()
+    return path

@@ -1,0 +1,155 @@
+"""``--algo dagger``: per-bay specialists distilled into one shared policy (baselines/train/distill.py)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from baselines.benchmark import run_benchmark  # noqa: E402
+from baselines.policies import SB3Policy, read_checkpoint_meta  # noqa: E402
+from baselines.train import RunSpec, train  # noqa: E402
+from baselines.train.distill import slot_teachers, specialist_spec  # noqa: E402
+from baselines.train.spec import EvalSpec  # noqa: E402
+from mm_envs.cli import main  # noqa: E402
+from mm_envs.rl.sb3 import make_vec_env  # noqa: E402
+
+SHIPPED = Path(__file__).resolve().parents[2] / "baselines" / "checkpoints"
+LAYOUTS1 = str(SHIPPED / "sac_residual_layouts1.zip")
+
+
+def test_slot_teachers_follow_the_mix_adapters_slots() -> None:
+    """Slot k of the mix is robot (k - offset) % n of its scenario's part: its teacher is that robot's."""
+    table = {"random1": ["a"], "random2": ["a", "b"], "random4": ["c", "d", "e", "f"]}
+    scenarios = ["random2", "random1", "random4"]
+    venv = make_vec_env("mm_parking_v1", n_envs=2, seed=0, scenario=scenarios, neighbour_slots=3)
+    got = slot_teachers(table, scenarios, 2)
+    assert len(got) == venv.num_envs == 2 * (2 + 1 + 4)
+    for k in range(venv.num_envs):
+        part, local = venv._part(k)
+        robot = local % part.n
+        assert got[k] == table[part.benv.scenario.name][robot], k
+    venv.close()
+
+
+def test_a_specialist_is_the_single_robot_residual_sac_of_its_suite(tmp_path: Path) -> None:
+    parent = RunSpec(algo="dagger", env="mm_parking_v1", seed=3, eval=EvalSpec(seed=2), out=str(tmp_path))
+    hp = {"warm_start": "sac_residual_layouts1", "time_limit_s": 60, "eval_every": 500, "eval_episodes": 7}
+    sub = specialist_spec(parent, "random4[mm2]", hp, tmp_path / "s")
+    assert (sub.algo, sub.env, sub.scenario, sub.residual, sub.seed) == (
+        "sac",
+        "MMParkingRandom-v1",
+        "random4[mm2]",
+        True,
+        3,
+    )
+    assert (sub.time_limit_s, sub.eval.every, sub.eval.episodes, sub.eval.seed) == (60.0, 500, 7, 2)
+    assert sub.hyperparams == {"warm_start": "sac_residual_layouts1"}  # the limits are flags, the rest hyperparameters
+    assert "time_limit_s" in hp  # the entry itself is not consumed
+    quick = specialist_spec(parent.replace(quick=True), "random1", hp, tmp_path / "q")
+    assert quick.quick and quick.time_limit_s is None and quick.eval.every is None  # --quick's own limits
+
+
+def test_a_specialist_run_validates_on_its_own_robots(tmp_path: Path) -> None:
+    """``--scenario random4[mm2]``: the env runs robot mm2 alone, and so does its validation."""
+    out = tmp_path / "spec"
+    assert (
+        main(["train", "--quick", "--algo", "sac", "--scenario", "random4[mm2]", "--no-progress", "--out", str(out)])
+        == 0
+    )
+    info = json.loads((out / "train_info.json").read_text())
+    assert info["env_kwargs"]["scenario"] == "random4" and info["env_kwargs"]["robots"] == ["mm2"]
+    assert json.loads((out / "evaluations.json").read_text())["scenario"] == "random4[mm2]"
+    # the env option robots alone validates on the same subset (it used to validate on all four robots)
+    out2 = tmp_path / "opt"
+    argv = ["train", "--quick", "--algo", "sac", "--scenario", "random4", "--hyperparams", "env_kwargs.robots=[1]"]
+    assert main([*argv, "--no-progress", "--out", str(out2)]) == 0
+    assert json.loads((out2 / "evaluations.json").read_text())["scenario"] == "random4[1]"
+
+
+def _spec(tmp_path: Path, teachers: dict, scenarios: list[str], **hp) -> RunSpec:
+    return RunSpec(
+        algo="dagger",
+        env="mm_parking_v1",
+        seed=0,
+        out=str(tmp_path / "dagger"),
+        progress=False,
+        verbose=0,
+        hyperparams={"teachers": teachers, "env_kwargs": {"scenario": scenarios}, **hp},
+    )
+
+
+def test_the_student_learns_its_teachers_actions(tmp_path: Path) -> None:
+    """A student distilled from one teacher on every robot acts as the teacher on states of new
+    starts: its error is a fraction of an untrained network's."""
+    from stable_baselines3 import SAC
+
+    teachers = {"random1": [LAYOUTS1], "random2": [LAYOUTS1, LAYOUTS1]}
+    hp = {"n_envs": 4, "n_timesteps": 12_000, "round_steps": 3_000, "gradient_steps": 400, "batch_size": 256}
+    spec = _spec(tmp_path, teachers, ["random1", "random2"], eval_every=0, **hp)
+    path = train(spec)
+    info = json.loads((Path(spec.out) / "train_info.json").read_text())
+    assert info["status"] == "done" and info["rounds"] == 4 and info["total_timesteps"] == 12_000
+    assert info["specialists"] == {LAYOUTS1: LAYOUTS1}  # a .zip teacher is taken as it is
+    share = info["teacher_share_per_round"]
+    assert share[0] == 1.0 and 0.35 < share[1] < 0.65 and share[3] < 0.3  # beta0 = 1, halved per round
+    assert 0 < info["dataset_rows"] <= 12_000  # the live slots' rows only
+    meta = read_checkpoint_meta(path)
+    assert meta is not None and meta.algo == "sac" and meta.options["neighbour_slots"] == 3
+
+    student, teacher = SB3Policy(path), SB3Policy(LAYOUTS1)
+    options = {**student.env_kwargs, "action_mode": "residual", "integrator_rtol": 1e-4}  # the student's env
+    venv = make_vec_env("mm_parking_v1", n_envs=8, seed=123, scenario="random2", **options)
+    untrained = SAC("MlpPolicy", venv, policy_kwargs={"net_arch": [256, 256]}, buffer_size=1, seed=1, device="cpu")
+    obs = venv.reset()
+    err, err0 = [], []
+    for _ in range(60):
+        a_t, _ = teacher.model.predict(obs[:, : teacher.obs_dim], deterministic=True)
+        err.append(np.abs(student.model.predict(obs, deterministic=True)[0] - a_t).mean())
+        err0.append(np.abs(untrained.predict(obs, deterministic=True)[0] - a_t).mean())
+        obs, _, _, _ = venv.step(a_t)
+    venv.close()
+    assert np.mean(err) < 0.35 * np.mean(err0), (np.mean(err), np.mean(err0))
+
+
+def test_a_quick_dagger_run_trains_its_specialists_and_leaves_a_policy_the_benchmark_takes(tmp_path: Path) -> None:
+    out = tmp_path / "d"
+    hp = ["teachers.random2=" + json.dumps(["random1", LAYOUTS1]), "teachers.random4=" + json.dumps([LAYOUTS1] * 4)]
+    argv = ["train", "--quick", "--algo", "dagger", "--env", "mm_parking_v1", "--seed", "1", "--no-progress"]
+    assert main([*argv, "--hyperparams", *hp, "--out", str(out)]) == 0
+    info = json.loads((out / "train_info.json").read_text())
+    assert info["status"] == "done" and set(info["specialists"]) == {"random1", LAYOUTS1}
+    spec_info = json.loads((out / "specialists" / "random1" / "train_info.json").read_text())
+    assert spec_info["status"] == "done" and spec_info["seed"] == 1 and "--quick" in spec_info["command"]
+    assert info["total_cpu_time_s"] > info["specialists_cpu_time_s"] > 0
+    ev = json.loads((out / "evaluations.json").read_text())
+    assert ev["scenario"] == ["random1", "random2", "random4"] and ev["episodes"] == 5
+    with __import__("zipfile").ZipFile(out / "best_model.zip") as z:
+        data = json.loads(z.read("data"))
+    assert "distilled_from" in data["mm_envs_meta"]  # the teachers travel with the student
+    res, _ = run_benchmark([f"d={out / 'best_model.zip'}"], episodes=1, out=None, suites=["random4"], progress=False)
+    assert "skipped" not in res["suites"]["random4"]["policies"]["d"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--no-residual"], "--no-residual not taken"),
+        (["--env", "MMParkingRandom-v1"], "dagger.yml has no entry for 'MMParkingRandom-v1'"),
+        (["--hyperparams", 'teachers.random2=["random1"]'], "teachers.random2: one teacher"),
+        (["--hyperparams", 'teachers.random4=["random4","random4","random4","random4"]'], "a specialist drives one"),
+        (["--hyperparams", 'teachers.random1=["random2[mm9]"]'], "mm9"),
+        (["--hyperparams", "beta=1"], "unknown key"),
+    ],
+)
+def test_a_bad_dagger_setting_is_one_line_naming_it(tmp_path: Path, capsys, argv: list[str], needle: str) -> None:
+    base = ["train", "--algo", "dagger", "--env", "mm_parking_v1", "--no-progress", "--out", str(tmp_path / "x")]
+    if "--env" in argv:
+        base = [a for a in base if a not in ("--env", "mm_parking_v1")]
+    assert main([*base, *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
