@@ -13,21 +13,29 @@ mm_parking_v1:
     wrap_heading: always
     integrator_rtol: 1.0e-4
   residual_overrides:
-    # the teacher of robot i of each scenario: a suite (trained by the run: a single-robot
-    # residual SAC on that bay alone) or a .zip; random2's mm1 has random1's bay (random1 is
-    # random2 without mm2), so one specialist serves both
+    # the teacher of robot i of each scenario: a suite (a specialist the run trains: a
+    # single-robot residual SAC on that bay alone, the specialist settings below), a checkpoint
+    # (a .zip, or a shipped one by name), or CHECKPOINT@SUITE (a checkpoint that drives SUITE's
+    # bay, and through a quarter turn every bay the turn maps onto it). The default: on each bay
+    # the shipped policy that parks most validation starts there (suite seed 1, 100 each):
+    # random1's specialist on random1's bay, also random2's mm1 (79%); the policy trained on
+    # new layouts on random2's mm2 (68%), and on random4's mm3 (70%; 45-60% on the other three
+    # bays), turned onto each bay of random4 (docs/results.md)
     teachers:
-      random1: [random1]
-      random2: [random1, "random2[mm2]"]
-      random4: ["random4[mm1]", "random4[mm2]", "random4[mm3]", "random4[mm4]"]
-    specialist:  # each specialist: mm-envs train --algo sac --env MMParkingRandom-v1 --scenario SUITE, and
-      warm_start: sac_residual_layouts1  # the policy trained on new layouts: every bay from a general start
-      time_limit_s: 420  # [s] each, two at a time: 6 specialists in 21 min
+      random1: [sac_residual_wrapped_random1]
+      random2: [sac_residual_wrapped_random1, "sac_residual_layouts1@random2[mm2]"]
+      random4:
+        - "sac_residual_layouts1@random4[mm3]"
+        - "sac_residual_layouts1@random4[mm3]"
+        - "sac_residual_layouts1@random4[mm3]"
+        - "sac_residual_layouts1@random4[mm3]"
+    specialist:  # a suite's specialist: mm-envs train --algo sac --env MMParkingRandom-v1 --scenario SUITE, and
+      time_limit_s: 1800  # [s] each (the single-robot preset's)
       eval_every: 100000  # env steps; 100 validation starts of the specialist's suite (suite seed 1)
       eval_episodes: 100
     specialist_workers: 2  # the machine's two cores
     n_envs: 16  # envs of each scenario of the mix: 112 agent slots
-    n_timesteps: 40000000  # agent steps: caps the run, the wall time ends it
+    n_timesteps: 10000000  # agent steps: the run's budget (its CPU time: docs/results.md)
     time_limit_s: 3600  # [s], the specialists included
     policy_kwargs: "dict(net_arch=[256, 256], log_std_init=-2.0)"
     beta0: 1.0  # round 0: the teachers drive; then the share halves every round

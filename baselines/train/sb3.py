@@ -212,7 +212,7 @@ class Sb3Backend(Backend):
             resolve_hyperparams(algo, env_id, spec.residual), spec.hyperparams, f"{algo}.yml {env_id}"
         )
         if algo == "dagger":
-            return self._train_dagger(spec, hp, t_start)
+            return self._train_dagger(spec.replace(env=env_id), hp, t_start)
         from_yaml = spec.warm_start is None and hp.get("warm_start") is not None
         if from_yaml:  # the YAML's (null: none)
             spec = spec.replace(warm_start=shipped_checkpoint(str(hp["warm_start"])))

@@ -118,8 +118,12 @@ def test_the_student_learns_its_teachers_actions(tmp_path: Path) -> None:
 
 def test_a_quick_dagger_run_trains_its_specialists_and_leaves_a_policy_the_benchmark_takes(tmp_path: Path) -> None:
     out = tmp_path / "d"
-    hp = ["teachers.random2=" + json.dumps(["random1", LAYOUTS1]), "teachers.random4=" + json.dumps([LAYOUTS1] * 4)]
-    argv = ["train", "--quick", "--algo", "dagger", "--env", "mm_parking_v1", "--seed", "1", "--no-progress"]
+    hp = [
+        'teachers.random1=["random1"]',  # a specialist the run trains (--quick: a quick one)
+        "teachers.random2=" + json.dumps(["random1", LAYOUTS1]),
+        "teachers.random4=" + json.dumps([LAYOUTS1] * 4),
+    ]
+    argv = ["train", "--quick", "--algo", "dagger", "--seed", "1", "--no-progress"]  # its env by default
     assert main([*argv, "--hyperparams", *hp, "--out", str(out)]) == 0
     info = json.loads((out / "train_info.json").read_text())
     assert info["status"] == "done" and set(info["specialists"]) == {"random1", LAYOUTS1}
@@ -153,3 +157,28 @@ def test_a_bad_dagger_setting_is_one_line_naming_it(tmp_path: Path, capsys, argv
     assert main([*base, *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0], err
+
+
+def test_the_default_teachers_are_shipped_and_turned_onto_every_bay_of_random4() -> None:
+    from baselines.train.distill import _teacher_table, _turns
+    from baselines.train.sb3 import resolve_hyperparams
+
+    hp = resolve_hyperparams("dagger", "mm_parking_v1", True)
+    scenarios = hp["env_kwargs"]["scenario"]
+    table = _teacher_table(hp, scenarios, "dagger.yml")
+    for names in table.values():
+        for t in names:
+            assert (SHIPPED / f"{t.split('@')[0]}.zip").is_file(), t
+    turns = _turns(table, scenarios, "dagger.yml")
+    # mm3's bay (target heading pi) onto mm1's (0), mm2's (-pi/2), mm3's own and mm4's (pi/2)
+    np.testing.assert_allclose(np.abs(turns["random4"]), [np.pi, np.pi / 2, 0.0, np.pi / 2], atol=1e-12)
+    assert turns["random1"] == [0.0] and turns["random2"] == [0.0, 0.0]
+
+
+def test_a_teacher_on_a_bay_no_turn_maps_onto_its_own_is_refused() -> None:
+    from baselines.train.distill import _turns
+
+    with pytest.raises(ValueError, match="under any turn"):
+        _turns({"random2": ["random2[mm2]", "random2[mm2]"]}, ["random2"], "x")
+    with pytest.raises(ValueError, match="under any turn"):  # random1's bay is no bay of random4
+        _turns({"random4": [f"{LAYOUTS1}@random1"] * 4}, ["random4"], "x")
