@@ -51,6 +51,7 @@ from baselines.train.common import (
     Validator,
     check_settings,
     checkpoint_metadata,
+    load_entry,
     parse_policy_kwargs,
     scenario_robots,
 )
@@ -59,13 +60,14 @@ from mm_envs._io import atomic_path
 from mm_envs.core._extras import require
 from mm_envs.core.domain import load_scenario
 from mm_envs.envs.config import EnvConfig, same_option
+from mm_envs.eval.policy import Policy
 from mm_envs.eval.suites import suite_robots
 
 torch = require("torch", "rl", "training with stable-baselines3")
 _sb3 = require("stable_baselines3", "rl", "training with stable-baselines3")
 _adapters = require("mm_envs.rl.sb3", "rl", "training with stable-baselines3")
 
-__all__ = ["SETTINGS", "bay_turn", "slot_teachers", "specialist_spec", "train_dagger"]
+__all__ = ["SETTINGS", "TeacherSet", "bay_turn", "bay_target", "slot_teachers", "specialist_spec", "train_dagger"]
 
 #: the keys of a ``dagger.yml`` entry
 SETTINGS = (
@@ -377,6 +379,111 @@ def _turns(table: dict[str, list[str]], scenarios: list[str], where: str) -> dic
             teacher = load_scenario(base) if robots is None else load_scenario(base).subset(robots)
             turns[sc].append(bay_turn(scenario, i, teacher, f"{where} teachers.{sc}[{i}] {t!r}"))
     return turns
+
+
+def bay_target(obs: np.ndarray, layout: Any, width: float, height: float) -> np.ndarray:
+    """The target (p1, p2, p3) (B, 3) of each agent, read back from its own features: the heading
+    th1 from ``pose``, p3 = th1 - (th1 - p3) from ``angle_errors``, and the target position as
+    the end effector minus ``target_offset`` turned out of the target's frame.
+
+    :param obs: observations (B, >= own_size).
+    :param layout: their :class:`~mm_envs.envs.records.ObservationLayout`.
+    :param width: the workspace's width [m].
+    :param height: its height [m].
+    """
+    sl = layout.slices()
+    pose, err, off = obs[:, sl["pose"]], obs[:, sl["angle_errors"]], obs[:, sl["target_offset"]]
+    th1 = np.arctan2(pose[:, 3], pose[:, 2])
+    p3 = th1 - np.arctan2(err[:, 0], err[:, 1])
+    diag = np.hypot(width, height)
+    ee = np.stack([(pose[:, 0] + 1) * width / 2, (pose[:, 1] + 1) * height / 2], axis=1)
+    c, s = np.cos(p3), np.sin(p3)
+    d = off * diag
+    target = ee - np.stack([c * d[:, 0] - s * d[:, 1], s * d[:, 0] + c * d[:, 1]], axis=1)
+    return np.c_[target, np.angle(np.exp(1j * p3))]
+
+
+class TeacherSet(Policy):
+    """The teachers of a DAgger run as one policy, each agent driven by its bay's teacher (with
+    the bay's turn): what the student is distilled from, so its ceiling on the suites. The bay of
+    an agent is read from its observation (:func:`bay_target`) and matched to the bays of the
+    table's scenarios (within 0.3 m and 0.1 rad); an agent on no known bay is refused.
+
+        mm-envs benchmark baselines.train.distill:TeacherSet   # dagger.yml's default teachers
+
+    :param teachers: scenario -> one teacher per robot (``dagger.yml``'s ``teachers``: checkpoints
+        or ``CHECKPOINT@SUITE``; a suite needs its run, :meth:`from_run`); default the YAML's.
+    :param name: label.
+    """
+
+    action_mode = "residual"
+
+    def __init__(self, teachers: dict[str, list[str]] | None = None, name: str = "teachers") -> None:
+        if teachers is None:
+            teachers = load_entry("dagger.yml", "mm_parking_v1", "env")["residual_overrides"]["teachers"]
+        self._build(dict(teachers), {}, name)
+
+    @classmethod
+    def from_run(cls, run_dir: str | Path, name: str = "teachers") -> TeacherSet:
+        """The teachers of a finished DAgger run (its ``train_info.json``: the table and the
+        specialists it trained).
+
+        :param run_dir: the run's output directory.
+        :param name: label.
+        """
+        info = json.loads((Path(run_dir) / "train_info.json").read_text())
+        self = cls.__new__(cls)
+        self._build(info["teachers"], {t: Path(p) for t, p in info["specialists"].items()}, name)
+        return self
+
+    def _build(self, table: dict[str, list[str]], trained: dict[str, Path], name: str) -> None:
+        scenarios = list(table)
+        table = _teacher_table({"teachers": table}, scenarios, "teachers")
+        turns = _turns(table, scenarios, "teachers")
+        self.name = name
+        self.bays: list[tuple[np.ndarray, str, float]] = []  # (p1, p2, p3), teacher, turn
+        self.models: dict[str, Any] = {}
+        contract = None
+        for sc in scenarios:
+            scenario = load_scenario(sc)
+            self.width, self.height = scenario.workspace.width, scenario.workspace.height
+            for i, t in enumerate(table[sc]):
+                tg = scenario.robots[i].target
+                self.bays.append((np.array([*tg.end_effector, tg.angles[0]]), t, turns[sc][i]))
+                if t not in self.models:
+                    path = _checkpoint(t.split("@", 1)[0]) or trained.get(t)
+                    if path is None:
+                        raise ValueError(f"teachers: {t!r} is a specialist of a run; use TeacherSet.from_run(RUN_DIR)")
+                    pol = SB3Policy(path)
+                    self.models[t] = pol.model
+                    if contract is None:
+                        contract = pol.env_kwargs
+                    elif any(not same_option(contract[k], pol.env_kwargs[k]) for k in contract):
+                        raise ValueError(f"teachers: {t!r} has other policy options than the first teacher")
+        self.env_kwargs = dict(contract or {})
+        self.layout = EnvConfig(action_mode="residual", **self.env_kwargs).observation_layout(1)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        tg = bay_target(obs, self.layout, self.width, self.height)
+        keys = np.array([b[0] for b in self.bays])
+        dist = np.linalg.norm(tg[:, None, :2] - keys[None, :, :2], axis=2)
+        dang = np.abs(np.angle(np.exp(1j * (tg[:, None, 2] - keys[None, :, 2]))))
+        which = np.argmin(dist + 10 * dang, axis=1)
+        rows = np.arange(len(obs))
+        bad = (dist[rows, which] > 0.3) | (dang[rows, which] > 0.1)
+        if bad.any():
+            raise ValueError(
+                f"{self.name}: an agent's target {tg[bad][0].round(3).tolist()} is no bay of the teachers'"
+            )
+        act = np.zeros((len(obs), 4), dtype=np.float32)
+        with torch.no_grad():
+            for k in np.unique(which):
+                idx = np.flatnonzero(which == k)
+                _, t, phi = self.bays[k]
+                x = self.layout.rotate_world(obs[idx], phi) if phi else obs[idx, : self.layout.own_size]
+                act[idx] = self.models[t].policy.actor(torch.as_tensor(x), deterministic=True).numpy()
+        return act
 
 
 def _save(model: Any, path: Path) -> Path:

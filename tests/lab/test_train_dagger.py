@@ -182,3 +182,46 @@ def test_a_teacher_on_a_bay_no_turn_maps_onto_its_own_is_refused() -> None:
         _turns({"random2": ["random2[mm2]", "random2[mm2]"]}, ["random2"], "x")
     with pytest.raises(ValueError, match="under any turn"):  # random1's bay is no bay of random4
         _turns({"random4": [f"{LAYOUTS1}@random1"] * 4}, ["random4"], "x")
+
+
+@pytest.mark.parametrize("scenario", ["random2", "random4"])
+def test_an_agents_bay_is_read_back_from_its_observation(scenario: str) -> None:
+    from baselines.train.distill import bay_target
+    from mm_envs.core.domain import load_scenario
+    from mm_envs.envs.config import EnvConfig
+
+    kw = {"action_mode": "residual", "neighbour_slots": 3, "wrap_heading": "always"}
+    venv = make_vec_env("mm_parking_v1", n_envs=6, seed=5, scenario=scenario, **kw)
+    obs = venv.reset()
+    for _ in range(20):  # states away from the starts too
+        obs, *_ = venv.step(np.zeros((venv.num_envs, 4), dtype=np.float32))
+    live = venv.live
+    venv.close()
+    sc = load_scenario(scenario)
+    truth = np.tile([[*r.target.end_effector, r.target.angles[0]] for r in sc.robots], (6, 1))
+    got = bay_target(obs, EnvConfig(**kw).observation_layout(1), 28.0, 28.0)
+    np.testing.assert_allclose(got[live, :2], truth[live, :2], atol=1e-3)
+    np.testing.assert_allclose(np.cos(got[live, 2] - truth[live, 2]), 1.0, atol=1e-6)
+
+
+def test_the_teacher_set_drives_each_agent_as_its_bays_teacher() -> None:
+    """On random1 the teacher set is random1's teacher; on random4 robot mm1 it is the policy of
+    mm3's bay on the observation turned by pi (the labels DAgger distils)."""
+    from baselines.train.distill import TeacherSet
+
+    pol = TeacherSet()
+    assert pol.action_mode == "residual" and pol.env_kwargs["wrap_heading"] == "always"
+    w1, l1 = SB3Policy(SHIPPED / "sac_residual_wrapped_random1.zip"), SB3Policy(LAYOUTS1)
+    options = {**pol.env_kwargs, "action_mode": "residual"}
+    for scenario, check in (("random1", "w1"), ("random4", "l1")):
+        venv = make_vec_env("mm_parking_v1", n_envs=3, seed=2, scenario=scenario, **options)
+        obs = venv.reset()
+        venv.close()
+        got = pol(obs)
+        if check == "w1":
+            want = w1(obs[:, : w1.obs_dim])
+        else:
+            turned = pol.layout.rotate_world(obs[0::4], np.pi)  # robot mm1 of each env
+            want = l1(turned)
+            got = got[0::4]
+        np.testing.assert_allclose(got, want, atol=1e-6)
