@@ -92,6 +92,15 @@ def test_plot_training_draws_several_runs(tmp_path: Path) -> None:
     assert main(["plot-training", str(tmp_path), "--out", str(out)]) == 2  # no evaluations.json there
 
 
+def test_plot_training_refuses_an_out_without_an_image_suffix(tmp_path: Path, capsys) -> None:
+    """The format is the suffix's: without one, one line naming the flag (it was matplotlib's
+    complaint about the temporary file's name)."""
+    assert main(["plot-training", str(tmp_path), "--out", str(tmp_path / "curves")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "argument --out" in err[-1] and "is no image file name" in err[-1]
+    assert not (tmp_path / "curves").exists()
+
+
 def test_runs_of_one_directory_name_are_told_apart(tmp_path: Path) -> None:
     # exp1/bench and exp2/bench: both runs' rows, each labelled by the part of its path that differs
     a = _fake_benchmark(tmp_path / "exp1" / "bench", 0, 0.6)
