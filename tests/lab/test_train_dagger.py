@@ -175,6 +175,22 @@ def test_the_default_teachers_are_shipped_and_turned_onto_every_bay_of_random4()
     assert turns["random1"] == [0.0] and turns["random2"] == [0.0, 0.0]
 
 
+def test_a_turn_that_maps_the_bay_but_not_the_layout_is_refused() -> None:
+    """random4 with its island moved 1 m off centre: mm3's bay still turns onto mm1's, the island
+    does not, so mm3's teacher would see another workspace."""
+    import dataclasses
+
+    from baselines.train.distill import bay_turn
+    from mm_envs.core.domain import load_scenario
+
+    sc = load_scenario("random4")
+    assert bay_turn(sc, 0, sc.subset([2]), "x") == pytest.approx(np.pi)
+    moved = dataclasses.replace(sc, obstacles=(dataclasses.replace(sc.obstacles[0], center=(13.0, 14.0)),))
+    with pytest.raises(ValueError, match="not the rest of the layout"):
+        bay_turn(moved, 0, moved.subset([2]), "x")
+    assert bay_turn(moved, 2, moved.subset([2]), "x") == 0.0  # its own bay: no turn, nothing to map
+
+
 def test_a_teacher_on_a_bay_no_turn_maps_onto_its_own_is_refused() -> None:
     from baselines.train.distill import _turns
 
