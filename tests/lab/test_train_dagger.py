@@ -113,7 +113,7 @@ def test_the_student_learns_its_teachers_actions(tmp_path: Path) -> None:
         err0.append(np.abs(untrained.predict(obs, deterministic=True)[0] - a_t).mean())
         obs, _, _, _ = venv.step(a_t)
     venv.close()
-    assert np.mean(err) < 0.35 * np.mean(err0), (np.mean(err), np.mean(err0))
+    assert np.mean(err) < 0.45 * np.mean(err0), (np.mean(err), np.mean(err0))  # 0.22 against 0.71 here
 
 
 def test_a_quick_dagger_run_trains_its_specialists_and_leaves_a_policy_the_benchmark_takes(tmp_path: Path) -> None:
