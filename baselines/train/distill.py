@@ -24,7 +24,9 @@ A run has two stages, both set by ``baselines/hyperparams/dagger.yml``:
    deterministic action and the labels, over minibatches of ``batch_size``.
 
 The student is validated every ``eval_every`` agent steps on ``eval_episodes`` starts of each
-scenario of the mix (suite seed 1) and the best is kept (``OUT/best_model.zip``). It is saved as
+scenario of the mix (suite seed 1) and the best is kept (``OUT/best_model.zip``); with
+``--checkpoint-every N`` the student after each round that passed a multiple of N agent steps is
+``OUT/checkpoints/dagger_STEPS_steps.zip``. It is saved as
 an SB3 SAC zip whose actor is the distilled network (its critics are untrained: the zip is a
 policy to run, not a learner to continue), carrying what its actions mean (``mm_envs_meta``)
 and the teachers it was distilled from (``distilled_from``). The wall-time limit
@@ -628,6 +630,9 @@ def train_dagger(spec: RunSpec, hp: dict[str, Any], env_kwargs: dict[str, Any], 
             loss.backward()
             optim.step()
         losses.append(float(loss.detach()))
+        if spec.checkpoint_every > 0 and steps // spec.checkpoint_every > (steps - collected) // spec.checkpoint_every:
+            (out / "checkpoints").mkdir(exist_ok=True)  # the student after a round that passed a multiple
+            _save(model, out / "checkpoints" / f"dagger_{steps}_steps.zip")
         if spec.verbose:
             print(
                 f"round {rounds}: {steps} agent steps, beta {beta:.3f}, robots parked {parked_share[-1]:.2f}, "

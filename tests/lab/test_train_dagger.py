@@ -98,6 +98,8 @@ def test_the_student_learns_its_teachers_actions(tmp_path: Path) -> None:
     share = info["teacher_share_per_round"]
     assert share[0] == 1.0 and 0.35 < share[1] < 0.65 and share[3] < 0.3  # beta0 = 1, halved per round
     assert 0 < info["dataset_rows"] <= 12_000  # the live slots' rows only
+    # --checkpoint-every (the default 100k): no round passed a multiple; 3000 does at every round
+    assert not (Path(spec.out) / "checkpoints").exists()
     meta = read_checkpoint_meta(path)
     assert meta is not None and meta.algo == "sac" and meta.options["neighbour_slots"] == 3
 
@@ -124,7 +126,8 @@ def test_a_quick_dagger_run_trains_its_specialists_and_leaves_a_policy_the_bench
         "teachers.random4=" + json.dumps([LAYOUTS1] * 4),
     ]
     argv = ["train", "--quick", "--algo", "dagger", "--seed", "1", "--no-progress"]  # its env by default
-    assert main([*argv, "--hyperparams", *hp, "--out", str(out)]) == 0
+    assert main([*argv, "--checkpoint-every", "1400", "--hyperparams", *hp, "--out", str(out)]) == 0
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["dagger_1400_steps.zip", "dagger_2800_steps.zip"]
     info = json.loads((out / "train_info.json").read_text())
     assert info["status"] == "done" and set(info["specialists"]) == {"random1", LAYOUTS1}
     spec_info = json.loads((out / "specialists" / "random1" / "train_info.json").read_text())
