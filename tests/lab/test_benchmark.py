@@ -4,6 +4,7 @@ policies, configurations of seeds, side-by-side renders, and the policy contract
 from __future__ import annotations
 
 import json
+import zipfile
 import shutil
 from pathlib import Path
 
@@ -195,6 +196,27 @@ def test_shipped_shared_policy_runs_on_every_robot_count() -> None:
     pol = SB3Policy(path)
     assert pol.obs_dim == 27 + 3 * 14 and pol.env_kwargs["neighbour_slots"] == 3
     assert pol.env_kwargs["wrap_heading"] == "always" and pol.action_mode == "residual"
+    for suite, n in (("random1", 1), ("random2", 2), ("random4", 4)):
+        m, _ = evaluate(pol, suite, suite_starts(suite, 2, 0), time_limit=2.0)
+        assert m["n_robots"] == n and m["episodes"] == 2
+
+
+def test_shipped_dagger_policy_runs_on_every_robot_count_and_names_its_teachers() -> None:
+    """dagger_mix.zip: the student of --algo dagger (seed 1, kept by validation), the shared
+    observation of sac_shared_mix, its teachers recorded (inside the zip and beside it)."""
+    path = CHECKPOINT.parent / "dagger_mix.zip"
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["command"] == "mm-envs train --algo dagger --seed 1 --out runs/dagger_s1" and meta["algo"] == "dagger"
+    assert meta["teachers"]["random4"] == ["sac_residual_layouts1@random4[mm3]"] * 4
+    assert meta["teacher_turns_deg"]["random4"] == [180.0, -90.0, 0.0, 90.0]  # each bay onto mm3's
+    sel = meta["selected"]["validation_best_per_seed"]
+    assert max(sel, key=sel.get) == "1"
+    pol = SB3Policy(path)
+    assert pol.obs_dim == 27 + 3 * 14 and pol.env_kwargs["neighbour_slots"] == 3 and pol.action_mode == "residual"
+    shared = SB3Policy(CHECKPOINT.parent / "sac_shared_mix.zip").env_kwargs  # written before the newer options
+    assert {k: pol.env_kwargs[k] for k in shared} == shared
+    with zipfile.ZipFile(path) as z:
+        assert json.loads(z.read("data"))["mm_envs_meta"]["distilled_from"]["teachers"] == meta["teachers"]
     for suite, n in (("random1", 1), ("random2", 2), ("random4", 4)):
         m, _ = evaluate(pol, suite, suite_starts(suite, 2, 0), time_limit=2.0)
         assert m["n_robots"] == n and m["episodes"] == 2
