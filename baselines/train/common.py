@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from baselines.train.spec import ALGOS, RunSpec
-from mm_envs._io import write_text
+from mm_envs._io import atomic_path, write_text
 from mm_envs.core._extras import require
 from mm_envs.core.generate import family_of
 from mm_envs.envs.config import EnvConfig
@@ -45,6 +45,8 @@ from mm_envs.scenario import read_scenario
 __all__ = [
     "ACTIVATIONS",
     "HYPERPARAMS_DIR",
+    "RUN_SETTINGS",
+    "SHIPPED_CHECKPOINTS",
     "Backend",
     "RunInfo",
     "TimeBudget",
@@ -57,11 +59,48 @@ __all__ = [
     "parse_policy_kwargs",
     "resolve_limits",
     "resolve_shaping_gamma",
+    "save_model",
     "select_best",
+    "shipped_path",
     "training_progress",
 ]
 
 HYPERPARAMS_DIR = Path(__file__).resolve().parent.parent / "hyperparams"
+#: the package's shipped checkpoints: a YAML may name one (``warm_start``, a teacher) without its path
+SHIPPED_CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
+#: the keys of an sb3 YAML entry that set the run, not the algorithm (each algorithm adds its own)
+RUN_SETTINGS = (
+    "n_envs",
+    "n_timesteps",
+    "env_kwargs",
+    "residual_env_kwargs",
+    "residual_overrides",
+    "policy_kwargs",
+    "eval_every",
+    "eval_episodes",
+    "time_limit_s",
+)
+
+
+def save_model(model: Any, path: Path) -> Path:
+    """``model.save`` (an SB3 model) to a temporary file beside ``path``, then renamed: never half a zip.
+
+    :param model: the model.
+    :param path: the ``.zip`` to write.
+    """
+    with atomic_path(path) as tmp:
+        model.save(str(tmp))
+    return path
+
+
+def shipped_path(name: str) -> Path | None:
+    """The shipped checkpoint ``baselines/checkpoints/NAME.zip``, or ``None`` when ``name`` is a
+    path or names none.
+
+    :param name: a shipped checkpoint's name, or anything else.
+    """
+    shipped = SHIPPED_CHECKPOINTS / f"{name}.zip"
+    return shipped if "/" not in name and shipped.is_file() else None
 
 
 def scenario_robots(scenario: str) -> int:

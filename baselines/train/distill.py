@@ -48,6 +48,7 @@ import numpy as np
 
 from baselines.policies import SB3Policy, read_checkpoint_meta
 from baselines.train.common import (
+    RUN_SETTINGS,
     RunInfo,
     TimeBudget,
     Validator,
@@ -55,10 +56,11 @@ from baselines.train.common import (
     checkpoint_metadata,
     load_entry,
     parse_policy_kwargs,
+    save_model,
     scenario_robots,
+    shipped_path,
 )
 from baselines.train.spec import EvalSpec, RunSpec
-from mm_envs._io import atomic_path
 from mm_envs.core._extras import require
 from mm_envs.core.domain import load_scenario
 from mm_envs.envs.config import EnvConfig, same_option
@@ -73,15 +75,7 @@ __all__ = ["SETTINGS", "TeacherSet", "bay_turn", "bay_target", "slot_teachers", 
 
 #: the keys of a ``dagger.yml`` entry
 SETTINGS = (
-    "n_envs",
-    "n_timesteps",
-    "env_kwargs",
-    "residual_env_kwargs",
-    "residual_overrides",
-    "policy_kwargs",
-    "eval_every",
-    "eval_episodes",
-    "time_limit_s",
+    *RUN_SETTINGS,
     "teachers",
     "specialist",
     "specialist_workers",
@@ -137,17 +131,10 @@ def _suite_dir(suite: str) -> str:
     return suite.replace("[", "_").replace("]", "").replace(",", "_")
 
 
-#: the package's shipped checkpoints: a teacher may name one without its path
-SHIPPED_CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
-
-
 def _checkpoint(teacher: str) -> Path | None:
     """A teacher that is a checkpoint: a ``.zip`` path, or the name of a shipped one
     (``baselines/checkpoints/NAME.zip``); ``None`` for a suite (a specialist the run trains)."""
-    if teacher.endswith(".zip"):
-        return Path(teacher)
-    shipped = SHIPPED_CHECKPOINTS / f"{teacher}.zip"
-    return shipped if "/" not in teacher and shipped.is_file() else None
+    return Path(teacher) if teacher.endswith(".zip") else shipped_path(teacher)
 
 
 def _is_path(teacher: str) -> bool:
@@ -488,12 +475,6 @@ class TeacherSet(Policy):
         return act
 
 
-def _save(model: Any, path: Path) -> Path:
-    with atomic_path(path) as tmp:
-        model.save(str(tmp))
-    return path
-
-
 def train_dagger(spec: RunSpec, hp: dict[str, Any], env_kwargs: dict[str, Any], t_start: float) -> Path:
     """Run both stages of a DAgger run; returns ``OUT/model.zip``.
 
@@ -586,7 +567,7 @@ def train_dagger(spec: RunSpec, hp: dict[str, Any], env_kwargs: dict[str, Any], 
     def validate() -> None:
         pol = SB3Policy.from_model(model, meta, name=f"{steps}_steps")
         validator.validate(
-            pol, steps, {"timesteps": steps, "rounds": rounds}, lambda: _save(model, out / "best_model.zip")
+            pol, steps, {"timesteps": steps, "rounds": rounds}, lambda: save_model(model, out / "best_model.zip")
         )
 
     stopped = False
@@ -632,7 +613,7 @@ def train_dagger(spec: RunSpec, hp: dict[str, Any], env_kwargs: dict[str, Any], 
         losses.append(float(loss.detach()))
         if spec.checkpoint_every > 0 and steps // spec.checkpoint_every > (steps - collected) // spec.checkpoint_every:
             (out / "checkpoints").mkdir(exist_ok=True)  # the student after a round that passed a multiple
-            _save(model, out / "checkpoints" / f"dagger_{steps}_steps.zip")
+            save_model(model, out / "checkpoints" / f"dagger_{steps}_steps.zip")
         if spec.verbose:
             print(
                 f"round {rounds}: {steps} agent steps, beta {beta:.3f}, robots parked {parked_share[-1]:.2f}, "
@@ -641,7 +622,7 @@ def train_dagger(spec: RunSpec, hp: dict[str, Any], env_kwargs: dict[str, Any], 
             )
     if validator.every > 0 and (not validator.evaluations or validator.evaluations[-1]["timesteps"] != steps):
         validate()  # the last student is validated too, so the run keeps the best of all
-    path = _save(model, out / "model.zip")
+    path = save_model(model, out / "model.zip")
     venv.close()
     children = os.times()
     info.finish(

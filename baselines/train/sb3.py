@@ -36,6 +36,7 @@ import numpy as np
 
 from baselines.policies import SB3Policy, read_checkpoint_meta
 from baselines.train.common import (
+    RUN_SETTINGS,
     Backend,
     RunInfo,
     TimeBudget,
@@ -46,11 +47,12 @@ from baselines.train.common import (
     parse_policy_kwargs,
     resolve_limits,
     resolve_shaping_gamma,
+    save_model,
+    shipped_path,
     training_progress,
 )
 from baselines.train.distill import train_dagger
 from baselines.train.spec import DEFAULT_ENV, RunSpec, merge_hyperparams
-from mm_envs._io import atomic_path
 from mm_envs.core._extras import require
 from mm_envs.envs.config import EnvConfig, same_option
 from mm_envs.eval.suites import suite_family, suite_robots
@@ -63,21 +65,7 @@ _adapters = require("mm_envs.rl.sb3", "rl", "training with stable-baselines3")
 __all__ = ["Sb3Backend", "load_hyperparams", "resolve_hyperparams", "shipped_checkpoint", "warm_start"]
 
 # keys of an entry that are not keywords of the SB3 algorithm
-_ENV_SETTINGS = (
-    "n_envs",
-    "n_timesteps",
-    "policy",
-    "env_kwargs",
-    "residual_env_kwargs",
-    "residual_overrides",
-    "policy_kwargs",
-    "eval_every",
-    "eval_episodes",
-    "time_limit_s",
-    "warm_start",
-)
-# the package's shipped checkpoints: a YAML ``warm_start`` may name one without its path
-SHIPPED_CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
+_ENV_SETTINGS = (*RUN_SETTINGS, "policy", "warm_start")
 # scenario of an env id's validation episodes (the id's own; mm_parking_v1 takes env_kwargs')
 _EVAL_SCENARIO = {"MMParkingRandom-v1": "random1", "MMParking-v1": "scenario1", "mm_parking_v1": "scenario1"}
 
@@ -129,7 +117,7 @@ class _Validation(_callbacks.BaseCallback):
             n = int(self.num_timesteps)
             pol = SB3Policy.from_model(self.model, self.meta, name=f"{n}_steps")
             ev = self.validator.validate(
-                pol, n, {"timesteps": n}, lambda: _save(self.model, self.validator.out / "best_model.zip")
+                pol, n, {"timesteps": n}, lambda: save_model(self.model, self.validator.out / "best_model.zip")
             )
             self.logger.record("eval/success_rate", ev["success_rate"])
             self.logger.record("eval/violation_rate", ev["violation_rate"])
@@ -147,15 +135,8 @@ class _Checkpoints(_callbacks.BaseCallback):
     def _on_step(self) -> bool:
         if self.n_calls % self.every == 0:
             self.directory.mkdir(parents=True, exist_ok=True)
-            _save(self.model, self.directory / f"{self.prefix}_{self.num_timesteps}_steps.zip")
+            save_model(self.model, self.directory / f"{self.prefix}_{self.num_timesteps}_steps.zip")
         return True
-
-
-def _save(model: Any, path: Path) -> Path:
-    """``model.save`` to a temporary file beside ``path``, then renamed: never half a zip."""
-    with atomic_path(path) as tmp:
-        model.save(str(tmp))
-    return path
 
 
 class _TimeLimit(_callbacks.BaseCallback):
@@ -272,7 +253,7 @@ class Sb3Backend(Backend):
         except KeyboardInterrupt:  # Ctrl-C: keep what was learnt, then stop as asked
             interrupted = True
         wall = time.time() - t0
-        path = _save(model, out / self.artifacts[1])
+        path = save_model(model, out / self.artifacts[1])
         figures = {
             "total_timesteps": model.num_timesteps,
             "wall_time_s": round(wall, 1),
@@ -340,8 +321,8 @@ def shipped_checkpoint(name: str) -> str:
 
     :param name: a shipped checkpoint's name, or a path.
     """
-    shipped = SHIPPED_CHECKPOINTS / f"{name}.zip"
-    return str(shipped) if "/" not in name and shipped.is_file() else name
+    shipped = shipped_path(name)
+    return name if shipped is None else str(shipped)
 
 
 def _warm_start_source(spec: RunSpec, env_id: str, env_kwargs: dict[str, Any], flag: str = "--warm-start") -> Any:
