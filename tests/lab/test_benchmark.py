@@ -4,8 +4,8 @@ policies, configurations of seeds, side-by-side renders, and the policy contract
 from __future__ import annotations
 
 import json
-import zipfile
 import shutil
+import zipfile
 from pathlib import Path
 
 import numpy as np
