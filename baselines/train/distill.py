@@ -240,7 +240,10 @@ def train_specialists(spec: RunSpec, hp: dict[str, Any], suites: list[str], budg
                     other.kill()
                     other_log.close()
                 tail = (root / f"{_suite_dir(suite)}.log").read_text().strip().splitlines()[-3:]
-                raise RuntimeError(f"the specialist of {suite} failed (exit {proc.returncode}): {' | '.join(tail)}")
+                raise ValueError(
+                    f"dagger.yml teachers: the specialist of {suite} stopped (exit {proc.returncode}; "
+                    f"{root / (_suite_dir(suite) + '.log')}): {' | '.join(tail)}"
+                )
             done[suite] = out
     cpu = 0.0
     kept = {}

@@ -244,3 +244,12 @@ def test_the_teacher_set_drives_each_agent_as_its_bays_teacher() -> None:
             want = l1(turned)
             got = got[0::4]
         np.testing.assert_allclose(got, want, atol=1e-6)
+
+
+def test_a_specialist_that_stops_is_one_line_naming_it_and_its_log(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "d"
+    hp = ['teachers.random1=["random1"]', "specialist.learning_rate=-1"]
+    assert main(["train", "--quick", "--algo", "dagger", "--no-progress", "--hyperparams", *hp, "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the specialist of random1 stopped (exit 2" in err[0] and "Invalid learning rate" in err[0]
+    assert str(out / "specialists" / "random1.log") in err[0]

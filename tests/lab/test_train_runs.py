@@ -101,3 +101,17 @@ def test_a_bad_hyperparameter_is_one_line_naming_it(tmp_path: Path, capsys, item
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err and err.count("\n") == 1, err
     assert not (tmp_path / "run" / "run_spec.json").exists()
+
+
+def test_python_m_baselines_train_reports_a_mistake_in_one_line_with_exit_code_2(tmp_path: Path) -> None:
+    """The module entry is the CLI's twin (it trains the specialists of --algo dagger): a value SB3
+    refuses is one line naming it, not a traceback."""
+    import subprocess
+    import sys
+
+    argv = ["--algo", "sac", "--quick", "--out", str(tmp_path / "x"), "--hyperparams", "learning_rate=-1"]
+    proc = subprocess.run([sys.executable, "-m", "baselines.train", *argv], capture_output=True, text=True)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert lines[-1].startswith("python -m baselines.train: error: hyperparameters of SAC")
+    assert "Traceback" not in proc.stderr
