@@ -112,7 +112,7 @@ def test_a_sweep_file_reports_every_problem_with_its_key_path(tmp_path: Path) ->
     msg = str(err.value)
     for part in (
         "bogus: unknown key",
-        "algo: 'masac' is not one of ['ppo', 'sac'] (backend sb3)",
+        "algo: 'masac' is not one of ['ppo', 'sac', 'dagger'] (backend sb3)",
         "name: 'a b' must be",
         "seeds[2]: -1 is not an integer >= 0",
         "seeds: [0, 0, -1] repeats a seed",
