@@ -36,7 +36,7 @@ from baselines.train.spec import ALGOS, RunSpec
 from mm_envs._io import atomic_path, write_text
 from mm_envs.core._extras import require
 from mm_envs.core.generate import family_of
-from mm_envs.envs.config import EnvConfig
+from mm_envs.envs.config import EnvConfig, same_option
 from mm_envs.envs.curriculum import CURRICULA, StartCurriculum
 from mm_envs.eval import LyapunovPolicy, evaluate, suite_family, suite_layouts, suite_options, suite_starts
 from mm_envs.eval.policy import import_attr
@@ -54,6 +54,7 @@ __all__ = [
     "activation",
     "check_settings",
     "checkpoint_metadata",
+    "contract_differences",
     "load_entry",
     "make_curriculum",
     "parse_policy_kwargs",
@@ -80,6 +81,24 @@ RUN_SETTINGS = (
     "eval_episodes",
     "time_limit_s",
 )
+
+
+def contract_differences(meta: Any, env_kwargs: dict[str, Any], where: str) -> list[str]:
+    """The policy options in which a checkpoint's training env differs from a run's env, but for
+    the neighbour layout (``neighbour_slots``: a single-robot policy reads the first entries of a
+    multi-robot observation), each as ``"key: theirs there, ours here"``.
+
+    :param meta: the checkpoint's :class:`~baselines.policies.CheckpointMeta`.
+    :param env_kwargs: the run's env keywords (the scenario left out).
+    :param where: the run's options, for messages.
+    """
+    theirs = EnvConfig(action_mode=meta.action_mode, **meta.options).policy_contract()
+    ours = EnvConfig.from_kwargs(where, **{k: v for k, v in env_kwargs.items() if k != "scenario"}).policy_contract()
+    return [
+        f"{k}: {theirs[k]!r} there, {ours[k]!r} here"
+        for k in theirs
+        if k != "neighbour_slots" and not same_option(theirs[k], ours[k])
+    ]
 
 
 def save_model(model: Any, path: Path) -> Path:

@@ -54,6 +54,7 @@ from baselines.train.common import (
     Validator,
     check_settings,
     checkpoint_metadata,
+    contract_differences,
     load_entry,
     parse_policy_kwargs,
     save_model,
@@ -71,7 +72,16 @@ torch = require("torch", "rl", "training with stable-baselines3")
 _sb3 = require("stable_baselines3", "rl", "training with stable-baselines3")
 _adapters = require("mm_envs.rl.sb3", "rl", "training with stable-baselines3")
 
-__all__ = ["SETTINGS", "TeacherSet", "bay_turn", "bay_target", "slot_teachers", "specialist_spec", "train_dagger"]
+__all__ = [
+    "SETTINGS",
+    "TeacherSet",
+    "bay_turn",
+    "bay_target",
+    "slot_teachers",
+    "specialist_spec",
+    "teacher_actions",
+    "train_dagger",
+]
 
 #: the keys of a ``dagger.yml`` entry
 SETTINGS = (
@@ -262,13 +272,7 @@ def _load_teacher(path: Path, env_kwargs: dict[str, Any], own: int, where: str) 
         raise ValueError(f"{where} {str(path)!r}: the checkpoint carries no training metadata")
     if meta.algo not in (None, "sac"):
         raise ValueError(f"{where} {str(path)!r}: a {meta.algo.upper()} checkpoint; the teachers are SAC policies")
-    theirs = EnvConfig(action_mode=meta.action_mode, **meta.options).policy_contract()
-    ours = EnvConfig.from_kwargs(where, **{k: v for k, v in env_kwargs.items() if k != "scenario"}).policy_contract()
-    differ = [
-        f"{k}: {theirs[k]!r} there, {ours[k]!r} here"
-        for k in theirs
-        if k != "neighbour_slots" and not same_option(theirs[k], ours[k])
-    ]
+    differ = contract_differences(meta, env_kwargs, where)
     if differ:
         raise ValueError(f"{where} {str(path)!r}: its policy options differ from the student's ({'; '.join(differ)})")
     model = _sb3.SAC.load(str(path), device="cpu")
@@ -373,6 +377,21 @@ def _turns(table: dict[str, list[str]], scenarios: list[str], where: str) -> dic
     return turns
 
 
+def teacher_actions(model: Any, layout: Any, obs: np.ndarray, phi: float) -> np.ndarray:
+    """A teacher's deterministic actions (B, 4) in [-1, 1] (SAC's squashed space) for agents whose
+    bay the turn ``phi`` maps onto the teacher's: it reads their own features, turned
+    (:meth:`~mm_envs.envs.records.ObservationLayout.rotate_world`) unless ``phi`` is 0.
+
+    :param model: the teacher's SAC model.
+    :param layout: the agents' observation layout.
+    :param obs: their observations (B, >= own_size).
+    :param phi: the turn [rad].
+    """
+    x = layout.rotate_world(obs, phi) if phi else obs[:, : layout.own_size]
+    with torch.no_grad():
+        return model.policy.actor(torch.as_tensor(x), deterministic=True).numpy()
+
+
 def bay_target(obs: np.ndarray, layout: Any, width: float, height: float) -> np.ndarray:
     """The target (p1, p2, p3) (B, 3) of each agent, read back from its own features: the heading
     th1 from ``pose``, p3 = th1 - (th1 - p3) from ``angle_errors``, and the target position as
@@ -469,12 +488,10 @@ class TeacherSet(Policy):
                 f"{self.name}: an agent's target {tg[bad][0].round(3).tolist()} is no bay of the teachers'"
             )
         act = np.zeros((len(obs), 4), dtype=np.float32)
-        with torch.no_grad():
-            for k in np.unique(which):
-                idx = np.flatnonzero(which == k)
-                _, t, phi = self.bays[k]
-                x = self.layout.rotate_world(obs[idx], phi) if phi else obs[idx, : self.layout.own_size]
-                act[idx] = self.models[t].policy.actor(torch.as_tensor(x), deterministic=True).numpy()
+        for k in np.unique(which):
+            idx = np.flatnonzero(which == k)
+            _, t, phi = self.bays[k]
+            act[idx] = teacher_actions(self.models[t], self.layout, obs[idx], phi)
         return act
 
 
@@ -557,10 +574,8 @@ def train_dagger(spec: RunSpec, hp: dict[str, Any], env_kwargs: dict[str, Any], 
     def labels(o: np.ndarray) -> np.ndarray:
         """The teachers' deterministic actions in [-1, 1] (SAC's squashed space), slot by slot."""
         a = np.zeros((o.shape[0], 4), dtype=np.float32)
-        with torch.no_grad():
-            for t, phi, idx in groups:
-                x = layout.rotate_world(o[idx], phi) if phi else o[idx, :own]
-                a[idx] = teachers[t].policy.actor(torch.as_tensor(x), deterministic=True).numpy()
+        for t, phi, idx in groups:
+            a[idx] = teacher_actions(teachers[t], layout, o[idx], phi)
         return a
 
     def student(o: np.ndarray) -> np.ndarray:

@@ -42,6 +42,7 @@ from baselines.train.common import (
     TimeBudget,
     Validator,
     checkpoint_metadata,
+    contract_differences,
     load_entry,
     make_curriculum,
     parse_policy_kwargs,
@@ -54,7 +55,7 @@ from baselines.train.common import (
 from baselines.train.distill import train_dagger
 from baselines.train.spec import DEFAULT_ENV, RunSpec, merge_hyperparams
 from mm_envs.core._extras import require
-from mm_envs.envs.config import EnvConfig, same_option
+from mm_envs.envs.config import EnvConfig
 from mm_envs.eval.suites import suite_family, suite_robots
 
 torch = require("torch", "rl", "training with stable-baselines3")
@@ -336,12 +337,7 @@ def _warm_start_source(spec: RunSpec, env_id: str, env_kwargs: dict[str, Any], f
         raise ValueError(f"{where}: the checkpoint carries no training metadata, so its policy options are unknown")
     if meta.algo is not None and meta.algo != spec.algo:
         raise ValueError(f"{where}: a {meta.algo.upper()} checkpoint; this run trains {spec.algo.upper()}")
-    theirs = EnvConfig(action_mode=meta.action_mode, **meta.options)
-    ours = EnvConfig.from_kwargs(where, **{k: v for k, v in env_kwargs.items() if k != "scenario"})
-    a, b = theirs.policy_contract(), ours.policy_contract()
-    differ = [
-        f"{k}: {a[k]!r} there, {b[k]!r} here" for k in a if k != "neighbour_slots" and not same_option(a[k], b[k])
-    ]
+    differ = contract_differences(meta, env_kwargs, where)
     if differ:
         raise ValueError(
             f"{where}: its policy options differ from this run's in more than the neighbours ({'; '.join(differ)})"
@@ -351,6 +347,7 @@ def _warm_start_source(spec: RunSpec, env_id: str, env_kwargs: dict[str, Any], f
         source = cls.load(path, device="cpu")
     except Exception as exc:  # a zip of another algorithm or no SB3 checkpoint at all
         raise ValueError(f"{where}: not a {spec.algo.upper()} checkpoint ({type(exc).__name__}: {exc})") from None
+    ours = EnvConfig.from_kwargs(where, **{k: v for k, v in env_kwargs.items() if k != "scenario"})
     own = ours.observation_layout(1).own_size  # the own features do not depend on the robot count
     have = int(source.observation_space.shape[0])
     if have != own:
