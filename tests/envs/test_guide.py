@@ -166,3 +166,50 @@ def test_guide_observation_env_passes_gymnasium_check_env() -> None:
     check_env(env.unwrapped, skip_render_check=True)
     with pytest.raises(TypeError, match="observe_guide"):
         EnvConfig(scenario="random1", observe_guide=1)
+
+
+def _random4_mm1_guide(inflation: float | None) -> GuideField:
+    return GuideField(load_scenario("random4").subset(["mm1"]), inflation)
+
+
+def test_guide_inflation_closes_the_gap_behind_a_random4_bay() -> None:
+    """random4's bay lines end 1.7 m from the wall behind the target: at the default
+    inflation (0.7 m) the guide's shortest path from above the bay runs down that gap, where
+    the trained policies stop; from 0.85 m on the gap is closed and the path goes round by
+    the bay mouth."""
+    sc = load_scenario("random4").subset(["mm1"])
+    target = np.array(sc.robots[0].target.end_effector)
+    a1, b1, a2, b2 = sc.robots[0].bay[0]  # (a1, b1) the mouth end, (a2, b2) the inner end
+    above = np.array([26.5, 19.0])  # beside the wall, above the bay
+    mouth = np.linalg.norm(above - (a1, b1)) + np.linalg.norm(np.array([a1, b1]) - target)
+    default, closed = _random4_mm1_guide(None), _random4_mm1_guide(0.9)
+    assert default.inflation == pytest.approx(0.7)
+    assert default(0, *above) < np.linalg.norm(above - target) + 1.0  # straight down the gap
+    assert closed(0, *above) >= mouth - 2.0 * closed.inflation  # round by the mouth
+    # inside the bay and at the target nothing changes
+    assert closed(0, 24.0, 14.0) == pytest.approx(default(0, 24.0, 14.0))
+    assert closed(0, *target) < closed.h
+
+
+def test_guide_inflation_that_encloses_a_target_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"guide_inflation=5: no free node .* robot mm1's target"):
+        _random4_mm1_guide(5.0)
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.5, math.nan, math.inf, True, "0.9"])
+def test_guide_inflation_must_be_a_positive_distance(bad: object) -> None:
+    with pytest.raises(ValueError, match="guide_inflation must be None or a distance"):
+        EnvConfig(scenario="random1", guide_inflation=bad)
+
+
+def test_the_env_builds_its_guide_with_the_configured_inflation() -> None:
+    cfg = EnvConfig(
+        scenario="random4",
+        robots=("mm1",),
+        action_mode="residual",
+        guide_inflation=0.9,
+        reward_weights={"guide": 1.0},
+    )
+    task = ParkingTask(cfg, 2)
+    assert task.guide(0, 26.5, 19.0) == pytest.approx(_random4_mm1_guide(0.9)(0, 26.5, 19.0))
+    assert cfg.policy_contract()["guide_inflation"] == 0.9
