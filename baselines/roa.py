@@ -15,7 +15,7 @@ the env's own episode ends, default options: 60 s, parked robots frozen, a viola
 the episode), and the chosen robot's ending is classified (:data:`OUTCOMES`):
 
 * ``parked`` (with its time to park), then the failure modes of
-  :func:`mm_envs.core.parking.end_modes`: ``behind a bay wall``, ``at target, posture
+  :func:`mm_envs.core.parking.end_modes`: ``behind a bay wall``, ``past a bay wall's end``, ``at target, posture
   off``, ``heading wound``, ``blocked by another robot``, ``timeout`` (its "elsewhere":
   stopped or still moving at the time limit), ``violation:<family>``;
 * ``ended by another robot``: another robot's violation ended the episode first.
@@ -76,6 +76,7 @@ __all__ = ["OUTCOMES", "RoaMap", "describe_outcomes", "roa_batch", "roa_map", "r
 OUTCOMES: tuple[str, ...] = (
     "parked",
     "behind a bay wall",
+    "past a bay wall's end",
     "at target, posture off",
     "heading wound",
     "blocked by another robot",
@@ -307,6 +308,7 @@ def _colors() -> dict[str, Any]:
     base = {
         "parked": (0.17, 0.63, 0.17),
         "behind a bay wall": (0.84, 0.15, 0.16),
+        "past a bay wall's end": (0.94, 0.5, 0.75),
         "at target, posture off": (1.0, 0.73, 0.47),
         "heading wound": (0.58, 0.4, 0.74),
         "blocked by another robot": (0.55, 0.34, 0.29),

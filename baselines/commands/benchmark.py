@@ -82,7 +82,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--failure-modes",
         action="store_true",
         help="also count how each robot's episode ended (parked, violation, posture off, heading wound, "
-        "behind a bay wall, elsewhere)",
+        "behind a bay wall, past a bay wall's end, elsewhere)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(

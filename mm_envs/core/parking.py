@@ -38,6 +38,7 @@ __all__ = [
     "Tolerances",
     "angle_error",
     "behind_bay_wall",
+    "past_bay_wall_end",
     "blocked_pairs",
     "end_modes",
     "parked_mask",
@@ -136,6 +137,7 @@ END_MODES = (
     "heading wound",
     "blocked by another robot",
     "behind a bay wall",
+    "past a bay wall's end",
     "elsewhere",
 )
 
@@ -205,6 +207,29 @@ def behind_bay_wall(p: np.ndarray, target: np.ndarray, bay: tuple[tuple[float, f
     return False
 
 
+def past_bay_wall_end(
+    p: np.ndarray, target: np.ndarray, bay: tuple[tuple[float, float, float, float], ...], reach: float
+) -> bool:
+    """The point ``p`` (2,) lies past the inner end (the end nearer the ``target`` (2,)) of
+    one of the ``bay`` lines, on the line's outer side (away from the target), within
+    ``reach`` [m] of that end: the gap between a bay line and the wall behind its target,
+    which L draws the end effector into from outside the bay."""
+    for a1, b1, a2, b2 in bay:
+        inner, outer = np.array([a1, b1]), np.array([a2, b2])
+        if np.linalg.norm(outer - target) < np.linalg.norm(inner - target):
+            inner, outer = outer, inner
+        d = inner - outer
+        ll = float(d @ d)
+        if ll == 0.0:
+            continue
+        t = float((p - outer) @ d) / ll
+        side_p = d[0] * (p[1] - outer[1]) - d[1] * (p[0] - outer[0])
+        side_t = d[0] * (target[1] - outer[1]) - d[1] * (target[0] - outer[0])
+        if t > 1.0 and side_p * side_t < 0.0 and float(np.linalg.norm(p - inner)) <= reach:
+            return True
+    return False
+
+
 def end_modes(
     scenario: Scenario,
     x: np.ndarray,
@@ -226,6 +251,10 @@ def end_modes(
       each other's nearest obstacle (:func:`blocked_pairs`);
     * ``behind a bay wall``: the end effector on the outer side of one of its bay lines,
       within the line's extent (where L has a local minimum);
+    * ``past a bay wall's end``: the end effector past the inner end of one of its bay
+      lines, on its outer side, within a platform length of that end
+      (:func:`past_bay_wall_end`: the gap between the line and the wall behind the target,
+      such as random4's, where L has another);
     * ``elsewhere``: anything else (typically still moving at the time limit).
 
     :param scenario: the scenario.
@@ -257,6 +286,8 @@ def end_modes(
                 modes.append("blocked by another robot")
             elif behind_bay_wall(x[k, i, :2], target[i, :2], robot.bay):
                 modes.append("behind a bay wall")
+            elif past_bay_wall_end(x[k, i, :2], target[i, :2], robot.bay, scenario.robot.platform_length):
+                modes.append("past a bay wall's end")
             else:
                 modes.append("elsewhere")
         out.append(modes)

@@ -24,7 +24,8 @@
   episodes);
 * ``end_modes`` (``failure_modes``): how each robot's episode ended, counted by mode
   (:func:`mm_envs.core.parking.end_modes`: parked, violation by family, at target with
-  the posture off, heading wound, blocked by another robot, behind a bay wall, elsewhere).
+  the posture off, heading wound, blocked by another robot, behind a bay wall, past a bay
+  wall's end, elsewhere).
 """
 
 from __future__ import annotations

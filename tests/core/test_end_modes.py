@@ -56,3 +56,26 @@ def test_single_robot_episodes_are_never_blocked() -> None:
     x = sc.initial_state()[None].copy()
     x[..., 5:] = 0.0
     assert end_modes(sc, x, np.zeros((1, 1), bool), -np.ones((1, 1), int))[0] != ["blocked by another robot"]
+
+
+def _one_robot_at(sc, end_effector: tuple[float, float]) -> list[str]:
+    x = sc.initial_state()[None].copy()
+    x[..., 5:] = 0.0
+    x[0, 0, :2] = end_effector
+    x[0, 0, 2] = sc.robots[0].target.angles[0]  # heading at its target's: not wound
+    return end_modes(sc, x, np.zeros((1, 1), bool), -np.ones((1, 1), int))[0]
+
+
+def test_the_gap_between_a_bay_line_and_the_wall_behind_the_target() -> None:
+    """random4's bay lines end 1.7 m short of the wall behind the target (mm1's at x = 26.3,
+    the wall at x = 28): an end effector stopped in that gap, above or below the bay, is
+    past a bay wall's end; inside the bay, behind a line within its extent, or far from
+    the end it is not."""
+    sc = mm_envs.load_scenario("random4").subset(["mm1"])
+    assert "past a bay wall's end" in END_MODES
+    assert _one_robot_at(sc, (27.1, 16.0)) == ["past a bay wall's end"]  # above the upper line's end
+    assert _one_robot_at(sc, (27.1, 11.5)) == ["past a bay wall's end"]  # below the lower one's
+    assert _one_robot_at(sc, (27.1, 14.9)) == ["elsewhere"]  # inside the bay, 0.9 m from the target
+    assert _one_robot_at(sc, (24.0, 16.6)) == ["behind a bay wall"]  # outside the line, within its extent
+    assert _one_robot_at(sc, (27.5, 17.6)) == ["elsewhere"]  # 2.4 m from the end: beyond a platform length
+    assert _one_robot_at(sc, (18.0, 16.0)) == ["elsewhere"]  # before the mouth end (the outer one)
