@@ -63,7 +63,14 @@ _sb3 = require("stable_baselines3", "rl", "training with stable-baselines3")
 _callbacks = require("stable_baselines3.common.callbacks", "rl", "training with stable-baselines3")
 _adapters = require("mm_envs.rl.sb3", "rl", "training with stable-baselines3")
 
-__all__ = ["Sb3Backend", "load_hyperparams", "resolve_hyperparams", "shipped_checkpoint", "warm_start"]
+__all__ = [
+    "Sb3Backend",
+    "load_hyperparams",
+    "residual_hyperparams",
+    "resolve_hyperparams",
+    "shipped_checkpoint",
+    "warm_start",
+]
 
 # keys of an entry that are not keywords of the SB3 algorithm
 _ENV_SETTINGS = (*RUN_SETTINGS, "policy", "warm_start")
@@ -101,6 +108,40 @@ def resolve_hyperparams(algo: str, env_id: str, residual: bool) -> dict[str, Any
         env_kwargs.update(residual_env)
     hp["env_kwargs"] = env_kwargs
     return hp
+
+
+def residual_hyperparams(overrides: dict[str, Any] | None, residual: bool, where: str) -> dict[str, Any]:
+    """``--hyperparams`` overrides in the form :func:`resolve_hyperparams` leaves an entry in: with
+    ``--residual``, ``residual_env_kwargs`` merged into ``env_kwargs`` (an explicit
+    ``env_kwargs`` key wins, as the YAML's ``env_kwargs`` loses to its ``residual_env_kwargs``
+    otherwise) and ``residual_overrides`` into the top level, so that an override of either takes
+    effect as the YAML's own do; without ``--residual`` they are refused (they would be ignored).
+
+    :param overrides: the nested overrides.
+    :param residual: a residual run.
+    :param where: the run's YAML entry, for messages.
+    """
+    out = dict(overrides or {})
+    residual_env = out.pop("residual_env_kwargs", None)
+    residual_top = out.pop("residual_overrides", None)
+    given = [
+        k for k, v in (("residual_env_kwargs", residual_env), ("residual_overrides", residual_top)) if v is not None
+    ]
+    if given and not residual:
+        raise ValueError(
+            f"hyperparams {given[0]}: {where}'s {given[0]} apply to --residual runs only, and this run is "
+            "--no-residual (override env_kwargs or the top-level keys instead)"
+        )
+    for key, value in (("residual_env_kwargs", residual_env), ("residual_overrides", residual_top)):
+        if value is not None and not isinstance(value, dict):
+            raise ValueError(f"hyperparams {key}: a mapping of keys to values, got {value!r}")
+    if residual_top:
+        if set(residual_top) & {"env_kwargs", "residual_env_kwargs", "residual_overrides"}:
+            raise ValueError(f"hyperparams residual_overrides may not set {sorted(residual_top)}")
+        out = merge_hyperparams(residual_top, out, where)
+    if residual_env:
+        out["env_kwargs"] = merge_hyperparams(residual_env, out.get("env_kwargs") or {}, f"{where} residual_env_kwargs")
+    return out
 
 
 class _Validation(_callbacks.BaseCallback):
@@ -190,9 +231,9 @@ class Sb3Backend(Backend):
         if spec.resume is not None and not Path(spec.resume).is_file():
             raise ValueError(f"resume (--resume): no such checkpoint file {spec.resume!r}")
         torch.set_num_threads(spec.torch_threads)
-        hp = merge_hyperparams(
-            resolve_hyperparams(algo, env_id, spec.residual), spec.hyperparams, f"{algo}.yml {env_id}"
-        )
+        where = f"{algo}.yml {env_id}"
+        overrides = residual_hyperparams(spec.hyperparams, spec.residual, where)
+        hp = merge_hyperparams(resolve_hyperparams(algo, env_id, spec.residual), overrides, where)
         if algo == "dagger":
             return self._train_dagger(spec.replace(env=env_id), hp, t_start)
         from_yaml = spec.warm_start is None and hp.get("warm_start") is not None
