@@ -173,11 +173,6 @@ class EnvConfig:
         carries: ``"off"`` (default, the paper's), ``"start"`` (shifted by 2 pi k into
         [p3 - pi, p3 + pi) at every reset) or ``"always"`` (also after every control
         interval). See docs/environments.md.
-    :param guide_inflation: [m] how far the guide grid keeps the end-effector paths from the
-        workspace walls, the fixed discs and the bay lines (:mod:`mm_envs.envs.guide`), so
-        that passages narrower than twice this are closed to the guide distance; ``None``
-        (default): half the platform width plus eps1. A positive number, below half the
-        smaller workspace side. See docs/environments.md, ``guide_inflation``.
     :param observe_guide: add the three ``guide`` features (the guide distance G_i and
         its descent direction, :mod:`mm_envs.envs.guide`) to each agent's observation.
     :param neighbour_slots: K, the number of neighbour blocks in each agent's observation:
@@ -269,8 +264,6 @@ class EnvConfig:
     random_start: bool | None = field(default=None, metadata={POLICY: False})
     observe_reference: bool = field(default=True, metadata={POLICY: True})
     observe_guide: bool = field(default=False, metadata={POLICY: True})
-    # what G_i means, so what the guide features observe (docs/environments.md, guide_inflation)
-    guide_inflation: float | None = field(default=None, metadata={POLICY: True})
     wrap_heading: str = field(default="off", metadata={POLICY: True})
     neighbour_slots: int | None = field(default=None, metadata={POLICY: True})
     safety_margin: float = field(default=0.1, metadata={POLICY: False})
@@ -409,11 +402,6 @@ class EnvConfig:
             if not isinstance(v, (bool, np.bool_)):
                 raise TypeError(f"{name} must be True or False, got {v!r}")
             object.__setattr__(self, name, bool(v))
-        g = self.guide_inflation
-        if g is not None:
-            if isinstance(g, bool) or not isinstance(g, numbers.Real) or not (math.isfinite(g) and g > 0.0):
-                raise ValueError(f"guide_inflation must be None or a distance [m], a finite number > 0, got {g!r}")
-            object.__setattr__(self, "guide_inflation", float(g))
         k = self.observe_obstacles
         if not _is_integer(k) or not (0 <= k <= MAX_OBSERVED_OBSTACLES):
             raise ValueError(f"observe_obstacles must be an integer in [0, {MAX_OBSERVED_OBSTACLES}], got {k!r}")

@@ -14,11 +14,9 @@ layout, beside the layout's generation):
 * a square grid of spacing ``h = max(0.2, max(width, height) / 512)`` [m] over the
   workspace, nodes at (k h, j h);
 * a node is blocked if it is within ``inflation`` [m] of a workspace wall, of the disc of
-  a fixed obstacle or of any bay line segment (every robot's); ``inflation`` is by default
-  half the platform width plus the platform's clearance eps1, so that the free nodes are
-  roughly those where the platform's centre line fits (``EnvConfig.guide_inflation`` sets
-  another: a larger one closes narrow passages, such as the gap between the inner end of
-  a bay line and the wall behind it, that a platform fits through but cannot park from);
+  a fixed obstacle or of any bay line segment (every robot's); ``inflation`` is half the
+  platform width plus the platform's clearance eps1, so that the free nodes are roughly
+  those where the platform's centre line fits;
 * Dijkstra over the 8-connected free nodes from the four nodes around the robot's
   target (seeded with their straight-line distances to it);
 * blocked nodes, and free nodes that cannot reach the target, then get the value of their
@@ -98,19 +96,16 @@ class GuideField:
     """The guide distance fields of every robot of a scenario.
 
     :param scenario: the :class:`~mm_envs.scenario.Scenario`.
-    :param inflation: [m] the clearance of the free nodes from walls, discs and bay lines;
-        ``None``: half the platform width plus eps1.
-    :raises ValueError: when the inflation leaves some robot's target no free node to reach it.
     :ivar values: (n, ny, nx) float64 node values [m].
     :ivar h: grid spacing [m].
     :ivar blocked: (ny, nx) bool, the blocked nodes.
     """
 
-    def __init__(self, scenario, inflation: float | None = None) -> None:
+    def __init__(self, scenario) -> None:
         ws = scenario.workspace
         geom = scenario.robot
         self.h = h = max(0.2, max(ws.width, ws.height) / 512.0)
-        self.inflation = 0.5 * geom.platform_width + geom.clearances[0] if inflation is None else float(inflation)
+        self.inflation = 0.5 * geom.platform_width + geom.clearances[0]
         segments = list(scenario.segments)
         obstacles = [(o.center, o.radius) for o in scenario.obstacles]
         self.blocked = _blocked(ws.width, ws.height, h, obstacles, segments, self.inflation)
@@ -127,12 +122,6 @@ class GuideField:
                 for kk in (k, k + 1):
                     d[jj, kk] = math.hypot(px - kk * h, py - jj * h)
             _dijkstra(d, ~self.blocked, h)
-            if not (np.isfinite(d) & ~self.blocked).any():
-                raise ValueError(
-                    f"guide_inflation={self.inflation:g}: no free node of the guide grid reaches robot {r.name}'s "
-                    f"target {tuple(r.target.end_effector)} in {scenario.name!r} (each is within {self.inflation:g} m "
-                    "of a wall, a disc or a bay line); use a smaller guide_inflation"
-                )
             # blocked / unreachable nodes from the reachable ones (which keep their values:
             # no shortcut through a wall)
             _dijkstra(d, everywhere, h)

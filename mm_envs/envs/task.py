@@ -378,7 +378,7 @@ class ParkingTask:
         assert self.family is not None
         sc = self._robots_of(self.family.scenario(layout_seed))
         world_records(self.config, sc)
-        return sc, (GuideField(sc, self.config.guide_inflation) if self.guided else None)
+        return sc, (GuideField(sc) if self.guided else None)
 
     def _capacity(self, scenario: Scenario) -> tuple[int, int]:
         """The largest parameter and norm records of the family's layouts: ``scenario``'s, with
@@ -564,7 +564,7 @@ class ParkingTask:
         self.L_prev = np.zeros((B, n))
         self.G_prev = np.zeros((B, n))
         if self.guided:
-            guide = guide if guide is not None else GuideField(scenario, self.config.guide_inflation)
+            guide = guide if guide is not None else GuideField(scenario)
             if self.family is None:  # one row for every env (the kernels read row 0)
                 self._guide_values, self._guide_h = guide.values[None], guide.h
             else:  # a row per env, each env's layout's (set_layouts)

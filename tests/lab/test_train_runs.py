@@ -122,17 +122,17 @@ def test_an_override_of_the_residual_env_reaches_the_env(tmp_path: Path, capsys)
     as the YAML's own entries do; they used to be merged after the YAML's residual keys had been
     folded in, and were silently ignored."""
     out = tmp_path / "run"
-    extra = ["residual_env_kwargs.guide_inflation=0.9", "residual_env_kwargs.reward_weights.parking=7.0"]
+    extra = ["residual_env_kwargs.speed_guard=0.3", "residual_env_kwargs.reward_weights.parking=7.0"]
     assert main(["train", *TINY, *extra, "--out", str(out)]) == 0
     info = json.loads((out / "train_info.json").read_text())
     env = info["env_kwargs"]
-    assert env["guide_inflation"] == 0.9
+    assert env["speed_guard"] == 0.3
     # merged key by key into the YAML's reward weights
     assert env["reward_weights"]["parking"] == 7.0 and env["reward_weights"]["progress"] == 1.0
     both = ["residual_env_kwargs.action_deadband=0.2", "env_kwargs.action_deadband=0.3"]
     assert main(["train", *TINY, *both, "--out", str(tmp_path / "both")]) == 0
     assert json.loads((tmp_path / "both" / "train_info.json").read_text())["env_kwargs"]["action_deadband"] == 0.3
-    argv = ["train", *TINY, "residual_env_kwargs.guide_inflation=0.9", "--no-residual", "--out", str(tmp_path / "x")]
+    argv = ["train", *TINY, "residual_env_kwargs.speed_guard=0.3", "--no-residual", "--out", str(tmp_path / "x")]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "residual_env_kwargs" in err and "--no-residual" in err and "Traceback" not in err
