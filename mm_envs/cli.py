@@ -29,6 +29,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NoReturn
 
+from ._errors import loaded_user_errors
 from .commands import EXIT_OK, EXIT_USAGE, CommandError
 
 __all__ = ["COMMANDS", "Command", "CommandError", "build_parser", "main"]
@@ -170,19 +171,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
 
 def _is_user_error(exc: BaseException, cmd: Command) -> bool:
     """Whether ``exc`` is the user's input problem (one message, exit code 2) rather than a bug."""
-    if isinstance(exc, (CommandError, OSError, *cmd.user_errors)):
-        return True
-    # the package's own error types, looked up only if their modules were loaded (so an
-    # error path never imports numba): a bad scenario, a failed integration, a missing extra
-    kinds = [
-        getattr(sys.modules.get(m), n, None)
-        for m, n in (
-            ("mm_envs.scenario", "ScenarioError"),
-            ("mm_envs.core.integrator", "IntegrationError"),
-            ("mm_envs.core._extras", "MissingExtraError"),
-        )
-    ]
-    return isinstance(exc, tuple(k for k in kinds if k is not None))
+    return isinstance(exc, (CommandError, OSError, *cmd.user_errors, *loaded_user_errors()))
 
 
 def main(argv: Sequence[str] | None = None) -> int:

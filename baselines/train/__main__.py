@@ -8,25 +8,15 @@ import sys
 
 from baselines.train import __doc__ as _doc
 from baselines.train.cli import add_arguments, run
+from mm_envs._errors import loaded_user_errors
 
 parser = argparse.ArgumentParser(prog="python -m baselines.train", description=(_doc or "").split("\n\n")[0])
 add_arguments(parser)
 args = parser.parse_args()
 
-
-def _user_errors() -> tuple[type, ...]:
-    """A user's mistakes: bad values, missing files, and the package's own error types (looked up
-    only if their modules were loaded, as ``mm-envs`` does)."""
-    kinds = (
-        getattr(sys.modules.get(m), n, None)
-        for m, n in (("mm_envs.scenario", "ScenarioError"), ("mm_envs.core._extras", "MissingExtraError"))
-    )
-    return (ValueError, OSError, *(k for k in kinds if k is not None))
-
-
 try:
     sys.exit(run(args))
 except Exception as exc:
-    if isinstance(exc, _user_errors()):
+    if isinstance(exc, (ValueError, OSError, *loaded_user_errors())):
         parser.exit(2, f"{parser.prog}: error: {exc}\n")
     raise
