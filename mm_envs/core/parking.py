@@ -191,20 +191,28 @@ def blocked_pairs(scenario: Scenario, x: np.ndarray, free: np.ndarray, tolerance
     return blocked
 
 
-def behind_bay_wall(p: np.ndarray, target: np.ndarray, bay: tuple[tuple[float, float, float, float], ...]) -> bool:
-    """The point ``p`` (2,) lies on the other side of one of the ``bay`` lines than the
-    ``target`` (2,), within the line's extent."""
+def _across_bay_lines(p: np.ndarray, target: np.ndarray, bay: tuple[tuple[float, float, float, float], ...]):
+    """For each non-degenerate ``bay`` line whose outer side (away from the ``target`` (2,)) the
+    point ``p`` (2,) is on: (t, inner), with t the projection of ``p`` along the line from its
+    outer end (0) to its inner end (1; the end nearer the target) and ``inner`` that end."""
     for a1, b1, a2, b2 in bay:
-        d = np.array([a2 - a1, b2 - b1])
+        inner, outer = np.array([a1, b1]), np.array([a2, b2])
+        if np.linalg.norm(outer - target) < np.linalg.norm(inner - target):
+            inner, outer = outer, inner
+        d = inner - outer
         ll = float(d @ d)
         if ll == 0.0:
             continue
-        t = float((p - (a1, b1)) @ d) / ll
-        side_p = d[0] * (p[1] - b1) - d[1] * (p[0] - a1)
-        side_t = d[0] * (target[1] - b1) - d[1] * (target[0] - a1)
-        if 0.0 <= t <= 1.0 and side_p * side_t < 0.0:
-            return True
-    return False
+        side_p = d[0] * (p[1] - outer[1]) - d[1] * (p[0] - outer[0])
+        side_t = d[0] * (target[1] - outer[1]) - d[1] * (target[0] - outer[0])
+        if side_p * side_t < 0.0:
+            yield float((p - outer) @ d) / ll, inner
+
+
+def behind_bay_wall(p: np.ndarray, target: np.ndarray, bay: tuple[tuple[float, float, float, float], ...]) -> bool:
+    """The point ``p`` (2,) lies on the other side of one of the ``bay`` lines than the
+    ``target`` (2,), within the line's extent."""
+    return any(0.0 <= t <= 1.0 for t, _ in _across_bay_lines(p, target, bay))
 
 
 def past_bay_wall_end(
@@ -214,20 +222,7 @@ def past_bay_wall_end(
     one of the ``bay`` lines, on the line's outer side (away from the target), within
     ``reach`` [m] of that end: the gap between a bay line and the wall behind its target,
     which L draws the end effector into from outside the bay."""
-    for a1, b1, a2, b2 in bay:
-        inner, outer = np.array([a1, b1]), np.array([a2, b2])
-        if np.linalg.norm(outer - target) < np.linalg.norm(inner - target):
-            inner, outer = outer, inner
-        d = inner - outer
-        ll = float(d @ d)
-        if ll == 0.0:
-            continue
-        t = float((p - outer) @ d) / ll
-        side_p = d[0] * (p[1] - outer[1]) - d[1] * (p[0] - outer[0])
-        side_t = d[0] * (target[1] - outer[1]) - d[1] * (target[0] - outer[0])
-        if t > 1.0 and side_p * side_t < 0.0 and float(np.linalg.norm(p - inner)) <= reach:
-            return True
-    return False
+    return any(t > 1.0 and np.linalg.norm(p - inner) <= reach for t, inner in _across_bay_lines(p, target, bay))
 
 
 def end_modes(
