@@ -74,6 +74,8 @@ __all__ = [
 
 # keys of an entry that are not keywords of the SB3 algorithm
 _ENV_SETTINGS = (*RUN_SETTINGS, "policy", "warm_start")
+# the keys that set the env, which residual_overrides may not replace
+_ENV_KEYS = ("env_kwargs", "residual_env_kwargs", "residual_overrides")
 # scenario of an env id's validation episodes (the id's own; mm_parking_v1 takes env_kwargs')
 _EVAL_SCENARIO = {"MMParkingRandom-v1": "random1", "MMParking-v1": "scenario1", "mm_parking_v1": "scenario1"}
 
@@ -101,7 +103,7 @@ def resolve_hyperparams(algo: str, env_id: str, residual: bool) -> dict[str, Any
     residual_env = hp.pop("residual_env_kwargs", None) or {}
     env_kwargs = dict(hp.get("env_kwargs") or {})
     if residual:
-        unknown = sorted(set(overrides) & {"env_kwargs", "residual_env_kwargs", "residual_overrides"})
+        unknown = sorted(set(overrides) & set(_ENV_KEYS))
         if unknown:
             raise ValueError(f"{algo}.yml {env_id}: residual_overrides may not set {unknown}")
         hp.update(overrides)
@@ -122,25 +124,24 @@ def residual_hyperparams(overrides: dict[str, Any] | None, residual: bool, where
     :param where: the run's YAML entry, for messages.
     """
     out = dict(overrides or {})
-    residual_env = out.pop("residual_env_kwargs", None)
-    residual_top = out.pop("residual_overrides", None)
-    given = [
-        k for k, v in (("residual_env_kwargs", residual_env), ("residual_overrides", residual_top)) if v is not None
-    ]
-    if given and not residual:
-        raise ValueError(
-            f"hyperparams {given[0]}: {where}'s {given[0]} apply to --residual runs only, and this run is "
-            "--no-residual (override env_kwargs or the top-level keys instead)"
-        )
-    for key, value in (("residual_env_kwargs", residual_env), ("residual_overrides", residual_top)):
-        if value is not None and not isinstance(value, dict):
+    given = {k: out.pop(k) for k in ("residual_env_kwargs", "residual_overrides") if k in out}
+    for key, value in given.items():
+        if not residual:
+            raise ValueError(
+                f"hyperparams {key}: {where}'s {key} apply to --residual runs only, and this run is "
+                "--no-residual (override env_kwargs or the top-level keys instead)"
+            )
+        if not isinstance(value, dict):
             raise ValueError(f"hyperparams {key}: a mapping of keys to values, got {value!r}")
-    if residual_top:
-        if set(residual_top) & {"env_kwargs", "residual_env_kwargs", "residual_overrides"}:
-            raise ValueError(f"hyperparams residual_overrides may not set {sorted(residual_top)}")
-        out = merge_hyperparams(residual_top, out, where)
-    if residual_env:
-        out["env_kwargs"] = merge_hyperparams(residual_env, out.get("env_kwargs") or {}, f"{where} residual_env_kwargs")
+    top = given.get("residual_overrides") or {}
+    if set(top) & set(_ENV_KEYS):
+        raise ValueError(f"hyperparams residual_overrides may not set {sorted(set(top) & set(_ENV_KEYS))}")
+    out = merge_hyperparams(top, out, where)
+    if given.get("residual_env_kwargs"):
+        env = merge_hyperparams(
+            given["residual_env_kwargs"], out.get("env_kwargs") or {}, f"{where} residual_env_kwargs"
+        )
+        out["env_kwargs"] = env
     return out
 
 
