@@ -22,7 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--policy",
         default="lyapunov",
-        help="lyapunov (default), zero, random, or any policy the benchmark takes: lyapunov-wrapped, "
+        help="lyapunov (default), zero, random, or any policy the benchmark takes: lyapunov-wrapped, lyapunov-staged, "
         "lyapunov-held, an SB3 checkpoint .zip, a TorchRL policy .pt, an RLlib checkpoint directory, a callable "
         "module:attr (rl / marl / ray extras); a checkpoint is unpickled, which can run code stored in it: load only "
         "files you trust",

@@ -54,7 +54,21 @@ VIOLATIONS: tuple[str, ...] = (*FAMILIES, "integration")
 # --------------------------------------------------------------------------- scenario parameters
 
 # the parameter record P: a tuple of arrays, in this order
-P_GEOM, P_BOUNDS, P_TARGET, P_ZETA, P_GAINS, P_RHO, P_DELTA, P_OBSTACLES, P_SEGMENTS, P_COEF, P_MDT = range(11)
+(
+    P_GEOM,
+    P_BOUNDS,
+    P_TARGET,
+    P_ZETA,
+    P_GAINS,
+    P_RHO,
+    P_DELTA,
+    P_OBSTACLES,
+    P_SEGMENTS,
+    P_COEF,
+    P_MDT,
+    P_GOAL,
+    P_APPROACH,
+) = range(13)
 # P[P_GEOM] (8,)
 G_L0, G_L1, G_L2, G_R1, G_R2, G_R3, G_ETA1, G_ETA2 = range(8)
 G_RADII = G_R1  # r1, r2, r3 at G_RADII + m
@@ -69,6 +83,15 @@ O_X, O_Y, O_RADIUS = range(3)
 # P[P_MDT] (6, K): the bay segments as a structure of arrays (no division by |e_k|^2 in
 # the kernels, and their segment loop vectorises)
 MDT_A1, MDT_B1, MDT_EA, MDT_EB, MDT_Q1, MDT_Q2 = range(6)
+# P[P_GOAL] (n, 5) rows (p1, p2, p3, p4, p5) in the T_* columns: the posture each robot's L
+# attracts to, its target's unless an env stages an approach (docs/model.md, section 5)
+GOAL_SIZE = 5
+# P[P_APPROACH] (n, 14) rows: the approach waypoint's posture (A_WAYPOINT + 0..4, T_* order), then
+# the bay's three half-planes (A_PLANES + 3 k: (nx, ny, c), inside iff nx px + ny py >= c at the
+# platform centre: the mouth line, then the two bay lines); zeros where no approach is staged
+A_WAYPOINT = 0
+A_PLANES = 5
+APPROACH_SIZE = 14
 
 
 def center_coefficients(l0: float, l1: float, l2: float) -> np.ndarray:
@@ -103,6 +126,9 @@ def scenario_params(scenario: Scenario) -> tuple[np.ndarray, ...]:
       each robot's, then those of no robot)
     * ``P_COEF``: (3, 3) centre coefficients K of (2.2), see :mod:`mm_envs.core.kinematics`
     * ``P_MDT``: (6, K) rows (a1, b1, a2 - a1, b2 - b1, q_k1, q_k2) (``MDT_*``)
+    * ``P_GOAL``: (n, 5) the posture L attracts each robot to: here its target's (p1..p5)
+    * ``P_APPROACH``: (n, 14) the staged approach's records (``A_*``): zeros here, filled by
+      an env that stages one (:mod:`mm_envs.core.approach`)
     """
     cached = scenario.derived.get("params")
     if cached is not None:
@@ -127,9 +153,11 @@ def scenario_params(scenario: Scenario) -> tuple[np.ndarray, ...]:
     segments = np.array(scenario.segments, dtype=np.float64).reshape(-1, 4)
     coef = center_coefficients(g.platform_length, *g.link_lengths)
     mdt = np.array([[s[0], s[1], *segment_direction(*s)] for s in segments], dtype=np.float64).reshape(-1, 6).T
+    goal = target[:, :GOAL_SIZE]
+    approach = np.zeros((scenario.n_robots, APPROACH_SIZE))
     out = tuple(
         np.ascontiguousarray(a, dtype=np.float64)
-        for a in (geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt)
+        for a in (geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt, goal, approach)
     )
     for a in out:
         a.setflags(write=False)
@@ -177,7 +205,11 @@ def unpack_params(flat):
     coef = flat[o : o + 9].reshape((3, 3))
     o += 9
     mdt = flat[o : o + 6 * K].reshape((6, K))
-    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt
+    o += 6 * K
+    goal = flat[o : o + GOAL_SIZE * n].reshape((n, GOAL_SIZE))
+    o += GOAL_SIZE * n
+    approach = flat[o : o + APPROACH_SIZE * n].reshape((n, APPROACH_SIZE))
+    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt, goal, approach
 
 
 @njit(**JIT_NOALLOC)
@@ -213,7 +245,11 @@ def unpack_params_view(flat):
     coef = flat[o : o + 9].reshape((3, 3))
     o += 9
     mdt = flat[o : o + 6 * K].reshape((6, K))
-    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt
+    o += 6 * K
+    goal = flat[o : o + GOAL_SIZE * n].reshape((n, GOAL_SIZE))
+    o += GOAL_SIZE * n
+    approach = flat[o : o + APPROACH_SIZE * n].reshape((n, APPROACH_SIZE))
+    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt, goal, approach
 
 
 # the workspace of the Lyapunov kernel (mm_envs.core.lyapunov.make_workspace), a tuple in this order

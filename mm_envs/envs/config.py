@@ -247,6 +247,15 @@ class EnvConfig:
         layout), ``"heldout"`` (the held-out ones only: the benchmark's) or ``"all"``. A
         reset's ``options["layout_seed"]`` outside the split is refused. Without a family it
         has no effect. See docs/scenarios.md, Layout families in an environment.
+    :param approach_waypoint: d > 0 [m]: stage each robot's LbCS, first to a waypoint in
+        front of its bay's mouth (the target's angles, the platform centre d before the
+        mouth along p3), then to its target once the end effector is within 0.5 m of the
+        waypoint's (a robot that starts inside its bay starts with its target). It changes
+        the reference controller, so what a residual action means: a policy option. L_i
+        (``info["lyapunov"]``, the progress reward) is that of the current goal; the
+        interval of a switch counts its progress under the goal it began with. Every
+        robot's bay needs two lines. None (default): the paper's LbCS. See docs/model.md,
+        section 5.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})
@@ -290,6 +299,8 @@ class EnvConfig:
     integrator_rtol: float = field(default=DEFAULT_RTOL, metadata={POLICY: False})
     # layout families (docs/scenarios.md, Layout families in an environment)
     layout_split: str = field(default="train", metadata={POLICY: False})
+    # the staged approach (docs/model.md, section 5): it changes the reference controller
+    approach_waypoint: float | None = field(default=None, metadata={POLICY: True})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -431,6 +442,8 @@ class EnvConfig:
         object.__setattr__(self, "integrator_rtol", float(r))
         if self.layout_split not in LAYOUT_SPLITS:
             raise ValueError(f"layout_split must be one of {LAYOUT_SPLITS}, got {self.layout_split!r}")
+        if self.approach_waypoint is not None:
+            object.__setattr__(self, "approach_waypoint", _positive("approach_waypoint", self.approach_waypoint))
         if self.integrator_rtol != DEFAULT_RTOL and self.action_mode != "residual":
             raise ValueError(
                 f"integrator_rtol={self.integrator_rtol:g} needs action_mode='residual': acceleration mode has "
@@ -542,6 +555,7 @@ def physics_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, 
     cfg[R.CFG_NEIGHBOUR_SLOTS] = float(layout.neighbour_blocks)
     cfg[R.CFG_OBSERVE_TARGET] = 1.0 if config.observe_target else 0.0
     cfg[R.CFG_OBSERVE_OBSTACLES] = float(config.observe_obstacles)
+    cfg[R.CFG_APPROACH] = 0.0 if config.approach_waypoint is None else 1.0
     n = scenario.n_robots
     W, H = scenario.workspace.width, scenario.workspace.height
     # the robot of each bay line, in P_SEGMENTS order (Scenario.segments); -1: a line of no robot

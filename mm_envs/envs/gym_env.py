@@ -93,7 +93,8 @@ class MMParkingEnv(EpisodeState, gym.Env[np.ndarray, np.ndarray], EzPickle):
     * v1, unreleased: options ``observe_time``, ``observe_target``, ``observe_obstacles``
       (off by default): opt-in own observation blocks (docs/environments.md). A layout family
       as ``scenario`` (``"layouts1"``, ``"layouts2"``, ``"layouts4"``): a new layout at every
-      reset (``layout_split``, ``options["layout_seed"]``, docs/scenarios.md).
+      reset (``layout_split``, ``options["layout_seed"]``, docs/scenarios.md). Option
+      ``approach_waypoint`` (off by default): the staged LbCS (docs/model.md, section 5).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 20}

@@ -44,6 +44,7 @@ import numpy as np
 from numba import njit, prange
 
 from mm_envs.core._jit import JIT, JIT_NOALLOC
+from mm_envs.core.approach import start_goals, switch_goals
 from mm_envs.core.avoidance import segment
 from mm_envs.core.integrator import (
     STATUS_MAX_STEPS,
@@ -89,6 +90,7 @@ from mm_envs.core.parking import robot_parked
 
 from .records import (
     CFG_ANGLE_TOL,
+    CFG_APPROACH,
     CFG_DT,
     CFG_FREEZE_PARKED,
     CFG_MODE,
@@ -140,6 +142,7 @@ from .records import (
     OPTS_EXACT,
     PHYS_FAMILY_MIN,
     PHYS_L,
+    PHYS_L_END,
     PHYS_U_LBCS,
     PHYSICS_ACCELERATION,
     PHYSICS_RESIDUAL,
@@ -682,6 +685,19 @@ def _step_env(x, u, frozen, present, advance, P, cfg, norm, opts, H, k1, stats, 
         else:
             mode = MODE_LBCS if physics == PHYSICS_RESIDUAL else MODE_LBCS_FILTERED
             _advance_residual(x, u, frozen, P, cfg[CFG_DT], opts, H, k1, stats, scr, event, mode)
+    approach = cfg[CFG_APPROACH] > 0.5
+    switched = False
+    if approach:  # docs/model.md, section 5: each robot's goal, its waypoint or its target
+        if not advance:
+            start_goals(x, P)
+        else:
+            if not fresh:
+                lyapunov_core(x, P, True, ws)
+                fresh = True
+            # a switched robot's L_i under the goal the interval began with (the progress reward's)
+            switched = switch_goals(x, P, frozen, ws[WS_TERMS], phys[:, PHYS_L_END])
+            if switched:
+                fresh = False
     wrap = int(cfg[CFG_WRAP_HEADING])
     if wrap == WRAP_ALWAYS or (wrap != WRAP_OFF and not advance):
         # wrap_heading: th1 back into [p3 - pi, p3 + pi) at a reset (a row observed, not
@@ -717,6 +733,9 @@ def _step_env(x, u, frozen, present, advance, P, cfg, norm, opts, H, k1, stats, 
         if changed:
             lyapunov_core(x, P, True, ws)
     _observe(x, P, cfg, norm, frozen, scr, phys, obs)
+    for i in range(n):
+        if not (switched and phys[i, PHYS_L_END] >= 0.0):
+            phys[i, PHYS_L_END] = phys[i, PHYS_L]
 
 
 @njit(**JIT_NOALLOC)

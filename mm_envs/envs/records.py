@@ -43,8 +43,9 @@ from mm_envs.core.layout import N_FAMILIES
     CFG_NEIGHBOUR_SLOTS,  # neighbour blocks per observation (K, or n - 1)
     CFG_OBSERVE_TARGET,  # 0/1: the own-bay block
     CFG_OBSERVE_OBSTACLES,  # K_o nearest obstacle blocks (0: none)
-) = range(13)
-CFG_SIZE = 13
+    CFG_APPROACH,  # 0/1: a staged approach (mm_envs.core.approach)
+) = range(14)
+CFG_SIZE = 14
 PHYSICS_ACCELERATION, PHYSICS_RESIDUAL, PHYSICS_FILTERED = range(3)
 WRAP_HEADING_MODES = ("off", "start", "always")
 WRAP_OFF, WRAP_START, WRAP_ALWAYS = range(3)
@@ -87,7 +88,10 @@ NORM_PER_ROBOT = 6
 PHYS_L = 0  # L_i = H_i + F_i R_i
 PHYS_FAMILY_MIN = 1  # (7,) minimum of each family, FAMILIES order
 PHYS_U_LBCS = 8  # (4,) u_LbCS (0 for a frozen robot)
-PHYS_SIZE = 12
+# L_i at the end of the interval under the goal it began with: PHYS_L, except on the interval
+# in which a staged approach switched the robot's goal to its target (the progress reward's)
+PHYS_L_END = 12
+PHYS_SIZE = 13
 PHYS_MINIMA = slice(PHYS_FAMILY_MIN, PHYS_FAMILY_MIN + N_FAMILIES)  # for numpy readers
 PHYS_CONTROLS = slice(PHYS_U_LBCS, PHYS_U_LBCS + 4)
 
@@ -382,7 +386,7 @@ def _check() -> None:
     # the records are consecutive and complete (a cheap guard against an edited offset)
     assert NORM_SPEED_BOUNDS + 4 == NORM_TARGET_TRIG
     assert NORM_AVOIDANCE_SCALES + N_FAMILIES == NORM_DIAGONAL
-    assert PHYS_FAMILY_MIN + N_FAMILIES == PHYS_U_LBCS and PHYS_U_LBCS + 4 == PHYS_SIZE
+    assert PHYS_FAMILY_MIN + N_FAMILIES == PHYS_U_LBCS and PHYS_U_LBCS + 4 == PHYS_L_END == PHYS_SIZE - 1
     assert TC_WEIGHTS + 6 == TC_COST_THRESHOLD and TC_COST_THRESHOLD + N_FAMILIES == TC_STEP_LIMIT
     assert OBS_AVOIDANCE + N_FAMILIES == OBS_OPTIONAL
     assert NB_VELOCITIES + 6 == OBS_PER_NEIGHBOUR

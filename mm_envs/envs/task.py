@@ -30,6 +30,7 @@ from .records import (
     NORM_TARGET_TRIG,
     PHYS_CONTROLS,
     PHYS_L,
+    PHYS_L_END,
     PHYS_MINIMA,
     PHYS_SIZE,
     PHYS_U_LBCS,
@@ -120,7 +121,8 @@ class StepBatch:
     :ivar cost: (B, n) float64 in {0, 1}.
     :ivar reference: (B, n, 4) float32, ``info["reference_action"]``: clip(u_LbCS / scale,
         -1, 1) in acceleration mode, 0 in residual mode (docs/environments.md, Info).
-    :ivar phys: (B, n, 12) float64: L_i, family minima (7), u_LbCS (4).
+    :ivar phys: (B, n, 13) float64: L_i, family minima (7), u_LbCS (4), L_i at the
+        interval's end under the goal it began with.
     :ivar is_success: (B, n) bool, parked during this episode.
     :ivar violation: (B, n) int64, index into :data:`VIOLATIONS` or -1.
     :ivar present: (B, n) bool, the robot exists in this episode (False: dropped at the
@@ -241,7 +243,9 @@ def _bookkeeping(advance, task, world, guide, out):
                 dG = G_prev[b, i] - G
                 G_prev[b, i] = G
             term, trunc = episode_end(ev, env_fail, end_on_failure, at_limit)
-            rewards[b, i] = agent_reward(weights, shaping, L_prev[b, i], L, clipped[b, i], dG, parked, failed, term)
+            # the progress over the interval under one goal (PHYS_L_END: a staged approach's switch)
+            L_end = phys[b, i, PHYS_L_END]
+            rewards[b, i] = agent_reward(weights, shaping, L_prev[b, i], L_end, clipped[b, i], dG, parked, failed, term)
             if parked:
                 is_success[b, i] = True
             if failed:

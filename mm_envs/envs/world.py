@@ -16,8 +16,9 @@ import numba
 import numpy as np
 
 from mm_envs.core._threads import PARALLEL_LOCK, prepare_threads
+from mm_envs.core.approach import approach_records
 from mm_envs.core.integrator import IntegratorOptions
-from mm_envs.core.layout import EVENT_NONE, OPT_SIZE, ST_SIZE, pack_params, scenario_params
+from mm_envs.core.layout import EVENT_NONE, OPT_SIZE, P_APPROACH, ST_SIZE, pack_params, scenario_params
 from mm_envs.scenario import Scenario
 
 from . import physics
@@ -48,10 +49,13 @@ def world_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, np
     :param config: the env's configuration (the norm record reads its scales).
     :param scenario: the scenario.
     """
-    key = ("world_records", config.action_scale, config.avoidance_scales)
+    key = ("world_records", config.action_scale, config.avoidance_scales, config.approach_waypoint)
     cached = scenario.derived.get(key)
     if cached is None:
-        cached = pack_params(scenario_params(scenario)), physics_records(config, scenario)[1]
+        P = scenario_params(scenario)
+        if config.approach_waypoint is not None:  # the staged approach's records (mm_envs.core.approach)
+            P = (*P[:P_APPROACH], approach_records(scenario, config.approach_waypoint), *P[P_APPROACH + 1 :])
+        cached = pack_params(P), physics_records(config, scenario)[1]
         scenario.derived[key] = cached
     return cached
 
@@ -72,8 +76,8 @@ class World:
 
     Arrays (views owned by the world, overwritten by every call):
     ``state`` (B, n, 9), ``frozen`` (B, n) bool, ``present`` (B, n) bool (the robots that
-    exist, :meth:`load`), ``phys`` (B, n, 12) the ``PHYS_*``
-    record (L_i, family minima (7), u_LbCS (4)), ``event`` (B, n) int64 ``EVENT_*`` codes,
+    exist, :meth:`load`), ``phys`` (B, n, 13) the ``PHYS_*``
+    record (L_i, family minima (7), u_LbCS (4), L_i at the interval's end under its first goal), ``event`` (B, n) int64 ``EVENT_*`` codes,
     ``obs`` (B, n, D) float32 (:attr:`layout`); :attr:`record` is all of them as the
     world record of :mod:`mm_envs.envs.physics`.
     """
@@ -92,9 +96,12 @@ class World:
         self.n = n = scenario.n_robots
         self.layout = config.observation_layout(n)
         self.obs_dim = self.layout.size
-        self.cfg, norm = physics_records(config, scenario)
-        params = pack_params(scenario_params(scenario))
-        # per_env: every env has parameter and norm records of its own (set_scenario)
+        self.cfg = physics_records(config, scenario)[0]
+        params, norm = world_records(config, scenario)
+        # per_env: every env has parameter and norm records of its own (set_scenario): a layout
+        # family's, or a staged approach's (each env's goals change in its own row)
+        if capacity is None and config.approach_waypoint is not None:
+            capacity = (params.size, norm.size)
         self.per_env = capacity is not None
         if capacity is None:  # one record for every env
             self.params = params[None].copy()

@@ -40,6 +40,7 @@ __all__ = [
     "PolicyLoader",
     "RandomPolicy",
     "ReferencePolicy",
+    "StagedLyapunovPolicy",
     "WrappedLyapunovPolicy",
     "ZeroPolicy",
     "call_policy",
@@ -106,6 +107,21 @@ class WrappedLyapunovPolicy(LyapunovPolicy):
     env_kwargs = {"wrap_heading": "always"}  # noqa: RUF012 - read only
 
     def __init__(self, name: str = "lyapunov-wrapped") -> None:
+        self.name = name
+
+
+class StagedLyapunovPolicy(LyapunovPolicy):
+    """The Lyapunov controller led first to a waypoint in front of each bay's mouth (env
+    option ``approach_waypoint`` = 3 m; docs/model.md, section 5), then
+    to the target, with the heading kept within pi of its target (``wrap_heading="always"``):
+    zero residual.
+
+    :param name: label.
+    """
+
+    env_kwargs = {"approach_waypoint": 3.0, "wrap_heading": "always"}  # noqa: RUF012 - read only
+
+    def __init__(self, name: str = "lyapunov-staged") -> None:
         self.name = name
 
 
@@ -289,6 +305,7 @@ PolicyLoader = Callable[[str, "str | None"], "Policy | None"]
 _NAMED: dict[str, Callable[[int], Policy]] = {
     "lyapunov": lambda seed: LyapunovPolicy(),
     "lyapunov-wrapped": lambda seed: WrappedLyapunovPolicy(),
+    "lyapunov-staged": lambda seed: StagedLyapunovPolicy(),
     "lyapunov-held": lambda seed: ReferencePolicy(),
     "zero": lambda seed: ZeroPolicy(),
     "random": lambda seed: RandomPolicy(seed),

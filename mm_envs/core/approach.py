@@ -1,0 +1,153 @@
+"""The staged approach: the LbCS led to a waypoint in front of the bay mouth, then to the target.
+
+Not the paper: an option of the environments (``EnvConfig.approach_waypoint``), read in
+docs/model.md, section 5. L of (3.12) attracts the end effector along a straight line to
+its target, so from beside a bay its descent leads into the gap between a bay line's inner
+end and the wall behind the target, where it stops. Staged, the attraction of robot i
+(``P[P_GOAL]``, the posture of H_i and F_i) is first the *waypoint*: the target's angles,
+with the platform centre a distance d in front of the mouth on the bay's axis. Within
+:data:`SWITCH_RADIUS` of the waypoint's end-effector position the goal becomes the target
+for the rest of the episode. A robot that starts inside its bay (its platform centre past
+the mouth line and on the inner side of both bay lines) starts with the target.
+
+Everything else of L (the avoidance functions, the other robots' antitargets at their
+targets) is unchanged, so within each stage L and the controller are those of the paper
+with the goal in place of the target, and dL/dt = -sum(delta w^2) holds for that L.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from mm_envs.scenario import Scenario
+from mm_envs.scenario.geometry import platform_center_to_end_effector
+
+from ._jit import JIT_NOALLOC
+from .layout import (
+    A_PLANES,
+    A_WAYPOINT,
+    APPROACH_SIZE,
+    G_L0,
+    G_L1,
+    G_L2,
+    GOAL_SIZE,
+    P_APPROACH,
+    P_GEOM,
+    P_GOAL,
+    P_TARGET,
+    T_P1,
+    T_P2,
+)
+
+__all__ = ["SWITCH_RADIUS", "approach_records", "in_bay", "start_goals", "switch_goals"]
+
+SWITCH_RADIUS = 0.5  # [m] end effector to the waypoint's: from here the goal is the target
+
+
+def approach_records(scenario: Scenario, distance: float) -> np.ndarray:
+    """The ``P[P_APPROACH]`` rows (n, 14) of a staged approach with the waypoint's platform
+    centre ``distance`` [m] in front of each bay's mouth.
+
+    The mouth is the segment between the outer ends (those farther from the target) of the
+    robot's two bay lines; the waypoint's platform centre lies ``distance`` before the
+    mouth's midpoint along the target heading p3, with the target's angles.
+
+    :param scenario: the scenario; every robot's bay must have two lines.
+    :param distance: d > 0 [m].
+    :raises ValueError: naming the robot whose bay has not two lines, or whose mouth is not
+        in front of its target along p3.
+    """
+    rows = np.zeros((scenario.n_robots, APPROACH_SIZE))
+    for i, r in enumerate(scenario.robots):
+        if len(r.bay) != 2:
+            raise ValueError(
+                f"approach_waypoint={distance!r}: robot {r.name!r} has a bay of {len(r.bay)} line(s); "
+                "a staged approach needs two"
+            )
+        tgt = np.array(r.target.end_effector)
+        outer, inner = [], []
+        for a1, b1, a2, b2 in r.bay:
+            p, q = np.array([a1, b1]), np.array([a2, b2])
+            far, near = (p, q) if np.linalg.norm(p - tgt) >= np.linalg.norm(q - tgt) else (q, p)
+            outer.append(far)
+            inner.append(near)
+        mouth = 0.5 * (outer[0] + outer[1])
+        p3 = r.target.angles[0]
+        u = np.array([math.cos(p3), math.sin(p3)])
+        if (tgt - mouth) @ u <= 0.0:
+            raise ValueError(
+                f"approach_waypoint={distance!r}: robot {r.name!r}'s bay mouth is not behind its target "
+                "along the target heading p3"
+            )
+        center = mouth - distance * u
+        rows[i, A_WAYPOINT : A_WAYPOINT + 2] = platform_center_to_end_effector(center, r.target.angles, scenario.robot)
+        rows[i, A_WAYPOINT + 2 : A_WAYPOINT + 5] = r.target.angles
+        # half-planes nx px + ny py >= c: past the mouth, then inside each bay line (the side
+        # of the midpoint of the inner ends)
+        inside = 0.5 * (inner[0] + inner[1])
+        planes = [(u, float(u @ mouth))]
+        for o, e in zip(outer, inner, strict=True):
+            d = e - o
+            nrm = np.array([-d[1], d[0]])
+            if nrm @ (inside - o) < 0.0:
+                nrm = -nrm
+            planes.append((nrm, float(nrm @ o)))
+        for k, (nrm, c) in enumerate(planes):
+            rows[i, A_PLANES + 3 * k : A_PLANES + 3 * k + 3] = (nrm[0], nrm[1], c)
+    return rows
+
+
+@njit(**JIT_NOALLOC)
+def _platform_center(x, i, geom):
+    t1 = x[i, 2]
+    tq = t1 + x[i, 3]
+    tt = tq + x[i, 4]
+    cx = x[i, 0] - 0.5 * geom[G_L0] * math.cos(t1) - geom[G_L1] * math.cos(tq) - geom[G_L2] * math.cos(tt)
+    cy = x[i, 1] - 0.5 * geom[G_L0] * math.sin(t1) - geom[G_L1] * math.sin(tq) - geom[G_L2] * math.sin(tt)
+    return cx, cy
+
+
+@njit(**JIT_NOALLOC)
+def in_bay(x, P, i):
+    """Robot i's platform centre (state ``x`` (n, 9)) is inside its bay: past the mouth line
+    and on the inner side of both bay lines (``P[P_APPROACH]``'s half-planes)."""
+    cx, cy = _platform_center(x, i, P[P_GEOM])
+    A = P[P_APPROACH]
+    for k in range(3):
+        o = A_PLANES + 3 * k
+        if A[i, o] * cx + A[i, o + 1] * cy < A[i, o + 2]:
+            return False
+    return True
+
+
+@njit(**JIT_NOALLOC)
+def start_goals(x, P):
+    """Each robot's goal at the start of an episode: its target inside its bay, else the waypoint."""
+    goal, target, A = P[P_GOAL], P[P_TARGET], P[P_APPROACH]
+    for i in range(x.shape[0]):
+        staged = not in_bay(x, P, i)
+        for k in range(GOAL_SIZE):
+            goal[i, k] = A[i, A_WAYPOINT + k] if staged else target[i, k]
+
+
+@njit(**JIT_NOALLOC)
+def switch_goals(x, P, frozen, terms, L_before):
+    """The goal of every robot still led to its waypoint (and not ``frozen``) whose end
+    effector is within :data:`SWITCH_RADIUS` of the waypoint's becomes its target. Writes
+    ``L_before[i]`` = ``terms[i]`` (L_i under the goal before) for a switched robot, -1 for
+    the others; returns whether any goal changed."""
+    goal, target = P[P_GOAL], P[P_TARGET]
+    changed = False
+    for i in range(x.shape[0]):
+        L_before[i] = -1.0
+        if frozen[i] or (goal[i, T_P1] == target[i, T_P1] and goal[i, T_P2] == target[i, T_P2]):
+            continue
+        if math.hypot(x[i, 0] - goal[i, T_P1], x[i, 1] - goal[i, T_P2]) < SWITCH_RADIUS:
+            for k in range(GOAL_SIZE):
+                goal[i, k] = target[i, k]
+            L_before[i] = terms[i]
+            changed = True
+    return changed

@@ -1,0 +1,211 @@
+"""The staged approach (env option approach_waypoint, docs/model.md, section 5)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import mm_envs
+from mm_envs.core.approach import SWITCH_RADIUS, approach_records, in_bay
+from mm_envs.core.kinematics import state_derivative
+from mm_envs.core.layout import (
+    A_PLANES,
+    A_WAYPOINT,
+    P_APPROACH,
+    P_DELTA,
+    P_GOAL,
+    P_TARGET,
+    scenario_params,
+    unpack_params,
+)
+from mm_envs.core.lyapunov import _gradient_batch, _terms_batch
+from mm_envs.envs.config import POLICY_OPTIONS
+from mm_envs.eval.policy import make_policy
+from mm_envs.eval.rollout import run_episodes
+from mm_envs.eval.suites import suite_starts
+from mm_envs.scenario.geometry import end_effector_to_platform_center, platform_center_to_end_effector
+
+
+def _state(sc, i, center, angles):
+    """A state of ``sc`` with robot i's platform centre at ``center`` and the others at their targets."""
+    x = sc.target_state().copy()
+    x[i, :2] = platform_center_to_end_effector(center, angles, sc.robot)
+    x[i, 2:5] = angles
+    return x
+
+
+def _params_with(sc, distance):
+    """scenario_params with the approach records of ``distance`` and each goal at its waypoint."""
+    P = list(scenario_params(sc))
+    A = approach_records(sc, distance)
+    P[P_APPROACH] = A
+    P[P_GOAL] = np.ascontiguousarray(A[:, A_WAYPOINT : A_WAYPOINT + 5])
+    return tuple(P)
+
+
+def test_the_waypoint_lies_before_the_mouth_on_the_bay_axis():
+    sc = mm_envs.load_scenario("random4")
+    A = approach_records(sc, 3.0)
+    mm1 = sc.robots[0]  # bay lines from x = 20.803 (mouth) to 26.303, target heading 0
+    center = end_effector_to_platform_center(tuple(A[0, :2]), tuple(A[0, 2:5]), sc.robot)
+    np.testing.assert_allclose(center, (20.803 - 3.0, 14.0), atol=1e-9)
+    np.testing.assert_array_equal(A[0, 2:5], mm1.target.angles)
+    for i, r in enumerate(sc.robots):  # every bay: 3 m before its mouth, along -p3
+        c = end_effector_to_platform_center(tuple(A[i, :2]), r.target.angles, sc.robot)
+        u = np.array([math.cos(r.target.angles[0]), math.sin(r.target.angles[0])])
+        tc = np.array(end_effector_to_platform_center(r.target.end_effector, r.target.angles, sc.robot))
+        assert (tc - np.asarray(c)) @ u > 3.0
+    # the half-planes hold at the target and fail before the mouth and in the gap beside the inner end
+    P = _params_with(sc, 3.0)
+    angles = mm1.target.angles
+    assert in_bay(sc.target_state(), P, 0)
+    assert not in_bay(_state(sc, 0, (19.0, 14.0), angles), P, 0)  # before the mouth
+    assert not in_bay(_state(sc, 0, (27.0, 16.5), (-math.pi / 2, 0.5, -1.0)), P, 0)  # past the upper line's end
+    assert not in_bay(_state(sc, 0, (24.0, 18.0), angles), P, 0)  # beside the bay, outside its upper line
+    assert in_bay(_state(sc, 0, (22.0, 14.0), angles), P, 0)
+    assert A[0, A_PLANES : A_PLANES + 3].tolist() == pytest.approx([1.0, 0.0, 20.803])
+
+
+def test_the_lyapunov_rate_holds_for_the_staged_goal():
+    """dL/dt = grad L . f = -sum delta w^2 for the L of a goal that is not the target."""
+    sc = mm_envs.load_scenario("random4")
+    P = _params_with(sc, 3.0)
+    assert not np.allclose(P[P_GOAL], P[P_TARGET][:, :5])
+    x = suite_starts("random4", 20, 3)
+    B, n = x.shape[:2]
+    terms, grad, hdiag, u, rate = (
+        np.empty((B, n)),
+        np.empty((B, n, 9)),
+        np.empty((B, n, 4)),
+        np.empty((B, n, 4)),
+        np.empty(B),
+    )
+    _gradient_batch(x, P, terms, grad, hdiag, u, rate)
+    expected = -np.sum(P[P_DELTA] * x[..., 5:] ** 2, axis=(-2, -1))
+    np.testing.assert_allclose(rate, expected, rtol=1e-9)
+
+    def L(s):
+        t, fm = np.empty((B, n)), np.empty((B, n, 7))
+        _terms_batch(np.ascontiguousarray(s), P, t, fm)
+        return t.sum(axis=-1)
+
+    f = state_derivative(sc, x, u)
+    eps = 1e-6
+    fd = (L(x + eps * f) - L(x - eps * f)) / (2 * eps)
+    np.testing.assert_allclose(fd, expected, rtol=1e-4, atol=1e-6 * np.abs(L(x)).max())
+    # and the staged L differs from the paper's (the goal is used)
+    t0, fm0 = np.empty((B, n)), np.empty((B, n, 7))
+    _terms_batch(x, scenario_params(sc), t0, fm0)
+    assert np.abs(t0.sum(axis=-1) - L(x)).min() > 1.0
+
+
+def _run(start, distance, steps=1200):
+    env = gym.make(
+        "MMParking-v1",
+        scenario="random4",
+        robots=("mm1",),
+        action_mode="residual",
+        approach_waypoint=distance,
+        wrap_heading="always",
+    )
+    world = env.unwrapped.task.world
+    _, info = env.reset(options={"state": start})
+    goals, rewards, lyap = [world.params[0, :].copy()], [], [info["lyapunov"]]
+    info = {}
+    for _ in range(steps):
+        _, r, term, trunc, info = env.step(np.zeros(4, np.float32))
+        goals.append(world.params[0, :].copy())
+        rewards.append(r)
+        lyap.append(info["lyapunov"])
+        if term or trunc:
+            break
+    return env, info, np.array(goals), np.array(rewards), np.array(lyap)
+
+
+def test_a_staged_robot_goes_round_by_the_mouth_and_parks():
+    """A random4[mm1] start from which the paper's LbCS stops in the gap past a bay wall's end
+    (validation suite, episode 4) parks staged; its goal is the waypoint until within
+    SWITCH_RADIUS of it, then the target; the switch's interval counts no jump of L."""
+    start = suite_starts("random4[mm1]", 5, 1)[4]
+    _, info, _, _, _ = _run(start, None)
+    assert not info["is_success"]
+    env, info, rows, rewards, lyap = _run(start, 3.0)
+    assert info["is_success"]
+    P0 = unpack_params(rows[0])
+    waypoint = P0[P_APPROACH][0, :5]
+    goals = np.array([unpack_params(r)[P_GOAL][0] for r in rows])
+    at_waypoint = np.all(goals == waypoint, axis=1)
+    at_target = np.all(goals == P0[P_TARGET][0, :5], axis=1)
+    assert at_waypoint[0] and at_target[-1] and np.all(at_waypoint | at_target)
+    k = int(np.argmax(at_target))  # the first step with the target
+    assert np.all(at_target[k:])
+    # L of the target after the switch is far above the waypoint's L before it ...
+    assert lyap[k] > lyap[k - 1] + 5.0
+    # ... but the reward of that interval is an ordinary one (progress under one goal)
+    assert rewards[k - 1] > -0.5
+    assert np.log1p(lyap[k - 1]) - np.log1p(lyap[k]) < -1.0
+    env.close()
+
+
+def test_a_start_inside_the_bay_starts_with_the_target():
+    sc = mm_envs.load_scenario("random4").subset(("mm1",))
+    x = _state(sc, 0, (23.0, 14.2), (0.05, 0.7, -1.5))
+    env = gym.make("MMParking-v1", scenario="random4", robots=("mm1",), action_mode="residual", approach_waypoint=3.0)
+    env.reset(options={"state": x})
+    P = unpack_params(env.unwrapped.task.world.params[0])
+    np.testing.assert_array_equal(P[P_GOAL], P[P_TARGET][:, :5])
+    x2 = _state(sc, 0, (5.0, 22.0), (0.05, 0.7, -1.5))
+    env.reset(options={"state": x2})
+    P = unpack_params(env.unwrapped.task.world.params[0])
+    np.testing.assert_array_equal(P[P_GOAL], P[P_APPROACH][:, :5])
+    assert SWITCH_RADIUS == 0.5
+
+
+def test_each_env_of_a_batch_keeps_its_own_goals():
+    """Per-env goals: the vector of staged envs is the staged env run one at a time."""
+    starts = suite_starts("random4[mm1]", 4, 1)
+    venv = mm_envs.batched_parallel_env(4, "random4", robots=("mm1",), action_mode="residual", approach_waypoint=3.0)
+    venv.reset(options={"state": starts})
+    for _ in range(150):
+        obs, *_ = venv.step(np.zeros((4, 1, 4), np.float32))
+    finals = obs[:, 0]
+    for b in range(4):
+        env = gym.make(
+            "MMParking-v1", scenario="random4", robots=("mm1",), action_mode="residual", approach_waypoint=3.0
+        )
+        env.reset(options={"state": starts[b]})
+        for _ in range(150):
+            o, *_ = env.step(np.zeros(4, np.float32))
+        np.testing.assert_allclose(o, finals[b], rtol=0, atol=1e-5)
+
+
+def test_bad_approach_options_are_refused_by_name():
+    with pytest.raises(ValueError, match="approach_waypoint must be a positive finite number, got -1"):
+        gym.make("MMParking-v1", scenario="random4", approach_waypoint=-1)
+    with pytest.raises(ValueError, match="approach_waypoint must be a positive finite number, got nan"):
+        gym.make("MMParking-v1", scenario="random4", approach_waypoint=float("nan"))
+    sc = mm_envs.load_scenario("random4")
+    one_line = dataclasses.replace(
+        sc, robots=(dataclasses.replace(sc.robots[0], bay=sc.robots[0].bay[:1]), *sc.robots[1:])
+    )
+    with pytest.raises(ValueError, match="robot 'mm1' has a bay of 1 line"):
+        gym.make("MMParking-v1", scenario=one_line, approach_waypoint=3.0)
+    assert "approach_waypoint" in POLICY_OPTIONS  # it changes what a residual action means
+
+
+def test_the_benchmark_runs_the_staged_lbcs_as_the_env_applies_it():
+    """lyapunov-staged is the zero residual of the staged env: on the validation starts of
+    random4[mm1] its rollouts park episode 4 (as the env does, above) and lyapunov's do not;
+    the episodes ran with the option."""
+    starts = suite_starts("random4[mm1]", 5, 1)
+    staged = make_policy("lyapunov-staged")
+    assert staged.env_kwargs == {"approach_waypoint": 3.0, "wrap_heading": "always"}
+    ep = run_episodes(staged, "random4[mm1]", starts, record=0)
+    assert ep.config.approach_waypoint == 3.0 and ep.config.wrap_heading == "always"
+    plain = run_episodes(make_policy("lyapunov"), "random4[mm1]", starts, record=0)
+    assert plain.config.approach_waypoint is None
+    assert ep.is_success[4, 0] and not plain.is_success[4, 0]
