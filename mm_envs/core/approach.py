@@ -30,6 +30,8 @@ from .layout import (
     A_PLANES,
     A_WAYPOINT,
     APPROACH_SIZE,
+    F_BAY_LINES,
+    FAMILIES,
     G_L0,
     G_L1,
     G_L2,
@@ -41,10 +43,12 @@ from .layout import (
     T_P1,
     T_P2,
 )
+from .lyapunov import avoidance_minima
 
 __all__ = ["SWITCH_RADIUS", "approach_records", "in_bay", "start_goals", "switch_goals"]
 
 SWITCH_RADIUS = 0.5  # [m] end effector to the waypoint's: from here the goal is the target
+_STATIC_FAMILIES = F_BAY_LINES + 1  # walls, obstacles, bay lines: what a waypoint must clear
 
 
 def approach_records(scenario: Scenario, distance: float) -> np.ndarray:
@@ -57,8 +61,9 @@ def approach_records(scenario: Scenario, distance: float) -> np.ndarray:
 
     :param scenario: the scenario; every robot's bay must have two lines.
     :param distance: d > 0 [m].
-    :raises ValueError: naming the robot whose bay has not two lines, or whose mouth is not
-        in front of its target along p3.
+    :raises ValueError: naming the robot whose bay has not two lines, whose mouth is not in
+        front of its target along p3, or whose waypoint posture lies outside D(L) (a wall,
+        an obstacle or a bay line in the way).
     """
     rows = np.zeros((scenario.n_robots, APPROACH_SIZE))
     for i, r in enumerate(scenario.robots):
@@ -85,6 +90,17 @@ def approach_records(scenario: Scenario, distance: float) -> np.ndarray:
         center = mouth - distance * u
         rows[i, A_WAYPOINT : A_WAYPOINT + 2] = platform_center_to_end_effector(center, r.target.angles, scenario.robot)
         rows[i, A_WAYPOINT + 2 : A_WAYPOINT + 5] = r.target.angles
+        # the waypoint posture, at rest, must clear the walls, the obstacles and the bay lines
+        # (the LbCS cannot reach a goal outside D(L))
+        x = np.zeros((1, 9))
+        x[0, :5] = rows[i, A_WAYPOINT : A_WAYPOINT + 5]
+        minima = avoidance_minima(scenario.subset((i,)), x)[0]
+        f = int(np.argmin(minima[:_STATIC_FAMILIES]))
+        if not minima[f] > 0.0:
+            raise ValueError(
+                f"approach_waypoint={distance!r}: robot {r.name!r}'s waypoint lies outside D(L) (avoidance family "
+                f"{FAMILIES[f]!r} is {minima[f]:.3g} there); choose a smaller distance"
+            )
         # half-planes nx px + ny py >= c: past the mouth, then inside each bay line (the side
         # of the midpoint of the inner ends)
         inside = 0.5 * (inner[0] + inner[1])

@@ -254,7 +254,7 @@ class EnvConfig:
         the reference controller, so what a residual action means: a policy option. L_i
         (``info["lyapunov"]``, the progress reward) is that of the current goal; the
         interval of a switch counts its progress under the goal it began with. Every
-        robot's bay needs two lines. None (default): the paper's LbCS. See docs/model.md,
+        robot's bay needs two lines, and each waypoint posture must lie in D(L). None (default): the paper's LbCS. See docs/model.md,
         section 5.
     """
 

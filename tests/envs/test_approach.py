@@ -194,6 +194,11 @@ def test_bad_approach_options_are_refused_by_name():
     )
     with pytest.raises(ValueError, match="robot 'mm1' has a bay of 1 line"):
         gym.make("MMParking-v1", scenario=one_line, approach_waypoint=3.0)
+    # random4's waypoints 4.5 m before the mouths lie in the central island
+    with pytest.raises(
+        ValueError, match="robot 'mm1''s waypoint lies outside D.L. .avoidance family 'obstacles' is -2.93"
+    ):
+        gym.make("MMParking-v1", scenario="random4", approach_waypoint=4.5)
     assert "approach_waypoint" in POLICY_OPTIONS  # it changes what a residual action means
 
 
