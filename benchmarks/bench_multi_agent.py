@@ -220,7 +220,7 @@ def bench_benchmarl(native: bool, iterations: int) -> float:
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models.mlp import MlpConfig
 
-    from mm_envs import benchmarl as mm_benchmarl
+    from mm_envs.rl import benchmarl as mm_benchmarl
 
     cfg = ExperimentConfig.get_from_yaml()
     cfg.max_n_iters = iterations
