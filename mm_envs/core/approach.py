@@ -4,7 +4,7 @@ Not the paper: an option of the environments (``EnvConfig.approach_waypoint``), 
 docs/model.md, section 5. L of (3.12) attracts the end effector along a straight line to
 its target, so from beside a bay its descent leads into the gap between a bay line's inner
 end and the wall behind the target, where it stops. Staged, the attraction of robot i
-(``P[P_GOAL]``, the posture of H_i and F_i) is first the *waypoint*: the target's angles,
+(the goal columns ``T_GOAL`` of its ``P[P_TARGET]`` row, the posture of H_i and F_i) is first the *waypoint*: the target's angles,
 with the platform centre a distance d in front of the mouth on the bay's axis. Within
 :data:`SWITCH_RADIUS` of the waypoint's end-effector position the goal becomes the target
 for the rest of the episode. A robot that starts inside its bay (its platform centre past
@@ -27,33 +27,35 @@ from mm_envs.scenario.geometry import platform_center_to_end_effector
 
 from ._jit import JIT_NOALLOC
 from .layout import (
-    A_PLANES,
-    A_WAYPOINT,
     APPROACH_SIZE,
     F_BAY_LINES,
     FAMILIES,
     G_L0,
     G_L1,
     G_L2,
-    GOAL_SIZE,
-    P_APPROACH,
     P_GEOM,
-    P_GOAL,
     P_TARGET,
+    T_GOAL,
     T_P1,
     T_P2,
+    T_PLANES,
+    T_WAYPOINT,
 )
 from .lyapunov import avoidance_minima
 
 __all__ = ["SWITCH_RADIUS", "approach_records", "in_bay", "start_goals", "switch_goals"]
+
+_A_PLANES = T_PLANES - T_WAYPOINT  # the planes' offset in an approach_records row
+_GOAL_SIZE = 5  # p1..p5
 
 SWITCH_RADIUS = 0.5  # [m] end effector to the waypoint's: from here the goal is the target
 _STATIC_FAMILIES = F_BAY_LINES + 1  # walls, obstacles, bay lines: what a waypoint must clear
 
 
 def approach_records(scenario: Scenario, distance: float) -> np.ndarray:
-    """The ``P[P_APPROACH]`` rows (n, 14) of a staged approach with the waypoint's platform
-    centre ``distance`` [m] in front of each bay's mouth.
+    """The approach columns (n, 14) of a staged approach (``P[P_TARGET][:, T_WAYPOINT:]``: the
+    waypoint's posture, then the bay's half-planes) with the waypoint's platform centre
+    ``distance`` [m] in front of each bay's mouth.
 
     The mouth is the segment between the outer ends (those farther from the target) of the
     robot's two bay lines; the waypoint's platform centre lies ``distance`` before the
@@ -88,12 +90,12 @@ def approach_records(scenario: Scenario, distance: float) -> np.ndarray:
                 "along the target heading p3"
             )
         center = mouth - distance * u
-        rows[i, A_WAYPOINT : A_WAYPOINT + 2] = platform_center_to_end_effector(center, r.target.angles, scenario.robot)
-        rows[i, A_WAYPOINT + 2 : A_WAYPOINT + 5] = r.target.angles
+        rows[i, 0:2] = platform_center_to_end_effector(center, r.target.angles, scenario.robot)
+        rows[i, 2:5] = r.target.angles
         # the waypoint posture, at rest, must clear the walls, the obstacles and the bay lines
         # (the LbCS cannot reach a goal outside D(L))
         x = np.zeros((1, 9))
-        x[0, :5] = rows[i, A_WAYPOINT : A_WAYPOINT + 5]
+        x[0, :5] = rows[i, :5]
         minima = avoidance_minima(scenario.subset((i,)), x)[0]
         f = int(np.argmin(minima[:_STATIC_FAMILIES]))
         if not minima[f] > 0.0:
@@ -112,7 +114,7 @@ def approach_records(scenario: Scenario, distance: float) -> np.ndarray:
                 nrm = -nrm
             planes.append((nrm, float(nrm @ o)))
         for k, (nrm, c) in enumerate(planes):
-            rows[i, A_PLANES + 3 * k : A_PLANES + 3 * k + 3] = (nrm[0], nrm[1], c)
+            rows[i, _A_PLANES + 3 * k : _A_PLANES + 3 * k + 3] = (nrm[0], nrm[1], c)
     return rows
 
 
@@ -129,11 +131,11 @@ def _platform_center(x, i, geom):
 @njit(**JIT_NOALLOC)
 def in_bay(x, P, i):
     """Robot i's platform centre (state ``x`` (n, 9)) is inside its bay: past the mouth line
-    and on the inner side of both bay lines (``P[P_APPROACH]``'s half-planes)."""
+    and on the inner side of both bay lines (the half-planes of its ``P[P_TARGET]`` row)."""
     cx, cy = _platform_center(x, i, P[P_GEOM])
-    A = P[P_APPROACH]
+    A = P[P_TARGET]
     for k in range(3):
-        o = A_PLANES + 3 * k
+        o = T_PLANES + 3 * k
         if A[i, o] * cx + A[i, o + 1] * cy < A[i, o + 2]:
             return False
     return True
@@ -142,11 +144,11 @@ def in_bay(x, P, i):
 @njit(**JIT_NOALLOC)
 def start_goals(x, P):
     """Each robot's goal at the start of an episode: its target inside its bay, else the waypoint."""
-    goal, target, A = P[P_GOAL], P[P_TARGET], P[P_APPROACH]
+    target = P[P_TARGET]
     for i in range(x.shape[0]):
         staged = not in_bay(x, P, i)
-        for k in range(GOAL_SIZE):
-            goal[i, k] = A[i, A_WAYPOINT + k] if staged else target[i, k]
+        for k in range(_GOAL_SIZE):
+            target[i, T_GOAL + k] = target[i, T_WAYPOINT + k] if staged else target[i, k]
 
 
 @njit(**JIT_NOALLOC)
@@ -155,15 +157,16 @@ def switch_goals(x, P, frozen, terms, L_before):
     effector is within :data:`SWITCH_RADIUS` of the waypoint's becomes its target. Writes
     ``L_before[i]`` = ``terms[i]`` (L_i under the goal before) for a switched robot, -1 for
     the others; returns whether any goal changed."""
-    goal, target = P[P_GOAL], P[P_TARGET]
+    target = P[P_TARGET]
     changed = False
     for i in range(x.shape[0]):
         L_before[i] = -1.0
-        if frozen[i] or (goal[i, T_P1] == target[i, T_P1] and goal[i, T_P2] == target[i, T_P2]):
+        gx, gy = target[i, T_GOAL + T_P1], target[i, T_GOAL + T_P2]
+        if frozen[i] or (gx == target[i, T_P1] and gy == target[i, T_P2]):
             continue
-        if math.hypot(x[i, 0] - goal[i, T_P1], x[i, 1] - goal[i, T_P2]) < SWITCH_RADIUS:
-            for k in range(GOAL_SIZE):
-                goal[i, k] = target[i, k]
+        if math.hypot(x[i, 0] - gx, x[i, 1] - gy) < SWITCH_RADIUS:
+            for k in range(_GOAL_SIZE):
+                target[i, T_GOAL + k] = target[i, k]
             L_before[i] = terms[i]
             changed = True
     return changed

@@ -54,28 +54,22 @@ VIOLATIONS: tuple[str, ...] = (*FAMILIES, "integration")
 # --------------------------------------------------------------------------- scenario parameters
 
 # the parameter record P: a tuple of arrays, in this order
-(
-    P_GEOM,
-    P_BOUNDS,
-    P_TARGET,
-    P_ZETA,
-    P_GAINS,
-    P_RHO,
-    P_DELTA,
-    P_OBSTACLES,
-    P_SEGMENTS,
-    P_COEF,
-    P_MDT,
-    P_GOAL,
-    P_APPROACH,
-) = range(13)
+P_GEOM, P_BOUNDS, P_TARGET, P_ZETA, P_GAINS, P_RHO, P_DELTA, P_OBSTACLES, P_SEGMENTS, P_COEF, P_MDT = range(11)
 # P[P_GEOM] (8,)
 G_L0, G_L1, G_L2, G_R1, G_R2, G_R3, G_ETA1, G_ETA2 = range(8)
 G_RADII = G_R1  # r1, r2, r3 at G_RADII + m
 # P[P_BOUNDS] (4,): v_max, w1max, w2max, w3max
-# P[P_TARGET] (n, 6) rows
+# P[P_TARGET] (n, 25) rows: the target (p1, p2, p3, p4, p5, rt), then a staged approach's columns
+# (mm_envs.core.approach; docs/model.md, section 5), kept in the target's row so that the kernels'
+# parameter record and its cache lines stay as they are without one
 T_P1, T_P2, T_P3, T_P4, T_P5, T_RADIUS = range(6)
 T_ANGLES = T_P3  # p3, p4, p5 at T_ANGLES + 0..2
+T_GOAL = 6  # (5,) the posture L attracts the robot to, in T_P1..T_P5 order: the target's unless staged
+T_WAYPOINT = 11  # (5,) the approach waypoint's posture (zeros where no approach is staged)
+T_PLANES = 16  # (9,) the bay's half-planes (nx, ny, c) x 3, inside iff nx px + ny py >= c at the
+# platform centre: past the mouth line, then inside each bay line
+APPROACH_SIZE = 14  # the waypoint and the planes: T_WAYPOINT .. T_WAYPOINT + 13
+TARGET_SIZE = 25
 # P[P_GAINS] (n, 6) rows: the tuning parameters of (3.12)
 K_ALPHA, K_GAMMA, K_VARPHI, K_PSI, K_XI, K_BETA = range(6)
 # P[P_OBSTACLES] (q, 3) rows (o1, o2, rad); P[P_SEGMENTS] (K, 4) rows (a1, b1, a2, b2)
@@ -83,15 +77,6 @@ O_X, O_Y, O_RADIUS = range(3)
 # P[P_MDT] (6, K): the bay segments as a structure of arrays (no division by |e_k|^2 in
 # the kernels, and their segment loop vectorises)
 MDT_A1, MDT_B1, MDT_EA, MDT_EB, MDT_Q1, MDT_Q2 = range(6)
-# P[P_GOAL] (n, 5) rows (p1, p2, p3, p4, p5) in the T_* columns: the posture each robot's L
-# attracts to, its target's unless an env stages an approach (docs/model.md, section 5)
-GOAL_SIZE = 5
-# P[P_APPROACH] (n, 14) rows: the approach waypoint's posture (A_WAYPOINT + 0..4, T_* order), then
-# the bay's three half-planes (A_PLANES + 3 k: (nx, ny, c), inside iff nx px + ny py >= c at the
-# platform centre: the mouth line, then the two bay lines); zeros where no approach is staged
-A_WAYPOINT = 0
-A_PLANES = 5
-APPROACH_SIZE = 14
 
 
 def center_coefficients(l0: float, l1: float, l2: float) -> np.ndarray:
@@ -117,7 +102,9 @@ def scenario_params(scenario: Scenario) -> tuple[np.ndarray, ...]:
 
     * ``P_GEOM``: (l0, l1, l2, r1, r2, r3, eta1, eta2) (``G_*``)
     * ``P_BOUNDS``: (v_max, w1max, w2max, w3max)
-    * ``P_TARGET``: (n, 6) rows (p1, p2, p3, p4, p5, rt) (``T_*``)
+    * ``P_TARGET``: (n, 25) rows (p1, p2, p3, p4, p5, rt) (``T_*``), then the goal (``T_GOAL``:
+      here the target's p1..p5) and a staged approach's columns (``T_WAYPOINT``, ``T_PLANES``:
+      zeros here, filled by an env that stages one, :mod:`mm_envs.core.approach`)
     * ``P_ZETA``: (n,) antitarget gain of each robot's target
     * ``P_GAINS``: (n, 6) rows (alpha, gamma, varphi, psi, xi, beta) (``K_*``)
     * ``P_RHO``: (n, 3); ``P_DELTA``: (n, 4)
@@ -126,9 +113,6 @@ def scenario_params(scenario: Scenario) -> tuple[np.ndarray, ...]:
       each robot's, then those of no robot)
     * ``P_COEF``: (3, 3) centre coefficients K of (2.2), see :mod:`mm_envs.core.kinematics`
     * ``P_MDT``: (6, K) rows (a1, b1, a2 - a1, b2 - b1, q_k1, q_k2) (``MDT_*``)
-    * ``P_GOAL``: (n, 5) the posture L attracts each robot to: here its target's (p1..p5)
-    * ``P_APPROACH``: (n, 14) the staged approach's records (``A_*``): zeros here, filled by
-      an env that stages one (:mod:`mm_envs.core.approach`)
     """
     cached = scenario.derived.get("params")
     if cached is not None:
@@ -139,7 +123,13 @@ def scenario_params(scenario: Scenario) -> tuple[np.ndarray, ...]:
         [g.platform_length, *g.link_lengths, r1, r2, r3, scenario.workspace.width, scenario.workspace.height]
     )
     bounds = np.array(g.speed_bounds)
-    target = np.array([[*r.target.end_effector, *r.target.angles, r.target.radius] for r in scenario.robots])
+    target = np.array(
+        [
+            [*r.target.end_effector, *r.target.angles, r.target.radius, *r.target.end_effector, *r.target.angles]
+            + [0.0] * APPROACH_SIZE
+            for r in scenario.robots
+        ]
+    )
     zeta = np.array([r.target.antitarget_gain for r in scenario.robots])
     gains = np.array(
         [
@@ -153,11 +143,9 @@ def scenario_params(scenario: Scenario) -> tuple[np.ndarray, ...]:
     segments = np.array(scenario.segments, dtype=np.float64).reshape(-1, 4)
     coef = center_coefficients(g.platform_length, *g.link_lengths)
     mdt = np.array([[s[0], s[1], *segment_direction(*s)] for s in segments], dtype=np.float64).reshape(-1, 6).T
-    goal = target[:, :GOAL_SIZE]
-    approach = np.zeros((scenario.n_robots, APPROACH_SIZE))
     out = tuple(
         np.ascontiguousarray(a, dtype=np.float64)
-        for a in (geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt, goal, approach)
+        for a in (geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt)
     )
     for a in out:
         a.setflags(write=False)
@@ -188,8 +176,8 @@ def unpack_params(flat):
     o += 8
     bounds = flat[o : o + 4]
     o += 4
-    target = flat[o : o + 6 * n].reshape((n, 6))
-    o += 6 * n
+    target = flat[o : o + TARGET_SIZE * n].reshape((n, TARGET_SIZE))
+    o += TARGET_SIZE * n
     zeta = flat[o : o + n]
     o += n
     gains = flat[o : o + 6 * n].reshape((n, 6))
@@ -205,11 +193,7 @@ def unpack_params(flat):
     coef = flat[o : o + 9].reshape((3, 3))
     o += 9
     mdt = flat[o : o + 6 * K].reshape((6, K))
-    o += 6 * K
-    goal = flat[o : o + GOAL_SIZE * n].reshape((n, GOAL_SIZE))
-    o += GOAL_SIZE * n
-    approach = flat[o : o + APPROACH_SIZE * n].reshape((n, APPROACH_SIZE))
-    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt, goal, approach
+    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt
 
 
 @njit(**JIT_NOALLOC)
@@ -228,8 +212,8 @@ def unpack_params_view(flat):
     o += 8
     bounds = flat[o : o + 4]
     o += 4
-    target = flat[o : o + 6 * n].reshape((n, 6))
-    o += 6 * n
+    target = flat[o : o + TARGET_SIZE * n].reshape((n, TARGET_SIZE))
+    o += TARGET_SIZE * n
     zeta = flat[o : o + n]
     o += n
     gains = flat[o : o + 6 * n].reshape((n, 6))
@@ -245,11 +229,7 @@ def unpack_params_view(flat):
     coef = flat[o : o + 9].reshape((3, 3))
     o += 9
     mdt = flat[o : o + 6 * K].reshape((6, K))
-    o += 6 * K
-    goal = flat[o : o + GOAL_SIZE * n].reshape((n, GOAL_SIZE))
-    o += GOAL_SIZE * n
-    approach = flat[o : o + APPROACH_SIZE * n].reshape((n, APPROACH_SIZE))
-    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt, goal, approach
+    return geom, bounds, target, zeta, gains, rho, delta, obstacles, segments, coef, mdt
 
 
 # the workspace of the Lyapunov kernel (mm_envs.core.lyapunov.make_workspace), a tuple in this order

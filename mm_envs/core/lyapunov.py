@@ -66,13 +66,13 @@ from .layout import (
     P_DELTA,
     P_GAINS,
     P_GEOM,
-    P_GOAL,
     P_MDT,
     P_OBSTACLES,
     P_RHO,
     P_SEGMENTS,
     P_TARGET,
     P_ZETA,
+    T_GOAL,
     T_P1,
     T_P2,
     T_P3,
@@ -137,7 +137,6 @@ def lyapunov_core(x, P, want_grad, ws):
     C, G, F, R, terms, fam_min, grad, hdiag, T, present = ws  # the WS_* order
     geom, bounds, target, zeta, gains = P[P_GEOM], P[P_BOUNDS], P[P_TARGET], P[P_ZETA], P[P_GAINS]
     rho, obstacles, segments, coef, Q = P[P_RHO], P[P_OBSTACLES], P[P_SEGMENTS], P[P_COEF], P[P_MDT]
-    goal = P[P_GOAL]  # the posture of the attraction: the target's, or a staged approach's waypoint
     n = x.shape[0]
     eta1, eta2 = geom[G_ETA1], geom[G_ETA2]
     q = obstacles.shape[0]
@@ -150,11 +149,12 @@ def lyapunov_core(x, P, want_grad, ws):
         for k in range(6):
             T[i, k] = trig[k]
         body_centers_into(x[i, 0], x[i, 1], trig, coef, C, i)
-        ex = x[i, 0] - goal[i, T_P1]
-        ey = x[i, 1] - goal[i, T_P2]
-        e1 = x[i, 2] - goal[i, T_P3]
-        e2 = x[i, 3] - goal[i, T_P4]
-        e3 = x[i, 4] - goal[i, T_P5]
+        # the goal's columns: the target's posture, or a staged approach's waypoint
+        ex = x[i, 0] - target[i, T_GOAL + T_P1]
+        ey = x[i, 1] - target[i, T_GOAL + T_P2]
+        e1 = x[i, 2] - target[i, T_GOAL + T_P3]
+        e2 = x[i, 3] - target[i, T_GOAL + T_P4]
+        e3 = x[i, 4] - target[i, T_GOAL + T_P5]
         F[i] = 0.5 * (ex * ex + ey * ey + rho[i, 0] * e1 * e1 + rho[i, 1] * e2 * e2 + rho[i, 2] * e3 * e3)
 
     # Q = P[P_MDT]: the bay segments as a structure of arrays (MDT_* rows)
@@ -288,11 +288,12 @@ def lyapunov_core(x, P, want_grad, ws):
                 for k in range(4):
                     hdiag[i, k] = 1.0
             continue
-        ex = x[i, 0] - goal[i, T_P1]
-        ey = x[i, 1] - goal[i, T_P2]
-        e1 = x[i, 2] - goal[i, T_P3]
-        e2 = x[i, 3] - goal[i, T_P4]
-        e3 = x[i, 4] - goal[i, T_P5]
+        # the goal's columns: the target's posture, or a staged approach's waypoint
+        ex = x[i, 0] - target[i, T_GOAL + T_P1]
+        ey = x[i, 1] - target[i, T_GOAL + T_P2]
+        e1 = x[i, 2] - target[i, T_GOAL + T_P3]
+        e2 = x[i, 3] - target[i, T_GOAL + T_P4]
+        e3 = x[i, 4] - target[i, T_GOAL + T_P5]
         wsq = x[i, 5] * x[i, 5] + x[i, 6] * x[i, 6] + x[i, 7] * x[i, 7] + x[i, 8] * x[i, 8]
         H = 0.5 * (ex * ex + ey * ey + rho[i, 1] * e2 * e2 + rho[i, 2] * e3 * e3 + wsq)
         terms[i] = H + F[i] * R[i]

@@ -18,7 +18,16 @@ import numpy as np
 from mm_envs.core._threads import PARALLEL_LOCK, prepare_threads
 from mm_envs.core.approach import approach_records
 from mm_envs.core.integrator import IntegratorOptions
-from mm_envs.core.layout import EVENT_NONE, OPT_SIZE, P_APPROACH, ST_SIZE, pack_params, scenario_params
+from mm_envs.core.layout import (
+    APPROACH_SIZE,
+    EVENT_NONE,
+    OPT_SIZE,
+    P_TARGET,
+    ST_SIZE,
+    T_WAYPOINT,
+    pack_params,
+    scenario_params,
+)
 from mm_envs.scenario import Scenario
 
 from . import physics
@@ -53,8 +62,10 @@ def world_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, np
     cached = scenario.derived.get(key)
     if cached is None:
         P = scenario_params(scenario)
-        if config.approach_waypoint is not None:  # the staged approach's records (mm_envs.core.approach)
-            P = (*P[:P_APPROACH], approach_records(scenario, config.approach_waypoint), *P[P_APPROACH + 1 :])
+        if config.approach_waypoint is not None:  # the staged approach's columns (mm_envs.core.approach)
+            target = P[P_TARGET].copy()
+            target[:, T_WAYPOINT : T_WAYPOINT + APPROACH_SIZE] = approach_records(scenario, config.approach_waypoint)
+            P = (*P[:P_TARGET], target, *P[P_TARGET + 1 :])
         cached = pack_params(P), physics_records(config, scenario)[1]
         scenario.derived[key] = cached
     return cached
@@ -76,10 +87,10 @@ class World:
 
     Arrays (views owned by the world, overwritten by every call):
     ``state`` (B, n, 9), ``frozen`` (B, n) bool, ``present`` (B, n) bool (the robots that
-    exist, :meth:`load`), ``phys`` (B, n, 13) the ``PHYS_*``
-    record (L_i, family minima (7), u_LbCS (4), L_i at the interval's end under its first goal), ``event`` (B, n) int64 ``EVENT_*`` codes,
-    ``obs`` (B, n, D) float32 (:attr:`layout`); :attr:`record` is all of them as the
-    world record of :mod:`mm_envs.envs.physics`.
+    exist, :meth:`load`), ``phys`` (B, n, 13) the ``PHYS_*`` record (L_i, family minima
+    (7), u_LbCS (4), L_i at the interval's end under the goal it began with), ``event``
+    (B, n) int64 ``EVENT_*`` codes, ``obs`` (B, n, D) float32 (:attr:`layout`);
+    :attr:`record` is all of them as the world record of :mod:`mm_envs.envs.physics`.
     """
 
     def __init__(

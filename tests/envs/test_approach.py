@@ -13,12 +13,12 @@ import mm_envs
 from mm_envs.core.approach import SWITCH_RADIUS, approach_records, in_bay
 from mm_envs.core.kinematics import state_derivative
 from mm_envs.core.layout import (
-    A_PLANES,
-    A_WAYPOINT,
-    P_APPROACH,
+    APPROACH_SIZE,
     P_DELTA,
-    P_GOAL,
     P_TARGET,
+    T_GOAL,
+    T_PLANES,
+    T_WAYPOINT,
     scenario_params,
     unpack_params,
 )
@@ -39,12 +39,17 @@ def _state(sc, i, center, angles):
 
 
 def _params_with(sc, distance):
-    """scenario_params with the approach records of ``distance`` and each goal at its waypoint."""
+    """scenario_params with the approach columns of ``distance`` and each goal at its waypoint."""
     P = list(scenario_params(sc))
-    A = approach_records(sc, distance)
-    P[P_APPROACH] = A
-    P[P_GOAL] = np.ascontiguousarray(A[:, A_WAYPOINT : A_WAYPOINT + 5])
+    target = P[P_TARGET].copy()
+    target[:, T_WAYPOINT : T_WAYPOINT + APPROACH_SIZE] = approach_records(sc, distance)
+    target[:, T_GOAL : T_GOAL + 5] = target[:, T_WAYPOINT : T_WAYPOINT + 5]
+    P[P_TARGET] = target
     return tuple(P)
+
+
+def _goal(P):
+    return P[P_TARGET][:, T_GOAL : T_GOAL + 5]
 
 
 def test_the_waypoint_lies_before_the_mouth_on_the_bay_axis():
@@ -67,14 +72,14 @@ def test_the_waypoint_lies_before_the_mouth_on_the_bay_axis():
     assert not in_bay(_state(sc, 0, (27.0, 16.5), (-math.pi / 2, 0.5, -1.0)), P, 0)  # past the upper line's end
     assert not in_bay(_state(sc, 0, (24.0, 18.0), angles), P, 0)  # beside the bay, outside its upper line
     assert in_bay(_state(sc, 0, (22.0, 14.0), angles), P, 0)
-    assert A[0, A_PLANES : A_PLANES + 3].tolist() == pytest.approx([1.0, 0.0, 20.803])
+    assert P[P_TARGET][0, T_PLANES : T_PLANES + 3].tolist() == pytest.approx([1.0, 0.0, 20.803])
 
 
 def test_the_lyapunov_rate_holds_for_the_staged_goal():
     """dL/dt = grad L . f = -sum delta w^2 for the L of a goal that is not the target."""
     sc = mm_envs.load_scenario("random4")
     P = _params_with(sc, 3.0)
-    assert not np.allclose(P[P_GOAL], P[P_TARGET][:, :5])
+    assert not np.allclose(_goal(P), P[P_TARGET][:, :5])
     x = suite_starts("random4", 20, 3)
     B, n = x.shape[:2]
     terms, grad, hdiag, u, rate = (
@@ -136,8 +141,8 @@ def test_a_staged_robot_goes_round_by_the_mouth_and_parks():
     env, info, rows, rewards, lyap = _run(start, 3.0)
     assert info["is_success"]
     P0 = unpack_params(rows[0])
-    waypoint = P0[P_APPROACH][0, :5]
-    goals = np.array([unpack_params(r)[P_GOAL][0] for r in rows])
+    waypoint = P0[P_TARGET][0, T_WAYPOINT : T_WAYPOINT + 5]
+    goals = np.array([_goal(unpack_params(r))[0] for r in rows])
     at_waypoint = np.all(goals == waypoint, axis=1)
     at_target = np.all(goals == P0[P_TARGET][0, :5], axis=1)
     assert at_waypoint[0] and at_target[-1] and np.all(at_waypoint | at_target)
@@ -157,11 +162,11 @@ def test_a_start_inside_the_bay_starts_with_the_target():
     env = gym.make("MMParking-v1", scenario="random4", robots=("mm1",), action_mode="residual", approach_waypoint=3.0)
     env.reset(options={"state": x})
     P = unpack_params(env.unwrapped.task.world.params[0])
-    np.testing.assert_array_equal(P[P_GOAL], P[P_TARGET][:, :5])
+    np.testing.assert_array_equal(_goal(P), P[P_TARGET][:, :5])
     x2 = _state(sc, 0, (5.0, 22.0), (0.05, 0.7, -1.5))
     env.reset(options={"state": x2})
     P = unpack_params(env.unwrapped.task.world.params[0])
-    np.testing.assert_array_equal(P[P_GOAL], P[P_APPROACH][:, :5])
+    np.testing.assert_array_equal(_goal(P), P[P_TARGET][:, T_WAYPOINT : T_WAYPOINT + 5])
     assert SWITCH_RADIUS == 0.5
 
 

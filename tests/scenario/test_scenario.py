@@ -220,10 +220,11 @@ def test_params_shapes(name):
     n, q = sc.n_robots, len(sc.obstacles)
     K = sum(len(r.bay) for r in sc.robots)
     shapes = [a.shape for a in scenario_params(sc)]
-    assert shapes == [(8,), (4,), (n, 6), (n,), (n, 6), (n, 3), (n, 4), (q, 3), (K, 4), (3, 3), (6, K), (n, 5), (n, 14)]
-    # the goal of L's attraction is the target's posture; no staged approach
-    np.testing.assert_array_equal(scenario_params(sc)[11], scenario_params(sc)[2][:, :5])
-    assert not scenario_params(sc)[12].any()
+    assert shapes == [(8,), (4,), (n, 25), (n,), (n, 6), (n, 3), (n, 4), (q, 3), (K, 4), (3, 3), (6, K)]
+    # the target rows: the target, the goal of L's attraction (the target's posture), no staged approach
+    target = scenario_params(sc)[2]
+    np.testing.assert_array_equal(target[:, 6:11], target[:, :5])
+    assert not target[:, 11:].any()
     # the MDT structure of arrays: a1, b1, a2 - a1, b2 - b1, q1 = (a2 - a1) / |e|^2, q2
     seg, mdt = scenario_params(sc)[8], scenario_params(sc)[10]
     e = seg[:, 2:] - seg[:, :2]
