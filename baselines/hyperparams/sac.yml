@@ -91,20 +91,22 @@ mm_parking_v1:
     speed_guard: 0.2
     wrap_heading: always
     integrator_rtol: 1.0e-4
+    # the staged LbCS (docs/model.md, section 5): each robot led to a waypoint 3 m before its
+    # bay's mouth, then to its target; from scratch (a policy option the shipped single-robot
+    # policies lack)
+    approach_waypoint: 3.0
   residual_overrides:
-    # issue 25, route 2: the shipped single-robot policy on every agent at the start
-    # (warm_start), 16 envs of each scenario (112 agent slots), batch 1024 at a replay ratio
-    # of 2.3 (one update per 4 x 112 agent steps), gamma 0.995; 4.1x the agent steps per second
-    # of the former preset, side by side (docs/results.md)
-    warm_start: sac_residual_wrapped_random1
+    # issue 25: 16 envs of each scenario (112 agent slots), batch 1024 at a replay ratio of 2.3
+    # (one update per 4 x 112 agent steps), gamma 0.995 (docs/results.md)
+    warm_start: null
     n_envs: 16
-    n_timesteps: 16000000  # agent steps: the run's budget, about 50 min on one core
+    n_timesteps: 60000000  # agent steps: a cap; the wall-time limit below ends the run
     buffer_size: 2000000
     batch_size: 1024
     learning_starts: 20000
     gamma: 0.995
     train_freq: 4
     gradient_steps: 1
-    time_limit_s: 3600  # [s]: 16M steps take about 50 min on a machine of its own
+    time_limit_s: 3600  # [s]: about 45M agent steps on one core
     eval_every: 4000000  # agent steps; 50 validation starts of each scenario (suite seed 1)
     eval_episodes: 50

@@ -27,8 +27,9 @@ SINGLE = CHECKPOINTS / "sac_residual_wrapped_random1.zip"  # the single-robot re
 
 
 def _shared_run_kwargs() -> tuple[dict, dict]:
+    # the shared preset without its staged approach: the contract of the shipped single-robot policies
     hp = resolve_hyperparams("sac", "mm_parking_v1", residual=True)
-    return hp, {**hp["env_kwargs"], "action_mode": "residual"}
+    return hp, {**hp["env_kwargs"], "action_mode": "residual", "approach_waypoint": None}
 
 
 def _spec(checkpoint: Path, algo: str = "sac") -> RunSpec:
@@ -86,7 +87,8 @@ def test_warm_start_refuses_another_contract(checkpoint: str, algo: str, needle:
 
 
 def test_a_yaml_warm_start_names_a_shipped_checkpoint_or_a_path() -> None:
-    assert resolve_hyperparams("sac", "mm_parking_v1", residual=True)["warm_start"] == SINGLE.stem
+    # the shared preset stages the LbCS, which no shipped policy was trained with: no warm start
+    assert resolve_hyperparams("sac", "mm_parking_v1", residual=True)["warm_start"] is None
     assert shipped_checkpoint(SINGLE.stem) == str(SINGLE)
     assert shipped_checkpoint("runs/x/best_model.zip") == "runs/x/best_model.zip"  # a path stays one
     assert shipped_checkpoint("no_such_policy") == "no_such_policy"  # and fails as a missing file
@@ -108,8 +110,10 @@ def test_train_cli_warm_starts_and_refuses(tmp_path: Path) -> None:
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     base = [sys.executable, "-m", "mm_envs", "train", "--algo", "sac", "--env", "mm_parking_v1", "--no-progress"]
     run = [*base, "--total-timesteps", "64", "--n-envs", "1", "--checkpoint-every", "0", "--eval-every", "0"]
+    # the shipped single-robot policy's contract: the preset without its staged approach (last: it takes every word)
+    hp = ["--hyperparams", "residual_env_kwargs.approach_waypoint=null"]
     out = tmp_path / "warm"
-    res = subprocess.run([*run, "--warm-start", str(SINGLE), "--out", str(out)], capture_output=True, text=True,
+    res = subprocess.run([*run, "--warm-start", str(SINGLE), "--out", str(out), *hp], capture_output=True, text=True,
                          timeout=600, cwd=ROOT, env=env)  # fmt: skip
     assert res.returncode == 0, res.stderr[-3000:]
     assert json.loads((out / "run_spec.json").read_text())["warm_start"] == str(SINGLE)
@@ -121,15 +125,17 @@ def test_train_cli_warm_starts_and_refuses(tmp_path: Path) -> None:
     np.testing.assert_allclose(
         model.predict(obs, deterministic=True)[0], source.predict(obs[:, :27], deterministic=True)[0], atol=1e-6
     )
-    # no flag: the YAML's warm_start (the shipped single-robot policy); null switches it off
-    for extra, want in (([], str(SINGLE)), (["--hyperparams", "warm_start=null"], None)):
-        o = tmp_path / f"yaml{len(extra)}"
-        res = subprocess.run([*run, "--out", str(o), *extra], capture_output=True, text=True, timeout=600, cwd=ROOT,
+    # the YAML's warm_start: a shipped policy's name, resolved to its file; null (the preset's) is none
+    for k, (extra, want) in enumerate(
+        ((["warm_start=sac_residual_wrapped_random1"], str(SINGLE)), (["warm_start=null"], None))
+    ):
+        o = tmp_path / f"yaml{k}"
+        res = subprocess.run([*run, "--out", str(o), *hp, *extra], capture_output=True, text=True, timeout=600, cwd=ROOT,
                              env=env)  # fmt: skip
         assert res.returncode == 0, res.stderr[-3000:]
         assert json.loads((o / "run_spec.json").read_text())["warm_start"] == want
     bad = CHECKPOINTS / "sac_residual_random1.zip"
-    res = subprocess.run([*run, "--warm-start", str(bad), "--out", str(tmp_path / "bad")], capture_output=True,
+    res = subprocess.run([*run, "--warm-start", str(bad), "--out", str(tmp_path / "bad"), *hp], capture_output=True,
                          text=True, timeout=600, cwd=ROOT, env=env)  # fmt: skip
     assert res.returncode == 2 and "action_scale" in res.stderr and res.stderr.count("\n") == 1, res.stderr
 
@@ -166,7 +172,10 @@ def test_a_yaml_warm_start_that_does_not_fit_says_how_to_switch_it_off(tmp_path:
 
     spec = RunSpec(
         algo="sac", env="mm_parking_v1", total_steps=64, n_envs=1, out=str(tmp_path / "run"), checkpoint_every=0,
-        progress=False, verbose=0, hyperparams={"policy_kwargs": "dict(net_arch=[8])"}, eval=EvalSpec(every=0),
+        progress=False, verbose=0, eval=EvalSpec(every=0),
+        # a YAML warm start (the shipped single-robot policy, whose contract has no staged approach)
+        hyperparams={"policy_kwargs": "dict(net_arch=[8])", "warm_start": "sac_residual_wrapped_random1",
+                     "residual_env_kwargs": {"approach_waypoint": None}},
     )  # fmt: skip
     with pytest.raises(ValueError, match=r"the YAML's warm_start; none: --hyperparams warm_start=null\).*same sizes"):
         train(spec)
