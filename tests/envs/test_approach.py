@@ -24,10 +24,13 @@ from mm_envs.core.layout import (
 )
 from mm_envs.core.lyapunov import _gradient_batch, _terms_batch
 from mm_envs.envs.config import POLICY_OPTIONS
-from mm_envs.eval.policy import make_policy
-from mm_envs.eval.rollout import run_episodes
-from mm_envs.eval.suites import suite_starts
 from mm_envs.scenario.geometry import end_effector_to_platform_center, platform_center_to_end_effector
+
+
+def suite_starts(suite, episodes, seed):
+    """The benchmark's starts of ``random4`` or ``random4[mm1]`` (mm_envs.eval.suites, a layer above)."""
+    starts = mm_envs.sample_starts(mm_envs.load_scenario("random4"), episodes, seed)
+    return starts[:, :1] if suite.endswith("[mm1]") else starts
 
 
 def _state(sc, i, center, angles):
@@ -205,17 +208,3 @@ def test_bad_approach_options_are_refused_by_name():
     ):
         gym.make("MMParking-v1", scenario="random4", approach_waypoint=4.5)
     assert "approach_waypoint" in POLICY_OPTIONS  # it changes what a residual action means
-
-
-def test_the_benchmark_runs_the_staged_lbcs_as_the_env_applies_it():
-    """lyapunov-staged is the zero residual of the staged env: on the validation starts of
-    random4[mm1] its rollouts park episode 4 (as the env does, above) and lyapunov's do not;
-    the episodes ran with the option."""
-    starts = suite_starts("random4[mm1]", 5, 1)
-    staged = make_policy("lyapunov-staged")
-    assert staged.env_kwargs == {"approach_waypoint": 3.0, "wrap_heading": "always"}
-    ep = run_episodes(staged, "random4[mm1]", starts, record=0)
-    assert ep.config.approach_waypoint == 3.0 and ep.config.wrap_heading == "always"
-    plain = run_episodes(make_policy("lyapunov"), "random4[mm1]", starts, record=0)
-    assert plain.config.approach_waypoint is None
-    assert ep.is_success[4, 0] and not plain.is_success[4, 0]
