@@ -26,14 +26,12 @@ from mm_envs.scenario import Scenario
 from mm_envs.scenario.geometry import platform_center_to_end_effector
 
 from ._jit import JIT_NOALLOC
+from .kinematics import body_trig
 from .layout import (
     APPROACH_SIZE,
     F_BAY_LINES,
     FAMILIES,
-    G_L0,
-    G_L1,
-    G_L2,
-    P_GEOM,
+    P_COEF,
     P_TARGET,
     T_GOAL,
     T_P1,
@@ -43,7 +41,7 @@ from .layout import (
 )
 from .lyapunov import avoidance_minima
 
-__all__ = ["SWITCH_RADIUS", "approach_records", "in_bay", "start_goals", "switch_goals"]
+__all__ = ["SWITCH_RADIUS", "approach_records", "in_bay", "start_goals", "switch_due", "switch_goals"]
 
 _A_PLANES = T_PLANES - T_WAYPOINT  # the planes' offset in an approach_records row
 _GOAL_SIZE = 5  # p1..p5
@@ -119,20 +117,14 @@ def approach_records(scenario: Scenario, distance: float) -> np.ndarray:
 
 
 @njit(**JIT_NOALLOC)
-def _platform_center(x, i, geom):
-    t1 = x[i, 2]
-    tq = t1 + x[i, 3]
-    tt = tq + x[i, 4]
-    cx = x[i, 0] - 0.5 * geom[G_L0] * math.cos(t1) - geom[G_L1] * math.cos(tq) - geom[G_L2] * math.cos(tt)
-    cy = x[i, 1] - 0.5 * geom[G_L0] * math.sin(t1) - geom[G_L1] * math.sin(tq) - geom[G_L2] * math.sin(tt)
-    return cx, cy
-
-
-@njit(**JIT_NOALLOC)
 def in_bay(x, P, i):
     """Robot i's platform centre (state ``x`` (n, 9)) is inside its bay: past the mouth line
     and on the inner side of both bay lines (the half-planes of its ``P[P_TARGET]`` row)."""
-    cx, cy = _platform_center(x, i, P[P_GEOM])
+    # the platform centre: row 0 of K in (2.2)
+    c1, s1, cq, sq, ct, st = body_trig(x[i, 2], x[i, 3], x[i, 4])
+    K = P[P_COEF]
+    cx = x[i, 0] - K[0, 0] * c1 - K[0, 1] * cq - K[0, 2] * ct
+    cy = x[i, 1] - K[0, 0] * s1 - K[0, 1] * sq - K[0, 2] * st
     A = P[P_TARGET]
     for k in range(3):
         o = T_PLANES + 3 * k
@@ -152,21 +144,33 @@ def start_goals(x, P):
 
 
 @njit(**JIT_NOALLOC)
+def _switch_due(x, target, frozen, i):
+    """Robot i is still led to its waypoint, not ``frozen``, and its end effector is within
+    :data:`SWITCH_RADIUS` of the waypoint's."""
+    gx, gy = target[i, T_GOAL + T_P1], target[i, T_GOAL + T_P2]
+    if frozen[i] or (gx == target[i, T_P1] and gy == target[i, T_P2]):
+        return False
+    return math.hypot(x[i, 0] - gx, x[i, 1] - gy) < SWITCH_RADIUS
+
+
+@njit(**JIT_NOALLOC)
+def switch_due(x, P, frozen):
+    """Some robot's goal is due to become its target (:func:`switch_goals`); no L needed."""
+    for i in range(x.shape[0]):
+        if _switch_due(x, P[P_TARGET], frozen, i):
+            return True
+    return False
+
+
+@njit(**JIT_NOALLOC)
 def switch_goals(x, P, frozen, terms, L_before):
-    """The goal of every robot still led to its waypoint (and not ``frozen``) whose end
-    effector is within :data:`SWITCH_RADIUS` of the waypoint's becomes its target. Writes
+    """The goal of every robot due (:func:`switch_due`) becomes its target. Writes
     ``L_before[i]`` = ``terms[i]`` (L_i under the goal before) for a switched robot, -1 for
-    the others; returns whether any goal changed."""
+    the others."""
     target = P[P_TARGET]
-    changed = False
     for i in range(x.shape[0]):
         L_before[i] = -1.0
-        gx, gy = target[i, T_GOAL + T_P1], target[i, T_GOAL + T_P2]
-        if frozen[i] or (gx == target[i, T_P1] and gy == target[i, T_P2]):
-            continue
-        if math.hypot(x[i, 0] - gx, x[i, 1] - gy) < SWITCH_RADIUS:
+        if _switch_due(x, target, frozen, i):
             for k in range(_GOAL_SIZE):
                 target[i, T_GOAL + k] = target[i, k]
             L_before[i] = terms[i]
-            changed = True
-    return changed

@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit, prange
 
 from mm_envs.core._jit import JIT, JIT_NOALLOC
-from mm_envs.core.approach import start_goals, switch_goals
+from mm_envs.core.approach import start_goals, switch_due, switch_goals
 from mm_envs.core.avoidance import segment
 from mm_envs.core.integrator import (
     STATUS_MAX_STEPS,
@@ -690,14 +690,12 @@ def _step_env(x, u, frozen, present, advance, P, cfg, norm, opts, H, k1, stats, 
     if approach:  # docs/model.md, section 5: each robot's goal, its waypoint or its target
         if not advance:
             start_goals(x, P)
-        else:
-            if not fresh:
+        elif switch_due(x, P, frozen):
+            if not fresh:  # a switched robot's L_i under the goal the interval began with (the reward's)
                 lyapunov_core(x, P, True, ws)
-                fresh = True
-            # a switched robot's L_i under the goal the interval began with (the progress reward's)
-            switched = switch_goals(x, P, frozen, ws[WS_TERMS], phys[:, PHYS_L_END])
-            if switched:
-                fresh = False
+            switch_goals(x, P, frozen, ws[WS_TERMS], phys[:, PHYS_L_END])
+            switched = True
+            fresh = False
     wrap = int(cfg[CFG_WRAP_HEADING])
     if wrap == WRAP_ALWAYS or (wrap != WRAP_OFF and not advance):
         # wrap_heading: th1 back into [p3 - pi, p3 + pi) at a reset (a row observed, not

@@ -110,7 +110,7 @@ class WrappedLyapunovPolicy(LyapunovPolicy):
         self.name = name
 
 
-class StagedLyapunovPolicy(LyapunovPolicy):
+class StagedLyapunovPolicy(WrappedLyapunovPolicy):
     """The Lyapunov controller led first to a waypoint in front of each bay's mouth (env
     option ``approach_waypoint`` = 3 m; docs/model.md, section 5), then
     to the target, with the heading kept within pi of its target (``wrap_heading="always"``):
@@ -119,7 +119,7 @@ class StagedLyapunovPolicy(LyapunovPolicy):
     :param name: label.
     """
 
-    env_kwargs = {"approach_waypoint": 3.0, "wrap_heading": "always"}  # noqa: RUF012 - read only
+    env_kwargs = {"approach_waypoint": 3.0, **WrappedLyapunovPolicy.env_kwargs}  # noqa: RUF012 - read only
 
     def __init__(self, name: str = "lyapunov-staged") -> None:
         self.name = name
