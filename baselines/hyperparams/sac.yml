@@ -91,14 +91,17 @@ mm_parking_v1:
     speed_guard: 0.2
     wrap_heading: always
     integrator_rtol: 1.0e-4
-    # the staged LbCS (docs/model.md, section 5): each robot led to a waypoint 3 m before its
-    # bay's mouth, then to its target; from scratch (a policy option the shipped single-robot
-    # policies lack)
-    approach_waypoint: 3.0
+    # the staged LbCS (docs/model.md, section 5): each robot led to a waypoint before its bay's
+    # mouth, 6 m where the bay's surroundings allow it, else 4.5 or 3 m, then to its target;
+    # from scratch (a policy option the shipped single-robot policies lack)
+    approach_waypoint: [6.0, 4.5, 3.0]
   residual_overrides:
     # issue 25: 16 envs of each scenario (112 agent slots), batch 1024 at a replay ratio of 2.3
     # (one update per 4 x 112 agent steps), gamma 0.995 (docs/results.md)
     warm_start: null
+    # the entropy coefficient from 0.01, not SB3's 1.0: from 1.0 the first 8M agent steps
+    # parked nothing on validation while it fell below 1e-3 (docs/results.md)
+    ent_coef: auto_0.01
     n_envs: 16
     n_timesteps: 60000000  # agent steps: a cap; the wall-time limit below ends the run
     buffer_size: 2000000

@@ -50,7 +50,7 @@ SWITCH_RADIUS = 0.5  # [m] end effector to the waypoint's: from here the goal is
 _STATIC_FAMILIES = F_BAY_LINES + 1  # walls, obstacles, bay lines: what a waypoint must clear
 
 
-def approach_records(scenario: Scenario, distance: float) -> np.ndarray:
+def approach_records(scenario: Scenario, distance: float | tuple[float, ...]) -> np.ndarray:
     """The approach columns (n, 14) of a staged approach (``P[P_TARGET][:, T_WAYPOINT:]``: the
     waypoint's posture, then the bay's half-planes) with the waypoint's platform centre
     ``distance`` [m] in front of each bay's mouth.
@@ -60,11 +60,13 @@ def approach_records(scenario: Scenario, distance: float) -> np.ndarray:
     mouth's midpoint along the target heading p3, with the target's angles.
 
     :param scenario: the scenario; every robot's bay must have two lines.
-    :param distance: d > 0 [m].
+    :param distance: d > 0 [m], or a sequence of them: each robot takes the first whose
+        waypoint posture lies in D(L) (the longest approach a bay allows, given longest first).
     :raises ValueError: naming the robot whose bay has not two lines, whose mouth is not in
         front of its target along p3, or whose waypoint posture lies outside D(L) (a wall,
-        an obstacle or a bay line in the way).
+        an obstacle or a bay line in the way) at every distance.
     """
+    distances = tuple(distance) if isinstance(distance, (tuple, list)) else (distance,)
     rows = np.zeros((scenario.n_robots, APPROACH_SIZE))
     for i, r in enumerate(scenario.robots):
         if len(r.bay) != 2:
@@ -87,19 +89,28 @@ def approach_records(scenario: Scenario, distance: float) -> np.ndarray:
                 f"approach_waypoint={distance!r}: robot {r.name!r}'s bay mouth is not behind its target "
                 "along the target heading p3"
             )
-        center = mouth - distance * u
-        rows[i, 0:2] = platform_center_to_end_effector(center, r.target.angles, scenario.robot)
-        rows[i, 2:5] = r.target.angles
-        # the waypoint posture, at rest, must clear the walls, the obstacles and the bay lines
-        # (the LbCS cannot reach a goal outside D(L))
-        x = np.zeros((1, 9))
-        x[0, :5] = rows[i, :5]
-        minima = avoidance_minima(scenario.subset((i,)), x)[0]
-        f = int(np.argmin(minima[:_STATIC_FAMILIES]))
-        if not minima[f] > 0.0:
+        sub = scenario.subset((i,))
+        for d in distances:
+            center = mouth - d * u
+            rows[i, 0:2] = platform_center_to_end_effector(center, r.target.angles, scenario.robot)
+            rows[i, 2:5] = r.target.angles
+            # the waypoint posture, at rest, must clear the walls, the obstacles and the bay
+            # lines (the LbCS cannot reach a goal outside D(L))
+            x = np.zeros((1, 9))
+            x[0, :5] = rows[i, :5]
+            minima = avoidance_minima(sub, x)[0]
+            f = int(np.argmin(minima[:_STATIC_FAMILIES]))
+            if minima[f] > 0.0:
+                break
+        else:
+            where = f"(avoidance family {FAMILIES[f]!r} is {minima[f]:.3g} there)"
+            if len(distances) > 1:
+                where = (
+                    f"at every distance (at {distances[-1]:g} m avoidance family {FAMILIES[f]!r} is {minima[f]:.3g})"
+                )
             raise ValueError(
-                f"approach_waypoint={distance!r}: robot {r.name!r}'s waypoint lies outside D(L) (avoidance family "
-                f"{FAMILIES[f]!r} is {minima[f]:.3g} there); choose a smaller distance"
+                f"approach_waypoint={distance!r}: robot {r.name!r}'s waypoint lies outside D(L) {where}; "
+                "choose a smaller distance"
             )
         # half-planes nx px + ny py >= c: past the mouth, then inside each bay line (the side
         # of the midpoint of the inner ends)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Iterable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -250,12 +251,14 @@ class EnvConfig:
     :param approach_waypoint: d > 0 [m]: stage each robot's LbCS, first to a waypoint in
         front of its bay's mouth (the target's angles, the platform centre d before the
         mouth along p3), then to its target once the end effector is within 0.5 m of the
-        waypoint's (a robot that starts inside its bay starts with its target). It changes
-        the reference controller, so what a residual action means: a policy option. L_i
-        (``info["lyapunov"]``, the progress reward) is that of the current goal; the
-        interval of a switch counts its progress under the goal it began with. Every
-        robot's bay needs two lines, and each waypoint posture must lie in D(L). None (default): the paper's LbCS. See docs/model.md,
-        section 5.
+        waypoint's (a robot that starts inside its bay starts with its target). A sequence
+        of distances, such as ``(6.0, 4.5, 3.0)``: each robot takes the first whose
+        waypoint lies in D(L), so each bay gets the longest approach its surroundings
+        allow. It changes the reference controller, so what a residual action means: a
+        policy option. L_i (``info["lyapunov"]``, the progress reward) is that of the
+        current goal; the interval of a switch counts its progress under the goal it began
+        with. Every robot's bay needs two lines, and each robot needs a waypoint posture in
+        D(L). None (default): the paper's LbCS. See docs/model.md, section 5.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})
@@ -300,7 +303,7 @@ class EnvConfig:
     # layout families (docs/scenarios.md, Layout families in an environment)
     layout_split: str = field(default="train", metadata={POLICY: False})
     # the staged approach (docs/model.md, section 5): it changes the reference controller
-    approach_waypoint: float | None = field(default=None, metadata={POLICY: True})
+    approach_waypoint: float | tuple[float, ...] | None = field(default=None, metadata={POLICY: True})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -443,7 +446,7 @@ class EnvConfig:
         if self.layout_split not in LAYOUT_SPLITS:
             raise ValueError(f"layout_split must be one of {LAYOUT_SPLITS}, got {self.layout_split!r}")
         if self.approach_waypoint is not None:
-            object.__setattr__(self, "approach_waypoint", _positive("approach_waypoint", self.approach_waypoint))
+            object.__setattr__(self, "approach_waypoint", _distances("approach_waypoint", self.approach_waypoint))
         if self.integrator_rtol != DEFAULT_RTOL and self.action_mode != "residual":
             raise ValueError(
                 f"integrator_rtol={self.integrator_rtol:g} needs action_mode='residual': acceleration mode has "
@@ -522,6 +525,16 @@ def _positive(name: str, v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) or v <= 0:
         raise ValueError(f"{name} must be a positive finite number, got {v!r}")
     return float(v)
+
+
+def _distances(name: str, v: Any) -> float | tuple[float, ...]:
+    """A positive number, or a non-empty sequence of them (a tuple)."""
+    if isinstance(v, (str, bytes)) or not isinstance(v, Iterable):
+        return _positive(name, v)
+    vals = tuple(v)
+    if not vals:
+        raise ValueError(f"{name} must be a positive number or a non-empty sequence of them, got {v!r}")
+    return tuple(_positive(f"{name}[{k}]", x) for k, x in enumerate(vals))
 
 
 def _positive_vector(name: str, v: Any, size: int) -> tuple[float, ...]:

@@ -112,14 +112,14 @@ class WrappedLyapunovPolicy(LyapunovPolicy):
 
 class StagedLyapunovPolicy(WrappedLyapunovPolicy):
     """The Lyapunov controller led first to a waypoint in front of each bay's mouth (env
-    option ``approach_waypoint`` = 3 m; docs/model.md, section 5), then
-    to the target, with the heading kept within pi of its target (``wrap_heading="always"``):
-    zero residual.
+    option ``approach_waypoint`` = (6, 4.5, 3) m: the longest of these the bay's surroundings
+    allow; docs/model.md, section 5), then to the target, with the heading kept within pi of
+    its target (``wrap_heading="always"``): zero residual.
 
     :param name: label.
     """
 
-    env_kwargs = {"approach_waypoint": 3.0, **WrappedLyapunovPolicy.env_kwargs}  # noqa: RUF012 - read only
+    env_kwargs = {"approach_waypoint": (6.0, 4.5, 3.0), **WrappedLyapunovPolicy.env_kwargs}  # noqa: RUF012 - read only
 
     def __init__(self, name: str = "lyapunov-staged") -> None:
         self.name = name

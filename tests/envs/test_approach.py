@@ -208,3 +208,23 @@ def test_bad_approach_options_are_refused_by_name():
     ):
         gym.make("MMParking-v1", scenario="random4", approach_waypoint=4.5)
     assert "approach_waypoint" in POLICY_OPTIONS  # it changes what a residual action means
+
+
+def test_a_sequence_of_distances_gives_each_bay_the_longest_that_clears_it():
+    """random2's bays clear a 6 m approach and random4's only 3 m (its central island): with
+    (6, 4.5, 3) each robot's waypoint is that of the first distance whose posture lies in D(L)."""
+    seq = (6.0, 4.5, 3.0)
+    for name, expected in (("random2", 6.0), ("random4", 3.0)):
+        sc = mm_envs.load_scenario(name)
+        np.testing.assert_array_equal(approach_records(sc, list(seq)), approach_records(sc, expected))
+    mixed = mm_envs.load_scenario("random2")
+    # a distance the bays do not clear, first: skipped for the next
+    np.testing.assert_array_equal(approach_records(mixed, (60.0, 6.0)), approach_records(mixed, 6.0))
+    with pytest.raises(ValueError, match="robot 'mm1''s waypoint lies outside D.L. at every distance .at 4.5 m"):
+        approach_records(mm_envs.load_scenario("random4"), (6.0, 4.5))
+    env = gym.make("MMParking-v1", scenario="random4", action_mode="residual", approach_waypoint=[6, 4.5, 3])
+    assert env.unwrapped.config.approach_waypoint == seq  # a list is read as the tuple it is
+    assert env.unwrapped.config.policy_contract()["approach_waypoint"] == list(seq)
+    for bad, msg in (([], "non-empty sequence"), ([6.0, -1.0], r"approach_waypoint\[1\] must be a positive")):
+        with pytest.raises(ValueError, match=msg):
+            gym.make("MMParking-v1", scenario="random4", approach_waypoint=bad)

@@ -13,9 +13,9 @@ def test_the_benchmark_runs_the_staged_lbcs_as_the_env_applies_it():
     the episodes ran with the option."""
     starts = suite_starts("random4[mm1]", 5, 1)
     staged = make_policy("lyapunov-staged")
-    assert staged.env_kwargs == {"approach_waypoint": 3.0, "wrap_heading": "always"}
+    assert staged.env_kwargs == {"approach_waypoint": (6.0, 4.5, 3.0), "wrap_heading": "always"}
     ep = run_episodes(staged, "random4[mm1]", starts, record=0)
-    assert ep.config.approach_waypoint == 3.0 and ep.config.wrap_heading == "always"
+    assert ep.config.approach_waypoint == (6.0, 4.5, 3.0) and ep.config.wrap_heading == "always"
     plain = run_episodes(make_policy("lyapunov"), "random4[mm1]", starts, record=0)
     assert plain.config.approach_waypoint is None
     assert ep.is_success[4, 0] and not plain.is_success[4, 0]
