@@ -4,8 +4,10 @@ Not the paper: an option of the environments (``EnvConfig.approach_waypoint``), 
 docs/model.md, section 5. L of (3.12) attracts the end effector along a straight line to
 its target, so from beside a bay its descent leads into the gap between a bay line's inner
 end and the wall behind the target, where it stops. Staged, the attraction of robot i
-(the goal columns ``T_GOAL`` of its ``P[P_TARGET]`` row, the posture of H_i and F_i) is first the *waypoint*: the target's angles,
-with the platform centre a distance d in front of the mouth on the bay's axis. Within
+(the goal columns ``T_GOAL`` of its ``P[P_TARGET]`` row, the posture of H_i and F_i) is
+first the *waypoint*: the target's angles, with the platform centre a distance d in front of
+the mouth on the bay's axis (given several distances, the first whose waypoint lies in
+D(L)). Within
 :data:`SWITCH_RADIUS` of the waypoint's end-effector position the goal becomes the target
 for the rest of the episode. A robot that starts inside its bay (its platform centre past
 the mouth line and on the inner side of both bay lines) starts with the target.
