@@ -222,6 +222,25 @@ def test_shipped_dagger_policy_runs_on_every_robot_count_and_names_its_teachers(
         assert m["n_robots"] == n and m["episodes"] == 2
 
 
+def test_shipped_staged_policy_carries_the_staged_lbcs_and_runs_on_every_robot_count() -> None:
+    """sac_shared_staged.zip: the shared SAC preset's default command (kept by validation
+    among three seeds) on the staged LbCS; the option travels with it, so the benchmark runs
+    it on the staged env whatever the call asks."""
+    path = CHECKPOINT.parent / "sac_shared_staged.zip"
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["command"].startswith("mm-envs train --algo sac --env mm_parking_v1 --residual --seed ")
+    sel = meta["selected"]["validation_best_per_seed"]
+    assert sorted(sel) == ["0", "1", "2"] and str(meta["seed"]) == max(sel, key=sel.get)
+    pol = SB3Policy(path)
+    assert tuple(pol.env_kwargs["approach_waypoint"]) == (6.0, 4.5, 3.0) and pol.env_kwargs["wrap_heading"] == "always"
+    assert pol.obs_dim == 27 + 3 * 14 and pol.action_mode == "residual"
+    with pytest.raises(ValueError, match="approach_waypoint: the checkpoint was trained with"):
+        SB3Policy(path, env_kwargs={"approach_waypoint": 3.0})
+    for suite, n in (("random1", 1), ("random2", 2), ("random4", 4)):
+        m, _ = evaluate(pol, suite, suite_starts(suite, 2, 0), time_limit=2.0)
+        assert m["n_robots"] == n and m["episodes"] == 2
+
+
 # ---------------------------------------------------------------- checkpoint metadata and the contract
 
 
