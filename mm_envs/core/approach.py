@@ -108,7 +108,7 @@ def approach_records(scenario: Scenario, distance: float | tuple[float, ...]) ->
             where = f"(avoidance family {FAMILIES[f]!r} is {minima[f]:.3g} there)"
             if len(distances) > 1:
                 where = (
-                    f"at every distance (at {distances[-1]:g} m avoidance family {FAMILIES[f]!r} is {minima[f]:.3g})"
+                    f"at every distance (at {distances[-1]:g} m, avoidance family {FAMILIES[f]!r} is {minima[f]:.3g})"
                 )
             raise ValueError(
                 f"approach_waypoint={distance!r}: robot {r.name!r}'s waypoint lies outside D(L) {where}; "

@@ -225,7 +225,7 @@ def test_shipped_dagger_policy_runs_on_every_robot_count_and_names_its_teachers(
 def test_shipped_staged_policy_carries_the_staged_lbcs_and_runs_on_every_robot_count() -> None:
     """sac_shared_staged.zip: the shared SAC preset's default command (kept by validation
     among three seeds) on the staged LbCS; the option travels with it, so the benchmark runs
-    it on the staged env whatever the call asks."""
+    it on the staged env, and a call asking for another approach is refused."""
     path = CHECKPOINT.parent / "sac_shared_staged.zip"
     meta = json.loads(path.with_suffix(".json").read_text())
     assert meta["command"].startswith("mm-envs train --algo sac --env mm_parking_v1 --residual --seed ")
