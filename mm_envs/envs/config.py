@@ -534,7 +534,7 @@ def _distances(name: str, v: Any) -> float | tuple[float, ...]:
     vals = tuple(v)
     if not vals:
         raise ValueError(f"{name} must be a positive number or a non-empty sequence of them, got {v!r}")
-    return tuple(_positive(f"{name}[{k}]", x) for k, x in enumerate(vals))
+    return _positive_vector(name, vals, len(vals))
 
 
 def _positive_vector(name: str, v: Any, size: int) -> tuple[float, ...]:
