@@ -34,7 +34,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         nargs="*",
         default=["lyapunov", "zero", "random"],
         help=(
-            "lyapunov, lyapunov-wrapped, lyapunov-staged, lyapunov-held, zero, random, random-residual, an SB3 checkpoint .zip, "
+            "lyapunov, lyapunov-wrapped, lyapunov-staged, lyapunov-routed, lyapunov-held, zero, random, random-residual, "
+            "an SB3 checkpoint .zip, "
             "a TorchRL policy .pt, or a callable module:attr mapping (B, D) observations to (B, 4) actions "
             "(NAME=SPEC to label it); NAME=PATH1,PATH2,... or NAME=GLOB: one configuration of several seeds, "
             "aggregated (IQM, bootstrap CIs); a policy that cannot run a suite is skipped there, with the reason. "

@@ -23,6 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--policy",
         default="lyapunov",
         help="lyapunov (default), zero, random, or any policy the benchmark takes: lyapunov-wrapped, lyapunov-staged, "
+        "lyapunov-routed, "
         "lyapunov-held, an SB3 checkpoint .zip, a TorchRL policy .pt, an RLlib checkpoint directory, a callable "
         "module:attr (rl / marl / ray extras); a checkpoint is unpickled, which can run code stored in it: load only "
         "files you trust",

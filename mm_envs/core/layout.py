@@ -59,7 +59,7 @@ P_GEOM, P_BOUNDS, P_TARGET, P_ZETA, P_GAINS, P_RHO, P_DELTA, P_OBSTACLES, P_SEGM
 G_L0, G_L1, G_L2, G_R1, G_R2, G_R3, G_ETA1, G_ETA2 = range(8)
 G_RADII = G_R1  # r1, r2, r3 at G_RADII + m
 # P[P_BOUNDS] (4,): v_max, w1max, w2max, w3max
-# P[P_TARGET] (n, 25) rows: the target (p1, p2, p3, p4, p5, rt), then a staged approach's columns
+# P[P_TARGET] (n, TARGET_SIZE) rows: the target (p1, p2, p3, p4, p5, rt), then a staged approach's columns
 # (mm_envs.core.approach; docs/model.md, section 5), kept in the target's row so that the kernels'
 # parameter record and its cache lines stay as they are without one
 T_P1, T_P2, T_P3, T_P4, T_P5, T_RADIUS = range(6)
@@ -69,7 +69,12 @@ T_WAYPOINT = 11  # (5,) the approach waypoint's posture (zeros where no approach
 T_PLANES = 16  # (9,) the bay's half-planes (nx, ny, c) x 3, inside iff nx px + ny py >= c at the
 # platform centre: past the mouth line, then inside each bay line
 APPROACH_SIZE = 14  # the waypoint and the planes: T_WAYPOINT .. T_WAYPOINT + 13
-TARGET_SIZE = 25
+T_ROUTE = 25  # a routed approach: the number m of via-points, then m rows (x, y, c) from
+# T_ROUTE + 1 (the via-point's end-effector position and the length of its shortest route to
+# the waypoint; c < 0: no route), zeros where no route is set
+ROUTE_NODES = 40  # the most via-points a layout may have
+ROUTE_SIZE = 1 + 3 * ROUTE_NODES
+TARGET_SIZE = T_ROUTE + ROUTE_SIZE
 # P[P_GAINS] (n, 6) rows: the tuning parameters of (3.12)
 K_ALPHA, K_GAMMA, K_VARPHI, K_PSI, K_XI, K_BETA = range(6)
 # P[P_OBSTACLES] (q, 3) rows (o1, o2, rad); P[P_SEGMENTS] (K, 4) rows (a1, b1, a2, b2)
@@ -102,9 +107,10 @@ def scenario_params(scenario: Scenario) -> tuple[np.ndarray, ...]:
 
     * ``P_GEOM``: (l0, l1, l2, r1, r2, r3, eta1, eta2) (``G_*``)
     * ``P_BOUNDS``: (v_max, w1max, w2max, w3max)
-    * ``P_TARGET``: (n, 25) rows (p1, p2, p3, p4, p5, rt) (``T_*``), then the goal (``T_GOAL``:
-      here the target's p1..p5) and a staged approach's columns (``T_WAYPOINT``, ``T_PLANES``:
-      zeros here, filled by an env that stages one, :mod:`mm_envs.core.approach`)
+    * ``P_TARGET``: (n, TARGET_SIZE) rows (p1, p2, p3, p4, p5, rt) (``T_*``), then the goal
+      (``T_GOAL``: here the target's p1..p5) and a staged approach's columns (``T_WAYPOINT``,
+      ``T_PLANES``, ``T_ROUTE``: zeros here, filled by an env that stages one,
+      :mod:`mm_envs.core.approach`)
     * ``P_ZETA``: (n,) antitarget gain of each robot's target
     * ``P_GAINS``: (n, 6) rows (alpha, gamma, varphi, psi, xi, beta) (``K_*``)
     * ``P_RHO``: (n, 3); ``P_DELTA``: (n, 4)
@@ -126,7 +132,7 @@ def scenario_params(scenario: Scenario) -> tuple[np.ndarray, ...]:
     target = np.array(
         [
             [*r.target.end_effector, *r.target.angles, r.target.radius, *r.target.end_effector, *r.target.angles]
-            + [0.0] * APPROACH_SIZE
+            + [0.0] * (APPROACH_SIZE + ROUTE_SIZE)
             for r in scenario.robots
         ]
     )

@@ -259,6 +259,13 @@ class EnvConfig:
         current goal; the interval of a switch counts its progress under the goal it began
         with. Every robot's bay needs two lines, and each robot needs a waypoint posture in
         D(L). None (default): the paper's LbCS. See docs/model.md, section 5.
+    :param approach_route: with ``approach_waypoint``, lead a robot whose straight leg to its
+        waypoint passes within 1 m of a bay line (from behind a bay wall) along via-points
+        round the obstacles and past the bay lines' ends first, each the goal until its end
+        effector is within 1 m of it; a routed robot stalled within 2 m of its via-point or
+        waypoint has reached it. A policy option, as ``approach_waypoint`` is. False
+        (default): the straight leg. A layout family whose settings allow more than 40
+        via-points (8 per obstacle, 4 per bay line) is refused. See docs/model.md, section 5.
     """
 
     scenario: Any = field(default="scenario1", metadata={POLICY: False})
@@ -304,6 +311,7 @@ class EnvConfig:
     layout_split: str = field(default="train", metadata={POLICY: False})
     # the staged approach (docs/model.md, section 5): it changes the reference controller
     approach_waypoint: float | tuple[float, ...] | None = field(default=None, metadata={POLICY: True})
+    approach_route: bool = field(default=False, metadata={POLICY: True})
 
     def __post_init__(self) -> None:
         sc = self.scenario
@@ -336,6 +344,7 @@ class EnvConfig:
             "observe_guide",
             "safety_filter",
             "violation_names",
+            "approach_route",
         ):
             v = getattr(self, name)
             if not isinstance(v, (bool, np.bool_)):
@@ -447,6 +456,8 @@ class EnvConfig:
             raise ValueError(f"layout_split must be one of {LAYOUT_SPLITS}, got {self.layout_split!r}")
         if self.approach_waypoint is not None:
             object.__setattr__(self, "approach_waypoint", _distances("approach_waypoint", self.approach_waypoint))
+        if self.approach_route and self.approach_waypoint is None:
+            raise ValueError("approach_route=True routes the leg to a waypoint: set approach_waypoint too")
         if self.integrator_rtol != DEFAULT_RTOL and self.action_mode != "residual":
             raise ValueError(
                 f"integrator_rtol={self.integrator_rtol:g} needs action_mode='residual': acceleration mode has "

@@ -16,9 +16,10 @@ import numpy as np
 from numba import njit
 
 from mm_envs.core._jit import JIT, JIT_NOALLOC
+from mm_envs.core.approach import via_point_bound
 from mm_envs.core.domain import check_scenario, load_scenario, sample_start, with_start
 from mm_envs.core.generate import LayoutFamily, bundled_families, family_of
-from mm_envs.core.layout import VIOLATIONS, pack_params, scenario_params
+from mm_envs.core.layout import ROUTE_NODES, VIOLATIONS, pack_params, scenario_params
 from mm_envs.scenario import Scenario, ScenarioError
 
 from . import physics
@@ -381,6 +382,15 @@ class ParkingTask:
         made, and its guide field when the config needs one (None otherwise)."""
         assert self.family is not None
         sc = self._robots_of(self.family.scenario(layout_seed))
+        o = self.family.options
+        q_max, K_max = o.obstacles, o.bays * max(len(r.bay) for r in sc.robots)
+        # refused by the family's settings, at the first layout (in the caller's thread)
+        if self.config.approach_route and via_point_bound(q_max, K_max) > ROUTE_NODES:
+            raise ValueError(
+                f"approach_route=True: a layout of the family {self.family.name!r} ({q_max} obstacles, "
+                f"{K_max} bay lines) may have {via_point_bound(q_max, K_max)} via-points, more than the "
+                f"{ROUTE_NODES} a route holds; use fewer obstacles or bays, or approach_route=False"
+            )
         world_records(self.config, sc)
         return sc, (GuideField(sc) if self.guided else None)
 

@@ -16,7 +16,7 @@ import numba
 import numpy as np
 
 from mm_envs.core._threads import PARALLEL_LOCK, prepare_threads
-from mm_envs.core.approach import approach_records
+from mm_envs.core.approach import approach_records, route_records
 from mm_envs.core.integrator import IntegratorOptions
 from mm_envs.core.layout import (
     APPROACH_SIZE,
@@ -24,6 +24,7 @@ from mm_envs.core.layout import (
     OPT_SIZE,
     P_TARGET,
     ST_SIZE,
+    T_ROUTE,
     T_WAYPOINT,
     pack_params,
     scenario_params,
@@ -58,13 +59,22 @@ def world_records(config: EnvConfig, scenario: Scenario) -> tuple[np.ndarray, np
     :param config: the env's configuration (the norm record reads its scales).
     :param scenario: the scenario.
     """
-    key = ("world_records", config.action_scale, config.avoidance_scales, config.approach_waypoint)
+    key = (
+        "world_records",
+        config.action_scale,
+        config.avoidance_scales,
+        config.approach_waypoint,
+        config.approach_route,
+    )
     cached = scenario.derived.get(key)
     if cached is None:
         P = scenario_params(scenario)
         if config.approach_waypoint is not None:  # the staged approach's columns (mm_envs.core.approach)
             target = P[P_TARGET].copy()
-            target[:, T_WAYPOINT : T_WAYPOINT + APPROACH_SIZE] = approach_records(scenario, config.approach_waypoint)
+            approach = approach_records(scenario, config.approach_waypoint)
+            target[:, T_WAYPOINT : T_WAYPOINT + APPROACH_SIZE] = approach
+            if config.approach_route:
+                target[:, T_ROUTE:] = route_records(scenario, approach)
             P = (*P[:P_TARGET], target, *P[P_TARGET + 1 :])
         cached = pack_params(P), physics_records(config, scenario)[1]
         scenario.derived[key] = cached

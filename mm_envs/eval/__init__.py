@@ -2,7 +2,8 @@
 statistics and rollout videos (docs/architecture.md).
 
 * :mod:`~mm_envs.eval.policy`: :class:`Policy`, the reference policies (``lyapunov``,
-  ``lyapunov-wrapped``, ``lyapunov-staged``, ``lyapunov-held``, ``zero``, ``random``, ``random-residual``),
+  ``lyapunov-wrapped``, ``lyapunov-staged``, ``lyapunov-routed``, ``lyapunov-held``, ``zero``, ``random``,
+  ``random-residual``),
   :class:`CallablePolicy` and :func:`make_policy` (checkpoints through loaders the caller
   passes: ``baselines.policies``).
 * :mod:`~mm_envs.eval.suites`: the benchmark's suites and their seeded starts.

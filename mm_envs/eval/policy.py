@@ -40,6 +40,7 @@ __all__ = [
     "PolicyLoader",
     "RandomPolicy",
     "ReferencePolicy",
+    "RoutedLyapunovPolicy",
     "StagedLyapunovPolicy",
     "WrappedLyapunovPolicy",
     "ZeroPolicy",
@@ -122,6 +123,20 @@ class StagedLyapunovPolicy(WrappedLyapunovPolicy):
     env_kwargs = {"approach_waypoint": (6.0, 4.5, 3.0), **WrappedLyapunovPolicy.env_kwargs}  # noqa: RUF012 - read only
 
     def __init__(self, name: str = "lyapunov-staged") -> None:
+        self.name = name
+
+
+class RoutedLyapunovPolicy(StagedLyapunovPolicy):
+    """:class:`StagedLyapunovPolicy` with the leg to the waypoint routed (env option
+    ``approach_route``): a robot whose straight leg passes a bay line is led round the
+    line's end by via-points first (docs/model.md, section 5): zero residual.
+
+    :param name: label.
+    """
+
+    env_kwargs = {**StagedLyapunovPolicy.env_kwargs, "approach_route": True}  # noqa: RUF012 - read only
+
+    def __init__(self, name: str = "lyapunov-routed") -> None:
         self.name = name
 
 
@@ -306,6 +321,7 @@ _NAMED: dict[str, Callable[[int], Policy]] = {
     "lyapunov": lambda seed: LyapunovPolicy(),
     "lyapunov-wrapped": lambda seed: WrappedLyapunovPolicy(),
     "lyapunov-staged": lambda seed: StagedLyapunovPolicy(),
+    "lyapunov-routed": lambda seed: RoutedLyapunovPolicy(),
     "lyapunov-held": lambda seed: ReferencePolicy(),
     "zero": lambda seed: ZeroPolicy(),
     "random": lambda seed: RandomPolicy(seed),

@@ -10,14 +10,27 @@ import numpy as np
 import pytest
 
 import mm_envs
-from mm_envs.core.approach import SWITCH_RADIUS, approach_records, in_bay
+from mm_envs.core.approach import (
+    ROUTE_CLEARANCE,
+    SWITCH_RADIUS,
+    VIA_RADIUS,
+    approach_records,
+    in_bay,
+    leg_clear,
+    route_records,
+    via_point_bound,
+)
 from mm_envs.core.kinematics import state_derivative
 from mm_envs.core.layout import (
     APPROACH_SIZE,
     P_DELTA,
+    P_OBSTACLES,
+    P_SEGMENTS,
     P_TARGET,
+    ROUTE_NODES,
     T_GOAL,
     T_PLANES,
+    T_ROUTE,
     T_WAYPOINT,
     scenario_params,
     unpack_params,
@@ -228,3 +241,111 @@ def test_a_sequence_of_distances_gives_each_bay_the_longest_that_clears_it():
     for bad, msg in (([], "non-empty sequence"), ([6.0, -1.0], r"approach_waypoint\[1\] must be a positive")):
         with pytest.raises(ValueError, match=msg):
             gym.make("MMParking-v1", scenario="random4", approach_waypoint=bad)
+
+
+# ---------------------------------------------------------------- the routed approach
+
+
+def test_route_records_hold_clear_via_points_and_their_shortest_routes():
+    """random4's via-points keep their clearance; each one's length to the waypoint is the
+    shortest over clear legs (Bellman's equation over the via-points and the waypoint)."""
+    sc = mm_envs.load_scenario("random4")
+    A = approach_records(sc, 3.0)
+    R = route_records(sc, A)
+    P = scenario_params(sc)
+    obstacles, segments = P[P_OBSTACLES], P[P_SEGMENTS]
+    m = int(R[0, 0])
+    assert 0 < m <= via_point_bound(len(sc.obstacles), len(sc.segments)) <= ROUTE_NODES
+    for i in range(sc.n_robots):
+        assert int(R[i, 0]) == m
+        V = R[i, 1 : 1 + 3 * m].reshape(m, 3)
+        for vx, vy, _ in V:
+            assert leg_clear(vx, vy, vx, vy, obstacles, segments, 1.5) and 1.5 <= min(vx, vy, 28 - vx, 28 - vy)
+        wp = A[i, :2]
+
+        def leg(a, b):
+            ok = leg_clear(a[0], a[1], b[0], b[1], obstacles, segments, ROUTE_CLEARANCE)
+            return math.hypot(b[0] - a[0], b[1] - a[1]) if ok else math.inf
+
+        c = np.where(V[:, 2] < 0, math.inf, V[:, 2])
+        assert np.isfinite(c).sum() >= m - 2  # all but boxed-in via-points reach the waypoint
+        for k in range(m):
+            best = min([leg(V[k, :2], wp)] + [leg(V[k, :2], V[j, :2]) + c[j] for j in range(m) if j != k])
+            assert c[k] == pytest.approx(best, rel=1e-12) if np.isfinite(best) else c[k] == math.inf
+        # the via-points beside mm1's bay lines' outer ends are there (the corner routes)
+        if i == 0:
+            assert np.min(np.hypot(V[:, 0] - 18.96, V[:, 1] - 12.01)) < 0.05
+
+
+def _routed_run(start, route, steps=1200):
+    env = gym.make(
+        "MMParking-v1",
+        scenario="random4",
+        robots=("mm1",),
+        action_mode="residual",
+        approach_waypoint=(6.0, 4.5, 3.0),
+        approach_route=route,
+        wrap_heading="always",
+    )
+    world = env.unwrapped.task.world
+    env.reset(options={"state": start})
+    goals, info = [_goal(unpack_params(world.params[0]))[0].copy()], {}
+    for _ in range(steps):
+        _, _, term, trunc, info = env.step(np.zeros(4, np.float32))
+        goals.append(_goal(unpack_params(world.params[0]))[0].copy())
+        if term or trunc:
+            break
+    return env, info, np.array(goals), world.state[0, 0].copy()
+
+
+def test_a_robot_behind_a_bay_wall_is_routed_round_the_line_and_parks():
+    """random4[mm1] validation start 1 (the NE corner, behind the upper line of mm1's bay):
+    staged, L's descent stops against the line; routed, the robot is led to a via-point by
+    the line's outer end, then to the waypoint and the target, and parks."""
+    start = suite_starts("random4[mm1]", 2, 1)[1]
+    env, info, _, x = _routed_run(start, False)
+    sc = env.unwrapped.task.scenario
+    assert not info["is_success"] and x[0] > 20.8 and x[1] > 16.0  # beside the upper bay line
+    env, info, goals, _ = _routed_run(start, True)
+    assert info["is_success"]
+    P0 = unpack_params(env.unwrapped.task.world.params[0])
+    target, waypoint = P0[P_TARGET][0, :5], P0[P_TARGET][0, T_WAYPOINT : T_WAYPOINT + 5]
+    m = int(P0[P_TARGET][0, T_ROUTE])
+    vias = P0[P_TARGET][0, T_ROUTE + 1 : T_ROUTE + 1 + 3 * m].reshape(m, 3)[:, :2]
+    stage = np.where(np.all(goals == target, 1), 2, np.where(np.all(goals == waypoint, 1), 1, 0))
+    assert stage[0] == 0 and stage[-1] == 2 and np.all(np.diff(stage) >= 0)  # via, waypoint, target
+    for g in goals[stage == 0]:  # a via-point of the route, with the target's angles
+        assert np.min(np.hypot(*(vias - g[:2]).T)) == 0.0 and np.all(g[2:] == target[2:])
+    assert VIA_RADIUS == 1.0 and sc.n_robots == 1
+
+
+def test_a_clear_leg_is_the_staged_approach():
+    """Where no bay line lies within ROUTE_CLEARANCE of the leg to the waypoint, the routed
+    env is the staged env: the same goal from the start and the same trajectory."""
+    starts = suite_starts("random4[mm1]", 8, 1)
+    clear = 0
+    for start in starts:
+        env, _, goals, x = _routed_run(start, True, steps=200)
+        if not np.all(
+            goals[0] == unpack_params(env.unwrapped.task.world.params[0])[P_TARGET][0, T_WAYPOINT : T_WAYPOINT + 5]
+        ):
+            continue
+        clear += 1
+        _, _, goals_staged, x_staged = _routed_run(start, False, steps=200)
+        np.testing.assert_array_equal(goals, goals_staged)
+        np.testing.assert_array_equal(x, x_staged)
+    assert 2 <= clear < len(starts)
+
+
+def test_bad_route_options_are_refused_by_name(tmp_path):
+    with pytest.raises(ValueError, match="approach_route=True routes the leg to a waypoint: set approach_waypoint"):
+        gym.make("MMParking-v1", scenario="random4", approach_route=True)
+    with pytest.raises(TypeError, match="approach_route must be True or False, got 'yes'"):
+        gym.make("MMParking-v1", scenario="random4", approach_waypoint=3.0, approach_route="yes")
+    assert "approach_route" in POLICY_OPTIONS  # it changes what a residual action means
+    family = tmp_path / "crowded.toml"
+    family.write_text('name = "crowded"\n[generate]\nrobots = 2\nbays = 3\nobstacles = 4\n')
+    with pytest.raises(
+        ValueError, match=r"family 'crowded' \(4 obstacles, 6 bay lines\) may have 56 via-points, more than the 40"
+    ):
+        gym.make("MMParking-v1", scenario=str(family), approach_waypoint=3.0, approach_route=True)

@@ -26,7 +26,7 @@ from mm_envs import loads_scenario
 from mm_envs.core.avoidance import FAMILIES, avoidance
 from mm_envs.core.domain import check_scenario
 from mm_envs.core.kinematics import body_centers
-from mm_envs.core.layout import scenario_params
+from mm_envs.core.layout import TARGET_SIZE, scenario_params
 from mm_envs.scenario import (
     Gains,
     Scenario,
@@ -220,7 +220,7 @@ def test_params_shapes(name):
     n, q = sc.n_robots, len(sc.obstacles)
     K = sum(len(r.bay) for r in sc.robots)
     shapes = [a.shape for a in scenario_params(sc)]
-    assert shapes == [(8,), (4,), (n, 25), (n,), (n, 6), (n, 3), (n, 4), (q, 3), (K, 4), (3, 3), (6, K)]
+    assert shapes == [(8,), (4,), (n, TARGET_SIZE), (n,), (n, 6), (n, 3), (n, 4), (q, 3), (K, 4), (3, 3), (6, K)]
     # the target rows: the target, the goal of L's attraction (the target's posture), no staged approach
     target = scenario_params(sc)[2]
     np.testing.assert_array_equal(target[:, 6:11], target[:, :5])
