@@ -124,15 +124,21 @@ def test_the_lyapunov_rate_holds_for_the_staged_goal():
     assert np.abs(t0.sum(axis=-1) - L(x)).min() > 1.0
 
 
-def _run(start, distance, steps=1200):
-    env = gym.make(
+def _staged_env(distance, **options):
+    """random4[mm1] in residual mode, staged at ``distance``, the heading wrapped."""
+    return gym.make(
         "MMParking-v1",
         scenario="random4",
         robots=("mm1",),
         action_mode="residual",
         approach_waypoint=distance,
         wrap_heading="always",
+        **options,
     )
+
+
+def _run(start, distance, steps=1200):
+    env = _staged_env(distance)
     world = env.unwrapped.task.world
     _, info = env.reset(options={"state": start})
     goals, rewards, lyap = [world.params[0, :].copy()], [], [info["lyapunov"]]
@@ -278,15 +284,7 @@ def test_route_records_hold_clear_via_points_and_their_shortest_routes():
 
 
 def _routed_run(start, route, steps=1200):
-    env = gym.make(
-        "MMParking-v1",
-        scenario="random4",
-        robots=("mm1",),
-        action_mode="residual",
-        approach_waypoint=(6.0, 4.5, 3.0),
-        approach_route=route,
-        wrap_heading="always",
-    )
+    env = _staged_env((6.0, 4.5, 3.0), approach_route=route)
     world = env.unwrapped.task.world
     env.reset(options={"state": start})
     goals, info = [_goal(unpack_params(world.params[0]))[0].copy()], {}
