@@ -205,11 +205,13 @@ def checkpoint_options(
         raise ValueError(
             f"{where}: action_mode: the checkpoint was trained with {meta.action_mode!r}, the call asks for {action_mode!r}"
         )
+    # an option the metadata does not name had its default in training (as the config resolves
+    # it; also an option added to the package after the checkpoint was written)
+    trained = EnvConfig(action_mode=meta.action_mode, **meta.options)
     for k, v in explicit.items():
-        if k in meta.options and not same_option(meta.options[k], v):
-            raise ValueError(
-                f"{where}: {k}: the checkpoint was trained with {meta.options[k]!r}, the call asks for {v!r}"
-            )
+        was = meta.options[k] if k in meta.options else getattr(trained, k)
+        if not same_option(was, v):
+            raise ValueError(f"{where}: {k}: the checkpoint was trained with {was!r}, the call asks for {v!r}")
     merged = {**meta.options, **{k: tuple(v) if isinstance(v, list) else v for k, v in explicit.items()}}
     return meta.action_mode, merged
 
