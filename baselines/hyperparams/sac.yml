@@ -95,6 +95,9 @@ mm_parking_v1:
     # mouth, 6 m where the bay's surroundings allow it, else 4.5 or 3 m, then to its target;
     # from scratch (a policy option the shipped single-robot policies lack)
     approach_waypoint: [6.0, 4.5, 3.0]
+    # routed: a robot whose straight leg to its waypoint passes a bay line is led round the
+    # line's end first (random4's robots behind a bay wall, docs/results.md)
+    approach_route: true
   residual_overrides:
     # issue 25: 16 envs of each scenario (112 agent slots), batch 1024 at a replay ratio of 2.3
     # (one update per 4 x 112 agent steps), gamma 0.995 (docs/results.md)

@@ -241,6 +241,31 @@ def test_shipped_staged_policy_carries_the_staged_lbcs_and_runs_on_every_robot_c
         assert m["n_robots"] == n and m["episodes"] == 2
 
 
+def test_shipped_routed_policy_carries_the_routed_lbcs_and_runs_on_every_robot_count() -> None:
+    """sac_shared_routed.zip: the preset's default command with approach_route (kept by
+    validation among three seeds); the route travels with it. The staged checkpoint, written
+    before the option existed, trained without it: a call asking for it is refused."""
+    path = CHECKPOINT.parent / "sac_shared_routed.zip"
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["command"].startswith("mm-envs train --algo sac --env mm_parking_v1 --residual --seed ")
+    sel = meta["selected"]["validation_best_per_seed"]
+    assert sorted(sel) == ["0", "1", "2"] and str(meta["seed"]) == max(sel, key=sel.get)
+    pol = SB3Policy(path)
+    assert pol.env_kwargs["approach_route"] is True and tuple(pol.env_kwargs["approach_waypoint"]) == (6.0, 4.5, 3.0)
+    with pytest.raises(
+        ValueError, match="approach_route: the checkpoint was trained with True, the call asks for False"
+    ):
+        SB3Policy(path, env_kwargs={"approach_route": False})
+    staged = CHECKPOINT.parent / "sac_shared_staged.zip"
+    with pytest.raises(
+        ValueError, match="approach_route: the checkpoint was trained with False, the call asks for True"
+    ):
+        SB3Policy(staged, env_kwargs={"approach_route": True})
+    for suite, n in (("random1", 1), ("random2", 2), ("random4", 4)):
+        m, _ = evaluate(pol, suite, suite_starts(suite, 2, 0), time_limit=2.0)
+        assert m["n_robots"] == n and m["episodes"] == 2
+
+
 # ---------------------------------------------------------------- checkpoint metadata and the contract
 
 
@@ -251,6 +276,11 @@ def test_a_checkpoint_refuses_an_option_it_was_not_trained_with() -> None:
         SB3Policy(CHECKPOINT, action_mode="acceleration")
     with pytest.raises(ValueError, match="'time_limit' is not a policy option"):
         SB3Policy(CHECKPOINT, env_kwargs={"time_limit": 5.0})
+    # an option its metadata does not name had its default: asking for another is refused
+    with pytest.raises(
+        ValueError, match="approach_waypoint: the checkpoint was trained with None, the call asks for 3.0"
+    ):
+        SB3Policy(CHECKPOINT, env_kwargs={"approach_waypoint": 3.0})
     agreed = SB3Policy(
         CHECKPOINT, action_mode="residual", env_kwargs={"dt": 0.05, "action_scale": [1.0, 30.0, 0.6, 0.6]}
     )

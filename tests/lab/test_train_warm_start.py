@@ -29,7 +29,7 @@ SINGLE = CHECKPOINTS / "sac_residual_wrapped_random1.zip"  # the single-robot re
 def _shared_run_kwargs() -> tuple[dict, dict]:
     # the shared preset without its staged approach: the contract of the shipped single-robot policies
     hp = resolve_hyperparams("sac", "mm_parking_v1", residual=True)
-    return hp, {**hp["env_kwargs"], "action_mode": "residual", "approach_waypoint": None}
+    return hp, {**hp["env_kwargs"], "action_mode": "residual", "approach_waypoint": None, "approach_route": False}
 
 
 def _spec(checkpoint: Path, algo: str = "sac") -> RunSpec:
@@ -111,7 +111,7 @@ def test_train_cli_warm_starts_and_refuses(tmp_path: Path) -> None:
     base = [sys.executable, "-m", "mm_envs", "train", "--algo", "sac", "--env", "mm_parking_v1", "--no-progress"]
     run = [*base, "--total-timesteps", "64", "--n-envs", "1", "--checkpoint-every", "0", "--eval-every", "0"]
     # the shipped single-robot policy's contract: the preset without its staged approach (last: it takes every word)
-    hp = ["--hyperparams", "residual_env_kwargs.approach_waypoint=null"]
+    hp = ["--hyperparams", "residual_env_kwargs.approach_waypoint=null", "residual_env_kwargs.approach_route=false"]
     out = tmp_path / "warm"
     res = subprocess.run([*run, "--warm-start", str(SINGLE), "--out", str(out), *hp], capture_output=True, text=True,
                          timeout=600, cwd=ROOT, env=env)  # fmt: skip
@@ -175,7 +175,7 @@ def test_a_yaml_warm_start_that_does_not_fit_says_how_to_switch_it_off(tmp_path:
         progress=False, verbose=0, eval=EvalSpec(every=0),
         # a YAML warm start (the shipped single-robot policy, whose contract has no staged approach)
         hyperparams={"policy_kwargs": "dict(net_arch=[8])", "warm_start": "sac_residual_wrapped_random1",
-                     "residual_env_kwargs": {"approach_waypoint": None}},
+                     "residual_env_kwargs": {"approach_waypoint": None, "approach_route": False}},
     )  # fmt: skip
     with pytest.raises(ValueError, match=r"the YAML's warm_start; none: --hyperparams warm_start=null\).*same sizes"):
         train(spec)
