@@ -91,7 +91,6 @@ STALL_SPEED = 0.05  # [m/s, rad/s] every speed and rate below it: stalled
 ROUTE_CLEARANCE = 1.0  # [m] a leg's least distance to an obstacle's disc or a bay line
 _RING = 2.5  # [m] the via-points round an obstacle lie this far outside its radius, 8 of them
 _PAST_END = 1.5  # [m] the via-points by a bay line's end: this far past it, and to each side
-_CLOCKWISE = 0.0  # a leg clockwise round an obstacle weighs 1 + this times its length
 _NODE_CLEARANCE = 1.5  # [m] a via-point's least distance to an obstacle, a bay line and a wall
 
 
@@ -173,17 +172,10 @@ def approach_records(scenario: Scenario, distance: float | tuple[float, ...]) ->
 
 
 def _leg_weight(a: np.ndarray, b: np.ndarray, obstacles: np.ndarray, segments: np.ndarray) -> float:
-    """The weight of the leg from a to b: its length, times ``1 + _CLOCKWISE`` where it turns
-    clockwise round an obstacle it passes within :data:`_RING` of (a roundabout: two robots
-    bound for each other's side of an island take opposite sides); inf if it is not clear."""
+    """The length of the leg from a to b, inf if it is not clear (:func:`leg_clear`)."""
     if not leg_clear(a[0], a[1], b[0], b[1], obstacles, segments, ROUTE_CLEARANCE):
         return math.inf
-    length = math.hypot(b[0] - a[0], b[1] - a[1])
-    for ox, oy, rad in obstacles:
-        near = _point_segment(ox, oy, a[0], a[1], b[0], b[1]) < rad + _RING + ROUTE_CLEARANCE
-        if near and (a[0] - ox) * (b[1] - oy) - (a[1] - oy) * (b[0] - ox) < 0.0:
-            return length * (1.0 + _CLOCKWISE)
-    return length
+    return math.hypot(b[0] - a[0], b[1] - a[1])
 
 
 def via_point_bound(obstacles: int, lines: int) -> int:
@@ -196,7 +188,7 @@ def route_records(scenario: Scenario, approach: np.ndarray) -> np.ndarray:
     """The route columns (n, ``ROUTE_SIZE``) of a routed approach (``P[P_TARGET][:, T_ROUTE:]``):
     the number m of via-points, then each via-point's end-effector position and the length of
     its shortest route to the robot's waypoint (-1: none), by Dijkstra over the legs that are
-    clear (:func:`leg_clear`), a leg clockwise round an obstacle weighing double.
+    clear (:func:`leg_clear`).
 
     The via-points are 8 round each obstacle, :data:`_RING` outside its radius, and 2 by each
     end of each bay line, :data:`_PAST_END` past the end and as far to each side; those
@@ -233,7 +225,7 @@ def route_records(scenario: Scenario, approach: np.ndarray) -> np.ndarray:
         )
     m = len(nodes)
     V = np.array(nodes).reshape(m, 2)
-    # W[k, j]: the weight of the leg from via-point k to via-point j (inf: not clear)
+    # W[k, j]: the length of the leg from via-point k to via-point j (inf: not clear)
     W = np.array(
         [[_leg_weight(V[k], V[j], obstacles, segments) if k != j else math.inf for j in range(m)] for k in range(m)]
     )
