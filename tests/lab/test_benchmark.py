@@ -222,16 +222,22 @@ def test_shipped_dagger_policy_runs_on_every_robot_count_and_names_its_teachers(
         assert m["n_robots"] == n and m["episodes"] == 2
 
 
+def _shipped_shared_policy(path: Path) -> SB3Policy:
+    """A shipped shared-SAC checkpoint, after checking its record: the preset's default
+    command, and the seed kept by validation among seeds 0, 1, 2."""
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["command"].startswith("mm-envs train --algo sac --env mm_parking_v1 --residual --seed ")
+    sel = meta["selected"]["validation_best_per_seed"]
+    assert sorted(sel) == ["0", "1", "2"] and str(meta["seed"]) == max(sel, key=sel.get)
+    return SB3Policy(path)
+
+
 def test_shipped_staged_policy_carries_the_staged_lbcs_and_runs_on_every_robot_count() -> None:
     """sac_shared_staged.zip: the shared SAC preset's default command (kept by validation
     among three seeds) on the staged LbCS; the option travels with it, so the benchmark runs
     it on the staged env, and a call asking for another approach is refused."""
     path = CHECKPOINT.parent / "sac_shared_staged.zip"
-    meta = json.loads(path.with_suffix(".json").read_text())
-    assert meta["command"].startswith("mm-envs train --algo sac --env mm_parking_v1 --residual --seed ")
-    sel = meta["selected"]["validation_best_per_seed"]
-    assert sorted(sel) == ["0", "1", "2"] and str(meta["seed"]) == max(sel, key=sel.get)
-    pol = SB3Policy(path)
+    pol = _shipped_shared_policy(path)
     assert tuple(pol.env_kwargs["approach_waypoint"]) == (6.0, 4.5, 3.0) and pol.env_kwargs["wrap_heading"] == "always"
     assert pol.obs_dim == 27 + 3 * 14 and pol.action_mode == "residual"
     with pytest.raises(ValueError, match="approach_waypoint: the checkpoint was trained with"):
@@ -246,11 +252,7 @@ def test_shipped_routed_policy_carries_the_routed_lbcs_and_runs_on_every_robot_c
     validation among three seeds); the route travels with it. The staged checkpoint, written
     before the option existed, trained without it: a call asking for it is refused."""
     path = CHECKPOINT.parent / "sac_shared_routed.zip"
-    meta = json.loads(path.with_suffix(".json").read_text())
-    assert meta["command"].startswith("mm-envs train --algo sac --env mm_parking_v1 --residual --seed ")
-    sel = meta["selected"]["validation_best_per_seed"]
-    assert sorted(sel) == ["0", "1", "2"] and str(meta["seed"]) == max(sel, key=sel.get)
-    pol = SB3Policy(path)
+    pol = _shipped_shared_policy(path)
     assert pol.env_kwargs["approach_route"] is True and tuple(pol.env_kwargs["approach_waypoint"]) == (6.0, 4.5, 3.0)
     with pytest.raises(
         ValueError, match="approach_route: the checkpoint was trained with True, the call asks for False"
