@@ -362,8 +362,9 @@ def _switch_due(x, target, frozen, i):
         return True
     # routed, stalled short of it: L's minimum under this goal lies off the goal (an
     # avoidance function holds the robot back), so the goal has done what it can
-    stalled = max(abs(x[i, 5]), abs(x[i, 6]), abs(x[i, 7]), abs(x[i, 8])) < STALL_SPEED
-    return target[i, T_ROUTE] > 0.0 and r < STALL_RADIUS and stalled
+    if target[i, T_ROUTE] == 0.0 or r >= STALL_RADIUS:
+        return False
+    return max(abs(x[i, 5]), abs(x[i, 6]), abs(x[i, 7]), abs(x[i, 8])) < STALL_SPEED
 
 
 @njit(**JIT_NOALLOC)

@@ -368,6 +368,15 @@ class ParkingTask:
         self._layout_rngs: list[np.random.Generator | None] = [None] * B
         self._next_seed = np.full(B, -1, dtype=np.int64)
         self._pending: dict[int, tuple[Future, int]] = {}  # seed -> (its generation, the process)
+        o = self.family.options
+        q_max, K_max = o.obstacles, o.bays * max(len(r.bay) for r in self.family.scenario(first).robots)
+        # refused once, by the family's settings, before any layout's records are made
+        if config.approach_route and via_point_bound(q_max, K_max) > ROUTE_NODES:
+            raise ValueError(
+                f"approach_route=True: a layout of the family {self.family.name!r} ({q_max} obstacles, "
+                f"{K_max} bay lines) may have {via_point_bound(q_max, K_max)} via-points, more than the "
+                f"{ROUTE_NODES} a route holds; use fewer obstacles or bays, or approach_route=False"
+            )
         self.set_scenario(*self._layout(first), layout_seed=first)
 
     # ------------------------------------------------------------------ layout families
@@ -382,15 +391,6 @@ class ParkingTask:
         made, and its guide field when the config needs one (None otherwise)."""
         assert self.family is not None
         sc = self._robots_of(self.family.scenario(layout_seed))
-        o = self.family.options
-        q_max, K_max = o.obstacles, o.bays * max(len(r.bay) for r in sc.robots)
-        # refused by the family's settings, at the first layout (in the caller's thread)
-        if self.config.approach_route and via_point_bound(q_max, K_max) > ROUTE_NODES:
-            raise ValueError(
-                f"approach_route=True: a layout of the family {self.family.name!r} ({q_max} obstacles, "
-                f"{K_max} bay lines) may have {via_point_bound(q_max, K_max)} via-points, more than the "
-                f"{ROUTE_NODES} a route holds; use fewer obstacles or bays, or approach_route=False"
-            )
         world_records(self.config, sc)
         return sc, (GuideField(sc) if self.guided else None)
 
